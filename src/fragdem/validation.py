@@ -1,0 +1,92 @@
+"""Small checks used wherever a user-supplied parameter is set.
+
+Each check raises :class:`fragdem.errors.ValidationError` with a message that names the parameter,
+the value and the allowed range; nothing is ever clamped silently.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from .errors import ValidationError
+
+
+def _as_float(name: str, value) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} = {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise ValidationError(f"{name} = {value!r} must be a finite number")
+    return number
+
+
+def positive(name: str, value) -> float:
+    """A finite number > 0."""
+    number = _as_float(name, value)
+    if not number > 0.0:
+        raise ValidationError(f"{name} = {value!r} is out of range: must be > 0")
+    return number
+
+
+def non_negative(name: str, value) -> float:
+    """A finite number >= 0."""
+    number = _as_float(name, value)
+    if not number >= 0.0:
+        raise ValidationError(f"{name} = {value!r} is out of range: must be >= 0")
+    return number
+
+
+def in_range(name: str, value, low: float, high: float, *, low_open: bool = False,
+             high_open: bool = False) -> float:
+    """A finite number in the interval given by low/high (open or closed at each end)."""
+    number = _as_float(name, value)
+    ok_low = number > low if low_open else number >= low
+    ok_high = number < high if high_open else number <= high
+    if not (ok_low and ok_high):
+        interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+        raise ValidationError(f"{name} = {value!r} is out of range: must be in {interval}")
+    return number
+
+
+def integer_at_least(name: str, value, minimum: int) -> int:
+    """An integer >= minimum (bools are refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ValidationError(f"{name} = {value!r} must be an integer >= {minimum}")
+    if value < minimum:
+        raise ValidationError(f"{name} = {value!r} is out of range: must be an integer >= {minimum}")
+    return int(value)
+
+
+def vector3(name: str, value) -> np.ndarray:
+    """A sequence of three finite numbers."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} = {value!r} must be three numbers (x, y, z)") from None
+    if array.shape != (3,):
+        raise ValidationError(f"{name} = {value!r} must be three numbers (x, y, z)")
+    if not np.all(np.isfinite(array)):
+        raise ValidationError(f"{name} = {value!r} must contain finite numbers only")
+    return array
+
+
+def choice(name: str, value, allowed: Iterable[str]) -> str:
+    """One of the allowed strings; suggests the closest one otherwise."""
+    allowed = list(allowed)
+    if value in allowed:
+        return value
+    raise ValidationError(f"{name} = {value!r} is not allowed: choose one of {allowed}"
+                          + suggestion(str(value), allowed))
+
+
+def suggestion(word: str, candidates: Iterable[str]) -> str:
+    """' (did you mean 'x'?)' for the closest candidate, or an empty string."""
+    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.5)
+    return f" (did you mean {close[0]!r}?)" if close else ""
