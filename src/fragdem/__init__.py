@@ -1,0 +1,16 @@
+"""fragdem: discrete element simulation of brittle granular materials that break.
+
+Hertz normal force and tangential history friction exactly as LIGGGHTS `model hertz`, plus
+fragmentation after Bruchmueller et al., Powder Technology 208 (2011) 731-739.
+"""
+from . import _threads  # noqa: F401  (sets numba's threading layer before any kernel runs)
+from .contact.model import ContactModel
+from .errors import SimulationError, ValidationError
+from .materials import Material
+from .simulation import Operation, Simulation, TimestepWarning
+from .walls import PlaneWall, box_walls
+
+__version__ = "0.1.0"
+
+__all__ = ["ContactModel", "Material", "Operation", "PlaneWall", "Simulation", "SimulationError",
+           "TimestepWarning", "ValidationError", "box_walls", "__version__"]

@@ -1,0 +1,311 @@
+"""Numba kernels of the contact law: one thread per contact, flat arrays, no shared writes.
+
+Every physical parameter arrives as an argument (numba's on-disk cache does not see module
+constants). Results do not depend on the number of threads: each contact writes only its own
+slots, and the per-particle sums are gathered in a fixed order (:func:`gather_pair_forces`).
+
+Impact-energy bookkeeping for the Bruchmueller criterion (seed document): while a contact is
+approaching, E_impact += |F_n| v_n dt; at the first step where the normal velocity changes sign
+the impact is complete and its energy is published once in ``completed_energy``. Impact states:
+0 = new/not touching, 1 = accumulating, 2 = impact complete (no further impacts in this contact).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
+
+IMPACT_NONE = 0
+IMPACT_LOADING = 1
+IMPACT_DONE = 2
+
+
+@njit(cache=True, inline="always")
+def hertz_history_law(normal_x, normal_y, normal_z, overlap, relative_vx, relative_vy, relative_vz,
+                      rotation_x, rotation_y, rotation_z, effective_radius, effective_mass,
+                      youngs_effective, shear_effective, beta, friction, shear_x, shear_y, shear_z,
+                      timestep, limit_force, tangential_damping, elastic_scale, damping_scale):
+    """Hertz normal force + tangential history (LIGGGHTS model hertz / tangential history).
+
+    ``rotation`` = lever_i * omega_i + lever_j * omega_j. ``elastic_scale``/``damping_scale``
+    multiply the elastic and damping parts of the normal force (1 except during the unloading of
+    an impact with energy dissipation in unresolved fragmentation).
+    Returns force on i, n x F_t, the new spring, the normal force and the normal velocity.
+    """
+    normal_speed = relative_vx * normal_x + relative_vy * normal_y + relative_vz * normal_z
+    tangential_vx = relative_vx - normal_speed * normal_x
+    tangential_vy = relative_vy - normal_speed * normal_y
+    tangential_vz = relative_vz - normal_speed * normal_z
+    # sliding velocity at the contact point: v_t - (lever_i w_i + lever_j w_j) x n
+    sliding_x = tangential_vx - (rotation_y * normal_z - rotation_z * normal_y)
+    sliding_y = tangential_vy - (rotation_z * normal_x - rotation_x * normal_z)
+    sliding_z = tangential_vz - (rotation_x * normal_y - rotation_y * normal_x)
+
+    # LIGGGHTS normal_model_hertz: s = sqrt(R* delta), kn = 4/3 Y* s, Sn = 2 Y* s, kt = St = 8 G* s
+    root = math.sqrt(effective_radius * overlap)
+    stiffness_sn = 2.0 * youngs_effective * root
+    normal_spring = 4.0 / 3.0 * youngs_effective * root
+    tangential_spring = 8.0 * shear_effective * root
+    # gamma = -2 sqrt(5/6) beta sqrt(S m*)
+    normal_damping = -2.0 * SQRT_FIVE_SIXTHS * beta * math.sqrt(stiffness_sn * effective_mass)
+    tangential_damping_coefficient = 0.0
+    if tangential_damping:
+        tangential_damping_coefficient = (-2.0 * SQRT_FIVE_SIXTHS * beta
+                                          * math.sqrt(tangential_spring * effective_mass))
+    normal_force = (elastic_scale * normal_spring * overlap
+                    - damping_scale * normal_damping * normal_speed)
+    if limit_force and normal_force < 0.0:
+        normal_force = 0.0
+
+    # tangential_model_history: spring += v_t dt, projected onto the tangent plane
+    shear_x += sliding_x * timestep
+    shear_y += sliding_y * timestep
+    shear_z += sliding_z * timestep
+    shear_normal = shear_x * normal_x + shear_y * normal_y + shear_z * normal_z
+    shear_x -= shear_normal * normal_x
+    shear_y -= shear_normal * normal_y
+    shear_z -= shear_normal * normal_z
+    force_tx = -tangential_spring * shear_x
+    force_ty = -tangential_spring * shear_y
+    force_tz = -tangential_spring * shear_z
+    shear_magnitude = math.sqrt(shear_x * shear_x + shear_y * shear_y + shear_z * shear_z)
+    spring_force = tangential_spring * shear_magnitude
+    friction_limit = friction * abs(normal_force)
+    if spring_force > friction_limit:
+        # Coulomb sliding: scale the force to mu |F_n|, reset the spring to -F_t / k_t
+        if shear_magnitude > 0.0:
+            ratio = friction_limit / spring_force
+            force_tx *= ratio
+            force_ty *= ratio
+            force_tz *= ratio
+            shear_x = -force_tx / tangential_spring
+            shear_y = -force_ty / tangential_spring
+            shear_z = -force_tz / tangential_spring
+        else:
+            force_tx = 0.0
+            force_ty = 0.0
+            force_tz = 0.0
+    else:
+        force_tx -= tangential_damping_coefficient * sliding_x
+        force_ty -= tangential_damping_coefficient * sliding_y
+        force_tz -= tangential_damping_coefficient * sliding_z
+
+    force_x = normal_force * normal_x + force_tx
+    force_y = normal_force * normal_y + force_ty
+    force_z = normal_force * normal_z + force_tz
+    # n x F_t; torque on each sphere = -(R - delta/2) n x F_t
+    axis_x = normal_y * force_tz - normal_z * force_ty
+    axis_y = normal_z * force_tx - normal_x * force_tz
+    axis_z = normal_x * force_ty - normal_y * force_tx
+    return (force_x, force_y, force_z, axis_x, axis_y, axis_z, shear_x, shear_y, shear_z,
+            normal_force, normal_speed)
+
+
+@njit(cache=True, inline="always")
+def _impact_update(state, energy, normal_force, normal_speed, timestep):
+    """Advance the impact-energy state machine of one touching contact.
+
+    Returns (state, energy, completed_energy): completed_energy > 0 only at the step the impact
+    completes (seed document: sum F_n v_n dt until v_n changes sign).
+    """
+    approach_speed = -normal_speed
+    completed = 0.0
+    if state == IMPACT_NONE:
+        if approach_speed > 0.0:
+            state = IMPACT_LOADING
+            energy = abs(normal_force) * approach_speed * timestep
+        else:
+            state = IMPACT_DONE
+    elif state == IMPACT_LOADING:
+        if approach_speed > 0.0:
+            energy += abs(normal_force) * approach_speed * timestep
+        else:
+            state = IMPACT_DONE
+            completed = energy
+    return state, energy, completed
+
+
+@njit(parallel=True, cache=True)
+def pair_forces(pair_i, pair_j, positions, velocities, angular_velocities, radii, masses,
+                material, pair_table, box_length, periodic, shear, impact_energy, impact_state,
+                unloading_scale, timestep, limit_force, tangential_damping, track_impacts,
+                update_history, pair_force, pair_axis, pair_overlap, completed_energy):
+    """Evaluate every candidate pair of the neighbour list; writes only pair-indexed arrays.
+
+    With ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
+    springs are used as stored and no history is changed.
+    """
+    spring_timestep = timestep if update_history else 0.0
+    for k in prange(pair_i.shape[0]):
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = positions[i, 0] - positions[j, 0]
+        dy = positions[i, 1] - positions[j, 1]
+        dz = positions[i, 2] - positions[j, 2]
+        # minimum image along periodic axes
+        if periodic[0]:
+            dx -= box_length[0] * np.rint(dx / box_length[0])
+        if periodic[1]:
+            dy -= box_length[1] * np.rint(dy / box_length[1])
+        if periodic[2]:
+            dz -= box_length[2] * np.rint(dz / box_length[2])
+        distance_squared = dx * dx + dy * dy + dz * dz
+        radius_sum = radii[i] + radii[j]
+        completed_energy[k] = 0.0
+        if distance_squared >= radius_sum * radius_sum:
+            if update_history:
+                shear[k, 0] = 0.0
+                shear[k, 1] = 0.0
+                shear[k, 2] = 0.0
+                impact_state[k] = IMPACT_NONE
+                impact_energy[k] = 0.0
+                unloading_scale[k] = 1.0
+            pair_force[k, 0] = 0.0
+            pair_force[k, 1] = 0.0
+            pair_force[k, 2] = 0.0
+            pair_axis[k, 0] = 0.0
+            pair_axis[k, 1] = 0.0
+            pair_axis[k, 2] = 0.0
+            pair_overlap[k] = 0.0
+            continue
+        distance = math.sqrt(distance_squared)
+        overlap = radius_sum - distance
+        normal_x = dx / distance
+        normal_y = dy / distance
+        normal_z = dz / distance
+        lever_i = radii[i] - 0.5 * overlap
+        lever_j = radii[j] - 0.5 * overlap
+        type_i = material[i]
+        type_j = material[j]
+        scale = unloading_scale[k]
+        result = hertz_history_law(
+            normal_x, normal_y, normal_z, overlap,
+            velocities[i, 0] - velocities[j, 0], velocities[i, 1] - velocities[j, 1],
+            velocities[i, 2] - velocities[j, 2],
+            lever_i * angular_velocities[i, 0] + lever_j * angular_velocities[j, 0],
+            lever_i * angular_velocities[i, 1] + lever_j * angular_velocities[j, 1],
+            lever_i * angular_velocities[i, 2] + lever_j * angular_velocities[j, 2],
+            radii[i] * radii[j] / radius_sum, masses[i] * masses[j] / (masses[i] + masses[j]),
+            pair_table[type_i, type_j, 0], pair_table[type_i, type_j, 1],
+            pair_table[type_i, type_j, 2], pair_table[type_i, type_j, 3],
+            shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
+            tangential_damping, scale * scale, scale)
+        pair_force[k, 0] = result[0]
+        pair_force[k, 1] = result[1]
+        pair_force[k, 2] = result[2]
+        pair_axis[k, 0] = result[3]
+        pair_axis[k, 1] = result[4]
+        pair_axis[k, 2] = result[5]
+        pair_overlap[k] = overlap
+        if not update_history:
+            continue
+        shear[k, 0] = result[6]
+        shear[k, 1] = result[7]
+        shear[k, 2] = result[8]
+        if track_impacts:
+            state, energy, completed = _impact_update(impact_state[k], impact_energy[k],
+                                                      result[9], result[10], timestep)
+            impact_state[k] = state
+            impact_energy[k] = energy
+            completed_energy[k] = completed
+
+
+@njit(parallel=True, cache=True)
+def gather_pair_forces(count, masses, radii, gravity, offsets, pair_index, pair_sign, pair_force,
+                       pair_axis, pair_overlap, forces, torques):
+    """forces = m g + sum of pair forces, torques = sum of -(R - delta/2) n x F_t, per particle,
+    summed in the fixed order of the particle's pair list (thread-count independent)."""
+    for a in prange(count):
+        force_x = masses[a] * gravity[0]
+        force_y = masses[a] * gravity[1]
+        force_z = masses[a] * gravity[2]
+        torque_x = 0.0
+        torque_y = 0.0
+        torque_z = 0.0
+        for slot in range(offsets[a], offsets[a + 1]):
+            k = pair_index[slot]
+            overlap = pair_overlap[k]
+            if overlap > 0.0:
+                sign = pair_sign[slot]
+                force_x += sign * pair_force[k, 0]
+                force_y += sign * pair_force[k, 1]
+                force_z += sign * pair_force[k, 2]
+                lever = radii[a] - 0.5 * overlap
+                torque_x -= lever * pair_axis[k, 0]
+                torque_y -= lever * pair_axis[k, 1]
+                torque_z -= lever * pair_axis[k, 2]
+        forces[a, 0] = force_x
+        forces[a, 1] = force_y
+        forces[a, 2] = force_z
+        torques[a, 0] = torque_x
+        torques[a, 1] = torque_y
+        torques[a, 2] = torque_z
+
+
+@njit(parallel=True, cache=True)
+def plane_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
+                      wall_points, wall_normals, wall_velocities, wall_material, pair_table,
+                      shear, impact_energy, impact_state, unloading_scale, timestep, limit_force,
+                      tangential_damping, track_impacts, update_history, wall_overlap,
+                      completed_energy, forces, torques):
+    """Add the force of every plane wall (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i).
+
+    A plane is one-sided: its unit normal points to the side where particles live; a particle
+    touches it when its signed distance is below its radius. History arrays are (N, W, ...).
+    """
+    wall_count = wall_points.shape[0]
+    spring_timestep = timestep if update_history else 0.0
+    for a in prange(count):
+        for w in range(wall_count):
+            signed_distance = ((positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                               + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
+                               + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+            overlap = radii[a] - signed_distance
+            completed_energy[a, w] = 0.0
+            if overlap <= 0.0:
+                if update_history:
+                    shear[a, w, 0] = 0.0
+                    shear[a, w, 1] = 0.0
+                    shear[a, w, 2] = 0.0
+                    impact_state[a, w] = IMPACT_NONE
+                    impact_energy[a, w] = 0.0
+                    unloading_scale[a, w] = 1.0
+                wall_overlap[a, w] = 0.0
+                continue
+            lever = radii[a] - 0.5 * overlap
+            type_a = material[a]
+            type_w = wall_material[w]
+            scale = unloading_scale[a, w]
+            result = hertz_history_law(
+                wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], overlap,
+                velocities[a, 0] - wall_velocities[w, 0], velocities[a, 1] - wall_velocities[w, 1],
+                velocities[a, 2] - wall_velocities[w, 2],
+                lever * angular_velocities[a, 0], lever * angular_velocities[a, 1],
+                lever * angular_velocities[a, 2],
+                radii[a], masses[a],
+                pair_table[type_a, type_w, 0], pair_table[type_a, type_w, 1],
+                pair_table[type_a, type_w, 2], pair_table[type_a, type_w, 3],
+                shear[a, w, 0], shear[a, w, 1], shear[a, w, 2], spring_timestep, limit_force,
+                tangential_damping, scale * scale, scale)
+            forces[a, 0] += result[0]
+            forces[a, 1] += result[1]
+            forces[a, 2] += result[2]
+            torques[a, 0] -= lever * result[3]
+            torques[a, 1] -= lever * result[4]
+            torques[a, 2] -= lever * result[5]
+            wall_overlap[a, w] = overlap
+            if not update_history:
+                continue
+            shear[a, w, 0] = result[6]
+            shear[a, w, 1] = result[7]
+            shear[a, w, 2] = result[8]
+            if track_impacts:
+                state, energy, completed = _impact_update(impact_state[a, w],
+                                                          impact_energy[a, w], result[9],
+                                                          result[10], timestep)
+                impact_state[a, w] = state
+                impact_energy[a, w] = energy
+                completed_energy[a, w] = completed

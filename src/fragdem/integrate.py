@@ -1,0 +1,37 @@
+"""Velocity Verlet for translation and rotation of spheres (LIGGGHTS fix nve/sphere).
+
+Half kick and drift before the force evaluation, half kick after it; the moment of inertia of a
+solid sphere is I = 2/5 m R^2 with its current radius.
+"""
+from __future__ import annotations
+
+from numba import njit, prange
+
+INERTIA_FACTOR_SPHERE = 0.4  # I = 2/5 m R^2
+
+
+@njit(parallel=True, cache=True)
+def initial_integrate(count, positions, velocities, angular_velocities, forces, torques, masses,
+                      radii, timestep):
+    """v += dt/2 F/m; x += dt v; omega += dt/2 T/I."""
+    half = 0.5 * timestep
+    for a in prange(count):
+        kick = half / masses[a]
+        spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
+        for axis in range(3):
+            velocities[a, axis] += kick * forces[a, axis]
+            positions[a, axis] += timestep * velocities[a, axis]
+            angular_velocities[a, axis] += spin * torques[a, axis]
+
+
+@njit(parallel=True, cache=True)
+def final_integrate(count, velocities, angular_velocities, forces, torques, masses, radii,
+                    timestep):
+    """v += dt/2 F/m; omega += dt/2 T/I."""
+    half = 0.5 * timestep
+    for a in prange(count):
+        kick = half / masses[a]
+        spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
+        for axis in range(3):
+            velocities[a, axis] += kick * forces[a, axis]
+            angular_velocities[a, axis] += spin * torques[a, axis]

@@ -1,0 +1,167 @@
+"""Materials and material-pair interaction properties.
+
+Per material: density, Young's modulus, Poisson's ratio (LIGGGHTS ``youngsModulus``,
+``poissonsRatio`` per atom type) and, optionally, the Bruchmueller breakage properties of the seed
+document (``breakageE0timesD``, ``breakageProbabilityParam``, ``breakageSizeParam``,
+``energyDissipationCoeff``). Per pair of materials: coefficient of restitution and coefficient of
+friction (LIGGGHTS ``coefficientRestitution`` / ``coefficientFriction`` per type pair). Walls have a
+material too. Every value is validated when it is set.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import validation
+from .errors import ValidationError
+
+# Column order of the per-pair parameter table passed to the numba kernels.
+PAIR_YOUNGS_EFFECTIVE = 0
+PAIR_SHEAR_EFFECTIVE = 1
+PAIR_BETA = 2
+PAIR_FRICTION = 3
+PAIR_COLUMNS = 4
+
+
+@dataclass(frozen=True)
+class Material:
+    """Mechanical (and optional breakage) properties of one material, SI units."""
+
+    name: str
+    density: float
+    youngs_modulus: float
+    poissons_ratio: float
+    breakage_e0_times_d: float | None = None
+    breakage_probability_param: float | None = None
+    breakage_size_param: float | None = None
+    energy_dissipation_coeff: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValidationError(f"material name = {self.name!r} must be a non-empty string")
+        where = f"material {self.name!r}: "
+        object.__setattr__(self, "density", validation.positive(where + "density", self.density))
+        object.__setattr__(self, "youngs_modulus",
+                           validation.positive(where + "youngs_modulus", self.youngs_modulus))
+        # Poisson's ratio of an isotropic elastic solid: -1 < nu < 0.5.
+        object.__setattr__(self, "poissons_ratio",
+                           validation.in_range(where + "poissons_ratio", self.poissons_ratio,
+                                               -1.0, 0.5, low_open=True, high_open=True))
+        if self.breakage_e0_times_d is not None:
+            object.__setattr__(self, "breakage_e0_times_d", validation.non_negative(
+                where + "breakage_e0_times_d", self.breakage_e0_times_d))
+        if self.breakage_probability_param is not None:
+            object.__setattr__(self, "breakage_probability_param", validation.non_negative(
+                where + "breakage_probability_param", self.breakage_probability_param))
+        if self.breakage_size_param is not None:
+            object.__setattr__(self, "breakage_size_param", validation.in_range(
+                where + "breakage_size_param", self.breakage_size_param, 0.0, 100.0))
+        if self.energy_dissipation_coeff is not None:
+            object.__setattr__(self, "energy_dissipation_coeff", validation.in_range(
+                where + "energy_dissipation_coeff", self.energy_dissipation_coeff, 0.0, 1.0,
+                low_open=True))
+        breakage = (self.breakage_e0_times_d, self.breakage_probability_param,
+                    self.breakage_size_param)
+        given = [value is not None for value in breakage]
+        if any(given) and not all(given):
+            raise ValidationError(
+                where + "breakage properties must be given together: breakage_e0_times_d, "
+                "breakage_probability_param and breakage_size_param (got "
+                f"{dict(zip(('breakage_e0_times_d', 'breakage_probability_param', 'breakage_size_param'), breakage))})")
+
+    @property
+    def breakable(self) -> bool:
+        """A material without breakage properties never breaks."""
+        return self.breakage_e0_times_d is not None and (self.breakage_probability_param or 0.0) > 0.0
+
+
+@dataclass(frozen=True)
+class Interaction:
+    """Coefficient of restitution and friction of a pair of materials."""
+
+    restitution: float
+    friction: float
+
+
+@dataclass
+class MaterialTable:
+    """All materials of a simulation and the interaction of every pair (symmetric)."""
+
+    materials: list[Material] = field(default_factory=list)
+    interactions: dict[frozenset, Interaction] = field(default_factory=dict)
+
+    def add(self, material: Material) -> int:
+        if any(existing.name == material.name for existing in self.materials):
+            raise ValidationError(f"material name = {material.name!r} is already defined")
+        self.materials.append(material)
+        return len(self.materials) - 1
+
+    @property
+    def names(self) -> list[str]:
+        return [material.name for material in self.materials]
+
+    def index(self, name: str) -> int:
+        for position, material in enumerate(self.materials):
+            if material.name == name:
+                return position
+        raise ValidationError(f"material = {name!r} is not defined; defined materials are "
+                              f"{self.names}" + validation.suggestion(str(name), self.names))
+
+    def __getitem__(self, name: str) -> Material:
+        return self.materials[self.index(name)]
+
+    def set_interaction(self, name_a: str, name_b: str, restitution: float, friction: float):
+        self.index(name_a)
+        self.index(name_b)
+        where = f"interaction ({name_a!r}, {name_b!r}): "
+        # e = 0 would make ln(e) infinite in the damping coefficient; e > 1 creates energy.
+        restitution = validation.in_range(where + "restitution", restitution, 0.0, 1.0,
+                                          low_open=True)
+        friction = validation.non_negative(where + "friction", friction)
+        self.interactions[frozenset((name_a, name_b))] = Interaction(restitution, friction)
+
+    def interaction(self, name_a: str, name_b: str) -> Interaction:
+        key = frozenset((name_a, name_b))
+        if key not in self.interactions:
+            raise ValidationError(
+                f"interaction ({name_a!r}, {name_b!r}) is missing: call set_interaction("
+                f"{name_a!r}, {name_b!r}, restitution=..., friction=...) — every pair of "
+                "materials that can touch needs restitution and friction")
+        return self.interactions[key]
+
+    def check_complete(self, used_names=None):
+        """Every pair of (used) materials must have an interaction."""
+        names = self.names if used_names is None else list(used_names)
+        for position, name_a in enumerate(names):
+            for name_b in names[position:]:
+                self.interaction(name_a, name_b)
+
+    def pair_table(self) -> np.ndarray:
+        """(M, M, PAIR_COLUMNS) array of effective pair parameters for the kernels.
+
+        Effective Young's and shear modulus after LIGGGHTS `model hertz` (Di Renzo & Di Maio 2004):
+        1/Y* = (1-nu_i^2)/Y_i + (1-nu_j^2)/Y_j, 1/G* = 2(2-nu_i)(1+nu_i)/Y_i + 2(2-nu_j)(1+nu_j)/Y_j.
+        beta = ln(e)/sqrt(ln(e)^2 + pi^2) (LIGGGHTS normal_model_hertz). Missing pairs are NaN
+        and are refused when a simulation starts (check_complete).
+        """
+        count = len(self.materials)
+        table = np.full((count, count, PAIR_COLUMNS), np.nan)
+        for i, material_i in enumerate(self.materials):
+            for j, material_j in enumerate(self.materials):
+                table[i, j, PAIR_YOUNGS_EFFECTIVE] = 1.0 / (
+                    (1.0 - material_i.poissons_ratio ** 2) / material_i.youngs_modulus
+                    + (1.0 - material_j.poissons_ratio ** 2) / material_j.youngs_modulus)
+                table[i, j, PAIR_SHEAR_EFFECTIVE] = 1.0 / (
+                    2.0 * (2.0 - material_i.poissons_ratio) * (1.0 + material_i.poissons_ratio)
+                    / material_i.youngs_modulus
+                    + 2.0 * (2.0 - material_j.poissons_ratio) * (1.0 + material_j.poissons_ratio)
+                    / material_j.youngs_modulus)
+                key = frozenset((material_i.name, material_j.name))
+                if key in self.interactions:
+                    interaction = self.interactions[key]
+                    log_e = math.log(interaction.restitution)
+                    table[i, j, PAIR_BETA] = log_e / math.sqrt(log_e ** 2 + math.pi ** 2)
+                    table[i, j, PAIR_FRICTION] = interaction.friction
+        return table

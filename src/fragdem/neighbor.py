@@ -1,0 +1,264 @@
+"""Verlet neighbour list built on a cell list, with id-keyed transfer of contact history.
+
+A pair (a, b) is a candidate when |x_a - x_b| < R_a + R_b + skin at build time. The list is
+rebuilt when max displacement + max radius growth since the build exceeds skin/2 (then no
+contact can have been missed: the gap of a pair shrinks by at most twice that). Each pair is
+stored once, oriented so that ``pair_i`` holds the particle with the lower id; its history key
+is (id_i << 32) | id_j, so history survives rebuilds, re-ordering and removal of particles.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .errors import ValidationError
+
+MAX_ID = (1 << 31) - 1
+
+
+@njit(cache=True)
+def _unique_axis_cells(coordinate, cells, periodic, out):
+    """Distinct neighbouring cell coordinates along one axis (handles 1 or 2 periodic cells)."""
+    count = 0
+    for offset in (-1, 0, 1):
+        value = coordinate + offset
+        if periodic:
+            value = value % cells
+        elif value < 0 or value >= cells:
+            continue
+        duplicate = False
+        for previous in range(count):
+            if out[previous] == value:
+                duplicate = True
+        if not duplicate:
+            out[count] = value
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def _bin_particles(positions, lower, cell_size, cells, periodic):
+    count = positions.shape[0]
+    cell_of = np.empty(count, np.int64)
+    for a in range(count):
+        flat = 0
+        for axis in range(3):
+            coordinate = int(np.floor((positions[a, axis] - lower[axis]) / cell_size[axis]))
+            if periodic[axis]:
+                coordinate = coordinate % cells[axis]
+            else:
+                coordinate = min(max(coordinate, 0), cells[axis] - 1)
+            flat = flat * cells[axis] + coordinate
+        cell_of[a] = flat
+    total = cells[0] * cells[1] * cells[2]
+    cell_start = np.zeros(total + 1, np.int64)
+    for a in range(count):
+        cell_start[cell_of[a] + 1] += 1
+    for c in range(total):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:-1].copy()
+    sorted_particles = np.empty(count, np.int64)
+    for a in range(count):  # stable counting sort: ascending index inside each cell
+        sorted_particles[fill[cell_of[a]]] = a
+        fill[cell_of[a]] += 1
+    return cell_of, cell_start, sorted_particles
+
+
+@njit(parallel=True, cache=True)
+def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, box_length,
+                cell_of, cell_start, sorted_particles, counts, pair_i, pair_j, fill):
+    """Two passes (fill=False counts, fill=True writes) over every particle's 27-cell stencil."""
+    count = positions.shape[0]
+    for a in prange(count):
+        neighbours_x = np.empty(3, np.int64)
+        neighbours_y = np.empty(3, np.int64)
+        neighbours_z = np.empty(3, np.int64)
+        flat = cell_of[a]
+        cz = flat % cells[2]
+        cy = (flat // cells[2]) % cells[1]
+        cx = flat // (cells[1] * cells[2])
+        nx = _unique_axis_cells(cx, cells[0], periodic[0], neighbours_x)
+        ny = _unique_axis_cells(cy, cells[1], periodic[1], neighbours_y)
+        nz = _unique_axis_cells(cz, cells[2], periodic[2], neighbours_z)
+        written = 0
+        start = 0
+        if fill:
+            start = counts[a]
+        for ix in range(nx):
+            for iy in range(ny):
+                for iz in range(nz):
+                    cell = (neighbours_x[ix] * cells[1] + neighbours_y[iy]) * cells[2] \
+                        + neighbours_z[iz]
+                    for slot in range(cell_start[cell], cell_start[cell + 1]):
+                        b = sorted_particles[slot]
+                        if ids[b] <= ids[a]:
+                            continue  # each pair once, owned by the lower id
+                        dx = positions[a, 0] - positions[b, 0]
+                        dy = positions[a, 1] - positions[b, 1]
+                        dz = positions[a, 2] - positions[b, 2]
+                        if periodic[0]:
+                            dx -= box_length[0] * np.rint(dx / box_length[0])
+                        if periodic[1]:
+                            dy -= box_length[1] * np.rint(dy / box_length[1])
+                        if periodic[2]:
+                            dz -= box_length[2] * np.rint(dz / box_length[2])
+                        reach = radii[a] + radii[b] + skin
+                        if dx * dx + dy * dy + dz * dz < reach * reach:
+                            if fill:
+                                pair_i[start + written] = a
+                                pair_j[start + written] = b
+                            written += 1
+        if not fill:
+            counts[a] = written
+
+
+@njit(cache=True)
+def _particle_pair_lists(count, pair_i, pair_j):
+    """CSR of the pairs of each particle, in ascending pair order, with the force sign."""
+    pairs = pair_i.shape[0]
+    offsets = np.zeros(count + 1, np.int64)
+    for k in range(pairs):
+        offsets[pair_i[k] + 1] += 1
+        offsets[pair_j[k] + 1] += 1
+    for a in range(count):
+        offsets[a + 1] += offsets[a]
+    fill = offsets[:-1].copy()
+    index = np.empty(2 * pairs, np.int64)
+    sign = np.empty(2 * pairs, np.float64)
+    for k in range(pairs):
+        index[fill[pair_i[k]]] = k
+        sign[fill[pair_i[k]]] = 1.0
+        fill[pair_i[k]] += 1
+        index[fill[pair_j[k]]] = k
+        sign[fill[pair_j[k]]] = -1.0
+        fill[pair_j[k]] += 1
+    return offsets, index, sign
+
+
+@njit(cache=True)
+def pair_keys(pair_i, pair_j, ids):
+    keys = np.empty(pair_i.shape[0], np.int64)
+    for k in range(pair_i.shape[0]):
+        keys[k] = (ids[pair_i[k]] << 32) | ids[pair_j[k]]
+    return keys
+
+
+@njit(cache=True)
+def transfer_rows(old_keys, new_keys):
+    """For each new key the row of the same key among the old ones, or -1."""
+    order = np.argsort(old_keys, kind="mergesort")
+    sorted_keys = old_keys[order]
+    source = np.full(new_keys.shape[0], -1, np.int64)
+    for k in range(new_keys.shape[0]):
+        position = np.searchsorted(sorted_keys, new_keys[k])
+        if position < sorted_keys.shape[0] and sorted_keys[position] == new_keys[k]:
+            source[k] = order[position]
+    return source
+
+
+@njit(parallel=True, cache=True)
+def max_displacement_and_growth(positions, reference_positions, radii, reference_radii,
+                                box_length, periodic):
+    count = positions.shape[0]
+    displacement = np.zeros(count)
+    for a in prange(count):
+        dx = positions[a, 0] - reference_positions[a, 0]
+        dy = positions[a, 1] - reference_positions[a, 1]
+        dz = positions[a, 2] - reference_positions[a, 2]
+        growth = radii[a] - reference_radii[a]
+        if growth < 0.0:
+            growth = 0.0
+        displacement[a] = np.sqrt(dx * dx + dy * dy + dz * dz) + growth
+    if count == 0:
+        return 0.0
+    return displacement.max()
+
+
+class NeighborList:
+    """Half Verlet list of candidate pairs plus the per-particle pair lists used for gathering."""
+
+    def __init__(self, skin: float):
+        self.skin = float(skin)
+        empty = np.zeros(0, np.int64)
+        self.pair_i = empty.copy()
+        self.pair_j = empty.copy()
+        self.keys = empty.copy()
+        self.offsets = np.zeros(1, np.int64)
+        self.pair_index = empty.copy()
+        self.pair_sign = np.zeros(0)
+        self.reference_positions = np.zeros((0, 3))
+        self.reference_radii = np.zeros(0)
+        self.builds = 0
+        self.valid = False
+
+    @property
+    def pair_count(self) -> int:
+        return self.pair_i.shape[0]
+
+    def needs_rebuild(self, positions, radii, box_length, periodic) -> bool:
+        if not self.valid or positions.shape[0] != self.reference_positions.shape[0]:
+            return True
+        moved = max_displacement_and_growth(positions, self.reference_positions, radii,
+                                            self.reference_radii, box_length, periodic)
+        return moved > 0.5 * self.skin
+
+    def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
+        """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1 new)."""
+        count = positions.shape[0]
+        periodic = np.asarray(periodic, dtype=np.bool_)
+        box_length = np.asarray(domain_upper, float) - np.asarray(domain_lower, float)
+        if count and ids.max() > MAX_ID:
+            raise ValidationError(f"particle id = {int(ids.max())} is out of range: ids must be "
+                                  f"<= {MAX_ID}")
+        reach = (2.0 * radii.max() + self.skin) if count else self.skin
+        lower = np.empty(3)
+        cells = np.ones(3, np.int64)
+        cell_size = np.empty(3)
+        for axis in range(3):
+            if periodic[axis]:
+                lower[axis] = domain_lower[axis]
+                cells[axis] = max(1, int(box_length[axis] // reach))
+                cell_size[axis] = box_length[axis] / cells[axis]
+            else:
+                low = positions[:, axis].min() if count else 0.0
+                high = positions[:, axis].max() if count else 0.0
+                lower[axis] = low
+                cells[axis] = max(1, int((high - low) // reach) + 1)
+                cell_size[axis] = reach
+        # Never more cells than a few per particle (sparse systems with distant particles).
+        while cells.prod() > 4 * count + 1000:
+            for axis in range(3):
+                if cells[axis] > 1:
+                    cells[axis] = max(1, cells[axis] // 2)
+                    if periodic[axis]:
+                        cell_size[axis] = box_length[axis] / cells[axis]
+                    else:
+                        cell_size[axis] *= 2.0
+        cell_of, cell_start, sorted_particles = _bin_particles(positions, lower, cell_size,
+                                                               cells, periodic)
+        counts = np.zeros(count + 1, np.int64)
+        dummy = np.zeros(0, np.int64)
+        _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
+                    box_length, cell_of, cell_start, sorted_particles, counts, dummy, dummy,
+                    False)
+        starts = np.zeros(count + 1, np.int64)
+        np.cumsum(counts[:count], out=starts[1:])
+        total = int(starts[-1])
+        pair_i = np.empty(total, np.int64)
+        pair_j = np.empty(total, np.int64)
+        _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
+                    box_length, cell_of, cell_start, sorted_particles, starts, pair_i, pair_j,
+                    True)
+        new_keys = pair_keys(pair_i, pair_j, ids)
+        source = transfer_rows(self.keys, new_keys)
+        self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
+        self.offsets, self.pair_index, self.pair_sign = _particle_pair_lists(count, pair_i,
+                                                                             pair_j)
+        self.reference_positions = positions.copy()
+        self.reference_radii = radii.copy()
+        self.builds += 1
+        self.valid = True
+        return source
+
+    def invalidate(self):
+        self.valid = False

@@ -1,0 +1,543 @@
+"""The :class:`Simulation` owns the state and runs the stages of each time step in a fixed order.
+
+Order within one step (documented in docs/architecture.md):
+
+1. ``initial_integrate``: half kick of v and omega with F(t), drift of x (velocity Verlet).
+2. Neighbour list: rebuilt when max displacement + radius growth exceeds skin/2 (periodic
+   images wrapped, particles that left the domain handled); pair history remapped by id pairs.
+3. Forces: particle pairs (one thread per pair), gathered per particle with gravity, then plane
+   walls (one thread per particle).
+4. ``final_integrate``: second half kick with F(t + dt).
+5. ``step`` and ``time`` advance.
+6. Stages (in order of registration): the fragmentation stage (criterion from the impacts that
+   completed in step 3, replacement of marked particles, growth of fragments), then operations
+   such as writers, each with its own trigger "every N steps".
+"""
+from __future__ import annotations
+
+import math
+import time as wallclock
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import validation
+from ._threads import configure_threads
+from .contact import kernels
+from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
+from .contact.model import ContactModel
+from .errors import SimulationError, ValidationError
+from .integrate import final_integrate, initial_integrate
+from .materials import Material, MaterialTable
+from .neighbor import NeighborList
+from .state import PairHistory, ParticleArrays
+from .walls import PlaneWall, WallSet, box_walls
+
+
+class TimestepWarning(UserWarning):
+    """The time step is large compared with the Rayleigh time."""
+
+
+@dataclass
+class TimestepReport:
+    timestep: float
+    rayleigh_time: float
+    hertz_contact_time: float
+    impact_speed: float
+    max_overlap_at_speed: float
+
+    @property
+    def fraction_of_rayleigh(self) -> float:
+        return self.timestep / self.rayleigh_time if self.rayleigh_time > 0 else math.inf
+
+    @property
+    def steps_per_contact(self) -> float:
+        return self.hertz_contact_time / self.timestep
+
+    def __str__(self):
+        return (f"time step {self.timestep:.4g} s = {100 * self.fraction_of_rayleigh:.1f} % of the "
+                f"Rayleigh time {self.rayleigh_time:.4g} s; Hertz contact time at "
+                f"{self.impact_speed:.3g} m/s: {self.hertz_contact_time:.4g} s "
+                f"({self.steps_per_contact:.0f} steps), max overlap "
+                f"{self.max_overlap_at_speed:.3g} m")
+
+
+class Operation:
+    """Something that runs after a step whenever ``step % every == 0`` (writers, checks)."""
+
+    every: int = 1
+
+    def attach(self, simulation: "Simulation"):
+        """Called once when the operation is added."""
+
+    def __call__(self, simulation: "Simulation"):
+        raise NotImplementedError
+
+    def close(self, simulation: "Simulation"):
+        """Called at the end of every run()."""
+
+
+class Simulation:
+    """A DEM simulation of spheres.
+
+    >>> sim = Simulation(timestep=1e-6, gravity=(0, 0, -9.81))
+    """
+
+    def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
+                 threads: int | None = None, on_leave: str = "remove"):
+        self.timestep = validation.positive("timestep", timestep)
+        self.gravity = validation.vector3("gravity", gravity)
+        self.skin = None if skin is None else validation.positive("skin", skin)
+        self.threads = configure_threads(threads)
+        self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
+        self.materials = MaterialTable()
+        self.walls = WallSet()
+        self.particles = ParticleArrays()
+        self.pair_history = PairHistory()
+        self.neighbors: NeighborList | None = None
+        self._contact_model = ContactModel()
+        self.step = 0
+        self.time = 0.0
+        self.next_id = 1
+        self.domain_lower = None
+        self.domain_upper = None
+        self.periodic = np.zeros(3, dtype=np.bool_)
+        self.operations: list[Operation] = []
+        self.stages: list = []
+        self.lost_mass = 0.0
+        self.lost_count = 0
+        self.wall_time = 0.0
+        self._forces_current = False
+        self._checked_count = 0
+        self._pair_table = None
+        self._fragmentation_stage = None
+
+    # -- set-up ---------------------------------------------------------------------------------
+    @property
+    def contact_model(self) -> ContactModel:
+        return self._contact_model
+
+    @contact_model.setter
+    def contact_model(self, model: ContactModel):
+        if not isinstance(model, ContactModel):
+            raise ValidationError(f"contact_model = {model!r} must be a fragdem.ContactModel")
+        self._contact_model = model
+        self._fragmentation_stage = None
+        self._forces_current = False
+
+    def add_material(self, name: str, density: float, youngs_modulus: float,
+                     poissons_ratio: float, **breakage) -> Material:
+        """Define a material; breakage properties (breakage_e0_times_d, ...) are optional."""
+        allowed = ("breakage_e0_times_d", "breakage_probability_param", "breakage_size_param",
+                   "energy_dissipation_coeff")
+        for key in breakage:
+            if key not in allowed:
+                raise ValidationError(f"material {name!r}: unknown property {key!r}; allowed: "
+                                      f"{list(allowed)}" + validation.suggestion(key, allowed))
+        material = Material(name, density, youngs_modulus, poissons_ratio, **breakage)
+        self.materials.add(material)
+        self._pair_table = None
+        return material
+
+    def set_interaction(self, name_a: str, name_b: str, restitution: float, friction: float):
+        """Coefficient of restitution and friction between two materials (symmetric)."""
+        self.materials.set_interaction(name_a, name_b, restitution, friction)
+        self._pair_table = None
+
+    def add_wall(self, wall: PlaneWall) -> PlaneWall:
+        self.materials.index(wall.material)
+        self.walls.add(wall)
+        self.particles.set_dimension("W", len(self.walls))
+        self._forces_current = False
+        self._checked_count = 0
+        return wall
+
+    def add_box(self, lower, upper, material: str, open_top: bool = False):
+        """Five or six plane walls bounding the box from inside."""
+        return [self.add_wall(wall) for wall in box_walls(lower, upper, material, open_top)]
+
+    def set_domain(self, lower, upper, periodic=(False, False, False)):
+        """Simulation box. Periodic axes wrap; particles leaving a non-periodic axis are removed
+        (counted in ``lost_mass``/``lost_count``) or raise, as ``on_leave`` says."""
+        lower = validation.vector3("domain lower", lower)
+        upper = validation.vector3("domain upper", upper)
+        if not np.all(upper > lower):
+            raise ValidationError(f"domain upper = {tuple(upper)} must exceed lower = "
+                                  f"{tuple(lower)} along every axis")
+        flags = np.asarray(periodic, dtype=object)
+        if flags.shape != (3,) or not all(isinstance(flag, (bool, np.bool_)) for flag in flags):
+            raise ValidationError(f"periodic = {periodic!r} must be three booleans")
+        self.domain_lower, self.domain_upper = lower, upper
+        self.periodic = np.array([bool(flag) for flag in flags], dtype=np.bool_)
+        self._forces_current = False
+        if self.neighbors is not None:
+            self.neighbors.invalidate()
+
+    def add_particles(self, positions, radii, material: str, velocities=None,
+                      angular_velocities=None) -> np.ndarray:
+        """Add spheres of one material; returns their ids. Masses follow from the density."""
+        positions = np.array(positions, dtype=np.float64, ndmin=2)
+        if positions.ndim != 2 or positions.shape[1] != 3:
+            raise ValidationError(f"positions has shape {positions.shape}: must be (n, 3)")
+        count = positions.shape[0]
+        if not np.all(np.isfinite(positions)):
+            raise ValidationError("positions must be finite numbers")
+        radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (count,)).copy() \
+            if np.ndim(radii) == 0 else np.asarray(radii, dtype=np.float64)
+        if radii.shape != (count,):
+            raise ValidationError(f"radii has shape {radii.shape}: must be a number or ({count},)")
+        bad = ~(np.isfinite(radii) & (radii > 0.0))
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            raise ValidationError(f"radius = {radii[first]!r} (particle {first}) is out of "
+                                  "range: must be > 0")
+        material_index = self.materials.index(material)
+        density = self.materials.materials[material_index].density
+        columns = {
+            "positions": positions,
+            "radii": radii,
+            "masses": density * 4.0 / 3.0 * math.pi * radii ** 3,
+            "material": np.full(count, material_index, np.int32),
+            "target_radii": radii,
+            "d_sauter": 2.0 * radii,
+        }
+        for name, values in (("velocities", velocities),
+                             ("angular_velocities", angular_velocities)):
+            if values is not None:
+                values = np.array(values, dtype=np.float64, ndmin=2)
+                if values.shape == (1, 3) and count != 1:
+                    values = np.repeat(values, count, axis=0)
+                if values.shape != (count, 3) or not np.all(np.isfinite(values)):
+                    raise ValidationError(f"{name} has shape {values.shape}: must be ({count}, 3)"
+                                          " finite numbers")
+                columns[name] = values
+        ids = np.arange(self.next_id, self.next_id + count, dtype=np.int64)
+        columns["ids"] = ids
+        self.next_id += count
+        self.particles.append(**columns)
+        self._on_particles_created(slice(self.particles.count - count, self.particles.count))
+        self._forces_current = False
+        if self.neighbors is not None:
+            self.neighbors.invalidate()
+        return ids
+
+    def _on_particles_created(self, rows: slice):
+        stage = self._stage()
+        if stage is not None:
+            stage.initialise_particles(self, rows)
+
+    def add_operation(self, operation: Operation) -> Operation:
+        every = validation.integer_at_least("every", getattr(operation, "every", 1), 1)
+        operation.every = every
+        self.operations.append(operation)
+        operation.attach(self)
+        return operation
+
+    # -- derived quantities ----------------------------------------------------------------------
+    def kinetic_energy(self) -> tuple[float, float]:
+        """(translational, rotational) kinetic energy [J]."""
+        particles = self.particles
+        translational = 0.5 * float(np.sum(particles.masses
+                                           * np.einsum("ij,ij->i", particles.velocities,
+                                                       particles.velocities)))
+        inertia = 0.4 * particles.masses * particles.radii ** 2
+        rotational = 0.5 * float(np.sum(inertia * np.einsum("ij,ij->i",
+                                                            particles.angular_velocities,
+                                                            particles.angular_velocities)))
+        return translational, rotational
+
+    def potential_energy(self) -> float:
+        """Gravitational potential energy -m g.x plus the elastic Hertz energy of the contacts
+        (2/5 k_n delta^2 = 8/15 Y* sqrt(R*) delta^(5/2))."""
+        particles = self.particles
+        gravitational = -float(np.sum(particles.masses * (particles.positions @ self.gravity)))
+        table = self.pair_table()
+        elastic = 0.0
+        history = self.pair_history
+        if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count:
+            touching = history.overlap > 0.0
+            i = self.neighbors.pair_i[touching]
+            j = self.neighbors.pair_j[touching]
+            overlap = history.overlap[touching]
+            youngs = table[particles.material[i], particles.material[j], 0]
+            radius = particles.radii[i] * particles.radii[j] / (particles.radii[i]
+                                                               + particles.radii[j])
+            elastic += float(np.sum(8.0 / 15.0 * youngs * np.sqrt(radius) * overlap ** 2.5))
+        if len(self.walls):
+            _, _, _, wall_material = self.walls.arrays(self.materials.index, self.time)
+            overlap = particles.wall_overlap
+            for w in range(len(self.walls)):
+                touching = overlap[:, w] > 0.0
+                youngs = table[particles.material[touching], wall_material[w], 0]
+                elastic += float(np.sum(8.0 / 15.0 * youngs * np.sqrt(particles.radii[touching])
+                                        * overlap[touching, w] ** 2.5))
+        return gravitational + elastic
+
+    def contact_count(self) -> int:
+        pairs = int(np.count_nonzero(self.pair_history.overlap > 0.0))
+        return pairs + int(np.count_nonzero(self.particles.wall_overlap > 0.0))
+
+    def max_overlap_ratio(self) -> float:
+        """Largest overlap / radius of the smaller sphere over all contacts."""
+        ratio = 0.0
+        history = self.pair_history
+        if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count \
+                and history.overlap.size:
+            radii = self.particles.radii
+            smaller = np.minimum(radii[self.neighbors.pair_i], radii[self.neighbors.pair_j])
+            ratio = float(np.max(history.overlap / smaller))
+        if self.particles.count and len(self.walls):
+            ratio = max(ratio, float(np.max(self.particles.wall_overlap
+                                            / self.particles.radii[:, None])))
+        return ratio
+
+    def thermo(self) -> dict:
+        translational, rotational = self.kinetic_energy()
+        return {"step": self.step, "time": self.time, "particles": self.particles.count,
+                "contacts": self.contact_count(),
+                "kinetic_energy_translational": translational,
+                "kinetic_energy_rotational": rotational,
+                "max_overlap_ratio": self.max_overlap_ratio(), "wall_time": self.wall_time}
+
+    def pair_table(self) -> np.ndarray:
+        if self._pair_table is None:
+            self._pair_table = self.materials.pair_table()
+        return self._pair_table
+
+    def timestep_report(self, impact_speed: float | None = None) -> TimestepReport:
+        """Rayleigh time of the smallest sphere of each material and the Hertz contact time of
+        two of the smallest spheres at ``impact_speed`` (default: max particle speed, at least
+        1 m/s)."""
+        particles = self.particles
+        if particles.count == 0:
+            raise ValidationError("timestep_report needs particles")
+        rayleigh = math.inf
+        contact = math.inf
+        overlap = 0.0
+        if impact_speed is None:
+            speed = float(np.max(np.linalg.norm(particles.velocities, axis=1)))
+            impact_speed = max(1.0, 2.0 * speed)
+        table = self.pair_table()
+        for index, material in enumerate(self.materials.materials):
+            mine = particles.material == index
+            if not mine.any():
+                continue
+            radius = float(particles.radii[mine].min())
+            rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
+                                                   material.youngs_modulus,
+                                                   material.poissons_ratio))
+            mass = material.density * 4.0 / 3.0 * math.pi * radius ** 3
+            youngs = table[index, index, 0]
+            contact = min(contact, hertz_contact_time(0.5 * mass, 0.5 * radius, youngs,
+                                                      impact_speed))
+            overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
+                                                     impact_speed))
+        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap)
+
+    # -- running ---------------------------------------------------------------------------------
+    def _stage(self):
+        if self._contact_model.fragmentation and self._fragmentation_stage is None:
+            from .fragmentation.stage import FragmentationStage
+            self._fragmentation_stage = FragmentationStage(self._contact_model)
+        return self._fragmentation_stage
+
+    def _box_length(self):
+        if self.domain_lower is None:
+            return np.ones(3)
+        return self.domain_upper - self.domain_lower
+
+    def _prepare(self):
+        """Validate the set-up and compute F(t) before the first half kick (LAMMPS setup())."""
+        if self.particles.count == 0 and not self._forces_current:
+            pass
+        used = sorted({self.materials.names[m] for m in np.unique(self.particles.material)}
+                      | {wall.material for wall in self.walls.walls})
+        self.materials.check_complete(used)
+        if self.skin is None:
+            largest = float(self.particles.radii.max()) if self.particles.count else 1e-3
+            self.skin = 0.1 * 2.0 * largest
+        if self.periodic.any():
+            if self.domain_lower is None:
+                raise ValidationError("periodic axes need set_domain(lower, upper, periodic)")
+            reach = 2.0 * float(self.particles.radii.max(initial=0.0)) + self.skin
+            for axis in np.flatnonzero(self.periodic):
+                if self._box_length()[axis] <= 2.0 * reach:
+                    raise ValidationError(
+                        f"domain length along axis {'xyz'[axis]} = {self._box_length()[axis]:g} m "
+                        f"is out of range: a periodic axis must be longer than 2 x (largest "
+                        f"diameter + skin) = {2 * reach:g} m")
+        if self.neighbors is None:
+            self.neighbors = NeighborList(self.skin)
+        stage = self._stage()
+        if stage is not None:
+            stage.prepare(self)
+        if self.step == 0 and self._checked_count != self.particles.count:
+            self._check_time_step()
+        if not self._forces_current:
+            self._rebuild_neighbors()
+            if self._checked_count != self.particles.count:
+                self._check_initial_state()
+            self._compute_forces(update_history=False)
+            self._forces_current = True
+        self._checked_count = self.particles.count
+
+    def _check_time_step(self):
+        if self.particles.count == 0:
+            return
+        report = self.timestep_report()
+        if report.fraction_of_rayleigh > 0.2:
+            warnings.warn(f"time step {self.timestep:.3g} s exceeds 20 % of the Rayleigh time "
+                          f"{report.rayleigh_time:.3g} s ({100 * report.fraction_of_rayleigh:.0f} "
+                          "%): the run may be unstable; reduce the time step", TimestepWarning,
+                          stacklevel=3)
+
+    def _check_initial_state(self, tolerance: float = 0.01):
+        """Refuse initial overlaps above ``tolerance`` x radius and particles behind walls."""
+        particles = self.particles
+        neighbors = self.neighbors
+        if neighbors.pair_count:
+            delta = particles.positions[neighbors.pair_i] - particles.positions[neighbors.pair_j]
+            if self.periodic.any():
+                length = self._box_length()
+                delta -= self.periodic * length * np.rint(delta / length)
+            distance = np.linalg.norm(delta, axis=1)
+            radius_sum = particles.radii[neighbors.pair_i] + particles.radii[neighbors.pair_j]
+            smaller = np.minimum(particles.radii[neighbors.pair_i],
+                                 particles.radii[neighbors.pair_j])
+            overlap = (radius_sum - distance) / smaller
+            bad = np.flatnonzero(overlap > tolerance)
+            if bad.size:
+                pairs = [(int(particles.ids[neighbors.pair_i[k]]),
+                          int(particles.ids[neighbors.pair_j[k]])) for k in bad[:5]]
+                raise ValidationError(
+                    f"{bad.size} pairs of initial particles overlap by more than "
+                    f"{100 * tolerance:g} % of the smaller radius (ids {pairs}"
+                    f"{' ...' if bad.size > 5 else ''}; largest {overlap.max():.3g} R)")
+        for wall in self.walls.walls:
+            distance = wall.signed_distance(particles.positions)
+            bad = np.flatnonzero(distance < (1.0 - tolerance) * particles.radii)
+            if bad.size:
+                raise ValidationError(
+                    f"{bad.size} particles lie outside or deep inside wall {wall.name or wall.point}"
+                    f" (ids {particles.ids[bad[:5]].tolist()}{' ...' if bad.size > 5 else ''}); "
+                    "every particle centre must be at least 0.99 radius on the normal side")
+
+    def _handle_leavers(self):
+        if self.domain_lower is None or self.particles.count == 0:
+            return
+        positions = self.particles.positions
+        outside = np.zeros(self.particles.count, dtype=bool)
+        for axis in range(3):
+            if not self.periodic[axis]:
+                outside |= (positions[:, axis] < self.domain_lower[axis]) | \
+                           (positions[:, axis] > self.domain_upper[axis])
+        if outside.any():
+            ids = self.particles.ids[outside]
+            if self.on_leave == "error":
+                raise SimulationError(f"step {self.step}: {ids.size} particles left the domain "
+                                      f"(ids {ids[:5].tolist()})")
+            self.lost_mass += float(self.particles.masses[outside].sum())
+            self.lost_count += int(outside.sum())
+            self.particles.remove(outside)
+
+    def _wrap_periodic(self):
+        if not self.periodic.any():
+            return
+        positions = self.particles.positions
+        for axis in np.flatnonzero(self.periodic):
+            low = self.domain_lower[axis]
+            length = self.domain_upper[axis] - low
+            positions[:, axis] = low + np.mod(positions[:, axis] - low, length)
+
+    def _rebuild_neighbors(self):
+        self._wrap_periodic()
+        self._handle_leavers()
+        particles = self.particles
+        lower = self.domain_lower if self.domain_lower is not None else np.zeros(3)
+        upper = self.domain_upper if self.domain_upper is not None else np.ones(3)
+        source = self.neighbors.build(particles.positions, particles.radii, particles.ids,
+                                      lower, upper, self.periodic)
+        self.pair_history.remap(source)
+
+    def particle_set_changed(self):
+        """Call after particles were added or removed inside a run (fragmentation, insertion)."""
+        self.neighbors.invalidate()
+
+    def _compute_forces(self, update_history: bool):
+        particles = self.particles
+        count = particles.count
+        history = self.pair_history
+        neighbors = self.neighbors
+        model = self._contact_model
+        table = self.pair_table()
+        box_length = self._box_length()
+        track = model.fragmentation
+        kernels.pair_forces(neighbors.pair_i, neighbors.pair_j, particles.positions,
+                            particles.velocities, particles.angular_velocities, particles.radii,
+                            particles.masses, particles.material, table, box_length,
+                            self.periodic, history.shear, history.impact_energy,
+                            history.impact_state, history.unloading_scale, self.timestep,
+                            model.limit_force, model.tangential_damping, track, update_history,
+                            history.force, history.axis, history.overlap,
+                            history.completed_energy)
+        kernels.gather_pair_forces(count, particles.masses, particles.radii, self.gravity,
+                                   neighbors.offsets, neighbors.pair_index, neighbors.pair_sign,
+                                   history.force, history.axis, history.overlap, particles.forces,
+                                   particles.torques)
+        if len(self.walls):
+            points, normals, velocities, materials = self.walls.arrays(self.materials.index,
+                                                                       self.time)
+            kernels.plane_wall_forces(count, particles.positions, particles.velocities,
+                                      particles.angular_velocities, particles.radii,
+                                      particles.masses, particles.material, points, normals,
+                                      velocities, materials, table, particles.wall_shear,
+                                      particles.wall_impact_energy, particles.wall_impact_state,
+                                      particles.wall_unloading_scale, self.timestep,
+                                      model.limit_force, model.tangential_damping, track,
+                                      update_history, particles.wall_overlap,
+                                      particles.wall_completed_energy, particles.forces,
+                                      particles.torques)
+
+    def _advance(self):
+        particles = self.particles
+        initial_integrate(particles.count, particles.positions, particles.velocities,
+                          particles.angular_velocities, particles.forces, particles.torques,
+                          particles.masses, particles.radii, self.timestep)
+        if self.neighbors.needs_rebuild(particles.positions, particles.radii, self._box_length(),
+                                        self.periodic):
+            self._rebuild_neighbors()
+        self._compute_forces(update_history=True)
+        particles = self.particles
+        final_integrate(particles.count, particles.velocities, particles.angular_velocities,
+                        particles.forces, particles.torques, particles.masses, particles.radii,
+                        self.timestep)
+        self.step += 1
+        self.time = self.step * self.timestep
+        if self._fragmentation_stage is not None:
+            self._fragmentation_stage.after_step(self)
+        for stage in self.stages:
+            stage(self)
+        for operation in self.operations:
+            if self.step % operation.every == 0:
+                operation(self)
+
+    def run(self, steps: int, progress: bool | None = None):
+        """Advance ``steps`` time steps."""
+        steps = validation.integer_at_least("steps", steps, 0)
+        self._prepare()
+        from .io.progress import Progress
+        bar = Progress(steps, enabled=progress)
+        started = wallclock.perf_counter()
+        wall_at_start = self.wall_time
+        try:
+            for done in range(steps):
+                self._advance()
+                if (done + 1) % 100 == 0 or done + 1 == steps:
+                    self.wall_time = wall_at_start + wallclock.perf_counter() - started
+                    bar.update(done + 1, self.particles.count)
+        finally:
+            self.wall_time = wall_at_start + wallclock.perf_counter() - started
+            bar.close()
+            for operation in self.operations:
+                operation.close(self)

@@ -1,0 +1,176 @@
+"""Simulation state as NumPy struct-of-arrays.
+
+:class:`ParticleArrays` holds one growable buffer per field; the public attributes are views of
+the first ``count`` rows, so kernels and users read and write the same memory. Removal keeps the
+order of the survivors; appended particles go at the end. Per-(particle, wall) contact history
+lives in particle fields (it moves with its particle). :class:`PairHistory` holds the history of
+particle-particle contacts, aligned with the neighbour list and keyed by id pairs.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# name -> (dtype, trailing shape, fill value). "W" in a shape is the number of walls and "K" the
+# number of unresolved fragment size classes, both fixed when a run starts.
+PARTICLE_FIELDS = {
+    "ids": (np.int64, (), -1),
+    "positions": (np.float64, (3,), 0.0),
+    "velocities": (np.float64, (3,), 0.0),
+    "angular_velocities": (np.float64, (3,), 0.0),
+    "forces": (np.float64, (3,), 0.0),
+    "torques": (np.float64, (3,), 0.0),
+    "radii": (np.float64, (), 0.0),
+    "masses": (np.float64, (), 0.0),
+    "material": (np.int32, (), 0),
+    # fragmentation (Bruchmueller): damage energy [J], breakage probability, strength b in (0,1)
+    "damage": (np.float64, (), 0.0),
+    "breakage_probability": (np.float64, (), 0.0),
+    "strength": (np.float64, (), 1.0),
+    "generation": (np.int32, (), 0),
+    "parent_ids": (np.int64, (), -1),
+    "target_radii": (np.float64, (), 0.0),
+    "marked": (np.int8, (), 0),
+    "fragmented": (np.int8, (), 0),
+    "d_sauter": (np.float64, (), 0.0),
+    "psd": (np.float64, ("K",), 0.0),
+    "damage_increment": (np.float64, (), 0.0),
+    # per-(particle, wall) contact history
+    "wall_shear": (np.float64, ("W", 3), 0.0),
+    "wall_impact_energy": (np.float64, ("W",), 0.0),
+    "wall_impact_state": (np.int8, ("W",), 0),
+    "wall_unloading_scale": (np.float64, ("W",), 1.0),
+    "wall_completed_energy": (np.float64, ("W",), 0.0),
+    "wall_overlap": (np.float64, ("W",), 0.0),
+}
+
+
+class ParticleArrays:
+    """Growable struct-of-arrays of spheres. Attributes are views of the live rows."""
+
+    def __init__(self, capacity: int = 16, wall_count: int = 0, size_classes: int = 1):
+        self._count = 0
+        self._dims = {"W": int(wall_count), "K": int(size_classes)}
+        self._buffers = {name: self._allocate(name, max(int(capacity), 1))
+                         for name in PARTICLE_FIELDS}
+
+    # -- layout -------------------------------------------------------------------------------
+    def _shape(self, name, rows):
+        _, trailing, _ = PARTICLE_FIELDS[name]
+        return (rows,) + tuple(self._dims[d] if isinstance(d, str) else d for d in trailing)
+
+    def _allocate(self, name, rows):
+        dtype, _, fill = PARTICLE_FIELDS[name]
+        return np.full(self._shape(name, rows), fill, dtype=dtype)
+
+    @property
+    def count(self) -> int:
+        return self._count
+
+    def __len__(self) -> int:
+        return self._count
+
+    @property
+    def capacity(self) -> int:
+        return self._buffers["ids"].shape[0]
+
+    @property
+    def wall_count(self) -> int:
+        return self._dims["W"]
+
+    @property
+    def size_classes(self) -> int:
+        return self._dims["K"]
+
+    def __getattr__(self, name):
+        buffers = self.__dict__.get("_buffers")
+        if buffers is not None and name in buffers:
+            return buffers[name][: self._count]
+        raise AttributeError(name)
+
+    def field(self, name) -> np.ndarray:
+        return self._buffers[name][: self._count]
+
+    def set_dimension(self, dimension: str, size: int):
+        """Change the number of walls ("W") or size classes ("K"); existing columns are kept."""
+        size = int(size)
+        if self._dims[dimension] == size:
+            return
+        old = self._buffers
+        self._dims[dimension] = size
+        for name, (_, trailing, _) in PARTICLE_FIELDS.items():
+            if dimension in trailing:
+                fresh = self._allocate(name, self.capacity)
+                keep = min(old[name].shape[1], size)
+                fresh[:, :keep] = old[name][:, :keep]
+                self._buffers[name] = fresh
+
+    def _reserve(self, rows):
+        if rows <= self.capacity:
+            return
+        capacity = max(rows, int(self.capacity * 1.5) + 16)
+        for name in PARTICLE_FIELDS:
+            fresh = self._allocate(name, capacity)
+            fresh[: self._count] = self._buffers[name][: self._count]
+            self._buffers[name] = fresh
+
+    # -- changes to the particle set -----------------------------------------------------------
+    def append(self, **columns) -> slice:
+        """Append rows; ``columns`` maps field names to arrays of equal length. Returns the slice."""
+        unknown = set(columns) - set(PARTICLE_FIELDS)
+        if unknown:
+            raise ValueError(f"unknown particle fields {sorted(unknown)}")
+        lengths = {np.shape(values)[0] for values in columns.values()}
+        if len(lengths) != 1:
+            raise ValueError(f"columns of different lengths: {lengths}")
+        rows = lengths.pop()
+        start = self._count
+        self._reserve(start + rows)
+        for name in PARTICLE_FIELDS:
+            fill = PARTICLE_FIELDS[name][2]
+            target = self._buffers[name][start: start + rows]
+            target[...] = columns[name] if name in columns else fill
+        self._count = start + rows
+        return slice(start, start + rows)
+
+    def remove(self, remove_mask: np.ndarray):
+        """Remove the rows where ``remove_mask`` is true, keeping the survivors' order."""
+        keep = ~np.asarray(remove_mask, dtype=bool)
+        survivors = int(keep.sum())
+        for name in PARTICLE_FIELDS:
+            buffer = self._buffers[name]
+            buffer[:survivors] = buffer[: self._count][keep]
+        self._count = survivors
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Copies of every field (used by checkpoints and tests)."""
+        return {name: self.field(name).copy() for name in PARTICLE_FIELDS}
+
+
+class PairHistory:
+    """History of particle-particle contacts, one row per candidate pair of the neighbour list."""
+
+    def __init__(self):
+        self.resize(0)
+
+    def resize(self, pairs: int):
+        self.shear = np.zeros((pairs, 3))
+        self.impact_energy = np.zeros(pairs)
+        self.impact_state = np.zeros(pairs, np.int8)
+        self.unloading_scale = np.ones(pairs)
+        self.completed_energy = np.zeros(pairs)
+        self.force = np.zeros((pairs, 3))
+        self.axis = np.zeros((pairs, 3))
+        self.overlap = np.zeros(pairs)
+
+    def remap(self, source_rows: np.ndarray):
+        """New rows take the history of ``source_rows`` of the old table (-1: fresh contact)."""
+        old = (self.shear, self.impact_energy, self.impact_state, self.unloading_scale,
+               self.overlap)
+        self.resize(source_rows.shape[0])
+        found = source_rows >= 0
+        rows = source_rows[found]
+        self.shear[found] = old[0][rows]
+        self.impact_energy[found] = old[1][rows]
+        self.impact_state[found] = old[2][rows]
+        self.unloading_scale[found] = old[3][rows]
+        self.overlap[found] = old[4][rows]

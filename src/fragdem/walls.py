@@ -1,0 +1,103 @@
+"""Wall geometry: infinite planes of any orientation and axis-aligned boxes built from planes.
+
+A :class:`PlaneWall` is one-sided: its normal points into the region where the particles are.
+Contacts with walls use the same contact model as particle pairs (LIGGGHTS fix wall/gran):
+effective radius R* = R_i, effective mass m* = m_i, the wall's material for Y, nu, e and mu.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import validation
+from .errors import ValidationError
+
+
+@dataclass
+class PlaneWall:
+    """Infinite plane through ``point`` with unit ``normal`` pointing to the particle side.
+
+    ``velocity`` is a constant translation velocity of the wall [m/s] that enters the relative
+    velocity of its contacts (the wall position itself moves with it).
+    """
+
+    point: tuple
+    normal: tuple
+    material: str
+    velocity: tuple = (0.0, 0.0, 0.0)
+    name: str = ""
+    _point: np.ndarray = field(init=False, repr=False)
+    _normal: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self._point = validation.vector3("wall point", self.point)
+        normal = validation.vector3("wall normal", self.normal)
+        length = float(np.linalg.norm(normal))
+        if not length > 0.0:
+            raise ValidationError(f"wall normal = {tuple(self.normal)!r} must be a non-zero vector")
+        self._normal = normal / length
+        self.velocity = tuple(validation.vector3("wall velocity", self.velocity))
+        if not isinstance(self.material, str) or not self.material:
+            raise ValidationError(f"wall material = {self.material!r} must be a material name")
+
+    @property
+    def unit_normal(self) -> np.ndarray:
+        return self._normal.copy()
+
+    @property
+    def origin(self) -> np.ndarray:
+        return self._point.copy()
+
+    def signed_distance(self, points) -> np.ndarray:
+        return (np.asarray(points, float) - self._point) @ self._normal
+
+
+def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int = 2):
+    """Planes bounding the box [lower, upper] from inside (5 with ``open_top``)."""
+    lower = validation.vector3("box lower", lower)
+    upper = validation.vector3("box upper", upper)
+    if not np.all(upper > lower):
+        raise ValidationError(f"box upper = {tuple(upper)} must exceed lower = {tuple(lower)} "
+                              "along every axis")
+    walls = []
+    names = "xyz"
+    for axis in range(3):
+        normal = np.zeros(3)
+        normal[axis] = 1.0
+        walls.append(PlaneWall(point=tuple(lower), normal=tuple(normal), material=material,
+                               name=f"{names[axis]}_lower"))
+        if open_top and axis == axis_up:
+            continue
+        walls.append(PlaneWall(point=tuple(upper), normal=tuple(-normal), material=material,
+                               name=f"{names[axis]}_upper"))
+    return walls
+
+
+class WallSet:
+    """Flat arrays of all plane walls for the kernels."""
+
+    def __init__(self):
+        self.walls: list[PlaneWall] = []
+
+    def __len__(self):
+        return len(self.walls)
+
+    def add(self, wall: PlaneWall):
+        if not isinstance(wall, PlaneWall):
+            raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
+        self.walls.append(wall)
+
+    def arrays(self, material_index, time: float):
+        """(points, normals, velocities, material indices) at ``time`` (planes translate)."""
+        count = len(self.walls)
+        points = np.zeros((count, 3))
+        normals = np.zeros((count, 3))
+        velocities = np.zeros((count, 3))
+        materials = np.zeros(count, np.int32)
+        for w, wall in enumerate(self.walls):
+            velocities[w] = wall.velocity
+            points[w] = wall.origin + velocities[w] * time
+            normals[w] = wall.unit_normal
+            materials[w] = material_index(wall.material)
+        return points, normals, velocities, materials
