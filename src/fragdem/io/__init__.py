@@ -1,0 +1,1 @@
+"""Reading and writing fragdem data files."""

@@ -1,0 +1,88 @@
+"""The numba kernels agree with the plain NumPy reference of the contact law."""
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from fragdem.contact import kernels
+from fragdem.contact.hertz import contact_force_reference
+from fragdem.materials import Material, MaterialTable
+
+
+def pair_table(restitution, friction):
+    table = MaterialTable()
+    table.add(Material("a", 2500.0, 7e10, 0.22))
+    table.add(Material("b", 7800.0, 2e11, 0.29))
+    for x, y in (("a", "a"), ("a", "b"), ("b", "b")):
+        table.set_interaction(x, y, restitution, friction)
+    return table.pair_table()
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), restitution=st.floats(0.05, 1.0),
+       friction=st.floats(0.0, 1.5), limit_force=st.booleans(), damping=st.booleans(),
+       wall=st.booleans())
+def test_kernel_matches_reference(seed, restitution, friction, limit_force, damping, wall):
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(1e-4, 5e-3, 2)
+    masses = np.array([2500.0, 7800.0]) * 4 / 3 * np.pi * radii ** 3
+    materials = np.array([0, 1], np.int32)
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    overlap = rng.uniform(1e-4, 0.05) * radii.min()
+    positions = np.zeros((2, 3))
+    velocities = rng.normal(size=(2, 3))
+    omegas = rng.normal(size=(2, 3)) * 100.0
+    shear = rng.normal(size=3) * overlap * 0.3
+    timestep = 1e-6
+    table = pair_table(restitution, friction)
+    if wall:
+        wall_normal = direction
+        positions[0] = wall_normal * (radii[0] - overlap)
+        closest = np.zeros(3)
+        reference = contact_force_reference(
+            positions[0], closest, velocities[0], np.zeros(3), omegas[0], np.zeros(3), radii[0],
+            0.0, masses[0], 0.0, table[0, 1, 0], table[0, 1, 1], table[0, 1, 2], table[0, 1, 3],
+            shear, timestep, limit_force, damping, wall=True)
+        forces = np.zeros((1, 3))
+        torques = np.zeros((1, 3))
+        shear_history = shear.reshape(1, 1, 3).copy()
+        kernels.plane_wall_forces(
+            1, positions[:1], velocities[:1], omegas[:1], radii[:1], masses[:1], materials[:1],
+            np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
+            table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.ones((1, 1)),
+            timestep, limit_force, damping, False, True, np.zeros((1, 1)), np.zeros((1, 1)),
+            forces, torques)
+        np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-14 *
+                                   np.abs(reference[0]).max())
+        np.testing.assert_allclose(torques[0], reference[1], rtol=1e-9,
+                                   atol=1e-12 * (np.abs(reference[1]).max() + 1e-30))
+        np.testing.assert_allclose(shear_history[0, 0], reference[3], rtol=1e-10,
+                                   atol=1e-15 * overlap)
+        return
+    positions[1] = -direction * (radii.sum() - overlap)
+    reference = contact_force_reference(
+        positions[0], positions[1], velocities[0], velocities[1], omegas[0], omegas[1], radii[0],
+        radii[1], masses[0], masses[1], table[0, 1, 0], table[0, 1, 1], table[0, 1, 2],
+        table[0, 1, 3], shear, timestep, limit_force, damping)
+    pair_force = np.zeros((1, 3))
+    pair_axis = np.zeros((1, 3))
+    pair_overlap = np.zeros(1)
+    shear_history = shear.reshape(1, 3).copy()
+    kernels.pair_forces(np.array([0]), np.array([1]), positions, velocities, omegas, radii,
+                        masses, materials, table, np.ones(3), np.zeros(3, np.bool_),
+                        shear_history, np.zeros(1), np.zeros(1, np.int8), np.ones(1), timestep,
+                        limit_force, damping, False, True, pair_force, pair_axis, pair_overlap,
+                        np.zeros(1))
+    forces = np.zeros((2, 3))
+    torques = np.zeros((2, 3))
+    kernels.gather_pair_forces(2, masses, radii, np.zeros(3), np.array([0, 1, 2]),
+                               np.array([0, 0]), np.array([1.0, -1.0]), pair_force, pair_axis,
+                               pair_overlap, forces, torques)
+    scale = np.abs(reference[0]).max()
+    np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
+    np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
+    torque_scale = np.abs(reference[1]).max() + 1e-30
+    np.testing.assert_allclose(torques[0], reference[1], rtol=1e-9, atol=1e-12 * torque_scale)
+    np.testing.assert_allclose(torques[1], reference[2], rtol=1e-9, atol=1e-12 * torque_scale)
+    np.testing.assert_allclose(shear_history[0], reference[3], rtol=1e-10, atol=1e-15 * overlap)
+    assert pair_overlap[0] == np.float64(reference[4]) or \
+        abs(pair_overlap[0] - reference[4]) < 1e-12 * radii.sum()
