@@ -112,6 +112,7 @@ class Simulation:
         self._checked_count = 0
         self._pair_table = None
         self._fragmentation_stage = None
+        self._initial_output_done = False
 
     # -- set-up ---------------------------------------------------------------------------------
     @property
@@ -500,6 +501,7 @@ class Simulation:
                                       particles.torques)
 
     def _advance(self):
+        """One time step, in the order documented at the top of this module."""
         particles = self.particles
         initial_integrate(particles.count, particles.positions, particles.velocities,
                           particles.angular_velocities, particles.forces, particles.torques,
@@ -530,11 +532,17 @@ class Simulation:
         bar = Progress(steps, enabled=progress)
         started = wallclock.perf_counter()
         wall_at_start = self.wall_time
+        if not self._initial_output_done:
+            # outputs see the initial state once (step 0, or the step a resumed run starts at)
+            self._initial_output_done = True
+            for operation in self.operations:
+                if self.step % operation.every == 0:
+                    operation(self)
         try:
             for done in range(steps):
                 self._advance()
+                self.wall_time = wall_at_start + wallclock.perf_counter() - started
                 if (done + 1) % 100 == 0 or done + 1 == steps:
-                    self.wall_time = wall_at_start + wallclock.perf_counter() - started
                     bar.update(done + 1, self.particles.count)
         finally:
             self.wall_time = wall_at_start + wallclock.perf_counter() - started
