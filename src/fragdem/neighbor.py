@@ -16,24 +16,18 @@ from .errors import ValidationError
 MAX_ID = (1 << 31) - 1
 
 
-@njit(cache=True)
-def _unique_axis_cells(coordinate, cells, periodic, out):
-    """Distinct neighbouring cell coordinates along one axis (handles 1 or 2 periodic cells)."""
-    count = 0
-    for offset in (-1, 0, 1):
-        value = coordinate + offset
-        if periodic:
-            value = value % cells
-        elif value < 0 or value >= cells:
-            continue
-        duplicate = False
-        for previous in range(count):
-            if out[previous] == value:
-                duplicate = True
-        if not duplicate:
-            out[count] = value
-            count += 1
-    return count
+@njit(cache=True, inline="always")
+def _axis_range(coordinate, cells, periodic):
+    """First and last neighbouring cell coordinate along one axis (unwrapped; wrap with %).
+
+    A periodic axis with fewer than 3 cells visits each of its cells once, so no pair is found
+    twice through two images of the same cell.
+    """
+    if periodic:
+        if cells < 3:
+            return 0, cells - 1
+        return coordinate - 1, coordinate + 1
+    return max(coordinate - 1, 0), min(coordinate + 1, cells - 1)
 
 
 @njit(cache=True)
@@ -70,25 +64,23 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
     """Two passes (fill=False counts, fill=True writes) over every particle's 27-cell stencil."""
     count = positions.shape[0]
     for a in prange(count):
-        neighbours_x = np.empty(3, np.int64)
-        neighbours_y = np.empty(3, np.int64)
-        neighbours_z = np.empty(3, np.int64)
         flat = cell_of[a]
         cz = flat % cells[2]
         cy = (flat // cells[2]) % cells[1]
         cx = flat // (cells[1] * cells[2])
-        nx = _unique_axis_cells(cx, cells[0], periodic[0], neighbours_x)
-        ny = _unique_axis_cells(cy, cells[1], periodic[1], neighbours_y)
-        nz = _unique_axis_cells(cz, cells[2], periodic[2], neighbours_z)
+        low_x, high_x = _axis_range(cx, cells[0], periodic[0])
+        low_y, high_y = _axis_range(cy, cells[1], periodic[1])
+        low_z, high_z = _axis_range(cz, cells[2], periodic[2])
         written = 0
         start = 0
         if fill:
             start = counts[a]
-        for ix in range(nx):
-            for iy in range(ny):
-                for iz in range(nz):
-                    cell = (neighbours_x[ix] * cells[1] + neighbours_y[iy]) * cells[2] \
-                        + neighbours_z[iz]
+        for ix in range(low_x, high_x + 1):
+            nx = ix % cells[0]
+            for iy in range(low_y, high_y + 1):
+                ny = iy % cells[1]
+                for iz in range(low_z, high_z + 1):
+                    cell = (nx * cells[1] + ny) * cells[2] + iz % cells[2]
                     for slot in range(cell_start[cell], cell_start[cell + 1]):
                         b = sorted_particles[slot]
                         if ids[b] <= ids[a]:

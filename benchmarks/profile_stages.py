@@ -1,0 +1,76 @@
+"""Where the time of a step goes on the settled-bed case (see docs/performance.md).
+
+  python benchmarks/profile_stages.py DATAFILE [--settle 10000] [--repeat 500] [--threads 1]
+
+Settles the bed, then times each stage of the step separately by calling it ``repeat`` times.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+from settle import build
+
+from fragdem.contact import kernels
+from fragdem.integrate import final_integrate, initial_integrate
+
+
+def timed(label, function, repeat, results):
+    function()
+    started = time.perf_counter()
+    for _ in range(repeat):
+        function()
+    results[label] = 1e3 * (time.perf_counter() - started) / repeat
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("data")
+    parser.add_argument("--settle", type=int, default=10000)
+    parser.add_argument("--repeat", type=int, default=500)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--model", default="hertz")
+    args = parser.parse_args()
+    sim = build(args.data, args.threads, args.model)
+    sim.run(args.settle, progress=False)
+    p = sim.particles
+    h = sim.pair_history
+    nb = sim.neighbors
+    model = sim.contact_model
+    table = sim.pair_table()
+    box = sim._box_length()
+    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
+    results = {}
+    timed("initial_integrate", lambda: initial_integrate(
+        p.count, p.positions, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0,
+        p.masses, p.radii, 0.0), args.repeat, results)
+    timed("needs_rebuild", lambda: nb.needs_rebuild(p.positions, p.radii, box, sim.periodic),
+          args.repeat, results)
+    timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
+    timed("pair_forces", lambda: kernels.pair_forces(
+        nb.pair_i, nb.pair_j, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses,
+        p.material, table, box, sim.periodic, h.shear, h.impact_energy, h.impact_state,
+        h.unloading_scale, sim.timestep, model.limit_force, model.tangential_damping,
+        model.fragmentation, False, h.force, h.axis, h.overlap, h.completed_energy),
+        args.repeat, results)
+    timed("gather_pair_forces", lambda: kernels.gather_pair_forces(
+        p.count, p.masses, p.radii, sim.gravity, nb.offsets, nb.pair_index, nb.pair_sign,
+        h.force, h.axis, h.overlap, p.forces, p.torques), args.repeat, results)
+    timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
+        p.count, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
+        points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
+        p.wall_impact_state, p.wall_unloading_scale, sim.timestep, model.limit_force,
+        model.tangential_damping, model.fragmentation, False, p.wall_overlap,
+        p.wall_completed_energy, p.forces, p.torques), args.repeat, results)
+    timed("final_integrate", lambda: final_integrate(
+        p.count, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0, p.masses,
+        p.radii, 0.0), args.repeat, results)
+    timed("whole step (sim.run(1))", lambda: sim.run(1, progress=False), args.repeat, results)
+    print(f"N = {p.count}, candidate pairs = {nb.pair_count}, contacts = {sim.contact_count()}, "
+          f"builds so far = {nb.builds}")
+    for label, ms in results.items():
+        print(f"{label:32s} {ms:8.3f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""The settled-bed speed case of ../shared/benchmarks/settle/ run with fragdem.
+
+  python benchmarks/settle.py DATAFILE [--threads N] [--settle 10000] [--steps 5000]
+         [--model hertz|bruchmueller|breaking]
+
+Prints one JSON line: N, threads, ms/step and particle-steps/s of the timed phase, peak RSS.
+``bruchmueller`` uses model hertz/fragmentation/bruchmueller with a breakable material whose
+threshold is never reached; ``breaking`` makes particles break (breakage-heavy case).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+
+import numpy as np
+
+
+def read_lammps_data(path):
+    """Atoms of a LAMMPS/LIGGGHTS granular data file (id type diameter density x y z)."""
+    with open(path) as handle:
+        lines = handle.read().splitlines()
+    bounds = {}
+    for line in lines[:20]:
+        parts = line.split()
+        if len(parts) == 4 and parts[2].endswith("lo"):
+            bounds[parts[2][0]] = (float(parts[0]), float(parts[1]))
+    start = next(k for k, line in enumerate(lines) if line.strip() == "Atoms") + 2
+    table = np.array([line.split() for line in lines[start:] if line.strip()], dtype=float)
+    order = np.argsort(table[:, 0])
+    table = table[order]
+    lower = np.array([bounds[a][0] for a in "xyz"])
+    upper = np.array([bounds[a][1] for a in "xyz"])
+    return table[:, 4:7].copy(), table[:, 2] / 2.0, table[0, 3], lower, upper
+
+
+def build(path, threads, model):
+    import fragdem
+    positions, radii, density, lower, upper = read_lammps_data(path)
+    sim = fragdem.Simulation(timestep=1e-5, gravity=(0, 0, -9.81), skin=2e-4, threads=threads)
+    breakage = {}
+    if model == "bruchmueller":
+        # threshold E0 = breakage_e0_times_d / d far above any impact energy in a settling bed
+        breakage = dict(breakage_e0_times_d=1.0, breakage_probability_param=1.0,
+                        breakage_size_param=20.0)
+    elif model == "breaking":
+        breakage = dict(breakage_e0_times_d=1e-12, breakage_probability_param=1e9,
+                        breakage_size_param=40.0)
+    sim.add_material("glass", density=density, youngs_modulus=1e7, poissons_ratio=0.3,
+                     **breakage)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    # five plane walls: x = 0, Lx; y = 0, Ly; z = 0 (open top)
+    sim.add_box(lower, upper, "glass", open_top=True)
+    if model != "hertz":
+        sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")
+    sim.add_particles(positions, radii, "glass")
+    return sim
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--settle", type=int, default=10000)
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--model", choices=("hertz", "bruchmueller", "breaking"), default="hertz")
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    sim = build(args.data, args.threads, args.model)
+    count = sim.particles.count
+    sim.run(1, progress=False)
+    first_step = time.perf_counter() - started
+    sim.run(args.settle - 1, progress=False)
+    timed_start = time.perf_counter()
+    sim.run(args.steps, progress=False)
+    elapsed = time.perf_counter() - timed_start
+    peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result = {"case": args.model, "N": count, "threads": sim.threads,
+              "ms_per_step": 1e3 * elapsed / args.steps,
+              "particle_steps_per_s": count * args.steps / elapsed,
+              "peak_rss_mb": peak_rss_mb, "first_step_s": first_step,
+              "particles_end": sim.particles.count,
+              "kinetic_energy": sum(sim.kinetic_energy()),
+              "neighbor_builds": sim.neighbors.builds}
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""The Bruchmueller breakage criterion (seed document), shared by both fragmentation modes.
+
+When an impact of a contact completes (the force kernel publishes its energy E_impact once),
+each breakable particle i in it adds the surplus E_impact - E_0,i (if positive) to its damage
+energy D_i, where E_0,i = breakage_e0_times_d / d_i. Its breakage probability is
+p_i = 1 - exp(-beta_i D_i d_i). A particle breaks when p_i reaches its strength b_i, a uniform
+draw in (0, 1) made when it is created; over an ensemble the broken fraction after damage D is
+therefore exactly p(D).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True)
+def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, breakable,
+                                  offsets, pair_index, pair_completed_energy,
+                                  wall_completed_energy, damage_increment):
+    """Surplus energy over the threshold of every impact that completed this step, per particle.
+
+    ``radii_for_size``: radius whose diameter is the particle size d of the criterion.
+    Sums in the fixed order of the particle's pair list, then walls (thread-count independent).
+    Returns the number of particles with a positive increment.
+    """
+    damaged = 0
+    wall_count = wall_completed_energy.shape[1]
+    for a in prange(count):
+        increment = 0.0
+        kind = material[a]
+        if breakable[kind]:
+            threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
+            for slot in range(offsets[a], offsets[a + 1]):
+                energy = pair_completed_energy[pair_index[slot]]
+                if energy > threshold:
+                    increment += energy - threshold
+            for w in range(wall_count):
+                energy = wall_completed_energy[a, w]
+                if energy > threshold:
+                    increment += energy - threshold
+        damage_increment[a] = increment
+        if increment > 0.0:
+            damaged += 1
+    return damaged
+
+
+def breakage_probability(damage, diameter, beta):
+    """p = 1 - exp(-beta D d) (seed document)."""
+    return -math.expm1(-beta * damage * diameter) if beta * damage * diameter < 745 else 1.0
+
+
+@njit(parallel=True, cache=True)
+def scale_unloading(pair_i, pair_j, pair_completed_energy, particle_scale, pair_unloading_scale,
+                    wall_completed_energy, wall_unloading_scale):
+    """Energy dissipation of unresolved fragmentation: for the contacts whose impact completed
+    this step, the unloading force is rescaled by the product of the coefficients of the
+    particles in it that fragmented or refined their PSD (``particle_scale`` = c there, else 1).
+    """
+    for k in prange(pair_i.shape[0]):
+        if pair_completed_energy[k] > 0.0:
+            pair_unloading_scale[k] = (pair_unloading_scale[k] * particle_scale[pair_i[k]]
+                                       * particle_scale[pair_j[k]])
+    for a in prange(wall_completed_energy.shape[0]):
+        if particle_scale[a] != 1.0:
+            for w in range(wall_completed_energy.shape[1]):
+                if wall_completed_energy[a, w] > 0.0:
+                    wall_unloading_scale[a, w] *= particle_scale[a]

@@ -1,0 +1,130 @@
+"""The fragmentation stage of a time step (model hertz/fragmentation/bruchmueller).
+
+Runs after the second half kick of every step (see simulation.py for the order):
+
+1. Criterion (both modes): damage from the impacts that completed in this step's force
+   evaluation, breakage probability p, and marking of particles with p >= strength.
+2. Unresolved mode: marked particles become fragmented, and fragmented particles whose p grew
+   refine their PSD; energy dissipation rescales the unloading of those impacts.
+3. Resolved mode, at steps that are multiples of ``fragmentation_interval``: marked particles are
+   replaced by fragment spheres (see resolved.py).
+4. Resolved mode: fragments grow or shrink towards their target radius by at most
+   ``growth_rate`` of their volume per step.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..contact.model import ContactModel
+from ..fragmentation.placement import growth_radius_step_into
+from . import resolved, unresolved
+from .criterion import breakage_probability, damage_from_completed_impacts, scale_unloading
+from .rng import strengths_for_ids
+
+# The engine has spheres only. Fragmentation (resolved or unresolved) is performed only when
+# every particle is a sphere; with other shapes only the damage would be tracked (seed document).
+ONLY_SPHERES = True
+
+
+class FragmentationStage:
+    """State and work of Bruchmueller fragmentation: settings, fines ledger, event log."""
+
+    def __init__(self, model: ContactModel):
+        self.model = model
+        self.events: list[dict] = []           # every breakage event (resolved) or fragmentation
+        self.unwritten_events = 0              # events not yet handed to a writer
+        self.fines_mass = 0.0                  # ledger of mass removed as unresolved fines [kg]
+        self.fines_class_diameters: list[float] = []
+        self.fines_class_masses: list[float] = []
+        self.growing = False
+        self.material_arrays = None
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def prepare(self, simulation):
+        materials = simulation.materials.materials
+        self.material_arrays = {
+            "e0_times_d": np.array([m.breakage_e0_times_d or 0.0 for m in materials]),
+            "beta": np.array([m.breakage_probability_param or 0.0 for m in materials]),
+            "size_param": np.array([m.breakage_size_param or 0.0 for m in materials]),
+            "dissipation": np.array([m.energy_dissipation_coeff or 1.0 for m in materials]),
+            "breakable": np.array([m.breakable for m in materials], dtype=np.bool_),
+            "density": np.array([m.density for m in materials]),
+        }
+        simulation.particles.set_dimension("K", self.model.fragment_size_classes)
+        particles = simulation.particles
+        self.growing = bool(np.any(particles.radii != particles.target_radii))
+
+    def initialise_particles(self, simulation, rows: slice):
+        """New particles: strength b in (0, 1) from (seed, id), zero damage, generation 0."""
+        particles = simulation.particles
+        particles.strength[rows] = strengths_for_ids(self.model.seed, particles.ids[rows])
+
+    @property
+    def fragmentation_performed(self) -> bool:
+        return ONLY_SPHERES
+
+    # -- the stage ------------------------------------------------------------------------------
+    def after_step(self, simulation):
+        particles = simulation.particles
+        arrays = self.material_arrays
+        neighbors = simulation.neighbors
+        damaged = damage_from_completed_impacts(
+            particles.count, particles.target_radii, particles.material, arrays["e0_times_d"],
+            arrays["breakable"], neighbors.offsets, neighbors.pair_index,
+            simulation.pair_history.completed_energy, particles.wall_completed_energy,
+            particles.damage_increment)
+        if damaged:
+            self._apply_damage(simulation)
+        if not self.fragmentation_performed:
+            return
+        if self.model.unresolved_fragmentation:
+            return
+        if simulation.step % self.model.fragmentation_interval == 0 and particles.marked.any():
+            resolved.replace_marked(simulation, self)
+            self.growing = True
+        if self.growing:
+            self._grow(simulation)
+
+    def _apply_damage(self, simulation):
+        particles = simulation.particles
+        rows = np.flatnonzero(particles.damage_increment > 0.0)
+        particles.damage[rows] += particles.damage_increment[rows]
+        beta = self.material_arrays["beta"][particles.material[rows]]
+        diameter = 2.0 * particles.target_radii[rows]
+        previous = particles.breakage_probability[rows].copy()
+        probability = np.array([breakage_probability(damage, size, rate) for damage, size, rate
+                                in zip(particles.damage[rows], diameter, beta)])
+        particles.breakage_probability[rows] = probability
+        newly = rows[(probability >= particles.strength[rows]) & (particles.marked[rows] == 0)]
+        particles.marked[newly] = 1
+        if self.model.unresolved_fragmentation and self.fragmentation_performed:
+            grown = rows[(particles.marked[rows] == 1) & (probability > previous)]
+            unresolved.refine(simulation, self, grown, newly)
+            coefficient = self.material_arrays["dissipation"][particles.material[grown]]
+            if np.any(coefficient != 1.0):
+                scale = np.ones(particles.count)
+                scale[grown] = coefficient
+                history = simulation.pair_history
+                scale_unloading(simulation.neighbors.pair_i, simulation.neighbors.pair_j,
+                                history.completed_energy, scale, history.unloading_scale,
+                                particles.wall_completed_energy, particles.wall_unloading_scale)
+
+    def _grow(self, simulation):
+        particles = simulation.particles
+        growing = particles.radii != particles.target_radii
+        if not growing.any():
+            self.growing = False
+            return
+        growth_radius_step_into(particles.radii, particles.target_radii, self.model.growth_rate,
+                                particles.radii)
+
+    def take_unwritten_events(self) -> list[dict]:
+        if not self.unwritten_events:
+            return []
+        fresh = self.events[-self.unwritten_events:]
+        self.unwritten_events = 0
+        return fresh
+
+    def fines_ledger(self, diameters, masses):
+        self.fines_class_diameters.extend(float(d) for d in diameters)
+        self.fines_class_masses.extend(float(m) for m in masses)
