@@ -50,7 +50,7 @@ def main():
     timed("pair_forces", lambda: kernels.pair_forces(
         nb.pair_i, nb.pair_j, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses,
         p.material, table, box, sim.periodic, h.shear, h.impact_energy, h.impact_state,
-        h.unloading_scale, sim.timestep, model.limit_force, model.tangential_damping,
+        h.previous_force, h.unloading_scale, sim.timestep, model.limit_force, model.tangential_damping,
         model.fragmentation, False, h.force, h.axis, h.overlap, h.completed_energy),
         args.repeat, results)
     timed("gather_pair_forces", lambda: kernels.gather_pair_forces(
@@ -59,7 +59,7 @@ def main():
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
         p.count, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
-        p.wall_impact_state, p.wall_unloading_scale, sim.timestep, model.limit_force,
+        p.wall_impact_state, p.wall_previous_force, p.wall_unloading_scale, sim.timestep, model.limit_force,
         model.tangential_damping, model.fragmentation, False, p.wall_overlap,
         p.wall_completed_energy, p.forces, p.torques), args.repeat, results)
     timed("final_integrate", lambda: final_integrate(

@@ -3,13 +3,19 @@
 * :class:`VTKWriter`: particles as one ``.vtu`` per frame plus a ``.pvd`` series (ParaView), and
   the walls as geometry (``walls.vtu``).
 * :class:`ThermoWriter`: the thermo table (CSV) of :meth:`Simulation.thermo`.
+* :class:`EventWriter`: the breakage events of the fragmentation stage (CSV).
+* :class:`PSDWriter`: the population size distribution over time (CSV, log-spaced classes).
 """
 from __future__ import annotations
 
+import csv
+import os
 from pathlib import Path
 
 import numpy as np
 
+from .io.atomic import atomic_write
+from .io.plots import PSDTable
 from .io.thermo import DEFAULT_COLUMNS, ThermoTable
 from .io.vtk import VTKSeries, write_walls_vtu
 from .simulation import Operation
@@ -123,3 +129,104 @@ class ThermoWriter(Operation):
 
     def close(self, simulation):
         pass
+
+
+EVENT_COLUMNS = ("step", "time", "parent_id", "diameter", "x", "y", "z", "p", "damage",
+                 "requested_t10", "realised_t10", "fragment_count", "fragment_ids")
+
+
+class EventWriter(Operation):
+    """Breakage events of the fragmentation stage as CSV (one row per broken particle; in the
+    unresolved mode one row per particle that becomes fragmented)."""
+
+    def __init__(self, path, resume: bool = False):
+        self.path = Path(path)
+        self.every = 1
+        self.resume = resume
+
+    def attach(self, simulation):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.resume and self.path.exists():
+            return
+        with atomic_write(self.path) as handle:
+            csv.writer(handle).writerow(EVENT_COLUMNS)
+
+    def __call__(self, simulation):
+        stage = simulation._fragmentation_stage
+        if stage is None:
+            return
+        events = stage.take_unwritten_events()
+        if not events:
+            return
+        with open(self.path, "a", newline="") as handle:
+            writer = csv.writer(handle)
+            for event in events:
+                writer.writerow([event[name] if isinstance(event[name], str) else repr(event[name])
+                                 for name in EVENT_COLUMNS])
+            handle.flush()
+            os.fsync(handle.fileno())
+
+
+def population_mass_per_class(simulation, edges) -> np.ndarray:
+    """Mass-weighted PSD of the whole population in the classes ``edges`` [kg per class].
+
+    Resolved particles count at their (target) diameter; the fines ledger at its class sizes;
+    unresolved fragmented particles contribute the mass of each fragment class of their PSD
+    (mass fraction of class k = n_k (d_k/d)^3), unfragmented ones their own size.
+    """
+    particles = simulation.particles
+    diameters = [2.0 * particles.target_radii]
+    masses = [particles.masses]
+    model = simulation.contact_model
+    stage = simulation._fragmentation_stage
+    if model.fragmentation and model.unresolved_fragmentation:
+        fragmented = particles.fragmented == 1
+        classes = model.fragment_size_classes
+        size = 2.0 * particles.target_radii[fragmented]
+        ratio = 2.0 ** -np.arange(1, classes + 1, dtype=np.float64)
+        class_fraction = particles.psd[fragmented] * ratio ** 3
+        diameters = [2.0 * particles.target_radii[~fragmented],
+                     (size[:, None] * ratio).ravel()]
+        masses = [particles.masses[~fragmented],
+                  (particles.masses[fragmented][:, None] * class_fraction).ravel()]
+    if stage is not None and stage.fines_class_masses:
+        diameters.append(np.asarray(stage.fines_class_diameters))
+        masses.append(np.asarray(stage.fines_class_masses))
+    diameters = np.concatenate(diameters)
+    masses = np.concatenate(masses)
+    index = np.clip(np.searchsorted(edges, diameters, side="right") - 1, 0, len(edges) - 2)
+    return np.bincount(index, weights=masses, minlength=len(edges) - 1)
+
+
+def default_psd_edges(simulation, classes: int = 40) -> np.ndarray:
+    """Log-spaced diameter classes from d_max/2^(K+1) (unresolved) or d_max/1000 to d_max;
+    the first class also holds everything finer (lower edge 0)."""
+    particles = simulation.particles
+    largest = 2.0 * float(particles.target_radii.max()) if particles.count else 1.0
+    model = simulation.contact_model
+    finest = largest / 2.0 ** (model.fragment_size_classes + 1) \
+        if model.unresolved_fragmentation else largest / 1000.0
+    edges = np.geomspace(finest, largest * 1.0001, classes)
+    return np.concatenate([[0.0], edges])
+
+
+class PSDWriter(Operation):
+    """Population size distribution (mass fractions per class) every ``every`` steps."""
+
+    def __init__(self, path, every: int = 1000, edges=None, resume: bool = False):
+        self.path = Path(path)
+        self.every = every
+        self.edges = None if edges is None else np.asarray(edges, float)
+        self.resume = resume
+        self.table = None
+
+    def attach(self, simulation):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.edges is None:
+            self.edges = default_psd_edges(simulation)
+        self.table = PSDTable(self.path, self.edges, resume=self.resume,
+                              resume_step=simulation.step if self.resume else None)
+
+    def __call__(self, simulation):
+        self.table.append(simulation.step, simulation.time,
+                          population_mass_per_class(simulation, self.edges))

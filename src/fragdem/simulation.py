@@ -478,7 +478,8 @@ class Simulation:
                             particles.velocities, particles.angular_velocities, particles.radii,
                             particles.masses, particles.material, table, box_length,
                             self.periodic, history.shear, history.impact_energy,
-                            history.impact_state, history.unloading_scale, self.timestep,
+                            history.impact_state, history.previous_force,
+                            history.unloading_scale, self.timestep,
                             model.limit_force, model.tangential_damping, track, update_history,
                             history.force, history.axis, history.overlap,
                             history.completed_energy)
@@ -494,6 +495,7 @@ class Simulation:
                                       particles.masses, particles.material, points, normals,
                                       velocities, materials, table, particles.wall_shear,
                                       particles.wall_impact_energy, particles.wall_impact_state,
+                                      particles.wall_previous_force,
                                       particles.wall_unloading_scale, self.timestep,
                                       model.limit_force, model.tangential_damping, track,
                                       update_history, particles.wall_overlap,

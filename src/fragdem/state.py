@@ -38,6 +38,7 @@ PARTICLE_FIELDS = {
     "wall_shear": (np.float64, ("W", 3), 0.0),
     "wall_impact_energy": (np.float64, ("W",), 0.0),
     "wall_impact_state": (np.int8, ("W",), 0),
+    "wall_previous_force": (np.float64, ("W",), 0.0),
     "wall_unloading_scale": (np.float64, ("W",), 1.0),
     "wall_completed_energy": (np.float64, ("W",), 0.0),
     "wall_overlap": (np.float64, ("W",), 0.0),
@@ -156,6 +157,7 @@ class PairHistory:
         self.shear = np.zeros((pairs, 3))
         self.impact_energy = np.zeros(pairs)
         self.impact_state = np.zeros(pairs, np.int8)
+        self.previous_force = np.zeros(pairs)
         self.unloading_scale = np.ones(pairs)
         self.completed_energy = np.zeros(pairs)
         self.force = np.zeros((pairs, 3))
@@ -165,7 +167,7 @@ class PairHistory:
     def remap(self, source_rows: np.ndarray):
         """New rows take the history of ``source_rows`` of the old table (-1: fresh contact)."""
         old = (self.shear, self.impact_energy, self.impact_state, self.unloading_scale,
-               self.overlap)
+               self.overlap, self.previous_force)
         self.resize(source_rows.shape[0])
         found = source_rows >= 0
         rows = source_rows[found]
@@ -174,3 +176,4 @@ class PairHistory:
         self.impact_state[found] = old[2][rows]
         self.unloading_scale[found] = old[3][rows]
         self.overlap[found] = old[4][rows]
+        self.previous_force[found] = old[5][rows]

@@ -48,7 +48,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         kernels.plane_wall_forces(
             1, positions[:1], velocities[:1], omegas[:1], radii[:1], masses[:1], materials[:1],
             np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
-            table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.ones((1, 1)),
+            table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)), np.ones((1, 1)),
             timestep, limit_force, damping, False, True, np.zeros((1, 1)), np.zeros((1, 1)),
             forces, torques)
         np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-14 *
@@ -69,7 +69,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
     shear_history = shear.reshape(1, 3).copy()
     kernels.pair_forces(np.array([0]), np.array([1]), positions, velocities, omegas, radii,
                         masses, materials, table, np.ones(3), np.zeros(3, np.bool_),
-                        shear_history, np.zeros(1), np.zeros(1, np.int8), np.ones(1), timestep,
+                        shear_history, np.zeros(1), np.zeros(1, np.int8), np.zeros(1), np.ones(1),
+                        timestep,
                         limit_force, damping, False, True, pair_force, pair_axis, pair_overlap,
                         np.zeros(1))
     forces = np.zeros((2, 3))

@@ -57,6 +57,8 @@ def replace_marked(simulation, stage):
         rng = np.random.default_rng([model.seed, parent_id])
         positions, insertion_radius = place_fragments(particles.positions[row], radius,
                                                       sizes.masses, free_radius, rng)
+        # with ledger fines the fragments' mass centre moves off the parent centre only by the
+        # fines' share; fragment velocities stay those of the rigid parent
         velocities, omegas = fragment_velocities(particles.velocities[row],
                                                  particles.angular_velocities[row], positions,
                                                  particles.positions[row])
@@ -75,6 +77,8 @@ def replace_marked(simulation, stage):
         })
         if sizes.fines_mass > 0.0:
             stage.fines_mass += sizes.fines_mass
+            # the fines leave with the parent's centre-of-mass velocity
+            stage.fines_momentum += sizes.fines_mass * particles.velocities[row]
             stage.fines_ledger(sizes.fines_class_diameters, sizes.fines_class_masses)
         stage.events.append({
             "step": simulation.step, "time": simulation.time, "parent_id": parent_id,

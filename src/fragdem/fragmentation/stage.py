@@ -34,6 +34,7 @@ class FragmentationStage:
         self.events: list[dict] = []           # every breakage event (resolved) or fragmentation
         self.unwritten_events = 0              # events not yet handed to a writer
         self.fines_mass = 0.0                  # ledger of mass removed as unresolved fines [kg]
+        self.fines_momentum = np.zeros(3)      # momentum that left the DEM with the fines
         self.fines_class_diameters: list[float] = []
         self.fines_class_masses: list[float] = []
         self.growing = False

@@ -1,0 +1,248 @@
+"""The ``fragdem`` command line: run, validate and inspect case files, and plot run outputs.
+
+    fragdem run [CASE.toml] [-o OUTDIR] [--steps N] [--threads N] [--quiet]
+    fragdem validate [CASE.toml]
+    fragdem info [CASE.toml]
+    fragdem plot thermo|psd|events OUTDIR
+
+Without a case file, ``run``, ``validate`` and ``info`` use the built-in demo case
+(``fragdem/data/default_case.toml``).  Invalid input is reported as ``error: <message>`` on
+standard error with exit status 2; a simulation that cannot continue exits with status 1.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import sys
+import time
+import warnings
+from importlib import resources
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import __version__
+from .errors import SimulationError, ValidationError
+
+DEFAULT_CASE = "default_case.toml"
+EXIT_INVALID = 2
+EXIT_SIMULATION = 1
+EXIT_INTERRUPTED = 130
+
+
+def default_case_text() -> str:
+    """Text of the built-in demo case."""
+    return resources.files("fragdem").joinpath("data", DEFAULT_CASE).read_text(encoding="utf-8")
+
+
+def _load(case_path: Path | None):
+    from .io.case import load_case, parse_case
+    if case_path is None:
+        return parse_case(default_case_text(), base_dir=".")
+    return load_case(case_path)
+
+
+def _case_label(case_path: Path | None) -> str:
+    return str(case_path) if case_path is not None else f"built-in {DEFAULT_CASE}"
+
+
+def _reporting(command):
+    """Print ValidationError / SimulationError as one line on stderr and exit with a status."""
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except ValidationError as error:
+            click.echo(f"error: {error}", err=True)
+            sys.exit(EXIT_INVALID)
+        except SimulationError as error:
+            click.echo(f"error: {error}", err=True)
+            sys.exit(EXIT_SIMULATION)
+    return wrapper
+
+
+def _build(case, output_dir=None, with_outputs=True):
+    """build_simulation, with Python warnings (time step) shown as ``warning:`` lines."""
+    from .io.case import build_simulation
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        simulation, steps = build_simulation(case, output_dir, with_outputs=with_outputs)
+    for warning in caught:
+        click.echo(f"warning: {warning.message}", err=True)
+    return simulation, steps
+
+
+def _count_by_material(simulation) -> str:
+    names = simulation.materials.names
+    indices, counts = np.unique(simulation.particles.material, return_counts=True)
+    return ", ".join(f"{names[int(i)]} {int(c)}" for i, c in zip(indices, counts))
+
+
+def _kinetic_energy(simulation) -> tuple[float, float]:
+    return simulation.kinetic_energy()
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="fragdem")
+def main():
+    """fragdem: DEM of brittle spheres (LIGGGHTS Hertz + tangential history contacts,
+    Bruchmueller fragmentation)."""
+
+
+@main.command()
+@click.argument("case", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Output folder (default: output.directory of the case).")
+@click.option("--steps", type=click.IntRange(min=0), help="Run this many steps instead.")
+@click.option("--threads", type=click.IntRange(min=1), help="Number of threads.")
+@click.option("-q", "--quiet", is_flag=True, help="No header and no progress bar.")
+@_reporting
+def run(case, output_dir, steps, threads, quiet):
+    """Run CASE.toml (the built-in demo case without one)."""
+    from .io.case import output_directory
+    loaded = _load(case).with_overrides(steps=steps, threads=threads)
+    simulation, steps = _build(loaded, output_dir)
+    out = output_directory(loaded, output_dir)
+    if not quiet:
+        click.echo(f"fragdem {__version__}: {_case_label(case)}")
+        click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
+                   f"walls: {len(simulation.walls)}; materials: "
+                   f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
+        click.echo(str(simulation.timestep_report()))
+        click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
+    progress = False if quiet else loaded.model.output.progress
+    start_count = simulation.particles.count
+    start_wall = simulation.wall_time
+    try:
+        simulation.run(steps, progress=progress)
+    except KeyboardInterrupt:
+        click.echo(f"interrupted at step {simulation.step}; output so far in {out}", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    wall = simulation.wall_time - start_wall
+    mean_count = 0.5 * (start_count + simulation.particles.count)
+    rate = mean_count * steps / wall if wall > 0.0 else math.inf
+    translational, rotational = _kinetic_energy(simulation)
+    lost = f", {simulation.lost_count} left the domain" if simulation.lost_count else ""
+    click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
+               f"{rate:.3g} particle-steps/s; {simulation.particles.count} particles{lost}")
+    click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
+               f"{translational:.4g} J, rotational {rotational:.4g} J)")
+    click.echo(f"output: {out}")
+
+
+@main.command()
+@click.argument("case", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@_reporting
+def validate(case):
+    """Check CASE.toml completely (including the initial particles) without running it."""
+    loaded = _load(case)
+    simulation, steps = _build(loaded, with_outputs=False)
+    click.echo(f"{_case_label(case)}: ok ({simulation.particles.count} particles, {steps} steps)")
+
+
+def _format_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+@main.command()
+@click.argument("case", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@_reporting
+def info(case):
+    """Describe CASE.toml: time step, particles, materials, interactions, walls, contact model."""
+    loaded = _load(case)
+    simulation, steps = _build(loaded, with_outputs=False)
+    model = loaded.model
+    section = model.simulation
+    echo = click.echo
+    echo(f"case: {_case_label(case)}")
+    echo(f"simulation: timestep {section.timestep:.4g} s, {steps} steps "
+         f"({steps * section.timestep:.4g} s), gravity {list(section.gravity)} m/s^2, skin "
+         f"{simulation.skin if simulation.skin is not None else 'auto'}, threads "
+         f"{simulation.threads}, on_leave {section.on_leave}")
+    if model.domain is not None:
+        echo(f"domain: lower {list(model.domain.lower)}, upper {list(model.domain.upper)}, "
+             f"periodic {[_format_value(flag) for flag in model.domain.periodic]}")
+    echo(f"time step: {simulation.timestep_report()}")
+    radii = simulation.particles.radii
+    echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}), "
+         f"diameter {2 * radii.min():.4g} to {2 * radii.max():.4g} m, mass "
+         f"{float(simulation.particles.masses.sum()):.4g} kg")
+    echo("materials:")
+    for material in simulation.materials.materials:
+        line = (f"  {material.name}: density {material.density:.6g} kg/m^3, Young's modulus "
+                f"{material.youngs_modulus:.6g} Pa, Poisson's ratio {material.poissons_ratio:g}")
+        if material.breakage_e0_times_d is not None:
+            line += (f", breakage E0*d {material.breakage_e0_times_d:g}, probability param "
+                     f"{material.breakage_probability_param:g}, size param "
+                     f"{material.breakage_size_param:g}")
+        if material.energy_dissipation_coeff is not None:
+            line += f", energy dissipation coeff {material.energy_dissipation_coeff:g}"
+        echo(line)
+    echo("interactions:")
+    for interaction in model.interactions:
+        name_a, name_b = interaction.materials
+        echo(f"  {name_a} - {name_b}: restitution {interaction.restitution:g}, friction "
+             f"{interaction.friction:g}")
+    echo(f"walls: {len(simulation.walls)} planes" + (":" if len(simulation.walls) else ""))
+    for wall in simulation.walls.walls:
+        moving = "" if not any(wall.velocity) else f", velocity {list(wall.velocity)} m/s"
+        echo(f"  {wall.name}: point {wall.origin.tolist()}, normal {wall.unit_normal.tolist()}, "
+             f"material {wall.material}{moving}")
+    contact = model.contact_model.model_dump()
+    echo("contact model: " + ", ".join(f"{key} = {_format_value(value)}"
+                                       for key, value in contact.items() if value is not None))
+    output = model.output
+    echo(f"output: {output.directory} (vtk every {output.vtk_every or 'never'}, thermo every "
+         f"{output.thermo_every or 'never'})")
+
+
+@main.group()
+def plot():
+    """Plot the tables a run wrote into OUTDIR (PNG next to the table)."""
+
+
+def _plot(outdir: Path, table_name: str, what: str, hint: str, function) -> None:
+    table = outdir if outdir.is_file() else outdir / table_name
+    if not table.is_file():
+        raise ValidationError(f"no {what} table {str(table)!r}: {hint}")
+    png = function(table, table.with_suffix(".png"))
+    click.echo(str(png))
+
+
+@plot.command("thermo")
+@click.argument("outdir", type=click.Path(path_type=Path))
+@_reporting
+def plot_thermo_command(outdir):
+    """Energies and particle count over time (OUTDIR/thermo.csv -> thermo.png)."""
+    from .io.plots import plot_thermo
+    _plot(outdir, "thermo.csv", "thermo", "run a case with output.thermo_every > 0 into this "
+          "folder first", plot_thermo)
+
+
+@plot.command("psd")
+@click.argument("outdir", type=click.Path(path_type=Path))
+@_reporting
+def plot_psd_command(outdir):
+    """Particle size distribution over time (OUTDIR/psd.csv -> psd.png)."""
+    from .io.plots import plot_psd
+    _plot(outdir, "psd.csv", "particle size distribution", "it is written by runs with "
+          "fragmentation", plot_psd)
+
+
+@plot.command("events")
+@click.argument("outdir", type=click.Path(path_type=Path))
+@_reporting
+def plot_events_command(outdir):
+    """Breakage events per time interval (OUTDIR/events.csv -> events.png)."""
+    from .io.plots import plot_events
+    _plot(outdir, "events.csv", "breakage event", "it is written by runs with fragmentation",
+          plot_events)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,1018 @@
+"""Case files: a whole simulation described in TOML, validated completely before anything runs.
+
+A case file has the sections ``[simulation]``, ``[domain]`` (optional), ``[contact_model]``
+(optional), ``[[materials]]``, ``[[interactions]]``, ``[[walls]]``, ``[[particles]]`` and
+``[output]`` (optional); all values are SI units.  See ``fragdem/data/default_case.toml`` for a
+complete example and the pydantic models below for every key.
+
+Validation happens in three layers, each of which reports problems as
+:class:`fragdem.errors.ValidationError` whose message names the full key path (for example
+``materials[0].youngs_modulus``), the offending value and what is allowed:
+
+1. structure and types (pydantic models with ``extra="forbid"`` and strict types: booleans must
+   be ``true``/``false``, integers must be integers; unknown keys name the closest valid key);
+2. cross-checks of the parsed case (:func:`parse_case`): referenced materials exist, every pair
+   of materials that can touch has an interaction, exactly one of ``steps``/``duration``,
+   which keys go together for each wall type and particle group kind, size distributions;
+3. building (:func:`build_simulation`): particle tables are read, regions are filled, and the
+   initial state is checked by the simulation itself (overlaps, particles behind walls).
+
+Relative paths of particle tables (``particles[i].file``) are relative to the folder of the case
+file; ``output.directory`` is relative to the current working directory.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import re
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import annotated_types
+import numpy as np
+import pydantic
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, Strict, AllowInfNan
+
+from .. import validation
+from ..contact.model import FINES_MODES, NORMAL_MODELS, TANGENTIAL_MODELS, ContactModel
+from ..errors import ValidationError
+
+__all__ = ["Case", "CaseModel", "load_case", "parse_case", "build_simulation", "attach_outputs",
+           "output_directory", "MAX_PARTICLES"]
+
+#: Largest number of particles a case may create (a guard against typos such as count = 1e9).
+MAX_PARTICLES = 5_000_000
+
+# -- value types -------------------------------------------------------------------------------
+# Strict: no silent conversion of "1e7" (text) or true (boolean) to a number, or of 2.0 to an
+# integer; floats accept integers (youngs_modulus = 10000000 is natural TOML).
+Float = Annotated[float, Strict(), AllowInfNan(False)]
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Name = Annotated[str, Strict(), annotated_types.MinLen(1)]
+Positive = Annotated[Float, annotated_types.Gt(0)]
+NonNegative = Annotated[Float, annotated_types.Ge(0)]
+Vector3 = Annotated[list[Float], annotated_types.Len(3, 3)]
+
+
+def _contact_default(name: str):
+    for item in dataclasses.fields(ContactModel):
+        if item.name == name:
+            return item.default
+    raise KeyError(name)  # pragma: no cover - programming error
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+
+class SimulationSection(_Section):
+    timestep: Positive
+    gravity: Vector3 = [0.0, 0.0, 0.0]
+    steps: Annotated[Int, annotated_types.Ge(0)] | None = None
+    duration: Positive | None = None
+    skin: Positive | None = None
+    threads: Annotated[Int, annotated_types.Ge(1)] | None = None
+    on_leave: Literal["remove", "error"] = "remove"
+
+
+class DomainSection(_Section):
+    lower: Vector3
+    upper: Vector3
+    periodic: Annotated[list[Bool], annotated_types.Len(3, 3)] = [False, False, False]
+
+
+class ContactModelSection(_Section):
+    """Every field of :class:`fragdem.ContactModel`; defaults are the ContactModel defaults."""
+
+    normal: Literal[NORMAL_MODELS] = _contact_default("normal")  # type: ignore[valid-type]
+    tangential: Literal[TANGENTIAL_MODELS] = _contact_default("tangential")  # type: ignore
+    limit_force: Bool = Field(_contact_default("limit_force"),
+                              validation_alias=AliasChoices("limit_force", "limitForce"))
+    tangential_damping: Bool = Field(_contact_default("tangential_damping"),
+                                     validation_alias=AliasChoices("tangential_damping",
+                                                                   "tangentialDamping"))
+    unresolved_fragmentation: Bool = Field(
+        _contact_default("unresolved_fragmentation"),
+        validation_alias=AliasChoices("unresolved_fragmentation", "unresolvedFragmentation"))
+    fragmentation_interval: Annotated[Int, annotated_types.Ge(1)] = \
+        _contact_default("fragmentation_interval")
+    max_fragments: Annotated[Int, annotated_types.Ge(2)] = _contact_default("max_fragments")
+    growth_rate: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] = \
+        _contact_default("growth_rate")
+    fines: Literal[FINES_MODES] = _contact_default("fines")  # type: ignore[valid-type]
+    seed: Annotated[Int, annotated_types.Ge(0)] = _contact_default("seed")
+    fragment_size_classes: Annotated[Int, annotated_types.Ge(1)] = \
+        _contact_default("fragment_size_classes")
+    psd_output_classes: Annotated[Int, annotated_types.Ge(1)] | None = \
+        _contact_default("psd_output_classes")
+
+
+class MaterialSection(_Section):
+    name: Name
+    density: Positive
+    youngs_modulus: Positive = Field(validation_alias=AliasChoices("youngs_modulus",
+                                                                   "youngsModulus"))
+    # Poisson's ratio of an isotropic elastic solid: -1 < nu < 0.5.
+    poissons_ratio: Annotated[Float, annotated_types.Gt(-1), annotated_types.Lt(0.5)] = Field(
+        validation_alias=AliasChoices("poissons_ratio", "poissonsRatio"))
+    breakage_e0_times_d: NonNegative | None = Field(
+        None, validation_alias=AliasChoices("breakage_e0_times_d", "breakageE0timesD"))
+    breakage_probability_param: NonNegative | None = Field(
+        None, validation_alias=AliasChoices("breakage_probability_param",
+                                            "breakageProbabilityParam"))
+    breakage_size_param: Annotated[Float, annotated_types.Ge(0), annotated_types.Le(100)] | None \
+        = Field(None, validation_alias=AliasChoices("breakage_size_param", "breakageSizeParam"))
+    energy_dissipation_coeff: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] \
+        | None = Field(None, validation_alias=AliasChoices("energy_dissipation_coeff",
+                                                           "energyDissipationCoeff"))
+
+
+class InteractionSection(_Section):
+    materials: Annotated[list[Name], annotated_types.Len(2, 2)]
+    # e = 0 would make ln(e) infinite in the damping coefficient; e > 1 creates energy.
+    restitution: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] = Field(
+        validation_alias=AliasChoices("restitution", "coefficientRestitution"))
+    friction: NonNegative = Field(validation_alias=AliasChoices("friction",
+                                                                "coefficientFriction"))
+
+
+WALL_KEYS = {"plane": ("type", "material", "point", "normal", "velocity", "name"),
+             "box": ("type", "material", "lower", "upper", "open_top")}
+WALL_REQUIRED = {"plane": ("point", "normal"), "box": ("lower", "upper")}
+
+
+class WallSection(_Section):
+    """``type = "plane"`` (point, normal, optional velocity and name) or ``type = "box"``
+    (lower, upper, optional open_top): five or six planes bounding the box from inside."""
+
+    type: Literal["plane", "box"]
+    material: Name
+    point: Vector3 | None = None
+    normal: Vector3 | None = None
+    velocity: Vector3 | None = None
+    name: Annotated[str, Strict()] | None = None
+    lower: Vector3 | None = None
+    upper: Vector3 | None = None
+    open_top: Bool | None = None
+
+
+REGION_KEYS = {"box": ("type", "lower", "upper"),
+               "cylinder": ("type", "base_center", "axis", "radius", "height")}
+
+
+class RegionSection(_Section):
+    type: Literal["box", "cylinder"]
+    lower: Vector3 | None = None
+    upper: Vector3 | None = None
+    base_center: Vector3 | None = None
+    axis: Literal["x", "y", "z"] | None = None
+    radius: Positive | None = None
+    height: Positive | None = None
+
+
+class InsertSection(_Section):
+    region: RegionSection
+    distribution: dict[str, Any]
+    count: Annotated[Int, annotated_types.Ge(0), annotated_types.Le(MAX_PARTICLES)] | None = None
+    volume_fraction: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(0.6)] | None = None
+    seed: Annotated[Int, annotated_types.Ge(0)] = 0
+    max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
+
+
+PARTICLE_KINDS = ("file", "positions", "insert")
+
+
+class ParticleGroupSection(_Section):
+    """One group of particles: exactly one of ``file`` (a particle table), ``positions`` (with
+    ``radius`` or ``radii``) or ``insert`` (a region filled by random sequential addition)."""
+
+    material: Name | None = None
+    file: Name | None = None
+    positions: list[Vector3] | None = None
+    radius: Positive | None = None
+    radii: list[Positive] | None = None
+    insert: InsertSection | None = None
+    velocity: Vector3 | None = None
+
+
+class OutputSection(_Section):
+    directory: Name = "fragdem_output"
+    vtk_every: Annotated[Int, annotated_types.Ge(0)] = 1000
+    thermo_every: Annotated[Int, annotated_types.Ge(0)] = 100
+    progress: Bool | None = None
+
+
+class CaseModel(_Section):
+    simulation: SimulationSection
+    domain: DomainSection | None = None
+    contact_model: ContactModelSection = ContactModelSection()
+    materials: Annotated[list[MaterialSection], annotated_types.MinLen(1)]
+    interactions: list[InteractionSection] = []
+    walls: list[WallSection] = []
+    particles: Annotated[list[ParticleGroupSection], annotated_types.MinLen(1)]
+    output: OutputSection = OutputSection()
+
+
+# -- the validated case -----------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """A validated case: the pydantic model plus the folder that relative paths start from.
+
+    ``source`` is the case file it was read from (None for text or a mapping).  Attributes of
+    the model are available directly (``case.simulation.timestep``).
+    """
+
+    model: CaseModel
+    base_dir: Path
+    source: Path | None = None
+
+    def __getattr__(self, name):
+        if name in CaseModel.model_fields:
+            return getattr(self.model, name)
+        raise AttributeError(name)
+
+    @property
+    def name(self) -> str:
+        return str(self.source) if self.source is not None else "case"
+
+    @property
+    def steps(self) -> int:
+        """Number of steps to run: ``steps``, or ``round(duration / timestep)``."""
+        return _steps(self.model.simulation)
+
+    def resolve(self, relative: str) -> Path:
+        """A path of the case (particle table) relative to the case file's folder."""
+        path = Path(relative).expanduser()
+        return path if path.is_absolute() else self.base_dir / path
+
+    def with_overrides(self, *, steps: int | None = None, threads: int | None = None,
+                       output_directory: str | os.PathLike | None = None) -> Case:
+        """A copy with ``steps`` (replacing ``duration``), ``threads`` or the output folder
+        changed, validated like the original."""
+        data = self.model.model_dump()
+        if steps is not None:
+            data["simulation"]["steps"] = steps
+            data["simulation"]["duration"] = None
+        if threads is not None:
+            data["simulation"]["threads"] = threads
+        if output_directory is not None:
+            data["output"]["directory"] = os.fspath(output_directory)
+        return _validated(data, self.base_dir, self.source)
+
+    def to_dict(self) -> dict:
+        """Plain data of the whole case (canonical key names, defaults filled in, particle
+        table paths absolute) that :func:`parse_case` accepts again."""
+        data = self.model.model_dump(exclude_none=True)
+        for group in data["particles"]:
+            if "file" in group:
+                group["file"] = str(self.resolve(group["file"]).absolute())
+        return data
+
+    def to_toml(self) -> str:
+        """The case as TOML text (see :meth:`to_dict`)."""
+        header = "# fragdem case"
+        if self.source is not None:
+            header += f", normalised from {self.source}"
+        return header + "\n" + dump_toml(self.to_dict())
+
+
+# -- loading ----------------------------------------------------------------------------------
+
+
+def load_case(path: str | os.PathLike) -> Case:
+    """Read and validate the TOML case file ``path``; raises ValidationError naming the file."""
+    source = Path(path)
+    try:
+        text = source.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ValidationError(f"case file {str(source)!r} does not exist") from None
+    except OSError as error:
+        raise ValidationError(f"case file {str(source)!r} cannot be read: "
+                              f"{error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise ValidationError(f"case file {str(source)!r} is not UTF-8 text "
+                              f"({error.reason})") from None
+    try:
+        return _parse(text, source.parent, source)
+    except ValidationError as error:
+        raise ValidationError(f"{source}: {error}") from error.__cause__
+
+
+def parse_case(text_or_dict: str | Mapping, base_dir: str | os.PathLike = ".") -> Case:
+    """Validate a case given as TOML text or as a mapping (the parsed TOML document).
+
+    Relative particle table paths are resolved against ``base_dir``.
+    """
+    if isinstance(text_or_dict, os.PathLike):
+        return load_case(text_or_dict)
+    return _parse(text_or_dict, Path(base_dir), None)
+
+
+def _parse(text_or_dict, base_dir: Path, source: Path | None) -> Case:
+    if isinstance(text_or_dict, str):
+        try:
+            data = tomllib.loads(text_or_dict)
+        except tomllib.TOMLDecodeError as error:
+            raise ValidationError(f"invalid TOML: {error}") from None
+    elif isinstance(text_or_dict, Mapping):
+        data = text_or_dict
+    else:
+        raise ValidationError(f"case = {_show(text_or_dict)} must be TOML text or a mapping "
+                              "(the parsed TOML document)")
+    return _validated(data, base_dir, source)
+
+
+def _validated(data, base_dir: Path, source: Path | None) -> Case:
+    try:
+        model = CaseModel.model_validate(data)
+    except pydantic.ValidationError as error:
+        raise ValidationError(_format_errors(error)) from None
+    except (TypeError, ValueError, RecursionError) as error:  # pragma: no cover - defensive
+        raise ValidationError(f"case cannot be read: {type(error).__name__}: {error}") from None
+    case = Case(model=model, base_dir=Path(base_dir), source=source)
+    _cross_check(case)
+    return case
+
+
+# -- pydantic errors -> messages ----------------------------------------------------------------
+
+
+def _show(value, limit: int = 80) -> str:
+    """repr of a value, TOML-style for booleans, shortened."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    else:
+        try:
+            text = repr(value)
+        except Exception:  # pragma: no cover - exotic objects
+            text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _unwrap(annotation):
+    """(bare type, metadata) of an annotation: strips Annotated and Optional layers."""
+    metadata = []
+    while True:
+        origin = typing.get_origin(annotation)
+        if origin is Annotated:
+            args = typing.get_args(annotation)
+            annotation = args[0]
+            metadata.extend(args[1:])
+        elif origin in (typing.Union, types.UnionType):
+            members = [arg for arg in typing.get_args(annotation) if arg is not type(None)]
+            if len(members) != 1:
+                return annotation, metadata
+            annotation = members[0]
+        else:
+            return annotation, metadata
+
+
+def _keys_of(model: type[BaseModel]) -> dict[str, str]:
+    """Every accepted key of a model (field names and aliases) -> field name."""
+    keys = {}
+    for name, info in model.model_fields.items():
+        keys[name] = name
+        alias = info.validation_alias
+        if isinstance(alias, AliasChoices):
+            for choice in alias.choices:
+                if isinstance(choice, str):
+                    keys[choice] = name
+        elif isinstance(alias, str):
+            keys[alias] = name
+    return keys
+
+
+@dataclasses.dataclass
+class _Location:
+    path: str  # key path as the user wrote it: materials[0].youngsModulus
+    annotation: Any  # bare type expected at the location
+    metadata: list  # constraints (annotated_types) at the location
+    parent: type[BaseModel] | None  # the model holding the last key, if any
+
+
+def _locate(loc: tuple) -> _Location:
+    """Follow a pydantic error location through the case models."""
+    annotation: Any = CaseModel
+    metadata: list = []
+    parent = None
+    path = ""
+    for item in loc:
+        bare, _ = _unwrap(annotation)
+        if isinstance(item, int):
+            path += f"[{item}]"
+            args = typing.get_args(bare)
+            annotation = args[0] if typing.get_origin(bare) in (list, tuple) and args else Any
+            metadata, parent = [], None
+            continue
+        path += ("." if path else "") + str(item)
+        if isinstance(bare, type) and issubclass(bare, BaseModel):
+            parent = bare
+            field_name = _keys_of(bare).get(str(item))
+            if field_name is None:
+                annotation, metadata = Any, []
+            else:
+                info = bare.model_fields[field_name]
+                annotation, metadata = info.annotation, list(info.metadata)
+        else:
+            parent = None
+            args = typing.get_args(bare)
+            annotation = args[1] if typing.get_origin(bare) is dict and len(args) == 2 else Any
+            metadata = []
+    bare, more = _unwrap(annotation)
+    return _Location(path or "case", bare, metadata + more, parent)
+
+
+def _bounds_text(metadata, integer: bool = False) -> str:
+    low = high = None
+    low_open = high_open = False
+    for item in metadata:
+        if isinstance(item, annotated_types.Gt):
+            low, low_open = item.gt, True
+        elif isinstance(item, annotated_types.Ge):
+            low, low_open = item.ge, False
+        elif isinstance(item, annotated_types.Lt):
+            high, high_open = item.lt, True
+        elif isinstance(item, annotated_types.Le):
+            high, high_open = item.le, False
+    what = "an integer " if integer else ""
+    if low is not None and high is not None:
+        return (f"{what}in {'(' if low_open else '['}{low:g}, {high:g}"
+                f"{')' if high_open else ']'}")
+    if low is not None:
+        return f"{what}{'>' if low_open else '>='} {low:g}"
+    if high is not None:
+        return f"{what}{'<' if high_open else '<='} {high:g}"
+    return what.strip()
+
+
+def _kind_text(annotation, metadata) -> str:
+    """What a value at this location must be, in words."""
+    if typing.get_origin(annotation) is Literal:
+        return f"one of {list(typing.get_args(annotation))}"
+    if annotation is bool:
+        return "true or false"
+    if annotation is int:
+        return _bounds_text(metadata, integer=True) or "an integer"
+    if annotation is float:
+        bounds = _bounds_text(metadata)
+        return f"a number {bounds}" if bounds else "a number"
+    if annotation is str:
+        return "a text string in quotes"
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return f"a table with the keys {list(annotation.model_fields)}"
+    if typing.get_origin(annotation) is list:
+        item, _ = _unwrap(typing.get_args(annotation)[0])
+        lengths = [m for m in metadata if isinstance(m, annotated_types.Len)]
+        count = ""
+        if lengths and lengths[0].min_length == lengths[0].max_length:
+            count = f"{lengths[0].min_length} "
+        if item is float:
+            return f"a list of {count}numbers"
+        if isinstance(item, type) and issubclass(item, BaseModel):
+            return "a list of tables (one [[...]] entry each, or [{...}, ...])"
+        if typing.get_origin(item) is list:
+            return "a list of [x, y, z] lists"
+        return f"a list of {count}{_kind_text(item, [])} items".replace("a list of a ", "a list of ")
+    if typing.get_origin(annotation) is dict:
+        return "a table"
+    return "a valid value"
+
+
+def _format_error(error: dict) -> str:
+    location = _locate(tuple(error["loc"]))
+    path = location.path
+    kind = error["type"]
+    value = error.get("input")
+    ctx = error.get("ctx") or {}
+    allowed = _kind_text(location.annotation, location.metadata)
+    if kind == "missing":
+        section = path.rsplit(".", 1)[0] if "." in path else "the case"
+        return f"{path} is required (missing in {section})"
+    if kind == "extra_forbidden":
+        key = str(error["loc"][-1])
+        where = path.rsplit(".", 1)[0] if "." in path else "the case"
+        if location.parent is None:
+            return f"{path} is not a known key"
+        keys = _keys_of(location.parent)
+        canonical = list(location.parent.model_fields)
+        if key in keys:  # an alias of a field that was also given under another name
+            return (f"{path} is given twice: {key!r} and another name of the same key "
+                    f"({keys[key]!r}); keep only one")
+        return (f"{path} is not a known key in {where}: allowed keys are {canonical}"
+                + validation.suggestion(key, list(keys)))
+    shown = f"{path} = {_show(value)}"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        return f"{shown} is out of range: must be {_bounds_text(location.metadata)}"
+    if kind == "literal_error":
+        options = list(typing.get_args(location.annotation)) \
+            if typing.get_origin(location.annotation) is Literal else []
+        return (f"{shown} is not allowed: choose one of {options}"
+                + validation.suggestion(str(value), [str(o) for o in options]))
+    if kind == "finite_number":
+        return f"{shown} must be a finite number"
+    if kind in ("too_short", "too_long"):
+        minimum, maximum = ctx.get("min_length"), ctx.get("max_length")
+        lengths = [m for m in location.metadata if isinstance(m, annotated_types.Len)]
+        if lengths:
+            minimum, maximum = lengths[0].min_length, lengths[0].max_length
+        if minimum is not None and minimum == maximum:
+            count = f"exactly {minimum}"
+        elif kind == "too_short":
+            count = f"at least {minimum}"
+        else:
+            count = f"at most {maximum}"
+        return f"{shown} has {ctx.get('actual_length', '?')} items: must have {count}"
+    return f"{shown} must be {allowed}"
+
+
+def _format_errors(error: pydantic.ValidationError) -> str:
+    problems = []
+    for item in error.errors(include_url=False):
+        try:
+            problems.append(_format_error(item))
+        except Exception:  # never let formatting hide the problem  # pragma: no cover
+            where = ".".join(str(part) for part in item.get("loc", ()))
+            problems.append(f"{where}: {item.get('msg', 'invalid value')}")
+    unique = list(dict.fromkeys(problems))
+    if len(unique) == 1:
+        return unique[0]
+    shown = unique[:12]
+    more = f"\n  ... and {len(unique) - len(shown)} more" if len(unique) > len(shown) else ""
+    return f"{len(unique)} problems:\n  " + "\n  ".join(shown) + more
+
+
+# -- cross-checks -------------------------------------------------------------------------------
+
+
+def _steps(section: SimulationSection) -> int:
+    if section.steps is not None:
+        return section.steps
+    ratio = section.duration / section.timestep
+    if not math.isfinite(ratio) or ratio > 1e15:
+        raise ValidationError(f"simulation.duration = {section.duration!r} is out of range: "
+                              f"duration / timestep = {ratio:g} steps is too many")
+    return int(round(ratio))
+
+
+def _check_name(path: str, name: str, names: list[str]):
+    if name not in names:
+        raise ValidationError(f"{path} = {name!r} is not a defined material: defined materials "
+                              f"are {names}" + validation.suggestion(name, names))
+
+
+def _check_keys(path: str, given: dict, allowed, required, what: str):
+    for key in given:
+        if key not in allowed:
+            raise ValidationError(f"{path}.{key} is not allowed for {what}: allowed keys are "
+                                  f"{list(allowed)}")
+    for key in required:
+        if key not in given:
+            raise ValidationError(f"{path}.{key} is required for {what}")
+
+
+def _given(section: BaseModel) -> dict:
+    """Keys of a section that were given (not None)."""
+    return {key: value for key, value in section if value is not None
+            and key in section.model_fields_set}
+
+
+def _cross_check(case: Case):
+    model = case.model
+    simulation = model.simulation
+    if (simulation.steps is None) == (simulation.duration is None):
+        if simulation.steps is None:
+            raise ValidationError("simulation.steps is required: give steps (a number of time "
+                                  "steps) or duration (seconds)")
+        raise ValidationError(f"simulation.duration = {simulation.duration!r} and simulation.steps"
+                              f" = {simulation.steps!r} are both given: give exactly one")
+    _steps(simulation)
+    if model.domain is not None:
+        lower, upper = model.domain.lower, model.domain.upper
+        if not all(high > low for low, high in zip(lower, upper)):
+            raise ValidationError(f"domain.upper = {upper} is out of range: must exceed "
+                                  f"domain.lower = {lower} along every axis")
+
+    names: list[str] = []
+    for index, material in enumerate(model.materials):
+        if material.name in names:
+            raise ValidationError(f"materials[{index}].name = {material.name!r} is already "
+                                  f"defined (materials[{names.index(material.name)}])")
+        names.append(material.name)
+        breakage = ("breakage_e0_times_d", "breakage_probability_param", "breakage_size_param")
+        given = [getattr(material, key) is not None for key in breakage]
+        if any(given) and not all(given):
+            missing = [key for key, present in zip(breakage, given) if not present]
+            raise ValidationError(f"materials[{index}].{missing[0]} is required: the breakage "
+                                  f"properties {list(breakage)} must be given together")
+
+    pairs: dict[frozenset, int] = {}
+    for index, interaction in enumerate(model.interactions):
+        for position, name in enumerate(interaction.materials):
+            _check_name(f"interactions[{index}].materials[{position}]", name, names)
+        key = frozenset(interaction.materials)
+        if key in pairs:
+            raise ValidationError(f"interactions[{index}].materials = {interaction.materials} "
+                                  f"repeats interactions[{pairs[key]}]: give each pair once")
+        pairs[key] = index
+
+    used: list[str] = []
+    for index, wall in enumerate(model.walls):
+        path = f"walls[{index}]"
+        _check_name(f"{path}.material", wall.material, names)
+        _check_keys(path, _given(wall), WALL_KEYS[wall.type], WALL_REQUIRED[wall.type],
+                    f"type = {wall.type!r}")
+        if wall.type == "plane":
+            if not any(component != 0.0 for component in wall.normal):
+                raise ValidationError(f"{path}.normal = {wall.normal} must be a non-zero vector")
+        elif not all(high > low for low, high in zip(wall.lower, wall.upper)):
+            raise ValidationError(f"{path}.upper = {wall.upper} is out of range: must exceed "
+                                  f"{path}.lower = {wall.lower} along every axis")
+        used.append(wall.material)
+
+    for index, group in enumerate(model.particles):
+        used.extend(_check_group(f"particles[{index}]", group, names))
+
+    used = sorted(set(used), key=names.index)
+    for position, name_a in enumerate(used):
+        for name_b in used[position:]:
+            if frozenset((name_a, name_b)) not in pairs:
+                raise ValidationError(
+                    f"interactions: the pair ({name_a!r}, {name_b!r}) is missing: add [["
+                    f"interactions]] materials = [{json.dumps(name_a)}, {json.dumps(name_b)}], "
+                    "restitution = ..., friction = ... (every pair of materials that can touch "
+                    "needs one)")
+
+    try:
+        ContactModel(**model.contact_model.model_dump())
+    except ValidationError:
+        raise
+    except (TypeError, ValueError) as error:  # pragma: no cover - defensive
+        raise ValidationError(f"contact_model: {error}") from None
+
+
+def _check_group(path: str, group: ParticleGroupSection, names: list[str]) -> list[str]:
+    """Check one particle group; returns the materials it names."""
+    given = _given(group)
+    kinds = [kind for kind in PARTICLE_KINDS if kind in given]
+    if len(kinds) != 1:
+        state = "none" if not kinds else " and ".join(kinds)
+        raise ValidationError(f"{path}: give exactly one of file (a particle table), positions "
+                              f"(with radius or radii) or insert (a region to fill); got {state}")
+    kind = kinds[0]
+    if kind != "positions":
+        for key in ("radius", "radii"):
+            if key in given:
+                raise ValidationError(f"{path}.{key} is not allowed with {kind}: radius and "
+                                      "radii belong to positions")
+    if group.material is not None:
+        _check_name(f"{path}.material", group.material, names)
+    elif kind != "file":
+        raise ValidationError(f"{path}.material is required")
+    if kind == "positions":
+        if ("radius" in given) == ("radii" in given):
+            state = "both" if "radius" in given else "neither"
+            raise ValidationError(f"{path}: give exactly one of radius (all particles) or radii "
+                                  f"(one per position); got {state}")
+        if group.radii is not None and len(group.radii) != len(group.positions):
+            raise ValidationError(f"{path}.radii has {len(group.radii)} values: must have one per "
+                                  f"position ({len(group.positions)})")
+        if len(group.positions) > MAX_PARTICLES:
+            raise ValidationError(f"{path}.positions has {len(group.positions)} entries: at most "
+                                  f"{MAX_PARTICLES} are allowed")
+    elif kind == "insert":
+        insert = group.insert
+        region = insert.region
+        region_given = _given(region)
+        _check_keys(f"{path}.insert.region", region_given, REGION_KEYS[region.type],
+                    REGION_KEYS[region.type][1:], f"type = {region.type!r}")
+        if region.type == "box" and not all(high > low for low, high in
+                                            zip(region.lower, region.upper)):
+            raise ValidationError(f"{path}.insert.region.upper = {region.upper} is out of range: "
+                                  f"must exceed lower = {region.lower} along every axis")
+        if (insert.count is None) == (insert.volume_fraction is None):
+            state = "neither" if insert.count is None else "both"
+            raise ValidationError(f"{path}.insert: give exactly one of count or volume_fraction; "
+                                  f"got {state}")
+        _distribution(f"{path}.insert.distribution", insert.distribution)
+    return [group.material] if group.material is not None else []
+
+
+@contextlib.contextmanager
+def _context(path: str):
+    """Turn any error raised by the library inside into a ValidationError naming ``path``."""
+    try:
+        yield
+    except ValidationError as error:
+        message = str(error)
+        raise ValidationError(message if message.startswith(path) else f"{path}: {message}") \
+            from error
+    except ImportError as error:
+        raise ValidationError(f"{path}: a feature this case needs is not available in this "
+                              f"installation ({error})") from error
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, ArithmeticError,
+            RecursionError, MemoryError) as error:
+        raise ValidationError(f"{path}: invalid value ({type(error).__name__}: {error})") \
+            from error
+
+
+def _distribution(path: str, description: dict):
+    from ..insertion import size_distribution_from_dict
+    with _context(path):
+        return size_distribution_from_dict(description)
+
+
+# -- building -----------------------------------------------------------------------------------
+
+
+def output_directory(case: Case, output_dir: str | os.PathLike | None = None) -> Path:
+    """Folder of the outputs: ``output_dir`` if given, else ``output.directory``."""
+    return Path(output_dir) if output_dir is not None else Path(case.model.output.directory)
+
+
+def _as_case(case) -> Case:
+    if isinstance(case, Case):
+        return case
+    if isinstance(case, (str, os.PathLike)) and not isinstance(case, str):
+        return load_case(case)
+    raise ValidationError(f"case = {_show(case)} must be a fragdem.io.case.Case (from "
+                          "load_case or parse_case)")
+
+
+def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
+                     with_outputs: bool = True):
+    """Create the :class:`fragdem.Simulation` of a validated case; returns ``(sim, steps)``.
+
+    Materials, interactions, walls and particle groups are added in the order of the file
+    (inserted groups avoid every particle added before them), then the initial state is
+    checked (overlaps, particles behind walls, missing interactions) without running a step.
+    With ``with_outputs`` the writers of ``[output]`` are attached (:func:`attach_outputs`).
+    """
+    case = _as_case(case)
+    try:
+        simulation = _build(case)
+        if with_outputs:
+            attach_outputs(simulation, case, output_dir)
+    except ValidationError as error:
+        if case.source is not None and not str(error).startswith(str(case.source)):
+            raise ValidationError(f"{case.source}: {error}") from error
+        raise
+    return simulation, case.steps
+
+
+def _build(case: Case):
+    from ..insertion import BoxRegion, CylinderRegion, fill_region
+    from ..simulation import Simulation
+    from ..walls import PlaneWall
+
+    model = case.model
+    section = model.simulation
+    with _context("simulation"):
+        simulation = Simulation(timestep=section.timestep, gravity=section.gravity,
+                                skin=section.skin, threads=section.threads,
+                                on_leave=section.on_leave)
+    if model.domain is not None:
+        with _context("domain"):
+            simulation.set_domain(model.domain.lower, model.domain.upper, model.domain.periodic)
+    with _context("contact_model"):
+        simulation.contact_model = ContactModel(**model.contact_model.model_dump())
+    for index, material in enumerate(model.materials):
+        with _context(f"materials[{index}]"):
+            simulation.add_material(**material.model_dump(exclude_none=True))
+    for index, interaction in enumerate(model.interactions):
+        with _context(f"interactions[{index}]"):
+            simulation.set_interaction(*interaction.materials, restitution=interaction.restitution,
+                                       friction=interaction.friction)
+    for index, wall in enumerate(model.walls):
+        with _context(f"walls[{index}]"):
+            if wall.type == "plane":
+                simulation.add_wall(PlaneWall(point=tuple(wall.point), normal=tuple(wall.normal),
+                                              material=wall.material,
+                                              velocity=tuple(wall.velocity or (0.0, 0.0, 0.0)),
+                                              name=wall.name or f"wall_{index}"))
+            else:
+                simulation.add_box(wall.lower, wall.upper, wall.material,
+                                   open_top=bool(wall.open_top))
+
+    placed_positions = [np.empty((0, 3))]
+    placed_radii = [np.empty(0)]
+    total = 0
+    for index, group in enumerate(model.particles):
+        path = f"particles[{index}]"
+        with _context(path):
+            batches = _group_particles(case, path, group, placed_positions, placed_radii,
+                                       BoxRegion, CylinderRegion, fill_region)
+            for material, positions, radii, velocities, spins in batches:
+                total += positions.shape[0]
+                if total > MAX_PARTICLES:
+                    raise ValidationError(f"the case creates more than {MAX_PARTICLES} particles")
+                if positions.shape[0] == 0:
+                    continue
+                simulation.add_particles(positions, radii, material, velocities=velocities,
+                                         angular_velocities=spins)
+                placed_positions.append(positions)
+                placed_radii.append(radii)
+    if simulation.particles.count == 0:
+        raise ValidationError("particles: the case creates no particles")
+    with _context("initial state"):
+        # Checks the set-up exactly as the first run() would (missing interactions, periodic box
+        # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
+        simulation._prepare()
+    return simulation
+
+
+def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegion, CylinderRegion,
+                     fill_region):
+    """[(material, positions, radii, velocities, angular velocities)] of one particle group."""
+    velocity = None if group.velocity is None else np.asarray(group.velocity, float)
+    if group.positions is not None:
+        positions = np.asarray(group.positions, dtype=np.float64).reshape(-1, 3)
+        if group.radii is not None:
+            radii = np.asarray(group.radii, dtype=np.float64)
+        else:
+            radii = np.full(positions.shape[0], group.radius)
+        return [(group.material, positions, radii, velocity, None)]
+    if group.file is not None:
+        return _table_particles(case, path, group, velocity)
+    insert = group.insert
+    region_section = insert.region
+    with _context(f"{path}.insert.region"):
+        if region_section.type == "box":
+            region = BoxRegion(region_section.lower, region_section.upper)
+        else:
+            region = CylinderRegion(region_section.base_center, region_section.axis,
+                                    region_section.radius, region_section.height)
+    distribution = _distribution(f"{path}.insert.distribution", insert.distribution)
+    if insert.volume_fraction is not None:
+        with _context(f"{path}.insert.volume_fraction"):
+            sample = distribution.sample(2000, np.random.default_rng(insert.seed))
+            mean_volume = float(np.mean(np.pi / 6.0 * sample ** 3))
+            estimate = insert.volume_fraction * region.volume() / mean_volume \
+                if mean_volume > 0.0 else math.inf
+            if not estimate <= MAX_PARTICLES:
+                raise ValidationError(f"{path}.insert.volume_fraction = {insert.volume_fraction!r}"
+                                      f" would need about {estimate:.3g} particles: at most "
+                                      f"{MAX_PARTICLES} are allowed")
+    with _context(f"{path}.insert"):
+        positions, radii = fill_region(region, distribution, count=insert.count,
+                                       volume_fraction=insert.volume_fraction, seed=insert.seed,
+                                       existing_positions=np.concatenate(placed_positions),
+                                       existing_radii=np.concatenate(placed_radii),
+                                       max_attempts_per_particle=insert.max_attempts)
+    return [(group.material, positions, radii, velocity, None)]
+
+
+def _table_particles(case, path, group, velocity):
+    from .particle_table import read_particle_table
+    location = case.resolve(group.file)
+    with _context(f"{path}.file = {group.file!r}"):
+        table = read_particle_table(location)
+    positions, radii = table["positions"], table["radii"]
+    count = positions.shape[0]
+    velocities = velocity if velocity is not None else table.get("velocities")
+    spins = table.get("angular_velocities")
+    names = [material.name for material in case.model.materials]
+    if group.material is not None:
+        materials = np.full(count, group.material, dtype=object)
+        if "materials" in table:
+            differ = [m for m in table["materials"] if m != group.material]
+            if differ:
+                raise ValidationError(f"{path}.file = {group.file!r}: column material holds "
+                                      f"{differ[0]!r} but {path}.material = {group.material!r}; "
+                                      "remove one of them")
+    elif "materials" in table:
+        materials = np.asarray(table["materials"], dtype=object)
+        for name in dict.fromkeys(table["materials"]):
+            _check_name(f"{path}.file = {group.file!r}: column material", name, names)
+    else:
+        raise ValidationError(f"{path}.material is required (the table {group.file!r} has no "
+                              "material column)")
+    if "masses" in table and count:
+        by_name = {material.name: material.density for material in case.model.materials}
+        density = np.array([by_name[name] for name in materials])
+        expected = density * 4.0 / 3.0 * np.pi * radii ** 3
+        bad = np.flatnonzero(np.abs(table["masses"] - expected) > 1e-6 * expected)
+        if bad.size:
+            row = int(bad[0])
+            raise ValidationError(f"{path}.file = {group.file!r}: mass {table['masses'][row]!r} "
+                                  f"of row {row} disagrees with the density of its material "
+                                  f"({expected[row]!r} kg expected); masses follow from the "
+                                  "density: drop the mass column or fix it")
+    _check_table_pairs(case, path, materials)
+    batches = []
+    for name in dict.fromkeys(materials.tolist()):
+        mine = materials == name
+        if velocities is None or np.ndim(velocities) == 1:
+            group_velocities = velocities  # None, or the group's velocity for every particle
+        else:
+            group_velocities = velocities[mine]
+        batches.append((name, positions[mine], radii[mine], group_velocities,
+                        None if spins is None else spins[mine]))
+    return batches
+
+
+def _check_table_pairs(case, path, materials):
+    used = list(dict.fromkeys(materials.tolist()))
+    used += [wall.material for wall in case.model.walls]
+    for group in case.model.particles:
+        if group.material is not None:
+            used.append(group.material)
+    used = list(dict.fromkeys(used))
+    pairs = {frozenset(interaction.materials) for interaction in case.model.interactions}
+    for position, name_a in enumerate(used):
+        for name_b in used[position:]:
+            if frozenset((name_a, name_b)) not in pairs:
+                raise ValidationError(f"{path}: the table uses material {name_a!r}, but the "
+                                      f"interaction pair ({name_a!r}, {name_b!r}) is missing in "
+                                      "interactions")
+
+
+def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None = None) -> Path:
+    """Attach the writers of ``[output]`` and write ``case.toml`` into the output folder.
+
+    ``<out>/vtk/`` gets a VTK series every ``vtk_every`` steps and ``<out>/thermo.csv`` a thermo
+    row every ``thermo_every`` steps (0 disables either).  Returns the output folder.
+    """
+    from ..outputs import ThermoWriter, VTKWriter
+
+    case = _as_case(case)
+    out = output_directory(case, output_dir)
+    section = case.model.output
+    # the copy records what runs: with the output folder actually used
+    record = case if output_dir is None else case.with_overrides(output_directory=out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "case.toml").write_text(record.to_toml(), encoding="utf-8")
+    except OSError as error:
+        raise ValidationError(f"output.directory = {str(out)!r} cannot be written: "
+                              f"{error.strerror or error}") from None
+    with _context("output"):
+        if section.vtk_every > 0:
+            simulation.add_operation(VTKWriter(out / "vtk", every=section.vtk_every))
+        if section.thermo_every > 0:
+            simulation.add_operation(ThermoWriter(out / "thermo.csv", every=section.thermo_every))
+    return out
+
+
+# -- TOML writing --------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_key(key) -> str:
+    key = str(key)
+    return key if _BARE_KEY.match(key) else json.dumps(key)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}"
+                                for k, v in value.items() if v is not None) + " }"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise ValidationError(f"value {_show(value)} cannot be written as TOML")
+
+
+def dump_toml(data: Mapping) -> str:
+    """TOML text of a case mapping: top-level tables and arrays of tables, inline tables below."""
+    lines: list[str] = []
+    scalars = {k: v for k, v in data.items() if not isinstance(v, (Mapping, list)) or
+               (isinstance(v, list) and not all(isinstance(i, Mapping) for i in v))}
+    for key, value in scalars.items():
+        if value is not None:
+            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
+    for key, value in data.items():
+        if key in scalars or value is None:
+            continue
+        if isinstance(value, Mapping):
+            lines.append(f"\n[{_toml_key(key)}]")
+            lines.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()
+                         if v is not None)
+        else:
+            for entry in value:
+                lines.append(f"\n[[{_toml_key(key)}]]")
+                lines.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in entry.items()
+                             if v is not None)
+    return "\n".join(lines) + "\n"

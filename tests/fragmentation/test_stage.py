@@ -1,0 +1,247 @@
+"""The fragmentation stage in whole simulations: impact energy, damage, breakage statistics,
+replacement invariants, growth and determinism (model hertz/fragmentation/bruchmueller)."""
+import math
+
+import numba
+import numpy as np
+import pytest
+
+import fragdem
+from fragdem.contact.hertz import hertz_contact_time
+from fragdem.outputs import population_mass_per_class
+
+RADIUS = 1e-3
+DENSITY = 2500.0
+YOUNGS = 1e7
+POISSON = 0.3
+MASS = DENSITY * 4 / 3 * math.pi * RADIUS ** 3
+
+
+def breakable_simulation(timestep, e0_times_d=0.0, beta=1e-30, size_param=40.0, restitution=0.5,
+                         threads=None, **model):
+    sim = fragdem.Simulation(timestep=timestep, threads=threads)
+    sim.add_material("rock", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON,
+                     breakage_e0_times_d=e0_times_d, breakage_probability_param=beta,
+                     breakage_size_param=size_param)
+    sim.set_interaction("rock", "rock", restitution=restitution, friction=0.5)
+    sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller", **model)
+    return sim
+
+
+def wall_timestep(speed, steps_per_contact):
+    youngs_effective = YOUNGS / (2 * (1 - POISSON ** 2))
+    contact = hertz_contact_time(MASS, RADIUS, youngs_effective, speed)
+    return contact / steps_per_contact, contact
+
+
+def drop_on_wall(sim, speed, count=1, spacing=3 * RADIUS):
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+    side = int(math.ceil(math.sqrt(count)))
+    grid = np.array([(i % side, i // side) for i in range(count)], float) * spacing
+    positions = np.column_stack([grid, np.full(count, 1.001 * RADIUS)])
+    return sim.add_particles(positions, RADIUS, "rock", velocities=[[0, 0, -speed]])
+
+
+@pytest.mark.parametrize("restitution", [0.3, 0.9])
+def test_wall_impact_energy_is_kinetic_energy(restitution):
+    """Zero threshold: the damage after the impact is E_impact = sum F_n v_n dt over the
+    compression = 1/2 m v^2 (work of the contact force until the sphere stops)."""
+    speed = 2.0
+    timestep, contact = wall_timestep(speed, 100)   # ~50 steps of compression
+    sim = breakable_simulation(timestep, restitution=restitution)
+    drop_on_wall(sim, speed)
+    sim.run(int(1.5 * contact / timestep))
+    assert sim.particles.damage[0] == pytest.approx(0.5 * MASS * speed ** 2, rel=0.01)
+
+
+def test_pair_impact_energy_is_reduced_kinetic_energy():
+    speed = 2.0
+    timestep, contact = wall_timestep(speed, 100)
+    sim = breakable_simulation(timestep)
+    sim.add_particles([[-1.001 * RADIUS, 0, 0], [1.001 * RADIUS, 0, 0]], RADIUS, "rock",
+                      velocities=[[speed / 2, 0, 0], [-speed / 2, 0, 0]])
+    sim.run(int(1.5 * contact / timestep))
+    expected = 0.5 * (MASS / 2) * speed ** 2
+    np.testing.assert_allclose(sim.particles.damage, expected, rtol=0.01)
+
+
+def test_damage_is_only_the_surplus_over_threshold():
+    speed = 2.0
+    energy = 0.5 * MASS * speed ** 2
+    timestep, contact = wall_timestep(speed, 100)
+    # threshold E0 = breakage_e0_times_d / d = 0.6 E
+    sim = breakable_simulation(timestep, e0_times_d=0.6 * energy * 2 * RADIUS)
+    drop_on_wall(sim, speed)
+    sim.run(int(1.5 * contact / timestep))
+    assert sim.particles.damage[0] == pytest.approx(0.4 * energy, rel=0.03)
+    # below threshold nothing accumulates, also for a resting contact later
+    sim = breakable_simulation(timestep, e0_times_d=1.1 * energy * 2 * RADIUS)
+    drop_on_wall(sim, speed)
+    sim.run(int(3 * contact / timestep))
+    assert sim.particles.damage[0] == 0.0
+
+
+def test_a_contact_gives_one_impact_only():
+    """A sphere settling onto the floor under gravity: one impact (approach until the first
+    reversal of the normal velocity), after which the resting contact adds no damage."""
+    timestep, contact = wall_timestep(0.1, 60)
+    sim = breakable_simulation(timestep, restitution=0.3)
+    sim.gravity = np.array([0.0, 0.0, -9.81])
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+    sim.add_particles([[0, 0, RADIUS]], RADIUS, "rock")
+    sim.run(int(5 * contact / timestep))
+    first = sim.particles.damage[0]
+    for _ in range(10):
+        sim.run(int(5 * contact / timestep))
+        assert sim.contact_count() == 1
+    assert first > 0
+    assert sim.particles.damage[0] == first
+
+
+def test_broken_fraction_follows_breakage_probability():
+    """N identical spheres hit the wall at one speed: the broken fraction is Binomial(N, p) with
+    p = 1 - exp(-beta d (E - E0)). With E0 = E/2 and beta d (E - E0) = ln 2, p = 0.5; using E
+    instead of the surplus would give 0.75, forgetting d gives a different number again."""
+    count = 600
+    speed = 2.0
+    energy = 0.5 * MASS * speed ** 2
+    diameter = 2 * RADIUS
+    beta = math.log(2.0) / (diameter * 0.5 * energy)
+    timestep, contact = wall_timestep(speed, 40)
+    sim = breakable_simulation(timestep, e0_times_d=0.5 * energy * diameter, beta=beta,
+                               fragmentation_interval=10, seed=7)
+    ids = drop_on_wall(sim, speed, count)
+    sim.run(int(1.5 * contact / timestep) + 10)
+    stage = sim._fragmentation_stage
+    broken = {event["parent_id"] for event in stage.events if event["parent_id"] in set(ids)}
+    fraction = len(broken) / count
+    sigma = math.sqrt(0.25 / count)
+    assert abs(fraction - 0.5) < 4 * sigma
+
+
+def replacement_case(fines="lump", threads=None, max_fragments=50, seed=3):
+    speed = 3.0
+    timestep, contact = wall_timestep(speed, 60)
+    sim = breakable_simulation(timestep, beta=1e9, size_param=50.0, fines=fines,
+                               max_fragments=max_fragments, fragmentation_interval=5, seed=seed,
+                               threads=threads)
+    rng = np.random.default_rng(seed)
+    drop_on_wall(sim, speed, count=9, spacing=6 * RADIUS)
+    sim.particles.angular_velocities[:] = rng.normal(size=(9, 3)) * 300.0
+    return sim, contact, timestep
+
+
+@pytest.mark.parametrize("fines", ["lump", "ledger"])
+def test_replacement_conserves_mass_and_momentum(fines):
+    sim, contact, timestep = replacement_case(fines, max_fragments=12)
+    mass = sim.particles.masses.sum()
+    stage_events = 0
+    for _ in range(int(contact / timestep)):
+        before_count = sim.particles.count
+        momentum = (sim.particles.masses[:, None] * sim.particles.velocities).sum(axis=0)
+        kinetic = sum(sim.kinetic_energy())
+        forces = sim.particles.forces.sum(axis=0)
+        fines_momentum = sim._fragmentation_stage.fines_momentum.copy() \
+            if sim._fragmentation_stage else np.zeros(3)
+        sim.run(1)
+        if sim.particles.count != before_count:
+            stage_events += 1
+            # the step itself changes momentum by F dt; the replacement adds nothing (ledger
+            # fines carry their share of the parent's momentum out of the DEM)
+            after = (sim.particles.masses[:, None] * sim.particles.velocities).sum(axis=0)
+            after += sim._fragmentation_stage.fines_momentum - fines_momentum
+            scale = np.abs(sim.particles.masses[:, None] * sim.particles.velocities).sum()
+            assert np.all(np.abs(after - momentum) <= np.abs(forces) * timestep * 1.5
+                          + 1e-12 * scale)
+            assert sum(sim.kinetic_energy()) <= kinetic * (1 + 1e-9) + \
+                np.abs(forces).sum() * timestep * 10
+    stage = sim._fragmentation_stage
+    assert stage_events > 0 and len(stage.events) == 9
+    total = sim.particles.masses.sum() + stage.fines_mass
+    assert total == pytest.approx(mass, rel=1e-13)
+    if fines == "ledger":
+        assert stage.fines_mass > 0
+        assert sum(stage.fines_class_masses) == pytest.approx(stage.fines_mass, rel=1e-12)
+    else:
+        assert stage.fines_mass == 0.0
+    for event in stage.events:
+        assert event["fragment_count"] <= 12
+        assert event["requested_t10"] == pytest.approx(0.5 * event["p"])
+
+
+def test_replacement_does_not_raise_kinetic_energy():
+    """Compare kinetic energy right before and right after the replacement itself."""
+    sim, contact, timestep = replacement_case(max_fragments=30)
+    stage = sim._fragmentation_stage
+    from fragdem.fragmentation import resolved
+    for _ in range(int(contact / timestep)):
+        sim.run(1)
+        if sim.particles.marked.any():
+            break
+    assert sim.particles.marked.any()
+    before = sum(sim.kinetic_energy())
+    momentum = (sim.particles.masses[:, None] * sim.particles.velocities).sum(axis=0)
+    resolved.replace_marked(sim, stage)
+    after = sum(sim.kinetic_energy())
+    assert after <= before * (1 + 1e-12)
+    new_momentum = (sim.particles.masses[:, None] * sim.particles.velocities).sum(axis=0)
+    np.testing.assert_allclose(new_momentum, momentum, rtol=1e-12, atol=1e-15)
+
+
+def test_fragments_metadata_and_growth_bound():
+    sim, contact, timestep = replacement_case(max_fragments=20)
+    growth_rate = sim.contact_model.growth_rate
+    sim.run(int(0.8 * contact / timestep))
+    particles = sim.particles
+    fragments = particles.generation == 1
+    assert fragments.any()
+    assert len(set(particles.ids.tolist())) == particles.count
+    assert set(particles.parent_ids[fragments].tolist()) <= set(range(1, 10))
+    assert np.all(particles.damage[fragments] >= 0)
+    assert np.all((particles.strength > 0) & (particles.strength < 1))
+    ids = particles.ids.copy()
+    radii = particles.radii.copy()
+    sim.run(1)
+    same = np.isin(particles.ids, ids)
+    previous = radii[np.searchsorted(ids, particles.ids[same])]
+    volume_ratio = (particles.radii[same] / previous) ** 3
+    assert np.all(volume_ratio <= 1 + growth_rate + 1e-12)
+    assert np.all(volume_ratio >= 1 - growth_rate - 1e-12)
+    # eventually every fragment reaches its target radius
+    sim.run(400)
+    np.testing.assert_allclose(particles.radii, particles.target_radii, rtol=0, atol=0)
+
+
+def test_material_without_breakage_never_breaks():
+    speed = 5.0
+    timestep, contact = wall_timestep(speed, 40)
+    sim = fragdem.Simulation(timestep=timestep)
+    sim.add_material("glass", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="glass"))
+    sim.add_particles([[0, 0, 1.001 * RADIUS]], RADIUS, "glass", velocities=[[0, 0, -speed]])
+    sim.run(int(2 * contact / timestep))
+    assert sim.particles.count == 1 and sim.particles.damage[0] == 0
+
+
+def test_population_psd_counts_all_mass():
+    sim, contact, timestep = replacement_case(fines="ledger", max_fragments=8)
+    mass = sim.particles.masses.sum()
+    sim.run(int(contact / timestep))
+    edges = np.concatenate([[0.0], np.geomspace(1e-6, 2.1e-3, 30)])
+    per_class = population_mass_per_class(sim, edges)
+    assert per_class.sum() == pytest.approx(mass, rel=1e-12)
+
+
+def test_fragmentation_is_thread_count_independent():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    results = []
+    for threads in (1, 2):
+        sim, contact, timestep = replacement_case(threads=threads)
+        sim.run(int(1.5 * contact / timestep))
+        results.append(sim.particles.snapshot())
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    for name in results[0]:
+        assert np.array_equal(results[0][name], results[1][name]), name
