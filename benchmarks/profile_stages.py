@@ -47,15 +47,15 @@ def main():
     timed("needs_rebuild", lambda: nb.needs_rebuild(p.positions, p.radii, box, sim.periodic),
           args.repeat, results)
     timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
-    timed("pair_forces", lambda: kernels.pair_forces(
-        nb.pair_i, nb.pair_j, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses,
-        p.material, table, box, sim.periodic, h.shear, h.impact_energy, h.impact_state,
-        h.previous_force, h.unloading_scale, sim.timestep, model.limit_force, model.tangential_damping,
-        model.fragmentation, False, h.force, h.axis, h.overlap, h.completed_energy),
-        args.repeat, results)
-    timed("gather_pair_forces", lambda: kernels.gather_pair_forces(
-        p.count, p.masses, p.radii, sim.gravity, nb.offsets, nb.pair_index, nb.pair_sign,
-        h.force, h.axis, h.overlap, p.forces, p.torques), args.repeat, results)
+    timed("pair_forces (owned pairs)", lambda: kernels.pair_forces(
+        p.count, nb.owned_start, nb.pair_j, p.positions, p.velocities, p.angular_velocities,
+        p.radii, p.masses, p.material, table, sim.gravity, box, sim.periodic, h.shear,
+        h.impact_energy, h.impact_state, h.previous_force, h.unloading_scale, sim.timestep,
+        model.limit_force, model.tangential_damping, model.fragmentation, False, h.force, h.axis,
+        h.overlap, h.completed_energy, p.forces, p.torques), args.repeat, results)
+    timed("add_partner_forces", lambda: kernels.add_partner_forces(
+        p.count, nb.partner_offsets, nb.partner_pairs, p.radii, h.force, h.axis, h.overlap,
+        p.forces, p.torques), args.repeat, results)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
         p.count, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,

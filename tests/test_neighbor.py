@@ -39,8 +39,14 @@ def test_pairs_match_brute_force(seed, count, periodic, polydisperse):
     found = [(int(ids[i]), int(ids[j])) for i, j in zip(neighbors.pair_i, neighbors.pair_j)]
     assert len(found) == len(set(found)), "duplicate pairs"
     assert set(found) == brute_force_pairs(positions, radii, ids, skin, upper - lower, periodic)
-    # the per-particle lists hold every pair twice, once with each sign
-    assert neighbors.offsets[-1] == 2 * neighbors.pair_count
+    # owned blocks are contiguous and the partner lists hold every pair once
+    assert neighbors.owned_start[-1] == neighbors.pair_count
+    assert np.all(np.diff(neighbors.owned_start) >= 0)
+    for row in range(count):
+        owned = slice(neighbors.owned_start[row], neighbors.owned_start[row + 1])
+        assert np.all(neighbors.pair_i[owned] == row)
+    assert neighbors.partner_offsets[-1] == neighbors.pair_count
+    assert np.array_equal(np.sort(neighbors.partner_pairs), np.arange(neighbors.pair_count))
 
 
 def test_history_rows_follow_ids_after_reordering():

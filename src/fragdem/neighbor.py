@@ -1,5 +1,9 @@
 """Verlet neighbour list built on a cell list, with id-keyed transfer of contact history.
 
+Pairs are stored grouped by their owner (the particle with the lower id), in particle order, so
+the pairs a particle owns are one contiguous block; a CSR lists the pairs where it is the
+partner.
+
 A pair (a, b) is a candidate when |x_a - x_b| < R_a + R_b + skin at build time. The list is
 rebuilt when max displacement + max radius growth since the build exceeds skin/2 (then no
 contact can have been missed: the gap of a pair shrinks by at most twice that). Each pair is
@@ -7,6 +11,8 @@ stored once, oriented so that ``pair_i`` holds the particle with the lower id; i
 is (id_i << 32) | id_j, so history survives rebuilds, re-ordering and removal of particles.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit, prange
@@ -105,26 +111,20 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
 
 
 @njit(cache=True)
-def _particle_pair_lists(count, pair_i, pair_j):
-    """CSR of the pairs of each particle, in ascending pair order, with the force sign."""
-    pairs = pair_i.shape[0]
+def _partner_lists(count, pair_j):
+    """CSR of the pairs in which each particle is the partner j, in ascending pair order."""
+    pairs = pair_j.shape[0]
     offsets = np.zeros(count + 1, np.int64)
     for k in range(pairs):
-        offsets[pair_i[k] + 1] += 1
         offsets[pair_j[k] + 1] += 1
     for a in range(count):
         offsets[a + 1] += offsets[a]
     fill = offsets[:-1].copy()
-    index = np.empty(2 * pairs, np.int64)
-    sign = np.empty(2 * pairs, np.float64)
+    index = np.empty(pairs, np.int64)
     for k in range(pairs):
-        index[fill[pair_i[k]]] = k
-        sign[fill[pair_i[k]]] = 1.0
-        fill[pair_i[k]] += 1
         index[fill[pair_j[k]]] = k
-        sign[fill[pair_j[k]]] = -1.0
         fill[pair_j[k]] += 1
-    return offsets, index, sign
+    return offsets, index
 
 
 @njit(cache=True)
@@ -149,21 +149,16 @@ def transfer_rows(old_keys, new_keys):
 
 
 @njit(parallel=True, cache=True)
-def max_displacement_and_growth(positions, reference_positions, radii, reference_radii,
-                                box_length, periodic):
-    count = positions.shape[0]
-    displacement = np.zeros(count)
-    for a in prange(count):
+def max_displacement_and_growth(positions, reference_positions, radii, reference_radii):
+    """Largest |x - x_build| + max(R - R_build, 0) over all particles."""
+    largest = 0.0
+    for a in prange(positions.shape[0]):
         dx = positions[a, 0] - reference_positions[a, 0]
         dy = positions[a, 1] - reference_positions[a, 1]
         dz = positions[a, 2] - reference_positions[a, 2]
-        growth = radii[a] - reference_radii[a]
-        if growth < 0.0:
-            growth = 0.0
-        displacement[a] = np.sqrt(dx * dx + dy * dy + dz * dz) + growth
-    if count == 0:
-        return 0.0
-    return displacement.max()
+        growth = max(radii[a] - reference_radii[a], 0.0)
+        largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz) + growth)
+    return largest
 
 
 class NeighborList:
@@ -175,9 +170,9 @@ class NeighborList:
         self.pair_i = empty.copy()
         self.pair_j = empty.copy()
         self.keys = empty.copy()
-        self.offsets = np.zeros(1, np.int64)
-        self.pair_index = empty.copy()
-        self.pair_sign = np.zeros(0)
+        self.owned_start = np.zeros(1, np.int64)     # pairs owned by i: owned_start[i]..[i+1]
+        self.partner_offsets = np.zeros(1, np.int64)  # CSR of the pairs where i is the partner
+        self.partner_pairs = empty.copy()
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
         self.builds = 0
@@ -187,11 +182,17 @@ class NeighborList:
     def pair_count(self) -> int:
         return self.pair_i.shape[0]
 
+    def pairs_of(self, row: int) -> np.ndarray:
+        """Rows of every candidate pair of particle ``row`` (owned ones first)."""
+        owned = np.arange(self.owned_start[row], self.owned_start[row + 1])
+        partner = self.partner_pairs[self.partner_offsets[row]:self.partner_offsets[row + 1]]
+        return np.concatenate([owned, partner])
+
     def needs_rebuild(self, positions, radii, box_length, periodic) -> bool:
         if not self.valid or positions.shape[0] != self.reference_positions.shape[0]:
             return True
         moved = max_displacement_and_growth(positions, self.reference_positions, radii,
-                                            self.reference_radii, box_length, periodic)
+                                            self.reference_radii)
         return moved > 0.5 * self.skin
 
     def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
@@ -244,8 +245,8 @@ class NeighborList:
         new_keys = pair_keys(pair_i, pair_j, ids)
         source = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
-        self.offsets, self.pair_index, self.pair_sign = _particle_pair_lists(count, pair_i,
-                                                                             pair_j)
+        self.owned_start = starts
+        self.partner_offsets, self.partner_pairs = _partner_lists(count, pair_j)
         self.reference_positions = positions.copy()
         self.reference_radii = radii.copy()
         self.builds += 1

@@ -5,8 +5,8 @@ Order within one step (documented in docs/architecture.md):
 1. ``initial_integrate``: half kick of v and omega with F(t), drift of x (velocity Verlet).
 2. Neighbour list: rebuilt when max displacement + radius growth exceeds skin/2 (periodic
    images wrapped, particles that left the domain handled); pair history remapped by id pairs.
-3. Forces: particle pairs (one thread per pair), gathered per particle with gravity, then plane
-   walls (one thread per particle).
+3. Forces: each particle's thread evaluates the pairs it owns (m g + owned contacts), then adds
+   its share of the pairs where it is the partner, then its plane-wall contacts.
 4. ``final_integrate``: second half kick with F(t + dt).
 5. ``step`` and ``time`` advance.
 6. Stages (in order of registration): the fragmentation stage (criterion from the impacts that
@@ -474,19 +474,18 @@ class Simulation:
         table = self.pair_table()
         box_length = self._box_length()
         track = model.fragmentation
-        kernels.pair_forces(neighbors.pair_i, neighbors.pair_j, particles.positions,
+        kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j, particles.positions,
                             particles.velocities, particles.angular_velocities, particles.radii,
-                            particles.masses, particles.material, table, box_length,
-                            self.periodic, history.shear, history.impact_energy,
+                            particles.masses, particles.material, table, self.gravity,
+                            box_length, self.periodic, history.shear, history.impact_energy,
                             history.impact_state, history.previous_force,
-                            history.unloading_scale, self.timestep,
-                            model.limit_force, model.tangential_damping, track, update_history,
-                            history.force, history.axis, history.overlap,
-                            history.completed_energy)
-        kernels.gather_pair_forces(count, particles.masses, particles.radii, self.gravity,
-                                   neighbors.offsets, neighbors.pair_index, neighbors.pair_sign,
-                                   history.force, history.axis, history.overlap, particles.forces,
-                                   particles.torques)
+                            history.unloading_scale, self.timestep, model.limit_force,
+                            model.tangential_damping, track, update_history, history.force,
+                            history.axis, history.overlap, history.completed_energy,
+                            particles.forces, particles.torques)
+        kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
+                                   particles.radii, history.force, history.axis,
+                                   history.overlap, particles.forces, particles.torques)
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(self.materials.index,
                                                                        self.time)

@@ -79,6 +79,8 @@ class WallSet:
 
     def __init__(self):
         self.walls: list[PlaneWall] = []
+        self._cache = None
+        self._static = False
 
     def __len__(self):
         return len(self.walls)
@@ -87,9 +89,15 @@ class WallSet:
         if not isinstance(wall, PlaneWall):
             raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
         self.walls.append(wall)
+        self._cache = None
 
     def arrays(self, material_index, time: float):
-        """(points, normals, velocities, material indices) at ``time`` (planes translate)."""
+        """(points, normals, velocities, material indices) at ``time`` (planes translate).
+
+        Static walls are converted once and the arrays reused (call ``changed()`` after
+        editing a wall)."""
+        if self._cache is not None and self._static:
+            return self._cache
         count = len(self.walls)
         points = np.zeros((count, 3))
         normals = np.zeros((count, 3))
@@ -100,4 +108,9 @@ class WallSet:
             points[w] = wall.origin + velocities[w] * time
             normals[w] = wall.unit_normal
             materials[w] = material_index(wall.material)
-        return points, normals, velocities, materials
+        self._static = not np.any(velocities)
+        self._cache = (points, normals, velocities, materials)
+        return self._cache
+
+    def changed(self):
+        self._cache = None

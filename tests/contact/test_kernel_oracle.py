@@ -67,17 +67,15 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
     pair_axis = np.zeros((1, 3))
     pair_overlap = np.zeros(1)
     shear_history = shear.reshape(1, 3).copy()
-    kernels.pair_forces(np.array([0]), np.array([1]), positions, velocities, omegas, radii,
-                        masses, materials, table, np.ones(3), np.zeros(3, np.bool_),
-                        shear_history, np.zeros(1), np.zeros(1, np.int8), np.zeros(1), np.ones(1),
-                        timestep,
-                        limit_force, damping, False, True, pair_force, pair_axis, pair_overlap,
-                        np.zeros(1))
     forces = np.zeros((2, 3))
     torques = np.zeros((2, 3))
-    kernels.gather_pair_forces(2, masses, radii, np.zeros(3), np.array([0, 1, 2]),
-                               np.array([0, 0]), np.array([1.0, -1.0]), pair_force, pair_axis,
-                               pair_overlap, forces, torques)
+    kernels.pair_forces(2, np.array([0, 1, 1]), np.array([1]), positions, velocities, omegas,
+                        radii, masses, materials, table, np.zeros(3), np.ones(3),
+                        np.zeros(3, np.bool_), shear_history, np.zeros(1), np.zeros(1, np.int8),
+                        np.zeros(1), np.ones(1), timestep, limit_force, damping, False, True,
+                        pair_force, pair_axis, pair_overlap, np.zeros(1), forces, torques)
+    kernels.add_partner_forces(2, np.array([0, 0, 1]), np.array([0]), radii, pair_force,
+                               pair_axis, pair_overlap, forces, torques)
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)

@@ -1,8 +1,9 @@
 """Numba kernels of the contact law: one thread per contact, flat arrays, no shared writes.
 
 Every physical parameter arrives as an argument (numba's on-disk cache does not see module
-constants). Results do not depend on the number of threads: each contact writes only its own
-slots, and the per-particle sums are gathered in a fixed order (:func:`gather_pair_forces`).
+constants). Results do not depend on the number of threads: each contact is evaluated once by
+the thread of its owner particle and writes only its own rows; every per-particle sum runs in a
+fixed order (owned pairs, then partner pairs, then walls).
 
 Impact-energy bookkeeping for the Bruchmueller criterion (seed document): while a contact is
 approaching, E_impact += |F_n| v_n dt; at the first step where the normal velocity changes sign
@@ -22,12 +23,17 @@ from numba import njit, prange
 
 SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
 
+# Floating-point freedoms of the contact kernels: fused multiply-add and x/y as x*(1/y) (one
+# rounding less or more, ~1 ulp). No reassociation and no finite-math assumptions, so every
+# contact is computed by the same instructions whatever the thread count, and NaN checks work.
+CONTACT_FASTMATH = {"contract", "arcp"}
+
 IMPACT_NONE = 0
 IMPACT_LOADING = 1
 IMPACT_DONE = 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def hertz_history_law(normal_x, normal_y, normal_z, overlap, relative_vx, relative_vy, relative_vz,
                       rotation_x, rotation_y, rotation_z, effective_radius, effective_mass,
                       youngs_effective, shear_effective, beta, friction, shear_x, shear_y, shear_z,
@@ -108,7 +114,7 @@ def hertz_history_law(normal_x, normal_y, normal_z, overlap, relative_vx, relati
             normal_force, normal_speed)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _impact_update(state, energy, previous_force, normal_force, normal_speed, timestep):
     """Advance the impact-energy state machine of one touching contact.
 
@@ -133,80 +139,72 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
     return state, energy, force, completed
 
 
-@njit(parallel=True, cache=True)
-def pair_forces(pair_i, pair_j, positions, velocities, angular_velocities, radii, masses,
-                material, pair_table, box_length, periodic, shear, impact_energy, impact_state,
-                previous_force, unloading_scale, timestep, limit_force, tangential_damping, track_impacts,
-                update_history, pair_force, pair_axis, pair_overlap, completed_energy):
-    """Evaluate every candidate pair of the neighbour list; writes only pair-indexed arrays.
-
-    With ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
-    springs are used as stored and no history is changed.
-    """
-    spring_timestep = timestep if update_history else 0.0
-    for k in prange(pair_i.shape[0]):
-        i = pair_i[k]
-        j = pair_j[k]
-        dx = positions[i, 0] - positions[j, 0]
-        dy = positions[i, 1] - positions[j, 1]
-        dz = positions[i, 2] - positions[j, 2]
-        # minimum image along periodic axes
-        if periodic[0]:
-            dx -= box_length[0] * np.rint(dx / box_length[0])
-        if periodic[1]:
-            dy -= box_length[1] * np.rint(dy / box_length[1])
-        if periodic[2]:
-            dz -= box_length[2] * np.rint(dz / box_length[2])
-        distance_squared = dx * dx + dy * dy + dz * dz
-        radius_sum = radii[i] + radii[j]
-        completed_energy[k] = 0.0
-        if distance_squared >= radius_sum * radius_sum:
-            if update_history:
-                shear[k, 0] = 0.0
-                shear[k, 1] = 0.0
-                shear[k, 2] = 0.0
-                impact_state[k] = IMPACT_NONE
-                impact_energy[k] = 0.0
-                unloading_scale[k] = 1.0
-            pair_force[k, 0] = 0.0
-            pair_force[k, 1] = 0.0
-            pair_force[k, 2] = 0.0
-            pair_axis[k, 0] = 0.0
-            pair_axis[k, 1] = 0.0
-            pair_axis[k, 2] = 0.0
+@njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
+def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
+                  pair_table, box_length, image_inverse, any_periodic, shear, impact_energy, impact_state,
+                  previous_force, unloading_scale, timestep, spring_timestep, limit_force,
+                  tangential_damping, track_impacts, update_history, pair_force, pair_axis,
+                  pair_overlap, completed_energy):
+    """Contact of candidate pair k = (i, j): writes the pair's rows, returns the force on i,
+    n x F_t and the overlap (0 when not touching)."""
+    dx = positions[i, 0] - positions[j, 0]
+    dy = positions[i, 1] - positions[j, 1]
+    dz = positions[i, 2] - positions[j, 2]
+    if any_periodic:
+        # minimum image; image_inverse is 1/L on periodic axes and 0 on the others
+        dx -= box_length[0] * np.rint(dx * image_inverse[0])
+        dy -= box_length[1] * np.rint(dy * image_inverse[1])
+        dz -= box_length[2] * np.rint(dz * image_inverse[2])
+    distance_squared = dx * dx + dy * dy + dz * dz
+    radius_sum = radii[i] + radii[j]
+    if distance_squared >= radius_sum * radius_sum:
+        # not touching: the spring and impact history are reset (written only when not reset)
+        if update_history and (impact_state[k] != IMPACT_NONE or shear[k, 0] != 0.0
+                               or shear[k, 1] != 0.0 or shear[k, 2] != 0.0
+                               or unloading_scale[k] != 1.0):
+            shear[k, 0] = 0.0
+            shear[k, 1] = 0.0
+            shear[k, 2] = 0.0
+            impact_state[k] = IMPACT_NONE
+            impact_energy[k] = 0.0
+            unloading_scale[k] = 1.0
+        if pair_overlap[k] != 0.0:
             pair_overlap[k] = 0.0
-            continue
-        distance = math.sqrt(distance_squared)
-        overlap = radius_sum - distance
-        normal_x = dx / distance
-        normal_y = dy / distance
-        normal_z = dz / distance
-        lever_i = radii[i] - 0.5 * overlap
-        lever_j = radii[j] - 0.5 * overlap
-        type_i = material[i]
-        type_j = material[j]
-        scale = unloading_scale[k]
-        result = hertz_history_law(
-            normal_x, normal_y, normal_z, overlap,
-            velocities[i, 0] - velocities[j, 0], velocities[i, 1] - velocities[j, 1],
-            velocities[i, 2] - velocities[j, 2],
-            lever_i * angular_velocities[i, 0] + lever_j * angular_velocities[j, 0],
-            lever_i * angular_velocities[i, 1] + lever_j * angular_velocities[j, 1],
-            lever_i * angular_velocities[i, 2] + lever_j * angular_velocities[j, 2],
-            radii[i] * radii[j] / radius_sum, masses[i] * masses[j] / (masses[i] + masses[j]),
-            pair_table[type_i, type_j, 0], pair_table[type_i, type_j, 1],
-            pair_table[type_i, type_j, 2], pair_table[type_i, type_j, 3],
-            shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
-            tangential_damping, scale * scale, scale)
-        pair_force[k, 0] = result[0]
-        pair_force[k, 1] = result[1]
-        pair_force[k, 2] = result[2]
-        pair_axis[k, 0] = result[3]
-        pair_axis[k, 1] = result[4]
-        pair_axis[k, 2] = result[5]
-        pair_overlap[k] = overlap
-        if not update_history:
-            continue
+        if completed_energy[k] != 0.0:
+            completed_energy[k] = 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    distance = math.sqrt(distance_squared)
+    overlap = radius_sum - distance
+    inverse_distance = 1.0 / distance
+    normal_x = dx * inverse_distance
+    normal_y = dy * inverse_distance
+    normal_z = dz * inverse_distance
+    lever_i = radii[i] - 0.5 * overlap
+    lever_j = radii[j] - 0.5 * overlap
+    type_i = material[i]
+    type_j = material[j]
+    scale = unloading_scale[k]
+    result = hertz_history_law(
+        normal_x, normal_y, normal_z, overlap,
+        velocities[i, 0] - velocities[j, 0], velocities[i, 1] - velocities[j, 1],
+        velocities[i, 2] - velocities[j, 2],
+        lever_i * angular_velocities[i, 0] + lever_j * angular_velocities[j, 0],
+        lever_i * angular_velocities[i, 1] + lever_j * angular_velocities[j, 1],
+        lever_i * angular_velocities[i, 2] + lever_j * angular_velocities[j, 2],
+        radii[i] * radii[j] / radius_sum, masses[i] * masses[j] / (masses[i] + masses[j]),
+        pair_table[type_i, type_j, 0], pair_table[type_i, type_j, 1],
+        pair_table[type_i, type_j, 2], pair_table[type_i, type_j, 3],
+        shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
+        tangential_damping, scale * scale, scale)
+    pair_force[k, 0] = result[0]
+    pair_force[k, 1] = result[1]
+    pair_force[k, 2] = result[2]
+    pair_axis[k, 0] = result[3]
+    pair_axis[k, 1] = result[4]
+    pair_axis[k, 2] = result[5]
+    pair_overlap[k] = overlap
+    completed_energy[k] = 0.0
+    if update_history:
         shear[k, 0] = result[6]
         shear[k, 1] = result[7]
         shear[k, 2] = result[8]
@@ -218,41 +216,91 @@ def pair_forces(pair_i, pair_j, positions, velocities, angular_velocities, radii
             impact_energy[k] = energy
             previous_force[k] = force
             completed_energy[k] = completed
+    return result[0], result[1], result[2], result[3], result[4], result[5], overlap
 
 
-@njit(parallel=True, cache=True)
-def gather_pair_forces(count, masses, radii, gravity, offsets, pair_index, pair_sign, pair_force,
-                       pair_axis, pair_overlap, forces, torques):
-    """forces = m g + sum of pair forces, torques = sum of -(R - delta/2) n x F_t, per particle,
-    summed in the fixed order of the particle's pair list (thread-count independent)."""
-    for a in prange(count):
-        force_x = masses[a] * gravity[0]
-        force_y = masses[a] * gravity[1]
-        force_z = masses[a] * gravity[2]
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
+def pair_forces(count, owned_start, pair_j, positions, velocities, angular_velocities, radii,
+                masses, material, pair_table, gravity, box_length, periodic, shear,
+                impact_energy, impact_state, previous_force, unloading_scale, timestep,
+                limit_force, tangential_damping, track_impacts, update_history, pair_force,
+                pair_axis, pair_overlap, completed_energy, forces, torques):
+    """One thread per particle i over the pairs it owns (rows owned_start[i] to
+    owned_start[i+1]): evaluates each contact once, writes the pair rows, and sets forces/torques
+    of i to m g plus the owned contacts. The partners' share is added afterwards by
+    :func:`add_partner_forces`. With ``update_history`` false (force evaluation at set-up, as
+    LAMMPS does in setup()) the springs are used as stored and no history is changed.
+    """
+    spring_timestep = timestep if update_history else 0.0
+    image_inverse = np.zeros(3)
+    any_periodic = False
+    for axis in range(3):
+        if periodic[axis]:
+            image_inverse[axis] = 1.0 / box_length[axis]
+            any_periodic = True
+    for i in prange(count):
+        force_x = masses[i] * gravity[0]
+        force_y = masses[i] * gravity[1]
+        force_z = masses[i] * gravity[2]
         torque_x = 0.0
         torque_y = 0.0
         torque_z = 0.0
-        for slot in range(offsets[a], offsets[a + 1]):
-            k = pair_index[slot]
+        for k in range(owned_start[i], owned_start[i + 1]):
+            fx, fy, fz, ax, ay, az, overlap = _pair_contact(
+                k, i, pair_j[k], positions, velocities, angular_velocities, radii, masses,
+                material, pair_table, box_length, image_inverse, any_periodic, shear,
+                impact_energy, impact_state, previous_force, unloading_scale, timestep,
+                spring_timestep, limit_force,
+                tangential_damping, track_impacts, update_history, pair_force, pair_axis,
+                pair_overlap, completed_energy)
+            if overlap > 0.0:
+                lever = radii[i] - 0.5 * overlap
+                force_x += fx
+                force_y += fy
+                force_z += fz
+                torque_x -= lever * ax
+                torque_y -= lever * ay
+                torque_z -= lever * az
+        forces[i, 0] = force_x
+        forces[i, 1] = force_y
+        forces[i, 2] = force_z
+        torques[i, 0] = torque_x
+        torques[i, 1] = torque_y
+        torques[i, 2] = torque_z
+
+
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
+def add_partner_forces(count, partner_offsets, partner_pairs, radii, pair_force, pair_axis,
+                       pair_overlap, forces, torques):
+    """Add -F and -(R - delta/2) n x F_t of every pair in which the particle is the partner j,
+    in ascending pair order (fixed order: results do not depend on the thread count)."""
+    for j in prange(count):
+        force_x = 0.0
+        force_y = 0.0
+        force_z = 0.0
+        torque_x = 0.0
+        torque_y = 0.0
+        torque_z = 0.0
+        for slot in range(partner_offsets[j], partner_offsets[j + 1]):
+            k = partner_pairs[slot]
             overlap = pair_overlap[k]
             if overlap > 0.0:
-                sign = pair_sign[slot]
-                force_x += sign * pair_force[k, 0]
-                force_y += sign * pair_force[k, 1]
-                force_z += sign * pair_force[k, 2]
-                lever = radii[a] - 0.5 * overlap
+                force_x -= pair_force[k, 0]
+                force_y -= pair_force[k, 1]
+                force_z -= pair_force[k, 2]
+                lever = radii[j] - 0.5 * overlap
                 torque_x -= lever * pair_axis[k, 0]
                 torque_y -= lever * pair_axis[k, 1]
                 torque_z -= lever * pair_axis[k, 2]
-        forces[a, 0] = force_x
-        forces[a, 1] = force_y
-        forces[a, 2] = force_z
-        torques[a, 0] = torque_x
-        torques[a, 1] = torque_y
-        torques[a, 2] = torque_z
+        forces[j, 0] += force_x
+        forces[j, 1] += force_y
+        forces[j, 2] += force_z
+        torques[j, 0] += torque_x
+        torques[j, 1] += torque_y
+        torques[j, 2] += torque_z
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
                       wall_points, wall_normals, wall_velocities, wall_material, pair_table,
                       shear, impact_energy, impact_state, previous_force, unloading_scale,

@@ -16,12 +16,13 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, breakable,
-                                  offsets, pair_index, pair_completed_energy,
-                                  wall_completed_energy, damage_increment):
+                                  owned_start, partner_offsets, partner_pairs,
+                                  pair_completed_energy, wall_completed_energy,
+                                  damage_increment):
     """Surplus energy over the threshold of every impact that completed this step, per particle.
 
     ``radii_for_size``: radius whose diameter is the particle size d of the criterion.
-    Sums in the fixed order of the particle's pair list, then walls (thread-count independent).
+    Sums owned pairs, partner pairs, then walls, in fixed order (thread-count independent).
     Returns the number of particles with a positive increment.
     """
     damaged = 0
@@ -31,8 +32,12 @@ def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, b
         kind = material[a]
         if breakable[kind]:
             threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
-            for slot in range(offsets[a], offsets[a + 1]):
-                energy = pair_completed_energy[pair_index[slot]]
+            for k in range(owned_start[a], owned_start[a + 1]):
+                energy = pair_completed_energy[k]
+                if energy > threshold:
+                    increment += energy - threshold
+            for slot in range(partner_offsets[a], partner_offsets[a + 1]):
+                energy = pair_completed_energy[partner_pairs[slot]]
                 if energy > threshold:
                     increment += energy - threshold
             for w in range(wall_count):

@@ -28,7 +28,7 @@ from .size_distribution import resolved_fragment_masses
 def _largest_overlap(simulation, row) -> float:
     neighbors = simulation.neighbors
     history = simulation.pair_history
-    slots = neighbors.pair_index[neighbors.offsets[row]:neighbors.offsets[row + 1]]
+    slots = neighbors.pairs_of(row)
     largest = float(history.overlap[slots].max()) if slots.size else 0.0
     if simulation.particles.wall_count:
         largest = max(largest, float(simulation.particles.wall_overlap[row].max()))
