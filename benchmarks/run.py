@@ -1,0 +1,125 @@
+"""Speed benchmark of fragdem against LIGGGHTS on the settled-bed case (../shared/benchmarks/settle).
+
+  python benchmarks/run.py                       # 20k spheres, 1 thread, plain hertz
+  python benchmarks/run.py --sizes 20k 100k --threads 1 2 --liggghts
+  python benchmarks/run.py --models hertz bruchmueller breaking --sizes 20k
+
+Each fragdem case runs in a fresh process (benchmarks/settle.py) so peak memory is its own; with
+--liggghts the LIGGGHTS Debian package runs the same data file in the same invocation (serial for
+1 thread, mpirun -np 2 for 2), and the table shows the ratio of particle-steps per second. Tests
+never assert on time; this script only reports.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DIMENSIONS = {"10k": (50, 20, 10), "20k": (50, 40, 10), "100k": (100, 100, 10),
+              "1m": (200, 250, 20)}
+
+
+def reference_folder(path: str | None) -> Path:
+    candidates = [Path(path)] if path else [HERE.parent.parent / "shared" / "benchmarks" / "settle"]
+    for candidate in candidates:
+        if (candidate / "gen_packing.py").exists():
+            return candidate
+    raise SystemExit(f"settle reference case not found in {candidates}; pass --reference DIR")
+
+
+def work_folder(reference: Path) -> Path:
+    """A writable copy of the reference folder (run_one.sh writes beside itself)."""
+    work = HERE / "work" / "settle"
+    if not work.exists():
+        shutil.copytree(reference, work)
+        for item in work.rglob("*"):
+            item.chmod(item.stat().st_mode | 0o200)
+        work.chmod(work.stat().st_mode | 0o200)
+    return work
+
+
+def data_file(work: Path, size: str) -> Path:
+    path = work / "work" / f"n{size}.data"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        subprocess.run([sys.executable, str(work / "gen_packing.py"), *map(str, DIMENSIONS[size]),
+                        str(path)], check=True, stdout=subprocess.DEVNULL)
+    return path
+
+
+def run_fragdem(data: Path, threads: int, model: str, settle: int, steps: int) -> dict:
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(max(threads, 1)))
+    output = subprocess.run([sys.executable, str(HERE / "settle.py"), str(data), "--threads",
+                             str(threads), "--model", model, "--settle", str(settle), "--steps",
+                             str(steps)], check=True, capture_output=True, text=True, env=env)
+    return json.loads(output.stdout.strip().splitlines()[-1])
+
+
+def run_liggghts(work: Path, size: str, ranks: int, settle: int, steps: int) -> dict:
+    if shutil.which("liggghts") is None:
+        raise SystemExit("liggghts not found: apt-get install -y liggghts time openmpi-bin")
+    subprocess.run(["bash", str(work / "run_one.sh"), "lig", size, str(ranks), str(settle),
+                    str(steps)], check=True, capture_output=True)
+    tag = f"lig_{size}_np{ranks}"
+    log = (work / "results" / f"log_{tag}.txt").read_text()
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms",
+                       log)
+    seconds, timed_steps, atoms = float(loops[-1][0]), int(loops[-1][1]), int(loops[-1][2])
+    rss = []
+    for time_file in (work / "results").glob(f"time_{tag}*.txt"):
+        match = re.search(r"Maximum resident set size \(kbytes\): (\d+)", time_file.read_text())
+        if match:
+            rss.append(int(match.group(1)) / 1024.0)
+    return {"N": atoms, "ms_per_step": 1e3 * seconds / timed_steps,
+            "particle_steps_per_s": atoms * timed_steps / seconds,
+            "peak_rss_mb": max(rss) if rss else float("nan")}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", nargs="+", default=["20k"], choices=sorted(DIMENSIONS))
+    parser.add_argument("--threads", nargs="+", type=int, default=[1])
+    parser.add_argument("--models", nargs="+", default=["hertz"],
+                        choices=("hertz", "bruchmueller", "breaking"))
+    parser.add_argument("--settle", type=int, default=10000)
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--liggghts", action="store_true", help="run LIGGGHTS beside fragdem")
+    parser.add_argument("--reference", help="folder of the settle reference case")
+    parser.add_argument("--json", help="also write the rows to this JSON file")
+    args = parser.parse_args(argv)
+    work = work_folder(reference_folder(args.reference))
+    rows = []
+    header = (f"{'case':13s} {'N':>8s} {'thr':>3s} {'ms/step':>9s} {'p-steps/s':>10s} "
+              f"{'RSS MB':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}")
+    print(header)
+    for size in args.sizes:
+        data = data_file(work, size)
+        for threads in args.threads:
+            reference = None
+            if args.liggghts:
+                reference = run_liggghts(work, size, threads, args.settle, args.steps)
+            for model in args.models:
+                result = run_fragdem(data, threads, model, args.settle, args.steps)
+                result["size"] = size
+                if reference is not None:
+                    result["liggghts"] = reference
+                    result["ratio"] = (result["particle_steps_per_s"]
+                                       / reference["particle_steps_per_s"])
+                rows.append(result)
+                lig = f"{reference['ms_per_step']:11.3f}" if reference else f"{'-':>11s}"
+                ratio = f"{result['ratio']:6.2f}" if reference else f"{'-':>6s}"
+                print(f"{model:13s} {result['N']:8d} {threads:3d} {result['ms_per_step']:9.3f} "
+                      f"{result['particle_steps_per_s']:10.3g} {result['peak_rss_mb']:7.0f} "
+                      f"{lig} {ratio}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()
