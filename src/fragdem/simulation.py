@@ -85,12 +85,19 @@ class Simulation:
     """
 
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 threads: int | None = None, on_leave: str = "remove"):
+                 threads: int | None = None, on_leave: str = "remove",
+                 max_overlap_fraction: float = 0.5, check_every: int = 100):
         self.timestep = validation.positive("timestep", timestep)
         self.gravity = validation.vector3("gravity", gravity)
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
+        # instability guard: non-finite state or overlap / radius above this stops the run
+        self.max_overlap_fraction = validation.in_range("max_overlap_fraction",
+                                                        max_overlap_fraction, 0.0, 1.0,
+                                                        low_open=True)
+        self.check_every = validation.integer_at_least("check_every", check_every, 1)
+        self.last_checkpoint: str | None = None
         self.materials = MaterialTable()
         self.walls = WallSet()
         self.particles = ParticleArrays()
@@ -525,6 +532,53 @@ class Simulation:
             if self.step % operation.every == 0:
                 operation(self)
 
+    def check_stability(self):
+        """Stop with a clear message on non-finite values or an overlap above
+        ``max_overlap_fraction`` of the smaller radius (the usual sign of a too large time
+        step); nothing already written is touched."""
+        particles = self.particles
+        state = np.concatenate([particles.positions, particles.velocities,
+                                particles.angular_velocities], axis=1)
+        bad = ~np.all(np.isfinite(state), axis=1)
+        problem = None
+        if bad.any():
+            problem = f"non-finite positions or velocities of particles {particles.ids[bad][:5].tolist()}"
+        else:
+            ratio = self.max_overlap_ratio()
+            if ratio > self.max_overlap_fraction:
+                problem = (f"an overlap of {ratio:.3g} of the radius (limit max_overlap_fraction "
+                           f"= {self.max_overlap_fraction:g}) between {self._worst_overlap_ids()}")
+        if problem is None:
+            return
+        try:
+            report = str(self.timestep_report())
+        except (ValidationError, ValueError, FloatingPointError):
+            report = f"time step {self.timestep:g} s"
+        checkpoint = (f"; last good checkpoint: {self.last_checkpoint}" if self.last_checkpoint
+                      else "; no checkpoint was written")
+        raise SimulationError(
+            f"step {self.step} (t = {self.time:.6g} s): {problem}. Likely cause: the time step is "
+            f"too large for the stiffest contact ({report}); reduce the time step{checkpoint}")
+
+    def _worst_overlap_ids(self):
+        history = self.pair_history
+        particles = self.particles
+        best, ids = 0.0, "no contact"
+        if self.neighbors is not None and history.overlap.size:
+            radii = particles.radii
+            ratio = history.overlap / np.minimum(radii[self.neighbors.pair_i],
+                                                 radii[self.neighbors.pair_j])
+            k = int(np.argmax(ratio))
+            best = float(ratio[k])
+            ids = (f"particles {int(particles.ids[self.neighbors.pair_i[k]])} and "
+                   f"{int(particles.ids[self.neighbors.pair_j[k]])}")
+        if particles.count and len(self.walls):
+            wall_ratio = particles.wall_overlap / particles.radii[:, None]
+            row, wall = np.unravel_index(int(np.argmax(wall_ratio)), wall_ratio.shape)
+            if wall_ratio[row, wall] > best:
+                ids = f"particle {int(particles.ids[row])} and wall {wall}"
+        return ids
+
     def run(self, steps: int, progress: bool | None = None):
         """Advance ``steps`` time steps."""
         steps = validation.integer_at_least("steps", steps, 0)
@@ -543,6 +597,8 @@ class Simulation:
             for done in range(steps):
                 self._advance()
                 self.wall_time = wall_at_start + wallclock.perf_counter() - started
+                if self.step % self.check_every == 0:
+                    self.check_stability()
                 if (done + 1) % 100 == 0 or done + 1 == steps:
                     bar.update(done + 1, self.particles.count)
         finally:
