@@ -79,10 +79,6 @@ def _count_by_material(simulation) -> str:
     return ", ".join(f"{names[int(i)]} {int(c)}" for i, c in zip(indices, counts))
 
 
-def _kinetic_energy(simulation) -> tuple[float, float]:
-    return simulation.kinetic_energy()
-
-
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="fragdem")
 def main():
@@ -122,7 +118,7 @@ def run(case, output_dir, steps, threads, quiet):
     wall = simulation.wall_time - start_wall
     mean_count = 0.5 * (start_count + simulation.particles.count)
     rate = mean_count * steps / wall if wall > 0.0 else math.inf
-    translational, rotational = _kinetic_energy(simulation)
+    translational, rotational = simulation.kinetic_energy()
     lost = f", {simulation.lost_count} left the domain" if simulation.lost_count else ""
     click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
                f"{rate:.3g} particle-steps/s; {simulation.particles.count} particles{lost}")
@@ -167,7 +163,7 @@ def info(case):
     if model.domain is not None:
         echo(f"domain: lower {list(model.domain.lower)}, upper {list(model.domain.upper)}, "
              f"periodic {[_format_value(flag) for flag in model.domain.periodic]}")
-    echo(f"time step: {simulation.timestep_report()}")
+    echo(str(simulation.timestep_report()))
     radii = simulation.particles.radii
     echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}), "
          f"diameter {2 * radii.min():.4g} to {2 * radii.max():.4g} m, mass "
@@ -191,7 +187,8 @@ def info(case):
     echo(f"walls: {len(simulation.walls)} planes" + (":" if len(simulation.walls) else ""))
     for wall in simulation.walls.walls:
         moving = "" if not any(wall.velocity) else f", velocity {list(wall.velocity)} m/s"
-        echo(f"  {wall.name}: point {wall.origin.tolist()}, normal {wall.unit_normal.tolist()}, "
+        normal = (wall.unit_normal + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
+        echo(f"  {wall.name}: point {wall.origin.tolist()}, normal {normal}, "
              f"material {wall.material}{moving}")
     contact = model.contact_model.model_dump()
     echo("contact model: " + ", ".join(f"{key} = {_format_value(value)}"

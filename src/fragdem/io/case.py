@@ -17,8 +17,23 @@ Validation happens in three layers, each of which reports problems as
 3. building (:func:`build_simulation`): particle tables are read, regions are filled, and the
    initial state is checked by the simulation itself (overlaps, particles behind walls).
 
+The LIGGGHTS / seed-document names are accepted as aliases (``youngsModulus``,
+``poissonsRatio``, ``breakageE0timesD``, ``breakageProbabilityParam``, ``breakageSizeParam``,
+``energyDissipationCoeff``, ``coefficientRestitution``, ``coefficientFriction``, ``limitForce``,
+``tangentialDamping``, ``unresolvedFragmentation``); giving both names of one key is an error.
+
+Particle groups (``[[particles]]``) are one of: ``file`` (a particle table,
+:mod:`fragdem.io.particle_table`; its ``material`` column may replace the group's ``material``,
+its velocity columns are used unless the group gives ``velocity``, a ``mass`` column must agree
+with the density), ``positions`` with ``radius`` or ``radii``, or ``insert`` (``region``,
+``distribution`` for :func:`fragdem.insertion.size_distribution_from_dict`, ``count`` or
+``volume_fraction``, ``seed``, ``max_attempts``).
+
 Relative paths of particle tables (``particles[i].file``) are relative to the folder of the case
-file; ``output.directory`` is relative to the current working directory.
+file; ``output.directory`` is relative to the current working directory.  The ``case.toml``
+written into the output folder is the normalised case that ran (canonical key names, defaults
+filled in, command-line overrides applied, particle table paths absolute); it loads again with
+:func:`load_case`.
 """
 from __future__ import annotations
 
@@ -42,7 +57,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, Strict, AllowIn
 
 from .. import validation
 from ..contact.model import FINES_MODES, NORMAL_MODELS, TANGENTIAL_MODELS, ContactModel
-from ..errors import ValidationError
+from ..errors import SimulationError, ValidationError
 
 __all__ = ["Case", "CaseModel", "load_case", "parse_case", "build_simulation", "attach_outputs",
            "output_directory", "MAX_PARTICLES"]
@@ -242,10 +257,6 @@ class Case:
         raise AttributeError(name)
 
     @property
-    def name(self) -> str:
-        return str(self.source) if self.source is not None else "case"
-
-    @property
     def steps(self) -> int:
         """Number of steps to run: ``steps``, or ``round(duration / timestep)``."""
         return _steps(self.model.simulation)
@@ -325,7 +336,7 @@ def _parse(text_or_dict, base_dir: Path, source: Path | None) -> Case:
         except tomllib.TOMLDecodeError as error:
             raise ValidationError(f"invalid TOML: {error}") from None
     elif isinstance(text_or_dict, Mapping):
-        data = text_or_dict
+        data = dict(text_or_dict)
     else:
         raise ValidationError(f"case = {_show(text_or_dict)} must be TOML text or a mapping "
                               "(the parsed TOML document)")
@@ -444,14 +455,17 @@ def _bounds_text(metadata, integer: bool = False) -> str:
             high, high_open = item.lt, True
         elif isinstance(item, annotated_types.Le):
             high, high_open = item.le, False
+    def number(value) -> str:
+        return str(value) if isinstance(value, int) else f"{value:g}"
+
     what = "an integer " if integer else ""
     if low is not None and high is not None:
-        return (f"{what}in {'(' if low_open else '['}{low:g}, {high:g}"
+        return (f"{what}in {'(' if low_open else '['}{number(low)}, {number(high)}"
                 f"{')' if high_open else ']'}")
     if low is not None:
-        return f"{what}{'>' if low_open else '>='} {low:g}"
+        return f"{what}{'>' if low_open else '>='} {number(low)}"
     if high is not None:
-        return f"{what}{'<' if high_open else '<='} {high:g}"
+        return f"{what}{'<' if high_open else '<='} {number(high)}"
     return what.strip()
 
 
@@ -482,7 +496,7 @@ def _kind_text(annotation, metadata) -> str:
             return "a list of tables (one [[...]] entry each, or [{...}, ...])"
         if typing.get_origin(item) is list:
             return "a list of [x, y, z] lists"
-        return f"a list of {count}{_kind_text(item, [])} items".replace("a list of a ", "a list of ")
+        return f"a list of {count}items, each {_kind_text(item, [])}"
     if typing.get_origin(annotation) is dict:
         return "a table"
     return "a valid value"
@@ -652,12 +666,9 @@ def _cross_check(case: Case):
                     "restitution = ..., friction = ... (every pair of materials that can touch "
                     "needs one)")
 
-    try:
+    # cross-field rules of the contact model (messages name contact_model.<key>)
+    with _context("contact_model"):
         ContactModel(**model.contact_model.model_dump())
-    except ValidationError:
-        raise
-    except (TypeError, ValueError) as error:  # pragma: no cover - defensive
-        raise ValidationError(f"contact_model: {error}") from None
 
 
 def _check_group(path: str, group: ParticleGroupSection, names: list[str]) -> list[str]:
@@ -716,9 +727,14 @@ def _context(path: str):
         message = str(error)
         raise ValidationError(message if message.startswith(path) else f"{path}: {message}") \
             from error
+    except SimulationError as error:
+        raise ValidationError(f"{path}: {error}") from error
     except ImportError as error:
         raise ValidationError(f"{path}: a feature this case needs is not available in this "
                               f"installation ({error})") from error
+    except OverflowError as error:
+        raise ValidationError(f"{path}: numbers out of scale ({error}); check that positions, "
+                              "sizes and the skin are in metres") from error
     except (TypeError, ValueError, KeyError, IndexError, AttributeError, ArithmeticError,
             RecursionError, MemoryError) as error:
         raise ValidationError(f"{path}: invalid value ({type(error).__name__}: {error})") \
@@ -817,6 +833,7 @@ def _build(case: Case):
                     raise ValidationError(f"the case creates more than {MAX_PARTICLES} particles")
                 if positions.shape[0] == 0:
                     continue
+                _check_inside_domain(path, model.domain, positions)
                 simulation.add_particles(positions, radii, material, velocities=velocities,
                                          angular_velocities=spins)
                 placed_positions.append(positions)
@@ -828,6 +845,20 @@ def _build(case: Case):
         # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
         simulation._prepare()
     return simulation
+
+
+def _check_inside_domain(path: str, domain: DomainSection | None, positions: np.ndarray):
+    """Initial particles must lie inside the domain along its non-periodic axes."""
+    if domain is None:
+        return
+    lower, upper = np.asarray(domain.lower), np.asarray(domain.upper)
+    bounded = ~np.asarray(domain.periodic, dtype=bool)
+    outside = np.any(((positions < lower) | (positions > upper)) & bounded, axis=1)
+    if outside.any():
+        first = int(np.flatnonzero(outside)[0])
+        raise ValidationError(f"{path}: {int(outside.sum())} particles lie outside the domain "
+                              f"[{domain.lower}, {domain.upper}] (first at "
+                              f"{positions[first].tolist()})")
 
 
 def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegion, CylinderRegion,
@@ -949,9 +980,11 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
     section = case.model.output
     # the copy records what runs: with the output folder actually used
     record = case if output_dir is None else case.with_overrides(output_directory=out)
+    target = out / "case.toml"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "case.toml").write_text(record.to_toml(), encoding="utf-8")
+        if case.source is None or not (target.exists() and target.samefile(case.source)):
+            target.write_text(record.to_toml(), encoding="utf-8")  # never over the case itself
     except OSError as error:
         raise ValidationError(f"output.directory = {str(out)!r} cannot be written: "
                               f"{error.strerror or error}") from None
