@@ -124,6 +124,18 @@ def run(case, output_dir, steps, threads, quiet):
                f"{rate:.3g} particle-steps/s; {simulation.particles.count} particles{lost}")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
+    stage = simulation._fragmentation_stage
+    if stage is not None:
+        summary = stage.summary(simulation)
+        if simulation.contact_model.unresolved_fragmentation:
+            click.echo(f"fragmentation: {summary['fragmented_particles']} particles fragmented; "
+                       f"mass-weighted mean Sauter diameter {summary['mean_sauter_diameter']:.4g} "
+                       f"m; population t10 {summary['population_t10']:.4f}")
+        else:
+            fines = (f", fines ledger {summary['fines_mass']:.4g} kg"
+                     if summary["fines_mass"] else "")
+            click.echo(f"fragmentation: {summary['events']} breakage events, {summary['particles']}"
+                       f" particles now; population t10 {summary['population_t10']:.4f}{fines}")
     click.echo(f"output: {out}")
 
 

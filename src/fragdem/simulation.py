@@ -286,18 +286,29 @@ class Simulation:
         pairs = int(np.count_nonzero(self.pair_history.overlap > 0.0))
         return pairs + int(np.count_nonzero(self.particles.wall_overlap > 0.0))
 
-    def max_overlap_ratio(self) -> float:
-        """Largest overlap / radius of the smaller sphere over all contacts."""
+    def max_overlap_ratio(self, settled_only: bool = False) -> float:
+        """Largest overlap / radius of the smaller sphere over all contacts.
+
+        ``settled_only`` leaves out contacts of fragments still growing toward their target
+        radius, whose overlaps are expected while their siblings push apart (used by the
+        instability guard)."""
         ratio = 0.0
         history = self.pair_history
+        particles = self.particles
+        settled = particles.radii == particles.target_radii if settled_only else None
         if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count \
                 and history.overlap.size:
-            radii = self.particles.radii
-            smaller = np.minimum(radii[self.neighbors.pair_i], radii[self.neighbors.pair_j])
-            ratio = float(np.max(history.overlap / smaller))
-        if self.particles.count and len(self.walls):
-            ratio = max(ratio, float(np.max(self.particles.wall_overlap
-                                            / self.particles.radii[:, None])))
+            pair_i, pair_j = self.neighbors.pair_i, self.neighbors.pair_j
+            overlap = history.overlap
+            if settled is not None:
+                overlap = np.where(settled[pair_i] & settled[pair_j], overlap, 0.0)
+            smaller = np.minimum(particles.radii[pair_i], particles.radii[pair_j])
+            ratio = float(np.max(overlap / smaller))
+        if particles.count and len(self.walls):
+            overlap = particles.wall_overlap
+            if settled is not None:
+                overlap = np.where(settled[:, None], overlap, 0.0)
+            ratio = max(ratio, float(np.max(overlap / particles.radii[:, None])))
         return ratio
 
     def thermo(self) -> dict:
@@ -544,7 +555,7 @@ class Simulation:
         if bad.any():
             problem = f"non-finite positions or velocities of particles {particles.ids[bad][:5].tolist()}"
         else:
-            ratio = self.max_overlap_ratio()
+            ratio = self.max_overlap_ratio(settled_only=True)
             if ratio > self.max_overlap_fraction:
                 problem = (f"an overlap of {ratio:.3g} of the radius (limit max_overlap_fraction "
                            f"= {self.max_overlap_fraction:g}) between {self._worst_overlap_ids()}")

@@ -207,8 +207,27 @@ def test_fragments_metadata_and_growth_bound():
     volume_ratio = (particles.radii[same] / previous) ** 3
     assert np.all(volume_ratio <= 1 + growth_rate + 1e-12)
     assert np.all(volume_ratio >= 1 - growth_rate - 1e-12)
+    # growth waits while a fragment overlaps a neighbour by more than the limit
+    limit = sim.contact_model.growth_overlap_limit
+    ids = particles.ids.copy()
+    radii = particles.radii.copy()
+    largest = np.zeros(particles.count)
+    for row in range(particles.count):
+        pairs = sim.neighbors.pairs_of(row)
+        if pairs.size:
+            largest[row] = sim.pair_history.overlap[pairs].max()
+        largest[row] = max(largest[row], particles.wall_overlap[row].max())
+    held = (particles.radii < particles.target_radii) & (largest > limit * particles.radii)
+    sim.run(1)
+    if held.any():
+        same = np.isin(particles.ids, ids[held])
+        assert np.array_equal(particles.radii[same], radii[held][np.searchsorted(
+            ids[held], particles.ids[same])])
     # eventually every fragment reaches its target radius
-    sim.run(400)
+    for _ in range(40):
+        sim.run(100)
+        if np.array_equal(particles.radii, particles.target_radii):
+            break
     np.testing.assert_allclose(particles.radii, particles.target_radii, rtol=0, atol=0)
 
 

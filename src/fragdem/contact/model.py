@@ -25,7 +25,10 @@ class ContactModel:
     ``tangential_damping`` (default on), ``unresolved_fragmentation`` (default off).
     Settings the seed hard-codes and fragdem exposes (defaults follow the seed):
     ``fragmentation_interval`` = 20 steps, ``max_fragments`` = 50, ``growth_rate`` = 0.03
-    (volume fraction per step). ``fines``: "lump" or "ledger" for mass too fine to resolve.
+    (volume fraction per step), ``growth_overlap_limit`` = 0.05: a growing fragment waits while
+    its largest overlap exceeds this fraction of its radius, so growth never stores more elastic
+    energy than contacts at that overlap hold (see docs/physics.md).
+    ``fines``: "lump" or "ledger" for mass too fine to resolve.
     ``seed``: key of all random draws. ``fragment_size_classes``: K halving classes of the
     unresolved PSD (default 6); ``psd_output_classes``: how many of them are written to output
     (default all).
@@ -39,6 +42,7 @@ class ContactModel:
     fragmentation_interval: int = 20
     max_fragments: int = 50
     growth_rate: float = 0.03
+    growth_overlap_limit: float = 0.05
     fines: str = "lump"
     seed: int = 0
     fragment_size_classes: int = 6
@@ -56,6 +60,9 @@ class ContactModel:
         validation.integer_at_least("contact_model.max_fragments", self.max_fragments, 2)
         object.__setattr__(self, "growth_rate", validation.in_range(
             "contact_model.growth_rate", self.growth_rate, 0.0, 1.0, low_open=True))
+        object.__setattr__(self, "growth_overlap_limit", validation.in_range(
+            "contact_model.growth_overlap_limit", self.growth_overlap_limit, 0.0, 1.0,
+            low_open=True))
         validation.choice("contact_model.fines", self.fines, FINES_MODES)
         validation.integer_at_least("contact_model.seed", self.seed, 0)
         validation.integer_at_least("contact_model.fragment_size_classes",

@@ -71,3 +71,37 @@ def scale_unloading(pair_i, pair_j, pair_completed_energy, particle_scale, pair_
             for w in range(wall_completed_energy.shape[1]):
                 if wall_completed_energy[a, w] > 0.0:
                     wall_unloading_scale[a, w] *= particle_scale[a]
+
+
+@njit(parallel=True, cache=True)
+def grow_fragments(count, radii, target_radii, growth_rate, overlap_limit, owned_start,
+                   partner_offsets, partner_pairs, pair_overlap, wall_overlap):
+    """Move radii toward their targets by at most ``growth_rate`` of the volume per step
+    (seed document: 3 %), r <- min(target, r (1+g)^(1/3)) or max(target, r (1-g)^(1/3)).
+    A fragment only grows while its largest overlap is below ``overlap_limit`` x radius, so
+    growing into its siblings and neighbours never stores more elastic energy than contacts at
+    that overlap hold; shrinking is never held back. Returns the number still off target."""
+    grow_factor = (1.0 + growth_rate) ** (1.0 / 3.0)
+    shrink_factor = (1.0 - growth_rate) ** (1.0 / 3.0)
+    remaining = 0
+    wall_count = wall_overlap.shape[1]
+    for a in prange(count):
+        radius = radii[a]
+        target = target_radii[a]
+        if radius == target:
+            continue
+        if radius > target:
+            radii[a] = max(target, radius * shrink_factor)
+        else:
+            largest = 0.0
+            for k in range(owned_start[a], owned_start[a + 1]):
+                largest = max(largest, pair_overlap[k])
+            for slot in range(partner_offsets[a], partner_offsets[a + 1]):
+                largest = max(largest, pair_overlap[partner_pairs[slot]])
+            for w in range(wall_count):
+                largest = max(largest, wall_overlap[a, w])
+            if largest <= overlap_limit * radius:
+                radii[a] = min(target, radius * grow_factor)
+        if radii[a] != target:
+            remaining += 1
+    return remaining

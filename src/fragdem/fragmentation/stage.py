@@ -9,16 +9,17 @@ Runs after the second half kick of every step (see simulation.py for the order):
 3. Resolved mode, at steps that are multiples of ``fragmentation_interval``: marked particles are
    replaced by fragment spheres (see resolved.py).
 4. Resolved mode: fragments grow or shrink towards their target radius by at most
-   ``growth_rate`` of their volume per step.
+   ``growth_rate`` of their volume per step (growth waits while a fragment overlaps a
+   neighbour by more than ``growth_overlap_limit`` of its radius).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..contact.model import ContactModel
-from ..fragmentation.placement import growth_radius_step_into
 from . import resolved, unresolved
-from .criterion import breakage_probability, damage_from_completed_impacts, scale_unloading
+from .criterion import (breakage_probability, damage_from_completed_impacts, grow_fragments,
+                        scale_unloading)
 from .rng import strengths_for_ids
 
 # The engine has spheres only. Fragmentation (resolved or unresolved) is performed only when
@@ -39,6 +40,7 @@ class FragmentationStage:
         self.fines_class_masses: list[float] = []
         self.growing = False
         self.material_arrays = None
+        self.feed_diameter = None
 
     # -- set-up ---------------------------------------------------------------------------------
     def prepare(self, simulation):
@@ -54,6 +56,10 @@ class FragmentationStage:
         simulation.particles.set_dimension("K", self.model.fragment_size_classes)
         particles = simulation.particles
         self.growing = bool(np.any(particles.radii != particles.target_radii))
+        if self.feed_diameter is None and particles.count:
+            # mass-weighted mean diameter of the feed, the reference size of the population t10
+            self.feed_diameter = float(np.sum(particles.masses * 2.0 * particles.target_radii)
+                                       / particles.masses.sum())
 
     def initialise_particles(self, simulation, rows: slice):
         """New particles: strength b in (0, 1) from (seed, id), zero damage, generation 0."""
@@ -113,12 +119,44 @@ class FragmentationStage:
 
     def _grow(self, simulation):
         particles = simulation.particles
-        growing = particles.radii != particles.target_radii
-        if not growing.any():
-            self.growing = False
-            return
-        growth_radius_step_into(particles.radii, particles.target_radii, self.model.growth_rate,
-                                particles.radii)
+        neighbors = simulation.neighbors
+        if neighbors.owned_start.shape[0] != particles.count + 1:
+            return  # the particle set just changed: the next step rebuilds the lists first
+        remaining = grow_fragments(particles.count, particles.radii, particles.target_radii,
+                                   self.model.growth_rate, self.model.growth_overlap_limit,
+                                   neighbors.owned_start, neighbors.partner_offsets,
+                                   neighbors.partner_pairs, simulation.pair_history.overlap,
+                                   particles.wall_overlap)
+        self.growing = remaining > 0
+
+    def summary(self, simulation) -> dict:
+        """End-of-run numbers: events, particles broken / fragmented, mass-weighted mean Sauter
+        diameter, and the population t10 (mass fraction finer than a tenth of the feed's
+        mass-weighted mean diameter, ledger fines included)."""
+        particles = simulation.particles
+        masses = particles.masses
+        diameters = 2.0 * particles.target_radii
+        total = float(masses.sum()) + self.fines_mass
+        feed = self.feed_diameter
+        if self.model.unresolved_fragmentation:
+            classes = self.model.fragment_size_classes
+            ratio = 2.0 ** -np.arange(1, classes + 1, dtype=np.float64)
+            fragmented = particles.fragmented == 1
+            class_mass = masses[fragmented, None] * particles.psd[fragmented] * ratio ** 3
+            class_size = diameters[fragmented, None] * ratio
+            fine = float(class_mass[class_size < feed / 10.0].sum())
+            fine += float(masses[~fragmented][diameters[~fragmented] < feed / 10.0].sum())
+        else:
+            fine = float(masses[diameters < feed / 10.0].sum()) + self.fines_mass
+        return {
+            "events": len(self.events),
+            "fragmented_particles": int(np.count_nonzero(particles.fragmented)),
+            "mean_sauter_diameter": float(np.sum(masses * particles.d_sauter) / masses.sum())
+            if particles.count else 0.0,
+            "population_t10": fine / total if total > 0 else 0.0,
+            "fines_mass": self.fines_mass,
+            "particles": particles.count,
+        }
 
     def take_unwritten_events(self) -> list[dict]:
         if not self.unwritten_events:

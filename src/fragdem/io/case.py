@@ -122,6 +122,8 @@ class ContactModelSection(_Section):
     max_fragments: Annotated[Int, annotated_types.Ge(2)] = _contact_default("max_fragments")
     growth_rate: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] = \
         _contact_default("growth_rate")
+    growth_overlap_limit: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] = \
+        _contact_default("growth_overlap_limit")
     fines: Literal[FINES_MODES] = _contact_default("fines")  # type: ignore[valid-type]
     seed: Annotated[Int, annotated_types.Ge(0)] = _contact_default("seed")
     fragment_size_classes: Annotated[Int, annotated_types.Ge(1)] = \
@@ -222,6 +224,8 @@ class OutputSection(_Section):
     directory: Name = "fragdem_output"
     vtk_every: Annotated[Int, annotated_types.Ge(0)] = 1000
     thermo_every: Annotated[Int, annotated_types.Ge(0)] = 100
+    psd_every: Annotated[Int, annotated_types.Ge(0)] | None = None   # default: thermo_every
+    events: Bool = True           # breakage events table (with fragmentation)
     progress: Bool | None = None
 
 
@@ -973,7 +977,7 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
     ``<out>/vtk/`` gets a VTK series every ``vtk_every`` steps and ``<out>/thermo.csv`` a thermo
     row every ``thermo_every`` steps (0 disables either).  Returns the output folder.
     """
-    from ..outputs import ThermoWriter, VTKWriter
+    from ..outputs import EventWriter, PSDWriter, ThermoWriter, VTKWriter
 
     case = _as_case(case)
     out = output_directory(case, output_dir)
@@ -993,6 +997,12 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
             simulation.add_operation(VTKWriter(out / "vtk", every=section.vtk_every))
         if section.thermo_every > 0:
             simulation.add_operation(ThermoWriter(out / "thermo.csv", every=section.thermo_every))
+        if simulation.contact_model.fragmentation:
+            psd_every = section.thermo_every if section.psd_every is None else section.psd_every
+            if psd_every > 0:
+                simulation.add_operation(PSDWriter(out / "psd.csv", every=psd_every))
+            if section.events:
+                simulation.add_operation(EventWriter(out / "events.csv"))
     return out
 
 

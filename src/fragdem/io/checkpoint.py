@@ -1,0 +1,678 @@
+"""Checkpoints: the complete state of a :class:`~fragdem.Simulation` in one HDF5 file.
+
+``save_checkpoint(sim, path)`` followed by ``load_checkpoint(path)`` gives a simulation whose
+next steps are bit-identical to those of the original: every array the next step reads is
+stored exactly as it is in memory (float64 stays float64, the neighbour list keeps its pair order
+and so the order of the force sums), nothing is recomputed on load.
+
+Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 1)::
+
+    /                      attributes: format, format_version, fragdem_version, step, time,
+                           timestep, gravity, skin (absent: not chosen yet), on_leave, next_id,
+                           lost_mass, lost_count, wall_time, domain_lower/domain_upper (absent:
+                           no domain), periodic, forces_current, initial_output_done,
+                           checked_count, max_overlap_fraction, check_every
+    /materials/<i>         attributes: every Material field in order (None: absent)
+    /interactions          datasets name_a, name_b (strings), restitution, friction
+    /walls                 datasets point, normal, velocity (n, 3), material, name (strings)
+    /contact_model         attributes: every ContactModel field (None: absent)
+    /particles             attributes count, W, K; one dataset per PARTICLE_FIELDS entry
+                           (live rows only, the dtype of the field)
+    /pair_history          one dataset per PairHistory array
+    /neighbors             attributes present, skin, builds, valid; the NeighborList arrays
+    /fragmentation         only when the fragmentation stage exists: attributes
+                           unwritten_events, fines_mass, growing; datasets fines_momentum,
+                           fines_class_diameters, fines_class_masses; attribute extra (JSON
+                           object of the stage's other scalar attributes, e.g. feed_diameter);
+                           group events with one dataset per event column (attribute columns:
+                           JSON list of [name, kind]) or, when the events do not share one set
+                           of keys, one JSON string per event
+
+Not stored: the thread count (results do not depend on it; pass ``threads`` to
+:func:`load_checkpoint`), the operations (writers: re-attach them with ``resume=True``), the
+extra ``sim.stages`` callables, and what is derived from stored data (material pair table,
+wall arrays, the stage's material arrays).
+
+Non-empty numeric datasets carry a Fletcher-32 checksum and the file is written with the HDF5
+1.10 object format, whose metadata is checksummed, so damaged data is detected on load.  Files are
+written to a temporary file in the same folder and moved over the target only when complete
+(:func:`fragdem.io.atomic.atomic_path`): a process killed at any moment leaves the previous
+checkpoint intact.  Every problem found on load (not a checkpoint, newer format, truncated or
+damaged file, inconsistent arrays) raises :class:`~fragdem.errors.ValidationError` naming the file.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import fields
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..contact.model import ContactModel
+from ..errors import ValidationError
+from ..materials import Material
+from ..neighbor import NeighborList
+from ..state import PARTICLE_FIELDS, PairHistory
+from ..walls import PlaneWall
+from .atomic import atomic_path
+
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_checkpoint", "save_checkpoint"]
+
+FORMAT_NAME = "fragdem-checkpoint"
+FORMAT_VERSION = 1
+
+PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
+                       "unloading_scale", "completed_energy", "force", "axis", "overlap")
+NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
+                   "partner_pairs", "reference_positions", "reference_radii")
+
+# Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
+# tests check that every attribute of a fresh object is listed, so new state is not forgotten).
+SIMULATION_ATTRIBUTES = {
+    # root attributes
+    "step", "time", "timestep", "gravity", "skin", "on_leave", "next_id", "lost_mass",
+    "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
+    "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
+    # groups
+    "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
+    "_fragmentation_stage",
+}
+SIMULATION_ATTRIBUTES_NOT_STORED = {
+    "threads",          # a run may resume with another thread count (results do not depend on it)
+    "operations",       # writers: re-attached by the caller with resume=True
+    "stages",           # user callables
+    "_pair_table",      # derived from the materials (recomputed lazily)
+    "last_checkpoint",  # set to the file on save and on load
+}
+STAGE_ATTRIBUTES = {"events", "unwritten_events", "fines_mass", "fines_momentum",
+                    "fines_class_diameters", "fines_class_masses", "growing"}
+STAGE_ATTRIBUTES_NOT_STORED = {"model", "material_arrays"}  # the contact model; from prepare()
+# any other stage attribute holding None, a bool, a number or a string is stored as "extra"
+
+_STRING = h5py.string_dtype("utf-8")
+
+
+class _Damaged(Exception):
+    """Something in the file is missing or inconsistent (turned into a ValidationError)."""
+
+
+# -- writing ------------------------------------------------------------------------------------
+def save_checkpoint(sim, path: str | os.PathLike) -> Path:
+    """Write the complete state of ``sim`` to the HDF5 file ``path`` (replaced atomically).
+
+    Returns the path.  ``sim.last_checkpoint`` is set to it once the file is in place.
+    """
+    target = Path(path)
+    with atomic_path(target) as temporary:
+        with h5py.File(temporary, "w", libver="v110") as file:
+            _write(file, sim)
+    sim.last_checkpoint = str(target)
+    return target
+
+
+def _dataset(group, name, data):
+    data = np.ascontiguousarray(data)
+    if data.size:
+        return group.create_dataset(name, data=data, fletcher32=True)
+    return group.create_dataset(name, data=data)
+
+
+def _strings(group, name, values):
+    return group.create_dataset(name, data=np.array(list(values), dtype=object), dtype=_STRING)
+
+
+def _set_optional(attrs, name, value):
+    if value is not None:
+        attrs[name] = value
+
+
+def _write(file, sim):
+    import fragdem
+
+    attrs = file.attrs
+    attrs["format"] = FORMAT_NAME
+    attrs["format_version"] = np.int64(FORMAT_VERSION)
+    attrs["fragdem_version"] = str(getattr(fragdem, "__version__", "unknown"))
+    attrs["step"] = np.int64(sim.step)
+    attrs["time"] = np.float64(sim.time)
+    attrs["timestep"] = np.float64(sim.timestep)
+    attrs["gravity"] = np.asarray(sim.gravity, dtype=np.float64)
+    _set_optional(attrs, "skin", None if sim.skin is None else np.float64(sim.skin))
+    attrs["on_leave"] = str(sim.on_leave)
+    attrs["next_id"] = np.int64(sim.next_id)
+    attrs["lost_mass"] = np.float64(sim.lost_mass)
+    attrs["lost_count"] = np.int64(sim.lost_count)
+    attrs["wall_time"] = np.float64(sim.wall_time)
+    if sim.domain_lower is not None:
+        attrs["domain_lower"] = np.asarray(sim.domain_lower, dtype=np.float64)
+        attrs["domain_upper"] = np.asarray(sim.domain_upper, dtype=np.float64)
+    attrs["periodic"] = np.asarray(sim.periodic, dtype=np.bool_)
+    attrs["forces_current"] = bool(sim._forces_current)
+    attrs["initial_output_done"] = bool(sim._initial_output_done)
+    attrs["checked_count"] = np.int64(sim._checked_count)
+    for name in ("max_overlap_fraction", "check_every"):  # instability guard settings
+        if hasattr(sim, name):
+            attrs[name] = getattr(sim, name)
+
+    materials = file.create_group("materials")
+    materials.attrs["count"] = np.int64(len(sim.materials.materials))
+    for index, material in enumerate(sim.materials.materials):
+        group = materials.create_group(str(index))
+        for item in fields(Material):
+            _set_optional(group.attrs, item.name, getattr(material, item.name))
+
+    interactions = file.create_group("interactions")
+    pairs = list(sim.materials.interactions.items())
+    names = [sorted(key) for key, _ in pairs]
+    _strings(interactions, "name_a", [pair[0] for pair in names])
+    _strings(interactions, "name_b", [pair[-1] for pair in names])
+    _dataset(interactions, "restitution",
+             np.array([value.restitution for _, value in pairs], dtype=np.float64))
+    _dataset(interactions, "friction",
+             np.array([value.friction for _, value in pairs], dtype=np.float64))
+
+    walls = file.create_group("walls")
+    wall_list = sim.walls.walls
+    for name in ("point", "normal", "velocity"):
+        _dataset(walls, name, np.array([np.asarray(getattr(wall, name), dtype=np.float64)
+                                        for wall in wall_list], dtype=np.float64).reshape(-1, 3))
+    _strings(walls, "material", [wall.material for wall in wall_list])
+    _strings(walls, "name", [wall.name for wall in wall_list])
+
+    model = file.create_group("contact_model")
+    for item in fields(ContactModel):
+        _set_optional(model.attrs, item.name, getattr(sim.contact_model, item.name))
+
+    particles = file.create_group("particles")
+    particles.attrs["count"] = np.int64(sim.particles.count)
+    particles.attrs["W"] = np.int64(sim.particles.wall_count)
+    particles.attrs["K"] = np.int64(sim.particles.size_classes)
+    for name in PARTICLE_FIELDS:
+        _dataset(particles, name, sim.particles.field(name))
+
+    history = file.create_group("pair_history")
+    for name in PAIR_HISTORY_FIELDS:
+        _dataset(history, name, getattr(sim.pair_history, name))
+
+    neighbors = file.create_group("neighbors")
+    neighbors.attrs["present"] = sim.neighbors is not None
+    if sim.neighbors is not None:
+        neighbors.attrs["skin"] = np.float64(sim.neighbors.skin)
+        neighbors.attrs["builds"] = np.int64(sim.neighbors.builds)
+        neighbors.attrs["valid"] = bool(sim.neighbors.valid)
+        for name in NEIGHBOR_ARRAYS:
+            _dataset(neighbors, name, getattr(sim.neighbors, name))
+
+    stage = sim._fragmentation_stage
+    if stage is not None:
+        group = file.create_group("fragmentation")
+        group.attrs["unwritten_events"] = np.int64(stage.unwritten_events)
+        group.attrs["fines_mass"] = np.float64(stage.fines_mass)
+        group.attrs["growing"] = bool(stage.growing)
+        _dataset(group, "fines_momentum", np.asarray(stage.fines_momentum, dtype=np.float64))
+        _dataset(group, "fines_class_diameters",
+                 np.asarray(stage.fines_class_diameters, dtype=np.float64))
+        _dataset(group, "fines_class_masses",
+                 np.asarray(stage.fines_class_masses, dtype=np.float64))
+        _write_events(group.create_group("events"), stage.events)
+        extra = {name: value.item() if isinstance(value, np.generic) else value
+                 for name, value in vars(stage).items()
+                 if name not in STAGE_ATTRIBUTES and _plain_scalar(value)}
+        group.attrs["extra"] = json.dumps(extra)
+
+
+def _plain_scalar(value) -> bool:
+    return value is None or isinstance(value, (bool, int, float, str, np.bool_, np.integer,
+                                               np.floating))
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"event value {value!r} cannot be stored")
+
+
+def _column_kind(values):
+    if all(isinstance(v, (bool, np.bool_)) for v in values):
+        return "bool"
+    if all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+           for v in values):
+        if all(-(1 << 63) <= int(v) < (1 << 63) for v in values):
+            return "int"
+        return "json"
+    if all(isinstance(v, (float, np.floating)) for v in values):
+        return "float"
+    if all(isinstance(v, str) for v in values):
+        return "str"
+    return "json"
+
+
+def _write_events(group, events):
+    group.attrs["count"] = np.int64(len(events))
+    keys = list(events[0]) if events else []
+    if all(list(event) == keys for event in events):
+        group.attrs["layout"] = "table"
+        columns = []
+        for key in keys:
+            values = [event[key] for event in events]
+            kind = _column_kind(values)
+            name = f"column_{len(columns)}"
+            if kind == "bool":
+                _dataset(group, name, np.array(values, dtype=np.bool_))
+            elif kind == "int":
+                _dataset(group, name, np.array([int(v) for v in values], dtype=np.int64))
+            elif kind == "float":
+                _dataset(group, name, np.array(values, dtype=np.float64))
+            elif kind == "str":
+                _strings(group, name, values)
+            else:
+                _strings(group, name, [json.dumps(v, default=_json_default) for v in values])
+            columns.append([key, kind])
+        group.attrs["columns"] = json.dumps(columns)
+    else:
+        group.attrs["layout"] = "rows"
+        _strings(group, "rows", [json.dumps(event, default=_json_default) for event in events])
+
+
+# -- reading ------------------------------------------------------------------------------------
+def load_checkpoint(path: str | os.PathLike, *, threads: int | None = None):
+    """Rebuild the :class:`~fragdem.Simulation` stored by :func:`save_checkpoint`.
+
+    ``threads`` is the thread count of the new simulation (not stored: results do not depend on
+    it).  Operations (writers) are not restored; attach them again with ``resume=True``.
+    """
+    target = Path(path)
+    where = f"checkpoint {str(target)!r}"
+    if not target.exists():
+        raise ValidationError(f"{where} does not exist")
+    if not target.is_file():
+        raise ValidationError(f"{where} is not a file")
+    try:
+        file = h5py.File(target, "r")
+    except OSError as error:
+        raise ValidationError(f"{where} cannot be read: it is not an HDF5 file or it is truncated "
+                              f"or damaged ({error})") from error
+    try:
+        with file:
+            _check_format(file, where)
+            sim = _build(file, threads)
+    except _Damaged as error:
+        raise ValidationError(f"{where} is damaged or incomplete: {error}") from error
+    except ValidationError as error:
+        raise ValidationError(f"{where} holds an invalid setting: {error}") from error
+    except (OSError, KeyError, ValueError, TypeError, IndexError, AttributeError, OverflowError,
+            RuntimeError) as error:
+        raise ValidationError(f"{where} is damaged or incomplete ({type(error).__name__}: "
+                              f"{error})") from error
+    sim.last_checkpoint = str(target)
+    return sim
+
+
+def _check_format(file, where):
+    name = file.attrs.get("format")
+    if isinstance(name, bytes):
+        name = name.decode("utf-8", "replace")
+    if name != FORMAT_NAME:
+        raise ValidationError(f"{where} is not a fragdem checkpoint (HDF5 file without the root "
+                              f"attribute format = {FORMAT_NAME!r}"
+                              + ("" if name is None else f"; found {name!r}") + ")")
+    version = file.attrs.get("format_version")
+    if not isinstance(version, (int, np.integer)) or isinstance(version, (bool, np.bool_)) \
+            or version < 1:
+        raise ValidationError(f"{where}: format_version = {version!r} is not valid: must be an "
+                              f"integer from 1 to {FORMAT_VERSION}")
+    if version > FORMAT_VERSION:
+        written = file.attrs.get("fragdem_version", "?")
+        raise ValidationError(f"{where} has format_version {int(version)} (written by fragdem "
+                              f"{written}), newer than this fragdem reads (up to "
+                              f"{FORMAT_VERSION}); upgrade fragdem to load it")
+
+
+def _group(parent, name):
+    if name not in parent:
+        raise _Damaged(f"group {parent.name.rstrip('/')}/{name} is missing")
+    node = parent[name]
+    if not isinstance(node, h5py.Group):
+        raise _Damaged(f"{node.name} is not a group")
+    return node
+
+
+def _scalar(value, kind, label):
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if kind == "str":
+        if isinstance(value, bytes):
+            value = value.decode("utf-8")
+        if not isinstance(value, str):
+            raise _Damaged(f"{label} = {value!r} must be a string")
+        return value
+    if kind == "bool":
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise _Damaged(f"{label} = {value!r} must be a boolean")
+    if kind == "int":
+        if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+            return int(value)
+        raise _Damaged(f"{label} = {value!r} must be an integer")
+    if kind == "float":
+        if isinstance(value, (float, np.floating)):
+            return float(value)
+        raise _Damaged(f"{label} = {value!r} must be a float")
+    if kind == "vector":
+        array = np.asarray(value)
+        if array.shape != (3,) or array.dtype != np.float64:
+            raise _Damaged(f"{label} = {value!r} must be three float64 numbers")
+        return array.copy()
+    if kind == "flags":
+        array = np.asarray(value)
+        if array.shape != (3,) or array.dtype != np.bool_:
+            raise _Damaged(f"{label} = {value!r} must be three booleans")
+        return array.copy()
+    raise AssertionError(kind)
+
+
+def _attr(node, name, kind, optional=False):
+    if name not in node.attrs:
+        if optional:
+            return None
+        raise _Damaged(f"attribute {name!r} of {node.name} is missing")
+    return _scalar(node.attrs[name], kind, f"attribute {name!r} of {node.name}")
+
+
+def _python(value):
+    """An attribute value as the plain Python value a dataclass field expects."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        raise _Damaged(f"array value {value!r} where a single value is expected")
+    return value
+
+
+def _array(group, name, dtype, shape):
+    """The dataset ``name`` of ``group`` with the given dtype; ``shape`` entries None: any."""
+    if name not in group:
+        raise _Damaged(f"dataset {group.name.rstrip('/')}/{name} is missing")
+    node = group[name]
+    if not isinstance(node, h5py.Dataset):
+        raise _Damaged(f"{node.name} is not a dataset")
+    dtype = np.dtype(dtype)
+    if node.dtype != dtype:
+        raise _Damaged(f"dataset {node.name} has dtype {node.dtype}, expected {dtype}")
+    if len(node.shape) != len(shape) or any(want is not None and want != got
+                                           for want, got in zip(shape, node.shape)):
+        wanted = tuple("any" if want is None else want for want in shape)
+        raise _Damaged(f"dataset {node.name} has shape {node.shape}, expected {wanted}")
+    return np.ascontiguousarray(node[()], dtype=dtype)
+
+
+def _string_array(group, name, count=None):
+    if name not in group:
+        raise _Damaged(f"dataset {group.name.rstrip('/')}/{name} is missing")
+    node = group[name]
+    if not isinstance(node, h5py.Dataset) or h5py.check_string_dtype(node.dtype) is None \
+            or len(node.shape) != 1 or (count is not None and node.shape[0] != count):
+        raise _Damaged(f"{node.name} must be a list of {'' if count is None else count} strings")
+    return [str(value) for value in node.asstr()[()]]
+
+
+def _build(file, threads):
+    from ..simulation import Simulation
+
+    root = file
+    options = {}
+    for name, kind in (("max_overlap_fraction", "float"), ("check_every", "int")):
+        value = _attr(root, name, kind, optional=True)
+        if value is not None:
+            options[name] = value
+    sim = Simulation(timestep=_attr(root, "timestep", "float"),
+                     gravity=_attr(root, "gravity", "vector"),
+                     skin=_attr(root, "skin", "float", optional=True), threads=threads,
+                     on_leave=_attr(root, "on_leave", "str"), **options)
+
+    # materials and interactions, through the validating API
+    materials = _group(root, "materials")
+    material_count = _attr(materials, "count", "int")
+    material_fields = [item.name for item in fields(Material)]
+    for index in range(material_count):
+        group = _group(materials, str(index))
+        unknown = set(group.attrs) - set(material_fields)
+        if unknown:
+            raise _Damaged(f"{group.name} has unknown material properties {sorted(unknown)}")
+        values = {name: _python(group.attrs[name]) for name in material_fields
+                  if name in group.attrs}
+        for name in material_fields[:4]:
+            if name not in values:
+                raise _Damaged(f"attribute {name!r} of {group.name} is missing")
+        extra = {name: values[name] for name in material_fields[4:] if name in values}
+        sim.add_material(values["name"], values["density"], values["youngs_modulus"],
+                         values["poissons_ratio"], **extra)
+    interactions = _group(root, "interactions")
+    names_a = _string_array(interactions, "name_a")
+    names_b = _string_array(interactions, "name_b", len(names_a))
+    restitution = _array(interactions, "restitution", np.float64, (len(names_a),))
+    friction = _array(interactions, "friction", np.float64, (len(names_a),))
+    for k, (name_a, name_b) in enumerate(zip(names_a, names_b)):
+        sim.set_interaction(name_a, name_b, float(restitution[k]), float(friction[k]))
+
+    model_group = _group(root, "contact_model")
+    model_fields = [item.name for item in fields(ContactModel)]
+    unknown = set(model_group.attrs) - set(model_fields)
+    if unknown:
+        raise _Damaged(f"{model_group.name} has unknown settings {sorted(unknown)}")
+    model = ContactModel(**{name: _python(model_group.attrs[name]) for name in model_fields
+                            if name in model_group.attrs})
+    sim.contact_model = model
+
+    walls = _group(root, "walls")
+    wall_materials = _string_array(walls, "material")
+    count = len(wall_materials)
+    wall_names = _string_array(walls, "name", count)
+    wall_arrays = {name: _array(walls, name, np.float64, (count, 3))
+                   for name in ("point", "normal", "velocity")}
+    for w in range(count):
+        sim.add_wall(PlaneWall(point=tuple(wall_arrays["point"][w].tolist()),
+                               normal=tuple(wall_arrays["normal"][w].tolist()),
+                               material=wall_materials[w],
+                               velocity=tuple(wall_arrays["velocity"][w].tolist()),
+                               name=wall_names[w]))
+
+    lower = _attr(root, "domain_lower", "vector", optional=True)
+    upper = _attr(root, "domain_upper", "vector", optional=True)
+    periodic = _attr(root, "periodic", "flags")
+    if (lower is None) != (upper is None):
+        raise _Damaged("only one of the attributes domain_lower and domain_upper is present")
+    if lower is not None:
+        sim.set_domain(lower, upper, tuple(bool(flag) for flag in periodic))
+    elif periodic.any():
+        raise _Damaged(f"periodic = {periodic.tolist()} without a domain")
+
+    _restore_particles(sim, _group(root, "particles"), len(sim.materials.materials))
+    _restore_neighbors(sim, _group(root, "neighbors"), _group(root, "pair_history"))
+
+    sim.step = _attr(root, "step", "int")
+    sim.time = _attr(root, "time", "float")
+    sim.next_id = _attr(root, "next_id", "int")
+    sim.lost_mass = _attr(root, "lost_mass", "float")
+    sim.lost_count = _attr(root, "lost_count", "int")
+    sim.wall_time = _attr(root, "wall_time", "float")
+    if sim.step < 0 or not math.isfinite(sim.time):
+        raise _Damaged(f"step = {sim.step}, time = {sim.time!r} are out of range")
+    particles = sim.particles
+    if particles.count and sim.next_id <= int(particles.ids.max()):
+        raise _Damaged(f"next_id = {sim.next_id} is not above the largest particle id "
+                       f"{int(particles.ids.max())}")
+
+    stage = sim._stage()
+    if stage is not None:
+        # material arrays and the K dimension: what the next run() would set anyway
+        stage.prepare(sim)
+        if "fragmentation" in root:
+            _restore_stage(stage, _group(root, "fragmentation"))
+    elif "fragmentation" in root:
+        raise _Damaged("a fragmentation stage is stored but the contact model has none")
+
+    sim._forces_current = _attr(root, "forces_current", "bool")
+    sim._initial_output_done = _attr(root, "initial_output_done", "bool")
+    sim._checked_count = _attr(root, "checked_count", "int")
+    sim._pair_table = None
+    sim.walls.changed()
+    return sim
+
+
+def _restore_particles(sim, group, material_count):
+    count = _attr(group, "count", "int")
+    walls = _attr(group, "W", "int")
+    classes = _attr(group, "K", "int")
+    if count < 0 or classes < 1:
+        raise _Damaged(f"particle count {count} / size classes K = {classes} out of range")
+    if walls != len(sim.walls):
+        raise _Damaged(f"particle arrays for W = {walls} walls, but {len(sim.walls)} walls "
+                       "are stored")
+    unknown = set(group) - set(PARTICLE_FIELDS)
+    if unknown:
+        raise _Damaged(f"unknown particle fields {sorted(unknown)}")
+    dims = {"W": walls, "K": classes}
+    columns = {}
+    for name, (dtype, trailing, _) in PARTICLE_FIELDS.items():
+        shape = (count,) + tuple(dims[d] if isinstance(d, str) else d for d in trailing)
+        columns[name] = _array(group, name, dtype, shape)
+    if count and not (columns["material"].min() >= 0
+                      and columns["material"].max() < material_count):
+        raise _Damaged(f"particle material indices must lie in [0, {material_count})")
+    particles = sim.particles
+    particles.set_dimension("W", walls)
+    particles.set_dimension("K", classes)
+    if particles.count:
+        raise AssertionError("a fresh simulation has no particles")
+    particles.append(**columns)
+
+
+def _check_csr(offsets, rows, length, name):
+    if offsets.shape != (rows + 1,) or offsets[0] != 0 or offsets[-1] != length \
+            or np.any(np.diff(offsets) < 0):
+        raise _Damaged(f"neighbour list {name} is not a valid offset array for {rows} particles "
+                       f"and {length} pairs")
+
+
+def _check_index(values, upper, name):
+    if values.size and not (values.min() >= 0 and values.max() < upper):
+        raise _Damaged(f"neighbour list {name} has entries outside [0, {upper})")
+
+
+def _restore_neighbors(sim, group, history_group):
+    empty = PairHistory()
+    pairs = None
+    present = _attr(group, "present", "bool")
+    if present:
+        template = NeighborList(1.0)
+        neighbors = NeighborList(_attr(group, "skin", "float"))
+        neighbors.builds = _attr(group, "builds", "int")
+        neighbors.valid = _attr(group, "valid", "bool")
+        arrays = {}
+        for name in NEIGHBOR_ARRAYS:
+            like = getattr(template, name)
+            arrays[name] = _array(group, name, like.dtype, (None,) + like.shape[1:])
+        pairs = arrays["pair_i"].shape[0]
+        rows = arrays["owned_start"].shape[0] - 1
+        for name in ("pair_j", "keys", "partner_pairs"):
+            if arrays[name].shape[0] != pairs:
+                raise _Damaged(f"neighbour list {name} has {arrays[name].shape[0]} entries, "
+                               f"pair_i has {pairs}")
+        if rows < 0 or arrays["partner_offsets"].shape[0] != rows + 1:
+            raise _Damaged("neighbour list owned_start and partner_offsets differ in length")
+        _check_csr(arrays["owned_start"], rows, pairs, "owned_start")
+        _check_csr(arrays["partner_offsets"], rows, pairs, "partner_offsets")
+        _check_index(arrays["pair_i"], rows, "pair_i")
+        _check_index(arrays["pair_j"], rows, "pair_j")
+        _check_index(arrays["partner_pairs"], pairs, "partner_pairs")
+        if arrays["reference_radii"].shape[0] != arrays["reference_positions"].shape[0]:
+            raise _Damaged("neighbour list reference_positions and reference_radii differ in "
+                           "length")
+        if neighbors.valid and (rows != sim.particles.count
+                                or arrays["reference_positions"].shape[0] != rows):
+            raise _Damaged(f"a valid neighbour list for {rows} particles, but "
+                           f"{sim.particles.count} particles are stored")
+        for name, values in arrays.items():
+            setattr(neighbors, name, values)
+        sim.neighbors = neighbors
+    history = PairHistory()
+    for name in PAIR_HISTORY_FIELDS:
+        like = getattr(empty, name)
+        values = _array(history_group, name, like.dtype, (pairs if present else None,)
+                        + like.shape[1:])
+        setattr(history, name, values)
+    lengths = {getattr(history, name).shape[0] for name in PAIR_HISTORY_FIELDS}
+    if len(lengths) != 1 or (not present and lengths != {0}):
+        raise _Damaged(f"pair history arrays have lengths {sorted(lengths)}, expected "
+                       f"{pairs if present else 0}")
+    sim.pair_history = history
+
+
+def _restore_stage(stage, group):
+    stage.unwritten_events = _attr(group, "unwritten_events", "int")
+    stage.fines_mass = _attr(group, "fines_mass", "float")
+    growing = _attr(group, "growing", "bool")
+    stage.fines_momentum = _array(group, "fines_momentum", np.float64, (3,))
+    diameters = _array(group, "fines_class_diameters", np.float64, (None,))
+    masses = _array(group, "fines_class_masses", np.float64, (None,))
+    stage.fines_class_diameters = [float(value) for value in diameters]
+    stage.fines_class_masses = [float(value) for value in masses]
+    stage.events = _read_events(_group(group, "events"))
+    if not 0 <= stage.unwritten_events <= len(stage.events):
+        raise _Damaged(f"unwritten_events = {stage.unwritten_events} with "
+                       f"{len(stage.events)} events")
+    stage.growing = growing
+    extra = json.loads(_attr(group, "extra", "str"))
+    if not isinstance(extra, dict):
+        raise _Damaged(f"{group.name} attribute 'extra' is not a JSON object")
+    for name, value in extra.items():
+        if name in STAGE_ATTRIBUTES or name in STAGE_ATTRIBUTES_NOT_STORED \
+                or not hasattr(stage, name) or not _plain_scalar(value):
+            raise _Damaged(f"{group.name}: stored stage attribute {name!r} = {value!r} is unknown")
+        # None marks a value set lazily by prepare(): keep what prepare() just computed from
+        # the same particles, as the next run() of the original simulation would have done
+        if value is not None:
+            setattr(stage, name, value)
+
+
+def _read_events(group):
+    count = _attr(group, "count", "int")
+    layout = _attr(group, "layout", "str")
+    if layout == "rows":
+        rows = _string_array(group, "rows", count)
+        events = [json.loads(row) for row in rows]
+        if not all(isinstance(event, dict) for event in events):
+            raise _Damaged(f"{group.name}/rows must hold one JSON object per event")
+        return events
+    if layout != "table":
+        raise _Damaged(f"events layout = {layout!r} is unknown")
+    columns = json.loads(_attr(group, "columns", "str"))
+    if not isinstance(columns, list) or not all(
+            isinstance(c, list) and len(c) == 2 and all(isinstance(s, str) for s in c)
+            for c in columns):
+        raise _Damaged(f"{group.name} columns attribute is not a list of [name, kind]")
+    values = {}
+    for position, (key, kind) in enumerate(columns):
+        name = f"column_{position}"
+        if kind == "bool":
+            values[key] = [bool(v) for v in _array(group, name, np.bool_, (count,))]
+        elif kind == "int":
+            values[key] = [int(v) for v in _array(group, name, np.int64, (count,))]
+        elif kind == "float":
+            values[key] = [float(v) for v in _array(group, name, np.float64, (count,))]
+        elif kind == "str":
+            values[key] = _string_array(group, name, count)
+        elif kind == "json":
+            values[key] = [json.loads(v) for v in _string_array(group, name, count)]
+        else:
+            raise _Damaged(f"event column {key!r} has unknown kind {kind!r}")
+    return [{key: values[key][row] for key, _ in columns} for row in range(count)]
