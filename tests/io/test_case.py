@@ -231,9 +231,13 @@ def test_particle_table_group_relative_to_case_folder(tmp_path):
 def test_default_case_is_valid():
     from fragdem.cli import default_case_text
     case = parse_case(default_case_text())
-    assert 1000 <= case.model.particles[0].insert.count <= 2000
-    assert case.model.output.vtk_every == 1000 and case.model.output.thermo_every == 200
-    assert case.steps == 20000
+    # the built-in demo breaks particles (model hertz/fragmentation/bruchmueller)
+    assert case.model.contact_model.normal == "hertz/fragmentation/bruchmueller"
+    assert case.model.materials[0].breakage_e0_times_d is not None
+    assert 100 <= case.model.particles[0].insert.count <= 2000
+    assert case.steps == 25000
+    simulation, steps = build_simulation(case, with_outputs=False)
+    assert simulation.contact_model.fragmentation and steps == 25000
 
 
 # -- errors ---------------------------------------------------------------------------------------
