@@ -320,17 +320,24 @@ def plane_wall_forces(count, positions, velocities, angular_velocities, radii, m
                                + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
                                + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
             overlap = radii[a] - signed_distance
-            completed_energy[a, w] = 0.0
             if overlap <= 0.0:
-                if update_history:
+                # not touching: reset the history (written only when it is not reset yet)
+                if update_history and (impact_state[a, w] != IMPACT_NONE
+                                       or shear[a, w, 0] != 0.0 or shear[a, w, 1] != 0.0
+                                       or shear[a, w, 2] != 0.0
+                                       or unloading_scale[a, w] != 1.0):
                     shear[a, w, 0] = 0.0
                     shear[a, w, 1] = 0.0
                     shear[a, w, 2] = 0.0
                     impact_state[a, w] = IMPACT_NONE
                     impact_energy[a, w] = 0.0
                     unloading_scale[a, w] = 1.0
-                wall_overlap[a, w] = 0.0
+                if wall_overlap[a, w] != 0.0:
+                    wall_overlap[a, w] = 0.0
+                if completed_energy[a, w] != 0.0:
+                    completed_energy[a, w] = 0.0
                 continue
+            completed_energy[a, w] = 0.0
             lever = radii[a] - 0.5 * overlap
             type_a = material[a]
             type_w = wall_material[w]
