@@ -121,3 +121,24 @@ def test_resolved_and_unresolved_break_the_same_particles():
         broken.append(sorted(e["parent_id"] for e in events if e["parent_id"] in ids))
     assert broken[0] == broken[1]
     assert 0.3 < len(broken[0]) / count < 0.7
+
+
+def test_unresolved_is_thread_count_and_repeat_independent():
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    speed = 2.0
+    timestep, contact = wall_timestep(speed, 60)
+    results = []
+    for threads in (1, 2, 2):
+        sim = unresolved_simulation(timestep, beta=1.6e7, dissipation=0.6, seed=5)
+        numba.set_num_threads(threads)
+        ids = drop_on_wall(sim, speed, count=60, spacing=2.05 * RADIUS)
+        sim.particles.velocities[:, 0] = np.linspace(-0.5, 0.5, ids.size)
+        sim.run(int(3 * contact / timestep))
+        assert sim.particles.fragmented.any() and not sim.particles.fragmented.all()
+        results.append(sim.particles.snapshot())
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    for other in results[1:]:
+        for name in results[0]:
+            assert np.array_equal(results[0][name], other[name]), name
