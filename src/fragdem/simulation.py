@@ -120,6 +120,7 @@ class Simulation:
         self._pair_table = None
         self._fragmentation_stage = None
         self._initial_output_done = False
+        self._running = False
 
     # -- set-up ---------------------------------------------------------------------------------
     @property
@@ -225,7 +226,10 @@ class Simulation:
         self.next_id += count
         self.particles.append(**columns)
         self._on_particles_created(slice(self.particles.count - count, self.particles.count))
-        self._forces_current = False
+        if not self._running:
+            # between runs: forces are re-evaluated (and the new particles checked) at set-up;
+            # inside a run (feeds), new particles start with zero force, as fragments do
+            self._forces_current = False
         if self.neighbors is not None:
             self.neighbors.invalidate()
         return ids
@@ -598,6 +602,7 @@ class Simulation:
         bar = Progress(steps, enabled=progress)
         started = wallclock.perf_counter()
         wall_at_start = self.wall_time
+        self._running = True
         if not self._initial_output_done:
             # outputs see the initial state once (step 0, or the step a resumed run starts at)
             self._initial_output_done = True
@@ -613,6 +618,7 @@ class Simulation:
                 if (done + 1) % 100 == 0 or done + 1 == steps:
                     bar.update(done + 1, self.particles.count)
         finally:
+            self._running = False
             self.wall_time = wall_at_start + wallclock.perf_counter() - started
             bar.close()
             for operation in self.operations:

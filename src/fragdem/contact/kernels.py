@@ -158,19 +158,18 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     distance_squared = dx * dx + dy * dy + dz * dz
     radius_sum = radii[i] + radii[j]
     if distance_squared >= radius_sum * radius_sum:
-        # not touching: the spring and impact history are reset (written only when not reset)
-        if update_history and (impact_state[k] != IMPACT_NONE or shear[k, 0] != 0.0
-                               or shear[k, 1] != 0.0 or shear[k, 2] != 0.0
-                               or unloading_scale[k] != 1.0):
+        # Not touching. Invariant: a row with overlap 0 has clean history, so only a contact
+        # that was touching at the last evaluation is reset (the spring is zeroed when a contact
+        # opens, also at set-up).
+        if pair_overlap[k] != 0.0:
             shear[k, 0] = 0.0
             shear[k, 1] = 0.0
             shear[k, 2] = 0.0
             impact_state[k] = IMPACT_NONE
             impact_energy[k] = 0.0
+            previous_force[k] = 0.0
             unloading_scale[k] = 1.0
-        if pair_overlap[k] != 0.0:
             pair_overlap[k] = 0.0
-        if completed_energy[k] != 0.0:
             completed_energy[k] = 0.0
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     distance = math.sqrt(distance_squared)
@@ -321,20 +320,16 @@ def plane_wall_forces(count, positions, velocities, angular_velocities, radii, m
                                + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
             overlap = radii[a] - signed_distance
             if overlap <= 0.0:
-                # not touching: reset the history (written only when it is not reset yet)
-                if update_history and (impact_state[a, w] != IMPACT_NONE
-                                       or shear[a, w, 0] != 0.0 or shear[a, w, 1] != 0.0
-                                       or shear[a, w, 2] != 0.0
-                                       or unloading_scale[a, w] != 1.0):
+                # not touching; as for pairs, only a contact that just opened is reset
+                if wall_overlap[a, w] != 0.0:
                     shear[a, w, 0] = 0.0
                     shear[a, w, 1] = 0.0
                     shear[a, w, 2] = 0.0
                     impact_state[a, w] = IMPACT_NONE
                     impact_energy[a, w] = 0.0
+                    previous_force[a, w] = 0.0
                     unloading_scale[a, w] = 1.0
-                if wall_overlap[a, w] != 0.0:
                     wall_overlap[a, w] = 0.0
-                if completed_energy[a, w] != 0.0:
                     completed_energy[a, w] = 0.0
                 continue
             completed_energy[a, w] = 0.0

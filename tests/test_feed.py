@@ -1,0 +1,57 @@
+"""Continuous insertion: particle and mass rates are met, nothing overlaps, shortfalls are
+reported and carried over."""
+import math
+
+import numpy as np
+import pytest
+
+from fragdem.feed import Feed, FeedRateWarning
+from fragdem.insertion import BoxRegion, Monodisperse, Uniform
+from helpers import DENSITY, make_simulation
+
+RADIUS = 1e-3
+
+
+def hopper(timestep=2e-5):
+    sim = make_simulation(timestep, gravity=(0, 0, -9.81))
+    sim.add_box((0, 0, 0), (0.04, 0.04, 0.2), "glass", open_top=True)
+    return sim
+
+
+def test_particle_rate_is_met_without_overlaps():
+    sim = hopper()
+    feed = sim.add_operation(Feed(BoxRegion((0.002, 0.002, 0.15), (0.038, 0.038, 0.19)),
+                                  Monodisperse(2 * RADIUS), "glass", particle_rate=20000.0,
+                                  velocity=(0, 0, -1.0), every=50, seed=3))
+    sim.run(2000)          # 0.04 s -> 800 particles due
+    assert feed.inserted_count == sim.particles.count == 800
+    assert feed.shortfall == 0
+    positions, radii = sim.particles.positions, sim.particles.radii
+    # no overlap beyond the contacts that formed after insertion
+    assert sim.max_overlap_ratio() < 0.1
+    assert np.all(positions[:, 2] < 0.2)
+
+
+def test_mass_rate_is_met_on_average():
+    sim = hopper()
+    mass_rate = 0.05   # kg/s
+    feed = sim.add_operation(Feed(BoxRegion((0.002, 0.002, 0.12), (0.038, 0.038, 0.19)),
+                                  Uniform(1.6e-3, 2.4e-3), "glass", mass_rate=mass_rate,
+                                  every=100, seed=1))
+    sim.run(2500)          # 0.05 s -> 2.5 g due
+    mean_mass = DENSITY * math.pi / 6 * np.mean(np.random.default_rng(0).uniform(
+        1.6e-3, 2.4e-3, 100000) ** 3)
+    assert feed.inserted_mass == pytest.approx(sim.particles.masses.sum())
+    assert abs(feed.inserted_mass - mass_rate * sim.time) < 3 * mean_mass
+
+
+def test_full_region_reports_shortfall():
+    sim = hopper()
+    region = BoxRegion((0.002, 0.002, 0.17), (0.012, 0.012, 0.19))
+    feed = sim.add_operation(Feed(region, Monodisperse(2 * RADIUS), "glass",
+                                  particle_rate=1e6, every=10, seed=2))
+    with pytest.warns(FeedRateWarning):
+        sim.run(20)
+    assert feed.shortfall > 0
+    assert feed.inserted_count == sim.particles.count > 0
+    assert sim.max_overlap_ratio() < 0.1
