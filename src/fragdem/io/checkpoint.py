@@ -14,7 +14,8 @@ Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 1)::
                            checked_count, max_overlap_fraction, check_every
     /materials/<i>         attributes: every Material field in order (None: absent)
     /interactions          datasets name_a, name_b (strings), restitution, friction
-    /walls                 datasets point, normal, velocity (n, 3), material, name (strings)
+    /walls                 datasets point, normal (as given), unit_normal, velocity (n, 3),
+                           material, name (strings)
     /contact_model         attributes: every ContactModel field (None: absent)
     /particles             attributes count, W, K; one dataset per PARTICLE_FIELDS entry
                            (live rows only, the dtype of the field)
@@ -86,6 +87,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "stages",           # user callables
     "_pair_table",      # derived from the materials (recomputed lazily)
     "last_checkpoint",  # set to the file on save and on load
+    "_running",         # True only inside run(); a loaded simulation is not running
 }
 STAGE_ATTRIBUTES = {"events", "unwritten_events", "fines_mass", "fines_momentum",
                     "fines_class_diameters", "fines_class_masses", "growing"}
@@ -97,6 +99,10 @@ _STRING = h5py.string_dtype("utf-8")
 
 class _Damaged(Exception):
     """Something in the file is missing or inconsistent (turned into a ValidationError)."""
+
+
+class _Refused(Exception):
+    """Not a checkpoint this fragdem reads; the message is complete (becomes a ValidationError)."""
 
 
 # -- writing ------------------------------------------------------------------------------------
@@ -176,9 +182,16 @@ def _write(file, sim):
 
     walls = file.create_group("walls")
     wall_list = sim.walls.walls
-    for name in ("point", "normal", "velocity"):
-        _dataset(walls, name, np.array([np.asarray(getattr(wall, name), dtype=np.float64)
-                                        for wall in wall_list], dtype=np.float64).reshape(-1, 3))
+
+    def wall_vectors(values):
+        return np.array([np.asarray(value, dtype=np.float64) for value in values],
+                        dtype=np.float64).reshape(-1, 3)
+
+    # the arrays the kernels use (origin, unit normal) bit for bit, and the normal as given
+    _dataset(walls, "point", wall_vectors(wall.origin for wall in wall_list))
+    _dataset(walls, "normal", wall_vectors(wall.normal for wall in wall_list))
+    _dataset(walls, "unit_normal", wall_vectors(wall.unit_normal for wall in wall_list))
+    _dataset(walls, "velocity", wall_vectors(wall.velocity for wall in wall_list))
     _strings(walls, "material", [wall.material for wall in wall_list])
     _strings(walls, "name", [wall.name for wall in wall_list])
 
@@ -220,7 +233,8 @@ def _write(file, sim):
         _write_events(group.create_group("events"), stage.events)
         extra = {name: value.item() if isinstance(value, np.generic) else value
                  for name, value in vars(stage).items()
-                 if name not in STAGE_ATTRIBUTES and _plain_scalar(value)}
+                 if name not in STAGE_ATTRIBUTES and name not in STAGE_ATTRIBUTES_NOT_STORED
+                 and _plain_scalar(value)}
         group.attrs["extra"] = json.dumps(extra)
 
 
@@ -301,6 +315,8 @@ def load_checkpoint(path: str | os.PathLike, *, threads: int | None = None):
         with file:
             _check_format(file, where)
             sim = _build(file, threads)
+    except _Refused as error:
+        raise ValidationError(str(error)) from None
     except _Damaged as error:
         raise ValidationError(f"{where} is damaged or incomplete: {error}") from error
     except ValidationError as error:
@@ -317,20 +333,20 @@ def _check_format(file, where):
     name = file.attrs.get("format")
     if isinstance(name, bytes):
         name = name.decode("utf-8", "replace")
-    if name != FORMAT_NAME:
-        raise ValidationError(f"{where} is not a fragdem checkpoint (HDF5 file without the root "
-                              f"attribute format = {FORMAT_NAME!r}"
-                              + ("" if name is None else f"; found {name!r}") + ")")
+    if not isinstance(name, str) or name != FORMAT_NAME:
+        found = "" if name is None else f"; found {name!r}"
+        raise _Refused(f"{where} is not a fragdem checkpoint (an HDF5 file without the root "
+                       f"attribute format = {FORMAT_NAME!r}{found})")
     version = file.attrs.get("format_version")
     if not isinstance(version, (int, np.integer)) or isinstance(version, (bool, np.bool_)) \
             or version < 1:
-        raise ValidationError(f"{where}: format_version = {version!r} is not valid: must be an "
-                              f"integer from 1 to {FORMAT_VERSION}")
+        raise _Refused(f"{where}: format_version = {version!r} is not valid: must be an "
+                       f"integer from 1 to {FORMAT_VERSION}")
     if version > FORMAT_VERSION:
         written = file.attrs.get("fragdem_version", "?")
-        raise ValidationError(f"{where} has format_version {int(version)} (written by fragdem "
-                              f"{written}), newer than this fragdem reads (up to "
-                              f"{FORMAT_VERSION}); upgrade fragdem to load it")
+        raise _Refused(f"{where} has format_version {int(version)} (written by fragdem "
+                       f"{written}), newer than this fragdem reads (up to {FORMAT_VERSION}); "
+                       "upgrade fragdem to load it")
 
 
 def _group(parent, name):
@@ -365,9 +381,9 @@ def _scalar(value, kind, label):
         raise _Damaged(f"{label} = {value!r} must be a float")
     if kind == "vector":
         array = np.asarray(value)
-        if array.shape != (3,) or array.dtype != np.float64:
+        if array.shape != (3,) or array.dtype.kind != "f" or array.dtype.itemsize != 8:
             raise _Damaged(f"{label} = {value!r} must be three float64 numbers")
-        return array.copy()
+        return array.astype(np.float64)
     if kind == "flags":
         array = np.asarray(value)
         if array.shape != (3,) or array.dtype != np.bool_:
@@ -405,7 +421,7 @@ def _array(group, name, dtype, shape):
     if not isinstance(node, h5py.Dataset):
         raise _Damaged(f"{node.name} is not a dataset")
     dtype = np.dtype(dtype)
-    if node.dtype != dtype:
+    if node.dtype.kind != dtype.kind or node.dtype.itemsize != dtype.itemsize:  # any byte order
         raise _Damaged(f"dataset {node.name} has dtype {node.dtype}, expected {dtype}")
     if len(node.shape) != len(shape) or any(want is not None and want != got
                                            for want, got in zip(shape, node.shape)):
@@ -477,13 +493,18 @@ def _build(file, threads):
     count = len(wall_materials)
     wall_names = _string_array(walls, "name", count)
     wall_arrays = {name: _array(walls, name, np.float64, (count, 3))
-                   for name in ("point", "normal", "velocity")}
+                   for name in ("point", "normal", "unit_normal", "velocity")}
     for w in range(count):
-        sim.add_wall(PlaneWall(point=tuple(wall_arrays["point"][w].tolist()),
-                               normal=tuple(wall_arrays["normal"][w].tolist()),
-                               material=wall_materials[w],
-                               velocity=tuple(wall_arrays["velocity"][w].tolist()),
-                               name=wall_names[w]))
+        wall = PlaneWall(point=tuple(wall_arrays["point"][w].tolist()),
+                         normal=tuple(wall_arrays["normal"][w].tolist()),
+                         material=wall_materials[w],
+                         velocity=tuple(wall_arrays["velocity"][w].tolist()), name=wall_names[w])
+        unit = wall_arrays["unit_normal"][w]
+        if not np.allclose(unit, wall.unit_normal, rtol=0.0, atol=1e-12):
+            raise _Damaged(f"wall {w}: unit_normal {unit.tolist()} is not the direction of "
+                           f"normal {wall_arrays['normal'][w].tolist()}")
+        wall._normal = unit.copy()  # exactly the normal the saved run used
+        sim.add_wall(wall)
 
     lower = _attr(root, "domain_lower", "vector", optional=True)
     upper = _attr(root, "domain_upper", "vector", optional=True)
