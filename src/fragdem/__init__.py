@@ -5,7 +5,7 @@ fragmentation after Bruchmueller et al., Powder Technology 208 (2011) 731-739.
 """
 from . import _threads  # noqa: F401  (sets numba's threading layer before any kernel runs)
 from .contact.model import ContactModel
-from .errors import SimulationError, ValidationError
+from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .materials import Material
 from .simulation import Operation, Simulation, TimestepWarning
 from .walls import PlaneWall, box_walls
@@ -13,4 +13,4 @@ from .walls import PlaneWall, box_walls
 __version__ = "0.1.0"
 
 __all__ = ["ContactModel", "Material", "Operation", "PlaneWall", "Simulation", "SimulationError",
-           "TimestepWarning", "ValidationError", "box_walls", "__version__"]
+           "SimulationInterrupted", "TimestepWarning", "ValidationError", "box_walls", "__version__"]

@@ -1,6 +1,7 @@
 """The ``fragdem`` command line: run, validate and inspect case files, and plot run outputs.
 
     fragdem run [CASE.toml] [-o OUTDIR] [--steps N] [--threads N] [--quiet]
+    fragdem run --resume OUTDIR
     fragdem validate [CASE.toml]
     fragdem info [CASE.toml]
     fragdem plot thermo|psd|events OUTDIR
@@ -23,12 +24,13 @@ import click
 import numpy as np
 
 from . import __version__
-from .errors import SimulationError, ValidationError
+from .errors import SimulationError, SimulationInterrupted, ValidationError
 
 DEFAULT_CASE = "default_case.toml"
 EXIT_INVALID = 2
 EXIT_SIMULATION = 1
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130   # SIGINT
+EXIT_TERMINATED = 143    # SIGTERM
 
 
 def default_case_text() -> str:
@@ -73,6 +75,26 @@ def _build(case, output_dir=None, with_outputs=True):
     return simulation, steps
 
 
+def _resume(resume_dir: Path, case, steps, threads):
+    """The simulation of an earlier run's output folder, continued from its checkpoint; the
+    outputs continue their series (no duplicated or missing frames and rows)."""
+    from .io.case import CHECKPOINT_NAME, attach_outputs, load_case
+    from .simulation import Simulation
+    if case is not None:
+        raise ValidationError(f"--resume {resume_dir}: give either a case file or --resume, "
+                              "not both (the case is read from the output folder)")
+    checkpoint = resume_dir / CHECKPOINT_NAME
+    if not checkpoint.exists():
+        raise ValidationError(f"--resume {resume_dir}: no {CHECKPOINT_NAME} in that folder "
+                              "(was output.checkpoint_every 0, or did the run stop before the "
+                              "first checkpoint?)")
+    loaded = load_case(resume_dir / "case.toml").with_overrides(threads=threads)
+    simulation = Simulation.from_checkpoint(checkpoint, threads=loaded.model.simulation.threads)
+    attach_outputs(simulation, loaded, resume_dir, resume=True)
+    remaining = steps if steps is not None else max(0, loaded.steps - simulation.step)
+    return simulation, remaining, loaded, resume_dir
+
+
 def _count_by_material(simulation) -> str:
     names = simulation.materials.names
     indices, counts = np.unique(simulation.particles.material, return_counts=True)
@@ -93,13 +115,19 @@ def main():
 @click.option("--steps", type=click.IntRange(min=0), help="Run this many steps instead.")
 @click.option("--threads", type=click.IntRange(min=1), help="Number of threads.")
 @click.option("-q", "--quiet", is_flag=True, help="No header and no progress bar.")
+@click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Continue the run in this output folder from its checkpoint.h5.")
 @_reporting
-def run(case, output_dir, steps, threads, quiet):
-    """Run CASE.toml (the built-in demo case without one)."""
+def run(case, output_dir, steps, threads, quiet, resume_dir):
+    """Run CASE.toml (the built-in demo case without one), or --resume OUTDIR."""
     from .io.case import output_directory
-    loaded = _load(case).with_overrides(steps=steps, threads=threads)
-    simulation, steps = _build(loaded, output_dir)
-    out = output_directory(loaded, output_dir)
+    if resume_dir is not None:
+        simulation, steps, loaded, out = _resume(resume_dir, case, steps, threads)
+        case = resume_dir / "case.toml"
+    else:
+        loaded = _load(case).with_overrides(steps=steps, threads=threads)
+        simulation, steps = _build(loaded, output_dir)
+        out = output_directory(loaded, output_dir)
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
         click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
@@ -112,6 +140,9 @@ def run(case, output_dir, steps, threads, quiet):
     start_wall = simulation.wall_time
     try:
         simulation.run(steps, progress=progress)
+    except SimulationInterrupted as interrupted:
+        click.echo(f"error: {interrupted}; continue with: fragdem run --resume {out}", err=True)
+        sys.exit(EXIT_INTERRUPTED if interrupted.signal_name == "SIGINT" else EXIT_TERMINATED)
     except KeyboardInterrupt:
         click.echo(f"interrupted at step {simulation.step}; output so far in {out}", err=True)
         sys.exit(EXIT_INTERRUPTED)
@@ -252,6 +283,36 @@ def plot_events_command(outdir):
     _plot(outdir, "events.csv", "breakage event", "it is written by runs with fragmentation",
           plot_events)
 
+
+
+@main.command()
+@click.argument("data", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--density", type=float,
+              help="Particle density [kg/m^3] for every row (velocity data, simulation method).")
+@click.option("--method", type=click.Choice(["closed_form", "simulation"]), default="closed_form",
+              show_default=True, help="Impact energy from 1/2 m v^2 or from fragdem wall impacts.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="PNG of data and fit (default: DATA_fit.png next to DATA).")
+@_reporting
+def calibrate(data, density, method, plot_path):
+    """Fit breakage_e0_times_d and breakage_probability_param to single-impact drop tests.
+
+    DATA.csv has the columns diameter [m], energy [J] or velocity [m/s] (with density
+    [kg/m^3] or --density), and probability or broken and tested.
+    """
+    from .fragmentation.calibration import fit_breakage, plot_calibration_fit, read_breakage_data
+    table = read_breakage_data(data, density=density)
+    result = fit_breakage(table, method=method)
+    sizes = np.unique(table.diameter).size
+    kind = (f"counts, {int(round(float(table.tested.sum())))} particles tested"
+            if table.has_counts else "measured broken fractions")
+    click.echo(f"data: {data} ({table.count} points, {sizes} particle "
+               f"size{'s' if sizes != 1 else ''}, {kind})")
+    click.echo(result.summary())
+    png = plot_calibration_fit(result, table,
+                               plot_path if plot_path is not None
+                               else data.with_name(data.stem + "_fit.png"))
+    click.echo(f"plot: {png}")
 
 if __name__ == "__main__":  # pragma: no cover
     main()

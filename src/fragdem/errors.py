@@ -11,3 +11,12 @@ class ValidationError(ValueError):
 
 class SimulationError(RuntimeError):
     """The simulation cannot continue (for example a numerical instability)."""
+
+
+class SimulationInterrupted(SimulationError):
+    """SIGINT or SIGTERM stopped a run after a complete step; a checkpoint was written."""
+
+    def __init__(self, message: str, checkpoint: str | None = None, signal_name: str = ""):
+        super().__init__(message)
+        self.checkpoint = checkpoint
+        self.signal_name = signal_name

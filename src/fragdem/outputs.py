@@ -146,10 +146,17 @@ class EventWriter(Operation):
 
     def attach(self, simulation):
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        rows = []
         if self.resume and self.path.exists():
-            return
-        with atomic_write(self.path) as handle:
-            csv.writer(handle).writerow(EVENT_COLUMNS)
+            # keep the events up to the resumed step: later ones are written again
+            with open(self.path, newline="") as handle:
+                table = list(csv.reader(handle))
+            rows = [row for row in table[1:] if len(row) == len(EVENT_COLUMNS)
+                    and row[0].isdigit() and int(row[0]) <= simulation.step]
+        with atomic_write(self.path, newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(EVENT_COLUMNS)
+            writer.writerows(rows)
 
     def __call__(self, simulation):
         stage = simulation._fragmentation_stage
@@ -230,3 +237,25 @@ class PSDWriter(Operation):
     def __call__(self, simulation):
         self.table.append(simulation.step, simulation.time,
                           population_mass_per_class(simulation, self.edges))
+
+
+class CheckpointWriter(Operation):
+    """An HDF5 checkpoint every ``every`` steps, always to the same path (written atomically, so
+    the last complete checkpoint survives a crash at any moment). Runs after all other
+    operations of the step; SIGINT/SIGTERM checkpoints go to the same path."""
+
+    order = 100
+
+    def __init__(self, path, every: int = 10000):
+        self.path = Path(path)
+        self.every = every
+
+    def attach(self, simulation):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        simulation.checkpoint_path = str(self.path)
+        # a process killed during an earlier save may have left a temporary file behind
+        for stale in self.path.parent.glob(f".{self.path.name}.*.tmp*"):
+            stale.unlink(missing_ok=True)
+
+    def __call__(self, simulation):
+        simulation.save_checkpoint(self.path)

@@ -16,6 +16,8 @@ Order within one step (documented in docs/architecture.md):
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time as wallclock
 import warnings
 from dataclasses import dataclass
@@ -27,7 +29,7 @@ from ._threads import configure_threads
 from .contact import kernels
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
 from .contact.model import ContactModel
-from .errors import SimulationError, ValidationError
+from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .integrate import final_integrate, initial_integrate
 from .materials import Material, MaterialTable
 from .neighbor import NeighborList
@@ -64,9 +66,13 @@ class TimestepReport:
 
 
 class Operation:
-    """Something that runs after a step whenever ``step % every == 0`` (writers, checks)."""
+    """Something that runs after a step whenever ``step % every == 0`` (writers, checks).
+
+    Operations run in order of ``order`` (then of registration); checkpoints use a high order
+    so they are written after every other output of the step."""
 
     every: int = 1
+    order: int = 0
 
     def attach(self, simulation: "Simulation"):
         """Called once when the operation is added."""
@@ -98,6 +104,7 @@ class Simulation:
                                                         low_open=True)
         self.check_every = validation.integer_at_least("check_every", check_every, 1)
         self.last_checkpoint: str | None = None
+        self.checkpoint_path: str | None = None   # where SIGINT/SIGTERM checkpoints go
         self.materials = MaterialTable()
         self.walls = WallSet()
         self.particles = ParticleArrays()
@@ -243,8 +250,22 @@ class Simulation:
         every = validation.integer_at_least("every", getattr(operation, "every", 1), 1)
         operation.every = every
         self.operations.append(operation)
+        self.operations.sort(key=lambda op: getattr(op, "order", 0))  # stable
         operation.attach(self)
         return operation
+
+    # -- checkpoints -------------------------------------------------------------------------------
+    def save_checkpoint(self, path):
+        """Write everything the next step depends on to an HDF5 file (atomically)."""
+        from .io.checkpoint import save_checkpoint
+        return save_checkpoint(self, path)
+
+    @classmethod
+    def from_checkpoint(cls, path, threads: int | None = None) -> "Simulation":
+        """A simulation that continues exactly where the checkpoint was written (operations such
+        as writers are not stored: attach them again, with resume=True)."""
+        from .io.checkpoint import load_checkpoint
+        return load_checkpoint(path, threads=threads)
 
     # -- derived quantities ----------------------------------------------------------------------
     def kinetic_energy(self) -> tuple[float, float]:
@@ -594,30 +615,54 @@ class Simulation:
                 ids = f"particle {int(particles.ids[row])} and wall {wall}"
         return ids
 
+    def _interrupt_checkpoint(self, signal_name: str):
+        """After SIGINT/SIGTERM: checkpoint the finished step and stop with a message."""
+        path = self.checkpoint_path or "fragdem_interrupted.h5"
+        self.save_checkpoint(path)
+        raise SimulationInterrupted(
+            f"{signal_name} received: stopped after step {self.step} (t = {self.time:.6g} s); "
+            f"checkpoint written to {path}", checkpoint=str(path), signal_name=signal_name)
+
     def run(self, steps: int, progress: bool | None = None):
-        """Advance ``steps`` time steps."""
+        """Advance ``steps`` time steps.
+
+        SIGINT and SIGTERM (in the main thread) finish the current step, write a checkpoint
+        (``checkpoint_path``, else ``fragdem_interrupted.h5``), close the outputs and raise
+        :class:`SimulationInterrupted` naming it."""
         steps = validation.integer_at_least("steps", steps, 0)
         self._prepare()
         from .io.progress import Progress
         bar = Progress(steps, enabled=progress)
         started = wallclock.perf_counter()
         wall_at_start = self.wall_time
+        received: list[str] = []
+        previous_handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                previous_handlers[number] = signal.signal(
+                    number, lambda signum, frame: received.append(signal.Signals(signum).name))
         self._running = True
-        if not self._initial_output_done:
-            # outputs see the initial state once (step 0, or the step a resumed run starts at)
-            self._initial_output_done = True
-            for operation in self.operations:
-                if self.step % operation.every == 0:
-                    operation(self)
         try:
+            if not self._initial_output_done:
+                # outputs see the initial state once (step 0, or the step a run starts at)
+                self._initial_output_done = True
+                for operation in self.operations:
+                    if self.step % operation.every == 0:
+                        operation(self)
             for done in range(steps):
+                if received:
+                    self._interrupt_checkpoint(received[0])
                 self._advance()
                 self.wall_time = wall_at_start + wallclock.perf_counter() - started
                 if self.step % self.check_every == 0:
                     self.check_stability()
                 if (done + 1) % 100 == 0 or done + 1 == steps:
                     bar.update(done + 1, self.particles.count)
+            if received:
+                self._interrupt_checkpoint(received[0])
         finally:
+            for number, handler in previous_handlers.items():
+                signal.signal(number, handler)
             self._running = False
             self.wall_time = wall_at_start + wallclock.perf_counter() - started
             bar.close()

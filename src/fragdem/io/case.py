@@ -59,6 +59,8 @@ from .. import validation
 from ..contact.model import FINES_MODES, NORMAL_MODELS, TANGENTIAL_MODELS, ContactModel
 from ..errors import SimulationError, ValidationError
 
+CHECKPOINT_NAME = "checkpoint.h5"
+
 __all__ = ["Case", "CaseModel", "load_case", "parse_case", "build_simulation", "attach_outputs",
            "output_directory", "MAX_PARTICLES"]
 
@@ -225,6 +227,7 @@ class OutputSection(_Section):
     vtk_every: Annotated[Int, annotated_types.Ge(0)] = 1000
     thermo_every: Annotated[Int, annotated_types.Ge(0)] = 100
     psd_every: Annotated[Int, annotated_types.Ge(0)] | None = None   # default: thermo_every
+    checkpoint_every: Annotated[Int, annotated_types.Ge(0)] = 10000  # 0 disables
     events: Bool = True           # breakage events table (with fragmentation)
     progress: Bool | None = None
 
@@ -971,13 +974,14 @@ def _check_table_pairs(case, path, materials):
                                       "interactions")
 
 
-def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None = None) -> Path:
+def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None = None,
+                   resume: bool = False) -> Path:
     """Attach the writers of ``[output]`` and write ``case.toml`` into the output folder.
 
     ``<out>/vtk/`` gets a VTK series every ``vtk_every`` steps and ``<out>/thermo.csv`` a thermo
     row every ``thermo_every`` steps (0 disables either).  Returns the output folder.
     """
-    from ..outputs import EventWriter, PSDWriter, ThermoWriter, VTKWriter
+    from ..outputs import CheckpointWriter, EventWriter, PSDWriter, ThermoWriter, VTKWriter
 
     case = _as_case(case)
     out = output_directory(case, output_dir)
@@ -987,22 +991,29 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
     target = out / "case.toml"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        if case.source is None or not (target.exists() and target.samefile(case.source)):
+        if not resume and (case.source is None
+                           or not (target.exists() and target.samefile(case.source))):
             target.write_text(record.to_toml(), encoding="utf-8")  # never over the case itself
     except OSError as error:
         raise ValidationError(f"output.directory = {str(out)!r} cannot be written: "
                               f"{error.strerror or error}") from None
     with _context("output"):
         if section.vtk_every > 0:
-            simulation.add_operation(VTKWriter(out / "vtk", every=section.vtk_every))
+            simulation.add_operation(VTKWriter(out / "vtk", every=section.vtk_every,
+                                               resume=resume))
         if section.thermo_every > 0:
-            simulation.add_operation(ThermoWriter(out / "thermo.csv", every=section.thermo_every))
+            simulation.add_operation(ThermoWriter(out / "thermo.csv", every=section.thermo_every,
+                                                  resume=resume))
         if simulation.contact_model.fragmentation:
             psd_every = section.thermo_every if section.psd_every is None else section.psd_every
             if psd_every > 0:
-                simulation.add_operation(PSDWriter(out / "psd.csv", every=psd_every))
+                simulation.add_operation(PSDWriter(out / "psd.csv", every=psd_every,
+                                                   resume=resume))
             if section.events:
-                simulation.add_operation(EventWriter(out / "events.csv"))
+                simulation.add_operation(EventWriter(out / "events.csv", resume=resume))
+        if section.checkpoint_every > 0:
+            simulation.add_operation(CheckpointWriter(out / CHECKPOINT_NAME,
+                                                      every=section.checkpoint_every))
     return out
 
 
