@@ -1,7 +1,6 @@
 """Small builders shared by the tests."""
 import math
 
-import numpy as np
 
 import fragdem
 

@@ -3,7 +3,6 @@ import numpy as np
 import numba
 import pytest
 
-import fragdem
 from fragdem.insertion import BoxRegion, Monodisperse, fill_region
 from helpers import hertz_time_step, make_simulation
 

@@ -26,7 +26,7 @@ def test_particle_rate_is_met_without_overlaps():
     sim.run(2000)          # 0.04 s -> 800 particles due
     assert feed.inserted_count == sim.particles.count == 800
     assert feed.shortfall == 0
-    positions, radii = sim.particles.positions, sim.particles.radii
+    positions = sim.particles.positions
     # no overlap beyond the contacts that formed after insertion
     assert sim.max_overlap_ratio() < 0.1
     assert np.all(positions[:, 2] < 0.2)

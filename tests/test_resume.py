@@ -1,7 +1,6 @@
 """Stop, crash and resume through the command line: SIGTERM writes a checkpoint and exits
 non-zero; `fragdem run --resume` continues the output series without duplicated or missing
 frames and ends bit-identical to an uninterrupted run."""
-import os
 import signal
 import subprocess
 import sys
@@ -71,10 +70,6 @@ checkpoint_every = 1000
 
 def fragdem_command(*arguments):
     return [sys.executable, "-c", "from fragdem.cli import main; main()", *arguments]
-
-
-def final_state(out: Path):
-    return fragdem.Simulation.from_checkpoint(out / "final.h5").particles.snapshot()
 
 
 def run_to_end(case: Path, out: Path, extra=()):

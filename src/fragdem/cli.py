@@ -15,7 +15,6 @@ from __future__ import annotations
 import functools
 import math
 import sys
-import time
 import warnings
 from importlib import resources
 from pathlib import Path

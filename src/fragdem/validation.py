@@ -14,6 +14,11 @@ import numpy as np
 from .errors import ValidationError
 
 
+def finite(name: str, value) -> float:
+    """A finite number."""
+    return _as_float(name, value)
+
+
 def _as_float(name: str, value) -> float:
     try:
         number = float(value)

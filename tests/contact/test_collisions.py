@@ -1,6 +1,5 @@
 """Closed-form checks of the contact law in whole simulations: restitution, Hertz contact time and
 overlap, sliding impulse, rolling, energy and momentum conservation."""
-import math
 
 import numpy as np
 import pytest

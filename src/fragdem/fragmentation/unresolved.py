@@ -10,7 +10,6 @@ particle can crack further but its fragments never re-join.
 """
 from __future__ import annotations
 
-import numpy as np
 
 from .size_distribution import halving_class_diameters, halving_class_numbers, sauter_diameter
 

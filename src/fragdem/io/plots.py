@@ -74,7 +74,7 @@ def psd_column_names(edges) -> list[str]:
 
 def _psd_row(step, time, mass_per_class, classes: int) -> dict[str, object]:
     step = validation.integer_at_least("step", step, 0)
-    time = _finite("time", time)
+    time = validation.finite("time", time)
     try:
         mass = np.asarray(mass_per_class, dtype=np.float64)
     except (TypeError, ValueError):
@@ -88,16 +88,6 @@ def _psd_row(step, time, mass_per_class, classes: int) -> dict[str, object]:
     if not total > 0.0:
         raise ValidationError("mass_per_class sums to 0: the fractions are undefined")
     return {"step": step, "time": time, "total_mass": total, "fractions": mass / total}
-
-
-def _finite(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} = {value!r} is not a number") from None
-    if not math.isfinite(number):
-        raise ValidationError(f"{name} = {value!r} must be a finite number")
-    return number
 
 
 class PSDTable:

@@ -37,16 +37,6 @@ COMPRESSIONS = ("zlib", "lzma", None)
 _VTK_KINDS = {"f", "i", "u"}
 
 
-def _finite(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} = {value!r} is not a number") from None
-    if not math.isfinite(number):
-        raise ValidationError(f"{name} = {value!r} must be a finite number")
-    return number
-
-
 def _positions(value, name: str = "positions") -> np.ndarray:
     try:
         array = np.asarray(value, dtype=np.float64)
@@ -372,7 +362,7 @@ class VTKSeries:
     def add_frame(self, time: float, positions,
                   point_data: Mapping[str, np.ndarray] | None = None) -> Path:
         """Write the next frame at simulation ``time``, update the ``.pvd`` and return the path."""
-        time = _finite("time", time)
+        time = validation.finite("time", time)
         last = self.last_time
         if last is not None and not time > last:
             raise ValidationError(f"time = {time!r} is out of range: must be > {last!r}, the "
@@ -395,7 +385,7 @@ class VTKSeries:
         ``remove_files``, their ``.vtu`` files are deleted.  Numbering continues after the last
         kept frame.  Returns the number of frames dropped.
         """
-        time = _finite("time", time)
+        time = validation.finite("time", time)
         keep = [(t, f) for t, f in self._frames if (t < time if inclusive else t <= time)]
         dropped = [f for t, f in self._frames if (t >= time if inclusive else t > time)]
         if not dropped:
