@@ -66,7 +66,8 @@ def _bin_particles(positions, lower, cell_size, cells, periodic):
 
 @njit(parallel=True, cache=True)
 def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, box_length,
-                cell_of, cell_start, sorted_particles, counts, pair_i, pair_j, fill):
+                cell_of, cell_start, sorted_particles, sorted_positions, sorted_radii,
+                sorted_ids, counts, pair_i, pair_j, fill):
     """Two passes (fill=False counts, fill=True writes) over every particle's 27-cell stencil."""
     count = positions.shape[0]
     for a in prange(count):
@@ -81,6 +82,11 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
         start = 0
         if fill:
             start = counts[a]
+        own_id = ids[a]
+        own_x = positions[a, 0]
+        own_y = positions[a, 1]
+        own_z = positions[a, 2]
+        own_reach = radii[a] + skin
         for ix in range(low_x, high_x + 1):
             nx = ix % cells[0]
             for iy in range(low_y, high_y + 1):
@@ -88,23 +94,23 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
                 for iz in range(low_z, high_z + 1):
                     cell = (nx * cells[1] + ny) * cells[2] + iz % cells[2]
                     for slot in range(cell_start[cell], cell_start[cell + 1]):
-                        b = sorted_particles[slot]
-                        if ids[b] <= ids[a]:
+                        # cell-ordered copies: the particles of a cell are contiguous in memory
+                        if sorted_ids[slot] <= own_id:
                             continue  # each pair once, owned by the lower id
-                        dx = positions[a, 0] - positions[b, 0]
-                        dy = positions[a, 1] - positions[b, 1]
-                        dz = positions[a, 2] - positions[b, 2]
+                        dx = own_x - sorted_positions[slot, 0]
+                        dy = own_y - sorted_positions[slot, 1]
+                        dz = own_z - sorted_positions[slot, 2]
                         if periodic[0]:
                             dx -= box_length[0] * np.rint(dx / box_length[0])
                         if periodic[1]:
                             dy -= box_length[1] * np.rint(dy / box_length[1])
                         if periodic[2]:
                             dz -= box_length[2] * np.rint(dz / box_length[2])
-                        reach = radii[a] + radii[b] + skin
+                        reach = own_reach + sorted_radii[slot]
                         if dx * dx + dy * dy + dz * dz < reach * reach:
                             if fill:
                                 pair_i[start + written] = a
-                                pair_j[start + written] = b
+                                pair_j[start + written] = sorted_particles[slot]
                             written += 1
         if not fill:
             counts[a] = written
@@ -231,17 +237,20 @@ class NeighborList:
                                                                cells, periodic)
         counts = np.zeros(count + 1, np.int64)
         dummy = np.zeros(0, np.int64)
+        sorted_positions = positions[sorted_particles]
+        sorted_radii = radii[sorted_particles]
+        sorted_ids = ids[sorted_particles]
         _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
-                    box_length, cell_of, cell_start, sorted_particles, counts, dummy, dummy,
-                    False)
+                    box_length, cell_of, cell_start, sorted_particles, sorted_positions,
+                    sorted_radii, sorted_ids, counts, dummy, dummy, False)
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts[:count], out=starts[1:])
         total = int(starts[-1])
         pair_i = np.empty(total, np.int64)
         pair_j = np.empty(total, np.int64)
         _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
-                    box_length, cell_of, cell_start, sorted_particles, starts, pair_i, pair_j,
-                    True)
+                    box_length, cell_of, cell_start, sorted_particles, sorted_positions,
+                    sorted_radii, sorted_ids, starts, pair_i, pair_j, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
         source = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
