@@ -55,3 +55,26 @@ def test_full_region_reports_shortfall():
     assert feed.shortfall > 0
     assert feed.inserted_count == sim.particles.count > 0
     assert sim.max_overlap_ratio() < 0.1
+
+
+def test_feed_counters_survive_a_checkpoint(tmp_path):
+    def build():
+        sim = hopper()
+        feed = sim.add_operation(Feed(BoxRegion((0.002, 0.002, 0.15), (0.038, 0.038, 0.19)),
+                                      Monodisperse(2 * RADIUS), "glass", particle_rate=20000.0,
+                                      every=50, seed=3))
+        return sim, feed
+    reference, _ = build()
+    reference.run(1000)
+    sim, _ = build()
+    sim.run(400)
+    sim.save_checkpoint(tmp_path / "feed.h5")
+    import fragdem
+    resumed = fragdem.Simulation.from_checkpoint(tmp_path / "feed.h5")
+    feed = resumed.add_operation(Feed(BoxRegion((0.002, 0.002, 0.15), (0.038, 0.038, 0.19)),
+                                      Monodisperse(2 * RADIUS), "glass", particle_rate=20000.0,
+                                      every=50, seed=3))
+    assert feed.inserted_count == 160
+    resumed.run(600)
+    for name, values in reference.particles.snapshot().items():
+        assert np.array_equal(values, resumed.particles.field(name)), name

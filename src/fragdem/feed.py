@@ -31,7 +31,7 @@ class Feed(Operation):
     def __init__(self, region: Region, distribution, material: str, *, mass_rate=None,
                  particle_rate=None, velocity=(0.0, 0.0, 0.0), every: int = 100, seed: int = 0,
                  start_time: float = 0.0, end_time: float = math.inf,
-                 max_attempts_per_particle: int = 200):
+                 max_attempts_per_particle: int = 200, name: str = "feed"):
         if not isinstance(region, Region):
             raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
                                   "CylinderRegion")
@@ -57,13 +57,30 @@ class Feed(Operation):
                                   f"{start_time!r}")
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_particle",
                                                         max_attempts_per_particle, 1)
-        self.inserted_count = 0
-        self.inserted_mass = 0.0
-        self.shortfall = 0
+        self.name = str(name)
+        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0}
         self._warned = False
         self._mean_mass = None
 
+    # the counters live in simulation.operation_state, so checkpoints carry them
+    @property
+    def inserted_count(self) -> int:
+        return self._counters["inserted_count"]
+
+    @property
+    def inserted_mass(self) -> float:
+        return self._counters["inserted_mass"]
+
+    @property
+    def shortfall(self) -> int:
+        return self._counters["shortfall"]
+
     def attach(self, simulation):
+        key = f"feed:{self.name}"
+        if key in simulation.operation_state:      # resumed from a checkpoint
+            self._counters = simulation.operation_state[key]
+        else:
+            simulation.operation_state[key] = self._counters
         density = simulation.materials[self.material].density
         sample = self.distribution.sample(4096, np.random.default_rng([self.seed, 0]))
         # mean particle mass of the distribution (by number), to turn a mass rate into counts
@@ -106,7 +123,7 @@ class Feed(Operation):
             except InsertionError as error:
                 placed = error.placed_count
         if placed < count:
-            self.shortfall += count - placed
+            self._counters["shortfall"] += count - placed
             if not self._warned:
                 self._warned = True
                 warnings.warn(f"feed into {self.region!r}: at step {simulation.step} only "
@@ -116,5 +133,6 @@ class Feed(Operation):
             return
         simulation.add_particles(positions, radii, self.material,
                                  velocities=np.repeat(self.velocity[None, :], placed, axis=0))
-        self.inserted_count += placed
-        self.inserted_mass += float(np.sum(self._density * 4.0 / 3.0 * math.pi * radii ** 3))
+        self._counters["inserted_count"] += placed
+        self._counters["inserted_mass"] += float(np.sum(self._density * 4.0 / 3.0 * math.pi
+                                                        * radii ** 3))

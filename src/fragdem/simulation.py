@@ -105,6 +105,8 @@ class Simulation:
         self.check_every = validation.integer_at_least("check_every", check_every, 1)
         self.last_checkpoint: str | None = None
         self.checkpoint_path: str | None = None   # where SIGINT/SIGTERM checkpoints go
+        # counters that operations (feeds) must carry across a restart; stored in checkpoints
+        self.operation_state: dict = {}
         self.materials = MaterialTable()
         self.walls = WallSet()
         self.particles = ParticleArrays()
@@ -172,6 +174,34 @@ class Simulation:
     def add_box(self, lower, upper, material: str, open_top: bool = False):
         """Five or six plane walls bounding the box from inside."""
         return [self.add_wall(wall) for wall in box_walls(lower, upper, material, open_top)]
+
+    def add_mesh_wall(self, mesh, material: str | None = None, *, scale: float = 1.0,
+                      name: str = "", motion=None, max_contacts: int = 4, **options):
+        """Add a triangle-mesh wall (:class:`fragdem.mesh.MeshWall`).
+
+        ``mesh`` is a MeshWall, a file name (STL binary/ASCII, OBJ, ... read with trimesh;
+        ``scale`` multiplies its coordinates, e.g. 1e-3 for mm) or a (vertices, triangles) pair
+        of arrays. ``motion``: a :mod:`fragdem.motion` motion (ConstantVelocity, Rotation,
+        Vibration) or None. Returns the MeshWall."""
+        from . import mesh as meshes
+        if not isinstance(mesh, meshes.MeshWall):
+            if material is None:
+                raise ValidationError("add_mesh_wall needs material= for a mesh given as a file "
+                                      "or arrays")
+            options.update(scale=scale, motion=motion, max_contacts=max_contacts)
+            if name:
+                options["name"] = name
+            if isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+                mesh = meshes.MeshWall(mesh[0], mesh[1], material, **options)
+            else:
+                mesh = meshes.MeshWall.from_file(mesh, material, **options)
+        elif material is not None and material != mesh.material:
+            raise ValidationError(f"add_mesh_wall: material = {material!r} differs from the "
+                                  f"mesh's material {mesh.material!r}")
+        meshes.add_mesh_wall(self, mesh)
+        self._forces_current = False
+        self._checked_count = 0
+        return mesh
 
     def set_domain(self, lower, upper, periodic=(False, False, False)):
         """Simulation box. Periodic axes wrap; particles leaving a non-periodic axis are removed
@@ -338,11 +368,24 @@ class Simulation:
 
     def thermo(self) -> dict:
         translational, rotational = self.kinetic_energy()
-        return {"step": self.step, "time": self.time, "particles": self.particles.count,
-                "contacts": self.contact_count(),
-                "kinetic_energy_translational": translational,
-                "kinetic_energy_rotational": rotational,
-                "max_overlap_ratio": self.max_overlap_ratio(), "wall_time": self.wall_time}
+        row = {"step": self.step, "time": self.time, "particles": self.particles.count,
+               "contacts": self.contact_count(),
+               "kinetic_energy_translational": translational,
+               "kinetic_energy_rotational": rotational,
+               "max_overlap_ratio": self.max_overlap_ratio(), "wall_time": self.wall_time}
+        # wall loads (<wall>_fx ... _power), only when walls move or mesh walls exist
+        from .mesh import wall_load_thermo
+        row.update(wall_load_thermo(self))
+        return row
+
+    def wall_loads(self) -> list:
+        """Force [N] and torque [N m] the particles exert on each wall at the last force
+        evaluation, and the power [W] each wall's drive delivers (:class:`fragdem.mesh.WallLoad`;
+        plane walls in order, then mesh walls). Torques are about the rotation axis point of a
+        rotating mesh, else about the origin; power = -(F . v + T . omega) (for a mill: -T . omega,
+        positive on average)."""
+        from .mesh import wall_loads
+        return wall_loads(self)
 
     def pair_table(self) -> np.ndarray:
         if self._pair_table is None:
@@ -543,6 +586,10 @@ class Simulation:
                                       update_history, particles.wall_overlap,
                                       particles.wall_completed_energy, particles.forces,
                                       particles.torques)
+        # mesh walls, and the loads on all walls (fragdem.mesh)
+        if len(self.walls) or "mesh_walls" in self.__dict__:
+            from .mesh import after_plane_walls
+            after_plane_walls(self, update_history)
 
     def _advance(self):
         """One time step, in the order documented at the top of this module."""

@@ -580,3 +580,53 @@ def test_fuzz_text_only_validation_errors(text):
         parse_case(text)
     except ValidationError as error:
         assert str(error)
+
+
+def test_feed_in_a_case_file_inserts_during_the_run():
+    from fragdem.feed import Feed
+    text = """
+[simulation]
+timestep = 1e-5
+gravity = [0.0, 0.0, -9.81]
+steps = 1000
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e7
+poissons_ratio = 0.3
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+[[walls]]
+type = "box"
+lower = [0.0, 0.0, 0.0]
+upper = [0.04, 0.04, 0.2]
+material = "glass"
+open_top = true
+[[particles]]
+material = "glass"
+positions = [[0.02, 0.02, 0.001]]
+radius = 1e-3
+[[feeds]]
+material = "glass"
+particle_rate = 10000.0
+velocity = [0.0, 0.0, -1.0]
+every = 50
+[feeds.region]
+type = "box"
+lower = [0.002, 0.002, 0.15]
+upper = [0.038, 0.038, 0.19]
+[feeds.distribution]
+kind = "monodisperse"
+diameter = 2e-3
+"""
+    simulation, steps = build_simulation(parse_case(text), with_outputs=False)
+    feeds = [op for op in simulation.operations if isinstance(op, Feed)]
+    assert len(feeds) == 1
+    simulation.run(steps)
+    assert simulation.particles.count == 1 + feeds[0].inserted_count == 1 + 100
+    with pytest.raises(fragdem.ValidationError, match="feeds\\[0\\]"):
+        parse_case(text.replace("particle_rate = 10000.0", "particle_rate = 1.0\nmass_rate = 1.0"))
+    with pytest.raises(fragdem.ValidationError, match="feeds\\[0\\].material"):
+        parse_case(text.replace('[[feeds]]\nmaterial = "glass"', '[[feeds]]\nmaterial = "glas"'))

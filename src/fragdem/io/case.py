@@ -206,6 +206,23 @@ class InsertSection(_Section):
     max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
 
 
+class FeedSection(_Section):
+    """Continuous insertion during the run (fragdem.feed.Feed): exactly one of mass_rate
+    [kg/s] or particle_rate [1/s]."""
+
+    material: Name
+    region: RegionSection
+    distribution: dict[str, Any]
+    mass_rate: Positive | None = None
+    particle_rate: Positive | None = None
+    velocity: Vector3 = (0.0, 0.0, 0.0)
+    every: Annotated[Int, annotated_types.Ge(1)] = 100
+    seed: Annotated[Int, annotated_types.Ge(0)] = 0
+    start_time: Annotated[Float, annotated_types.Ge(0)] = 0.0
+    end_time: Positive | None = None
+    max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
+
+
 PARTICLE_KINDS = ("file", "positions", "insert")
 
 
@@ -240,6 +257,7 @@ class CaseModel(_Section):
     interactions: list[InteractionSection] = []
     walls: list[WallSection] = []
     particles: Annotated[list[ParticleGroupSection], annotated_types.MinLen(1)]
+    feeds: list[FeedSection] = []
     output: OutputSection = OutputSection()
 
 
@@ -662,6 +680,17 @@ def _cross_check(case: Case):
 
     for index, group in enumerate(model.particles):
         used.extend(_check_group(f"particles[{index}]", group, names))
+    for index, feed in enumerate(model.feeds):
+        path = f"feeds[{index}]"
+        _check_name(f"{path}.material", feed.material, names)
+        if (feed.mass_rate is None) == (feed.particle_rate is None):
+            raise ValidationError(f"{path}: give exactly one of mass_rate (kg/s) or "
+                                  f"particle_rate (1/s) (got mass_rate = {feed.mass_rate!r}, "
+                                  f"particle_rate = {feed.particle_rate!r})")
+        _check_keys(f"{path}.region", _given(feed.region), REGION_KEYS[feed.region.type],
+                    REGION_KEYS[feed.region.type], f"type = {feed.region.type!r}")
+        _distribution(f"{path}.distribution", feed.distribution)
+        used.append(feed.material)
 
     used = sorted(set(used), key=names.index)
     for position, name_a in enumerate(used):
@@ -847,6 +876,17 @@ def _build(case: Case):
                 placed_radii.append(radii)
     if simulation.particles.count == 0:
         raise ValidationError("particles: the case creates no particles")
+    for index, feed in enumerate(model.feeds):
+        with _context(f"feeds[{index}]"):
+            from ..feed import Feed
+            simulation.add_operation(Feed(
+                _region(feed.region, BoxRegion, CylinderRegion),
+                _distribution(f"feeds[{index}].distribution", feed.distribution), feed.material,
+                mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
+                velocity=feed.velocity, every=feed.every, seed=feed.seed,
+                start_time=feed.start_time,
+                end_time=math.inf if feed.end_time is None else feed.end_time,
+                max_attempts_per_particle=feed.max_attempts, name=f"feeds[{index}]"))
     with _context("initial state"):
         # Checks the set-up exactly as the first run() would (missing interactions, periodic box
         # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
@@ -868,6 +908,12 @@ def _check_inside_domain(path: str, domain: DomainSection | None, positions: np.
                               f"{positions[first].tolist()})")
 
 
+def _region(section, BoxRegion, CylinderRegion):
+    if section.type == "box":
+        return BoxRegion(section.lower, section.upper)
+    return CylinderRegion(section.base_center, section.axis, section.radius, section.height)
+
+
 def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegion, CylinderRegion,
                      fill_region):
     """[(material, positions, radii, velocities, angular velocities)] of one particle group."""
@@ -884,11 +930,7 @@ def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegio
     insert = group.insert
     region_section = insert.region
     with _context(f"{path}.insert.region"):
-        if region_section.type == "box":
-            region = BoxRegion(region_section.lower, region_section.upper)
-        else:
-            region = CylinderRegion(region_section.base_center, region_section.axis,
-                                    region_section.radius, region_section.height)
+        region = _region(region_section, BoxRegion, CylinderRegion)
     distribution = _distribution(f"{path}.insert.distribution", insert.distribution)
     if insert.volume_fraction is not None:
         with _context(f"{path}.insert.volume_fraction"):

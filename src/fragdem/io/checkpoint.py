@@ -77,6 +77,7 @@ SIMULATION_ATTRIBUTES = {
     "step", "time", "timestep", "gravity", "skin", "on_leave", "next_id", "lost_mass",
     "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
     "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
+    "operation_state",
     # groups
     "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
     "_fragmentation_stage",
@@ -153,6 +154,8 @@ def _write(file, sim):
     attrs["lost_mass"] = np.float64(sim.lost_mass)
     attrs["lost_count"] = np.int64(sim.lost_count)
     attrs["wall_time"] = np.float64(sim.wall_time)
+    # counters of operations such as feeds (plain numbers and strings, as JSON)
+    attrs["operation_state"] = json.dumps(sim.operation_state)
     if sim.domain_lower is not None:
         attrs["domain_lower"] = np.asarray(sim.domain_lower, dtype=np.float64)
         attrs["domain_upper"] = np.asarray(sim.domain_upper, dtype=np.float64)
@@ -526,6 +529,14 @@ def _build(file, threads):
     sim.lost_mass = _attr(root, "lost_mass", "float")
     sim.lost_count = _attr(root, "lost_count", "int")
     sim.wall_time = _attr(root, "wall_time", "float")
+    if "operation_state" in root.attrs:
+        try:
+            state = json.loads(_attr(root, "operation_state", "str"))
+        except json.JSONDecodeError:
+            raise _Damaged("operation_state is not valid JSON") from None
+        if not isinstance(state, dict):
+            raise _Damaged("operation_state is not a mapping")
+        sim.operation_state = state
     if sim.step < 0 or not math.isfinite(sim.time):
         raise _Damaged(f"step = {sim.step}, time = {sim.time!r} are out of range")
     particles = sim.particles
