@@ -5,6 +5,7 @@
     fragdem validate [CASE.toml]
     fragdem info [CASE.toml]
     fragdem plot thermo|psd|events OUTDIR
+    fragdem calibrate DATA.csv [--density RHO] [--method closed_form|simulation] [--plot PNG]
 
 Without a case file, ``run``, ``validate`` and ``info`` use the built-in demo case
 (``fragdem/data/default_case.toml``).  Invalid input is reported as ``error: <message>`` on

@@ -20,20 +20,36 @@ m = rho pi d^3 / 6); ``probability`` (the measured broken fraction) or the count
 Estimators (:func:`fit_breakage`):
 
 * counts (binomial data): maximum likelihood. For fixed c the negative log-likelihood is convex in
-  beta, so beta(c) is found by a safeguarded root search and the profile over c (piecewise smooth,
-  with kinks where c passes a data point) is minimised on a grid refined by Brent's method: the
-  global maximum is found without depending on a starting point. The covariance is the inverse of
-  the expected (Fisher) information at the estimate, I = sum_i n_i grad p_i grad p_i^T /
-  (p_i (1 - p_i)) -- the same matrix J^T W J as weighted least squares with the binomial variances
-  p (1 - p) / n. Intervals are Wald intervals: c +- z se (cut at 0) and, for beta, on the log
-  scale, beta exp(+-z se/beta) (positive, and closer to nominal coverage for the skewed
-  distribution of beta-hat; tests check the coverage on synthetic data). ``overdispersion=True``
-  inflates the covariance by the Pearson dispersion chi^2/(N - 2) when it exceeds 1
-  (quasi-binomial), for data that scatter more than binomial sampling allows.
+  beta, so beta(c) is the root of its derivative, and the profile over c (piecewise smooth, with
+  kinks where c passes a data point) is minimised on a grid that contains the kinks, refined by
+  Brent's method and the root of the profile derivative: the global maximum is found without a
+  starting point, to full precision. Standard errors and the covariance come from the inverse
+  expected (Fisher) information at the estimate, I = sum_i n_i grad p_i grad p_i^T /
+  (p_i (1 - p_i)) -- the same matrix J^T W J as weighted least squares with the binomial
+  variances p (1 - p) / n. ``overdispersion=True`` multiplies the covariance (and the deviance
+  scale of the profile intervals) by the Pearson dispersion chi^2 / (N_informative - 2) when it
+  exceeds 1 (quasi-binomial), for data that scatter more than binomial sampling allows.
 * measured probabilities without counts: ordinary nonlinear least squares
-  (scipy.optimize.least_squares on (c, ln beta), c >= 0, started from the best point of a grid
-  over c). Covariance s^2 (J^T J)^-1 with s^2 = RSS / (N - 2); Student-t intervals with N - 2
-  degrees of freedom (on the log scale for beta).
+  (scipy.optimize.least_squares on (c, ln beta) with c >= 0, started from the best point of the
+  same profile search). Covariance s^2 (J^T J)^-1 with s^2 = RSS / (N - 2).
+
+Confidence intervals (``interval``):
+
+* ``"profile"`` (default): profile likelihood intervals, {c : 2 (min_beta NLL(c, beta) - NLL_min)
+  <= chi2_1(0.95)} and likewise for beta; for least squares (RSS_profile - RSS_min) / s^2 <=
+  F(1, N - 2). They follow the skewed, kinked likelihood of the threshold c (the Wald interval of
+  c is too short on its upper side when the estimate approaches the smallest energy at which
+  particles broke).
+* ``"wald"``: c +- z se (cut at 0) and beta exp(+-z se / beta) (log scale, positive); z from the
+  normal distribution for counts, Student t with N - 2 degrees of freedom for least squares.
+
+Measured coverage of the nominal 95 % intervals (300 synthetic data sets each, so +-1.3 %; 3
+sizes x 8 energies from 0.6 to 4 x E0 d, the design of tests/fragmentation/test_calibration.py):
+counts with 10 / 30 / 100 particles per point, profile: c 93 / 94 / 96 %, beta 96 / 96 / 94 %;
+Wald with 30 per point: c 91 %, beta 96 %; least squares on fractions of 30: profile c 95 %,
+beta 94 %, Wald c 95 %, beta 92 %. For small designs (3 to 8 points, few particles) least
+squares intervals undercover (about 80 to 90 %): they assume one scatter for all points while
+binomial scatter is largest at p = 1/2. Give counts where they are known.
 
 Methods:
 
@@ -173,9 +189,9 @@ def _check_value(source, row, column, value, *, positive=False, line=None):
     if not math.isfinite(number):
         raise ValidationError(f"{where}: {value!r} must be a finite number")
     if positive and not number > 0.0:
-        raise ValidationError(f"{where}: {value!r} is out of range: must be > 0")
+        raise ValidationError(f"{where}: {number:g} is out of range: must be > 0")
     if not positive and number < 0.0:
-        raise ValidationError(f"{where}: {value!r} is out of range: must be >= 0")
+        raise ValidationError(f"{where}: {number:g} is out of range: must be >= 0")
     return number
 
 
@@ -227,7 +243,7 @@ def _build_data(rows: dict, count: int, source: str, lines) -> BreakageData:
         for i, value in enumerate(probability):
             if value > 1.0:
                 raise ValidationError(f"{_location(source, i + 1, line_of(i), 'probability')}: "
-                                      f"{value!r} is out of range: must be in [0, 1]")
+                                      f"{value:g} is out of range: must be in [0, 1]")
         if "tested" in rows:
             tested = column("tested", positive=True)
             broken = probability * tested
@@ -344,7 +360,8 @@ class CalibrationResult:
         percent = f"{100 * self.confidence:g} %"
         lines = [
             f"method: {self.method}; estimator: {self.estimator}; {self.energies.size} data "
-            f"points",
+            f"points; {'profile likelihood' if self.interval == 'profile' else 'Wald'} "
+            "intervals",
             f"breakage_e0_times_d = {self.breakage_e0_times_d:.6g} J m (standard error "
             f"{self.breakage_e0_times_d_stderr:.3g}; {percent} CI "
             f"{self.breakage_e0_times_d_ci[0]:.6g} to {self.breakage_e0_times_d_ci[1]:.6g})",
@@ -432,15 +449,41 @@ class _Problem:
         high = min(guess + 8.0, _LOG_BETA_LIMIT)
         result = minimize_scalar(lambda lb: self.objective(c, math.exp(lb)), bounds=(low, high),
                                  method="bounded", options={"xatol": 1e-11})
-        return math.exp(float(result.x))
+        log_beta = float(result.x)
+        active = u > 0.0
+
+        def slope(lb):   # d SSE / d beta, up to the positive factor 2
+            t = math.exp(lb) * u[active]
+            return float(np.sum((-np.expm1(-t) - self.p[active]) * u[active] * np.exp(-t)))
+
+        a, b = log_beta - 1e-3, log_beta + 1e-3
+        if slope(a) < 0.0 < slope(b):   # polish to full precision
+            polished = brentq(slope, a, b, xtol=1e-15, rtol=1e-15, maxiter=200)
+            if self.objective(c, math.exp(polished)) <= self.objective(c, math.exp(log_beta)):
+                log_beta = polished
+        return math.exp(log_beta)
+
+    def derivative_c(self, c: float, beta: float) -> float:
+        """d objective / d c at fixed beta (for u = x - c > 0; points below c do not depend on
+        c). By the envelope theorem also the derivative of the profile over c."""
+        u = np.maximum(self.x - c, 0.0)
+        active = u > 0.0
+        t = beta * u[active]
+        if self.counts:
+            k, n = self.k[active], self.n[active]
+            t = np.minimum(t, 700.0)
+            with np.errstate(divide="ignore"):
+                return float(beta * np.sum(k / np.expm1(t) - (n - k)))
+        return float(np.sum(2.0 * (-np.expm1(-t) - self.p[active]) * (-beta) * np.exp(-t)))
 
     def profile_c(self, c: float) -> float:
         return float(self.objective(c, self.beta_of(c)))
 
-    def minimise_over_c(self, function_of_c, vectorised=None):
+    def minimise_over_c(self, function_of_c, derivative=None, vectorised=None):
         """Minimum over c in [0, upper) of a function: grid (with the kinks at the data points)
-        refined by Brent's method around the best grid point. Returns (c, value)."""
-        from scipy.optimize import minimize_scalar
+        refined by Brent's method around the best grid point and, where the derivative changes
+        sign there, by its root (full precision, also at a kink). Returns (c, value)."""
+        from scipy.optimize import brentq, minimize_scalar
         grid = self.grid
         values = vectorised(grid) if vectorised is not None \
             else np.array([function_of_c(c) for c in grid])
@@ -452,10 +495,20 @@ class _Problem:
                                       options={"xatol": 1e-12 * max(self.upper, 1e-300)})
             candidates.append((float(refined.fun), float(refined.x)))
         value, c = min(candidates)
+        if high > low and derivative is not None:
+            # a stationary point equal to the best value within round-off is the more precise
+            for a, b in ((low, grid[best]), (grid[best], high)):
+                if b > a and derivative(a) < 0.0 < derivative(b):
+                    root = float(brentq(derivative, a, b, rtol=1e-15, maxiter=200,
+                                        xtol=1e-15 * max(self.upper, 1e-300)))
+                    at_root = float(function_of_c(root))
+                    if at_root <= value + 1e-11 * max(abs(value), 1e-300):
+                        value, c = min(value, at_root), root
         return c, value
 
     def profile_beta(self, beta: float) -> float:
         return self.minimise_over_c(lambda c: float(self.objective(c, beta)),
+                                    lambda c: self.derivative_c(c, beta),
                                     lambda cs: self.objective(cs, beta))[1]
 
 
@@ -478,7 +531,8 @@ def _check_identifiable(x, p, source):
 
 def _estimate(problem: _Problem):
     """(c, beta, information matrix or J^T J, objective value) in scaled variables."""
-    c, value = problem.minimise_over_c(problem.profile_c)
+    c, value = problem.minimise_over_c(problem.profile_c,
+                                       lambda cc: problem.derivative_c(cc, problem.beta_of(cc)))
     beta = problem.beta_of(c)
     x = problem.x
     if problem.counts:
@@ -517,13 +571,18 @@ def _profile_interval(problem: _Problem, c, beta, optimum, unit, threshold, se_c
     likewise for beta; unit = 1/2 (x dispersion) for the log-likelihood, s^2 for least squares."""
     from scipy.optimize import brentq
 
+    # the profiles are evaluated by searches that are slightly less precise than the estimate
+    optimum = min(optimum, problem.profile_c(c), problem.profile_beta(beta))
+
     def excess_c(value):
         return (problem.profile_c(value) - optimum) / unit - threshold
 
     def excess_log_beta(log_beta):
         return (problem.profile_beta(math.exp(log_beta)) - optimum) / unit - threshold
 
-    low_c = 0.0 if excess_c(0.0) <= 0.0 or c <= 0.0 else brentq(excess_c, 0.0, c, xtol=1e-12)
+    if excess_c(c) > 0.0 or excess_log_beta(math.log(beta)) > 0.0:
+        return None   # the profile cannot be resolved (residuals at round-off level)
+    low_c = 0.0 if c <= 0.0 or excess_c(0.0) <= 0.0 else brentq(excess_c, 0.0, c, xtol=1e-12)
     edge = problem.grid[-1]
     high_c = edge if excess_c(edge) <= 0.0 else brentq(excess_c, c, edge, xtol=1e-12)
     limits = []
@@ -639,13 +698,18 @@ def fit_breakage(data, method: str = "closed_form", density: float | None = None
     to_physical = np.diag([scale, 1.0 / scale])
     covariance = to_physical @ covariance_scaled @ to_physical
     se_c, se_beta = (math.sqrt(max(value, 0.0)) for value in np.diag(covariance))
-    if interval == "wald" or unit <= 0.0:
+    profile = None
+    if interval == "profile" and unit > 0.0:
+        profile = _profile_interval(problem, c_s, beta_s, objective, unit, threshold,
+                                    se_c / scale, se_beta * scale)
+        if profile is None:
+            notes.append("note: the profile is flat at round-off level; Wald intervals shown")
+    if profile is None:
         c_interval = (max(c - quantile * se_c, 0.0), c + quantile * se_c)
         spread = math.exp(quantile * se_beta / beta)
         beta_interval = (beta / spread, beta * spread)
     else:
-        (low_c, high_c), (low_b, high_b) = _profile_interval(
-            problem, c_s, beta_s, objective, unit, threshold, se_c / scale, se_beta * scale)
+        (low_c, high_c), (low_b, high_b) = profile
         c_interval = (low_c * scale, high_c * scale)
         beta_interval = (low_b / scale, high_b / scale)
         if high_c >= problem.grid[-1]:
@@ -658,7 +722,8 @@ def fit_breakage(data, method: str = "closed_form", density: float | None = None
         breakage_e0_times_d_stderr=se_c, breakage_probability_param_stderr=se_beta,
         breakage_e0_times_d_ci=c_interval, breakage_probability_param_ci=beta_interval,
         covariance=covariance, confidence=confidence, method=method, estimator=estimator,
-        interval=interval, energies=energies, diameters=data.diameter.copy(), observed=p.copy(),
+        interval=interval if profile is not None or interval == "wald" else "wald",
+        energies=energies, diameters=data.diameter.copy(), observed=p.copy(),
         fitted=fitted, residuals=residuals, tested=None if n is None else n.copy(),
         dispersion=dispersion, degrees_of_freedom=dof, objective=objective,
         energy_deviation=energy_deviation, notes=notes)
