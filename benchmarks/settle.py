@@ -53,8 +53,13 @@ def build(path, threads, model):
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
     # five plane walls: x = 0, Lx; y = 0, Ly; z = 0 (open top)
     sim.add_box(lower, upper, "glass", open_top=True)
-    if model != "hertz":
+    if model == "bruchmueller":
         sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")
+    elif model == "breaking":
+        # every original sphere breaks on its first impact (into at most 8 fragments); fragments
+        # below 1.5 mm do not break again, which keeps them within the time step's reach
+        sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller",
+                                                 max_fragments=8, min_breakage_diameter=1.5e-3)
     sim.add_particles(positions, radii, "glass")
     return sim
 
@@ -73,13 +78,16 @@ def main(argv=None):
     sim.run(1, progress=False)
     first_step = time.perf_counter() - started
     sim.run(args.settle - 1, progress=False)
+    timed_count = sim.particles.count
     timed_start = time.perf_counter()
     sim.run(args.steps, progress=False)
     elapsed = time.perf_counter() - timed_start
+    # particles breaking change the count: use the mean of the timed phase's start and end
+    mean_count = 0.5 * (timed_count + sim.particles.count)
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     result = {"case": args.model, "N": count, "threads": sim.threads,
               "ms_per_step": 1e3 * elapsed / args.steps,
-              "particle_steps_per_s": count * args.steps / elapsed,
+              "particle_steps_per_s": mean_count * args.steps / elapsed,
               "peak_rss_mb": peak_rss_mb, "first_step_s": first_step,
               "particles_end": sim.particles.count,
               "kinetic_energy": sum(sim.kinetic_energy()),

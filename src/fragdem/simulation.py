@@ -538,6 +538,8 @@ class Simulation:
             positions[:, axis] = low + np.mod(positions[:, axis] - low, length)
 
     def _rebuild_neighbors(self):
+        if not np.all(np.isfinite(self.particles.positions)):
+            self.check_stability()   # raises with the step, the particles and the cause
         self._wrap_periodic()
         self._handle_leavers()
         particles = self.particles

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-# name -> (dtype, trailing shape, fill value). "W" in a shape is the number of walls and "K" the
-# number of unresolved fragment size classes, both fixed when a run starts.
+# name -> (dtype, trailing shape, fill value). "W" in a shape is the number of wall contact
+# columns and "K" the number of unresolved fragment size classes, both fixed when a run starts.
+# The W columns are: one per plane wall (in the order of Simulation.walls), then the contact slots
+# of the mesh walls (max_contacts per mesh, in the order the meshes were added; see
+# fragdem.mesh), so the fragmentation stage, the overlap guard and the contact count see mesh
+# contacts like plane contacts.
 PARTICLE_FIELDS = {
     "ids": (np.int64, (), -1),
     "positions": (np.float64, (3,), 0.0),
@@ -42,6 +46,15 @@ PARTICLE_FIELDS = {
     "wall_unloading_scale": (np.float64, ("W",), 1.0),
     "wall_completed_energy": (np.float64, ("W",), 0.0),
     "wall_overlap": (np.float64, ("W",), 0.0),
+    # wall loads and mesh contact slots (fragdem.mesh): force the particle exerts on the wall and
+    # the contact point (on the wall surface) at the last force evaluation; for mesh slots the
+    # unit contact normal (zero: slot free), used to give a contact its slot's history; for plane
+    # columns the spring the plane kernel starts from (a copy of wall_shear), used to evaluate
+    # the force of each plane contact again for its load
+    "wall_force": (np.float64, ("W", 3), 0.0),
+    "wall_contact_point": (np.float64, ("W", 3), 0.0),
+    "wall_contact_normal": (np.float64, ("W", 3), 0.0),
+    "wall_load_shear": (np.float64, ("W", 3), 0.0),
 }
 
 
@@ -104,6 +117,13 @@ class ParticleArrays:
                 keep = min(old[name].shape[1], size)
                 fresh[:, :keep] = old[name][:, :keep]
                 self._buffers[name] = fresh
+
+    def reset_columns(self, dimension: str, start: int, stop: int | None = None):
+        """Set the columns [start, stop) of every field with ``dimension`` to their fill value
+        (fresh contacts), e.g. when the meaning of wall columns changed."""
+        for name, (_, trailing, fill) in PARTICLE_FIELDS.items():
+            if dimension in trailing:
+                self._buffers[name][:, start:stop] = fill
 
     def _reserve(self, rows):
         if rows <= self.capacity:

@@ -19,7 +19,9 @@ class PlaneWall:
     """Infinite plane through ``point`` with unit ``normal`` pointing to the particle side.
 
     ``velocity`` is a constant translation velocity of the wall [m/s] that enters the relative
-    velocity of its contacts (the wall position itself moves with it).
+    velocity of its contacts (the wall position itself moves with it). ``motion`` is a prescribed
+    motion of :mod:`fragdem.motion` instead (``ConstantVelocity`` or ``Vibration``; a plane
+    cannot rotate): ``point`` is then the position at time 0.
     """
 
     point: tuple
@@ -27,6 +29,7 @@ class PlaneWall:
     material: str
     velocity: tuple = (0.0, 0.0, 0.0)
     name: str = ""
+    motion: object = None
     _point: np.ndarray = field(init=False, repr=False)
     _normal: np.ndarray = field(init=False, repr=False)
 
@@ -40,6 +43,29 @@ class PlaneWall:
         self.velocity = tuple(validation.vector3("wall velocity", self.velocity))
         if not isinstance(self.material, str) or not self.material:
             raise ValidationError(f"wall material = {self.material!r} must be a material name")
+        from .motion import check_motion
+        self.motion = check_motion(f"wall {self.name or tuple(self.point)}", self.motion,
+                                   allow_rotation=False)
+        if self.motion is not None and any(self.velocity):
+            raise ValidationError(f"wall {self.name or tuple(self.point)}: velocity = "
+                                  f"{self.velocity} and motion = {self.motion!r} are both given; "
+                                  "give one of them (motion=ConstantVelocity(v) is velocity=v)")
+
+    @property
+    def moves(self) -> bool:
+        return self.motion is not None or any(self.velocity)
+
+    def position_at(self, time: float) -> np.ndarray:
+        """The point of the plane at ``time``."""
+        if self.motion is not None:
+            return self._point + self.motion.transform(time)[1]
+        return self._point + np.asarray(self.velocity) * time
+
+    def velocity_at(self, time: float) -> np.ndarray:
+        """The (uniform) velocity of the plane at ``time``."""
+        if self.motion is not None:
+            return self.motion.velocity_field(time)[0]
+        return np.asarray(self.velocity, dtype=np.float64)
 
     @property
     def unit_normal(self) -> np.ndarray:
@@ -92,7 +118,8 @@ class WallSet:
         self._cache = None
 
     def arrays(self, material_index, time: float):
-        """(points, normals, velocities, material indices) at ``time`` (planes translate).
+        """(points, normals, velocities, material indices) at ``time`` (planes translate with
+        their ``velocity`` or follow their ``motion``).
 
         Static walls are converted once and the arrays reused (call ``changed()`` after
         editing a wall)."""
@@ -103,13 +130,20 @@ class WallSet:
         normals = np.zeros((count, 3))
         velocities = np.zeros((count, 3))
         materials = np.zeros(count, np.int32)
+        moving = False
         for w, wall in enumerate(self.walls):
-            velocities[w] = wall.velocity
-            points[w] = wall.origin + velocities[w] * time
+            if wall.motion is not None:
+                moving = True
+                points[w] = wall.position_at(time)
+                velocities[w] = wall.velocity_at(time)
+            else:
+                velocities[w] = wall.velocity
+                points[w] = wall.origin + velocities[w] * time
             normals[w] = wall.unit_normal
             materials[w] = material_index(wall.material)
-        self._static = not np.any(velocities)
+        self._static = not (moving or np.any(velocities))
         self._cache = (points, normals, velocities, materials)
+        self.arrays_time = time   # the time of the last arrays (wall loads use their velocities)
         return self._cache
 
     def changed(self):

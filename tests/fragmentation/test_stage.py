@@ -264,3 +264,13 @@ def test_fragmentation_is_thread_count_independent():
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     for name in results[0]:
         assert np.array_equal(results[0][name], results[1][name]), name
+
+
+def test_particles_below_min_breakage_diameter_take_no_damage():
+    speed = 3.0
+    timestep, contact = wall_timestep(speed, 60)
+    sim = breakable_simulation(timestep, beta=1e9, min_breakage_diameter=2.5 * RADIUS)
+    drop_on_wall(sim, speed, count=4, spacing=4 * RADIUS)
+    sim.run(int(2 * contact / timestep))
+    assert sim.particles.count == 4
+    assert np.all(sim.particles.damage == 0.0)

@@ -28,6 +28,8 @@ class ContactModel:
     (volume fraction per step), ``growth_overlap_limit`` = 0.05: a growing fragment waits while
     its largest overlap exceeds this fraction of its radius, so growth never stores more elastic
     energy than contacts at that overlap hold (see docs/physics.md).
+    ``min_breakage_diameter`` = 0 m: particles smaller than this take no damage (a protection of
+    the time step against ever smaller fragments; 0 = no limit, as in the seed).
     ``fines``: "lump" or "ledger" for mass too fine to resolve.
     ``seed``: key of all random draws. ``fragment_size_classes``: K halving classes of the
     unresolved PSD (default 6); ``psd_output_classes``: how many of them are written to output
@@ -43,6 +45,7 @@ class ContactModel:
     max_fragments: int = 50
     growth_rate: float = 0.03
     growth_overlap_limit: float = 0.05
+    min_breakage_diameter: float = 0.0
     fines: str = "lump"
     seed: int = 0
     fragment_size_classes: int = 6
@@ -63,6 +66,8 @@ class ContactModel:
         object.__setattr__(self, "growth_overlap_limit", validation.in_range(
             "contact_model.growth_overlap_limit", self.growth_overlap_limit, 0.0, 1.0,
             low_open=True))
+        object.__setattr__(self, "min_breakage_diameter", validation.non_negative(
+            "contact_model.min_breakage_diameter", self.min_breakage_diameter))
         validation.choice("contact_model.fines", self.fines, FINES_MODES)
         validation.integer_at_least("contact_model.seed", self.seed, 0)
         validation.integer_at_least("contact_model.fragment_size_classes",

@@ -16,12 +16,13 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, breakable,
-                                  owned_start, partner_offsets, partner_pairs,
+                                  min_diameter, owned_start, partner_offsets, partner_pairs,
                                   pair_completed_energy, wall_completed_energy,
                                   damage_increment):
     """Surplus energy over the threshold of every impact that completed this step, per particle.
 
-    ``radii_for_size``: radius whose diameter is the particle size d of the criterion.
+    ``radii_for_size``: radius whose diameter is the particle size d of the criterion;
+    particles smaller than ``min_diameter`` take no damage.
     Sums owned pairs, partner pairs, then walls, in fixed order (thread-count independent).
     Returns the number of particles with a positive increment.
     """
@@ -30,7 +31,7 @@ def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, b
     for a in prange(count):
         increment = 0.0
         kind = material[a]
-        if breakable[kind]:
+        if breakable[kind] and 2.0 * radii_for_size[a] >= min_diameter:
             threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
             for k in range(owned_start[a], owned_start[a + 1]):
                 energy = pair_completed_energy[k]

@@ -77,7 +77,8 @@ class FragmentationStage:
         neighbors = simulation.neighbors
         damaged = damage_from_completed_impacts(
             particles.count, particles.target_radii, particles.material, arrays["e0_times_d"],
-            arrays["breakable"], neighbors.owned_start, neighbors.partner_offsets,
+            arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
+            neighbors.partner_offsets,
             neighbors.partner_pairs,
             simulation.pair_history.completed_energy, particles.wall_completed_energy,
             particles.damage_increment)

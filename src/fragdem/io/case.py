@@ -126,6 +126,8 @@ class ContactModelSection(_Section):
         _contact_default("growth_rate")
     growth_overlap_limit: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(1)] = \
         _contact_default("growth_overlap_limit")
+    min_breakage_diameter: Annotated[Float, annotated_types.Ge(0)] = \
+        _contact_default("min_breakage_diameter")
     fines: Literal[FINES_MODES] = _contact_default("fines")  # type: ignore[valid-type]
     seed: Annotated[Int, annotated_types.Ge(0)] = _contact_default("seed")
     fragment_size_classes: Annotated[Int, annotated_types.Ge(1)] = \

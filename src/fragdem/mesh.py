@@ -1,0 +1,618 @@
+"""Triangle-mesh walls (STL, OBJ or arrays), their contact search, and the loads on all walls.
+
+A :class:`MeshWall` is a rigid triangle mesh with one material and an optional prescribed
+motion (:mod:`fragdem.motion`). Its contacts use the contact law of plane walls (LIGGGHTS
+``fix wall/gran``); how a sphere's contacts with the triangles are found, merged and given their
+history is described in docs/physics.md ("Mesh walls") and in
+:mod:`fragdem.contact.mesh_kernels`.
+
+Contact history lives in the particle arrays: mesh m owns ``max_contacts`` wall columns after the
+plane walls' columns (``state.PARTICLE_FIELDS``, dimension "W"), so it moves with its particle,
+is seen by the fragmentation stage (impact energies, unloading scale) and by the overlap guard.
+
+Neighbour search: the triangles of each mesh are binned once into a uniform grid in the mesh's
+reference (body) frame (cell = largest diameter + skin, coarsened to at most
+:data:`MAX_GRID_CELLS` cells). Every particle keeps a Verlet list of the triangles closer than
+R + skin, built by querying the cells its ball touches; the lists are rebuilt when a particle
+moved by more than skin/2 relative to a mesh (measured in the mesh's body frame, so a rotating
+drum does not force rebuilds) or its radius grew, as for the particle neighbour list.
+
+Wall loads (:func:`wall_loads`): the force each particle exerts on each wall is kept per
+(particle, wall column) by the kernels (plane contacts are evaluated a second time with the same
+inputs for this); the sums over particles are taken in a fixed order.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import validation
+from .contact import mesh_kernels
+from .errors import ValidationError
+from .motion import Motion, check_motion
+
+__all__ = ["MeshWall", "MeshWallSet", "WallLoad", "wall_loads", "wall_load_thermo",
+           "wall_load_columns", "MAX_GRID_CELLS"]
+
+#: Upper bound of the number of grid cells of one mesh (the cell grows for larger meshes).
+MAX_GRID_CELLS = 1 << 20
+#: A contact keeps the history slot whose normal is the most parallel, if above this cosine.
+MATCH_COSINE = 0.9
+#: An edge/vertex point lies on another triangle when closer than this times the radius.
+CONTAINMENT = 1e-6
+DEFAULT_MERGE_COSINE = 1.0 - 1e-6
+
+
+class MeshWall:
+    """A rigid triangle-mesh wall.
+
+    ``vertices`` (V, 3) are the positions at time 0 [m] after multiplying by ``scale``;
+    ``triangles`` (T, 3) index them. Contacts are two-sided (the side the sphere centre is on).
+    ``motion`` is a :class:`fragdem.motion.Motion` (ConstantVelocity, Rotation, Vibration) or
+    None. ``max_contacts`` is the number of simultaneous contacts a sphere can have with this
+    mesh (history slots; more are counted and the shallowest dropped, with a warning).
+    ``merge_cosine``: contacts whose normals have a larger cosine are one contact.
+    Triangles of zero area (collinear vertices) are removed (``removed_triangles`` says how many).
+    """
+
+    def __init__(self, vertices, triangles, material: str, *, name: str = "",
+                 motion: Motion | None = None, scale: float = 1.0, max_contacts: int = 4,
+                 merge_cosine: float = DEFAULT_MERGE_COSINE):
+        where = f"mesh wall {name!r}" if name else "mesh wall"
+        if not isinstance(material, str) or not material:
+            raise ValidationError(f"{where}: material = {material!r} must be a material name")
+        if not isinstance(name, str):
+            raise ValidationError(f"{where}: name = {name!r} must be a string")
+        scale = validation.positive(f"{where}: scale", scale)
+        try:
+            points = np.array(vertices, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValidationError(f"{where}: vertices must be an (n, 3) array of numbers") from None
+        if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 3:
+            raise ValidationError(f"{where}: vertices has shape {points.shape}: must be (n, 3), "
+                                  "n >= 3")
+        if not np.all(np.isfinite(points)):
+            raise ValidationError(f"{where}: vertices must be finite numbers")
+        try:
+            faces = np.array(triangles)
+        except (TypeError, ValueError):
+            raise ValidationError(f"{where}: triangles must be an (m, 3) array of integers") \
+                from None
+        if faces.ndim != 2 or faces.shape[1] != 3 or faces.shape[0] < 1 \
+                or faces.dtype.kind not in "iu":
+            raise ValidationError(f"{where}: triangles has shape {faces.shape} and type "
+                                  f"{faces.dtype}: must be an (m, 3) array of integers, m >= 1")
+        faces = faces.astype(np.int64)
+        if faces.min() < 0 or faces.max() >= points.shape[0]:
+            raise ValidationError(f"{where}: triangles index vertices outside [0, "
+                                  f"{points.shape[0]})")
+        points = points * scale
+        a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+        cross = np.cross(b - a, c - a)
+        twice_area = np.linalg.norm(cross, axis=1)
+        longest = np.max(np.stack([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
+                                   np.linalg.norm(a - c, axis=1)]), axis=0)
+        good = twice_area > 1e-10 * longest ** 2
+        if not good.any():
+            raise ValidationError(f"{where}: all {faces.shape[0]} triangles have zero area")
+        self.removed_triangles = int(np.count_nonzero(~good))
+        faces = faces[good]
+        # keep only the vertices that are used (in their order)
+        used, inverse = np.unique(faces.ravel(), return_inverse=True)
+        self._vertices = np.ascontiguousarray(points[used])
+        self._triangles = np.ascontiguousarray(inverse.reshape(-1, 3).astype(np.int64))
+        self._normals = np.ascontiguousarray(cross[good] / twice_area[good][:, None])
+        self.material = material
+        self.name = name
+        self.motion = check_motion(where, motion)
+        self.max_contacts = validation.integer_at_least(f"{where}: max_contacts", max_contacts, 1)
+        if self.max_contacts > 32:
+            raise ValidationError(f"{where}: max_contacts = {max_contacts} is out of range: must "
+                                  "be at most 32")
+        self.merge_cosine = validation.in_range(f"{where}: merge_cosine", merge_cosine, 0.0, 1.0,
+                                                low_open=True, high_open=True)
+
+    @classmethod
+    def from_file(cls, path, material: str, *, scale: float = 1.0, file_type: str | None = None,
+                  **options) -> "MeshWall":
+        """Read a mesh file with trimesh: STL (binary or ASCII), OBJ, PLY, OFF, ...
+
+        ``scale`` multiplies the coordinates (1e-3 for files in mm); ``file_type`` overrides
+        the suffix; other options as for :class:`MeshWall` (``name`` defaults to the file
+        name). Polygons are triangulated; all objects of the file form one wall."""
+        import trimesh
+
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise ValidationError(f"mesh file {path!r} does not exist")
+        try:
+            mesh = trimesh.load(path, file_type=file_type, force="mesh", process=True)
+        except Exception as error:   # trimesh raises many kinds of errors on bad files
+            raise ValidationError(f"mesh file {path!r} could not be read: {error}") from None
+        vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+        faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
+        if vertices.ndim != 2 or faces.ndim != 2 or faces.shape[0] == 0:
+            raise ValidationError(f"mesh file {path!r} holds no triangles")
+        options.setdefault("name", os.path.splitext(os.path.basename(path))[0])
+        return cls(vertices, faces, material, scale=scale, **options)
+
+    # -- geometry -------------------------------------------------------------------------------
+    @property
+    def vertices(self) -> np.ndarray:
+        """Vertex positions at time 0 [m] (scaled)."""
+        return self._vertices.copy()
+
+    @property
+    def triangles(self) -> np.ndarray:
+        return self._triangles.copy()
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit triangle normals at time 0 (right-hand rule of the vertex order)."""
+        return self._normals.copy()
+
+    @property
+    def triangle_count(self) -> int:
+        return self._triangles.shape[0]
+
+    @property
+    def moves(self) -> bool:
+        return self.motion is not None
+
+    def transform(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """(rotation, translation) with x(time) = rotation @ x0 + translation."""
+        if self.motion is None:
+            return np.eye(3), np.zeros(3)
+        rotation, translation = self.motion.transform(time)
+        return np.asarray(rotation, dtype=np.float64), np.asarray(translation, dtype=np.float64)
+
+    def vertices_at(self, time: float) -> np.ndarray:
+        """Vertex positions at ``time`` (computed from the initial ones, not integrated)."""
+        if self.motion is None:
+            return self._vertices.copy()
+        return self.motion.positions(self._vertices, time)
+
+    def velocity_field(self, time: float):
+        """(linear, omega, point): wall velocity v(x) = linear + omega x (x - point)."""
+        if self.motion is None:
+            return np.zeros(3), np.zeros(3), np.zeros(3)
+        return tuple(np.asarray(v, dtype=np.float64) for v in self.motion.velocity_field(time))
+
+    def torque_point(self, time: float) -> np.ndarray:
+        """The point about which the torque on this wall is reported (axis point or origin)."""
+        if self.motion is not None and self.motion.rotates:
+            return self.velocity_field(time)[2]
+        return np.zeros(3)
+
+    def signed_distance_sign(self, points) -> np.ndarray:
+        """+1/-1: the side of the closest triangle's (time-0) plane each point is on (for
+        closed, outward-oriented meshes -1 means inside). Brute force over the triangles: for
+        tests and set-up checks, not for the time loop."""
+        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        a, b, c = (self._vertices[self._triangles[:, k]] for k in range(3))
+        result = np.empty(points.shape[0])
+        for row, point in enumerate(points):
+            best = np.inf
+            sign = 1.0
+            for t in range(a.shape[0]):
+                q = np.array(mesh_kernels.closest_point_on_triangle(*point, *a[t], *b[t],
+                                                                    *c[t])[:3])
+                distance = float(np.linalg.norm(point - q))
+                if distance < best - 1e-15:
+                    best = distance
+                    sign = 1.0 if np.dot(point - q, self._normals[t]) >= 0.0 else -1.0
+            result[row] = sign
+        return result
+
+    def __repr__(self):
+        return (f"MeshWall(name={self.name!r}, triangles={self.triangle_count}, "
+                f"material={self.material!r}, motion={self.motion!r})")
+
+
+class MeshWallSet:
+    """All mesh walls of a simulation: flat arrays, grids and candidate lists for the kernels."""
+
+    def __init__(self):
+        self.meshes: list[MeshWall] = []
+        self.plane_count = None          # plane walls in front of the mesh columns
+        self.force_time = 0.0            # time of the last force evaluation
+        self.overflow_count = 0          # contacts dropped because the slots were full (total)
+        self.candidate_builds = 0
+        self._arrays = None
+        self._grid = None
+        self._candidates = None
+        self._warned_overflow = False
+
+    def __len__(self):
+        return len(self.meshes)
+
+    def add(self, mesh: MeshWall):
+        if not isinstance(mesh, MeshWall):
+            raise ValidationError(f"mesh = {mesh!r} must be a fragdem.mesh.MeshWall")
+        self.meshes.append(mesh)
+        self._arrays = None
+        self._grid = None
+        self._candidates = None
+
+    @property
+    def slot_count(self) -> int:
+        return sum(mesh.max_contacts for mesh in self.meshes)
+
+    def slot_start(self) -> np.ndarray:
+        """Wall column of the first slot of each mesh (and the end)."""
+        start = 0 if self.plane_count is None else self.plane_count
+        return start + np.concatenate([[0], np.cumsum([m.max_contacts for m in self.meshes])]) \
+            .astype(np.int64)
+
+    def columns(self, index: int) -> slice:
+        start = self.slot_start()
+        return slice(int(start[index]), int(start[index + 1]))
+
+    def layout(self, particles, plane_count: int):
+        """Make the particle wall columns = plane walls + mesh slots (mesh slot history is
+        reset when the number of planes in front of it changed)."""
+        total = plane_count + self.slot_count
+        previous = self.plane_count
+        particles.set_dimension("W", total)
+        if previous is not None and previous != plane_count:
+            particles.reset_columns("W", min(previous, plane_count))
+            self._candidates = None
+        self.plane_count = plane_count
+
+    # -- flat arrays ------------------------------------------------------------------------------
+    def _static_arrays(self, material_index):
+        if self._arrays is None:
+            vertex_start = np.cumsum([0] + [m._vertices.shape[0] for m in self.meshes])
+            triangle_start = np.cumsum([0] + [m.triangle_count for m in self.meshes])
+            body_vertices = np.concatenate([m._vertices for m in self.meshes])
+            triangles = np.concatenate([m._triangles + vertex_start[i]
+                                        for i, m in enumerate(self.meshes)])
+            body_normals = np.concatenate([m._normals for m in self.meshes])
+            triangle_mesh = np.concatenate([np.full(m.triangle_count, i, np.int64)
+                                            for i, m in enumerate(self.meshes)])
+            self._arrays = dict(
+                vertex_start=vertex_start.astype(np.int64),
+                triangle_start=triangle_start.astype(np.int64),
+                body_vertices=np.ascontiguousarray(body_vertices),
+                triangles=np.ascontiguousarray(triangles),
+                body_normals=np.ascontiguousarray(body_normals),
+                triangle_mesh=triangle_mesh,
+                material=np.array([material_index(m.material) for m in self.meshes], np.int32),
+                merge_cosine=np.array([m.merge_cosine for m in self.meshes]),
+                static=all(m.motion is None for m in self.meshes))
+        return self._arrays
+
+    def _moving_arrays(self, arrays, time):
+        """World vertices and normals, body transforms and velocity fields at ``time``."""
+        count = len(self.meshes)
+        rotation = np.zeros((count, 3, 3))
+        translation = np.zeros((count, 3))
+        linear = np.zeros((count, 3))
+        omega = np.zeros((count, 3))
+        point = np.zeros((count, 3))
+        if arrays["static"]:
+            rotation[:] = np.eye(3)
+            return (arrays["body_vertices"], arrays["body_normals"], rotation, translation,
+                    linear, omega, point)
+        vertices = arrays["body_vertices"].copy()
+        normals = arrays["body_normals"].copy()
+        vertex_start = arrays["vertex_start"]
+        triangle_start = arrays["triangle_start"]
+        for m, mesh in enumerate(self.meshes):
+            rotation[m], translation[m] = mesh.transform(time)
+            linear[m], omega[m], point[m] = mesh.velocity_field(time)
+            if mesh.motion is None:
+                continue
+            rows = slice(vertex_start[m], vertex_start[m + 1])
+            vertices[rows] = mesh.motion.positions(mesh._vertices, time)
+            if mesh.motion.rotates:
+                normals[triangle_start[m]:triangle_start[m + 1]] = mesh._normals @ rotation[m].T
+        return vertices, normals, rotation, translation, linear, omega, point
+
+    # -- neighbour search ---------------------------------------------------------------------
+    def _build_grid(self, arrays, largest_radius, skin):
+        lowers, cells, dims, bases = [], [], [], [0]
+        counts_total = 0
+        target = 2.0 * largest_radius + skin
+        for m, mesh in enumerate(self.meshes):
+            low = mesh._vertices.min(axis=0)
+            high = mesh._vertices.max(axis=0)
+            extent = high - low
+            cell = target
+            while True:
+                shape = np.maximum(1, np.ceil(extent / cell).astype(np.int64) + 1)
+                if int(np.prod(shape)) <= MAX_GRID_CELLS:
+                    break
+                cell *= (np.prod(shape) / MAX_GRID_CELLS) ** (1.0 / 3.0) * 1.01
+            lower = low - 0.5 * (shape * cell - extent)
+            lowers.append(lower)
+            cells.append(cell)
+            dims.append(shape)
+            counts_total += int(np.prod(shape))
+            bases.append(counts_total)
+        grid_lower = np.array(lowers)
+        grid_cell = np.array(cells)
+        grid_dims = np.array(dims, dtype=np.int64)
+        grid_base = np.array(bases, dtype=np.int64)
+        cell_start = np.zeros(counts_total + 1, np.int64)
+        dummy = np.zeros(1, np.int64)
+        triangle_start = arrays["triangle_start"]
+        for m in range(len(self.meshes)):
+            local = np.zeros(int(grid_base[m + 1] - grid_base[m]) + 1, np.int64)
+            mesh_kernels.bin_triangles(arrays["body_vertices"], arrays["triangles"],
+                                       triangle_start[m], triangle_start[m + 1], grid_lower[m],
+                                       grid_cell[m], grid_dims[m], True, local, dummy, dummy)
+            cell_start[grid_base[m] + 1: grid_base[m + 1] + 1] = local[1:]
+        cell_start = np.cumsum(cell_start)
+        cell_triangles = np.zeros(int(cell_start[-1]), np.int64)
+        for m in range(len(self.meshes)):
+            cursor = cell_start[grid_base[m]: grid_base[m + 1]].copy()
+            mesh_kernels.bin_triangles(arrays["body_vertices"], arrays["triangles"],
+                                       triangle_start[m], triangle_start[m + 1], grid_lower[m],
+                                       grid_cell[m], grid_dims[m], False, dummy, cursor,
+                                       cell_triangles)
+        self._grid = dict(lower=grid_lower, cell=grid_cell, dims=grid_dims, base=grid_base,
+                          cell_start=cell_start, cell_triangles=cell_triangles)
+
+    def _build_candidates(self, particles, arrays, rotation, translation, skin):
+        count = particles.count
+        grid = self._grid
+        meshes = len(self.meshes)
+        raw_counts = np.zeros(count, np.int64)
+        mesh_kernels.count_candidates(count, particles.positions, particles.radii, skin, rotation,
+                                      translation, grid["lower"], grid["cell"], grid["dims"],
+                                      grid["base"], grid["cell_start"], grid["cell_triangles"],
+                                      arrays["body_vertices"], arrays["triangles"], raw_counts)
+        raw_offsets = np.zeros(count + 1, np.int64)
+        np.cumsum(raw_counts, out=raw_offsets[1:])
+        raw = np.zeros(max(int(raw_offsets[-1]), 1), np.int64)
+        unique = np.zeros(count, np.int64)
+        reference_body = np.zeros((count, meshes, 3))
+        reference_radii = np.zeros(count)
+        reference_ids = np.zeros(count, np.int64)
+        mesh_kernels.fill_candidates(count, particles.positions, particles.radii, skin, rotation,
+                                     translation, grid["lower"], grid["cell"], grid["dims"],
+                                     grid["base"], grid["cell_start"], grid["cell_triangles"],
+                                     arrays["body_vertices"], arrays["triangles"], raw_offsets,
+                                     raw, unique, reference_body, reference_radii,
+                                     reference_ids, particles.ids)
+        offsets = np.zeros(count + 1, np.int64)
+        np.cumsum(unique, out=offsets[1:])
+        total = int(offsets[-1])
+        candidates = np.zeros(total, np.int64)
+        mesh_kernels.compact_candidates(count, raw_offsets, raw, offsets, candidates)
+        self._candidates = dict(
+            offsets=offsets, candidates=candidates, reference_body=reference_body,
+            reference_radii=reference_radii, reference_ids=reference_ids,
+            drift=np.zeros(count), overflow=np.zeros(count, np.int64),
+            point=np.zeros((total, 3)), normal=np.zeros((total, 3)), distance=np.zeros(total),
+            feature=np.zeros(total, np.int8), state=np.zeros(total, np.int8),
+            slot=np.zeros(total, np.int64))
+        self.candidate_builds += 1
+
+    def _needs_rebuild(self, particles, rotation, translation, skin) -> bool:
+        lists = self._candidates
+        if lists is None or lists["reference_ids"].shape[0] != particles.count:
+            return True
+        if particles.count == 0:
+            return False
+        mesh_kernels.candidate_drift(particles.count, particles.positions, particles.radii,
+                                     particles.ids, rotation, translation,
+                                     lists["reference_body"], lists["reference_radii"],
+                                     lists["reference_ids"], lists["drift"])
+        return bool(lists["drift"].max() > 0.5 * skin)
+
+    # -- forces -------------------------------------------------------------------------------
+    def add_forces(self, sim, update_history: bool):
+        """Add the mesh contacts to the particles' forces at the time of this evaluation."""
+        particles = sim.particles
+        self.layout(particles, len(sim.walls))
+        # positions are at t + dt when the forces of a step are computed (time advances later)
+        time = sim.time + sim.timestep if update_history else sim.time
+        self.force_time = time
+        if particles.count == 0:
+            return
+        arrays = self._static_arrays(sim.materials.index)
+        vertices, normals, rotation, translation, linear, omega, point = \
+            self._moving_arrays(arrays, time)
+        skin = float(sim.skin)
+        if self._grid is None:
+            self._build_grid(arrays, float(particles.radii.max()), skin)
+        if not update_history or self._needs_rebuild(particles, rotation, translation, skin):
+            self._build_candidates(particles, arrays, rotation, translation, skin)
+        lists = self._candidates
+        model = sim.contact_model
+        mesh_kernels.mesh_wall_forces(
+            particles.count, particles.positions, particles.velocities,
+            particles.angular_velocities, particles.radii, particles.masses, particles.material,
+            lists["offsets"], lists["candidates"], vertices, arrays["triangles"], normals,
+            arrays["triangle_mesh"], arrays["material"], self.slot_start(), linear, omega, point,
+            sim.pair_table(), arrays["merge_cosine"], MATCH_COSINE, CONTAINMENT, lists["point"],
+            lists["normal"], lists["distance"], lists["feature"], lists["state"], lists["slot"],
+            particles.wall_shear, particles.wall_impact_energy, particles.wall_impact_state,
+            particles.wall_previous_force, particles.wall_unloading_scale, sim.timestep,
+            model.limit_force, model.tangential_damping, model.fragmentation, update_history,
+            particles.wall_overlap, particles.wall_completed_energy,
+            particles.wall_contact_normal, particles.wall_force, particles.wall_contact_point,
+            particles.forces, particles.torques, lists["overflow"])
+        lost = int(lists["overflow"].sum())
+        if lost:
+            self.overflow_count += lost
+            if not self._warned_overflow:
+                self._warned_overflow = True
+                warnings.warn(f"step {sim.step}: {lost} mesh contacts were dropped because a "
+                              "sphere touched more separate parts of one mesh than its "
+                              "max_contacts; raise max_contacts of the mesh wall",
+                              RuntimeWarning, stacklevel=4)
+
+    def check_initial_state(self, sim, tolerance: float = 0.01):
+        """Refuse initial overlaps with a mesh above ``tolerance`` x radius."""
+        particles = sim.particles
+        if not particles.count or not self.meshes:
+            return
+        for index, mesh in enumerate(self.meshes):
+            overlap = particles.wall_overlap[:, self.columns(index)].max(axis=1)
+            bad = np.flatnonzero(overlap > tolerance * particles.radii)
+            if bad.size:
+                raise ValidationError(
+                    f"{bad.size} particles overlap mesh wall {mesh.name or index} by more than "
+                    f"{100 * tolerance:g} % of their radius (ids "
+                    f"{particles.ids[bad[:5]].tolist()}{' ...' if bad.size > 5 else ''}); "
+                    "move them away from the mesh")
+
+
+def mesh_walls(sim) -> MeshWallSet | None:
+    """The simulation's mesh walls (None before the first add_mesh_wall)."""
+    return sim.__dict__.get("mesh_walls")
+
+
+def add_mesh_wall(sim, mesh: MeshWall) -> MeshWall:
+    """Implementation of :meth:`Simulation.add_mesh_wall` for a built :class:`MeshWall`."""
+    sim.materials.index(mesh.material)
+    meshes = mesh_walls(sim)
+    if meshes is None:
+        meshes = MeshWallSet()
+        sim.mesh_walls = meshes
+    meshes.add(mesh)
+    meshes.layout(sim.particles, len(sim.walls))
+    return mesh
+
+
+def after_plane_walls(sim, update_history: bool):
+    """The block at the end of Simulation._compute_forces: loads on the plane walls, then the
+    mesh walls' contacts."""
+    particles = sim.particles
+    if len(sim.walls) and particles.count:
+        points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
+        model = sim.contact_model
+        mesh_kernels.plane_wall_loads(
+            particles.count, particles.positions, particles.velocities,
+            particles.angular_velocities, particles.radii, particles.masses, particles.material,
+            points, normals, velocities, materials, sim.pair_table(), particles.wall_load_shear,
+            particles.wall_unloading_scale, sim.timestep, model.limit_force,
+            model.tangential_damping, update_history, particles.wall_overlap,
+            particles.wall_shear, particles.wall_force, particles.wall_contact_point)
+    meshes = mesh_walls(sim)
+    if meshes is None or not meshes.meshes:
+        return
+    if not update_history:
+        used = sorted({sim.materials.names[m] for m in np.unique(particles.material)}
+                      | {wall.material for wall in sim.walls.walls}
+                      | {mesh.material for mesh in meshes.meshes})
+        sim.materials.check_complete(used)
+    meshes.add_forces(sim, update_history)
+    if not update_history and sim._checked_count != particles.count:
+        meshes.check_initial_state(sim)
+
+
+# -- wall loads -------------------------------------------------------------------------------------
+@dataclass
+class WallLoad:
+    """Load the particles put on one wall at the last force evaluation.
+
+    ``force`` [N] is the sum of the contact forces the particles exert on the wall, ``torque``
+    [N m] their moment about ``point`` (the rotation axis point of a rotating mesh, else the
+    origin), ``power`` [W] the power the wall's drive delivers to the particles,
+    -(F . v(point) + T . omega) = sum of (force on the particle) . (wall velocity at the contact
+    point); for a rotating wall it is -T . omega (positive when the drive works against the
+    particles' resisting torque, as in a mill). ``contacts`` counts the touching contacts."""
+
+    name: str
+    kind: str
+    index: int
+    force: np.ndarray
+    torque: np.ndarray
+    point: np.ndarray
+    power: float
+    contacts: int
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+def _sum_loads(particles, columns, point):
+    force = particles.wall_force[:, columns]
+    touching = particles.wall_overlap[:, columns] > 0.0
+    arm = particles.wall_contact_point[:, columns] - point
+    torque = np.cross(arm, force)
+    total_force = force.reshape(-1, 3).sum(axis=0)
+    total_torque = torque.reshape(-1, 3).sum(axis=0)
+    return total_force, total_torque, int(np.count_nonzero(touching))
+
+
+def wall_loads(sim) -> list[WallLoad]:
+    """Loads on every plane wall (in order) and then every mesh wall (in order)."""
+    particles = sim.particles
+    loads = []
+    plane_time = getattr(sim.walls, "arrays_time", sim.time)
+    for w, wall in enumerate(sim.walls.walls):
+        point = np.zeros(3)
+        velocity = np.asarray(wall.velocity_at(plane_time), dtype=np.float64)
+        if particles.count and particles.wall_count > w:
+            force, torque, contacts = _sum_loads(particles, slice(w, w + 1), point)
+        else:
+            force, torque, contacts = np.zeros(3), np.zeros(3), 0
+        power = -float(np.dot(force, velocity))
+        loads.append(WallLoad(wall.name or f"{w}", "plane", w, force, torque, point, power,
+                              contacts, velocity, np.zeros(3)))
+    meshes = mesh_walls(sim)
+    if meshes is not None:
+        time = meshes.force_time
+        for m, mesh in enumerate(meshes.meshes):
+            point = mesh.torque_point(time)
+            linear, omega, field_point = mesh.velocity_field(time)
+            velocity = linear + np.cross(omega, point - field_point)
+            columns = meshes.columns(m)
+            if particles.count and meshes.plane_count is not None \
+                    and particles.wall_count >= columns.stop:
+                force, torque, contacts = _sum_loads(particles, columns, point)
+            else:
+                force, torque, contacts = np.zeros(3), np.zeros(3), 0
+            power = -float(np.dot(force, velocity) + np.dot(torque, omega))
+            loads.append(WallLoad(mesh.name or f"{m}", "mesh", m, force, torque, point, power,
+                                  contacts, velocity, omega))
+    return loads
+
+
+def _labels(loads) -> list[str]:
+    labels, seen = [], set()
+    for load in loads:
+        base = re.sub(r"[^A-Za-z0-9_]", "_", f"{'wall' if load.kind == 'plane' else 'mesh'}_"
+                                             f"{load.name}")
+        label = base if base not in seen else f"{base}_{load.index}"
+        seen.add(label)
+        labels.append(label)
+    return labels
+
+
+_SUFFIXES = ("fx", "fy", "fz", "tx", "ty", "tz", "power")
+
+
+def wall_load_columns(sim) -> tuple[str, ...]:
+    """Thermo column names of the wall loads: <label>_fx/fy/fz/tx/ty/tz/power per wall."""
+    return tuple(f"{label}_{suffix}" for label in _labels(wall_loads(sim))
+                 for suffix in _SUFFIXES)
+
+
+def walls_move_or_meshes(sim) -> bool:
+    meshes = mesh_walls(sim)
+    return bool(meshes is not None and meshes.meshes) or any(
+        wall.moves for wall in sim.walls.walls)
+
+
+def wall_load_thermo(sim, always: bool = False) -> dict:
+    """Thermo columns of the wall loads; empty unless walls move or meshes exist (or
+    ``always``)."""
+    if not always and not walls_move_or_meshes(sim):
+        return {}
+    loads = wall_loads(sim)
+    row = {}
+    for label, load in zip(_labels(loads), loads):
+        values = (*load.force.tolist(), *load.torque.tolist(), load.power)
+        for suffix, value in zip(_SUFFIXES, values):
+            row[f"{label}_{suffix}"] = float(value)
+    return row

@@ -1,0 +1,171 @@
+"""Prescribed rigid motions of walls: constant velocity, rotation about an axis, vibration.
+
+A motion maps the initial (reference) position x0 of a wall point to its position at time t,
+
+    x(t) = rotation(t) @ x0 + translation(t),
+
+and gives the velocity field of the wall at time t,
+
+    v(x, t) = linear(t) + omega(t) x (x - point(t)).
+
+Positions are computed from the initial geometry and the time (never integrated), so they are
+exact, independent of the time step and of restarts. The velocity at the contact point enters the
+relative velocity of every particle-wall contact; ``point`` is also the point about which the
+torque on a rotating wall is reported (the origin for walls that do not rotate).
+
+* :class:`ConstantVelocity`: x(t) = x0 + v t.
+* :class:`Rotation`: rotation by the angle omega t about the axis through ``point`` along
+  ``axis`` (right-hand rule; drums, mills, mixers).
+* :class:`Vibration`: x(t) = x0 + A sin(2 pi f t + phase) (LIGGGHTS ``move/mesh vibrate``);
+  with phase 0 the wall starts at its initial position with its largest velocity.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import validation
+from .errors import ValidationError
+
+__all__ = ["Motion", "ConstantVelocity", "Rotation", "Vibration", "rotation_matrix"]
+
+_IDENTITY = np.eye(3)
+_ZERO = np.zeros(3)
+
+
+def rotation_matrix(axis, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` [rad] about the unit vector ``axis`` (Rodrigues' formula)."""
+    x, y, z = (float(c) for c in axis)
+    c = math.cos(angle)
+    s = math.sin(angle)
+    t = 1.0 - c
+    return np.array([[c + x * x * t, x * y * t - z * s, x * z * t + y * s],
+                     [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
+                     [z * x * t - y * s, z * y * t + x * s, c + z * z * t]])
+
+
+class Motion:
+    """Base class of prescribed rigid wall motions."""
+
+    #: True for motions with an angular velocity (refused for infinite planes)
+    rotates = False
+
+    def transform(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """(rotation (3, 3), translation (3,)) with x(t) = rotation @ x0 + translation."""
+        raise NotImplementedError
+
+    def velocity_field(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(linear (3,), omega (3,), point (3,)): v(x) = linear + omega x (x - point)."""
+        raise NotImplementedError
+
+    def positions(self, reference_points, time: float) -> np.ndarray:
+        """Positions at ``time`` of points whose initial positions are ``reference_points``."""
+        rotation, translation = self.transform(time)
+        points = np.asarray(reference_points, dtype=np.float64)
+        if rotation is _IDENTITY:
+            return points + translation
+        return points @ rotation.T + translation
+
+    def velocity(self, points, time: float) -> np.ndarray:
+        """Wall velocity at the (current) ``points`` at ``time``."""
+        linear, omega, point = self.velocity_field(time)
+        points = np.asarray(points, dtype=np.float64)
+        return linear + np.cross(omega, points - point)
+
+
+class ConstantVelocity(Motion):
+    """Translation with constant ``velocity`` [m/s]: x(t) = x0 + velocity t."""
+
+    def __init__(self, velocity):
+        self.velocity = validation.vector3("motion velocity", velocity)
+
+    def transform(self, time):
+        return _IDENTITY, self.velocity * time
+
+    def velocity_field(self, time):
+        return self.velocity.copy(), _ZERO.copy(), _ZERO.copy()
+
+    def __repr__(self):
+        return f"ConstantVelocity(velocity={tuple(self.velocity.tolist())})"
+
+
+class Rotation(Motion):
+    """Rotation about the axis through ``point`` along ``axis`` with ``angular_velocity``
+    [rad/s] (positive: counter-clockwise looking against ``axis``, right-hand rule)."""
+
+    rotates = True
+
+    def __init__(self, point, axis, angular_velocity: float):
+        self.point = validation.vector3("rotation point", point)
+        axis = validation.vector3("rotation axis", axis)
+        length = float(np.linalg.norm(axis))
+        if not length > 0.0:
+            raise ValidationError(f"rotation axis = {tuple(axis)!r} must be a non-zero vector")
+        self.axis = axis / length
+        number = angular_velocity
+        if isinstance(number, bool):
+            raise ValidationError(f"angular_velocity = {number!r} must be a number [rad/s]")
+        try:
+            number = float(number)
+        except (TypeError, ValueError):
+            raise ValidationError(f"angular_velocity = {angular_velocity!r} must be a number "
+                                  "[rad/s]") from None
+        if not math.isfinite(number):
+            raise ValidationError(f"angular_velocity = {angular_velocity!r} must be finite")
+        self.angular_velocity = number
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular velocity vector [rad/s]."""
+        return self.angular_velocity * self.axis
+
+    def transform(self, time):
+        rotation = rotation_matrix(self.axis, self.angular_velocity * time)
+        return rotation, self.point - rotation @ self.point
+
+    def velocity_field(self, time):
+        return _ZERO.copy(), self.omega, self.point.copy()
+
+    def __repr__(self):
+        return (f"Rotation(point={tuple(self.point.tolist())}, axis={tuple(self.axis.tolist())}, "
+                f"angular_velocity={self.angular_velocity!r})")
+
+
+class Vibration(Motion):
+    """Sinusoidal translation x(t) = x0 + amplitude sin(2 pi frequency t + phase).
+
+    ``amplitude`` is a vector [m], ``frequency`` in Hz, ``phase`` in rad."""
+
+    def __init__(self, amplitude, frequency: float, phase: float = 0.0):
+        self.amplitude = validation.vector3("vibration amplitude", amplitude)
+        self.frequency = validation.positive("vibration frequency", frequency)
+        self.phase = validation.in_range("vibration phase", phase, -1e6, 1e6)
+
+    def transform(self, time):
+        angle = 2.0 * math.pi * self.frequency * time + self.phase
+        return _IDENTITY, self.amplitude * math.sin(angle)
+
+    def velocity_field(self, time):
+        circular = 2.0 * math.pi * self.frequency
+        angle = circular * time + self.phase
+        return self.amplitude * (circular * math.cos(angle)), _ZERO.copy(), _ZERO.copy()
+
+    def __repr__(self):
+        return (f"Vibration(amplitude={tuple(self.amplitude.tolist())}, "
+                f"frequency={self.frequency!r}, phase={self.phase!r})")
+
+
+def check_motion(name: str, motion, allow_rotation: bool = True):
+    """``motion`` must be None or a :class:`Motion` (without rotation for infinite planes)."""
+    if motion is None:
+        return None
+    if not isinstance(motion, Motion):
+        raise ValidationError(f"{name} motion = {motion!r} must be a fragdem.motion."
+                              "ConstantVelocity, Rotation or Vibration (or None)")
+    if motion.rotates and not allow_rotation:
+        raise ValidationError(
+            f"{name} motion = {motion!r}: an infinite plane cannot rotate (its rotation is not "
+            "defined far from the axis); use a mesh wall (Simulation.add_mesh_wall) for rotating "
+            "geometry, or ConstantVelocity / Vibration for a plane")
+    return motion
