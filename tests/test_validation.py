@@ -1,0 +1,133 @@
+"""Bad input through the Python API fails at once with a message that names the parameter, the
+value and the allowed range; particles leaving the domain are counted or stop the run."""
+import numpy as np
+import pytest
+
+import fragdem
+from fragdem import ValidationError
+from helpers import make_simulation
+
+RADIUS = 1e-3
+
+
+@pytest.mark.parametrize("keyword, value, words", [
+    ("density", 0.0, ["density", "0.0", "> 0"]),
+    ("youngs_modulus", -1e7, ["youngs_modulus", "-1", "> 0"]),
+    ("poissons_ratio", 0.5, ["poissons_ratio", "0.5", "(-1, 0.5)"]),
+    ("poissons_ratio", -1.0, ["poissons_ratio", "(-1, 0.5)"]),
+    ("youngs_modulus", float("nan"), ["youngs_modulus", "finite"]),
+])
+def test_material_properties(keyword, value, words):
+    sim = fragdem.Simulation(timestep=1e-6)
+    properties = dict(density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    properties[keyword] = value
+    with pytest.raises(ValidationError) as error:
+        sim.add_material("glass", **properties)
+    for word in words:
+        assert word in str(error.value)
+
+
+@pytest.mark.parametrize("keyword, value, words", [
+    ("breakage_e0_times_d", -1.0, ["breakage_e0_times_d", ">= 0"]),
+    ("breakage_probability_param", -2.0, ["breakage_probability_param", ">= 0"]),
+    ("breakage_size_param", 120.0, ["breakage_size_param", "[0, 100]"]),
+    ("energy_dissipation_coeff", 0.0, ["energy_dissipation_coeff", "(0, 1]"]),
+    ("energy_dissipation_coeff", 1.5, ["energy_dissipation_coeff", "(0, 1]"]),
+])
+def test_breakage_properties(keyword, value, words):
+    sim = fragdem.Simulation(timestep=1e-6)
+    breakage = dict(breakage_e0_times_d=1e-6, breakage_probability_param=1e3,
+                    breakage_size_param=40.0)
+    breakage[keyword] = value
+    with pytest.raises(ValidationError) as error:
+        sim.add_material("ore", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3,
+                         **breakage)
+    for word in words:
+        assert word in str(error.value)
+
+
+def test_unknown_material_property_suggests_the_closest():
+    sim = fragdem.Simulation(timestep=1e-6)
+    with pytest.raises(ValidationError, match="did you mean 'breakage_size_param'"):
+        sim.add_material("ore", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3,
+                         breakage_size_parm=40.0)
+
+
+@pytest.mark.parametrize("restitution, friction, words", [
+    (0.0, 0.5, ["restitution", "(0, 1]"]),
+    (1.2, 0.5, ["restitution", "(0, 1]"]),
+    (0.5, -0.1, ["friction", ">= 0"]),
+])
+def test_interaction_properties(restitution, friction, words):
+    sim = make_simulation(1e-6)
+    with pytest.raises(ValidationError) as error:
+        sim.set_interaction("glass", "glass", restitution=restitution, friction=friction)
+    for word in words:
+        assert word in str(error.value)
+
+
+@pytest.mark.parametrize("keyword, value, words", [
+    ("growth_rate", 0.0, ["growth_rate", "(0, 1]"]), ("growth_rate", 1.5, ["growth_rate"]),
+    ("fragmentation_interval", 0, ["fragmentation_interval", ">= 1"]),
+    ("max_fragments", 1, ["max_fragments", ">= 2"]), ("fines", "dust", ["fines", "lump"]),
+    ("fragment_size_classes", 0, ["fragment_size_classes", ">= 1"]),
+    ("normal", "hertz/fragmentation", ["normal", "did you mean"]),
+])
+def test_contact_model_settings(keyword, value, words):
+    with pytest.raises(ValidationError) as error:
+        fragdem.ContactModel(**{keyword: value})
+    for word in words:
+        assert word in str(error.value)
+
+
+def test_time_step_and_radius():
+    for timestep in (0.0, -1e-6):
+        with pytest.raises(ValidationError, match="timestep.*> 0"):
+            fragdem.Simulation(timestep=timestep)
+    sim = make_simulation(1e-6)
+    with pytest.raises(ValidationError, match="radius.*> 0"):
+        sim.add_particles([[0, 0, 0]], 0.0, "glass")
+
+
+def test_unknown_material_and_missing_pair():
+    sim = make_simulation(1e-6)
+    with pytest.raises(ValidationError, match="did you mean 'glass'"):
+        sim.add_particles([[0, 0, 0]], RADIUS, "glas")
+    sim.add_material("steel", density=7800.0, youngs_modulus=2e11, poissons_ratio=0.3)
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, -0.01), normal=(0, 0, 1), material="steel"))
+    sim.add_particles([[0, 0, 0]], RADIUS, "glass")
+    with pytest.raises(ValidationError, match="'glass'.*'steel'|'steel'.*'glass'"):
+        sim.run(1)
+
+
+def test_overlapping_initial_particles_are_reported_with_ids():
+    sim = make_simulation(1e-6)
+    sim.add_particles([[0, 0, 0], [1.5 * RADIUS, 0, 0], [0.1, 0, 0]], RADIUS, "glass")
+    with pytest.raises(ValidationError, match=r"ids \[\(1, 2\)\]"):
+        sim.run(1)
+
+
+def test_particles_behind_a_wall_are_refused():
+    sim = make_simulation(1e-6)
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="glass"))
+    sim.add_particles([[0, 0, 0.01], [0, 0.01, -0.01]], RADIUS, "glass")
+    with pytest.raises(ValidationError, match=r"ids \[2\]"):
+        sim.run(1)
+
+
+def test_leaving_the_domain_is_counted_or_an_error():
+    for on_leave in ("remove", "error"):
+        sim = make_simulation(1e-6)
+        sim.on_leave = on_leave
+        sim.set_domain((0, 0, 0), (0.01, 0.01, 0.01))
+        sim.add_particles([[0.005, 0.005, 0.005], [0.005, 0.005, 0.0095]], RADIUS, "glass",
+                          velocities=[[0, 0, 0], [0, 0, 50.0]])
+        mass = sim.particles.masses.sum()
+        if on_leave == "error":
+            with pytest.raises(fragdem.SimulationError, match=r"left the domain \(ids \[2\]\)"):
+                sim.run(2000)
+            continue
+        sim.run(2000)
+        assert sim.particles.count == 1 and sim.lost_count == 1
+        assert sim.particles.masses.sum() + sim.lost_mass == pytest.approx(mass, rel=1e-15)
+        assert np.all(np.isfinite(sim.particles.positions))
