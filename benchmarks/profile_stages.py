@@ -52,7 +52,8 @@ def main():
         p.radii, p.masses, p.material, table, sim.gravity, box, sim.periodic, h.shear,
         h.impact_energy, h.impact_state, h.previous_force, h.unloading_scale, sim.timestep,
         model.limit_force, model.tangential_damping, model.fragmentation, False, h.force, h.axis,
-        h.overlap, h.completed_energy, p.forces, p.torques), args.repeat, results)
+        h.overlap, h.completed_energy, p.forces, p.torques, p.impact_completed), args.repeat,
+        results)
     timed("add_partner_forces", lambda: kernels.add_partner_forces(
         p.count, nb.partner_offsets, nb.partner_pairs, p.radii, h.force, h.axis, h.overlap,
         p.forces, p.torques), args.repeat, results)
@@ -61,7 +62,8 @@ def main():
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
         p.wall_impact_state, p.wall_previous_force, p.wall_unloading_scale, sim.timestep, model.limit_force,
         model.tangential_damping, model.fragmentation, False, p.wall_overlap,
-        p.wall_completed_energy, p.forces, p.torques), args.repeat, results)
+        p.wall_completed_energy, p.forces, p.torques, p.impact_completed), args.repeat,
+        results)
     timed("final_integrate", lambda: final_integrate(
         p.count, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0, p.masses,
         p.radii, 0.0), args.repeat, results)

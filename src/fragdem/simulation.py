@@ -570,7 +570,7 @@ class Simulation:
                             history.unloading_scale, self.timestep, model.limit_force,
                             model.tangential_damping, track, update_history, history.force,
                             history.axis, history.overlap, history.completed_energy,
-                            particles.forces, particles.torques)
+                            particles.forces, particles.torques, particles.impact_completed)
         kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
                                    particles.radii, history.force, history.axis,
                                    history.overlap, particles.forces, particles.torques)
@@ -587,7 +587,7 @@ class Simulation:
                                       model.limit_force, model.tangential_damping, track,
                                       update_history, particles.wall_overlap,
                                       particles.wall_completed_energy, particles.forces,
-                                      particles.torques)
+                                      particles.torques, particles.impact_completed)
         # mesh walls, and the loads on all walls (fragdem.mesh)
         if len(self.walls) or "mesh_walls" in self.__dict__:
             from .mesh import after_plane_walls

@@ -38,6 +38,7 @@ PARTICLE_FIELDS = {
     "d_sauter": (np.float64, (), 0.0),
     "psd": (np.float64, ("K",), 0.0),
     "damage_increment": (np.float64, (), 0.0),
+    "impact_completed": (np.bool_, (), False),   # an impact of this particle completed this step
     # per-(particle, wall) contact history
     "wall_shear": (np.float64, ("W", 3), 0.0),
     "wall_impact_energy": (np.float64, ("W",), 0.0),

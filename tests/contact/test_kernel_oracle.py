@@ -50,7 +50,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
             table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)), np.ones((1, 1)),
             timestep, limit_force, damping, False, True, np.zeros((1, 1)), np.zeros((1, 1)),
-            forces, torques)
+            forces, torques, np.zeros(1, np.bool_))
         np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-14 *
                                    np.abs(reference[0]).max())
         np.testing.assert_allclose(torques[0], reference[1], rtol=1e-9,
@@ -73,7 +73,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         radii, masses, materials, table, np.zeros(3), np.ones(3),
                         np.zeros(3, np.bool_), shear_history, np.zeros(1), np.zeros(1, np.int8),
                         np.zeros(1), np.ones(1), timestep, limit_force, damping, False, True,
-                        pair_force, pair_axis, pair_overlap, np.zeros(1), forces, torques)
+                        pair_force, pair_axis, pair_overlap, np.zeros(1), forces, torques,
+                        np.zeros(2, np.bool_))
     kernels.add_partner_forces(2, np.array([0, 0, 1]), np.array([0]), radii, pair_force,
                                pair_axis, pair_overlap, forces, torques)
     scale = np.abs(reference[0]).max()

@@ -223,11 +223,13 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
                 masses, material, pair_table, gravity, box_length, periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
                 limit_force, tangential_damping, track_impacts, update_history, pair_force,
-                pair_axis, pair_overlap, completed_energy, forces, torques):
+                pair_axis, pair_overlap, completed_energy, forces, torques, impact_completed):
     """One thread per particle i over the pairs it owns (rows owned_start[i] to
     owned_start[i+1]): evaluates each contact once, writes the pair rows, and sets forces/torques
     of i to m g plus the owned contacts. The partners' share is added afterwards by
-    :func:`add_partner_forces`. With ``update_history`` false (force evaluation at set-up, as
+    :func:`add_partner_forces`. With ``track_impacts``, ``impact_completed[i]`` says whether an
+    impact of a pair owned by i completed in this step (the fragmentation stage skips its
+    damage pass when none did). With ``update_history`` false (force evaluation at set-up, as
     LAMMPS does in setup()) the springs are used as stored and no history is changed.
     """
     spring_timestep = timestep if update_history else 0.0
@@ -244,6 +246,7 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
         torque_x = 0.0
         torque_y = 0.0
         torque_z = 0.0
+        completed_any = False
         for k in range(owned_start[i], owned_start[i + 1]):
             fx, fy, fz, ax, ay, az, overlap = _pair_contact(
                 k, i, pair_j[k], positions, velocities, angular_velocities, radii, masses,
@@ -260,6 +263,10 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
                 torque_x -= lever * ax
                 torque_y -= lever * ay
                 torque_z -= lever * az
+                if track_impacts and completed_energy[k] > 0.0:
+                    completed_any = True
+        if track_impacts:
+            impact_completed[i] = completed_any
         forces[i, 0] = force_x
         forces[i, 1] = force_y
         forces[i, 2] = force_z
@@ -304,8 +311,7 @@ def plane_wall_forces(count, positions, velocities, angular_velocities, radii, m
                       wall_points, wall_normals, wall_velocities, wall_material, pair_table,
                       shear, impact_energy, impact_state, previous_force, unloading_scale,
                       timestep, limit_force, tangential_damping, track_impacts, update_history,
-                      wall_overlap,
-                      completed_energy, forces, torques):
+                      wall_overlap, completed_energy, forces, torques, impact_completed):
     """Add the force of every plane wall (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i).
 
     A plane is one-sided: its unit normal points to the side where particles live; a particle
@@ -368,3 +374,5 @@ def plane_wall_forces(count, positions, velocities, angular_velocities, radii, m
                 impact_energy[a, w] = energy
                 previous_force[a, w] = force
                 completed_energy[a, w] = completed
+                if completed > 0.0:
+                    impact_completed[a] = True

@@ -75,13 +75,16 @@ class FragmentationStage:
         particles = simulation.particles
         arrays = self.material_arrays
         neighbors = simulation.neighbors
-        damaged = damage_from_completed_impacts(
-            particles.count, particles.target_radii, particles.material, arrays["e0_times_d"],
-            arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
-            neighbors.partner_offsets,
-            neighbors.partner_pairs,
-            simulation.pair_history.completed_energy, particles.wall_completed_energy,
-            particles.damage_increment)
+        if not particles.impact_completed.any():
+            damaged = 0          # no impact completed anywhere this step
+        else:
+            damaged = damage_from_completed_impacts(
+                particles.count, particles.target_radii, particles.material, arrays["e0_times_d"],
+                arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
+                neighbors.partner_offsets,
+                neighbors.partner_pairs,
+                simulation.pair_history.completed_energy, particles.wall_completed_energy,
+                particles.damage_increment)
         if damaged:
             self._apply_damage(simulation)
         if not self.fragmentation_performed:
