@@ -23,7 +23,6 @@ inputs for this); the sums over particles are taken in a fixed order.
 """
 from __future__ import annotations
 
-import math
 import os
 import re
 import warnings
@@ -35,9 +34,10 @@ from . import validation
 from .contact import mesh_kernels
 from .errors import ValidationError
 from .motion import Motion, check_motion
+from .state import PARTICLE_FIELDS
 
 __all__ = ["MeshWall", "MeshWallSet", "WallLoad", "wall_loads", "wall_load_thermo",
-           "wall_load_columns", "MAX_GRID_CELLS"]
+           "wall_load_columns", "track_wall_loads", "MAX_GRID_CELLS"]
 
 #: Upper bound of the number of grid cells of one mesh (the cell grows for larger meshes).
 MAX_GRID_CELLS = 1 << 20
@@ -226,6 +226,8 @@ class MeshWallSet:
         self._arrays = None
         self._grid = None
         self._candidates = None
+        self._slot_start = None
+        self._static_state = None
         self._warned_overflow = False
 
     def __len__(self):
@@ -238,6 +240,8 @@ class MeshWallSet:
         self._arrays = None
         self._grid = None
         self._candidates = None
+        self._slot_start = None
+        self._static_state = None
 
     @property
     def slot_count(self) -> int:
@@ -246,8 +250,11 @@ class MeshWallSet:
     def slot_start(self) -> np.ndarray:
         """Wall column of the first slot of each mesh (and the end)."""
         start = 0 if self.plane_count is None else self.plane_count
-        return start + np.concatenate([[0], np.cumsum([m.max_contacts for m in self.meshes])]) \
-            .astype(np.int64)
+        if self._slot_start is None or self._slot_start[0] != start \
+                or self._slot_start.shape[0] != len(self.meshes) + 1:
+            self._slot_start = start + np.concatenate(
+                [[0], np.cumsum([m.max_contacts for m in self.meshes])]).astype(np.int64)
+        return self._slot_start
 
     def columns(self, index: int) -> slice:
         start = self.slot_start()
@@ -289,29 +296,37 @@ class MeshWallSet:
 
     def _moving_arrays(self, arrays, time):
         """World vertices and normals, body transforms and velocity fields at ``time``."""
+        if arrays["static"] and self._static_state is not None:
+            return self._static_state
         count = len(self.meshes)
         rotation = np.zeros((count, 3, 3))
+        rotation[:] = np.eye(3)
         translation = np.zeros((count, 3))
         linear = np.zeros((count, 3))
         omega = np.zeros((count, 3))
         point = np.zeros((count, 3))
         if arrays["static"]:
-            rotation[:] = np.eye(3)
-            return (arrays["body_vertices"], arrays["body_normals"], rotation, translation,
-                    linear, omega, point)
+            self._static_state = (arrays["body_vertices"], arrays["body_normals"], rotation,
+                                  translation, linear, omega, point)
+            return self._static_state
         vertices = arrays["body_vertices"].copy()
         normals = arrays["body_normals"].copy()
         vertex_start = arrays["vertex_start"]
         triangle_start = arrays["triangle_start"]
         for m, mesh in enumerate(self.meshes):
-            rotation[m], translation[m] = mesh.transform(time)
-            linear[m], omega[m], point[m] = mesh.velocity_field(time)
-            if mesh.motion is None:
+            motion = mesh.motion
+            if motion is None:
                 continue
+            turn, shift = motion.transform(time)
+            linear[m], omega[m], point[m] = motion.velocity_field(time)
+            translation[m] = shift
             rows = slice(vertex_start[m], vertex_start[m + 1])
-            vertices[rows] = mesh.motion.positions(mesh._vertices, time)
-            if mesh.motion.rotates:
+            if motion.rotates:
+                rotation[m] = turn
+                vertices[rows] = mesh._vertices @ rotation[m].T + shift
                 normals[triangle_start[m]:triangle_start[m + 1]] = mesh._normals @ rotation[m].T
+            else:
+                vertices[rows] = mesh._vertices + shift
         return vertices, normals, rotation, translation, linear, omega, point
 
     # -- neighbour search ---------------------------------------------------------------------
@@ -390,6 +405,7 @@ class MeshWallSet:
             offsets=offsets, candidates=candidates, reference_body=reference_body,
             reference_radii=reference_radii, reference_ids=reference_ids,
             drift=np.zeros(count), overflow=np.zeros(count, np.int64),
+            impact_completed=np.zeros(count, np.bool_),
             point=np.zeros((total, 3)), normal=np.zeros((total, 3)), distance=np.zeros(total),
             feature=np.zeros(total, np.int8), state=np.zeros(total, np.int8),
             slot=np.zeros(total, np.int64))
@@ -413,7 +429,7 @@ class MeshWallSet:
         particles = sim.particles
         self.layout(particles, len(sim.walls))
         # positions are at t + dt when the forces of a step are computed (time advances later)
-        time = sim.time + sim.timestep if update_history else sim.time
+        time = (sim.step + 1) * sim.timestep if update_history else sim.time
         self.force_time = time
         if particles.count == 0:
             return
@@ -439,7 +455,9 @@ class MeshWallSet:
             model.limit_force, model.tangential_damping, model.fragmentation, update_history,
             particles.wall_overlap, particles.wall_completed_energy,
             particles.wall_contact_normal, particles.wall_force, particles.wall_contact_point,
-            particles.forces, particles.torques, lists["overflow"])
+            particles.forces, particles.torques, lists["overflow"],
+            particles.field("impact_completed") if "impact_completed" in PARTICLE_FIELDS
+            else lists["impact_completed"])
         lost = int(lists["overflow"].sum())
         if lost:
             self.overflow_count += lost
@@ -483,20 +501,44 @@ def add_mesh_wall(sim, mesh: MeshWall) -> MeshWall:
     return mesh
 
 
-def after_plane_walls(sim, update_history: bool):
-    """The block at the end of Simulation._compute_forces: loads on the plane walls, then the
-    mesh walls' contacts."""
+def track_wall_loads(sim):
+    """Evaluate the loads on the plane walls from the next step on (they are otherwise only
+    evaluated when a wall moves or a mesh wall exists, as the second evaluation of each plane
+    contact costs time). Called by ThermoWriter(wall_loads=True) and by wall_loads()."""
+    walls = sim.walls
+    if not getattr(walls, "track_loads", False):
+        walls.track_loads = True
+        # the spring the plane kernel starts from at the next evaluation
+        np.copyto(sim.particles.wall_load_shear, sim.particles.wall_shear)
+
+
+def _plane_loads(sim, update_history: bool, load_shear):
     particles = sim.particles
-    if len(sim.walls) and particles.count:
-        points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
-        model = sim.contact_model
-        mesh_kernels.plane_wall_loads(
-            particles.count, particles.positions, particles.velocities,
-            particles.angular_velocities, particles.radii, particles.masses, particles.material,
-            points, normals, velocities, materials, sim.pair_table(), particles.wall_load_shear,
-            particles.wall_unloading_scale, sim.timestep, model.limit_force,
-            model.tangential_damping, update_history, particles.wall_overlap,
-            particles.wall_shear, particles.wall_force, particles.wall_contact_point)
+    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
+    model = sim.contact_model
+    mesh_kernels.plane_wall_loads(
+        particles.count, particles.positions, particles.velocities,
+        particles.angular_velocities, particles.radii, particles.masses, particles.material,
+        points, normals, velocities, materials, sim.pair_table(), load_shear,
+        particles.wall_unloading_scale, sim.timestep, model.limit_force,
+        model.tangential_damping, update_history, particles.wall_overlap,
+        particles.wall_shear, particles.wall_force, particles.wall_contact_point)
+
+
+def after_plane_walls(sim, update_history: bool):
+    """The block at the end of Simulation._compute_forces: loads on the plane walls (when
+    tracked), then the mesh walls' contacts."""
+    particles = sim.particles
+    walls = sim.walls
+    tracked = bool(len(walls) and (getattr(walls, "track_loads", False)
+                                  or walls_move_or_meshes(sim)))
+    if tracked and particles.count:
+        if not update_history:
+            # at set-up the plane kernel used the stored springs unchanged (so loads tracked
+            # from a set-up on are exact; track_wall_loads() makes the copy between steps)
+            np.copyto(particles.wall_load_shear, particles.wall_shear)
+        _plane_loads(sim, update_history, particles.wall_load_shear)
+    walls.loads_tracked = tracked
     meshes = mesh_walls(sim)
     if meshes is None or not meshes.meshes:
         return
@@ -510,7 +552,7 @@ def after_plane_walls(sim, update_history: bool):
         meshes.check_initial_state(sim)
 
 
-# -- wall loads -------------------------------------------------------------------------------------
+# -- wall loads ------------------------------------------------------------------------------------
 @dataclass
 class WallLoad:
     """Load the particles put on one wall at the last force evaluation.
@@ -548,6 +590,12 @@ def wall_loads(sim) -> list[WallLoad]:
     """Loads on every plane wall (in order) and then every mesh wall (in order)."""
     particles = sim.particles
     loads = []
+    if len(sim.walls) and particles.count and not getattr(sim.walls, "loads_tracked", False):
+        # not tracked at the last force evaluation: evaluate the plane contacts now with the
+        # stored springs and the current velocities (exact for contacts at rest), and track them
+        # from the next step on
+        _plane_loads(sim, False, particles.wall_shear)
+        track_wall_loads(sim)
     plane_time = getattr(sim.walls, "arrays_time", sim.time)
     for w, wall in enumerate(sim.walls.walls):
         point = np.zeros(3)

@@ -16,8 +16,9 @@ torque on a rotating wall is reported (the origin for walls that do not rotate).
 * :class:`ConstantVelocity`: x(t) = x0 + v t.
 * :class:`Rotation`: rotation by the angle omega t about the axis through ``point`` along
   ``axis`` (right-hand rule; drums, mills, mixers).
-* :class:`Vibration`: x(t) = x0 + A sin(2 pi f t + phase) (LIGGGHTS ``move/mesh vibrate``);
-  with phase 0 the wall starts at its initial position with its largest velocity.
+* :class:`Vibration`: x(t) = x0 + A (sin(2 pi f t + phase) - sin(phase)) (LIGGGHTS
+  ``move/mesh vibrate`` shifted so that the wall is at its given position at t = 0 for every
+  phase); phase 0 starts with the largest velocity, phase -pi/2 at rest at the lowest point.
 """
 from __future__ import annotations
 
@@ -67,7 +68,7 @@ class Motion:
             return points + translation
         return points @ rotation.T + translation
 
-    def velocity(self, points, time: float) -> np.ndarray:
+    def velocity_at(self, points, time: float) -> np.ndarray:
         """Wall velocity at the (current) ``points`` at ``time``."""
         linear, omega, point = self.velocity_field(time)
         points = np.asarray(points, dtype=np.float64)
@@ -133,7 +134,8 @@ class Rotation(Motion):
 
 
 class Vibration(Motion):
-    """Sinusoidal translation x(t) = x0 + amplitude sin(2 pi frequency t + phase).
+    """Sinusoidal translation x(t) = x0 + amplitude (sin(2 pi frequency t + phase) - sin(phase)):
+    the wall is at its given position at t = 0 and oscillates about x0 - amplitude sin(phase).
 
     ``amplitude`` is a vector [m], ``frequency`` in Hz, ``phase`` in rad."""
 
@@ -144,7 +146,7 @@ class Vibration(Motion):
 
     def transform(self, time):
         angle = 2.0 * math.pi * self.frequency * time + self.phase
-        return _IDENTITY, self.amplitude * math.sin(angle)
+        return _IDENTITY, self.amplitude * (math.sin(angle) - math.sin(self.phase))
 
     def velocity_field(self, time):
         circular = 2.0 * math.pi * self.frequency

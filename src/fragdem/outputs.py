@@ -102,26 +102,42 @@ class VTKWriter(Operation):
 
 
 class ThermoWriter(Operation):
-    """One row of :meth:`Simulation.thermo` every ``every`` steps (CSV, flushed each row)."""
+    """One row of :meth:`Simulation.thermo` every ``every`` steps (CSV, flushed each row).
+
+    ``wall_loads=True`` appends the loads on every wall (``<wall>_fx/fy/fz/tx/ty/tz/power``,
+    :meth:`Simulation.wall_loads`) after the ``extra_columns``; the walls must be added before
+    the writer is attached."""
 
     def __init__(self, path, every: int = 1000, resume: bool = False,
-                 extra_columns: tuple[str, ...] = ()):
+                 extra_columns: tuple[str, ...] = (), wall_loads: bool = False):
         self.path = Path(path)
         self.every = every
         self.resume = resume
         self.extra_columns = tuple(extra_columns)
+        self.wall_loads = bool(wall_loads)
         self.table: ThermoTable | None = None
 
     def attach(self, simulation):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.table = ThermoTable(self.path, DEFAULT_COLUMNS, self.extra_columns,
+        extra = self.extra_columns
+        if self.wall_loads:
+            from .mesh import track_wall_loads, wall_load_columns
+            track_wall_loads(simulation)
+            extra = extra + tuple(name for name in wall_load_columns(simulation)
+                                  if name not in extra)
+        self.table = ThermoTable(self.path, DEFAULT_COLUMNS, extra,
                                  resume=self.resume,
                                  resume_step=simulation.step if self.resume else None)
 
     def row(self, simulation) -> dict:
         row = simulation.thermo()
-        for name in self.extra_columns:
-            row.setdefault(name, float("nan"))
+        if self.wall_loads:
+            from .mesh import wall_load_thermo
+            for name, value in wall_load_thermo(simulation, always=True).items():
+                row.setdefault(name, value)
+        for name in self.table.columns:
+            if name not in DEFAULT_COLUMNS:
+                row.setdefault(name, float("nan"))
         return {name: row[name] for name in self.table.columns}
 
     def __call__(self, simulation):

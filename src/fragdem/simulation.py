@@ -198,6 +198,9 @@ class Simulation:
         elif material is not None and material != mesh.material:
             raise ValidationError(f"add_mesh_wall: material = {material!r} differs from the "
                                   f"mesh's material {mesh.material!r}")
+        elif scale != 1.0 or name or motion is not None or max_contacts != 4 or options:
+            raise ValidationError("add_mesh_wall: give scale, name, motion and other options to "
+                                  "MeshWall(...) when passing a MeshWall")
         meshes.add_mesh_wall(self, mesh)
         self._forces_current = False
         self._checked_count = 0

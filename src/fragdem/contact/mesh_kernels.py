@@ -336,13 +336,13 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                      impact_state, previous_force, unloading_scale, timestep, limit_force,
                      tangential_damping, track_impacts, update_history, wall_overlap,
                      completed_energy, contact_normal, wall_force, contact_point, forces,
-                     torques, overflow):
+                     torques, overflow, impact_completed):
     """Add the forces of all mesh walls to ``forces``/``torques`` (see the module docstring).
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
     ascending global triangle indices (so grouped by mesh); mesh m owns the wall columns
     mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``overflow[a]`` counts contacts beyond the
-    slots."""
+    slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
     for a in prange(count):
@@ -580,6 +580,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                     impact_energy[a, column] = energy
                     previous_force[a, column] = force
                     completed_energy[a, column] = completed
+                    if completed > 0.0:
+                        impact_completed[a] = True
         forces[a, 0] += force_x
         forces[a, 1] += force_y
         forces[a, 2] += force_z
@@ -631,7 +633,8 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                 distance = radii[a] - overlap
                 for axis in range(3):
                     wall_force[a, w, axis] = -result[axis]
-                    contact_point[a, w, axis] = positions[a, axis] - distance * wall_normals[w, axis]
+                    contact_point[a, w, axis] = (positions[a, axis]
+                                                 - distance * wall_normals[w, axis])
             for axis in range(3):
                 if load_shear[a, w, axis] != shear[a, w, axis]:
                     load_shear[a, w, axis] = shear[a, w, axis]
