@@ -171,6 +171,21 @@ def test_sphere_on_a_vibrating_plate_moves_with_it(kind):
     assert np.ptp(samples[:, 1]) > 1.9 * peak          # and really moved up and down
 
 
+def test_vibrating_mesh_equals_vibrating_plane():
+    """Inside a step the positions are at t + dt, so a moving wall must be evaluated at t + dt:
+    a plane and a triangulated plane with the same vibration give the same trajectory (a plane
+    evaluated at t would lag by one step, an O(dt) error in the overlap)."""
+    motion = Vibration((0, 0, 5e-5), 120.0, phase=0.3)
+    results = []
+    for kind in ("plane", "mesh"):
+        sim = single_sphere(kind, motion, (0.2e-3, 0.1e-3, 0.9994 * RADIUS), (0.01, 0, 0), 3000,
+                            gravity=GRAVITY, friction=0.3)
+        p = sim.particles
+        results.append(np.concatenate([p.positions[0] / RADIUS, p.velocities[0],
+                                       p.angular_velocities[0] * RADIUS]))
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-9)
+
+
 # -- loads -----------------------------------------------------------------------------------------
 def settled_bed(kind, steps=3000):
     """Nine spheres on the floor of a snug square cup and four in the pockets above them."""

@@ -514,7 +514,9 @@ def track_wall_loads(sim):
 
 def _plane_loads(sim, update_history: bool, load_shear):
     particles = sim.particles
-    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
+    # the time of the positions: t + dt inside a step, t between steps (as MeshWallSet.add_forces)
+    time = (sim.step + 1) * sim.timestep if update_history else sim.time
+    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, time)
     model = sim.contact_model
     mesh_kernels.plane_wall_loads(
         particles.count, particles.positions, particles.velocities,

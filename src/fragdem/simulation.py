@@ -578,8 +578,11 @@ class Simulation:
                                    particles.radii, history.force, history.axis,
                                    history.overlap, particles.forces, particles.torques)
         if len(self.walls):
+            # inside a step the positions are already at t + dt (velocity Verlet), so moving
+            # walls must be there too; at set-up (update_history False) they are at t
+            force_time = (self.step + 1) * self.timestep if update_history else self.time
             points, normals, velocities, materials = self.walls.arrays(self.materials.index,
-                                                                       self.time)
+                                                                       force_time)
             kernels.plane_wall_forces(count, particles.positions, particles.velocities,
                                       particles.angular_velocities, particles.radii,
                                       particles.masses, particles.material, points, normals,
