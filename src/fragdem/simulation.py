@@ -22,6 +22,7 @@ import time as wallclock
 import warnings
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import validation
@@ -97,6 +98,7 @@ class Simulation:
         self.gravity = validation.vector3("gravity", gravity)
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
+        self._partner_sums = np.zeros((0, 6))   # scratch of the one-thread pair kernel
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
         # instability guard: non-finite state or overlap / radius above this stops the run
         self.max_overlap_fraction = validation.in_range("max_overlap_fraction",
@@ -565,18 +567,34 @@ class Simulation:
         table = self.pair_table()
         box_length = self._box_length()
         track = model.fragmentation
-        kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j, particles.positions,
-                            particles.velocities, particles.angular_velocities, particles.radii,
-                            particles.masses, particles.material, table, self.gravity,
-                            box_length, self.periodic, history.shear, history.impact_energy,
-                            history.impact_state, history.previous_force,
-                            history.unloading_scale, self.timestep, model.limit_force,
-                            model.tangential_damping, track, update_history, history.force,
-                            history.axis, history.overlap, history.completed_energy,
-                            particles.forces, particles.torques, particles.impact_completed)
-        kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
-                                   particles.radii, history.force, history.axis,
-                                   history.overlap, particles.forces, particles.torques)
+        if numba.get_num_threads() == 1:
+            # one pass that adds the partner's share at once (bit-identical to the two passes)
+            if self._partner_sums.shape[0] < count:
+                self._partner_sums = np.zeros((max(count, 2 * self._partner_sums.shape[0]), 6))
+            kernels.pair_forces_one_thread(
+                count, neighbors.owned_start, neighbors.pair_j, particles.positions,
+                particles.velocities, particles.angular_velocities, particles.radii,
+                particles.masses, particles.material, table, self.gravity, box_length,
+                self.periodic, history.shear, history.impact_energy, history.impact_state,
+                history.previous_force, history.unloading_scale, self.timestep,
+                model.limit_force, model.tangential_damping, track, update_history,
+                history.overlap, history.completed_energy, self._partner_sums, particles.forces,
+                particles.torques, particles.impact_completed)
+        else:
+            # one thread per owner particle, then one per partner particle (no shared writes)
+            kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j,
+                                particles.positions, particles.velocities,
+                                particles.angular_velocities, particles.radii, particles.masses,
+                                particles.material, table, self.gravity, box_length,
+                                self.periodic, history.shear, history.impact_energy,
+                                history.impact_state, history.previous_force,
+                                history.unloading_scale, self.timestep, model.limit_force,
+                                model.tangential_damping, track, update_history, history.force,
+                                history.axis, history.overlap, history.completed_energy,
+                                particles.forces, particles.torques, particles.impact_completed)
+            kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
+                                       particles.radii, history.force, history.axis,
+                                       history.overlap, particles.forces, particles.torques)
         if len(self.walls):
             # inside a step the positions are already at t + dt (velocity Verlet), so moving
             # walls must be there too; at set-up (update_history False) they are at t

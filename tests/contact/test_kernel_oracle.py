@@ -1,5 +1,7 @@
 """The numba kernels agree with the plain NumPy reference of the contact law."""
+import numba
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
@@ -86,3 +88,73 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
     np.testing.assert_allclose(shear_history[0], reference[3], rtol=1e-10, atol=1e-15 * overlap)
     assert pair_overlap[0] == np.float64(reference[4]) or \
         abs(pair_overlap[0] - reference[4]) < 1e-12 * radii.sum()
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), track=st.booleans(), update=st.booleans())
+def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track, update):
+    """The one-thread kernel scatters the partner's share at once; the two-pass kernels (used
+    with several threads) store it per pair and gather it: same bits, so results do not depend
+    on the thread count."""
+    from fragdem.neighbor import NeighborList
+    rng = np.random.default_rng(seed)
+    side = 7
+    radius = 1e-3
+    grid = np.stack(np.meshgrid(*[np.arange(side)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    count = grid.shape[0]
+    radii = radius * rng.uniform(0.9, 1.1, count)
+    positions = grid * 1.9 * radius + rng.normal(scale=0.1 * radius, size=(count, 3))
+    order = rng.permutation(count)   # ids in no spatial order
+    ids = np.arange(count, dtype=np.int64)[order]
+    velocities = rng.normal(size=(count, 3))
+    omegas = rng.normal(size=(count, 3)) * 100.0
+    masses = 2500.0 * 4 / 3 * np.pi * radii ** 3
+    materials = rng.integers(0, 2, count).astype(np.int32)
+    table = pair_table(0.4, 0.5)
+    neighbors = NeighborList(0.2 * radius)
+    neighbors.build(positions, radii, ids, positions.min(0), positions.max(0),
+                    np.zeros(3, np.bool_))
+    pairs = neighbors.pair_count
+    start_shear = rng.normal(size=(pairs, 3)) * 1e-6
+    start_state = rng.integers(0, 3, pairs).astype(np.int8)
+    start_overlap = rng.uniform(0.0, 1e-5, pairs) * (rng.random(pairs) < 0.5)
+    results = []
+    for one_thread in (True, False):
+        shear = start_shear.copy()
+        state = start_state.copy()
+        energy = np.full(pairs, 1e-9)
+        previous = np.full(pairs, 1e-3)
+        overlap = start_overlap.copy()
+        completed = np.zeros(pairs)
+        forces = np.zeros((count, 3))
+        torques = np.zeros((count, 3))
+        flags = np.zeros(count, np.bool_)
+        common = (count, neighbors.owned_start, neighbors.pair_j, positions, velocities, omegas,
+                  radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
+                  np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
+                  False, True, track, update)
+        if one_thread:
+            threads = numba.get_num_threads()
+            numba.set_num_threads(1)
+            try:
+                kernels.pair_forces_one_thread(*common, overlap, completed,
+                                               np.zeros((count, 6)), forces, torques, flags)
+            finally:
+                numba.set_num_threads(threads)
+        else:
+            pair_force = np.zeros((pairs, 3))
+            pair_axis = np.zeros((pairs, 3))
+            kernels.pair_forces(*common, pair_force, pair_axis, overlap, completed, forces,
+                                torques, flags)
+            kernels.add_partner_forces(count, neighbors.partner_offsets,
+                                       neighbors.partner_pairs, radii, pair_force, pair_axis,
+                                       overlap, forces, torques)
+        results.append((forces, torques, shear, state, energy, previous, overlap, completed,
+                        flags))
+    assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several
+    if numba.get_num_threads() > 1:
+        with pytest.raises(ValueError, match="one_thread"):
+            kernels.pair_forces_one_thread(*common, overlap, completed, np.zeros((count, 6)),
+                                           forces, torques, flags)
+    for one, two in zip(*results):
+        assert np.array_equal(one, two)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -143,10 +144,11 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, box_length, image_inverse, any_periodic, shear, impact_energy, impact_state,
                   previous_force, unloading_scale, timestep, spring_timestep, limit_force,
-                  tangential_damping, track_impacts, update_history, pair_force, pair_axis,
-                  pair_overlap, completed_energy):
-    """Contact of candidate pair k = (i, j): writes the pair's rows, returns the force on i,
-    n x F_t and the overlap (0 when not touching)."""
+                  tangential_damping, track_impacts, update_history, store_pair_rows,
+                  pair_force, pair_axis, pair_overlap, completed_energy):
+    """Contact of candidate pair k = (i, j): writes the pair's history rows (and its force and
+    n x F_t rows when ``store_pair_rows``), returns the force on i, n x F_t and the overlap (0
+    when not touching)."""
     dx = positions[i, 0] - positions[j, 0]
     dy = positions[i, 1] - positions[j, 1]
     dz = positions[i, 2] - positions[j, 2]
@@ -195,14 +197,16 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         pair_table[type_i, type_j, 2], pair_table[type_i, type_j, 3],
         shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
         tangential_damping, scale * scale, scale)
-    pair_force[k, 0] = result[0]
-    pair_force[k, 1] = result[1]
-    pair_force[k, 2] = result[2]
-    pair_axis[k, 0] = result[3]
-    pair_axis[k, 1] = result[4]
-    pair_axis[k, 2] = result[5]
+    if store_pair_rows:
+        pair_force[k, 0] = result[0]
+        pair_force[k, 1] = result[1]
+        pair_force[k, 2] = result[2]
+        pair_axis[k, 0] = result[3]
+        pair_axis[k, 1] = result[4]
+        pair_axis[k, 2] = result[5]
     pair_overlap[k] = overlap
-    completed_energy[k] = 0.0
+    if track_impacts:
+        completed_energy[k] = 0.0   # (stays 0 without impact tracking)
     if update_history:
         shear[k, 0] = result[6]
         shear[k, 1] = result[7]
@@ -252,9 +256,8 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
                 k, i, pair_j[k], positions, velocities, angular_velocities, radii, masses,
                 material, pair_table, box_length, image_inverse, any_periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
-                spring_timestep, limit_force,
-                tangential_damping, track_impacts, update_history, pair_force, pair_axis,
-                pair_overlap, completed_energy)
+                spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
+                True, pair_force, pair_axis, pair_overlap, completed_energy)
             if overlap > 0.0:
                 lever = radii[i] - 0.5 * overlap
                 force_x += fx
@@ -304,6 +307,96 @@ def add_partner_forces(count, partner_offsets, partner_pairs, radii, pair_force,
         torques[j, 0] += torque_x
         torques[j, 1] += torque_y
         torques[j, 2] += torque_z
+
+
+def pair_forces_one_thread(*arguments):
+    """:func:`_pair_forces_scatter`, refused unless numba runs one thread (checked here, not in
+    the kernel: numba cannot cache a kernel that asks for the thread count)."""
+    if numba.get_num_threads() != 1:
+        raise ValueError(f"pair_forces_one_thread needs one numba thread, not "
+                         f"{numba.get_num_threads()} (use pair_forces + add_partner_forces)")
+    _pair_forces_scatter(*arguments)
+
+
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
+def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angular_velocities,
+                         radii, masses, material, pair_table, gravity, box_length, periodic,
+                         shear, impact_energy, impact_state, previous_force, unloading_scale,
+                         timestep, limit_force, tangential_damping, track_impacts,
+                         update_history, pair_overlap, completed_energy, partner_sums, forces,
+                         torques, impact_completed):
+    """:func:`pair_forces` followed by :func:`add_partner_forces` in one pass, for one thread.
+
+    The partner's share of each contact is added to ``partner_sums`` (count, 6) right away
+    instead of being stored per pair and gathered in a second pass. Pairs are visited in
+    ascending row order, which is the order add_partner_forces sums them in, and the partner
+    sums are added to the owner sums at the end as there: the result is bit-identical to the
+    two-pass kernels (tested), without writing and re-reading the force rows of every pair.
+
+    ONLY FOR ONE THREAD: the scatter into partner_sums is a shared write. The loop is a prange
+    nevertheless, because numba compiles the same loop 4x slower as a plain serial function
+    (measured; the parallel lowering gives LLVM a loop it optimises), and with one thread the
+    iterations run in order.
+    """
+    spring_timestep = timestep if update_history else 0.0
+    image_inverse = np.zeros(3)
+    any_periodic = False
+    for axis in range(3):
+        if periodic[axis]:
+            image_inverse[axis] = 1.0 / box_length[axis]
+            any_periodic = True
+    for a in range(count):
+        for c in range(6):
+            partner_sums[a, c] = 0.0
+    for i in prange(count):
+        force_x = masses[i] * gravity[0]
+        force_y = masses[i] * gravity[1]
+        force_z = masses[i] * gravity[2]
+        torque_x = 0.0
+        torque_y = 0.0
+        torque_z = 0.0
+        completed_any = False
+        for k in range(owned_start[i], owned_start[i + 1]):
+            j = pair_j[k]
+            fx, fy, fz, ax, ay, az, overlap = _pair_contact(
+                k, i, j, positions, velocities, angular_velocities, radii, masses,
+                material, pair_table, box_length, image_inverse, any_periodic, shear,
+                impact_energy, impact_state, previous_force, unloading_scale, timestep,
+                spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
+                False, partner_sums, partner_sums, pair_overlap, completed_energy)
+            if overlap > 0.0:
+                lever = radii[i] - 0.5 * overlap
+                force_x += fx
+                force_y += fy
+                force_z += fz
+                torque_x -= lever * ax
+                torque_y -= lever * ay
+                torque_z -= lever * az
+                # the partner: -F and -(R_j - delta/2) n x F_t (as add_partner_forces)
+                partner_lever = radii[j] - 0.5 * overlap
+                partner_sums[j, 0] -= fx
+                partner_sums[j, 1] -= fy
+                partner_sums[j, 2] -= fz
+                partner_sums[j, 3] -= partner_lever * ax
+                partner_sums[j, 4] -= partner_lever * ay
+                partner_sums[j, 5] -= partner_lever * az
+                if track_impacts and completed_energy[k] > 0.0:
+                    completed_any = True
+        if track_impacts:
+            impact_completed[i] = completed_any
+        forces[i, 0] = force_x
+        forces[i, 1] = force_y
+        forces[i, 2] = force_z
+        torques[i, 0] = torque_x
+        torques[i, 1] = torque_y
+        torques[i, 2] = torque_z
+    for j in prange(count):
+        forces[j, 0] += partner_sums[j, 0]
+        forces[j, 1] += partner_sums[j, 1]
+        forces[j, 2] += partner_sums[j, 2]
+        torques[j, 0] += partner_sums[j, 3]
+        torques[j, 1] += partner_sums[j, 4]
+        torques[j, 2] += partner_sums[j, 5]
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
