@@ -1,5 +1,6 @@
 """The cell-list Verlet list finds exactly the pairs within R_i + R_j + skin (brute force)."""
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from fragdem.neighbor import NeighborList
@@ -36,7 +37,8 @@ def test_pairs_match_brute_force(seed, count, periodic, polydisperse):
     positions = np.where(periodic, lower + np.mod(positions - lower, upper - lower), positions)
     neighbors = NeighborList(skin)
     neighbors.build(positions, radii, ids, lower, upper, periodic)
-    found = [(int(ids[i]), int(ids[j])) for i, j in zip(neighbors.pair_i, neighbors.pair_j)]
+    found = [tuple(sorted((int(ids[i]), int(ids[j]))))
+             for i, j in zip(neighbors.pair_i, neighbors.pair_j)]
     assert len(found) == len(set(found)), "duplicate pairs"
     assert set(found) == brute_force_pairs(positions, radii, ids, skin, upper - lower, periodic)
     # owned blocks are contiguous and the partner lists hold every pair once
@@ -60,5 +62,87 @@ def test_history_rows_follow_ids_after_reordering():
     keep = rng.random(200) > 0.3          # remove some particles, keep the order of the rest
     source = neighbors.build(positions[keep], radii[keep], ids[keep], np.zeros(3), np.ones(3),
                              np.zeros(3, bool))
-    for row, key in zip(source, neighbors.keys):
-        assert row >= 0 and old_keys[row] == key
+    rows, flipped = source
+    for row, flip, key in zip(rows, flipped, neighbors.keys):
+        old = old_keys[row]
+        assert row >= 0
+        # the same pair, with the orientation flag telling whether owner and partner swapped
+        assert (old == key and not flip) or (old == ((key & 0xFFFFFFFF) << 32 | key >> 32)
+                                             and flip)
+
+
+@pytest.mark.parametrize("same_particles", [True, False])
+def test_orientation_changes_flip_the_spring_sign(same_particles):
+    """Moving the particles across cells changes which particle of a pair finds (owns) it; the
+    transfer reports it, so the history of each pair is the same physical spring."""
+    rng = np.random.default_rng(3)
+    count = 400
+    positions = rng.uniform(0, 0.02, (count, 3))
+    radii = np.full(count, 1e-3)
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    neighbors = NeighborList(5e-4)
+    neighbors.build(positions, radii, ids, np.zeros(3), np.ones(3), np.zeros(3, bool))
+    before = {}
+    for i, j in zip(neighbors.pair_i, neighbors.pair_j):
+        before[frozenset((ids[i], ids[j]))] = ids[i]
+    old_keys = neighbors.keys.copy()
+    # a shift of the grid origin by a fraction of a cell re-bins particles
+    shifted = positions + rng.normal(scale=2e-5, size=positions.shape)
+    shifted[np.argmin(shifted[:, 0]), 0] -= 1.1e-3
+    if not same_particles:
+        neighbors.reference_ids = None   # force the sort-based transfer
+    rows, flipped = neighbors.build(shifted, radii, ids, np.zeros(3), np.ones(3),
+                                    np.zeros(3, bool))
+    assert flipped.any() and not flipped.all()
+    for k, (i, j) in enumerate(zip(neighbors.pair_i, neighbors.pair_j)):
+        pair = frozenset((ids[i], ids[j]))
+        if pair not in before:
+            assert rows[k] == -1
+            continue
+        assert rows[k] >= 0 and old_keys[rows[k]] >> 32 == before[pair]
+        assert flipped[k] == (before[pair] != ids[i])
+
+
+def test_spring_survives_an_orientation_change():
+    """A sheared contact keeps its force when its orientation flips at a rebuild."""
+    from fragdem.state import PairHistory
+    history = PairHistory()
+    history.resize(2)
+    history.shear[:] = [[1.0, -2.0, 3.0], [0.5, 0.0, 0.0]]
+    history.impact_energy[:] = [1e-6, 2e-6]
+    history.impact_state[:] = [1, 2]
+    history.remap(np.array([1, 0, -1]), np.array([False, True, False]))
+    np.testing.assert_array_equal(history.shear, [[0.5, 0, 0], [-1.0, 2.0, -3.0], [0, 0, 0]])
+    np.testing.assert_array_equal(history.impact_energy, [2e-6, 1e-6, 0.0])
+    np.testing.assert_array_equal(history.impact_state, [2, 1, 0])
+
+
+def test_forces_unchanged_by_a_rebuild_that_reorients_pairs():
+    """A settled, frictional pile (springs loaded): rebuilding the list with another cell size
+    changes which particle owns many pairs; the forces stay the same to round-off, so every
+    spring was carried over with the right sign."""
+    from helpers import make_simulation
+    sim = make_simulation(1.5e-5, restitution=0.3, friction=0.8, gravity=(0.0, 0.0, -9.81))
+    sim.add_box((0, 0, 0), (0.012, 0.012, 0.05), "glass", open_top=True)
+    rng = np.random.default_rng(5)
+    grid = np.stack(np.meshgrid(np.arange(5), np.arange(5), np.arange(8), indexing="ij"),
+                    -1).reshape(-1, 3)
+    positions = 1.2e-3 + grid * 2.3e-3 + rng.uniform(-1e-4, 1e-4, grid.shape)
+    sim.add_particles(positions, 1e-3, "glass")
+    sim.run(4000, progress=False)
+    assert np.abs(sim.pair_history.shear).max() > 0
+    sim._compute_forces(update_history=False)
+    forces = sim.particles.forces.copy()
+    torques = sim.particles.torques.copy()
+    owners = {frozenset(p): p[0] for p in zip(sim.particles.ids[sim.neighbors.pair_i],
+                                              sim.particles.ids[sim.neighbors.pair_j])}
+    sim.neighbors.skin *= 1.7
+    sim._rebuild_neighbors()
+    new_owners = {frozenset(p): p[0] for p in zip(sim.particles.ids[sim.neighbors.pair_i],
+                                                  sim.particles.ids[sim.neighbors.pair_j])}
+    assert sum(owners[p] != new_owners[p] for p in owners) > 20
+    sim._compute_forces(update_history=False)
+    scale = np.abs(forces).max()
+    np.testing.assert_allclose(sim.particles.forces, forces, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(sim.particles.torques, torques, rtol=0,
+                               atol=1e-12 * np.abs(torques).max())

@@ -1,14 +1,19 @@
 """Verlet neighbour list built on a cell list, with id-keyed transfer of contact history.
 
-Pairs are stored grouped by their owner (the particle with the lower id), in particle order, so
-the pairs a particle owns are one contiguous block; a CSR lists the pairs where it is the
-partner.
-
 A pair (a, b) is a candidate when |x_a - x_b| < R_a + R_b + skin at build time. The list is
 rebuilt when max displacement + max radius growth since the build exceeds skin/2 (then no
-contact can have been missed: the gap of a pair shrinks by at most twice that). Each pair is
-stored once, oriented so that ``pair_i`` holds the particle with the lower id; its history key
-is (id_i << 32) | id_j, so history survives rebuilds, re-ordering and removal of particles.
+contact can have been missed: the gap of a pair shrinks by at most twice that).
+
+Each pair is stored once, in the row block of its owner ``pair_i`` (blocks in particle order,
+so the pairs a particle owns are contiguous; a CSR lists the pairs where it is the partner).
+The owner is the particle that finds the pair in a half stencil: its own cell (partners later
+in the cell) and the 13 neighbouring cells that follow it. (A periodic axis with fewer than 3
+cells falls back to the full 27-cell stencil, where the lower id owns the pair.) A pair can
+therefore change its orientation from one build to the next. Its history key is
+(id_owner << 32) | id_partner; history is matched on the orientation-free key
+(id_low << 32) | id_high, and the tangential spring, the only oriented history (it is the
+displacement of i relative to j), changes sign when the orientation changes. So history
+survives rebuilds, re-ordering and removal of particles.
 """
 from __future__ import annotations
 
@@ -36,6 +41,17 @@ def _axis_range(coordinate, cells, periodic):
     return max(coordinate - 1, 0), min(coordinate + 1, cells - 1)
 
 
+@njit(cache=True, inline="always")
+def _wrap(coordinate, cells):
+    """coordinate mod cells for coordinate in [-1, cells] (no integer division: the stencil
+    loop runs 27 times per particle)."""
+    if coordinate < 0:
+        return coordinate + cells
+    if coordinate >= cells:
+        return coordinate - cells
+    return coordinate
+
+
 @njit(cache=True)
 def _bin_particles(positions, lower, cell_size, cells, periodic):
     count = positions.shape[0]
@@ -58,17 +74,20 @@ def _bin_particles(positions, lower, cell_size, cells, periodic):
         cell_start[c + 1] += cell_start[c]
     fill = cell_start[:-1].copy()
     sorted_particles = np.empty(count, np.int64)
+    slot_of = np.empty(count, np.int64)
     for a in range(count):  # stable counting sort: ascending index inside each cell
         sorted_particles[fill[cell_of[a]]] = a
+        slot_of[a] = fill[cell_of[a]]
         fill[cell_of[a]] += 1
-    return cell_of, cell_start, sorted_particles
+    return cell_of, cell_start, sorted_particles, slot_of
 
 
 @njit(parallel=True, cache=True)
 def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, box_length,
                 cell_of, cell_start, sorted_particles, sorted_positions, sorted_radii,
                 sorted_ids, counts, pair_i, pair_j, fill):
-    """Two passes (fill=False counts, fill=True writes) over every particle's 27-cell stencil."""
+    """Full 27-cell stencil, each pair owned by the lower id. Two passes (fill=False counts,
+    fill=True writes)."""
     count = positions.shape[0]
     for a in prange(count):
         flat = cell_of[a]
@@ -88,11 +107,12 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
         own_z = positions[a, 2]
         own_reach = radii[a] + skin
         for ix in range(low_x, high_x + 1):
-            nx = ix % cells[0]
+            nx = _wrap(ix, cells[0])
             for iy in range(low_y, high_y + 1):
-                ny = iy % cells[1]
+                ny = _wrap(iy, cells[1])
+                row = (nx * cells[1] + ny) * cells[2]
                 for iz in range(low_z, high_z + 1):
-                    cell = (nx * cells[1] + ny) * cells[2] + iz % cells[2]
+                    cell = row + _wrap(iz, cells[2])
                     for slot in range(cell_start[cell], cell_start[cell + 1]):
                         # cell-ordered copies: the particles of a cell are contiguous in memory
                         if sorted_ids[slot] <= own_id:
@@ -112,6 +132,71 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
                                 pair_i[start + written] = a
                                 pair_j[start + written] = sorted_particles[slot]
                             written += 1
+        if not fill:
+            counts[a] = written
+
+
+@njit(parallel=True, cache=True)
+def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_of, slot_of,
+                     cell_start, sorted_particles, sorted_positions, sorted_radii, counts, pair_i,
+                     pair_j, fill):
+    """Half stencil (needs >= 3 cells on every periodic axis): particle a checks the particles
+    after it in its own cell and all particles of the 13 neighbour cells whose offset
+    (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
+    Two passes as :func:`_find_pairs`."""
+    count = positions.shape[0]
+    for a in prange(count):
+        flat = cell_of[a]
+        cz = flat % cells[2]
+        cy = (flat // cells[2]) % cells[1]
+        cx = flat // (cells[1] * cells[2])
+        written = 0
+        start = 0
+        if fill:
+            start = counts[a]
+        own_x = positions[a, 0]
+        own_y = positions[a, 1]
+        own_z = positions[a, 2]
+        own_reach = radii[a] + skin
+        for offset in range(13, 27):   # offsets 13..26 of the 27: (0,0,0) and the later half
+            ox = offset // 9 - 1
+            oy = (offset // 3) % 3 - 1
+            oz = offset % 3 - 1
+            nx = cx + ox
+            ny = cy + oy
+            nz = cz + oz
+            if periodic[0]:
+                nx = _wrap(nx, cells[0])
+            elif nx < 0 or nx >= cells[0]:
+                continue
+            if periodic[1]:
+                ny = _wrap(ny, cells[1])
+            elif ny < 0 or ny >= cells[1]:
+                continue
+            if periodic[2]:
+                nz = _wrap(nz, cells[2])
+            elif nz < 0 or nz >= cells[2]:
+                continue
+            cell = (nx * cells[1] + ny) * cells[2] + nz
+            first = cell_start[cell]
+            if offset == 13:
+                first = slot_of[a] + 1   # own cell: only the particles after a
+            for slot in range(first, cell_start[cell + 1]):
+                dx = own_x - sorted_positions[slot, 0]
+                dy = own_y - sorted_positions[slot, 1]
+                dz = own_z - sorted_positions[slot, 2]
+                if periodic[0]:
+                    dx -= box_length[0] * np.rint(dx / box_length[0])
+                if periodic[1]:
+                    dy -= box_length[1] * np.rint(dy / box_length[1])
+                if periodic[2]:
+                    dz -= box_length[2] * np.rint(dz / box_length[2])
+                reach = own_reach + sorted_radii[slot]
+                if dx * dx + dy * dy + dz * dz < reach * reach:
+                    if fill:
+                        pair_i[start + written] = a
+                        pair_j[start + written] = sorted_particles[slot]
+                    written += 1
         if not fill:
             counts[a] = written
 
@@ -141,17 +226,60 @@ def pair_keys(pair_i, pair_j, ids):
     return keys
 
 
+@njit(cache=True, inline="always")
+def _unoriented(key):
+    """(id_low << 32 | id_high, whether the key is (high, low)) of an oriented pair key."""
+    owner = key >> 32
+    partner = key & 0xFFFFFFFF
+    if owner > partner:
+        return (partner << 32) | owner, True
+    return key, False
+
+
 @njit(cache=True)
 def transfer_rows(old_keys, new_keys):
-    """For each new key the row of the same key among the old ones, or -1."""
-    order = np.argsort(old_keys, kind="mergesort")
-    sorted_keys = old_keys[order]
+    """For each new key the row of the same pair among the old ones (-1: new pair), and whether
+    the pair's orientation changed (then the tangential spring changes sign)."""
+    pairs = old_keys.shape[0]
+    plain = np.empty(pairs, np.int64)
+    old_flipped = np.empty(pairs, np.bool_)
+    for k in range(pairs):
+        plain[k], old_flipped[k] = _unoriented(old_keys[k])
+    order = np.argsort(plain, kind="mergesort")
+    sorted_keys = plain[order]
     source = np.full(new_keys.shape[0], -1, np.int64)
+    flip = np.zeros(new_keys.shape[0], np.bool_)
     for k in range(new_keys.shape[0]):
-        position = np.searchsorted(sorted_keys, new_keys[k])
-        if position < sorted_keys.shape[0] and sorted_keys[position] == new_keys[k]:
+        key, flipped = _unoriented(new_keys[k])
+        position = np.searchsorted(sorted_keys, key)
+        if position < pairs and sorted_keys[position] == key:
             source[k] = order[position]
-    return source
+            flip[k] = flipped != old_flipped[order[position]]
+    return source, flip
+
+
+@njit(parallel=True, cache=True)
+def transfer_rows_same_particles(old_owned_start, old_pair_j, new_pair_i, new_pair_j):
+    """:func:`transfer_rows` when the particles (ids and order) did not change since the last
+    build: a pair (a, b) was either owned by a or by b, so only those two short blocks are
+    searched (no sort)."""
+    pairs = new_pair_i.shape[0]
+    source = np.full(pairs, -1, np.int64)
+    flip = np.zeros(pairs, np.bool_)
+    for k in prange(pairs):
+        a = new_pair_i[k]
+        b = new_pair_j[k]
+        for row in range(old_owned_start[a], old_owned_start[a + 1]):
+            if old_pair_j[row] == b:
+                source[k] = row
+                break
+        if source[k] < 0:
+            for row in range(old_owned_start[b], old_owned_start[b + 1]):
+                if old_pair_j[row] == a:
+                    source[k] = row
+                    flip[k] = True
+                    break
+    return source, flip
 
 
 @njit(parallel=True, cache=True)
@@ -181,6 +309,7 @@ class NeighborList:
         self.partner_pairs = empty.copy()
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
+        self.reference_ids = None   # ids at the last build (None: unknown, e.g. after restart)
         self.builds = 0
         self.valid = False
 
@@ -202,7 +331,8 @@ class NeighborList:
         return moved > 0.5 * self.skin
 
     def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
-        """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1 new)."""
+        """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1:
+        new pair) and whether its orientation changed (:func:`transfer_rows`)."""
         count = positions.shape[0]
         periodic = np.asarray(periodic, dtype=np.bool_)
         box_length = np.asarray(domain_upper, float) - np.asarray(domain_lower, float)
@@ -233,34 +363,52 @@ class NeighborList:
                         cell_size[axis] = box_length[axis] / cells[axis]
                     else:
                         cell_size[axis] *= 2.0
-        cell_of, cell_start, sorted_particles = _bin_particles(positions, lower, cell_size,
-                                                               cells, periodic)
+        cell_of, cell_start, sorted_particles, slot_of = _bin_particles(positions, lower,
+                                                                        cell_size, cells,
+                                                                        periodic)
         counts = np.zeros(count + 1, np.int64)
         dummy = np.zeros(0, np.int64)
         sorted_positions = positions[sorted_particles]
         sorted_radii = radii[sorted_particles]
-        sorted_ids = ids[sorted_particles]
-        _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
-                    box_length, cell_of, cell_start, sorted_particles, sorted_positions,
-                    sorted_radii, sorted_ids, counts, dummy, dummy, False)
+        # half stencil unless a periodic axis has fewer than 3 cells (a neighbour cell would
+        # then be reached through two offsets)
+        half = not np.any(periodic & (cells < 3))
+
+        def find(starts, pair_i, pair_j, fill):
+            if half:
+                _find_pairs_half(positions, radii, self.skin, cells, periodic, box_length,
+                                 cell_of, slot_of, cell_start, sorted_particles,
+                                 sorted_positions, sorted_radii, starts, pair_i, pair_j, fill)
+            else:
+                _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells,
+                            periodic, box_length, cell_of, cell_start, sorted_particles,
+                            sorted_positions, sorted_radii, ids[sorted_particles], starts,
+                            pair_i, pair_j, fill)
+
+        find(counts, dummy, dummy, False)
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts[:count], out=starts[1:])
         total = int(starts[-1])
         pair_i = np.empty(total, np.int64)
         pair_j = np.empty(total, np.int64)
-        _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells, periodic,
-                    box_length, cell_of, cell_start, sorted_particles, sorted_positions,
-                    sorted_radii, sorted_ids, starts, pair_i, pair_j, True)
+        find(starts, pair_i, pair_j, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
-        source = transfer_rows(self.keys, new_keys)
+        if (self.reference_ids is not None and self.reference_ids.shape == ids.shape
+                and np.array_equal(self.reference_ids, ids)):
+            # same particles in the same order: search the two owner blocks of each pair
+            source, flip = transfer_rows_same_particles(self.owned_start, self.pair_j, pair_i,
+                                                        pair_j)
+        else:
+            source, flip = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
         self.owned_start = starts
         self.partner_offsets, self.partner_pairs = _partner_lists(count, pair_j)
         self.reference_positions = positions.copy()
         self.reference_radii = radii.copy()
+        self.reference_ids = ids.copy()
         self.builds += 1
         self.valid = True
-        return source
+        return source, flip
 
     def invalidate(self):
         self.valid = False

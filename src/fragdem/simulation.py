@@ -550,9 +550,9 @@ class Simulation:
         particles = self.particles
         lower = self.domain_lower if self.domain_lower is not None else np.zeros(3)
         upper = self.domain_upper if self.domain_upper is not None else np.ones(3)
-        source = self.neighbors.build(particles.positions, particles.radii, particles.ids,
+        transfer = self.neighbors.build(particles.positions, particles.radii, particles.ids,
                                       lower, upper, self.periodic)
-        self.pair_history.remap(source)
+        self.pair_history.remap(*transfer)   # (source rows, orientation changed)
 
     def particle_set_changed(self):
         """Call after particles were added or removed inside a run (fragmentation, insertion)."""
@@ -582,6 +582,7 @@ class Simulation:
                 particles.torques, particles.impact_completed)
         else:
             # one thread per owner particle, then one per partner particle (no shared writes)
+            force_rows, axis_rows = history.force_rows()
             kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j,
                                 particles.positions, particles.velocities,
                                 particles.angular_velocities, particles.radii, particles.masses,
@@ -589,12 +590,12 @@ class Simulation:
                                 self.periodic, history.shear, history.impact_energy,
                                 history.impact_state, history.previous_force,
                                 history.unloading_scale, self.timestep, model.limit_force,
-                                model.tangential_damping, track, update_history, history.force,
-                                history.axis, history.overlap, history.completed_energy,
+                                model.tangential_damping, track, update_history, force_rows,
+                                axis_rows, history.overlap, history.completed_energy,
                                 particles.forces, particles.torques, particles.impact_completed)
             kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
-                                       particles.radii, history.force, history.axis,
-                                       history.overlap, particles.forces, particles.torques)
+                                       particles.radii, force_rows, axis_rows, history.overlap,
+                                       particles.forces, particles.torques)
         if len(self.walls):
             # inside a step the positions are already at t + dt (velocity Verlet), so moving
             # walls must be there too; at set-up (update_history False) they are at t

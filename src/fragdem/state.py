@@ -9,6 +9,7 @@ particle-particle contacts, aligned with the neighbour list and keyed by id pair
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 # name -> (dtype, trailing shape, fill value). "W" in a shape is the number of wall contact
 # columns and "K" the number of unresolved fragment size classes, both fixed when a run starts.
@@ -181,20 +182,47 @@ class PairHistory:
         self.previous_force = np.zeros(pairs)
         self.unloading_scale = np.ones(pairs)
         self.completed_energy = np.zeros(pairs)
-        self.force = np.zeros((pairs, 3))
-        self.axis = np.zeros((pairs, 3))
         self.overlap = np.zeros(pairs)
+        # scratch of the two-pass (several threads) kernels, allocated when first needed
+        self.force = np.zeros((0, 3))
+        self.axis = np.zeros((0, 3))
 
-    def remap(self, source_rows: np.ndarray):
-        """New rows take the history of ``source_rows`` of the old table (-1: fresh contact)."""
+    def force_rows(self):
+        """(force on the owner, n x F_t) per pair: written and read within one force evaluation
+        by the two-pass kernels (not history, not checkpointed)."""
+        pairs = self.overlap.shape[0]
+        if self.force.shape[0] != pairs:
+            self.force = np.zeros((pairs, 3))
+            self.axis = np.zeros((pairs, 3))
+        return self.force, self.axis
+
+    def remap(self, source_rows: np.ndarray, flipped: np.ndarray | None = None):
+        """New rows take the history of ``source_rows`` of the old table (-1: fresh contact).
+        Where ``flipped``, the pair's orientation (owner, partner) changed: the tangential
+        spring, the displacement of the owner relative to the partner, changes sign."""
         old = (self.shear, self.impact_energy, self.impact_state, self.unloading_scale,
                self.overlap, self.previous_force)
         self.resize(source_rows.shape[0])
-        found = source_rows >= 0
-        rows = source_rows[found]
-        self.shear[found] = old[0][rows]
-        self.impact_energy[found] = old[1][rows]
-        self.impact_state[found] = old[2][rows]
-        self.unloading_scale[found] = old[3][rows]
-        self.overlap[found] = old[4][rows]
-        self.previous_force[found] = old[5][rows]
+        if flipped is None:
+            flipped = np.zeros(source_rows.shape[0], np.bool_)
+        _take_history_rows(source_rows, flipped, *old, self.shear, self.impact_energy,
+                           self.impact_state, self.unloading_scale, self.overlap,
+                           self.previous_force)
+
+
+@njit(cache=True)
+def _take_history_rows(source_rows, flipped, old_shear, old_energy, old_state, old_scale,
+                       old_overlap, old_previous, shear, energy, state, scale, overlap, previous):
+    for k in range(source_rows.shape[0]):
+        row = source_rows[k]
+        if row < 0:
+            continue   # a new pair keeps the fresh history of resize()
+        sign = -1.0 if flipped[k] else 1.0
+        shear[k, 0] = sign * old_shear[row, 0]
+        shear[k, 1] = sign * old_shear[row, 1]
+        shear[k, 2] = sign * old_shear[row, 2]
+        energy[k] = old_energy[row]
+        state[k] = old_state[row]
+        scale[k] = old_scale[row]
+        overlap[k] = old_overlap[row]
+        previous[k] = old_previous[row]

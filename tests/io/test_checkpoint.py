@@ -233,9 +233,11 @@ def test_every_attribute_is_accounted_for():
                and name not in checkpoint.STAGE_ATTRIBUTES_NOT_STORED
                and not checkpoint._plain_scalar(value)}
     assert unknown == set()
-    assert set(vars(PairHistory())) == set(checkpoint.PAIR_HISTORY_FIELDS)
+    assert set(vars(PairHistory())) == set(checkpoint.PAIR_HISTORY_FIELDS) | \
+        set(checkpoint.PAIR_HISTORY_SCRATCH)
     assert set(vars(NeighborList(1.0))) == set(checkpoint.NEIGHBOR_ARRAYS) | {"skin", "builds",
-                                                                            "valid"}
+                                                                            "valid"} | \
+        set(checkpoint.NEIGHBOR_NOT_STORED)
 
 
 def test_file_layout(tmp_path):

@@ -65,10 +65,15 @@ __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_checkpoint", "save_checkpoint"
 FORMAT_NAME = "fragdem-checkpoint"
 FORMAT_VERSION = 1
 
+# (PairHistory.force and .axis are scratch rows of the two-pass kernels, not history)
 PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
-                       "unloading_scale", "completed_energy", "force", "axis", "overlap")
+                       "unloading_scale", "completed_energy", "overlap")
+PAIR_HISTORY_SCRATCH = ("force", "axis")
 NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
+# reference_ids only selects the faster history transfer at the next rebuild (None after a
+# restart: the sort-based transfer, same result)
+NEIGHBOR_NOT_STORED = ("reference_ids",)
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
