@@ -95,6 +95,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "last_checkpoint",  # set to the file on save and on load
     "_running",         # True only inside run(); a loaded simulation is not running
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
+    "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
 }
 STAGE_ATTRIBUTES = {"events", "unwritten_events", "fines_mass", "fines_momentum",
                     "fines_class_diameters", "fines_class_masses", "growing"}
