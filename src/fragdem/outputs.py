@@ -1,7 +1,7 @@
 """Writer operations: each runs after a step whenever ``step % every == 0``.
 
 * :class:`VTKWriter`: particles as one ``.vtu`` per frame plus a ``.pvd`` series (ParaView), and
-  the walls as geometry (``walls.vtu``).
+  the walls as geometry (static ones in ``walls.vtu``, moving ones as the series ``walls.pvd``).
 * :class:`ThermoWriter`: the thermo table (CSV) of :meth:`Simulation.thermo`.
 * :class:`EventWriter`: the breakage events of the fragmentation stage (CSV).
 * :class:`PSDWriter`: the population size distribution over time (CSV, log-spaced classes).
@@ -44,41 +44,123 @@ UNRESOLVED_FIELDS = {
 
 
 class VTKWriter(Operation):
-    """Particles every ``every`` steps into ``directory/prefix_NNNNNN.vtu`` + ``prefix.pvd``."""
+    """Particles every ``every`` steps into ``directory/prefix_NNNNNN.vtu`` + ``prefix.pvd``,
+    and the walls as geometry (:mod:`fragdem.io.vtk`).
+
+    Static walls (plane walls without velocity or motion, mesh walls without motion) are written
+    once, into ``directory/<wall_prefix>.vtu`` (``walls.vtu``); moving walls (plane walls with a
+    velocity or motion, mesh walls with a motion) with every particle frame, at their position at
+    the frame's time, into the series ``<wall_prefix>_NNNNNN.vtu`` + ``<wall_prefix>.pvd``.
+    Mesh walls are their triangles; an (infinite) plane wall is drawn as its part inside the
+    domain box when the simulation has one (a moving plane that left the box: a square), else as
+    a square of half size ``wall_extent`` (default: from the particles' extent when the walls are
+    first written), centred on the plane's current point. Cell arrays: ``wall_id`` (plane walls
+    0 ... P-1 in the order added, then mesh walls P, P+1 ...: the order of
+    :meth:`Simulation.wall_loads`), ``material`` (material index) and ``velocity`` (the wall
+    velocity at the cell centre at the frame's time; zero in the static file). Walls added after
+    the writer are written from its next frame on."""
 
     def __init__(self, directory, every: int = 1000, prefix: str = "particles",
-                 resume: bool = False, wall_extent: float | None = None):
+                 resume: bool = False, wall_extent: float | None = None,
+                 wall_prefix: str = "walls"):
         self.directory = Path(directory)
         self.every = every
         self.prefix = prefix
         self.resume = resume
         self.wall_extent = wall_extent
+        self.wall_prefix = wall_prefix
         self.series: VTKSeries | None = None
+        self.wall_series: VTKSeries | None = None
+        self._wall_layout = None
+        self._wall_half = 1.0
 
     def attach(self, simulation):
         self.directory.mkdir(parents=True, exist_ok=True)
         self.series = VTKSeries(self.directory, self.prefix, resume=self.resume)
         if self.resume:
             self.series.truncate_after(simulation.time, inclusive=False)
+        self.wall_series = None
         self.write_walls(simulation)
 
+    @staticmethod
+    def _wall_objects(simulation):
+        from .mesh import mesh_walls
+        meshes = mesh_walls(simulation)
+        return list(simulation.walls.walls), list(meshes.meshes) if meshes is not None else []
+
+    def _wall_items(self, simulation, planes, meshes, time, moving: bool):
+        """(items, wall ids, material indices, velocities) of the static (``moving=False``) or
+        moving walls at ``time``, for write_walls_vtu."""
+        bounds = None
+        if simulation.domain_lower is not None:
+            bounds = (tuple(simulation.domain_lower), tuple(simulation.domain_upper))
+        index = simulation.materials.index
+        items, ids, materials, velocities = [], [], [], []
+        for w, wall in enumerate(planes):
+            if wall.moves != moving:
+                continue
+            if moving:
+                point = wall.position_at(time)
+                items.append((point, wall.unit_normal, bounds, self._wall_half)
+                             if bounds is not None else (point, wall.unit_normal,
+                                                         self._wall_half))
+                velocities.append(wall.velocity_at(time))
+            else:
+                items.append((wall.origin, wall.unit_normal,
+                              bounds if bounds is not None else self._wall_half))
+                velocities.append(None)
+            ids.append(w)
+            materials.append(index(wall.material))
+        for m, mesh in enumerate(meshes):
+            if mesh.moves != moving:
+                continue
+            items.append((mesh.vertices_at(time) if moving else mesh.vertices, mesh.triangles))
+            ids.append(len(planes) + m)
+            materials.append(index(mesh.material))
+            velocities.append(np.array(mesh.velocity_field(time)) if moving else None)
+        return items, ids, materials, velocities
+
     def write_walls(self, simulation):
-        if not len(simulation.walls):
+        """Write the static walls (``walls.vtu``) and start the series of the moving ones."""
+        planes, meshes = self._wall_objects(simulation)
+        self._wall_layout = (len(planes), len(meshes))
+        if not planes and not meshes:
             return
         particles = simulation.particles
         if self.wall_extent is not None:
-            half = self.wall_extent
+            self._wall_half = self.wall_extent
         elif particles.count:
             extent = particles.positions.max(axis=0) - particles.positions.min(axis=0)
-            half = 0.75 * float(extent.max()) + 4.0 * float(particles.radii.max())
+            self._wall_half = 0.75 * float(extent.max()) + 4.0 * float(particles.radii.max())
         else:
-            half = 1.0
-        if simulation.domain_lower is not None:
-            bounds = (tuple(simulation.domain_lower), tuple(simulation.domain_upper))
-            walls = [(wall.origin, wall.unit_normal, bounds) for wall in simulation.walls.walls]
-        else:
-            walls = [(wall.origin, wall.unit_normal, half) for wall in simulation.walls.walls]
-        write_walls_vtu(self.directory / "walls.vtu", walls)
+            self._wall_half = 1.0
+        items, ids, materials, velocities = self._wall_items(simulation, planes, meshes,
+                                                             simulation.time, moving=False)
+        if items:
+            write_walls_vtu(self.directory / f"{self.wall_prefix}.vtu", items, wall_ids=ids,
+                            materials=materials, velocities=velocities)
+        if self.wall_series is None and (any(wall.moves for wall in planes)
+                                         or any(mesh.moves for mesh in meshes)):
+            if self.wall_prefix == self.prefix:
+                from .errors import ValidationError
+                raise ValidationError(f"VTKWriter: wall_prefix = {self.wall_prefix!r} must "
+                                      f"differ from prefix = {self.prefix!r} (both name a "
+                                      f"series)")
+            self.wall_series = VTKSeries(self.directory, self.wall_prefix, resume=self.resume)
+            if self.resume:
+                self.wall_series.truncate_after(simulation.time, inclusive=False)
+
+    def write_moving_walls(self, simulation):
+        """The next frame of the moving walls, at the simulation's time."""
+        series = self.wall_series
+        if series is None or (series.last_time is not None
+                              and simulation.time <= series.last_time):
+            return
+        planes, meshes = self._wall_objects(simulation)
+        items, ids, materials, velocities = self._wall_items(simulation, planes, meshes,
+                                                             simulation.time, moving=True)
+        series.add_walls_frame(simulation.time, items, wall_ids=ids, materials=materials,
+                               velocities=velocities)
 
     def point_data(self, simulation) -> dict[str, np.ndarray]:
         particles = simulation.particles
@@ -95,10 +177,13 @@ class VTKWriter(Operation):
         return data
 
     def __call__(self, simulation):
-        if self.series.last_time is not None and simulation.time <= self.series.last_time:
-            return
-        self.series.add_frame(simulation.time, simulation.particles.positions.copy(),
-                              self.point_data(simulation))
+        planes, meshes = self._wall_objects(simulation)
+        if (len(planes), len(meshes)) != self._wall_layout:
+            self.write_walls(simulation)
+        if self.series.last_time is None or simulation.time > self.series.last_time:
+            self.series.add_frame(simulation.time, simulation.particles.positions.copy(),
+                                  self.point_data(simulation))
+        self.write_moving_walls(simulation)
 
 
 class ThermoWriter(Operation):

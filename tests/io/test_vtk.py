@@ -215,3 +215,234 @@ def test_series_rejects_bad_pvd_and_prefix(tmp_path):
         VTKSeries(tmp_path, "bad", resume=True)
     with pytest.raises(ValidationError, match="prefix"):
         VTKSeries(tmp_path, "a/b")
+
+
+# -- walls of a simulation: static once, moving per frame ----------------------------------------
+
+
+def test_walls_ids_materials_velocities_and_fallback(tmp_path):
+    walls = [
+        ((0.0, 0.0, 0.5), (0.0, 0.0, 1.0), ((-1, -1, -1), (1, 1, 1)), 0.25),  # cuts: box section
+        ((0.0, 0.0, 5.0), (0.0, 0.0, 1.0), ((-1, -1, -1), (1, 1, 1)), 0.25),  # outside: square
+        (np.eye(3), np.array([[0, 1, 2]])),
+    ]
+    field = ((1.0, 0.0, 0.0), (0.0, 0.0, 2.0), (0.0, 0.0, 0.0))   # v = (1, 0, 0) + 2 e_z x x
+    path = write_walls_vtu(tmp_path / "w.vtu", walls, wall_ids=[7, 8, 9], materials=[2, 2, 1],
+                           velocities=[(0.0, 0.0, -1.0), None, field])
+    mesh = meshio.read(path)
+    blocks = {b.type: b.data for b in mesh.cells}
+    data = {name: {b.type: d for b, d in zip(mesh.cells, arrays)}
+            for name, arrays in mesh.cell_data.items()}
+    assert data["wall_id"]["quad"].tolist() == [7, 8] and data["wall_id"]["triangle"].tolist() \
+        == [9]
+    assert data["material"]["quad"].tolist() == [2, 2]
+    assert data["material"]["triangle"].tolist() == [1]
+    section, square = (mesh.points[q] for q in blocks["quad"])
+    np.testing.assert_allclose(section[:, 2], 0.5)
+    np.testing.assert_allclose(np.abs(section[:, :2]), 1.0)
+    np.testing.assert_allclose(square.mean(axis=0), [0, 0, 5.0], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(square - [0, 0, 5.0], axis=1), 0.25 * np.sqrt(2))
+    np.testing.assert_allclose(data["velocity"]["quad"], [[0, 0, -1.0], [0, 0, 0]])
+    centre = np.ones(3) / 3.0
+    np.testing.assert_allclose(data["velocity"]["triangle"][0],
+                               np.array([1.0, 0, 0]) + np.cross([0, 0, 2.0], centre))
+    with pytest.raises(ValidationError, match="velocities\\[1\\]"):
+        write_walls_vtu(tmp_path / "x.vtu", walls, velocities=[None, (1.0, 2.0), None])
+    with pytest.raises(ValidationError, match="wall_ids"):
+        write_walls_vtu(tmp_path / "x.vtu", walls, wall_ids=[0, 1])
+    with pytest.raises(ValidationError, match="does not cut"):
+        write_walls_vtu(tmp_path / "x.vtu", [walls[1][:3]])
+
+
+def drum_mesh(segments=12, radius=0.1, height=0.05):
+    """Open cylinder about the z axis: 2 * segments triangles."""
+    angles = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([radius * np.cos(angles), radius * np.sin(angles), np.zeros(segments)], 1)
+    vertices = np.concatenate([ring, ring + [0.0, 0.0, height]])
+    triangles = []
+    for k in range(segments):
+        a, b = k, (k + 1) % segments
+        triangles += [(a, b, b + segments), (a, b + segments, a + segments)]
+    return vertices, np.array(triangles)
+
+
+def wall_simulation():
+    import fragdem
+    from fragdem.mesh import MeshWall
+    from fragdem.motion import Rotation, Vibration
+    from fragdem.walls import PlaneWall
+
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e9, poissons_ratio=0.25)
+    sim.add_material("steel", density=7800.0, youngs_modulus=2e11, poissons_ratio=0.3)
+    sim.add_particles([[0.0, 0.0, 0.02], [0.03, 0.0, 0.02]], 0.005, "glass")
+    floor = sim.add_wall(PlaneWall((0.0, 0.0, -0.01), (0.0, 0.0, 1.0), "steel", name="floor"))
+    lid = sim.add_wall(PlaneWall((0.0, 0.0, 0.2), (0.0, 0.0, -1.0), "glass", name="lid",
+                                 velocity=(0.0, 0.0, -0.1)))
+    shaker = sim.add_wall(PlaneWall((0.3, 0.0, 0.0), (-1.0, 0.0, 0.0), "steel", name="shaker",
+                                    motion=Vibration((0.01, 0.0, 0.0), 5.0)))
+    drum = sim.add_mesh_wall(MeshWall(*drum_mesh(), "steel", name="drum",
+                                      motion=Rotation((0.01, 0.02, 0.0), (0.0, 0.3, 1.0), 2.0)))
+    chute = sim.add_mesh_wall(MeshWall(np.array([[0, 0, 0.1], [0.1, 0, 0.1], [0, 0.1, 0.1],
+                                                 [0.1, 0.1, 0.1]]),
+                                       np.array([[0, 1, 2], [1, 3, 2]]), "glass", name="chute"))
+    return sim, dict(floor=floor, lid=lid, shaker=shaker, drum=drum, chute=chute)
+
+
+def cells_of(mesh, wall_id):
+    """{cell type: (connectivity, velocity)} of the cells of one wall in a walls file."""
+    found = {}
+    for block, ids, velocity in zip(mesh.cells, mesh.cell_data["wall_id"],
+                                    mesh.cell_data["velocity"]):
+        rows = ids == wall_id
+        if rows.any():
+            found[block.type] = (block.data[rows], velocity[rows])
+    return found
+
+
+def test_writer_moving_walls_per_frame_static_once(tmp_path):
+    from fragdem.outputs import VTKWriter
+
+    sim, walls = wall_simulation()
+    drum, lid, shaker, chute = walls["drum"], walls["lid"], walls["shaker"], walls["chute"]
+    ids = dict(floor=0, lid=1, shaker=2, drum=3, chute=4)
+    writer = sim.add_operation(VTKWriter(tmp_path, every=1, wall_extent=0.2))
+    static_file = tmp_path / "walls.vtu"
+    static_bytes = static_file.read_bytes()
+    times = [0.0, 0.3]
+    for time in times:
+        sim.time = time
+        writer(sim)
+    names = ["walls_000000.vtu", "walls_000001.vtu"]
+    assert pvd_entries(tmp_path / "walls.pvd") == list(zip(times, names))
+    assert pvd_entries(tmp_path / "particles.pvd") == list(zip(times, ["particles_000000.vtu",
+                                                                        "particles_000001.vtu"]))
+    # static geometry: written once, the static plane and the static mesh only
+    assert static_file.read_bytes() == static_bytes
+    static = meshio.read(static_file)
+    assert sorted(set(np.concatenate(static.cell_data["wall_id"]).tolist())) == [0, 4]
+    chute_cells = cells_of(static, ids["chute"])
+    assert list(chute_cells) == ["triangle"]
+    connectivity, velocity = chute_cells["triangle"]
+    assert len(connectivity) == chute.triangle_count
+    np.testing.assert_array_equal(static.points[connectivity], chute.vertices[chute.triangles])
+    np.testing.assert_array_equal(velocity, 0.0)
+    assert set(static.cell_data_dict["material"]["quad"].tolist()) == {1}   # steel floor
+
+    for time, name in zip(times, names):
+        frame = meshio.read(tmp_path / name)
+        assert sorted(set(np.concatenate(frame.cell_data["wall_id"]).tolist())) == [1, 2, 3]
+        # the rotating mesh at the frame's time
+        connectivity, velocity = cells_of(frame, ids["drum"])["triangle"]
+        assert len(connectivity) == drum.triangle_count == 24
+        np.testing.assert_allclose(frame.points[connectivity],
+                                   drum.vertices_at(time)[drum.triangles], rtol=0, atol=1e-12)
+        centres = drum.vertices_at(time)[drum.triangles].mean(axis=1)
+        np.testing.assert_allclose(velocity, drum.motion.velocity_at(centres, time), atol=1e-12)
+        # the moving planes: squares of half size wall_extent about their current point
+        for wall, wall_id in ((lid, ids["lid"]), (shaker, ids["shaker"])):
+            connectivity, velocity = cells_of(frame, wall_id)["quad"]
+            corners = frame.points[connectivity[0]]
+            np.testing.assert_allclose(corners.mean(axis=0), wall.position_at(time), atol=1e-12)
+            np.testing.assert_allclose((corners - wall.position_at(time)) @ wall.unit_normal,
+                                       0.0, atol=1e-12)
+            np.testing.assert_allclose(polygon_normal(corners), 0.16 * wall.unit_normal,
+                                       atol=1e-12)
+            np.testing.assert_allclose(velocity[0], wall.velocity_at(time), atol=1e-12)
+        assert cells_of(frame, ids["lid"])["quad"][0].shape == (1, 4)
+        materials = frame.cell_data_dict["material"]
+        assert set(materials["quad"].tolist()) == {0, 1} and set(materials["triangle"]) == {1}
+    np.testing.assert_allclose(lid.position_at(0.3), [0.0, 0.0, 0.17])
+    # the drum did rotate between the frames
+    first, second = (meshio.read(tmp_path / name) for name in names)
+    assert np.abs(first.points - second.points).max() > 1e-3
+    # a frame at a time already written is skipped (as for the particles)
+    writer(sim)
+    assert len(pvd_entries(tmp_path / "walls.pvd")) == 2
+
+
+def test_writer_moving_plane_in_domain(tmp_path):
+    import fragdem
+    from fragdem.outputs import VTKWriter
+    from fragdem.walls import PlaneWall
+
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e9, poissons_ratio=0.25)
+    sim.set_domain((-1.0, -1.0, 0.0), (1.0, 1.0, 2.0))
+    sim.add_wall(PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "glass"))
+    piston = sim.add_wall(PlaneWall((0.0, 0.0, 1.5), (0.0, 0.0, -1.0), "glass",
+                                    velocity=(0.0, 0.0, 1.0)))
+    writer = sim.add_operation(VTKWriter(tmp_path, every=1, wall_extent=0.5))
+    for time in (0.0, 0.25, 1.0):     # at t = 1 the piston is above the domain box
+        sim.time = time
+        writer(sim)
+    entries = pvd_entries(tmp_path / "walls.pvd")
+    assert [t for t, _ in entries] == [0.0, 0.25, 1.0]
+    for time, name in entries:
+        frame = meshio.read(tmp_path / name)
+        assert frame.cell_data["wall_id"][0].tolist() == [1]
+        corners = frame.points[frame.cells[0].data[0]]
+        np.testing.assert_allclose(corners[:, 2], 1.5 + time, atol=1e-12)
+        np.testing.assert_allclose(corners.mean(axis=0), piston.position_at(time), atol=1e-12)
+        half = 1.0 if time < 0.5 else 0.5   # inside: the box section; outside: the square
+        np.testing.assert_allclose(np.abs(corners[:, :2]), half, atol=1e-12)
+    static = meshio.read(tmp_path / "walls.vtu")
+    assert static.cell_data["wall_id"][0].tolist() == [0]
+
+
+def test_writer_static_walls_only_keep_the_old_files(tmp_path):
+    import fragdem
+    from fragdem.mesh import MeshWall
+    from fragdem.outputs import VTKWriter
+
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e9, poissons_ratio=0.25)
+    sim.add_box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), "glass", open_top=True)
+    writer = sim.add_operation(VTKWriter(tmp_path / "planes", every=1))
+    sim.time = 0.0
+    writer(sim)
+    assert sorted(p.name for p in (tmp_path / "planes").iterdir()) == \
+        ["particles.pvd", "particles_000000.vtu", "walls.vtu"]
+    planes = meshio.read(tmp_path / "planes" / "walls.vtu")
+    assert planes.cell_data_dict["wall_id"]["quad"].tolist() == [0, 1, 2, 3, 4]
+
+    # a static mesh only (added after the writer): written once into walls.vtu at the next frame
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e9, poissons_ratio=0.25)
+    writer = sim.add_operation(VTKWriter(tmp_path / "mesh", every=1))
+    assert not (tmp_path / "mesh" / "walls.vtu").exists()
+    vertices, triangles = drum_mesh(segments=5)
+    mesh = sim.add_mesh_wall(MeshWall(vertices, triangles, "glass"))
+    for time in (0.0, 1.0):
+        sim.time = time
+        writer(sim)
+    assert sorted(p.name for p in (tmp_path / "mesh").iterdir()) == \
+        ["particles.pvd", "particles_000000.vtu", "particles_000001.vtu", "walls.vtu"]
+    read = meshio.read(tmp_path / "mesh" / "walls.vtu")
+    assert [b.type for b in read.cells] == ["triangle"]
+    assert len(read.cells[0].data) == mesh.triangle_count == 10
+    np.testing.assert_array_equal(read.points[read.cells[0].data], vertices[triangles])
+
+
+def test_writer_resume_truncates_the_wall_series(tmp_path):
+    from fragdem.errors import ValidationError as Error
+    from fragdem.outputs import VTKWriter
+
+    sim, _ = wall_simulation()
+    writer = sim.add_operation(VTKWriter(tmp_path, every=1))
+    for time in (0.0, 0.1, 0.2, 0.3):
+        sim.time = time
+        writer(sim)
+    sim.time = 0.1          # restart from a checkpoint at t = 0.1
+    resumed = VTKWriter(tmp_path, every=1, resume=True)
+    resumed.attach(sim)
+    assert pvd_entries(tmp_path / "walls.pvd") == [(0.0, "walls_000000.vtu"),
+                                                   (0.1, "walls_000001.vtu")]
+    assert not (tmp_path / "walls_000002.vtu").exists()
+    resumed(sim)            # the initial output at the restart time: already there
+    sim.time = 0.15
+    resumed(sim)
+    assert pvd_entries(tmp_path / "walls.pvd")[-1] == (0.15, "walls_000002.vtu")
+    assert pvd_entries(tmp_path / "particles.pvd")[-1] == (0.15, "particles_000002.vtu")
+    with pytest.raises(Error, match="wall_prefix"):
+        VTKWriter(tmp_path / "other", prefix="walls").attach(sim)

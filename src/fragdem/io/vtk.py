@@ -6,9 +6,18 @@
   *Point Gaussian* representation (or the *Glyph* filter with scale array ``radius``) to see the
   spheres.
 * :func:`write_walls_vtu` writes plane walls as finite quads (or polygons clipped to a box) and
-  triangle meshes, with a ``wall_id`` cell array.
+  triangle meshes (cell type ``triangle``), with a ``wall_id`` cell array and optionally
+  ``material`` and ``velocity`` (the wall velocity at each cell centre) cell arrays.
 * :class:`VTKSeries` keeps a folder of frames ``<prefix>_000000.vtu`` ... and the collection file
   ``<prefix>.pvd`` that lists them with their simulation times; open the ``.pvd`` in ParaView.
+  Its frames are particles (:meth:`VTKSeries.add_frame`) or walls
+  (:meth:`VTKSeries.add_walls_frame`).
+
+:class:`fragdem.outputs.VTKWriter` uses these: particles as the series ``particles.pvd``; the
+static walls (plane walls without velocity or motion, mesh walls without motion) once as
+``walls.vtu``; the moving walls (plane walls with a velocity or motion, mesh walls with a motion)
+at every frame, at their position at the frame's time, as the series ``walls.pvd``
+(``walls_000000.vtu`` ...), so that ParaView shows them moving with the particles.
 
 All files are written atomically (:mod:`fragdem.io.atomic`).
 """
@@ -150,16 +159,23 @@ def _clip_polygon(polygon: list[np.ndarray], axis: int, limit: float, keep_below
     return result
 
 
-def _plane_polygon(index: int, point, normal, extent) -> np.ndarray:
-    """Corners (k, 3), counter-clockwise about the normal, of a finite piece of a plane."""
+_SQUARE = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))
+
+
+def _plane_polygon(index: int, point, normal, extent, fallback=None) -> np.ndarray:
+    """Corners (k, 3), counter-clockwise about the normal, of a finite piece of a plane.
+
+    ``fallback`` (a half size, only with bounds): the square of that half size centred on
+    ``point`` where the plane does not cut the bounds in an area (instead of an error)."""
     where = f"walls[{index}]"
     centre = validation.vector3(f"{where} point", point)
     unit = _unit_normal(f"{where} normal", normal)
     u, v = _tangents(unit)
+    if fallback is not None:
+        fallback = validation.positive(f"{where} half_size", fallback)
     if np.ndim(extent) == 0:
         half = validation.positive(f"{where} half_size", extent)
-        signs = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))
-        return np.array([centre + half * (a * u + b * v) for a, b in signs])
+        return np.array([centre + half * (a * u + b * v) for a, b in _SQUARE])
     try:
         bounds = np.asarray(extent, dtype=np.float64)
     except (TypeError, ValueError):
@@ -175,8 +191,7 @@ def _plane_polygon(index: int, point, normal, extent) -> np.ndarray:
     # a square that covers the box section, centred on the box centre projected onto the plane
     start = box_centre - float(np.dot(box_centre - centre, unit)) * unit
     half = diagonal + 1.0 if diagonal == 0.0 else 2.0 * diagonal
-    polygon = [start + half * (a * u + b * v)
-               for a, b in ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))]
+    polygon = [start + half * (a * u + b * v) for a, b in _SQUARE]
     tolerance = 1e-9 * max(diagonal, float(np.max(np.abs(bounds))), 1e-300)
     for axis in range(3):
         polygon = _clip_polygon(polygon, axis, float(low[axis]), False, tolerance)
@@ -195,6 +210,8 @@ def _plane_polygon(index: int, point, normal, extent) -> np.ndarray:
             area += 0.5 * float(np.dot(np.cross(corners[i] - corners[0],
                                                 corners[i + 1] - corners[0]), unit))
     if len(corners) < 3 or not area > tolerance * max(diagonal, 1e-300):
+        if fallback is not None:
+            return np.array([centre + fallback * (a * u + b * v) for a, b in _SQUARE])
         raise ValidationError(f"{where}: the plane through {centre.tolist()} with normal "
                               f"{unit.tolist()} does not cut the bounds {bounds.tolist()} in an "
                               f"area")
@@ -218,8 +235,45 @@ def _triangle_mesh(index: int, vertices, triangles) -> tuple[np.ndarray, np.ndar
     return points, faces.astype(np.int64)
 
 
-def write_walls_vtu(path: str | os.PathLike, walls: Sequence, *,
-                    compression: str | None = "zlib") -> Path:
+def _per_wall_integers(name: str, values, count: int) -> np.ndarray:
+    try:
+        array = np.asarray(values)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (count,) or (count and array.dtype.kind not in "iu"):
+        raise ValidationError(f"{name} = {values!r} must be one integer per wall ({count})")
+    if count and (array.min() < np.iinfo(np.int32).min or array.max() > np.iinfo(np.int32).max):
+        raise ValidationError(f"{name} = {values!r} must fit 32-bit integers")
+    return array.astype(np.int32)
+
+
+def _velocity_fields(values, count: int) -> np.ndarray:
+    """(count, 3, 3): (linear, omega, point) of every wall's rigid velocity field."""
+    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) \
+            or len(values) != count:
+        raise ValidationError(f"velocities = {values!r} must be a list with one entry per wall "
+                              f"({count})")
+    fields = np.zeros((count, 3, 3))
+    for index, value in enumerate(values):
+        if value is None:
+            continue
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            array = None
+        if array is None or array.shape not in ((3,), (3, 3)) or not np.all(np.isfinite(array)):
+            raise ValidationError(f"velocities[{index}] = {value!r} must be None, a finite "
+                                  f"velocity (3,) or a rigid velocity field (linear, omega, "
+                                  f"point) of three finite 3-vectors")
+        if array.shape == (3,):
+            fields[index, 0] = array
+        else:
+            fields[index] = array
+    return fields
+
+
+def write_walls_vtu(path: str | os.PathLike, walls: Sequence, *, wall_ids=None, materials=None,
+                    velocities=None, compression: str | None = "zlib") -> Path:
     """Write wall geometry to ``path`` (``.vtu``) atomically and return the path.
 
     Each item of ``walls`` is one of
@@ -229,54 +283,82 @@ def write_walls_vtu(path: str | os.PathLike, walls: Sequence, *,
     * ``(point, normal, bounds)`` with ``bounds = ((xmin, ymin, zmin), (xmax, ymax, zmax))``: the
       part of the plane inside that axis-aligned box (a quad for axis-aligned planes, a polygon
       split into triangles otherwise);
+    * ``(point, normal, bounds, half_size)``: as ``(point, normal, bounds)``, but where the plane
+      does not cut the box in an area (a moving wall that left it), the square of
+      ``(point, normal, half_size)`` instead of an error;
     * ``(vertices, triangles)``: a triangle mesh, ``vertices`` (m, 3) and ``triangles`` (t, 3)
-      integer indices into ``vertices``.
+      integer indices into ``vertices``; its triangles are written in their order.
 
     Plane pieces are oriented counter-clockwise about their normal, so the VTK cell normal is the
-    wall normal.  The cell array ``wall_id`` gives the index of the item in ``walls``.
+    wall normal.  Cell arrays: ``wall_id``, the index of the item in ``walls`` or
+    ``wall_ids[item]``; with ``materials`` (one integer per item), ``material``; with
+    ``velocities`` (one per item: None for zero, a velocity (3,), or a rigid velocity field
+    ``(linear, omega, point)`` meaning v(x) = linear + omega x (x - point)), ``velocity``: that
+    velocity at the centre (mean of the corners) of each cell.
     """
     point_blocks: list[np.ndarray] = []
     quads: list[np.ndarray] = []
-    quad_ids: list[int] = []
-    triangles: list[np.ndarray] = []
-    triangle_ids: list[int] = []
+    quad_owner: list[int] = []
+    triangle_blocks: list[np.ndarray] = []
+    triangle_owner: list[np.ndarray] = []
     offset = 0
     if isinstance(walls, (str, bytes)) or not isinstance(walls, Sequence):
         raise ValidationError(f"walls = {walls!r} must be a list of walls")
+    count = len(walls)
+    ids = np.arange(count, dtype=np.int32) if wall_ids is None \
+        else _per_wall_integers("wall_ids", wall_ids, count)
+    material_ids = None if materials is None else _per_wall_integers("materials", materials,
+                                                                     count)
+    fields = None if velocities is None else _velocity_fields(velocities, count)
     for index, wall in enumerate(walls):
         if not isinstance(wall, Sequence) or isinstance(wall, (str, bytes)) \
-                or len(wall) not in (2, 3):
+                or len(wall) not in (2, 3, 4):
             raise ValidationError(f"walls[{index}] = {wall!r} must be (point, normal, half_size),"
-                                  f" (point, normal, bounds) or (vertices, triangles)")
-        if len(wall) == 3:
+                                  f" (point, normal, bounds), (point, normal, bounds, half_size)"
+                                  f" or (vertices, triangles)")
+        if len(wall) >= 3:
             corners = _plane_polygon(index, *wall)
             point_blocks.append(corners)
             k = len(corners)
             if k == 4:
                 quads.append(offset + np.arange(4))
-                quad_ids.append(index)
+                quad_owner.append(index)
             else:
-                for i in range(1, k - 1):
-                    triangles.append(offset + np.array([0, i, i + 1]))
-                    triangle_ids.append(index)
+                fan = np.arange(1, k - 1)
+                triangle_blocks.append(offset + np.stack([np.zeros_like(fan), fan, fan + 1],
+                                                         axis=1))
+                triangle_owner.append(np.full(k - 2, index))
             offset += k
         else:
             points, faces = _triangle_mesh(index, *wall)
             point_blocks.append(points)
-            triangles.extend(offset + faces)
-            triangle_ids.extend([index] * len(faces))
+            triangle_blocks.append(offset + faces)
+            triangle_owner.append(np.full(len(faces), index))
             offset += len(points)
     points = np.concatenate(point_blocks) if point_blocks else np.zeros((0, 3))
-    cells = []
-    ids = []
+    blocks = []   # (cell type, connectivity, owning item of each cell)
     if quads:
-        cells.append(meshio.CellBlock("quad", np.array(quads, dtype=np.int64)))
-        ids.append(np.array(quad_ids, dtype=np.int32))
-    if triangles or not quads:
-        cells.append(meshio.CellBlock("triangle",
-                                      np.array(triangles, dtype=np.int64).reshape(-1, 3)))
-        ids.append(np.array(triangle_ids, dtype=np.int32))
-    mesh = meshio.Mesh(points, cells, cell_data={"wall_id": ids})
+        blocks.append(("quad", np.array(quads, dtype=np.int64),
+                       np.array(quad_owner, dtype=np.int64)))
+    if triangle_blocks or not quads:
+        connectivity = np.concatenate(triangle_blocks) if triangle_blocks \
+            else np.zeros((0, 3), np.int64)
+        owner = np.concatenate(triangle_owner) if triangle_owner else np.zeros(0, np.int64)
+        blocks.append(("triangle", connectivity.astype(np.int64).reshape(-1, 3),
+                       owner.astype(np.int64)))
+    cells = [meshio.CellBlock(kind, connectivity) for kind, connectivity, _ in blocks]
+    cell_data = {"wall_id": [ids[owner] for _, _, owner in blocks]}
+    if material_ids is not None:
+        cell_data["material"] = [material_ids[owner] for _, _, owner in blocks]
+    if fields is not None:
+        cell_data["velocity"] = []
+        for _, connectivity, owner in blocks:
+            centres = points[connectivity].mean(axis=1) if len(connectivity) \
+                else np.zeros((0, 3))
+            linear, omega, point = fields[owner, 0], fields[owner, 1], fields[owner, 2]
+            cell_data["velocity"].append(np.ascontiguousarray(
+                linear + np.cross(omega, centres - point)).reshape(-1, 3))
+    mesh = meshio.Mesh(points, cells, cell_data=cell_data)
     return _write_mesh(path, mesh, _compression(compression), empty=len(points) == 0)
 
 
@@ -288,11 +370,11 @@ _PREFIX_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 class VTKSeries:
-    """A folder of particle frames ``<prefix>_NNNNNN.vtu`` and their collection ``<prefix>.pvd``.
+    """A folder of frames ``<prefix>_NNNNNN.vtu`` and their collection ``<prefix>.pvd``.
 
-    ``add_frame`` writes the next frame and then rewrites the ``.pvd`` (atomically), so the
-    collection is valid at every moment and lists only complete frames.  Frame times must
-    increase strictly.
+    ``add_frame`` (particles) or ``add_walls_frame`` (wall geometry) writes the next frame and
+    then rewrites the ``.pvd`` (atomically), so the collection is valid at every moment and lists
+    only complete frames.  Frame times must increase strictly.
 
     With ``resume=False`` a new, empty collection is written at once (an old ``.pvd`` of the same
     name is replaced; old frame files are overwritten as the new run reaches their numbers).  With
@@ -362,6 +444,19 @@ class VTKSeries:
     def add_frame(self, time: float, positions,
                   point_data: Mapping[str, np.ndarray] | None = None) -> Path:
         """Write the next frame at simulation ``time``, update the ``.pvd`` and return the path."""
+        return self._add(time, lambda path: write_particles_vtu(
+            path, positions, point_data, compression=self._compression))
+
+    def add_walls_frame(self, time: float, walls: Sequence, **options) -> Path:
+        """Write the next frame as wall geometry at simulation ``time`` (``walls`` and the
+        keywords ``wall_ids``, ``materials``, ``velocities`` as for :func:`write_walls_vtu`),
+        update the ``.pvd`` and return the path."""
+        if "compression" in options:
+            raise ValidationError("give compression to VTKSeries(...), not to add_walls_frame")
+        return self._add(time, lambda path: write_walls_vtu(
+            path, walls, compression=self._compression, **options))
+
+    def _add(self, time: float, write) -> Path:
         time = validation.finite("time", time)
         last = self.last_time
         if last is not None and not time > last:
@@ -369,8 +464,7 @@ class VTKSeries:
                                   f"time of the last frame (call truncate_after to rewrite the "
                                   f"series from an earlier time)")
         name = self.frame_name(self._next_index)
-        path = write_particles_vtu(self._directory / name, positions, point_data,
-                                   compression=self._compression)
+        path = write(self._directory / name)
         self._frames.append((time, name))
         self._next_index += 1
         self._write_pvd()
