@@ -9,8 +9,12 @@ from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .materials import Material
 from .simulation import Operation, Simulation, TimestepWarning
 from .walls import PlaneWall, box_walls
+from .mesh import MeshWall
+from .motion import ConstantVelocity, Rotation, Vibration
+from .feed import Feed
 
 __version__ = "0.1.0"
 
-__all__ = ["ContactModel", "Material", "Operation", "PlaneWall", "Simulation", "SimulationError",
-           "SimulationInterrupted", "TimestepWarning", "ValidationError", "box_walls", "__version__"]
+__all__ = ["ConstantVelocity", "ContactModel", "Feed", "Material", "MeshWall", "Operation",
+           "PlaneWall", "Rotation", "Simulation", "SimulationError", "SimulationInterrupted",
+           "TimestepWarning", "ValidationError", "Vibration", "box_walls", "__version__"]

@@ -46,6 +46,8 @@ MATCH_COSINE = 0.9
 #: An edge/vertex point lies on another triangle when closer than this times the radius.
 CONTAINMENT = 1e-6
 DEFAULT_MERGE_COSINE = 1.0 - 1e-6
+#: Largest |coordinate| of a scaled vertex [m] (its square must not overflow float64).
+MAX_COORDINATE = 1e150
 
 
 class MeshWall:
@@ -91,7 +93,13 @@ class MeshWall:
         if faces.min() < 0 or faces.max() >= points.shape[0]:
             raise ValidationError(f"{where}: triangles index vertices outside [0, "
                                   f"{points.shape[0]})")
-        points = points * scale
+        with np.errstate(over="ignore"):
+            points = points * scale
+        # squared lengths and cross products of coordinates must stay finite in float64
+        if not np.all(np.abs(points) <= MAX_COORDINATE):
+            raise ValidationError(f"{where}: scale = {scale!r} makes the vertices overflow: the "
+                                  f"scaled coordinates must be at most {MAX_COORDINATE:g} m in "
+                                  "magnitude")
         a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
         cross = np.cross(b - a, c - a)
         twice_area = np.linalg.norm(cross, axis=1)
@@ -109,6 +117,9 @@ class MeshWall:
         self._normals = np.ascontiguousarray(cross[good] / twice_area[good][:, None])
         self.material = material
         self.name = name
+        # what the geometry came from, for reports and checkpoints (vertices are already scaled)
+        self.scale = scale
+        self.source = None          # the file of from_file
         self.motion = check_motion(where, motion)
         self.max_contacts = validation.integer_at_least(f"{where}: max_contacts", max_contacts, 1)
         if self.max_contacts > 32:
@@ -139,7 +150,9 @@ class MeshWall:
         if vertices.ndim != 2 or faces.ndim != 2 or faces.shape[0] == 0:
             raise ValidationError(f"mesh file {path!r} holds no triangles")
         options.setdefault("name", os.path.splitext(os.path.basename(path))[0])
-        return cls(vertices, faces, material, scale=scale, **options)
+        wall = cls(vertices, faces, material, scale=scale, **options)
+        wall.source = path
+        return wall
 
     # -- geometry -------------------------------------------------------------------------------
     @property

@@ -19,17 +19,29 @@ torque on a rotating wall is reported (the origin for walls that do not rotate).
 * :class:`Vibration`: x(t) = x0 + A (sin(2 pi f t + phase) - sin(phase)) (LIGGGHTS
   ``move/mesh vibrate`` shifted so that the wall is at its given position at t = 0 for every
   phase); phase 0 starts with the largest velocity, phase -pi/2 at rest at the lowest point.
+
+Specs: :meth:`Motion.to_spec` gives a plain mapping (``{"type": "rotation", "point": [...],
+...}``, JSON/TOML-ready) and :func:`motion_from_spec` builds the motion of such a mapping; case
+files (``motion = {type = ...}`` tables) and checkpoints both go through these two, and
+``motion_from_spec(m.to_spec())`` reproduces ``m`` bit for bit.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
 from . import validation
 from .errors import ValidationError
 
-__all__ = ["Motion", "ConstantVelocity", "Rotation", "Vibration", "rotation_matrix"]
+__all__ = ["Motion", "ConstantVelocity", "Rotation", "Vibration", "rotation_matrix",
+           "motion_from_spec", "MOTION_KEYS", "RPM"]
+
+#: |phase| of a vibration must not exceed this [rad] (sin of larger values loses its digits)
+PHASE_LIMIT = 1e6
+#: rad/s per revolution per minute: omega = rpm * 2 pi / 60
+RPM = 2.0 * math.pi / 60.0
 
 _IDENTITY = np.eye(3)
 _ZERO = np.zeros(3)
@@ -51,6 +63,13 @@ class Motion:
 
     #: True for motions with an angular velocity (refused for infinite planes)
     rotates = False
+    #: the ``type`` of the motion's spec (:func:`motion_from_spec`)
+    spec_type = ""
+
+    def to_spec(self) -> dict:
+        """Plain mapping of this motion (``type`` plus its parameters as floats and lists of
+        floats); :func:`motion_from_spec` turns it back into an identical motion."""
+        raise NotImplementedError
 
     def transform(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (3, 3), translation (3,)) with x(t) = rotation @ x0 + translation."""
@@ -78,8 +97,13 @@ class Motion:
 class ConstantVelocity(Motion):
     """Translation with constant ``velocity`` [m/s]: x(t) = x0 + velocity t."""
 
+    spec_type = "constant_velocity"
+
     def __init__(self, velocity):
         self.velocity = validation.vector3("motion velocity", velocity)
+
+    def to_spec(self):
+        return {"type": self.spec_type, "velocity": self.velocity.tolist()}
 
     def transform(self, time):
         return _IDENTITY, self.velocity * time
@@ -96,6 +120,7 @@ class Rotation(Motion):
     [rad/s] (positive: counter-clockwise looking against ``axis``, right-hand rule)."""
 
     rotates = True
+    spec_type = "rotation"
 
     def __init__(self, point, axis, angular_velocity: float):
         self.point = validation.vector3("rotation point", point)
@@ -103,7 +128,11 @@ class Rotation(Motion):
         length = float(np.linalg.norm(axis))
         if not length > 0.0:
             raise ValidationError(f"rotation axis = {tuple(axis)!r} must be a non-zero vector")
-        self.axis = axis / length
+        # an axis that is a unit vector to rounding (4 ulp) is kept as given: dividing it by its
+        # norm again could change it by an ulp, and to_spec -> motion_from_spec (checkpoints)
+        # must give back exactly the axis the run used
+        self.axis = axis if abs(length - 1.0) <= 4.0 * np.finfo(np.float64).eps \
+            else axis / length
         number = angular_velocity
         if isinstance(number, bool):
             raise ValidationError(f"angular_velocity = {number!r} must be a number [rad/s]")
@@ -120,6 +149,10 @@ class Rotation(Motion):
     def omega(self) -> np.ndarray:
         """Angular velocity vector [rad/s]."""
         return self.angular_velocity * self.axis
+
+    def to_spec(self):
+        return {"type": self.spec_type, "point": self.point.tolist(), "axis": self.axis.tolist(),
+                "angular_velocity": self.angular_velocity}
 
     def transform(self, time):
         rotation = rotation_matrix(self.axis, self.angular_velocity * time)
@@ -139,10 +172,16 @@ class Vibration(Motion):
 
     ``amplitude`` is a vector [m], ``frequency`` in Hz, ``phase`` in rad."""
 
+    spec_type = "vibration"
+
     def __init__(self, amplitude, frequency: float, phase: float = 0.0):
         self.amplitude = validation.vector3("vibration amplitude", amplitude)
         self.frequency = validation.positive("vibration frequency", frequency)
-        self.phase = validation.in_range("vibration phase", phase, -1e6, 1e6)
+        self.phase = validation.in_range("vibration phase", phase, -PHASE_LIMIT, PHASE_LIMIT)
+
+    def to_spec(self):
+        return {"type": self.spec_type, "amplitude": self.amplitude.tolist(),
+                "frequency": self.frequency, "phase": self.phase}
 
     def transform(self, time):
         angle = 2.0 * math.pi * self.frequency * time + self.phase
@@ -171,3 +210,86 @@ def check_motion(name: str, motion, allow_rotation: bool = True):
             "defined far from the axis); use a mesh wall (Simulation.add_mesh_wall) for rotating "
             "geometry, or ConstantVelocity / Vibration for a plane")
     return motion
+
+
+# -- specs -----------------------------------------------------------------------------------------
+#: keys of each motion type's spec (``type`` first, then the required keys, then optional ones)
+MOTION_KEYS = {
+    "constant_velocity": ("type", "velocity"),
+    "rotation": ("type", "point", "axis", "angular_velocity", "rpm"),
+    "vibration": ("type", "amplitude", "frequency", "phase"),
+}
+_REQUIRED = {"constant_velocity": ("velocity",), "rotation": ("point", "axis"),
+             "vibration": ("amplitude", "frequency")}
+
+
+def _number(name: str, value) -> float:
+    """A finite number; booleans are refused (true is not 1 rad/s)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValidationError(f"{name} = {value!r} must be a number")
+    return validation.finite(name, value)
+
+
+def _vector(name: str, value) -> np.ndarray:
+    if isinstance(value, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ValidationError(f"{name} = {value!r} must be three numbers (x, y, z)")
+    return validation.vector3(name, value)
+
+
+def motion_from_spec(spec, where: str = "motion") -> Motion | None:
+    """The :class:`Motion` of a spec mapping (None for None); messages name ``where.<key>``.
+
+    * ``{type = "constant_velocity", velocity = [vx, vy, vz]}`` [m/s];
+    * ``{type = "rotation", point = [..], axis = [..], angular_velocity = w}`` [rad/s, right-hand
+      rule about ``axis``] or ``rpm = n`` instead of ``angular_velocity`` (exactly one of them;
+      w = n 2 pi / 60);
+    * ``{type = "vibration", amplitude = [..], frequency = f, phase = 0}`` [m, Hz, rad].
+    """
+    if spec is None:
+        return None
+    types = list(MOTION_KEYS)
+    if not isinstance(spec, Mapping):
+        raise ValidationError(f"{where} = {spec!r} must be a table with type = one of {types}")
+    kind = spec.get("type")
+    if kind is None:
+        raise ValidationError(f"{where}.type is required: choose one of {types}")
+    if not isinstance(kind, str) or kind not in MOTION_KEYS:
+        raise ValidationError(f"{where}.type = {kind!r} is not allowed: choose one of {types}"
+                              + validation.suggestion(str(kind), types))
+    allowed = MOTION_KEYS[kind]
+    for key in spec:
+        if key not in allowed:
+            raise ValidationError(f"{where}.{key} is not a known key for type = {kind!r}: "
+                                  f"allowed keys are {list(allowed)}"
+                                  + validation.suggestion(str(key), allowed))
+    for key in _REQUIRED[kind]:
+        if spec.get(key) is None:
+            raise ValidationError(f"{where}.{key} is required for type = {kind!r}")
+    if kind == "constant_velocity":
+        return ConstantVelocity(_vector(f"{where}.velocity", spec["velocity"]))
+    if kind == "rotation":
+        point = _vector(f"{where}.point", spec["point"])
+        axis = _vector(f"{where}.axis", spec["axis"])
+        if not float(np.linalg.norm(axis)) > 0.0:
+            raise ValidationError(f"{where}.axis = {axis.tolist()} must be a non-zero vector")
+        given = {key: spec[key] for key in ("angular_velocity", "rpm") if spec.get(key) is not None}
+        if len(given) != 1:
+            got = "neither" if not given else " and ".join(f"{key} = {value!r}"
+                                                           for key, value in given.items())
+            raise ValidationError(f"{where}: give exactly one of angular_velocity [rad/s] or rpm "
+                                  f"[revolutions per minute]; got {got}")
+        if "rpm" in given:
+            omega = _number(f"{where}.rpm", given["rpm"]) * RPM
+        else:
+            omega = _number(f"{where}.angular_velocity", given["angular_velocity"])
+        return Rotation(point, axis, omega)
+    amplitude = _vector(f"{where}.amplitude", spec["amplitude"])
+    frequency = _number(f"{where}.frequency", spec["frequency"])
+    if not frequency > 0.0:
+        raise ValidationError(f"{where}.frequency = {spec['frequency']!r} is out of range: must "
+                              "be > 0 [Hz]")
+    phase = 0.0 if spec.get("phase") is None else _number(f"{where}.phase", spec["phase"])
+    if not abs(phase) <= PHASE_LIMIT:
+        raise ValidationError(f"{where}.phase = {spec['phase']!r} is out of range: must be in "
+                              f"[{-PHASE_LIMIT:g}, {PHASE_LIMIT:g}] [rad]")
+    return Vibration(amplitude, frequency, phase)

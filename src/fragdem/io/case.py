@@ -1,9 +1,10 @@
 """Case files: a whole simulation described in TOML, validated completely before anything runs.
 
 A case file has the sections ``[simulation]``, ``[domain]`` (optional), ``[contact_model]``
-(optional), ``[[materials]]``, ``[[interactions]]``, ``[[walls]]``, ``[[particles]]`` and
-``[output]`` (optional); all values are SI units.  See ``fragdem/data/default_case.toml`` for a
-complete example and the pydantic models below for every key.
+(optional), ``[[materials]]``, ``[[interactions]]``, ``[[walls]]``, ``[[meshes]]``,
+``[[particles]]``, ``[[feeds]]`` and ``[output]`` (optional); all values are SI units.  See
+``fragdem/data/default_case.toml`` for a complete example and the pydantic models below for
+every key.
 
 Validation happens in three layers, each of which reports problems as
 :class:`fragdem.errors.ValidationError` whose message names the full key path (for example
@@ -29,11 +30,26 @@ with the density), ``positions`` with ``radius`` or ``radii``, or ``insert`` (``
 ``distribution`` for :func:`fragdem.insertion.size_distribution_from_dict`, ``count`` or
 ``volume_fraction``, ``seed``, ``max_attempts``).
 
-Relative paths of particle tables (``particles[i].file``) are relative to the folder of the case
-file; ``output.directory`` is relative to the current working directory.  The ``case.toml``
-written into the output folder is the normalised case that ran (canonical key names, defaults
-filled in, command-line overrides applied, particle table paths absolute); it loads again with
-:func:`load_case`.
+Walls: ``[[walls]]`` are planes (``type = "plane"``) or boxes of planes (``type = "box"``);
+``[[meshes]]`` are triangle-mesh walls read from a file (``file``, ``material``, optional
+``name``, ``scale`` = 1, ``max_contacts`` = 4, ``merge_cosine``; :class:`MeshSection`). Both
+take an optional ``motion`` table whose ``type`` picks its keys (:mod:`fragdem.motion`,
+converted by :func:`fragdem.motion.motion_from_spec`)::
+
+    motion = {type = "constant_velocity", velocity = [vx, vy, vz]}                   # m/s
+    motion = {type = "rotation", point = [..], axis = [..], angular_velocity = w}   # rad/s
+    motion = {type = "rotation", point = [..], axis = [..], rpm = n}                # 1/min
+    motion = {type = "vibration", amplitude = [..], frequency = f, phase = 0.0}     # m, Hz, rad
+
+Planes and boxes cannot rotate; a plane takes ``velocity`` or ``motion``, not both.
+``[output] wall_loads = true/false/"auto"`` adds per-wall force, torque and drive power columns
+to thermo.csv (``"auto"``, the default: when a wall moves or a mesh wall exists).
+
+Relative paths of particle tables (``particles[i].file``) and mesh files (``meshes[i].file``) are
+relative to the folder of the case file; ``output.directory`` is relative to the current working
+directory.  The ``case.toml`` written into the output folder is the normalised case that ran
+(canonical key names, defaults filled in, command-line overrides applied, particle table and
+mesh paths absolute); it loads again with :func:`load_case`.
 """
 from __future__ import annotations
 
@@ -53,16 +69,20 @@ from typing import Annotated, Any, Literal
 import annotated_types
 import numpy as np
 import pydantic
-from pydantic import AliasChoices, BaseModel, ConfigDict, Field, Strict, AllowInfNan
+from pydantic import AliasChoices, BaseModel, BeforeValidator, ConfigDict, Field, Strict, \
+    AllowInfNan
+from pydantic_core import PydanticCustomError
 
 from .. import validation
 from ..contact.model import FINES_MODES, NORMAL_MODELS, TANGENTIAL_MODELS, ContactModel
 from ..errors import SimulationError, ValidationError
+from ..mesh import DEFAULT_MERGE_COSINE
+from ..motion import MOTION_KEYS, PHASE_LIMIT, RPM, motion_from_spec
 
 CHECKPOINT_NAME = "checkpoint.h5"
 
 __all__ = ["Case", "CaseModel", "load_case", "parse_case", "build_simulation", "attach_outputs",
-           "output_directory", "MAX_PARTICLES"]
+           "output_directory", "wall_lines", "MAX_PARTICLES"]
 
 #: Largest number of particles a case may create (a guard against typos such as count = 1e9).
 MAX_PARTICLES = 5_000_000
@@ -165,24 +185,87 @@ class InteractionSection(_Section):
                                                                 "coefficientFriction"))
 
 
-WALL_KEYS = {"plane": ("type", "material", "point", "normal", "velocity", "name"),
-             "box": ("type", "material", "lower", "upper", "open_top")}
+# -- wall motions (fragdem.motion): one table type per motion, chosen by its `type` key ----------
+class ConstantVelocityMotion(_Section):
+    """x(t) = x0 + velocity t [m/s]."""
+
+    type: Literal["constant_velocity"]
+    velocity: Vector3
+
+
+class RotationMotion(_Section):
+    """Rotation about the axis through ``point`` along ``axis`` (right-hand rule) with
+    ``angular_velocity`` [rad/s] or ``rpm`` [1/min] (exactly one; omega = rpm 2 pi / 60)."""
+
+    type: Literal["rotation"]
+    point: Vector3
+    axis: Vector3
+    angular_velocity: Float | None = None
+    rpm: Float | None = None
+
+
+class VibrationMotion(_Section):
+    """x(t) = x0 + amplitude (sin(2 pi frequency t + phase) - sin(phase)) [m, Hz, rad]."""
+
+    type: Literal["vibration"]
+    amplitude: Vector3
+    frequency: Positive
+    phase: Annotated[Float, annotated_types.Ge(-PHASE_LIMIT), annotated_types.Le(PHASE_LIMIT)] \
+        = 0.0
+
+
+# the `type` key picks the table (errors then name the keys of that motion type)
+MotionTable = Annotated[ConstantVelocityMotion | RotationMotion | VibrationMotion,
+                          Field(discriminator="type")]
+MOTION_TYPES = tuple(MOTION_KEYS)   # the keys of each table are those of fragdem.motion
+
+
+def _motion(path: str, section):
+    """The fragdem.motion object of a motion table (None for None); errors name ``path``."""
+    if section is None:
+        return None
+    with _context(path):
+        return motion_from_spec(section.model_dump(exclude_none=True), where=path)
+
+
+WALL_KEYS = {"plane": ("type", "material", "point", "normal", "velocity", "motion", "name"),
+             "box": ("type", "material", "lower", "upper", "open_top", "motion")}
 WALL_REQUIRED = {"plane": ("point", "normal"), "box": ("lower", "upper")}
 
 
 class WallSection(_Section):
-    """``type = "plane"`` (point, normal, optional velocity and name) or ``type = "box"``
-    (lower, upper, optional open_top): five or six planes bounding the box from inside."""
+    """``type = "plane"`` (point, normal, optional velocity or motion, and name) or
+    ``type = "box"`` (lower, upper, optional open_top and motion): five or six planes bounding
+    the box from inside (with a motion, all of them move together). Planes cannot rotate."""
 
     type: Literal["plane", "box"]
     material: Name
     point: Vector3 | None = None
     normal: Vector3 | None = None
     velocity: Vector3 | None = None
+    motion: MotionTable | None = None
     name: Annotated[str, Strict()] | None = None
     lower: Vector3 | None = None
     upper: Vector3 | None = None
     open_top: Bool | None = None
+
+
+class MeshSection(_Section):
+    """A triangle-mesh wall (fragdem.mesh.MeshWall) read from ``file`` (STL binary or ASCII,
+    OBJ, or another format trimesh reads; relative to the case file's folder). ``scale``
+    multiplies the file's coordinates (1e-3 for a file in mm); ``name`` defaults to the file
+    name without its suffix; ``max_contacts`` is the number of simultaneous contacts of a
+    sphere with this mesh (history slots); contacts whose normals have a cosine above
+    ``merge_cosine`` are one contact."""
+
+    file: Name
+    material: Name
+    name: Annotated[str, Strict()] | None = None
+    scale: Positive = 1.0
+    max_contacts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(32)] = 4
+    merge_cosine: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(1)] = \
+        DEFAULT_MERGE_COSINE
+    motion: MotionTable | None = None
 
 
 REGION_KEYS = {"box": ("type", "lower", "upper"),
@@ -241,10 +324,21 @@ class ParticleGroupSection(_Section):
     velocity: Vector3 | None = None
 
 
+def _true_false_or_auto(value):
+    """true, false or "auto" exactly (1, 0 or "yes" are refused, not converted)."""
+    if isinstance(value, bool) or (isinstance(value, str) and value == "auto"):
+        return value
+    raise PydanticCustomError("fragdem_value", "must be {allowed}",
+                              {"allowed": 'true, false or "auto"'})
+
+
 class OutputSection(_Section):
     directory: Name = "fragdem_output"
     vtk_every: Annotated[Int, annotated_types.Ge(0)] = 1000
     thermo_every: Annotated[Int, annotated_types.Ge(0)] = 100
+    # per-wall force/torque/power columns in thermo.csv: "auto" = when a wall moves or a mesh
+    # wall exists (fragdem.mesh.walls_move_or_meshes)
+    wall_loads: Annotated[Bool | Literal["auto"], BeforeValidator(_true_false_or_auto)] = "auto"
     psd_every: Annotated[Int, annotated_types.Ge(0)] | None = None   # default: thermo_every
     checkpoint_every: Annotated[Int, annotated_types.Ge(0)] = 10000  # 0 disables
     events: Bool = True           # breakage events table (with fragmentation)
@@ -258,6 +352,7 @@ class CaseModel(_Section):
     materials: Annotated[list[MaterialSection], annotated_types.MinLen(1)]
     interactions: list[InteractionSection] = []
     walls: list[WallSection] = []
+    meshes: list[MeshSection] = []
     particles: Annotated[list[ParticleGroupSection], annotated_types.MinLen(1)]
     feeds: list[FeedSection] = []
     output: OutputSection = OutputSection()
@@ -311,7 +406,7 @@ class Case:
         """Plain data of the whole case (canonical key names, defaults filled in, particle
         table paths absolute) that :func:`parse_case` accepts again."""
         data = self.model.model_dump(exclude_none=True)
-        for group in data["particles"]:
+        for group in data["particles"] + data["meshes"]:
             if "file" in group:
                 group["file"] = str(self.resolve(group["file"]).absolute())
         return data
@@ -430,6 +525,20 @@ def _keys_of(model: type[BaseModel]) -> dict[str, str]:
     return keys
 
 
+def _tagged_members(annotation) -> dict[str, type[BaseModel]] | None:
+    """{type tag: model} of a discriminated union of tables (the motions), else None."""
+    if typing.get_origin(annotation) not in (typing.Union, types.UnionType):
+        return None
+    members = {}
+    for member in typing.get_args(annotation):
+        if not (isinstance(member, type) and issubclass(member, BaseModel)
+                and "type" in member.model_fields):
+            return None
+        for tag in typing.get_args(member.model_fields["type"].annotation):
+            members[str(tag)] = member
+    return members
+
+
 @dataclasses.dataclass
 class _Location:
     path: str  # key path as the user wrote it: materials[0].youngsModulus
@@ -446,6 +555,12 @@ def _locate(loc: tuple) -> _Location:
     path = ""
     for item in loc:
         bare, _ = _unwrap(annotation)
+        members = _tagged_members(bare)
+        if members is not None and str(item) in members:
+            # pydantic puts the tag of a discriminated union into the location
+            # (walls[0].motion.rotation.axis); the user wrote walls[0].motion.axis
+            annotation, metadata = members[str(item)], []
+            continue
         if isinstance(item, int):
             path += f"[{item}]"
             args = typing.get_args(bare)
@@ -511,6 +626,9 @@ def _kind_text(annotation, metadata) -> str:
         return "a text string in quotes"
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return f"a table with the keys {list(annotation.model_fields)}"
+    members = _tagged_members(annotation)
+    if members is not None:
+        return f"a table with type = one of {list(members)}"
     if typing.get_origin(annotation) is list:
         item, _ = _unwrap(typing.get_args(annotation)[0])
         lengths = [m for m in metadata if isinstance(m, annotated_types.Len)]
@@ -539,6 +657,16 @@ def _format_error(error: dict) -> str:
     if kind == "missing":
         section = path.rsplit(".", 1)[0] if "." in path else "the case"
         return f"{path} is required (missing in {section})"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        # the `type` key of a motion table is missing or names no motion type
+        tags = list(_tagged_members(location.annotation) or ())
+        tag = value.get("type") if isinstance(value, Mapping) else None
+        if kind == "union_tag_not_found" or tag is None:
+            return f"{path}.type is required: choose one of {tags}"
+        return (f"{path}.type = {_show(tag)} is not allowed: choose one of {tags}"
+                + validation.suggestion(str(tag), tags))
+    if kind == "fragdem_value":   # raised by the validators of this module
+        return f"{path} = {_show(value)} must be {ctx.get('allowed', 'a valid value')}"
     if kind == "extra_forbidden":
         key = str(error["loc"][-1])
         where = path.rsplit(".", 1)[0] if "." in path else "the case"
@@ -678,7 +806,26 @@ def _cross_check(case: Case):
         elif not all(high > low for low, high in zip(wall.lower, wall.upper)):
             raise ValidationError(f"{path}.upper = {wall.upper} is out of range: must exceed "
                                   f"{path}.lower = {wall.lower} along every axis")
+        if wall.motion is not None:
+            if wall.motion.type == "rotation":
+                # the rule of fragdem.walls.PlaneWall, with the key path of the case
+                raise ValidationError(
+                    f"{path}.motion.type = 'rotation' is not allowed for a plane wall (type = "
+                    f"{wall.type!r}): an infinite plane cannot rotate; choose one of "
+                    "['constant_velocity', 'vibration'], or use a [[meshes]] entry for rotating "
+                    "geometry")
+            if wall.velocity is not None and any(wall.velocity):
+                raise ValidationError(f"{path}.velocity = {wall.velocity} and {path}.motion are "
+                                      "both given: give one of them (velocity = v is motion = "
+                                      '{type = "constant_velocity", velocity = v})')
+            _motion(f"{path}.motion", wall.motion)
         used.append(wall.material)
+
+    for index, mesh in enumerate(model.meshes):
+        path = f"meshes[{index}]"
+        _check_name(f"{path}.material", mesh.material, names)
+        _motion(f"{path}.motion", mesh.motion)
+        used.append(mesh.material)
 
     for index, group in enumerate(model.particles):
         used.extend(_check_group(f"particles[{index}]", group, names))
@@ -825,8 +972,9 @@ def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
 
 def _build(case: Case):
     from ..insertion import BoxRegion, CylinderRegion, fill_region
+    from ..mesh import MeshWall
     from ..simulation import Simulation
-    from ..walls import PlaneWall
+    from ..walls import PlaneWall, box_walls
 
     model = case.model
     section = model.simulation
@@ -847,15 +995,30 @@ def _build(case: Case):
             simulation.set_interaction(*interaction.materials, restitution=interaction.restitution,
                                        friction=interaction.friction)
     for index, wall in enumerate(model.walls):
+        motion = _motion(f"walls[{index}].motion", wall.motion)
         with _context(f"walls[{index}]"):
             if wall.type == "plane":
                 simulation.add_wall(PlaneWall(point=tuple(wall.point), normal=tuple(wall.normal),
                                               material=wall.material,
                                               velocity=tuple(wall.velocity or (0.0, 0.0, 0.0)),
-                                              name=wall.name or f"wall_{index}"))
+                                              name=wall.name or f"wall_{index}", motion=motion))
             else:
-                simulation.add_box(wall.lower, wall.upper, wall.material,
-                                   open_top=bool(wall.open_top))
+                # the planes of a box with a motion share it (they move as one rigid box)
+                for plane in box_walls(wall.lower, wall.upper, wall.material,
+                                       open_top=bool(wall.open_top)):
+                    simulation.add_wall(plane if motion is None else PlaneWall(
+                        point=plane.point, normal=plane.normal, material=plane.material,
+                        name=plane.name, motion=motion))
+    for index, mesh in enumerate(model.meshes):
+        path = f"meshes[{index}]"
+        motion = _motion(f"{path}.motion", mesh.motion)
+        options = {} if mesh.name is None else {"name": mesh.name}
+        with _context(f"{path}.file = {mesh.file!r}"):
+            wall = MeshWall.from_file(case.resolve(mesh.file), mesh.material, scale=mesh.scale,
+                                      motion=motion, max_contacts=mesh.max_contacts,
+                                      merge_cosine=mesh.merge_cosine, **options)
+        with _context(path):
+            simulation.add_mesh_wall(wall)
 
     placed_positions = [np.empty((0, 3))]
     placed_radii = [np.empty(0)]
@@ -1005,6 +1168,7 @@ def _table_particles(case, path, group, velocity):
 def _check_table_pairs(case, path, materials):
     used = list(dict.fromkeys(materials.tolist()))
     used += [wall.material for wall in case.model.walls]
+    used += [mesh.material for mesh in case.model.meshes]
     for group in case.model.particles:
         if group.material is not None:
             used.append(group.material)
@@ -1046,8 +1210,15 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
             simulation.add_operation(VTKWriter(out / "vtk", every=section.vtk_every,
                                                resume=resume))
         if section.thermo_every > 0:
+            wall_loads = section.wall_loads
+            if wall_loads == "auto":
+                # the columns exist when walls move or mesh walls exist (the same rule as
+                # Simulation.thermo(); decided on the walls of the simulation, so a resumed run
+                # decides as the original did)
+                from ..mesh import walls_move_or_meshes
+                wall_loads = walls_move_or_meshes(simulation)
             simulation.add_operation(ThermoWriter(out / "thermo.csv", every=section.thermo_every,
-                                                  resume=resume))
+                                                  resume=resume, wall_loads=wall_loads))
         if simulation.contact_model.fragmentation:
             psd_every = section.thermo_every if section.psd_every is None else section.psd_every
             if psd_every > 0:
@@ -1059,6 +1230,40 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
             simulation.add_operation(CheckpointWriter(out / CHECKPOINT_NAME,
                                                       every=section.checkpoint_every))
     return out
+
+
+def _motion_text(motion) -> str:
+    if motion is None:
+        return ""
+    spec = motion.to_spec()
+    parts = [f"{key} {value}" for key, value in spec.items() if key != "type"]
+    if spec["type"] == "rotation":   # also in revolutions per minute
+        parts[-1] += f" rad/s ({motion.angular_velocity / RPM:.6g} rpm)"
+    return f", motion {spec['type']}: " + ", ".join(parts)
+
+
+def wall_lines(simulation) -> list[str]:
+    """Lines describing the plane walls and the mesh walls of a simulation (for ``fragdem
+    info``): name, geometry, material, velocity or motion; meshes with their triangle count,
+    scale and file."""
+    from ..mesh import mesh_walls
+    planes = simulation.walls.walls
+    meshes = mesh_walls(simulation)
+    meshes = [] if meshes is None else meshes.meshes
+    lines = [f"walls: {len(planes)} planes" + (":" if planes else "")]
+    for wall in planes:
+        moving = "" if not any(wall.velocity) else f", velocity {list(wall.velocity)} m/s"
+        normal = (wall.unit_normal + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
+        lines.append(f"  {wall.name}: point {wall.origin.tolist()}, normal {normal}, "
+                     f"material {wall.material}{moving}{_motion_text(wall.motion)}")
+    lines.append(f"mesh walls: {len(meshes)}" + (":" if meshes else ""))
+    for index, mesh in enumerate(meshes):
+        source = "" if mesh.source is None else f", file {mesh.source}"
+        scale = "" if mesh.scale == 1.0 else f", scale {mesh.scale:g}"
+        lines.append(f"  {mesh.name or index}: {mesh.triangle_count} triangles, material "
+                     f"{mesh.material}{scale}{source}, max_contacts {mesh.max_contacts}"
+                     f"{_motion_text(mesh.motion)}")
+    return lines
 
 
 # -- TOML writing --------------------------------------------------------------------------------

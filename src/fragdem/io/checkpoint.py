@@ -5,7 +5,8 @@ next steps are bit-identical to those of the original: every array the next step
 stored exactly as it is in memory (float64 stays float64, the neighbour list keeps its pair order
 and so the order of the force sums), nothing is recomputed on load.
 
-Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 1)::
+Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 2; version 1 files, without
+wall motions and mesh walls, load as before)::
 
     /                      attributes: format, format_version, fragdem_version, step, time,
                            timestep, gravity, skin (absent: not chosen yet), on_leave, next_id,
@@ -15,7 +16,17 @@ Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 1)::
     /materials/<i>         attributes: every Material field in order (None: absent)
     /interactions          datasets name_a, name_b (strings), restitution, friction
     /walls                 datasets point, normal (as given), unit_normal, velocity (n, 3),
-                           material, name (strings)
+                           material, name (strings), motion (strings: JSON of the motion's
+                           Motion.to_spec(), "" for none; optional); attributes track_loads,
+                           loads_tracked, arrays_time (optional: the wall-load bookkeeping)
+    /mesh_walls            only with mesh walls: attributes count, plane_count (plane columns in
+                           front of the mesh slots), force_time, overflow_count,
+                           candidate_builds, warned_overflow
+    /mesh_walls/<m>        datasets vertices (V, 3) float64 (time-0 positions, scale applied),
+                           triangles (T, 3) int64, normals (T, 3) float64; attributes material,
+                           name, scale (already applied, for the record), max_contacts,
+                           merge_cosine, removed_triangles, motion (JSON spec or ""), source
+                           (the file it was read from; optional)
     /contact_model         attributes: every ContactModel field (None: absent)
     /particles             attributes count, W, K; one dataset per PARTICLE_FIELDS entry
                            (live rows only, the dtype of the field)
@@ -32,7 +43,13 @@ Layout (format ``"fragdem-checkpoint"``, :data:`FORMAT_VERSION` 1)::
 Not stored: the thread count (results do not depend on it; pass ``threads`` to
 :func:`load_checkpoint`), the operations (writers: re-attach them with ``resume=True``), the
 extra ``sim.stages`` callables, and what is derived from stored data (material pair table,
-wall arrays, the stage's material arrays).
+wall arrays, the stage's material arrays, the mesh walls' flat arrays, triangle grids and
+per-particle candidate triangle lists). The candidate lists are rebuilt at the first force
+evaluation after loading; this does not change any result: a list holds every triangle closer
+than R + skin, so the rebuilt list and the one the original run was using both contain every
+triangle a sphere touches, in ascending order, and the mesh kernel's result depends only on the
+touching triangles and their order (docs/architecture.md). The per-particle mesh contact history
+(slots) lives in the particle arrays (dimension W) and is stored with them.
 
 Non-empty numeric datasets carry a Fletcher-32 checksum and the file is written with the HDF5
 1.10 object format, whose metadata is checksummed, so damaged data is detected on load.  Files are
@@ -55,6 +72,8 @@ import numpy as np
 from ..contact.model import ContactModel
 from ..errors import ValidationError
 from ..materials import Material
+from ..mesh import MeshWall, MeshWallSet, mesh_walls
+from ..motion import motion_from_spec
 from ..neighbor import NeighborList
 from ..state import PARTICLE_FIELDS, PairHistory
 from ..walls import PlaneWall
@@ -63,7 +82,9 @@ from .atomic import atomic_path
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_checkpoint", "save_checkpoint"]
 
 FORMAT_NAME = "fragdem-checkpoint"
-FORMAT_VERSION = 1
+# 2: wall motions (/walls/motion) and mesh walls (/mesh_walls); a fragdem that reads only 1
+# refuses these files instead of silently running them without their motions or meshes
+FORMAT_VERSION = 2
 
 # (PairHistory.force and .axis are scratch rows of the two-pass kernels, not history)
 PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
@@ -85,7 +106,7 @@ SIMULATION_ATTRIBUTES = {
     "operation_state",
     # groups
     "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
-    "_fragmentation_stage",
+    "_fragmentation_stage", "mesh_walls",
 }
 SIMULATION_ATTRIBUTES_NOT_STORED = {
     "threads",          # a run may resume with another thread count (results do not depend on it)
@@ -96,6 +117,14 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_running",         # True only inside run(); a loaded simulation is not running
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
+}
+# Attributes of MeshWallSet (tested like those of Simulation)
+MESH_SET_ATTRIBUTES = {"meshes", "plane_count", "force_time", "overflow_count",
+                       "candidate_builds", "_warned_overflow"}
+MESH_SET_ATTRIBUTES_NOT_STORED = {
+    # caches derived from the meshes and the particles, rebuilt at the next force evaluation
+    # (see the module docstring for why the rebuilt candidate lists give identical results)
+    "_arrays", "_grid", "_candidates", "_slot_start", "_static_state",
 }
 STAGE_ATTRIBUTES = {"events", "unwritten_events", "fines_mass", "fines_momentum",
                     "fines_class_diameters", "fines_class_masses", "growing"}
@@ -204,6 +233,17 @@ def _write(file, sim):
     _dataset(walls, "velocity", wall_vectors(wall.velocity for wall in wall_list))
     _strings(walls, "material", [wall.material for wall in wall_list])
     _strings(walls, "name", [wall.name for wall in wall_list])
+    _strings(walls, "motion", [_motion_json(wall.motion, f"wall {wall.name or w}")
+                               for w, wall in enumerate(wall_list)])
+    # the wall-load bookkeeping (fragdem.mesh.track_wall_loads / after_plane_walls)
+    walls.attrs["track_loads"] = bool(getattr(sim.walls, "track_loads", False))
+    walls.attrs["loads_tracked"] = bool(getattr(sim.walls, "loads_tracked", False))
+    if hasattr(sim.walls, "arrays_time"):
+        walls.attrs["arrays_time"] = np.float64(sim.walls.arrays_time)
+
+    meshes = mesh_walls(sim)
+    if meshes is not None:
+        _write_meshes(file.create_group("mesh_walls"), meshes)
 
     model = file.create_group("contact_model")
     for item in fields(ContactModel):
@@ -246,6 +286,46 @@ def _write(file, sim):
                  if name not in STAGE_ATTRIBUTES and name not in STAGE_ATTRIBUTES_NOT_STORED
                  and _plain_scalar(value)}
         group.attrs["extra"] = json.dumps(extra)
+
+
+def _motion_json(motion, where) -> str:
+    """JSON of a motion's spec ("" for none)."""
+    if motion is None:
+        return ""
+    try:
+        spec = motion.to_spec()
+    except NotImplementedError:
+        raise ValidationError(f"{where}: motion {motion!r} cannot be stored in a checkpoint (it "
+                              "has no to_spec(); use ConstantVelocity, Rotation or Vibration of "
+                              "fragdem.motion)") from None
+    return json.dumps(spec)   # floats as repr: exact round trip
+
+
+def _write_meshes(group, meshes: MeshWallSet):
+    group.attrs["count"] = np.int64(len(meshes.meshes))
+    # -1: no layout yet (never the case after add_mesh_wall, kept for safety)
+    group.attrs["plane_count"] = np.int64(-1 if meshes.plane_count is None
+                                          else meshes.plane_count)
+    group.attrs["force_time"] = np.float64(meshes.force_time)
+    group.attrs["overflow_count"] = np.int64(meshes.overflow_count)
+    group.attrs["candidate_builds"] = np.int64(meshes.candidate_builds)
+    group.attrs["warned_overflow"] = bool(meshes._warned_overflow)
+    for index, mesh in enumerate(meshes.meshes):
+        entry = group.create_group(str(index))
+        # exactly the arrays the kernels use (scaled, unused vertices and degenerate triangles
+        # already removed), so rebuilding the MeshWall from them reproduces them bit for bit
+        _dataset(entry, "vertices", mesh._vertices)
+        _dataset(entry, "triangles", mesh._triangles)
+        _dataset(entry, "normals", mesh._normals)
+        entry.attrs["material"] = str(mesh.material)
+        entry.attrs["name"] = str(mesh.name)
+        entry.attrs["scale"] = np.float64(mesh.scale)
+        entry.attrs["max_contacts"] = np.int64(mesh.max_contacts)
+        entry.attrs["merge_cosine"] = np.float64(mesh.merge_cosine)
+        entry.attrs["removed_triangles"] = np.int64(mesh.removed_triangles)
+        entry.attrs["motion"] = _motion_json(mesh.motion, f"mesh wall {mesh.name or index}")
+        if getattr(mesh, "source", None) is not None:
+            entry.attrs["source"] = str(mesh.source)
 
 
 def _plain_scalar(value) -> bool:
@@ -504,17 +584,25 @@ def _build(file, threads):
     wall_names = _string_array(walls, "name", count)
     wall_arrays = {name: _array(walls, name, np.float64, (count, 3))
                    for name in ("point", "normal", "unit_normal", "velocity")}
+    # optional (format 1 has no motions)
+    motions = _string_array(walls, "motion", count) if "motion" in walls else [""] * count
     for w in range(count):
+        motion = _motion_of(motions[w], f"dataset {walls.name}/motion[{w}]")
         wall = PlaneWall(point=tuple(wall_arrays["point"][w].tolist()),
                          normal=tuple(wall_arrays["normal"][w].tolist()),
                          material=wall_materials[w],
-                         velocity=tuple(wall_arrays["velocity"][w].tolist()), name=wall_names[w])
+                         velocity=tuple(wall_arrays["velocity"][w].tolist()), name=wall_names[w],
+                         motion=motion)
         unit = wall_arrays["unit_normal"][w]
         if not np.allclose(unit, wall.unit_normal, rtol=0.0, atol=1e-12):
             raise _Damaged(f"wall {w}: unit_normal {unit.tolist()} is not the direction of "
                            f"normal {wall_arrays['normal'][w].tolist()}")
         wall._normal = unit.copy()  # exactly the normal the saved run used
         sim.add_wall(wall)
+    # mesh walls after the planes: their contact slots follow the plane columns (optional group)
+    plane_count = None
+    if "mesh_walls" in root:
+        plane_count = _restore_meshes(sim, _group(root, "mesh_walls"))
 
     lower = _attr(root, "domain_lower", "vector", optional=True)
     upper = _attr(root, "domain_upper", "vector", optional=True)
@@ -527,6 +615,11 @@ def _build(file, threads):
         raise _Damaged(f"periodic = {periodic.tolist()} without a domain")
 
     _restore_particles(sim, _group(root, "particles"), len(sim.materials.materials))
+    if plane_count is not None:
+        # the layout the saved run had (it differs from len(walls) only when a plane wall was
+        # added after the meshes and no force was computed since; the next force evaluation
+        # then rearranges the columns as it would have in the saved run)
+        sim.mesh_walls.plane_count = plane_count
     _restore_neighbors(sim, _group(root, "neighbors"), _group(root, "pair_history"))
 
     sim.step = _attr(root, "step", "int")
@@ -564,7 +657,90 @@ def _build(file, threads):
     sim._checked_count = _attr(root, "checked_count", "int")
     sim._pair_table = None
     sim.walls.changed()
+    for name in ("track_loads", "loads_tracked"):
+        value = _attr(walls, name, "bool", optional=True)
+        if value is not None:
+            setattr(sim.walls, name, value)
+    arrays_time = _attr(walls, "arrays_time", "float", optional=True)
+    if arrays_time is not None:
+        sim.walls.arrays_time = arrays_time
     return sim
+
+
+def _motion_of(text: str, label: str):
+    """The motion of a stored JSON spec ("" for none)."""
+    if text == "":
+        return None
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError:
+        raise _Damaged(f"{label} = {text[:80]!r} is not valid JSON") from None
+    try:
+        return motion_from_spec(spec, where=label)
+    except ValidationError as error:
+        raise _Damaged(str(error)) from None
+
+
+def _restore_meshes(sim, group) -> int | None:
+    """Add the stored mesh walls to ``sim``; returns the stored plane_count (None: none)."""
+    count = _attr(group, "count", "int")
+    expected = {str(index) for index in range(max(count, 0))}
+    if count < 0 or set(group) != expected:
+        raise _Damaged(f"{group.name} holds the entries {sorted(group)}, expected "
+                       f"{sorted(expected, key=int)} (count = {count})")
+    for index in range(count):
+        entry = _group(group, str(index))
+        where = entry.name
+        vertices = _array(entry, "vertices", np.float64, (None, 3))
+        triangles = _array(entry, "triangles", np.int64, (None, 3))
+        normals = _array(entry, "normals", np.float64, (triangles.shape[0], 3))
+        if vertices.shape[0] < 3 or not np.all(np.isfinite(vertices)):
+            raise _Damaged(f"dataset {where}/vertices must hold at least 3 vertices of finite "
+                           f"numbers (shape {vertices.shape})")
+        if triangles.shape[0] < 1 or triangles.min() < 0 \
+                or triangles.max() >= vertices.shape[0]:
+            raise _Damaged(f"dataset {where}/triangles must hold at least one triangle and "
+                           f"index the {vertices.shape[0]} vertices of {where}/vertices")
+        options = dict(name=_attr(entry, "name", "str"),
+                       max_contacts=_attr(entry, "max_contacts", "int"),
+                       merge_cosine=_attr(entry, "merge_cosine", "float"),
+                       motion=_motion_of(_attr(entry, "motion", "str"),
+                                         f"attribute 'motion' of {where}"))
+        material = _attr(entry, "material", "str")
+        scale = _attr(entry, "scale", "float")
+        removed = _attr(entry, "removed_triangles", "int", optional=True)
+        source = _attr(entry, "source", "str", optional=True)
+        try:
+            # the stored vertices are already scaled: scale 1 keeps them bit for bit
+            mesh = MeshWall(vertices, triangles, material, scale=1.0, **options)
+        except ValidationError as error:
+            raise _Damaged(f"{where}: {error}") from None
+        if not (np.array_equal(mesh._vertices, vertices)
+                and np.array_equal(mesh._triangles, triangles)):
+            raise _Damaged(f"datasets {where}/vertices and {where}/triangles are not the "
+                           "geometry of a mesh wall (unused vertices or triangles of zero area)")
+        if not np.allclose(normals, mesh._normals, rtol=0.0, atol=1e-12):
+            raise _Damaged(f"dataset {where}/normals is not the normals of {where}/triangles")
+        mesh._normals = np.ascontiguousarray(normals)   # exactly the normals the saved run used
+        if not (math.isfinite(scale) and scale > 0.0):
+            raise _Damaged(f"attribute 'scale' of {where} = {scale!r} must be > 0")
+        mesh.scale = scale
+        mesh.source = source
+        if removed is not None:
+            mesh.removed_triangles = removed
+        sim.add_mesh_wall(mesh)      # an unknown material raises "invalid setting"
+    meshes = mesh_walls(sim)
+    if meshes is None:
+        return None
+    plane_count = _attr(group, "plane_count", "int")
+    if not 0 <= plane_count <= len(sim.walls):
+        raise _Damaged(f"attribute 'plane_count' of {group.name} = {plane_count} must lie in "
+                       f"[0, {len(sim.walls)}] (the stored plane walls)")
+    meshes.force_time = _attr(group, "force_time", "float")
+    meshes.overflow_count = _attr(group, "overflow_count", "int")
+    meshes.candidate_builds = _attr(group, "candidate_builds", "int")
+    meshes._warned_overflow = _attr(group, "warned_overflow", "bool")
+    return plane_count
 
 
 def _restore_particles(sim, group, material_count):
@@ -573,9 +749,15 @@ def _restore_particles(sim, group, material_count):
     classes = _attr(group, "K", "int")
     if count < 0 or classes < 1:
         raise _Damaged(f"particle count {count} / size classes K = {classes} out of range")
-    if walls != len(sim.walls):
-        raise _Damaged(f"particle arrays for W = {walls} walls, but {len(sim.walls)} walls "
-                       "are stored")
+    meshes = mesh_walls(sim)
+    slots = 0 if meshes is None else meshes.slot_count
+    # W = plane columns + mesh slots; only W = planes when a plane was added after the meshes
+    # and no force was computed since (the next evaluation adds the slots again)
+    if walls not in (len(sim.walls), len(sim.walls) + slots):
+        needed = f"{len(sim.walls)} walls" if not slots else \
+            f"{len(sim.walls)} plane walls + {slots} mesh contact slots"
+        raise _Damaged(f"particle arrays for W = {walls} wall columns, but the stored walls "
+                       f"need {needed}")
     unknown = set(group) - set(PARTICLE_FIELDS)
     if unknown:
         raise _Damaged(f"unknown particle fields {sorted(unknown)}")
