@@ -595,7 +595,8 @@ class Simulation:
                                 particles.forces, particles.torques, particles.impact_completed)
             kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
                                        particles.radii, force_rows, axis_rows, history.overlap,
-                                       particles.forces, particles.torques)
+                                       particles.forces, particles.torques, track,
+                                       history.completed_energy, particles.impact_completed)
         if len(self.walls):
             # inside a step the positions are already at t + dt (velocity Verlet), so moving
             # walls must be there too; at set-up (update_history False) they are at t

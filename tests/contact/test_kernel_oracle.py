@@ -78,7 +78,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         pair_force, pair_axis, pair_overlap, np.zeros(1), forces, torques,
                         np.zeros(2, np.bool_))
     kernels.add_partner_forces(2, np.array([0, 0, 1]), np.array([0]), radii, pair_force,
-                               pair_axis, pair_overlap, forces, torques)
+                               pair_axis, pair_overlap, forces, torques, False, np.zeros(1),
+                               np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -118,6 +119,7 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
     start_shear = rng.normal(size=(pairs, 3)) * 1e-6
     start_state = rng.integers(0, 3, pairs).astype(np.int8)
     start_overlap = rng.uniform(0.0, 1e-5, pairs) * (rng.random(pairs) < 0.5)
+    start_flags = rng.random(count) < 0.5   # stale flags of the last step
     results = []
     for one_thread in (True, False):
         shear = start_shear.copy()
@@ -128,7 +130,7 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
         completed = np.zeros(pairs)
         forces = np.zeros((count, 3))
         torques = np.zeros((count, 3))
-        flags = np.zeros(count, np.bool_)
+        flags = start_flags.copy()
         common = (count, neighbors.owned_start, neighbors.pair_j, positions, velocities, omegas,
                   radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
                   np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
@@ -148,10 +150,18 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
                                 torques, flags)
             kernels.add_partner_forces(count, neighbors.partner_offsets,
                                        neighbors.partner_pairs, radii, pair_force, pair_axis,
-                                       overlap, forces, torques)
+                                       overlap, forces, torques, track, completed, flags)
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several
+    if track and update:
+        # every particle of a pair whose impact completed is flagged, owner and partner
+        completed = results[0][7] > 0
+        assert completed.any()
+        expected = np.zeros(count, np.bool_)
+        expected[neighbors.pair_i[completed]] = True
+        expected[neighbors.pair_j[completed]] = True
+        assert np.array_equal(results[0][8], expected)
     if numba.get_num_threads() > 1:
         with pytest.raises(ValueError, match="one_thread"):
             kernels.pair_forces_one_thread(*common, overlap, completed, np.zeros((count, 6)),

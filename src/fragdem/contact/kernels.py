@@ -232,8 +232,8 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
     owned_start[i+1]): evaluates each contact once, writes the pair rows, and sets forces/torques
     of i to m g plus the owned contacts. The partners' share is added afterwards by
     :func:`add_partner_forces`. With ``track_impacts``, ``impact_completed[i]`` says whether an
-    impact of a pair owned by i completed in this step (the fragmentation stage skips its
-    damage pass when none did). With ``update_history`` false (force evaluation at set-up, as
+    impact of a pair owned by i completed in this step (add_partner_forces adds the partners;
+    the fragmentation stage evaluates damage only for flagged particles). With ``update_history`` false (force evaluation at set-up, as
     LAMMPS does in setup()) the springs are used as stored and no history is changed.
     """
     spring_timestep = timestep if update_history else 0.0
@@ -280,10 +280,16 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def add_partner_forces(count, partner_offsets, partner_pairs, radii, pair_force, pair_axis,
-                       pair_overlap, forces, torques):
+                       pair_overlap, forces, torques, track_impacts, completed_energy,
+                       impact_completed):
     """Add -F and -(R - delta/2) n x F_t of every pair in which the particle is the partner j,
-    in ascending pair order (fixed order: results do not depend on the thread count)."""
+    in ascending pair order (fixed order: results do not depend on the thread count). With
+    ``track_impacts``, also flags j when an impact of one of these pairs completed."""
     for j in prange(count):
+        if track_impacts:
+            for slot in range(partner_offsets[j], partner_offsets[j + 1]):
+                if completed_energy[partner_pairs[slot]] > 0.0:
+                    impact_completed[j] = True
         force_x = 0.0
         force_y = 0.0
         force_z = 0.0
@@ -348,6 +354,8 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
     for a in range(count):
         for c in range(6):
             partner_sums[a, c] = 0.0
+        if track_impacts:
+            impact_completed[a] = False
     for i in prange(count):
         force_x = masses[i] * gravity[0]
         force_y = masses[i] * gravity[1]
@@ -355,7 +363,6 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
         torque_x = 0.0
         torque_y = 0.0
         torque_z = 0.0
-        completed_any = False
         for k in range(owned_start[i], owned_start[i + 1]):
             j = pair_j[k]
             fx, fy, fz, ax, ay, az, overlap = _pair_contact(
@@ -381,9 +388,8 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
                 partner_sums[j, 4] -= partner_lever * ay
                 partner_sums[j, 5] -= partner_lever * az
                 if track_impacts and completed_energy[k] > 0.0:
-                    completed_any = True
-        if track_impacts:
-            impact_completed[i] = completed_any
+                    impact_completed[i] = True
+                    impact_completed[j] = True
         forces[i, 0] = force_x
         forces[i, 1] = force_y
         forces[i, 2] = force_z

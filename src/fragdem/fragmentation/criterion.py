@@ -15,20 +15,23 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def damage_from_completed_impacts(count, radii_for_size, material, e0_times_d, breakable,
+def damage_from_completed_impacts(rows, radii_for_size, material, e0_times_d, breakable,
                                   min_diameter, owned_start, partner_offsets, partner_pairs,
                                   pair_completed_energy, wall_completed_energy,
                                   damage_increment):
-    """Surplus energy over the threshold of every impact that completed this step, per particle.
+    """Surplus energy over the threshold of every impact that completed this step, for the
+    particles ``rows`` (those the force kernels flagged in ``impact_completed``; every other
+    particle had no impact complete, so its increment is 0).
 
     ``radii_for_size``: radius whose diameter is the particle size d of the criterion;
     particles smaller than ``min_diameter`` take no damage.
     Sums owned pairs, partner pairs, then walls, in fixed order (thread-count independent).
-    Returns the number of particles with a positive increment.
+    Writes ``damage_increment[rows]``; returns the number of particles with a positive increment.
     """
     damaged = 0
     wall_count = wall_completed_energy.shape[1]
-    for a in prange(count):
+    for r in prange(rows.shape[0]):
+        a = rows[r]
         increment = 0.0
         kind = material[a]
         if breakable[kind] and 2.0 * radii_for_size[a] >= min_diameter:

@@ -75,18 +75,20 @@ class FragmentationStage:
         particles = simulation.particles
         arrays = self.material_arrays
         neighbors = simulation.neighbors
-        if not particles.impact_completed.any():
-            damaged = 0          # no impact completed anywhere this step
-        else:
+        # only particles with an impact that completed this step can take damage
+        rows = np.flatnonzero(particles.impact_completed)
+        damaged = 0
+        if rows.size:
             damaged = damage_from_completed_impacts(
-                particles.count, particles.target_radii, particles.material, arrays["e0_times_d"],
+                rows, particles.target_radii, particles.material, arrays["e0_times_d"],
                 arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
-                neighbors.partner_offsets,
-                neighbors.partner_pairs,
+                neighbors.partner_offsets, neighbors.partner_pairs,
                 simulation.pair_history.completed_energy, particles.wall_completed_energy,
                 particles.damage_increment)
         if damaged:
-            self._apply_damage(simulation)
+            self._apply_damage(simulation, rows)
+        if rows.size:
+            particles.damage_increment[rows] = 0.0   # the increment is zero between steps
         if not self.fragmentation_performed:
             return
         if self.model.unresolved_fragmentation:
@@ -97,9 +99,9 @@ class FragmentationStage:
         if self.growing:
             self._grow(simulation)
 
-    def _apply_damage(self, simulation):
+    def _apply_damage(self, simulation, candidates):
         particles = simulation.particles
-        rows = np.flatnonzero(particles.damage_increment > 0.0)
+        rows = candidates[particles.damage_increment[candidates] > 0.0]
         particles.damage[rows] += particles.damage_increment[rows]
         beta = self.material_arrays["beta"][particles.material[rows]]
         diameter = 2.0 * particles.target_radii[rows]
