@@ -4,7 +4,7 @@
     fragdem run --resume OUTDIR
     fragdem validate [CASE.toml]
     fragdem info [CASE.toml]
-    fragdem plot thermo|psd|events OUTDIR
+    fragdem plot thermo|psd|events|power OUTDIR
     fragdem calibrate DATA.csv [--density RHO] [--method closed_form|simulation] [--plot PNG]
 
 Without a case file, ``run``, ``validate`` and ``info`` use the built-in demo case
@@ -246,11 +246,12 @@ def plot():
     """Plot the tables a run wrote into OUTDIR (PNG next to the table)."""
 
 
-def _plot(outdir: Path, table_name: str, what: str, hint: str, function) -> None:
+def _plot(outdir: Path, table_name: str, what: str, hint: str, function,
+          png_suffix: str = "") -> None:
     table = outdir if outdir.is_file() else outdir / table_name
     if not table.is_file():
         raise ValidationError(f"no {what} table {str(table)!r}: {hint}")
-    png = function(table, table.with_suffix(".png"))
+    png = function(table, table.with_name(f"{table.stem}{png_suffix}.png"))
     click.echo(str(png))
 
 
@@ -258,10 +259,23 @@ def _plot(outdir: Path, table_name: str, what: str, hint: str, function) -> None
 @click.argument("outdir", type=click.Path(path_type=Path))
 @_reporting
 def plot_thermo_command(outdir):
-    """Energies and particle count over time (OUTDIR/thermo.csv -> thermo.png)."""
+    """Energies, particle count and wall power over time (OUTDIR/thermo.csv -> thermo.png)."""
     from .io.plots import plot_thermo
     _plot(outdir, "thermo.csv", "thermo", "run a case with output.thermo_every > 0 into this "
           "folder first", plot_thermo)
+
+
+@plot.command("power")
+@click.argument("outdir", type=click.Path(path_type=Path))
+@click.option("--window", type=click.IntRange(min=1),
+              help="Running mean over this many rows (default: a twentieth of the rows).")
+@_reporting
+def plot_power_command(outdir, window):
+    """Power of each wall's drive over time and the energy delivered (the <wall>_power columns
+    of OUTDIR/thermo.csv, or of a thermo CSV given directly -> thermo_power.png)."""
+    from .io.plots import plot_power
+    _plot(outdir, "thermo.csv", "thermo", "run a case with output.thermo_every > 0 into this "
+          "folder first", functools.partial(plot_power, window=window), png_suffix="_power")
 
 
 @plot.command("psd")

@@ -116,3 +116,66 @@ def test_plot_calibration(tmp_path):
         plot_calibration([1.0, 2.0], [0.5], [1.0], [1.0], tmp_path / "x.png")
     with pytest.raises(ValidationError, match=".png"):
         plot_calibration([1.0], [0.5], [1.0], [1.0], tmp_path / "x.pdf")
+
+
+def _thermo_with_power(path, rows=60):
+    from fragdem.io.thermo import DEFAULT_COLUMNS
+    extra = ("mesh_drum_tx", "mesh_drum_ty", "mesh_drum_tz", "mesh_drum_power",
+             "wall_floor_power")
+    rng = np.random.default_rng(3)
+    with ThermoTable(path, DEFAULT_COLUMNS, extra) as table:
+        for step in range(rows):
+            torque = -2.0 - 0.5 * rng.random()
+            table.append({"step": step * 100, "time": step * 1e-3, "particles": 50,
+                          "contacts": 80, "kinetic_energy_translational": 1e-3,
+                          "kinetic_energy_rotational": 1e-4, "max_overlap_ratio": 0.01,
+                          "wall_time": 0.01 * step, "mesh_drum_tx": 0.0, "mesh_drum_ty": torque,
+                          "mesh_drum_tz": 0.0, "mesh_drum_power": -torque * 6.0,
+                          "wall_floor_power": 0.0})
+
+
+def test_plot_power_writes_png_and_refuses_tables_without_power(tmp_path):
+    from fragdem.io.plots import plot_power, power_columns
+    from fragdem.io.thermo import read_thermo
+    path = tmp_path / "thermo.csv"
+    _thermo_with_power(path)
+    assert power_columns(read_thermo(path)) == ["mesh_drum_power", "wall_floor_power"]
+    assert_png(plot_power(path, tmp_path / "power.png"))
+    assert_png(plot_power(path, tmp_path / "raw.png", window=1))
+    # the thermo plot gets a power panel when the columns exist
+    assert_png(plot_thermo(path, tmp_path / "thermo.png"))
+    # a table without <wall>_power columns: a clear error, no PNG
+    plain = tmp_path / "plain.csv"
+    with ThermoTable(plain) as table:
+        table.append({"step": 0, "time": 0.0, "particles": 1, "contacts": 0,
+                      "kinetic_energy_translational": 0.0, "kinetic_energy_rotational": 0.0,
+                      "max_overlap_ratio": 0.0, "wall_time": 0.0})
+    with pytest.raises(ValidationError, match=r"no wall power column.*_power.*wall_loads=True"):
+        plot_power(plain, tmp_path / "plain_power.png")
+    assert not (tmp_path / "plain_power.png").exists()
+    with pytest.raises(ValidationError, match="window"):
+        plot_power(path, tmp_path / "x.png", window=0)
+
+
+def test_cli_plot_power(tmp_path):
+    from click.testing import CliRunner
+    from fragdem.cli import main
+    runner = CliRunner()
+    _thermo_with_power(tmp_path / "thermo.csv")
+    result = runner.invoke(main, ["plot", "power", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    png = tmp_path / "thermo_power.png"
+    assert result.stdout.strip() == str(png)
+    assert_png(png)
+    result = runner.invoke(main, ["plot", "power", str(tmp_path / "thermo.csv"), "--window", "5"])
+    assert result.exit_code == 0, result.output
+    # thermo table without power columns: exit 2 with the message
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    ThermoTable(plain / "thermo.csv").close()
+    result = runner.invoke(main, ["plot", "power", str(plain)])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: ") and "no wall power column" in result.stderr
+    assert not (plain / "thermo_power.png").exists()
+    result = runner.invoke(main, ["plot", "power", str(tmp_path / "missing")])
+    assert result.exit_code == 2 and "no thermo table" in result.stderr

@@ -39,11 +39,15 @@ from .thermo import ThermoTable, read_thermo
 
 __all__ = [
     "PSD_FRACTION_PREFIX", "PSDTable", "write_psd_table", "read_psd_table", "psd_column_names",
-    "plot_thermo", "plot_psd", "plot_events", "plot_calibration",
+    "plot_thermo", "plot_psd", "plot_events", "plot_calibration", "plot_power",
+    "power_columns", "POWER_SUFFIX",
 ]
 
 #: Prefix of the class columns of a PSD table.
 PSD_FRACTION_PREFIX = "mass_fraction_"
+#: Suffix of the wall power columns of a thermo table (``<wall>_power`` [W],
+#: :meth:`fragdem.Simulation.wall_loads`).
+POWER_SUFFIX = "_power"
 _PSD_LEADING = ("step", "time", "total_mass")
 
 
@@ -206,8 +210,9 @@ def _no_data(axis, text: str) -> None:
 
 
 def plot_thermo(thermo_csv: str | os.PathLike, out_png: str | os.PathLike) -> Path:
-    """Energies (every column whose name contains ``energy``, and their sum) and the particle
-    count over time, from a thermo table (:mod:`fragdem.io.thermo`)."""
+    """Energies (every column whose name contains ``energy``, and their sum), the particle
+    count and, when the table has wall power columns (``<wall>_power``), the power of each
+    wall's drive over time, from a thermo table (:mod:`fragdem.io.thermo`)."""
     table = read_thermo(thermo_csv)
     if "time" not in table:
         raise ValidationError(f"{str(thermo_csv)!r} has no 'time' column: columns are "
@@ -218,7 +223,8 @@ def plot_thermo(thermo_csv: str | os.PathLike, out_png: str | os.PathLike) -> Pa
                               f"'energy'): columns are {list(table)}")
     time = table["time"]
     has_count = "particles" in table
-    figure, axes = _figure(2 if has_count else 1, 3.2)
+    powers = power_columns(table)
+    figure, axes = _figure(1 + int(has_count) + int(bool(powers)), 3.2)
     axis = axes[0]
     for name in energies:
         axis.plot(time, table[name], label=name.replace("_", " "))
@@ -233,9 +239,90 @@ def plot_thermo(thermo_csv: str | os.PathLike, out_png: str | os.PathLike) -> Pa
         axes[1].set_ylabel("particles")
         axes[1].set_xlabel("time")
         axes[1].grid(True, alpha=0.3)
+    if powers:
+        _power_axis(axes[-1], time, table, powers, window=1)
     if len(time) == 0:
         _no_data(axis, "no rows yet")
     figure.suptitle(Path(thermo_csv).name)
+    return _save(figure, out_png)
+
+
+def power_columns(table) -> list[str]:
+    """The wall power columns (``<wall>_power``) of a thermo table, in table order."""
+    return [name for name in table if name.endswith(POWER_SUFFIX) and len(name) > len(POWER_SUFFIX)]
+
+
+def _running_mean(values: np.ndarray, window: int) -> np.ndarray:
+    """Centred running mean over ``window`` rows (shorter at the ends); NaN rows are skipped."""
+    if window <= 1 or values.size == 0:
+        return values
+    finite = np.isfinite(values)
+    kernel = np.ones(window)
+    total = np.convolve(np.where(finite, values, 0.0), kernel, mode="same")
+    count = np.convolve(finite.astype(float), kernel, mode="same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1.0), np.nan)
+
+
+def _power_axis(axis, time, table, columns, window: int) -> None:
+    for k, name in enumerate(columns):
+        values = np.asarray(table[name], dtype=np.float64)
+        label = name[:-len(POWER_SUFFIX)].replace("_", " ")
+        mean = float(np.nanmean(values)) if np.any(np.isfinite(values)) else math.nan
+        colour = f"C{k % 10}"
+        if window > 1:
+            axis.plot(time, values, color=colour, alpha=0.25, lw=0.8)
+            axis.plot(time, _running_mean(values, window), color=colour,
+                      label=f"{label} (mean {mean:.4g} W; running mean of {window} rows)")
+        else:
+            axis.plot(time, values, color=colour, label=f"{label} (mean {mean:.4g} W)")
+    axis.axhline(0.0, color="0.5", lw=0.8)
+    axis.set_ylabel("power of the wall drive [W]")
+    axis.set_xlabel("time")
+    axis.legend(fontsize="small")
+    axis.grid(True, alpha=0.3)
+
+
+def plot_power(thermo_csv: str | os.PathLike, out_png: str | os.PathLike, *,
+               window: int | None = None) -> Path:
+    """Power the drive of each wall delivers to the particles over time (the ``<wall>_power``
+    columns [W] of a thermo table; for a rotating mill -torque . omega), with a running mean over
+    ``window`` rows (default: about a twentieth of the rows), and below it the energy each wall
+    has delivered since the first row [J] (trapezoidal integral of the power over time).
+
+    The power columns are written when walls move or mesh walls exist, or with
+    ``ThermoWriter(wall_loads=True)``; a table without them is refused with a message."""
+    table = read_thermo(thermo_csv)
+    if "time" not in table:
+        raise ValidationError(f"{str(thermo_csv)!r} has no 'time' column: columns are "
+                              f"{list(table)}")
+    columns = power_columns(table)
+    if not columns:
+        raise ValidationError(
+            f"{str(thermo_csv)!r} has no wall power column (a name ending in '{POWER_SUFFIX}', "
+            "e.g. mesh_drum_power): the thermo table has wall load columns only when walls move "
+            "or mesh walls exist, or with ThermoWriter(wall_loads=True); columns are "
+            f"{list(table)}")
+    time = np.asarray(table["time"], dtype=np.float64)
+    rows = len(time)
+    if window is None:
+        window = max(1, rows // 20)
+    window = validation.integer_at_least("window", window, 1)
+    figure, (axis, energy_axis) = _figure(2, 3.2)
+    _power_axis(axis, time, table, columns, window)
+    for k, name in enumerate(columns):
+        values = np.nan_to_num(np.asarray(table[name], dtype=np.float64))
+        energy = np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1])
+                                                  * np.diff(time))]) if rows else values
+        energy_axis.plot(time, energy, color=f"C{k % 10}",
+                         label=name[:-len(POWER_SUFFIX)].replace("_", " "))
+    energy_axis.set_ylabel("energy delivered [J]")
+    energy_axis.set_xlabel("time")
+    energy_axis.legend(fontsize="small")
+    energy_axis.grid(True, alpha=0.3)
+    if rows == 0:
+        _no_data(axis, "no rows yet")
+    figure.suptitle(f"{Path(thermo_csv).name}: wall power")
     return _save(figure, out_png)
 
 
