@@ -78,3 +78,24 @@ def test_feed_counters_survive_a_checkpoint(tmp_path):
     resumed.run(600)
     for name, values in reference.particles.snapshot().items():
         assert np.array_equal(values, resumed.particles.field(name)), name
+
+
+def test_fed_particles_keep_off_plane_and_mesh_walls():
+    """A feed region cut by a triangulated sheet and touching a plane wall: no sphere is placed
+    into either (they would be shot out by the overlap)."""
+    import fragdem
+    sim = make_simulation(1e-5, gravity=(0, 0, -9.81))
+    sheet = (np.array([[-1, -1, 0.05], [1, -1, 0.05], [1, 1, 0.05], [-1, 1, 0.05]], float),
+             np.array([[0, 1, 2], [0, 2, 3]]))
+    sim.add_mesh_wall(sheet, "glass")
+    sim.add_wall(fragdem.PlaneWall((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), "glass"))   # x >= 0
+    feed = sim.add_operation(Feed(BoxRegion((-0.02, 0.0, 0.046), (0.1, 0.1, 0.054)),
+                                  Monodisperse(2 * RADIUS), "glass", particle_rate=50000.0,
+                                  every=100, seed=1))
+    sim.run(100)
+    positions = sim.particles.positions
+    assert feed.inserted_count == sim.particles.count > 20
+    assert np.all(np.abs(positions[:, 2] - 0.05) >= RADIUS * (1 - 1e-9))
+    assert np.all(positions[:, 0] >= RADIUS * (1 - 1e-9))
+    assert sim.max_overlap_ratio() < 0.01
+    assert np.abs(sim.particles.velocities).max() < 0.1   # nothing was shot out

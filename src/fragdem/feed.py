@@ -2,9 +2,10 @@
 
 :class:`Feed` is an operation (it runs every ``every`` steps): it inserts the particles that are
 due by then, with sizes from a size distribution and an initial velocity, without overlapping the
-particles already there. When the region is too full to take what is due, the shortfall is
-carried over to the next insertion, counted in ``shortfall`` and reported once with a
-:class:`FeedRateWarning`; nothing is silently dropped.
+particles already there or the walls (planes and meshes, where they are at that time). When the
+region is too full to take what is due, the shortfall is carried over to the next insertion,
+counted in ``shortfall`` and reported once with a :class:`FeedRateWarning`; nothing is silently
+dropped.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 from . import validation
 from .errors import ValidationError
 from .insertion import InsertionError, Region, SizeDistribution, fill_region, \
-    size_distribution_from_dict
+    size_distribution_from_dict, wall_obstacles
 from .simulation import Operation
 
 
@@ -111,6 +112,7 @@ class Feed(Operation):
         if count == 0:
             return
         existing_positions, existing_radii = self._nearby(simulation)
+        walls = wall_obstacles(simulation)   # new particles keep off the walls too
         seed = int(np.random.SeedSequence([self.seed, simulation.step]).generate_state(1)[0])
         placed = count
         while placed > 0:
@@ -118,7 +120,8 @@ class Feed(Operation):
                 positions, radii = fill_region(self.region, self.distribution, count=placed,
                                                seed=seed, existing_positions=existing_positions,
                                                existing_radii=existing_radii,
-                                               max_attempts_per_particle=self.max_attempts)
+                                               max_attempts_per_particle=self.max_attempts,
+                                               walls=walls)
                 break
             except InsertionError as error:
                 placed = error.placed_count

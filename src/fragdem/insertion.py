@@ -37,9 +37,12 @@ import numpy as np
 from numba import njit
 
 from . import validation
+from .contact.mesh_kernels import distance_squared_to_triangle
 from .errors import ValidationError
 
 __all__ = [
+    "WallObstacles",
+    "wall_obstacles",
     "SizeDistribution",
     "Monodisperse",
     "Uniform",
@@ -717,9 +720,29 @@ def _overlaps_any(point, radius, positions, radii, cell_head, next_in_cell, exis
 
 
 @njit(cache=True)
+def _touches_walls(candidate, radius, plane_points, plane_normals, vertices, triangles):
+    """Whether a sphere at ``candidate`` overlaps (or is behind) a one-sided plane wall or
+    overlaps a triangle of a mesh wall (touching, distance = radius, is allowed)."""
+    for w in range(plane_points.shape[0]):
+        signed_distance = ((candidate[0] - plane_points[w, 0]) * plane_normals[w, 0]
+                           + (candidate[1] - plane_points[w, 1]) * plane_normals[w, 1]
+                           + (candidate[2] - plane_points[w, 2]) * plane_normals[w, 2])
+        if signed_distance < radius:
+            return True
+    radius_squared = radius * radius
+    for t in range(triangles.shape[0]):
+        if distance_squared_to_triangle(candidate[0], candidate[1], candidate[2], vertices,
+                                        triangles, t) < radius_squared:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _random_sequential_addition(kind, parameters, radii, existing_positions, existing_radii,
-                                grid_origin, cell_size, grid_dims, max_attempts, rng, positions):
-    """Place spheres of ``radii`` in order, writing their centres to ``positions``.
+                                grid_origin, cell_size, grid_dims, max_attempts, rng, positions,
+                                plane_points, plane_normals, mesh_vertices, mesh_triangles):
+    """Place spheres of ``radii`` in order, writing their centres to ``positions``, off the
+    other spheres and the walls (planes, triangles).
 
     Returns how many were placed (stops at the first one that fails ``max_attempts`` tries).
     """
@@ -735,7 +758,9 @@ def _random_sequential_addition(kind, parameters, radii, existing_positions, exi
             _sample_point(kind, parameters, radius, rng, candidate)
             if not _overlaps_any(candidate, radius, positions, radii, cell_head, next_in_cell,
                                  existing_positions, existing_radii, existing_start,
-                                 existing_members, grid_origin, cell_size, grid_dims):
+                                 existing_members, grid_origin, cell_size, grid_dims) and \
+                    not _touches_walls(candidate, radius, plane_points, plane_normals,
+                                       mesh_vertices, mesh_triangles):
                 positions[index, :] = candidate
                 cell = _cell_of(candidate, grid_origin, cell_size, grid_dims)
                 next_in_cell[index] = cell_head[cell]
@@ -745,6 +770,48 @@ def _random_sequential_addition(kind, parameters, radii, existing_positions, exi
         if not placed:
             return index
     return radii.shape[0]
+
+
+class WallObstacles:
+    """Walls that inserted spheres keep off: plane walls (points, unit normals pointing to the
+    particle side) and triangles (world vertices (V, 3), vertex indices (T, 3))."""
+
+    def __init__(self, plane_points, plane_normals, vertices, triangles):
+        self.plane_points = np.ascontiguousarray(plane_points, dtype=np.float64).reshape(-1, 3)
+        self.plane_normals = np.ascontiguousarray(plane_normals, dtype=np.float64).reshape(-1, 3)
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
+        self.triangles = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
+
+    @classmethod
+    def none(cls) -> "WallObstacles":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+
+    def near(self, lower, upper, radius) -> "WallObstacles":
+        """Only the triangles whose bounding box comes within ``radius`` of the box."""
+        if self.triangles.shape[0] == 0:
+            return self
+        corners = self.vertices[self.triangles]            # (T, 3, 3)
+        keep = np.all((corners.min(axis=1) <= np.asarray(upper) + radius)
+                      & (corners.max(axis=1) >= np.asarray(lower) - radius), axis=1)
+        return WallObstacles(self.plane_points, self.plane_normals, self.vertices,
+                             self.triangles[keep])
+
+
+def wall_obstacles(simulation) -> WallObstacles:
+    """The plane and mesh walls of ``simulation`` where they are at its current time."""
+    points, normals = [], []
+    for wall in simulation.walls.walls:
+        points.append(wall.position_at(simulation.time))
+        normals.append(wall.unit_normal)
+    vertices, triangles = [np.zeros((0, 3))], [np.zeros((0, 3), np.int64)]
+    meshes = simulation.__dict__.get("mesh_walls")
+    offset = 0
+    for mesh in (meshes.meshes if meshes is not None else []):
+        vertices.append(mesh.vertices_at(simulation.time))
+        triangles.append(mesh.triangles + offset)
+        offset += vertices[-1].shape[0]
+    return WallObstacles(np.array(points).reshape(-1, 3), np.array(normals).reshape(-1, 3),
+                         np.concatenate(vertices), np.concatenate(triangles))
 
 
 def _existing_particles(existing_positions, existing_radii):
@@ -839,7 +906,8 @@ def _check_existing_binning(positions, radii, grid_origin, cell_size, grid_dims)
 def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                 count: int | None = None, volume_fraction: float | None = None, seed: int = 0,
                 existing_positions=None, existing_radii=None,
-                max_attempts_per_particle: int = 200) -> tuple[np.ndarray, np.ndarray]:
+                max_attempts_per_particle: int = 200,
+                walls=None) -> tuple[np.ndarray, np.ndarray]:
     """Fill ``region`` with non-overlapping spheres drawn from ``distribution``.
 
     Give exactly one of ``count`` (number of spheres) or ``volume_fraction`` (solid volume of the
@@ -849,7 +917,9 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
     0.23 for them, so high fractions may not be reachable (see the module docstring).  New
     spheres avoid each other and the pre-existing particles (``existing_positions`` (m, 3),
     ``existing_radii`` (m,) [m]), which are not moved and not counted in ``volume_fraction``.
-    Spheres touching (distance = r_i + r_j) are allowed.
+    Spheres touching (distance = r_i + r_j) are allowed. ``walls``: a
+    :class:`WallObstacles` (e.g. :func:`wall_obstacles` of a simulation): new spheres also
+    keep off its plane walls (on their particle side) and mesh-wall triangles.
 
     ``distribution`` is a :class:`SizeDistribution` or a mapping for
     :func:`size_distribution_from_dict`.  The result is deterministic for a given ``seed``.
@@ -903,10 +973,16 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                                                    2.0 * largest_radius, requested)
     _check_existing_binning(old_positions, old_radii, grid_origin, cell_size, grid_dims)
     positions = np.zeros((requested, 3), dtype=np.float64)
+    if walls is None:
+        walls = WallObstacles.none()
+    elif not isinstance(walls, WallObstacles):
+        raise ValidationError(f"walls = {walls!r} must be a fragdem.insertion.WallObstacles")
+    walls = walls.near(bounding_lower, bounding_upper, largest_radius)
     placed = _random_sequential_addition(region._kind, region._parameters,
                                          np.ascontiguousarray(new_radii), old_positions,
                                          old_radii, grid_origin, cell_size, grid_dims,
-                                         max_attempts, rng, positions)
+                                         max_attempts, rng, positions, walls.plane_points,
+                                         walls.plane_normals, walls.vertices, walls.triangles)
     if placed < requested:
         achieved = float(_sphere_volume(2.0 * new_radii[:placed]).sum()) / region.volume()
         raise InsertionError(f"fill_region placed {placed} of {requested} requested spheres "

@@ -114,6 +114,10 @@ def _distance_squared_to_triangle(px, py, pz, vertices, triangles, t):
     return dx * dx + dy * dy + dz * dz
 
 
+#: public name (insertion keeps new particles off mesh walls with it)
+distance_squared_to_triangle = _distance_squared_to_triangle
+
+
 # -- triangle grid (body frame, built once per mesh) ---------------------------------------------
 @njit(cache=True, error_model="numpy")
 def bin_triangles(vertices, triangles, first, last, lower, cell, dims, counts_only, cell_start,
