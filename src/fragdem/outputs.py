@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ValidationError
 from .io.atomic import atomic_write
 from .io.plots import PSDTable
 from .io.thermo import DEFAULT_COLUMNS, ThermoTable
@@ -275,27 +276,45 @@ class EventWriter(Operation):
             os.fsync(handle.fileno())
 
 
-def population_mass_per_class(simulation, edges) -> np.ndarray:
-    """Mass-weighted PSD of the whole population in the classes ``edges`` [kg per class].
+def material_rows(simulation, materials) -> np.ndarray:
+    """Boolean mask of the particles whose material is in ``materials`` (None: all)."""
+    particles = simulation.particles
+    if materials is None:
+        return np.ones(particles.count, dtype=bool)
+    names = [materials] if isinstance(materials, str) else list(materials)
+    unknown = [name for name in names if name not in simulation.materials.names]
+    if unknown:
+        raise ValidationError(f"materials = {names!r}: {unknown} are not materials of the "
+                              f"simulation (known: {list(simulation.materials.names)})")
+    indices = [simulation.materials.index(name) for name in names]
+    return np.isin(particles.material, indices)
+
+
+def population_mass_per_class(simulation, edges, materials=None) -> np.ndarray:
+    """Mass-weighted PSD of the population in the classes ``edges`` [kg per class].
 
     Resolved particles count at their (target) diameter; the fines ledger at its class sizes;
     unresolved fragmented particles contribute the mass of each fragment class of their PSD
     (mass fraction of class k = n_k (d_k/d)^3), unfragmented ones their own size.
+    ``materials``: only particles of these materials (e.g. the ore of a mill, not its grinding
+    balls); the fines ledger always counts (fines come only from breaking particles).
     """
     particles = simulation.particles
-    diameters = [2.0 * particles.target_radii]
-    masses = [particles.masses]
+    selected = material_rows(simulation, materials)
+    diameters = [2.0 * particles.target_radii[selected]]
+    masses = [particles.masses[selected]]
     model = simulation.contact_model
     stage = simulation._fragmentation_stage
     if model.fragmentation and model.unresolved_fragmentation:
-        fragmented = particles.fragmented == 1
+        fragmented = (particles.fragmented == 1) & selected
+        whole = (particles.fragmented != 1) & selected
         classes = model.fragment_size_classes
         size = 2.0 * particles.target_radii[fragmented]
         ratio = 2.0 ** -np.arange(1, classes + 1, dtype=np.float64)
         class_fraction = particles.psd[fragmented] * ratio ** 3
-        diameters = [2.0 * particles.target_radii[~fragmented],
+        diameters = [2.0 * particles.target_radii[whole],
                      (size[:, None] * ratio).ravel()]
-        masses = [particles.masses[~fragmented],
+        masses = [particles.masses[whole],
                   (particles.masses[fragmented][:, None] * class_fraction).ravel()]
     if stage is not None and stage.fines_class_masses:
         diameters.append(np.asarray(stage.fines_class_diameters))
@@ -306,11 +325,13 @@ def population_mass_per_class(simulation, edges) -> np.ndarray:
     return np.bincount(index, weights=masses, minlength=len(edges) - 1)
 
 
-def default_psd_edges(simulation, classes: int = 40) -> np.ndarray:
-    """Log-spaced diameter classes from d_max/2^(K+1) (unresolved) or d_max/1000 to d_max;
-    the first class also holds everything finer (lower edge 0)."""
+def default_psd_edges(simulation, classes: int = 40, materials=None) -> np.ndarray:
+    """Log-spaced diameter classes from d_max/2^(K+1) (unresolved) or d_max/1000 to d_max
+    (largest particle of ``materials``, None: of all); the first class also holds everything
+    finer (lower edge 0)."""
     particles = simulation.particles
-    largest = 2.0 * float(particles.target_radii.max()) if particles.count else 1.0
+    selected = material_rows(simulation, materials)
+    largest = 2.0 * float(particles.target_radii[selected].max()) if selected.any() else 1.0
     model = simulation.contact_model
     finest = largest / 2.0 ** (model.fragment_size_classes + 1) \
         if model.unresolved_fragmentation else largest / 1000.0
@@ -321,23 +342,26 @@ def default_psd_edges(simulation, classes: int = 40) -> np.ndarray:
 class PSDWriter(Operation):
     """Population size distribution (mass fractions per class) every ``every`` steps."""
 
-    def __init__(self, path, every: int = 1000, edges=None, resume: bool = False):
+    def __init__(self, path, every: int = 1000, edges=None, resume: bool = False,
+                 materials=None):
         self.path = Path(path)
         self.every = every
         self.edges = None if edges is None else np.asarray(edges, float)
         self.resume = resume
+        self.materials = materials   # None: every material; else only these (names)
         self.table = None
 
     def attach(self, simulation):
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        material_rows(simulation, self.materials)   # unknown names are refused here
         if self.edges is None:
-            self.edges = default_psd_edges(simulation)
+            self.edges = default_psd_edges(simulation, materials=self.materials)
         self.table = PSDTable(self.path, self.edges, resume=self.resume,
                               resume_step=simulation.step if self.resume else None)
 
     def __call__(self, simulation):
         self.table.append(simulation.step, simulation.time,
-                          population_mass_per_class(simulation, self.edges))
+                          population_mass_per_class(simulation, self.edges, self.materials))
 
 
 class CheckpointWriter(Operation):

@@ -340,6 +340,7 @@ class OutputSection(_Section):
     # wall exists (fragdem.mesh.walls_move_or_meshes)
     wall_loads: Annotated[Bool | Literal["auto"], BeforeValidator(_true_false_or_auto)] = "auto"
     psd_every: Annotated[Int, annotated_types.Ge(0)] | None = None   # default: thermo_every
+    psd_materials: list[Name] | None = None   # only these materials in psd.csv (default: all)
     checkpoint_every: Annotated[Int, annotated_types.Ge(0)] = 10000  # 0 disables
     events: Bool = True           # breakage events table (with fragmentation)
     progress: Bool | None = None
@@ -1223,7 +1224,8 @@ def attach_outputs(simulation, case: Case, output_dir: str | os.PathLike | None 
             psd_every = section.thermo_every if section.psd_every is None else section.psd_every
             if psd_every > 0:
                 simulation.add_operation(PSDWriter(out / "psd.csv", every=psd_every,
-                                                   resume=resume))
+                                                   resume=resume,
+                                                   materials=section.psd_materials))
             if section.events:
                 simulation.add_operation(EventWriter(out / "events.csv", resume=resume))
         if section.checkpoint_every > 0:
