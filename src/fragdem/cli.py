@@ -227,12 +227,9 @@ def info(case):
         name_a, name_b = interaction.materials
         echo(f"  {name_a} - {name_b}: restitution {interaction.restitution:g}, friction "
              f"{interaction.friction:g}")
-    echo(f"walls: {len(simulation.walls)} planes" + (":" if len(simulation.walls) else ""))
-    for wall in simulation.walls.walls:
-        moving = "" if not any(wall.velocity) else f", velocity {list(wall.velocity)} m/s"
-        normal = (wall.unit_normal + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
-        echo(f"  {wall.name}: point {wall.origin.tolist()}, normal {normal}, "
-             f"material {wall.material}{moving}")
+    from .io.case import wall_lines
+    for line in wall_lines(simulation):   # planes, then mesh walls, with their motions
+        echo(line)
     contact = model.contact_model.model_dump()
     echo("contact model: " + ", ".join(f"{key} = {_format_value(value)}"
                                        for key, value in contact.items() if value is not None))

@@ -365,3 +365,15 @@ def test_rpm_is_converted_with_two_pi_over_sixty():
     motion = fragdem.motion.motion_from_spec({"type": "rotation", "point": [0, 0, 0],
                                               "axis": [0, 0, 1], "rpm": 30.0})
     assert motion.angular_velocity == 30.0 * RPM == math.pi
+
+
+def test_fragdem_info_lists_the_mesh_walls(folder):
+    from click.testing import CliRunner
+    from fragdem.cli import main
+    path = folder / "case.toml"
+    path.write_text(CASE_TOML)
+    result = CliRunner().invoke(main, ["info", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "mesh walls: 1:" in result.output
+    assert "drum: 160 triangles, material steel" in result.output
+    assert "motion rotation" in result.output
