@@ -4,7 +4,9 @@ Order within one step (documented in docs/architecture.md):
 
 1. ``initial_integrate``: half kick of v and omega with F(t), drift of x (velocity Verlet).
 2. Neighbour list: rebuilt when max displacement + radius growth exceeds skin/2 (periodic
-   images wrapped, particles that left the domain handled); pair history remapped by id pairs.
+   images wrapped, particles that left the domain handled, and, at the first rebuild
+   ``sort_every`` steps after the last sort, the particle rows re-ordered by cell so that
+   neighbours are near in memory); pair history remapped by id pairs.
 3. Forces: each particle's thread evaluates the pairs it owns (m g + owned contacts), then adds
    its share of the pairs where it is the partner, then its plane-wall contacts.
 4. ``final_integrate``: second half kick with F(t + dt).
@@ -36,6 +38,10 @@ from .materials import Material, MaterialTable
 from .neighbor import NeighborList
 from .state import PairHistory, ParticleArrays
 from .walls import PlaneWall, WallSet, box_walls
+
+
+#: Spatial sorting pays only when the particle data exceed the CPU caches.
+SORT_MIN_PARTICLES = 5000
 
 
 class TimestepWarning(UserWarning):
@@ -93,7 +99,8 @@ class Simulation:
 
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
                  threads: int | None = None, on_leave: str = "remove",
-                 max_overlap_fraction: float = 0.5, check_every: int = 100):
+                 max_overlap_fraction: float = 0.5, check_every: int = 100,
+                 sort_every: int = 1000):
         self.timestep = validation.positive("timestep", timestep)
         self.gravity = validation.vector3("gravity", gravity)
         self.skin = None if skin is None else validation.positive("skin", skin)
@@ -105,6 +112,11 @@ class Simulation:
                                                         max_overlap_fraction, 0.0, 1.0,
                                                         low_open=True)
         self.check_every = validation.integer_at_least("check_every", check_every, 1)
+        # spatial sort of the particle rows (as LAMMPS atom_modify sort, every 1000 steps by
+        # default): at the first neighbour rebuild at least sort_every steps after the last
+        # sort, for SORT_MIN_PARTICLES particles or more; 0 = never. Rows (not ids) change.
+        self.sort_every = validation.integer_at_least("sort_every", sort_every, 0)
+        self._last_sort_step = 0
         self.last_checkpoint: str | None = None
         self.checkpoint_path: str | None = None   # where SIGINT/SIGTERM checkpoints go
         # counters that operations (feeds) must carry across a restart; stored in checkpoints
@@ -128,6 +140,8 @@ class Simulation:
         self.wall_time = 0.0
         self._forces_current = False
         self._checked_count = 0
+        self._time_step_checked_count = 0   # particle count at the last in-run time-step check
+        self._time_step_warned = False
         self._pair_table = None
         self._fragmentation_stage = None
         self._initial_output_done = False
@@ -145,6 +159,10 @@ class Simulation:
         self._contact_model = model
         self._fragmentation_stage = None
         self._forces_current = False
+        if self.particles.count:
+            # a particle's strength is a function of (seed, id) drawn when it is created: the
+            # particles that exist already get theirs from this model now
+            self._on_particles_created(slice(0, self.particles.count))
 
     def add_material(self, name: str, density: float, youngs_modulus: float,
                      poissons_ratio: float, **breakage) -> Material:
@@ -383,6 +401,15 @@ class Simulation:
         row.update(wall_load_thermo(self))
         return row
 
+    @property
+    def breakage_events(self) -> list[dict]:
+        """Every breakage event so far (resolved: a particle replaced by fragments; unresolved:
+        a particle whose fragment distribution grew), oldest first, as dicts with the columns
+        of events.csv (step, time, id, ...). A copy: editing it changes nothing. Empty without
+        a fragmentation model."""
+        stage = self._fragmentation_stage
+        return [dict(event) for event in stage.events] if stage is not None else []
+
     def wall_loads(self) -> list:
         """Force [N] and torque [N m] the particles exert on each wall at the last force
         evaluation, and the power [W] each wall's drive delivers (:class:`fragdem.mesh.WallLoad`;
@@ -478,7 +505,9 @@ class Simulation:
         if self.particles.count == 0:
             return
         report = self.timestep_report()
+        self._time_step_checked_count = self.particles.count
         if report.fraction_of_rayleigh > 0.2:
+            self._time_step_warned = True   # (the in-run check does not repeat it)
             warnings.warn(f"time step {self.timestep:.3g} s exceeds 20 % of the Rayleigh time "
                           f"{report.rayleigh_time:.3g} s ({100 * report.fraction_of_rayleigh:.0f} "
                           "%): the run may be unstable; reduce the time step", TimestepWarning,
@@ -550,9 +579,29 @@ class Simulation:
         particles = self.particles
         lower = self.domain_lower if self.domain_lower is not None else np.zeros(3)
         upper = self.domain_upper if self.domain_upper is not None else np.ones(3)
+        if (self.sort_every and particles.count >= SORT_MIN_PARTICLES
+                and self.step - self._last_sort_step >= self.sort_every):
+            self._sort_particles()
         transfer = self.neighbors.build(particles.positions, particles.radii, particles.ids,
                                       lower, upper, self.periodic)
         self.pair_history.remap(*transfer)   # (source rows, orientation changed)
+
+    def _sort_particles(self):
+        """Re-order the particle rows by cell of a grid with cells of the neighbour reach, the
+        axis with the most cells slowest: the partners of a particle are then a few hundred
+        rows away at most, so their data stay in cache (the pair history follows by ids)."""
+        particles = self.particles
+        self._last_sort_step = self.step
+        positions = particles.positions
+        reach = 2.0 * float(particles.radii.max()) + self.neighbors.skin
+        low = positions.min(axis=0)
+        cells = np.floor((positions - low) / reach).astype(np.int64)
+        counts = cells.max(axis=0) + 1
+        flat = np.zeros(particles.count, np.int64)
+        for axis in np.argsort(-counts, kind="stable"):   # most cells first (slowest)
+            flat = flat * counts[axis] + cells[:, axis]
+        order = np.argsort(flat, kind="stable")
+        particles.reorder(order)
 
     def particle_set_changed(self):
         """Call after particles were added or removed inside a run (fragmentation, insertion)."""
@@ -648,6 +697,8 @@ class Simulation:
         ``max_overlap_fraction`` of the smaller radius (the usual sign of a too large time
         step); nothing already written is touched."""
         particles = self.particles
+        if particles.count != self._time_step_checked_count:
+            self._check_time_step_of_new_particles()
         state = np.concatenate([particles.positions, particles.velocities,
                                 particles.angular_velocities], axis=1)
         bad = ~np.all(np.isfinite(state), axis=1)
@@ -670,6 +721,30 @@ class Simulation:
         raise SimulationError(
             f"step {self.step} (t = {self.time:.6g} s): {problem}. Likely cause: the time step is "
             f"too large for the stiffest contact ({report}); reduce the time step{checkpoint}")
+
+    def _check_time_step_of_new_particles(self):
+        """Fragments and fed particles can be smaller than those of step 0: warn (once per
+        run) when the time step exceeds 20 % of the Rayleigh time of the smallest final
+        (target) size of any material now present."""
+        particles = self.particles
+        self._time_step_checked_count = particles.count
+        if particles.count == 0 or self._time_step_warned:
+            return
+        rayleigh = math.inf
+        for index, material in enumerate(self.materials.materials):
+            mine = particles.material == index
+            if mine.any():
+                rayleigh = min(rayleigh, rayleigh_time(float(particles.target_radii[mine].min()),
+                                                       material.density,
+                                                       material.youngs_modulus,
+                                                       material.poissons_ratio))
+        if self.timestep > 0.2 * rayleigh:
+            self._time_step_warned = True
+            warnings.warn(f"step {self.step}: the smallest particles now present (fragments or "
+                          f"fed particles) have a Rayleigh time of {rayleigh:.3g} s; the time "
+                          f"step {self.timestep:.3g} s is {100 * self.timestep / rayleigh:.0f} % "
+                          "of it (more than 20 %): the run may become unstable; reduce the time "
+                          "step or raise min_breakage_diameter", TimestepWarning, stacklevel=3)
 
     def _worst_overlap_ids(self):
         history = self.pair_history

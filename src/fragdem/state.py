@@ -164,6 +164,15 @@ class ParticleArrays:
             buffer[:survivors] = buffer[: self._count][keep]
         self._count = survivors
 
+    def reorder(self, order: np.ndarray):
+        """Put row ``order[k]`` at row k (a permutation of the live rows)."""
+        order = np.asarray(order, dtype=np.int64)
+        if order.shape != (self._count,):
+            raise ValueError(f"order has shape {order.shape}, expected ({self._count},)")
+        for name in PARTICLE_FIELDS:
+            buffer = self._buffers[name]
+            buffer[: self._count] = buffer[: self._count][order]
+
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of every field (used by checkpoints and tests)."""
         return {name: self.field(name).copy() for name in PARTICLE_FIELDS}

@@ -274,3 +274,59 @@ def test_particles_below_min_breakage_diameter_take_no_damage():
     sim.run(int(2 * contact / timestep))
     assert sim.particles.count == 4
     assert np.all(sim.particles.damage == 0.0)
+
+
+@pytest.mark.parametrize("model_first", [True, False])
+def test_particles_added_before_the_model_get_their_strengths(model_first):
+    """The strength of a particle is a function of (seed, id): it does not matter whether the
+    particles were added before or after the fragmentation model was set."""
+    from fragdem.fragmentation.rng import strengths_for_ids
+    sim = fragdem.Simulation(timestep=1e-6)
+    sim.add_material("rock", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON,
+                     breakage_e0_times_d=0.0, breakage_probability_param=1e9,
+                     breakage_size_param=40.0)
+    sim.set_interaction("rock", "rock", restitution=0.5, friction=0.5)
+    model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller", seed=7,
+                                 unresolved_fragmentation=True)
+    if model_first:
+        sim.contact_model = model
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+    grid = np.array([(i % 10, i // 10, 0) for i in range(100)], float) * 3 * RADIUS
+    sim.add_particles(grid + (0, 0, 1.05 * RADIUS), RADIUS, "rock",
+                      velocities=np.tile((0.0, 0.0, -2.0), (100, 1)))
+    if not model_first:
+        sim.contact_model = model
+    strengths = sim.particles.strength.copy()
+    np.testing.assert_array_equal(strengths, strengths_for_ids(7, sim.particles.ids))
+    assert 0.0 < strengths.min() and strengths.max() < 1.0
+    sim.run(600, progress=False)
+    # p = 1 - exp(-beta d m v^2 / 2) = 1 - exp(-42): all of them break
+    assert (sim.particles.marked > 0).sum() == 100
+
+
+def test_time_step_warning_when_fragments_are_smaller():
+    """The time step is checked again in the run when smaller particles appear."""
+    sim = fragdem.Simulation(timestep=2e-5, check_every=10)
+    sim.add_material("rock", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON)
+    sim.set_interaction("rock", "rock", restitution=0.5, friction=0.5)
+    sim.add_particles([(0.0, 0.0, 0.0)], 5 * RADIUS, "rock")
+    import warnings as warnings_module
+    with warnings_module.catch_warnings():
+        warnings_module.simplefilter("error", fragdem.TimestepWarning)
+        sim.run(20, progress=False)          # 2e-5 s is fine for a 10 mm sphere
+    sim.add_particles([(0.1, 0.0, 0.0)], 0.2 * RADIUS, "rock")   # a much smaller one
+    with pytest.warns(fragdem.TimestepWarning, match="smallest particles now present"):
+        sim.run(20, progress=False)
+
+
+def test_breakage_events_are_public_and_a_copy():
+    timestep, _ = wall_timestep(2.0, 60)
+    sim = breakable_simulation(timestep, e0_times_d=0.0, beta=1e9)
+    assert sim.breakage_events == []
+    drop_on_wall(sim, 2.0, count=4)
+    sim.run(400, progress=False)
+    events = sim.breakage_events
+    assert len(events) == len(sim._fragmentation_stage.events) > 0
+    assert {"step", "time", "parent_id", "fragment_ids"} <= set(events[0])
+    events[0]["step"] = -1
+    assert sim.breakage_events[0]["step"] != -1

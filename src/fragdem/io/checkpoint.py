@@ -12,7 +12,8 @@ wall motions and mesh walls, load as before)::
                            timestep, gravity, skin (absent: not chosen yet), on_leave, next_id,
                            lost_mass, lost_count, wall_time, domain_lower/domain_upper (absent:
                            no domain), periodic, forces_current, initial_output_done,
-                           checked_count, max_overlap_fraction, check_every
+                           checked_count, max_overlap_fraction, check_every, sort_every,
+                           last_sort_step
     /materials/<i>         attributes: every Material field in order (None: absent)
     /interactions          datasets name_a, name_b (strings), restitution, friction
     /walls                 datasets point, normal (as given), unit_normal, velocity (n, 3),
@@ -103,7 +104,7 @@ SIMULATION_ATTRIBUTES = {
     "step", "time", "timestep", "gravity", "skin", "on_leave", "next_id", "lost_mass",
     "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
     "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
-    "operation_state",
+    "sort_every", "_last_sort_step", "operation_state",
     # groups
     "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
     "_fragmentation_stage", "mesh_walls",
@@ -117,6 +118,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_running",         # True only inside run(); a loaded simulation is not running
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
+    "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
 }
 # Attributes of MeshWallSet (tested like those of Simulation)
 MESH_SET_ATTRIBUTES = {"meshes", "plane_count", "force_time", "overflow_count",
@@ -201,6 +203,8 @@ def _write(file, sim):
     for name in ("max_overlap_fraction", "check_every"):  # instability guard settings
         if hasattr(sim, name):
             attrs[name] = getattr(sim, name)
+    attrs["sort_every"] = np.int64(sim.sort_every)          # spatial sort (optional on load)
+    attrs["last_sort_step"] = np.int64(sim._last_sort_step)
 
     materials = file.create_group("materials")
     materials.attrs["count"] = np.int64(len(sim.materials.materials))
@@ -535,7 +539,8 @@ def _build(file, threads):
 
     root = file
     options = {}
-    for name, kind in (("max_overlap_fraction", "float"), ("check_every", "int")):
+    for name, kind in (("max_overlap_fraction", "float"), ("check_every", "int"),
+                       ("sort_every", "int")):
         value = _attr(root, name, kind, optional=True)
         if value is not None:
             options[name] = value
@@ -655,6 +660,8 @@ def _build(file, threads):
     sim._forces_current = _attr(root, "forces_current", "bool")
     sim._initial_output_done = _attr(root, "initial_output_done", "bool")
     sim._checked_count = _attr(root, "checked_count", "int")
+    last_sort = _attr(root, "last_sort_step", "int", optional=True)
+    sim._last_sort_step = 0 if last_sort is None else last_sort
     sim._pair_table = None
     sim.walls.changed()
     for name in ("track_loads", "loads_tracked"):
