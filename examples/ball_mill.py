@@ -57,10 +57,10 @@ from pathlib import Path
 import numpy as np
 
 import fragdem
-from fragdem.io.plots import PSDTable, read_psd_table
+from fragdem.io.plots import read_psd_table
 from fragdem.io.thermo import read_thermo
 from fragdem.motion import Rotation
-from fragdem.outputs import ThermoWriter
+from fragdem.outputs import PSDWriter, ThermoWriter
 
 NAME = "ball_mill"
 MILL_RADIUS = 0.15
@@ -143,40 +143,6 @@ def ore_psd_edges():
     return np.concatenate([[0.0], np.geomspace(finest, ORE_MAX * 1.0001, 25)])
 
 
-def ore_mass_per_class(sim, edges):
-    """Mass of ore per size class: unfragmented particles at their size, fragmented ones
-    spread over their fragment classes d/2 ... d/2^K (mass fraction n_k (d_k/d)^3)."""
-    particles = sim.particles
-    ore = particles.material == sim.materials.index("ore")
-    fragmented = ore & (particles.fragmented == 1)
-    whole = ore & ~fragmented
-    ratio = 2.0 ** -np.arange(1, CLASSES + 1, dtype=np.float64)
-    diameters = np.concatenate([2.0 * particles.target_radii[whole],
-                                (2.0 * particles.target_radii[fragmented][:, None]
-                                 * ratio).ravel()])
-    masses = np.concatenate([particles.masses[whole],
-                             (particles.masses[fragmented][:, None]
-                              * particles.psd[fragmented][:, :CLASSES] * ratio ** 3).ravel()])
-    index = np.clip(np.searchsorted(edges, diameters, side="right") - 1, 0, len(edges) - 2)
-    return np.bincount(index, weights=masses, minlength=len(edges) - 1)
-
-
-class OrePSDWriter(fragdem.Operation):
-    """Ore-only PSD table (fragdem's PSDWriter counts every material, the balls included)."""
-
-    def __init__(self, path, every, edges):
-        self.path, self.every, self.edges = Path(path), every, edges
-
-    def attach(self, sim):
-        self.table = PSDTable(self.path, self.edges)
-
-    def __call__(self, sim):
-        self.table.append(sim.step, sim.time, ore_mass_per_class(sim, self.edges))
-
-    def close(self, sim):
-        self.table.close()
-
-
 class GravityTorque(fragdem.Operation):
     """Power the drive needs to hold the charge's centre of gravity where it is:
     P_cg = -omega . sum(r_i x m_i g) (about the mill axis through the origin)."""
@@ -251,8 +217,9 @@ def main(out=None, small=False, threads=1, quiet=False) -> dict:
                                           == sim.materials.index("ore")].sum())
     sim.add_operation(ThermoWriter(out / "thermo.csv", every=every, wall_loads=True))
     gravity = sim.add_operation(GravityTorque(every))
-    sim.add_operation(OrePSDWriter(out / "ore_psd.csv", every=every * (4 if small else 40),
-                                   edges=ore_psd_edges()))
+    # the product PSD of the ore only (the balls are another material)
+    sim.add_operation(PSDWriter(out / "ore_psd.csv", every=every * (4 if small else 40),
+                                edges=ore_psd_edges(), materials=["ore"]))
     steps = int(round(duration / TIMESTEP))
     if not quiet:
         print(f"{ball_count} balls, {sim.particles.count - ball_count} ore particles "

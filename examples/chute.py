@@ -255,8 +255,7 @@ def plot(path, sim, monitor):
     histogram.set_xlabel("impact energy per mass on the plate W_m = E/m [J/kg]")
     histogram.set_ylabel("impacts")
     histogram.grid(alpha=0.3)
-    stage = sim._fragmentation_stage
-    histogram.set_title(f"{len(monitor.impacts)} plate impacts; {len(stage.events)} lumps "
+    histogram.set_title(f"{len(monitor.impacts)} plate impacts; {len(sim.breakage_events)} lumps "
                         f"fragmented", fontsize="small")
     figure.savefig(path, dpi=75)
     plt.close(figure)
@@ -285,7 +284,7 @@ def main(out=None, small=False, threads=1, quiet=False, rewrite_geometry=False) 
         print(f"fed {feed.inserted_count} lumps ({feed.inserted_mass:.4f} kg); present "
               f"{sim.particles.count} ({present:.4f} kg); left {sim.lost_count} "
               f"({sim.lost_mass:.4f} kg); {len(monitor.impacts)} plate impacts; "
-              f"{len(sim._fragmentation_stage.events)} lumps fragmented; "
+              f"{len(sim.breakage_events)} lumps fragmented; "
               f"{result['wall_seconds']:.0f} s; picture: {png}")
     return result
 

@@ -189,7 +189,7 @@ def main(out=None, small=False, threads=1, quiet=False) -> dict:
     surviving = np.isin(ids, sim.particles.ids)
     tested = np.array([per_speed] * len(speeds), dtype=float)
     broken = np.array([np.count_nonzero(~surviving[speed_of == v]) for v in speeds], float)
-    events = sim._fragmentation_stage.events
+    events = sim.breakage_events
     by_parent = {event["parent_id"]: event for event in events}
     t10_mean = np.array([np.mean([by_parent[int(i)]["requested_t10"]
                                   for i in ids[(speed_of == v) & ~surviving]])

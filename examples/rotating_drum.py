@@ -130,8 +130,7 @@ class Recorder(fragdem.Operation):
         self.rows = []
 
     def __call__(self, sim):
-        stage = sim._fragmentation_stage
-        self.rows.append((sim.time, sim.particles.count, len(stage.events) if stage else 0,
+        self.rows.append((sim.time, sim.particles.count, len(sim.breakage_events),
                           sim.wall_loads()[0].power))
 
 
@@ -230,7 +229,7 @@ def main(out=None, small=False, threads=1, quiet=False) -> dict:
     fraction = TIMESTEP / rayleigh_time(smallest, DENSITY, YOUNGS, 0.25)
     result = {"simulation": sim, "png": png, "feed_count": feed_count, "feed_mass": feed_mass,
               "rows": recorder.rows, "radial": radial, "length": length,
-              "events": len(sim._fragmentation_stage.events),
+              "events": len(sim.breakage_events),
               "timestep_fraction_of_rayleigh": fraction,
               "wall_seconds": time.perf_counter() - started}
     if not quiet:
