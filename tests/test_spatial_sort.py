@@ -67,3 +67,22 @@ def test_resume_with_sorting_is_bit_identical(sort_small_systems, tmp_path):
 def test_sort_every_is_validated():
     with pytest.raises(fragdem.ValidationError, match="sort_every"):
         fragdem.Simulation(timestep=1e-5, sort_every=-1)
+
+
+def test_sorted_runs_identical_with_one_and_two_threads(sort_small_systems):
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    previous = numba.get_num_threads()
+    try:
+        results = []
+        for threads in (1, 2):
+            sim = settling_box(40)
+            numba.set_num_threads(threads)
+            sim.run(200, progress=False)
+            results.append(sim)
+    finally:
+        numba.set_num_threads(previous)
+    one, two = results
+    for name in ("ids", "positions", "velocities", "angular_velocities", "forces"):
+        assert np.array_equal(one.particles.field(name), two.particles.field(name)), name
