@@ -233,8 +233,13 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
     of i to m g plus the owned contacts. The partners' share is added afterwards by
     :func:`add_partner_forces`. With ``track_impacts``, ``impact_completed[i]`` says whether an
     impact of a pair owned by i completed in this step (add_partner_forces adds the partners;
-    the fragmentation stage evaluates damage only for flagged particles). With ``update_history`` false (force evaluation at set-up, as
-    LAMMPS does in setup()) the springs are used as stored and no history is changed.
+    the fragmentation stage evaluates damage only for flagged particles). With
+    ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
+    springs are used as stored and no history is changed.
+
+    The owner loop is repeated in :func:`_pair_forces_scatter` on purpose: numba refuses an
+    ``inline="always"`` function inside a prange loop here ("Calling a closure with *args is
+    unsupported"), and the same loop as a called (not inlined) function is 4x slower.
     """
     spring_timestep = timestep if update_history else 0.0
     image_inverse = np.zeros(3)
