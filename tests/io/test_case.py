@@ -630,3 +630,13 @@ diameter = 2e-3
         parse_case(text.replace("particle_rate = 10000.0", "particle_rate = 1.0\nmass_rate = 1.0"))
     with pytest.raises(fragdem.ValidationError, match="feeds\\[0\\].material"):
         parse_case(text.replace('[[feeds]]\nmaterial = "glass"', '[[feeds]]\nmaterial = "glas"'))
+
+
+def test_sort_every_reaches_the_simulation_and_is_validated():
+    data = tomllib.loads(VALID_TOML)
+    data["simulation"]["sort_every"] = 250
+    sim, _ = build_simulation(parse_case(data), with_outputs=False)
+    assert sim.sort_every == 250
+    data["simulation"]["sort_every"] = -1
+    with pytest.raises(ValidationError, match="simulation.sort_every"):
+        parse_case(data)

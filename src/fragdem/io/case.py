@@ -118,6 +118,8 @@ class SimulationSection(_Section):
     skin: Positive | None = None
     threads: Annotated[Int, annotated_types.Ge(1)] | None = None
     on_leave: Literal["remove", "error"] = "remove"
+    # spatial sort of the particle rows every N steps (0: never); see fragdem.Simulation
+    sort_every: Annotated[Int, annotated_types.Ge(0)] = 1000
 
 
 class DomainSection(_Section):
@@ -982,7 +984,7 @@ def _build(case: Case):
     with _context("simulation"):
         simulation = Simulation(timestep=section.timestep, gravity=section.gravity,
                                 skin=section.skin, threads=section.threads,
-                                on_leave=section.on_leave)
+                                on_leave=section.on_leave, sort_every=section.sort_every)
     if model.domain is not None:
         with _context("domain"):
             simulation.set_domain(model.domain.lower, model.domain.upper, model.domain.periodic)
