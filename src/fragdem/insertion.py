@@ -799,10 +799,7 @@ class WallObstacles:
 
 def wall_obstacles(simulation) -> WallObstacles:
     """The plane and mesh walls of ``simulation`` where they are at its current time."""
-    points, normals = [], []
-    for wall in simulation.walls.walls:
-        points.append(wall.position_at(simulation.time))
-        normals.append(wall.unit_normal)
+    points, normals, _, _ = simulation.walls.arrays(simulation.materials.index, simulation.time)
     vertices, triangles = [np.zeros((0, 3))], [np.zeros((0, 3), np.int64)]
     meshes = simulation.__dict__.get("mesh_walls")
     offset = 0
@@ -810,8 +807,7 @@ def wall_obstacles(simulation) -> WallObstacles:
         vertices.append(mesh.vertices_at(simulation.time))
         triangles.append(mesh.triangles + offset)
         offset += vertices[-1].shape[0]
-    return WallObstacles(np.array(points).reshape(-1, 3), np.array(normals).reshape(-1, 3),
-                         np.concatenate(vertices), np.concatenate(triangles))
+    return WallObstacles(points, normals, np.concatenate(vertices), np.concatenate(triangles))
 
 
 def _existing_particles(existing_positions, existing_radii):

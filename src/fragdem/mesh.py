@@ -442,7 +442,7 @@ class MeshWallSet:
         particles = sim.particles
         self.layout(particles, len(sim.walls))
         # positions are at t + dt when the forces of a step are computed (time advances later)
-        time = (sim.step + 1) * sim.timestep if update_history else sim.time
+        time = sim._force_time(update_history)
         self.force_time = time
         if particles.count == 0:
             return
@@ -527,9 +527,8 @@ def track_wall_loads(sim):
 
 def _plane_loads(sim, update_history: bool, load_shear):
     particles = sim.particles
-    # the time of the positions: t + dt inside a step, t between steps (as MeshWallSet.add_forces)
-    time = (sim.step + 1) * sim.timestep if update_history else sim.time
-    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, time)
+    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index,
+                                                             sim._force_time(update_history))
     model = sim.contact_model
     mesh_kernels.plane_wall_loads(
         particles.count, particles.positions, particles.velocities,

@@ -438,11 +438,7 @@ class Simulation:
             speed = float(np.max(np.linalg.norm(particles.velocities, axis=1)))
             impact_speed = max(1.0, 2.0 * speed)
         table = self.pair_table()
-        for index, material in enumerate(self.materials.materials):
-            mine = particles.material == index
-            if not mine.any():
-                continue
-            radius = float(particles.radii[mine].min())
+        for index, material, radius in self._smallest_radius_per_material(particles.radii):
             rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
                                                    material.youngs_modulus,
                                                    material.poissons_ratio))
@@ -453,6 +449,18 @@ class Simulation:
             overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
                                                      impact_speed))
         return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap)
+
+    def _smallest_radius_per_material(self, radii):
+        """(material index, Material, smallest of ``radii``) for every material present."""
+        for index, material in enumerate(self.materials.materials):
+            mine = self.particles.material == index
+            if mine.any():
+                yield index, material, float(radii[mine].min())
+
+    def _force_time(self, update_history: bool) -> float:
+        """The time of the positions a force evaluation sees: t + dt inside a step (velocity
+        Verlet drifts first), t at set-up and between steps. Moving walls are placed there."""
+        return (self.step + 1) * self.timestep if update_history else self.time
 
     # -- running ---------------------------------------------------------------------------------
     def _stage(self):
@@ -647,11 +655,8 @@ class Simulation:
                                        particles.forces, particles.torques, track,
                                        history.completed_energy, particles.impact_completed)
         if len(self.walls):
-            # inside a step the positions are already at t + dt (velocity Verlet), so moving
-            # walls must be there too; at set-up (update_history False) they are at t
-            force_time = (self.step + 1) * self.timestep if update_history else self.time
-            points, normals, velocities, materials = self.walls.arrays(self.materials.index,
-                                                                       force_time)
+            points, normals, velocities, materials = self.walls.arrays(
+                self.materials.index, self._force_time(update_history))
             kernels.plane_wall_forces(count, particles.positions, particles.velocities,
                                       particles.angular_velocities, particles.radii,
                                       particles.masses, particles.material, points, normals,
@@ -730,14 +735,10 @@ class Simulation:
         self._time_step_checked_count = particles.count
         if particles.count == 0 or self._time_step_warned:
             return
-        rayleigh = math.inf
-        for index, material in enumerate(self.materials.materials):
-            mine = particles.material == index
-            if mine.any():
-                rayleigh = min(rayleigh, rayleigh_time(float(particles.target_radii[mine].min()),
-                                                       material.density,
-                                                       material.youngs_modulus,
-                                                       material.poissons_ratio))
+        rayleigh = min(rayleigh_time(radius, material.density, material.youngs_modulus,
+                                     material.poissons_ratio)
+                       for _, material, radius in
+                       self._smallest_radius_per_material(particles.target_radii))
         if self.timestep > 0.2 * rayleigh:
             self._time_step_warned = True
             warnings.warn(f"step {self.step}: the smallest particles now present (fragments or "
