@@ -51,7 +51,9 @@ def _check_placement(parent_position, parent_radius, masses, free_radius, placed
         assert distance.min() >= 2.0 * insertion_radius
     # Mass-weighted centre = parent centre; round-off of 1e-12 R plus the representation limit of
     # the absolute coordinates (one ulp of |x_p| per coordinate).
-    centroid_error = np.linalg.norm(masses @ placed / total_mass - parent_position)
+    # (measured on the offsets, which subtract exactly (Sterbenz), so that the test's own sum
+    # over the fragments does not add N ulps of |x_p| to what is measured)
+    centroid_error = np.linalg.norm(masses @ relative / total_mass)
     assert centroid_error <= 1e-12 * parent_radius + 4 * EPS * np.abs(parent_position).max()
     # Inertia bound: largest eigenvalue <= parent's 2/5 M R^2.
     inertia = fragment_inertia_tensor(placed, masses, insertion_radius, parent_position)
