@@ -88,9 +88,15 @@ def test_sigterm_checkpoint_and_resume_match_an_uninterrupted_run(tmp_path):
     out = tmp_path / "interrupted"
     process = subprocess.Popen(fragdem_command("run", str(case), "-o", str(out), "-q"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the run checkpoints its initial state (step 0) first; wait for the step-1000 checkpoint,
+    # which replaces that file atomically (a new inode), so that SIGTERM arrives mid-run
+    checkpoint = out / "checkpoint.h5"
     deadline = time.time() + 120
-    while not (out / "checkpoint.h5").exists() and time.time() < deadline:
-        time.sleep(0.05)
+    while not checkpoint.exists() and time.time() < deadline:
+        time.sleep(0.02)
+    initial_inode = checkpoint.stat().st_ino
+    while checkpoint.stat().st_ino == initial_inode and time.time() < deadline:
+        time.sleep(0.02)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=120)
     if process.returncode == 0:
@@ -98,7 +104,7 @@ def test_sigterm_checkpoint_and_resume_match_an_uninterrupted_run(tmp_path):
     assert process.returncode == 143
     assert "checkpoint written to" in stderr and "--resume" in stderr
     stopped = fragdem.Simulation.from_checkpoint(out / "checkpoint.h5")
-    assert 0 < stopped.step < steps
+    assert 1000 <= stopped.step < steps
     subprocess.run(fragdem_command("run", "--resume", str(out), "-q"), check=True,
                    capture_output=True)
     # both runs end at the same step with the same state
