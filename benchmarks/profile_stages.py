@@ -47,16 +47,17 @@ def main():
     timed("needs_rebuild", lambda: nb.needs_rebuild(p.positions, p.radii, box, sim.periodic),
           args.repeat, results)
     timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
+    partner_rows = h.partner_rows_for(nb.pair_count)
     timed("pair_forces (owned pairs)", lambda: kernels.pair_forces(
         p.count, nb.owned_start, nb.pair_j, p.positions, p.velocities, p.angular_velocities,
         p.radii, p.masses, p.material, table, sim.gravity, box, sim.periodic, h.shear,
         h.impact_energy, h.impact_state, h.previous_force, h.unloading_scale, sim.timestep,
-        model.limit_force, model.tangential_damping, model.fragmentation, False, h.force, h.axis,
-        h.overlap, h.completed_energy, p.forces, p.torques, p.impact_completed), args.repeat,
-        results)
+        model.limit_force, model.tangential_damping, model.fragmentation, False, nb.pair_slot,
+        partner_rows, h.overlap, h.completed_energy, p.forces, p.torques, p.impact_completed),
+        args.repeat, results)
     timed("add_partner_forces", lambda: kernels.add_partner_forces(
-        p.count, nb.partner_offsets, nb.partner_pairs, p.radii, h.force, h.axis, h.overlap,
-        p.forces, p.torques), args.repeat, results)
+        p.count, nb.partner_offsets, partner_rows, p.forces, p.torques, model.fragmentation,
+        nb.partner_pairs, h.completed_energy, p.impact_completed), args.repeat, results)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
         p.count, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,

@@ -310,12 +310,26 @@ class NeighborList:
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
         self.reference_ids = None   # ids at the last build (None: unknown, e.g. after restart)
+        # slot of each pair in partner order, derived from partner_pairs when first needed
+        self._pair_slot = empty.copy()
+        self._pair_slot_of = self.partner_pairs
         self.builds = 0
         self.valid = False
 
     @property
     def pair_count(self) -> int:
         return self.pair_i.shape[0]
+
+    @property
+    def pair_slot(self) -> np.ndarray:
+        """Position of each pair in the partner lists (the inverse of ``partner_pairs``): the
+        two-pass kernels write a pair's partner share there, so that each particle then reads
+        its partner shares as one contiguous block."""
+        if self._pair_slot_of is not self.partner_pairs:
+            slot = np.empty(self.partner_pairs.shape[0], np.int64)
+            slot[self.partner_pairs] = np.arange(self.partner_pairs.shape[0])
+            self._pair_slot, self._pair_slot_of = slot, self.partner_pairs
+        return self._pair_slot
 
     def pairs_of(self, row: int) -> np.ndarray:
         """Rows of every candidate pair of particle ``row`` (owned ones first)."""

@@ -639,7 +639,7 @@ class Simulation:
                 particles.torques, particles.impact_completed)
         else:
             # one thread per owner particle, then one per partner particle (no shared writes)
-            force_rows, axis_rows = history.force_rows()
+            partner_rows = history.partner_rows_for(neighbors.pair_count)
             kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j,
                                 particles.positions, particles.velocities,
                                 particles.angular_velocities, particles.radii, particles.masses,
@@ -647,13 +647,14 @@ class Simulation:
                                 self.periodic, history.shear, history.impact_energy,
                                 history.impact_state, history.previous_force,
                                 history.unloading_scale, self.timestep, model.limit_force,
-                                model.tangential_damping, track, update_history, force_rows,
-                                axis_rows, history.overlap, history.completed_energy,
-                                particles.forces, particles.torques, particles.impact_completed)
-            kernels.add_partner_forces(count, neighbors.partner_offsets, neighbors.partner_pairs,
-                                       particles.radii, force_rows, axis_rows, history.overlap,
+                                model.tangential_damping, track, update_history,
+                                neighbors.pair_slot, partner_rows, history.overlap,
+                                history.completed_energy, particles.forces, particles.torques,
+                                particles.impact_completed)
+            kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows,
                                        particles.forces, particles.torques, track,
-                                       history.completed_energy, particles.impact_completed)
+                                       neighbors.partner_pairs, history.completed_energy,
+                                       particles.impact_completed)
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(
                 self.materials.index, self._force_time(update_history))

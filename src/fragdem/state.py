@@ -178,6 +178,9 @@ class ParticleArrays:
         return {name: self.field(name).copy() for name in PARTICLE_FIELDS}
 
 
+PARTNER_ROW_WIDTH = 7   # force (3), n x F_t (3), R_j - delta/2 (0 when not touching)
+
+
 class PairHistory:
     """History of particle-particle contacts, one row per candidate pair of the neighbour list."""
 
@@ -193,17 +196,15 @@ class PairHistory:
         self.completed_energy = np.zeros(pairs)
         self.overlap = np.zeros(pairs)
         # scratch of the two-pass (several threads) kernels, allocated when first needed
-        self.force = np.zeros((0, 3))
-        self.axis = np.zeros((0, 3))
+        self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
 
-    def force_rows(self):
-        """(force on the owner, n x F_t) per pair: written and read within one force evaluation
-        by the two-pass kernels (not history, not checkpointed)."""
-        pairs = self.overlap.shape[0]
-        if self.force.shape[0] != pairs:
-            self.force = np.zeros((pairs, 3))
-            self.axis = np.zeros((pairs, 3))
-        return self.force, self.axis
+    def partner_rows_for(self, pairs: int) -> np.ndarray:
+        """The partner's share of each pair, (force on the owner, n x F_t, lever of the
+        partner), in partner order: written and read within one force evaluation by the
+        two-pass kernels (not history, not checkpointed)."""
+        if self.partner_rows.shape[0] != pairs:
+            self.partner_rows = np.zeros((pairs, PARTNER_ROW_WIDTH))
+        return self.partner_rows
 
     def remap(self, source_rows: np.ndarray, flipped: np.ndarray | None = None):
         """New rows take the history of ``source_rows`` of the old table (-1: fresh contact).

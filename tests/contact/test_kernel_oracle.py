@@ -65,8 +65,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         positions[0], positions[1], velocities[0], velocities[1], omegas[0], omegas[1], radii[0],
         radii[1], masses[0], masses[1], table[0, 1, 0], table[0, 1, 1], table[0, 1, 2],
         table[0, 1, 3], shear, timestep, limit_force, damping)
-    pair_force = np.zeros((1, 3))
-    pair_axis = np.zeros((1, 3))
+    partner_rows = np.full((1, 7), np.nan)   # every row is written
     pair_overlap = np.zeros(1)
     shear_history = shear.reshape(1, 3).copy()
     forces = np.zeros((2, 3))
@@ -75,11 +74,10 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         radii, masses, materials, table, np.zeros(3), np.ones(3),
                         np.zeros(3, np.bool_), shear_history, np.zeros(1), np.zeros(1, np.int8),
                         np.zeros(1), np.ones(1), timestep, limit_force, damping, False, True,
-                        pair_force, pair_axis, pair_overlap, np.zeros(1), forces, torques,
-                        np.zeros(2, np.bool_))
-    kernels.add_partner_forces(2, np.array([0, 0, 1]), np.array([0]), radii, pair_force,
-                               pair_axis, pair_overlap, forces, torques, False, np.zeros(1),
-                               np.zeros(2, np.bool_))
+                        np.array([0]), partner_rows, pair_overlap, np.zeros(1), forces,
+                        torques, np.zeros(2, np.bool_))
+    kernels.add_partner_forces(2, np.array([0, 0, 1]), partner_rows, forces, torques, False,
+                               np.array([0]), np.zeros(1), np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -144,13 +142,12 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
             finally:
                 numba.set_num_threads(threads)
         else:
-            pair_force = np.zeros((pairs, 3))
-            pair_axis = np.zeros((pairs, 3))
-            kernels.pair_forces(*common, pair_force, pair_axis, overlap, completed, forces,
-                                torques, flags)
-            kernels.add_partner_forces(count, neighbors.partner_offsets,
-                                       neighbors.partner_pairs, radii, pair_force, pair_axis,
-                                       overlap, forces, torques, track, completed, flags)
+            # NaN first: every row must be written, zeros for pairs that are not touching
+            partner_rows = np.full((pairs, 7), np.nan)
+            kernels.pair_forces(*common, neighbors.pair_slot, partner_rows, overlap, completed,
+                                forces, torques, flags)
+            kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows, forces,
+                                       torques, track, neighbors.partner_pairs, completed, flags)
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several

@@ -144,11 +144,10 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, box_length, image_inverse, any_periodic, shear, impact_energy, impact_state,
                   previous_force, unloading_scale, timestep, spring_timestep, limit_force,
-                  tangential_damping, track_impacts, update_history, store_pair_rows,
-                  pair_force, pair_axis, pair_overlap, completed_energy):
-    """Contact of candidate pair k = (i, j): writes the pair's history rows (and its force and
-    n x F_t rows when ``store_pair_rows``), returns the force on i, n x F_t and the overlap (0
-    when not touching)."""
+                  tangential_damping, track_impacts, update_history, pair_overlap,
+                  completed_energy):
+    """Contact of candidate pair k = (i, j): writes the pair's history rows, returns the force
+    on i, n x F_t and the overlap (all 0 when not touching)."""
     dx = positions[i, 0] - positions[j, 0]
     dy = positions[i, 1] - positions[j, 1]
     dz = positions[i, 2] - positions[j, 2]
@@ -197,13 +196,6 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         pair_table[type_i, type_j, 2], pair_table[type_i, type_j, 3],
         shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
         tangential_damping, scale * scale, scale)
-    if store_pair_rows:
-        pair_force[k, 0] = result[0]
-        pair_force[k, 1] = result[1]
-        pair_force[k, 2] = result[2]
-        pair_axis[k, 0] = result[3]
-        pair_axis[k, 1] = result[4]
-        pair_axis[k, 2] = result[5]
     pair_overlap[k] = overlap
     if track_impacts:
         completed_energy[k] = 0.0   # (stays 0 without impact tracking)
@@ -226,12 +218,14 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 def pair_forces(count, owned_start, pair_j, positions, velocities, angular_velocities, radii,
                 masses, material, pair_table, gravity, box_length, periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
-                limit_force, tangential_damping, track_impacts, update_history, pair_force,
-                pair_axis, pair_overlap, completed_energy, forces, torques, impact_completed):
+                limit_force, tangential_damping, track_impacts, update_history, pair_slot,
+                partner_rows, pair_overlap, completed_energy, forces, torques, impact_completed):
     """One thread per particle i over the pairs it owns (rows owned_start[i] to
-    owned_start[i+1]): evaluates each contact once, writes the pair rows, and sets forces/torques
-    of i to m g plus the owned contacts. The partners' share is added afterwards by
-    :func:`add_partner_forces`. With ``track_impacts``, ``impact_completed[i]`` says whether an
+    owned_start[i+1]): evaluates each contact once, writes the pair's history rows and its
+    partner share (force on i, n x F_t, R_j - delta/2; zeros when not touching) to row
+    ``pair_slot[k]`` of ``partner_rows``, and sets forces/torques of i to m g plus the owned
+    contacts. The partners' shares are added afterwards by :func:`add_partner_forces`, which
+    then reads each particle's shares as one contiguous block. With ``track_impacts``, ``impact_completed[i]`` says whether an
     impact of a pair owned by i completed in this step (add_partner_forces adds the partners;
     the fragmentation stage evaluates damage only for flagged particles). With
     ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
@@ -257,12 +251,23 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
         torque_z = 0.0
         completed_any = False
         for k in range(owned_start[i], owned_start[i + 1]):
+            j = pair_j[k]
             fx, fy, fz, ax, ay, az, overlap = _pair_contact(
-                k, i, pair_j[k], positions, velocities, angular_velocities, radii, masses,
+                k, i, j, positions, velocities, angular_velocities, radii, masses,
                 material, pair_table, box_length, image_inverse, any_periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
                 spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
-                True, pair_force, pair_axis, pair_overlap, completed_energy)
+                pair_overlap, completed_energy)
+            # the partner's share; all zeros when not touching, which add_partner_forces
+            # subtracts as an exact no-op (x - (+0.0) == x, signed zeros included)
+            slot = pair_slot[k]
+            partner_rows[slot, 0] = fx
+            partner_rows[slot, 1] = fy
+            partner_rows[slot, 2] = fz
+            partner_rows[slot, 3] = ax
+            partner_rows[slot, 4] = ay
+            partner_rows[slot, 5] = az
+            partner_rows[slot, 6] = radii[j] - 0.5 * overlap if overlap > 0.0 else 0.0
             if overlap > 0.0:
                 lever = radii[i] - 0.5 * overlap
                 force_x += fx
@@ -284,11 +289,11 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def add_partner_forces(count, partner_offsets, partner_pairs, radii, pair_force, pair_axis,
-                       pair_overlap, forces, torques, track_impacts, completed_energy,
-                       impact_completed):
+def add_partner_forces(count, partner_offsets, partner_rows, forces, torques, track_impacts,
+                       partner_pairs, completed_energy, impact_completed):
     """Add -F and -(R - delta/2) n x F_t of every pair in which the particle is the partner j,
-    in ascending pair order (fixed order: results do not depend on the thread count). With
+    from the contiguous block of ``partner_rows`` written by :func:`pair_forces`, in ascending
+    pair order (fixed order: results do not depend on the thread count). With
     ``track_impacts``, also flags j when an impact of one of these pairs completed."""
     for j in prange(count):
         if track_impacts:
@@ -302,16 +307,14 @@ def add_partner_forces(count, partner_offsets, partner_pairs, radii, pair_force,
         torque_y = 0.0
         torque_z = 0.0
         for slot in range(partner_offsets[j], partner_offsets[j + 1]):
-            k = partner_pairs[slot]
-            overlap = pair_overlap[k]
-            if overlap > 0.0:
-                force_x -= pair_force[k, 0]
-                force_y -= pair_force[k, 1]
-                force_z -= pair_force[k, 2]
-                lever = radii[j] - 0.5 * overlap
-                torque_x -= lever * pair_axis[k, 0]
-                torque_y -= lever * pair_axis[k, 1]
-                torque_z -= lever * pair_axis[k, 2]
+            # rows of pairs that are not touching are zeros: exact no-ops, no branch
+            force_x -= partner_rows[slot, 0]
+            force_y -= partner_rows[slot, 1]
+            force_z -= partner_rows[slot, 2]
+            lever = partner_rows[slot, 6]
+            torque_x -= lever * partner_rows[slot, 3]
+            torque_y -= lever * partner_rows[slot, 4]
+            torque_z -= lever * partner_rows[slot, 5]
         forces[j, 0] += force_x
         forces[j, 1] += force_y
         forces[j, 2] += force_z
@@ -375,7 +378,7 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
                 material, pair_table, box_length, image_inverse, any_periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
                 spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
-                False, partner_sums, partner_sums, pair_overlap, completed_energy)
+                pair_overlap, completed_energy)
             if overlap > 0.0:
                 lever = radii[i] - 0.5 * overlap
                 force_x += fx

@@ -87,15 +87,15 @@ FORMAT_NAME = "fragdem-checkpoint"
 # refuses these files instead of silently running them without their motions or meshes
 FORMAT_VERSION = 2
 
-# (PairHistory.force and .axis are scratch rows of the two-pass kernels, not history)
+# (PairHistory.partner_rows are scratch rows of the two-pass kernels, not history)
 PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
                        "unloading_scale", "completed_energy", "overlap")
-PAIR_HISTORY_SCRATCH = ("force", "axis")
+PAIR_HISTORY_SCRATCH = ("partner_rows",)
 NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
 # reference_ids only selects the faster history transfer at the next rebuild (None after a
-# restart: the sort-based transfer, same result)
-NEIGHBOR_NOT_STORED = ("reference_ids",)
+# restart: the sort-based transfer, same result); the pair slots are derived from partner_pairs
+NEIGHBOR_NOT_STORED = ("reference_ids", "_pair_slot", "_pair_slot_of")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
