@@ -278,6 +278,7 @@ class MeshWallSet:
         reset when the number of planes in front of it changed)."""
         total = plane_count + self.slot_count
         previous = self.plane_count
+        particles.enable_wall_loads()   # mesh slots keep their contact normal and point there
         particles.set_dimension("W", total)
         if previous is not None and previous != plane_count:
             particles.reset_columns("W", min(previous, plane_count))
@@ -519,6 +520,7 @@ def track_wall_loads(sim):
     evaluated when a wall moves or a mesh wall exists, as the second evaluation of each plane
     contact costs time). Called by ThermoWriter(wall_loads=True) and by wall_loads()."""
     walls = sim.walls
+    sim.particles.enable_wall_loads()
     if not getattr(walls, "track_loads", False):
         walls.track_loads = True
         # the spring the plane kernel starts from at the next evaluation
@@ -527,6 +529,7 @@ def track_wall_loads(sim):
 
 def _plane_loads(sim, update_history: bool, load_shear):
     particles = sim.particles
+    particles.enable_wall_loads()
     points, normals, velocities, materials = sim.walls.arrays(sim.materials.index,
                                                              sim._force_time(update_history))
     model = sim.contact_model
@@ -547,6 +550,7 @@ def after_plane_walls(sim, update_history: bool):
     tracked = bool(len(walls) and (getattr(walls, "track_loads", False)
                                   or walls_move_or_meshes(sim)))
     if tracked and particles.count:
+        particles.enable_wall_loads()
         if not update_history:
             # at set-up the plane kernel used the stored springs unchanged (so loads tracked
             # from a set-up on are exact; track_wall_loads() makes the copy between steps)
@@ -603,6 +607,7 @@ def _sum_loads(particles, columns, point):
 def wall_loads(sim) -> list[WallLoad]:
     """Loads on every plane wall (in order) and then every mesh wall (in order)."""
     particles = sim.particles
+    particles.enable_wall_loads()
     loads = []
     if len(sim.walls) and particles.count and not getattr(sim.walls, "loads_tracked", False):
         # not tracked at the last force evaluation: evaluate the plane contacts now with the

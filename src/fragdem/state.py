@@ -13,6 +13,9 @@ from numba import njit
 
 # name -> (dtype, trailing shape, fill value). "W" in a shape is the number of wall contact
 # columns and "K" the number of unresolved fragment size classes, both fixed when a run starts.
+# "L" is the number of wall-load columns: W once wall loads are needed (mesh walls, moving walls,
+# wall-load output; see ParticleArrays.enable_wall_loads), else 0, so a run with static planes
+# only does not carry 4 x 24 bytes per particle and wall that it never uses.
 # The W columns are: one per plane wall (in the order of Simulation.walls), then the contact slots
 # of the mesh walls (max_contacts per mesh, in the order the meshes were added; see
 # fragdem.mesh), so the fragmentation stage, the overlap guard and the contact count see mesh
@@ -53,10 +56,10 @@ PARTICLE_FIELDS = {
     # unit contact normal (zero: slot free), used to give a contact its slot's history; for plane
     # columns the spring the plane kernel starts from (a copy of wall_shear), used to evaluate
     # the force of each plane contact again for its load
-    "wall_force": (np.float64, ("W", 3), 0.0),
-    "wall_contact_point": (np.float64, ("W", 3), 0.0),
-    "wall_contact_normal": (np.float64, ("W", 3), 0.0),
-    "wall_load_shear": (np.float64, ("W", 3), 0.0),
+    "wall_force": (np.float64, ("L", 3), 0.0),
+    "wall_contact_point": (np.float64, ("L", 3), 0.0),
+    "wall_contact_normal": (np.float64, ("L", 3), 0.0),
+    "wall_load_shear": (np.float64, ("L", 3), 0.0),
 }
 
 
@@ -65,7 +68,7 @@ class ParticleArrays:
 
     def __init__(self, capacity: int = 16, wall_count: int = 0, size_classes: int = 1):
         self._count = 0
-        self._dims = {"W": int(wall_count), "K": int(size_classes)}
+        self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0}
         self._buffers = {name: self._allocate(name, max(int(capacity), 1))
                          for name in PARTICLE_FIELDS}
 
@@ -106,9 +109,24 @@ class ParticleArrays:
     def field(self, name) -> np.ndarray:
         return self._buffers[name][: self._count]
 
+    @property
+    def wall_loads_enabled(self) -> bool:
+        """Whether the wall-load fields have a column per wall ("L" = "W")."""
+        return self._dims["L"] == self._dims["W"] and (self._dims["W"] > 0
+                                                       or self.__dict__.get("_loads", False))
+
+    def enable_wall_loads(self):
+        """Give the wall-load fields (wall_force, wall_contact_point, wall_contact_normal,
+        wall_load_shear) a column per wall from now on (zeros: no contact recorded yet)."""
+        self._loads = True
+        self.set_dimension("L", self._dims["W"])
+
     def set_dimension(self, dimension: str, size: int):
-        """Change the number of walls ("W") or size classes ("K"); existing columns are kept."""
+        """Change the number of walls ("W"), size classes ("K") or wall-load columns ("L");
+        existing columns are kept. Once wall loads are enabled, "L" follows "W"."""
         size = int(size)
+        if dimension == "W" and self.__dict__.get("_loads", False):
+            self.set_dimension("L", size)
         if self._dims[dimension] == size:
             return
         old = self._buffers
@@ -123,8 +141,9 @@ class ParticleArrays:
     def reset_columns(self, dimension: str, start: int, stop: int | None = None):
         """Set the columns [start, stop) of every field with ``dimension`` to their fill value
         (fresh contacts), e.g. when the meaning of wall columns changed."""
+        dimensions = {dimension, "L"} if dimension == "W" else {dimension}
         for name, (_, trailing, fill) in PARTICLE_FIELDS.items():
-            if dimension in trailing:
+            if dimensions & set(trailing):
                 self._buffers[name][:, start:stop] = fill
 
     def _reserve(self, rows):

@@ -368,6 +368,26 @@ def test_good_checkpoint_loads(good_checkpoint):
     assert load_checkpoint(good_checkpoint).step == 20
 
 
+def test_wall_load_columns_round_trip(tmp_path, good_checkpoint):
+    # static planes only: the wall-load fields have no columns, in memory and in the file
+    sim = load_checkpoint(good_checkpoint)
+    walls = sim.particles.wall_count
+    assert walls == 6 and sim.particles.field("wall_force").shape[1:] == (0, 3)
+    # asking for the loads gives them a column per wall, and the file keeps them
+    assert len(sim.wall_loads()) == walls
+    for name in ("wall_force", "wall_contact_point", "wall_contact_normal", "wall_load_shear"):
+        assert sim.particles.field(name).shape[1:] == (walls, 3), name
+    path = save_checkpoint(sim, tmp_path / "loads.h5")
+    assert_same_state(load_checkpoint(path), sim)
+    # files written before the L attribute existed hold the load fields for every wall
+    with h5py.File(path, "r+") as file:
+        del file["particles"].attrs["L"]
+    assert_same_state(load_checkpoint(path), sim)
+    with h5py.File(path, "r+") as file:
+        file["particles"].attrs["L"] = 3
+    _refused(path, "L = 3", "0 or W = 6")
+
+
 @pytest.mark.parametrize("fraction", [0.0, 0.1, 0.5, 0.9, 0.999])
 def test_truncated_file(tmp_path, good_checkpoint, fraction):
     data = good_checkpoint.read_bytes()

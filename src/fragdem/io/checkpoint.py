@@ -257,6 +257,7 @@ def _write(file, sim):
     particles.attrs["count"] = np.int64(sim.particles.count)
     particles.attrs["W"] = np.int64(sim.particles.wall_count)
     particles.attrs["K"] = np.int64(sim.particles.size_classes)
+    particles.attrs["L"] = np.int64(sim.particles.field("wall_force").shape[1])
     for name in PARTICLE_FIELDS:
         _dataset(particles, name, sim.particles.field(name))
 
@@ -765,10 +766,18 @@ def _restore_particles(sim, group, material_count):
             f"{len(sim.walls)} plane walls + {slots} mesh contact slots"
         raise _Damaged(f"particle arrays for W = {walls} wall columns, but the stored walls "
                        f"need {needed}")
+    # wall-load columns: 0 (loads never needed) or W; files written before the attribute
+    # existed hold them for every wall
+    load_columns = _attr(group, "L", "int", optional=True)
+    if load_columns is None:
+        load_columns = walls
+    if load_columns not in (0, walls):
+        raise _Damaged(f"particle arrays with L = {load_columns} wall-load columns; allowed: 0 "
+                       f"or W = {walls}")
     unknown = set(group) - set(PARTICLE_FIELDS)
     if unknown:
         raise _Damaged(f"unknown particle fields {sorted(unknown)}")
-    dims = {"W": walls, "K": classes}
+    dims = {"W": walls, "K": classes, "L": load_columns}
     columns = {}
     for name, (dtype, trailing, _) in PARTICLE_FIELDS.items():
         shape = (count,) + tuple(dims[d] if isinstance(d, str) else d for d in trailing)
@@ -779,6 +788,8 @@ def _restore_particles(sim, group, material_count):
     particles = sim.particles
     particles.set_dimension("W", walls)
     particles.set_dimension("K", classes)
+    if load_columns:
+        particles.enable_wall_loads()
     if particles.count:
         raise AssertionError("a fresh simulation has no particles")
     particles.append(**columns)
