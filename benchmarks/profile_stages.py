@@ -58,8 +58,9 @@ def main():
     timed("add_partner_forces", lambda: kernels.add_partner_forces(
         p.count, nb.partner_offsets, partner_rows, p.forces, p.torques, model.fragmentation,
         nb.partner_pairs, h.completed_energy, p.impact_completed), args.repeat, results)
+    near_particles, near_masks = sim._plane_wall_candidates(points, normals)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
-        p.count, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
+        near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
         p.wall_impact_state, p.wall_previous_force, p.wall_unloading_scale, sim.timestep, model.limit_force,
         model.tangential_damping, model.fragmentation, False, p.wall_overlap,

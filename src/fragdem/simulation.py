@@ -106,6 +106,9 @@ class Simulation:
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
         self._partner_sums = np.zeros((0, 6))   # scratch of the one-thread pair kernel
+        # (rows, plane bit masks) of the particles near a plane, and the build they belong to
+        self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        self._wall_candidates_key = None
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
         # instability guard: non-finite state or overlap / radius above this stops the run
         self.max_overlap_fraction = validation.in_range("max_overlap_fraction",
@@ -658,7 +661,9 @@ class Simulation:
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(
                 self.materials.index, self._force_time(update_history))
-            kernels.plane_wall_forces(count, particles.positions, particles.velocities,
+            near_particles, near_masks = self._plane_wall_candidates(points, normals)
+            kernels.plane_wall_forces(near_particles, near_masks, particles.positions,
+                                      particles.velocities,
                                       particles.angular_velocities, particles.radii,
                                       particles.masses, particles.material, points, normals,
                                       velocities, materials, table, particles.wall_shear,
@@ -673,6 +678,32 @@ class Simulation:
         if len(self.walls) or "mesh_walls" in self.__dict__:
             from .mesh import after_plane_walls
             after_plane_walls(self, update_history)
+
+    def _plane_wall_candidates(self, points, normals):
+        """(rows, plane bit masks) of the particles that may touch a plane before the next
+        neighbour build (kernels.plane_wall_candidates), computed once per build."""
+        particles = self.particles
+        neighbors = self.neighbors
+        key = (neighbors.builds, particles.count, self.walls.version)
+        if self._wall_candidates_key == key:
+            return self._wall_candidates
+        if (len(self.walls) > kernels.WALL_MASK_BITS
+                or neighbors.reference_positions.shape[0] != particles.count):
+            rows = np.arange(particles.count, dtype=np.int64)
+            masks = np.full(particles.count, kernels.ALL_WALLS, np.int64)
+        else:
+            masks = np.zeros(particles.count, np.int64)
+            kernels.plane_wall_candidates(
+                neighbors.reference_positions, neighbors.reference_radii, points, normals,
+                self.walls.moving(), neighbors.skin, particles.wall_shear,
+                particles.wall_impact_energy, particles.wall_impact_state,
+                particles.wall_previous_force, particles.wall_unloading_scale,
+                particles.wall_overlap, particles.wall_completed_energy, masks)
+            rows = np.flatnonzero(masks)
+            masks = masks[rows]
+        self._wall_candidates = (rows, masks)
+        self._wall_candidates_key = key
+        return self._wall_candidates
 
     def _advance(self):
         """One time step, in the order documented at the top of this module."""

@@ -107,6 +107,7 @@ class WallSet:
         self.walls: list[PlaneWall] = []
         self._cache = None
         self._static = False
+        self.version = 0   # changes with every added or edited wall
 
     def __len__(self):
         return len(self.walls)
@@ -116,6 +117,7 @@ class WallSet:
             raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
         self.walls.append(wall)
         self._cache = None
+        self.version += 1
 
     def arrays(self, material_index, time: float):
         """(points, normals, velocities, material indices) at ``time`` (planes translate with
@@ -146,5 +148,10 @@ class WallSet:
         self.arrays_time = time   # the time of the last arrays (wall loads use their velocities)
         return self._cache
 
+    def moving(self) -> np.ndarray:
+        """Per wall: whether it moves (prescribed motion or a velocity)."""
+        return np.array([wall.moves for wall in self.walls], np.bool_)
+
     def changed(self):
         self._cache = None
+        self.version += 1

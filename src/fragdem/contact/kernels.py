@@ -413,21 +413,67 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
         torques[j, 2] += partner_sums[j, 5]
 
 
+# planes a particle may touch, one bit per plane; with more planes than bits, all are checked
+WALL_MASK_BITS = 62
+ALL_WALLS = -1
+
+
+@njit(parallel=True, cache=True)
+def plane_wall_candidates(reference_positions, reference_radii, wall_points, wall_normals,
+                          wall_moves, skin, shear, impact_energy, impact_state, previous_force,
+                          unloading_scale, wall_overlap, completed_energy, masks):
+    """Which planes each particle may touch until the next neighbour build (a bit per plane
+    in ``masks``): those whose gap at the build, signed distance - R, is below the skin, and
+    every moving plane. A particle then moves (and grows) less than skin / 2 before the next
+    build, so a plane beyond the skin at the build cannot be touched (the argument of the
+    Verlet list, with one moving partner). A contact that is no candidate has clean history;
+    one that was touching at the last evaluation is reset here (as the force kernel would)."""
+    wall_count = wall_points.shape[0]
+    for a in prange(reference_positions.shape[0]):
+        mask = 0
+        for w in range(wall_count):
+            signed_distance = ((reference_positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                               + (reference_positions[a, 1] - wall_points[w, 1])
+                               * wall_normals[w, 1]
+                               + (reference_positions[a, 2] - wall_points[w, 2])
+                               * wall_normals[w, 2])
+            if wall_moves[w] or signed_distance - reference_radii[a] < skin:
+                mask |= 1 << w
+            elif wall_overlap[a, w] != 0.0:
+                shear[a, w, 0] = 0.0
+                shear[a, w, 1] = 0.0
+                shear[a, w, 2] = 0.0
+                impact_state[a, w] = IMPACT_NONE
+                impact_energy[a, w] = 0.0
+                previous_force[a, w] = 0.0
+                unloading_scale[a, w] = 1.0
+                wall_overlap[a, w] = 0.0
+                completed_energy[a, w] = 0.0
+        masks[a] = mask
+
+
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def plane_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
-                      wall_points, wall_normals, wall_velocities, wall_material, pair_table,
-                      shear, impact_energy, impact_state, previous_force, unloading_scale,
-                      timestep, limit_force, tangential_damping, track_impacts, update_history,
-                      wall_overlap, completed_energy, forces, torques, impact_completed):
+def plane_wall_forces(near_particles, near_masks, positions, velocities, angular_velocities,
+                      radii, masses, material, wall_points, wall_normals, wall_velocities,
+                      wall_material, pair_table, shear, impact_energy, impact_state,
+                      previous_force, unloading_scale, timestep, limit_force,
+                      tangential_damping, track_impacts, update_history, wall_overlap,
+                      completed_energy, forces, torques, impact_completed):
     """Add the force of every plane wall (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i).
 
     A plane is one-sided: its unit normal points to the side where particles live; a particle
     touches it when its signed distance is below its radius. History arrays are (N, W, ...).
+    Only the particles ``near_particles`` are visited, each for the planes of its bit mask
+    (:func:`plane_wall_candidates`; ``ALL_WALLS``: every plane); the others touch no plane.
     """
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
-    for a in prange(count):
+    for n in prange(near_particles.shape[0]):
+        a = near_particles[n]
+        mask = near_masks[n]
         for w in range(wall_count):
+            if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                continue
             signed_distance = ((positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
                                + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
                                + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])

@@ -118,6 +118,8 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_running",         # True only inside run(); a loaded simulation is not running
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
+    # planes each particle may touch, derived from the neighbour list's reference positions
+    "_wall_candidates", "_wall_candidates_key",
     "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
 }
 # Attributes of MeshWallSet (tested like those of Simulation)
