@@ -5,6 +5,8 @@ solid sphere is I = 2/5 m R^2 with its current radius.
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit, prange
 
 INERTIA_FACTOR_SPHERE = 0.4  # I = 2/5 m R^2
@@ -22,6 +24,31 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
             velocities[a, axis] += kick * forces[a, axis]
             positions[a, axis] += timestep * velocities[a, axis]
             angular_velocities[a, axis] += spin * torques[a, axis]
+
+
+@njit(parallel=True, cache=True)
+def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
+                                       torques, masses, radii, timestep, reference_positions,
+                                       reference_radii):
+    """:func:`initial_integrate`, and in the same pass over the particles the largest
+    |x - x_build| + max(R - R_build, 0) of the neighbour-list test
+    (:func:`fragdem.neighbor.max_displacement_and_growth`), which would read the positions
+    again."""
+    half = 0.5 * timestep
+    largest = 0.0
+    for a in prange(count):
+        kick = half / masses[a]
+        spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
+        for axis in range(3):
+            velocities[a, axis] += kick * forces[a, axis]
+            positions[a, axis] += timestep * velocities[a, axis]
+            angular_velocities[a, axis] += spin * torques[a, axis]
+        dx = positions[a, 0] - reference_positions[a, 0]
+        dy = positions[a, 1] - reference_positions[a, 1]
+        dz = positions[a, 2] - reference_positions[a, 2]
+        growth = max(radii[a] - reference_radii[a], 0.0)
+        largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz) + growth)
+    return largest
 
 
 @njit(parallel=True, cache=True)

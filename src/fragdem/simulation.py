@@ -33,7 +33,7 @@ from .contact import kernels
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
 from .contact.model import ContactModel
 from .errors import SimulationError, SimulationInterrupted, ValidationError
-from .integrate import final_integrate, initial_integrate
+from .integrate import final_integrate, initial_integrate, initial_integrate_and_displacement
 from .materials import Material, MaterialTable
 from .neighbor import NeighborList
 from .state import PairHistory, ParticleArrays
@@ -708,11 +708,21 @@ class Simulation:
     def _advance(self):
         """One time step, in the order documented at the top of this module."""
         particles = self.particles
-        initial_integrate(particles.count, particles.positions, particles.velocities,
-                          particles.angular_velocities, particles.forces, particles.torques,
-                          particles.masses, particles.radii, self.timestep)
-        if self.neighbors.needs_rebuild(particles.positions, particles.radii, self._box_length(),
-                                        self.periodic):
+        neighbors = self.neighbors
+        if neighbors.valid and neighbors.reference_positions.shape[0] == particles.count:
+            # the drift and the neighbour-list displacement test in one pass
+            moved = initial_integrate_and_displacement(
+                particles.count, particles.positions, particles.velocities,
+                particles.angular_velocities, particles.forces, particles.torques,
+                particles.masses, particles.radii, self.timestep,
+                neighbors.reference_positions, neighbors.reference_radii)
+            rebuild = moved > 0.5 * neighbors.skin
+        else:
+            initial_integrate(particles.count, particles.positions, particles.velocities,
+                              particles.angular_velocities, particles.forces, particles.torques,
+                              particles.masses, particles.radii, self.timestep)
+            rebuild = True
+        if rebuild:
             self._rebuild_neighbors()
         self._compute_forces(update_history=True)
         particles = self.particles
