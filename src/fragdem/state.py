@@ -71,6 +71,14 @@ class ParticleArrays:
         self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0}
         self._buffers = {name: self._allocate(name, max(int(capacity), 1))
                          for name in PARTICLE_FIELDS}
+        self._refresh_views()
+
+    def _refresh_views(self):
+        """Store the views of the live rows as attributes (read many times per step; a view
+        made on every access cost ~1 us each). Called after every change of the row count or
+        of a buffer."""
+        for name, buffer in self._buffers.items():
+            self.__dict__[name] = buffer[: self._count]
 
     # -- layout -------------------------------------------------------------------------------
     def _shape(self, name, rows):
@@ -137,6 +145,7 @@ class ParticleArrays:
                 keep = min(old[name].shape[1], size)
                 fresh[:, :keep] = old[name][:, :keep]
                 self._buffers[name] = fresh
+        self._refresh_views()
 
     def reset_columns(self, dimension: str, start: int, stop: int | None = None):
         """Set the columns [start, stop) of every field with ``dimension`` to their fill value
@@ -154,6 +163,7 @@ class ParticleArrays:
             fresh = self._allocate(name, capacity)
             fresh[: self._count] = self._buffers[name][: self._count]
             self._buffers[name] = fresh
+        self._refresh_views()
 
     # -- changes to the particle set -----------------------------------------------------------
     def append(self, **columns) -> slice:
@@ -172,6 +182,7 @@ class ParticleArrays:
             target = self._buffers[name][start: start + rows]
             target[...] = columns[name] if name in columns else fill
         self._count = start + rows
+        self._refresh_views()
         return slice(start, start + rows)
 
     def remove(self, remove_mask: np.ndarray):
@@ -182,6 +193,7 @@ class ParticleArrays:
             buffer = self._buffers[name]
             buffer[:survivors] = buffer[: self._count][keep]
         self._count = survivors
+        self._refresh_views()
 
     def reorder(self, order: np.ndarray):
         """Put row ``order[k]`` at row k (a permutation of the live rows)."""
