@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from . import validation
+from . import diagnostics, validation
 from ._threads import configure_threads
 from .contact import kernels
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
@@ -373,24 +373,16 @@ class Simulation:
         ``settled_only`` leaves out contacts of fragments still growing toward their target
         radius, whose overlaps are expected while their siblings push apart (used by the
         instability guard)."""
-        ratio = 0.0
         history = self.pair_history
         particles = self.particles
-        settled = particles.radii == particles.target_radii if settled_only else None
-        if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count \
-                and history.overlap.size:
-            pair_i, pair_j = self.neighbors.pair_i, self.neighbors.pair_j
-            overlap = history.overlap
-            if settled is not None:
-                overlap = np.where(settled[pair_i] & settled[pair_j], overlap, 0.0)
-            smaller = np.minimum(particles.radii[pair_i], particles.radii[pair_j])
-            ratio = float(np.max(overlap / smaller))
-        if particles.count and len(self.walls):
-            overlap = particles.wall_overlap
-            if settled is not None:
-                overlap = np.where(settled[:, None], overlap, 0.0)
-            ratio = max(ratio, float(np.max(overlap / particles.radii[:, None])))
-        return ratio
+        empty = np.zeros(0, np.int64)
+        pair_i, pair_j, overlap = empty, empty, np.zeros(0)
+        if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count:
+            pair_i, pair_j, overlap = self.neighbors.pair_i, self.neighbors.pair_j, history.overlap
+        wall_overlap = particles.wall_overlap if len(self.walls) else np.zeros((0, 0))
+        return float(diagnostics.max_overlap_ratio(pair_i, pair_j, overlap, wall_overlap,
+                                                   particles.radii, particles.target_radii,
+                                                   settled_only))
 
     def thermo(self) -> dict:
         translational, rotational = self.kinetic_energy()
@@ -746,12 +738,13 @@ class Simulation:
         particles = self.particles
         if particles.count != self._time_step_checked_count:
             self._check_time_step_of_new_particles()
-        state = np.concatenate([particles.positions, particles.velocities,
-                                particles.angular_velocities], axis=1)
-        bad = ~np.all(np.isfinite(state), axis=1)
+        bad = np.zeros(5, np.int64)
+        found = diagnostics.first_non_finite(particles.positions, particles.velocities,
+                                             particles.angular_velocities, bad)
         problem = None
-        if bad.any():
-            problem = f"non-finite positions or velocities of particles {particles.ids[bad][:5].tolist()}"
+        if found:
+            problem = (f"non-finite positions or velocities of particles "
+                       f"{particles.ids[bad[:found]].tolist()}")
         else:
             ratio = self.max_overlap_ratio(settled_only=True)
             if ratio > self.max_overlap_fraction:

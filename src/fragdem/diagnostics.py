@@ -1,0 +1,61 @@
+"""Whole-system diagnostics as single passes (numba): the finite-state check and the largest
+overlap ratio of the instability guard (Simulation.check_stability), which run every
+``check_every`` steps and on a million particles cost ~0.5 s per call as NumPy expressions
+(temporary arrays of every field)."""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True)
+def first_non_finite(positions, velocities, angular_velocities, found):
+    """Rows of the first particles (up to ``found.shape[0]``) with a non-finite position,
+    velocity or angular velocity, written to ``found``; returns how many were found."""
+    count = 0
+    for a in range(positions.shape[0]):
+        finite = True
+        for axis in range(3):
+            finite &= (math.isfinite(positions[a, axis]) and math.isfinite(velocities[a, axis])
+                       and math.isfinite(angular_velocities[a, axis]))
+        if not finite:
+            found[count] = a
+            count += 1
+            if count == found.shape[0]:
+                break
+    return count
+
+
+@njit(cache=True)
+def _larger(best, ratio):
+    # NaN wins, as in np.max
+    if ratio > best or ratio != ratio:
+        return ratio
+    return best
+
+
+@njit(cache=True)
+def max_overlap_ratio(pair_i, pair_j, pair_overlap, wall_overlap, radii, target_radii,
+                      settled_only):
+    """Largest overlap / radius of the smaller sphere over all pair contacts, and overlap /
+    radius over all wall contacts. With ``settled_only``, contacts of a particle whose radius
+    differs from its target radius (a fragment still growing) are left out."""
+    best = 0.0
+    for k in range(pair_overlap.shape[0]):
+        overlap = pair_overlap[k]
+        if overlap == 0.0:
+            continue
+        i = pair_i[k]
+        j = pair_j[k]
+        if settled_only and (radii[i] != target_radii[i] or radii[j] != target_radii[j]):
+            continue
+        best = _larger(best, overlap / min(radii[i], radii[j]))
+    for a in range(wall_overlap.shape[0]):
+        if settled_only and radii[a] != target_radii[a]:
+            continue
+        for w in range(wall_overlap.shape[1]):
+            overlap = wall_overlap[a, w]
+            if overlap != 0.0:
+                best = _larger(best, overlap / radii[a])
+    return best
