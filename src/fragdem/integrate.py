@@ -29,16 +29,22 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
 @njit(parallel=True, cache=True)
 def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
                                        torques, masses, radii, timestep, reference_positions,
-                                       reference_radii):
+                                       reference_radii, previous_final_kick):
     """:func:`initial_integrate`, and in the same pass over the particles the largest
     |x - x_build| + max(R - R_build, 0) of the neighbour-list test
     (:func:`fragdem.neighbor.max_displacement_and_growth`), which would read the positions
-    again."""
+    again. With ``previous_final_kick``, first the half kick of :func:`final_integrate` that
+    the previous step left pending (same forces, same operations in the same order: the result
+    is bit-identical to the two passes)."""
     half = 0.5 * timestep
     largest = 0.0
     for a in prange(count):
         kick = half / masses[a]
         spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
+        if previous_final_kick:
+            for axis in range(3):
+                velocities[a, axis] += kick * forces[a, axis]
+                angular_velocities[a, axis] += spin * torques[a, axis]
         for axis in range(3):
             velocities[a, axis] += kick * forces[a, axis]
             positions[a, axis] += timestep * velocities[a, axis]

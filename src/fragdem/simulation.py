@@ -9,7 +9,11 @@ Order within one step (documented in docs/architecture.md):
    neighbours are near in memory); pair history remapped by id pairs.
 3. Forces: each particle's thread evaluates the pairs it owns (m g + owned contacts), then adds
    its share of the pairs where it is the partner, then its plane-wall contacts.
-4. ``final_integrate``: second half kick with F(t + dt).
+4. ``final_integrate``: second half kick with F(t + dt). When nothing looks at the particles
+   before the next step (no stage, no operation due, no guard check, no fragment replacement
+   or growth, not the last step of ``run``), this kick is done at the start of the next step,
+   in the same pass as its half kick and drift: the same operations in the same order, so the
+   results are bit-identical, with one pass over the particle arrays less.
 5. ``step`` and ``time`` advance.
 6. Stages (in order of registration): the fragmentation stage (criterion from the impacts that
    completed in step 3, replacement of marked particles, growth of fragments), then operations
@@ -106,6 +110,7 @@ class Simulation:
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
         self._partner_sums = np.zeros((0, 6))   # scratch of the one-thread pair kernel
+        self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
@@ -697,19 +702,29 @@ class Simulation:
         self._wall_candidates_key = key
         return self._wall_candidates
 
-    def _advance(self):
-        """One time step, in the order documented at the top of this module."""
+    def _advance(self, last: bool = True):
+        """One time step, in the order documented at the top of this module.
+
+        The closing half kick of a step is left pending when nothing looks at the particles
+        before the next step (no stage, output, guard check or fragment replacement at this
+        step, and ``last`` false): the next step then does it in its first pass over the
+        particles, bit-identical to doing it here (one pass over the particle arrays less).
+        """
         particles = self.particles
         neighbors = self.neighbors
+        pending = self._kick_pending
+        self._kick_pending = False
         if neighbors.valid and neighbors.reference_positions.shape[0] == particles.count:
-            # the drift and the neighbour-list displacement test in one pass
+            # (the pending kick,) the drift and the neighbour-list displacement test in one pass
             moved = initial_integrate_and_displacement(
                 particles.count, particles.positions, particles.velocities,
                 particles.angular_velocities, particles.forces, particles.torques,
                 particles.masses, particles.radii, self.timestep,
-                neighbors.reference_positions, neighbors.reference_radii)
+                neighbors.reference_positions, neighbors.reference_radii, pending)
             rebuild = moved > 0.5 * neighbors.skin
         else:
+            if pending:
+                self._final_kick()
             initial_integrate(particles.count, particles.positions, particles.velocities,
                               particles.angular_velocities, particles.forces, particles.torques,
                               particles.masses, particles.radii, self.timestep)
@@ -717,12 +732,12 @@ class Simulation:
         if rebuild:
             self._rebuild_neighbors()
         self._compute_forces(update_history=True)
-        particles = self.particles
-        final_integrate(particles.count, particles.velocities, particles.angular_velocities,
-                        particles.forces, particles.torques, particles.masses, particles.radii,
-                        self.timestep)
         self.step += 1
         self.time = self.step * self.timestep
+        if not last and self._nothing_looks_before_next_step():
+            self._kick_pending = True
+        else:
+            self._final_kick()
         if self._fragmentation_stage is not None:
             self._fragmentation_stage.after_step(self)
         for stage in self.stages:
@@ -730,6 +745,29 @@ class Simulation:
         for operation in self.operations:
             if self.step % operation.every == 0:
                 operation(self)
+
+    def _final_kick(self):
+        particles = self.particles
+        final_integrate(particles.count, particles.velocities, particles.angular_velocities,
+                        particles.forces, particles.torques, particles.masses, particles.radii,
+                        self.timestep)
+
+    def _complete_step(self):
+        """Do the half kick a step left pending (before anything looks at the particles)."""
+        if self._kick_pending:
+            self._kick_pending = False
+            self._final_kick()
+
+    def _nothing_looks_before_next_step(self) -> bool:
+        """Whether nothing reads or changes the particles between this step (already counted in
+        ``self.step``) and the next: no user stage, no operation due, no guard check, and no
+        fragment replacement or growth (damage alone does not touch the motion)."""
+        if self.stages or self.step % self.check_every == 0:
+            return False
+        stage = self._fragmentation_stage
+        if stage is not None and stage.may_change_particles(self):
+            return False
+        return not any(self.step % operation.every == 0 for operation in self.operations)
 
     def check_stability(self):
         """Stop with a clear message on non-finite values or an overlap above
@@ -803,6 +841,7 @@ class Simulation:
 
     def _interrupt_checkpoint(self, signal_name: str):
         """After SIGINT/SIGTERM: checkpoint the finished step and stop with a message."""
+        self._complete_step()
         path = self.checkpoint_path or "fragdem_interrupted.h5"
         self.save_checkpoint(path)
         raise SimulationInterrupted(
@@ -838,7 +877,7 @@ class Simulation:
             for done in range(steps):
                 if received:
                     self._interrupt_checkpoint(received[0])
-                self._advance()
+                self._advance(last=done + 1 == steps or bool(received))
                 self.wall_time = wall_at_start + wallclock.perf_counter() - started
                 if self.step % self.check_every == 0:
                     self.check_stability()
@@ -847,6 +886,7 @@ class Simulation:
             if received:
                 self._interrupt_checkpoint(received[0])
         finally:
+            self._complete_step()   # (after an exception inside a step)
             for number, handler in previous_handlers.items():
                 signal.signal(number, handler)
             self._running = False

@@ -99,6 +99,14 @@ class FragmentationStage:
         if self.growing:
             self._grow(simulation)
 
+    def may_change_particles(self, simulation) -> bool:
+        """Whether :meth:`after_step` at the current step may replace or resize particles
+        (fragment replacement at an interval step, fragment growth); damage and unresolved
+        refinement do not touch positions, velocities, masses or radii."""
+        if not self.fragmentation_performed or self.model.unresolved_fragmentation:
+            return False
+        return self.growing or simulation.step % self.model.fragmentation_interval == 0
+
     def _apply_damage(self, simulation, candidates):
         particles = simulation.particles
         rows = candidates[particles.damage_increment[candidates] > 0.0]

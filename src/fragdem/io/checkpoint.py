@@ -116,6 +116,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_pair_table",      # derived from the materials (recomputed lazily)
     "last_checkpoint",  # set to the file on save and on load
     "_running",         # True only inside run(); a loaded simulation is not running
+    "_kick_pending",    # True only inside run(), between two steps
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
     # planes each particle may touch, derived from the neighbour list's reference positions
