@@ -667,8 +667,9 @@ def wall_load_columns(sim) -> tuple[str, ...]:
 
 def walls_move_or_meshes(sim) -> bool:
     meshes = mesh_walls(sim)
-    return bool(meshes is not None and meshes.meshes) or any(
-        wall.moves for wall in sim.walls.walls)
+    if meshes is not None and meshes.meshes:
+        return True
+    return sim.walls.any_moving()
 
 
 def wall_load_thermo(sim, always: bool = False) -> dict:

@@ -44,6 +44,8 @@ from .state import PairHistory, ParticleArrays
 from .walls import PlaneWall, WallSet, box_walls
 
 
+_UNIT_BOX = np.ones(3)   # box lengths without a domain (never written)
+
 #: Spatial sorting pays only when the particle data exceed the CPU caches.
 SORT_MIN_PARTICLES = 5000
 
@@ -470,8 +472,9 @@ class Simulation:
         return self._fragmentation_stage
 
     def _box_length(self):
+        """Domain lengths (ones without a domain: only read on periodic axes)."""
         if self.domain_lower is None:
-            return np.ones(3)
+            return _UNIT_BOX
         return self.domain_upper - self.domain_lower
 
     def _prepare(self):

@@ -108,6 +108,7 @@ class WallSet:
         self._cache = None
         self._static = False
         self.version = 0   # changes with every added or edited wall
+        self._any_moving = (-1, False)   # (version, any wall moves)
 
     def __len__(self):
         return len(self.walls)
@@ -147,6 +148,12 @@ class WallSet:
         self._cache = (points, normals, velocities, materials)
         self.arrays_time = time   # the time of the last arrays (wall loads use their velocities)
         return self._cache
+
+    def any_moving(self) -> bool:
+        """Whether a wall moves (asked at every force evaluation: remembered per version)."""
+        if self._any_moving[0] != self.version:
+            self._any_moving = (self.version, any(wall.moves for wall in self.walls))
+        return self._any_moving[1]
 
     def moving(self) -> np.ndarray:
         """Per wall: whether it moves (prescribed motion or a velocity)."""
