@@ -57,7 +57,7 @@ def main():
         args.repeat, results)
     timed("add_partner_forces", lambda: kernels.add_partner_forces(
         p.count, nb.partner_offsets, partner_rows, p.forces, p.torques, model.fragmentation,
-        nb.partner_pairs, h.completed_energy, p.impact_completed), args.repeat, results)
+        p.impact_completed), args.repeat, results)
     near_particles, near_masks = sim._plane_wall_candidates(points, normals)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
         near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,

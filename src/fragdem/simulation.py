@@ -656,7 +656,6 @@ class Simulation:
                                 particles.impact_completed)
             kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows,
                                        particles.forces, particles.torques, track,
-                                       neighbors.partner_pairs, history.completed_energy,
                                        particles.impact_completed)
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(

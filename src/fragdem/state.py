@@ -209,7 +209,8 @@ class ParticleArrays:
         return {name: self.field(name).copy() for name in PARTICLE_FIELDS}
 
 
-PARTNER_ROW_WIDTH = 7   # force (3), n x F_t (3), R_j - delta/2 (0 when not touching)
+# force (3), n x F_t (3), R_j - delta/2 (0 when not touching), impact completed (1 or 0)
+PARTNER_ROW_WIDTH = 8
 
 
 class PairHistory:

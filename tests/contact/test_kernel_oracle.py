@@ -65,7 +65,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         positions[0], positions[1], velocities[0], velocities[1], omegas[0], omegas[1], radii[0],
         radii[1], masses[0], masses[1], table[0, 1, 0], table[0, 1, 1], table[0, 1, 2],
         table[0, 1, 3], shear, timestep, limit_force, damping)
-    partner_rows = np.full((1, 7), np.nan)   # every row is written
+    partner_rows = np.full((1, 8), np.nan)   # every row is written
     pair_overlap = np.zeros(1)
     shear_history = shear.reshape(1, 3).copy()
     forces = np.zeros((2, 3))
@@ -77,7 +77,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         np.array([0]), partner_rows, pair_overlap, np.zeros(1), forces,
                         torques, np.zeros(2, np.bool_))
     kernels.add_partner_forces(2, np.array([0, 0, 1]), partner_rows, forces, torques, False,
-                               np.array([0]), np.zeros(1), np.zeros(2, np.bool_))
+                               np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -143,11 +143,11 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
                 numba.set_num_threads(threads)
         else:
             # NaN first: every row must be written, zeros for pairs that are not touching
-            partner_rows = np.full((pairs, 7), np.nan)
+            partner_rows = np.full((pairs, 8), np.nan)
             kernels.pair_forces(*common, neighbors.pair_slot, partner_rows, overlap, completed,
                                 forces, torques, flags)
             kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows, forces,
-                                       torques, track, neighbors.partner_pairs, completed, flags)
+                                       torques, track, flags)
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several

@@ -268,6 +268,8 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
             partner_rows[slot, 4] = ay
             partner_rows[slot, 5] = az
             partner_rows[slot, 6] = radii[j] - 0.5 * overlap if overlap > 0.0 else 0.0
+            # 1 when an impact of the pair completed in this step (the partner is flagged too)
+            partner_rows[slot, 7] = 1.0 if track_impacts and completed_energy[k] > 0.0 else 0.0
             if overlap > 0.0:
                 lever = radii[i] - 0.5 * overlap
                 force_x += fx
@@ -290,16 +292,13 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def add_partner_forces(count, partner_offsets, partner_rows, forces, torques, track_impacts,
-                       partner_pairs, completed_energy, impact_completed):
+                       impact_completed):
     """Add -F and -(R - delta/2) n x F_t of every pair in which the particle is the partner j,
     from the contiguous block of ``partner_rows`` written by :func:`pair_forces`, in ascending
     pair order (fixed order: results do not depend on the thread count). With
     ``track_impacts``, also flags j when an impact of one of these pairs completed."""
     for j in prange(count):
-        if track_impacts:
-            for slot in range(partner_offsets[j], partner_offsets[j + 1]):
-                if completed_energy[partner_pairs[slot]] > 0.0:
-                    impact_completed[j] = True
+        completed_any = False
         force_x = 0.0
         force_y = 0.0
         force_z = 0.0
@@ -315,6 +314,9 @@ def add_partner_forces(count, partner_offsets, partner_rows, forces, torques, tr
             torque_x -= lever * partner_rows[slot, 3]
             torque_y -= lever * partner_rows[slot, 4]
             torque_z -= lever * partner_rows[slot, 5]
+            completed_any |= partner_rows[slot, 7] > 0.0
+        if track_impacts and completed_any:
+            impact_completed[j] = True
         forces[j, 0] += force_x
         forces[j, 1] += force_y
         forces[j, 2] += force_z
