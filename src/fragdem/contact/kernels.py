@@ -415,6 +415,21 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
         torques[j, 2] += partner_sums[j, 5]
 
 
+@njit(cache=True, inline="always")
+def _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
+                        unloading_scale, wall_overlap, completed_energy):
+    """Clean history for the (particle, plane) contact that opened."""
+    shear[a, w, 0] = 0.0
+    shear[a, w, 1] = 0.0
+    shear[a, w, 2] = 0.0
+    impact_state[a, w] = IMPACT_NONE
+    impact_energy[a, w] = 0.0
+    previous_force[a, w] = 0.0
+    unloading_scale[a, w] = 1.0
+    wall_overlap[a, w] = 0.0
+    completed_energy[a, w] = 0.0
+
+
 # planes a particle may touch, one bit per plane; with more planes than bits, all are checked
 WALL_MASK_BITS = 62
 ALL_WALLS = -1
@@ -442,15 +457,8 @@ def plane_wall_candidates(reference_positions, reference_radii, wall_points, wal
             if wall_moves[w] or signed_distance - reference_radii[a] < skin:
                 mask |= 1 << w
             elif wall_overlap[a, w] != 0.0:
-                shear[a, w, 0] = 0.0
-                shear[a, w, 1] = 0.0
-                shear[a, w, 2] = 0.0
-                impact_state[a, w] = IMPACT_NONE
-                impact_energy[a, w] = 0.0
-                previous_force[a, w] = 0.0
-                unloading_scale[a, w] = 1.0
-                wall_overlap[a, w] = 0.0
-                completed_energy[a, w] = 0.0
+                _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
+                                    unloading_scale, wall_overlap, completed_energy)
         masks[a] = mask
 
 
@@ -483,15 +491,8 @@ def plane_wall_forces(near_particles, near_masks, positions, velocities, angular
             if overlap <= 0.0:
                 # not touching; as for pairs, only a contact that just opened is reset
                 if wall_overlap[a, w] != 0.0:
-                    shear[a, w, 0] = 0.0
-                    shear[a, w, 1] = 0.0
-                    shear[a, w, 2] = 0.0
-                    impact_state[a, w] = IMPACT_NONE
-                    impact_energy[a, w] = 0.0
-                    previous_force[a, w] = 0.0
-                    unloading_scale[a, w] = 1.0
-                    wall_overlap[a, w] = 0.0
-                    completed_energy[a, w] = 0.0
+                    _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
+                                        unloading_scale, wall_overlap, completed_energy)
                 continue
             completed_energy[a, w] = 0.0
             lever = radii[a] - 0.5 * overlap
