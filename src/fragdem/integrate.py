@@ -5,9 +5,9 @@ solid sphere is I = 2/5 m R^2 with its current radius.
 """
 from __future__ import annotations
 
-import math
-
 from numba import njit, prange
+
+from .neighbor import displacement_and_growth
 
 INERTIA_FACTOR_SPHERE = 0.4  # I = 2/5 m R^2
 
@@ -49,11 +49,8 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
             velocities[a, axis] += kick * forces[a, axis]
             positions[a, axis] += timestep * velocities[a, axis]
             angular_velocities[a, axis] += spin * torques[a, axis]
-        dx = positions[a, 0] - reference_positions[a, 0]
-        dy = positions[a, 1] - reference_positions[a, 1]
-        dz = positions[a, 2] - reference_positions[a, 2]
-        growth = max(radii[a] - reference_radii[a], 0.0)
-        largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz) + growth)
+        largest = max(largest, displacement_and_growth(a, positions, reference_positions, radii,
+                                                       reference_radii))
     return largest
 
 

@@ -282,16 +282,23 @@ def transfer_rows_same_particles(old_owned_start, old_pair_j, new_pair_i, new_pa
     return source, flip
 
 
+@njit(cache=True, inline="always")
+def displacement_and_growth(a, positions, reference_positions, radii, reference_radii):
+    """|x - x_build| + max(R - R_build, 0) of particle a: the list stays valid while this is
+    below skin / 2 for every particle."""
+    dx = positions[a, 0] - reference_positions[a, 0]
+    dy = positions[a, 1] - reference_positions[a, 1]
+    dz = positions[a, 2] - reference_positions[a, 2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz) + max(radii[a] - reference_radii[a], 0.0)
+
+
 @njit(parallel=True, cache=True)
 def max_displacement_and_growth(positions, reference_positions, radii, reference_radii):
-    """Largest |x - x_build| + max(R - R_build, 0) over all particles."""
+    """Largest :func:`displacement_and_growth` over all particles."""
     largest = 0.0
     for a in prange(positions.shape[0]):
-        dx = positions[a, 0] - reference_positions[a, 0]
-        dy = positions[a, 1] - reference_positions[a, 1]
-        dz = positions[a, 2] - reference_positions[a, 2]
-        growth = max(radii[a] - reference_radii[a], 0.0)
-        largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz) + growth)
+        largest = max(largest, displacement_and_growth(a, positions, reference_positions, radii,
+                                                       reference_radii))
     return largest
 
 
