@@ -420,6 +420,24 @@ def test_duplicates_are_refused():
         in error_of(document)
 
 
+def test_inserted_particles_keep_off_a_plane_that_cuts_the_region():
+    # a tilted ceiling through the insertion region: the inserted spheres avoid it (they would
+    # otherwise overlap it or lie behind it, and the initial-state check would refuse the case)
+    point, normal = np.array([0.0, 0.0, 0.024]), np.array([-0.3, 0.0, -1.0])
+    document = valid()
+    document["walls"].append({"type": "plane", "point": point.tolist(),
+                              "normal": normal.tolist(), "material": "steel", "name": "ceiling"})
+    sim, _ = build_simulation(parse_case(document), with_outputs=False)
+    normal /= np.linalg.norm(normal)
+    inserted = sim.particles.positions[2:]
+    assert inserted.shape[0] == 20
+    assert np.all((inserted - point) @ normal - sim.particles.radii[2:] >= 0.0)
+    # without the plane, some of the same spheres would have been placed where it is
+    plain, _ = build_simulation(parse_case(valid()), with_outputs=False)
+    assert np.any((plain.particles.positions[2:] - point) @ normal
+                  - plain.particles.radii[2:] < 0.0)
+
+
 def test_build_finds_overlaps_walls_and_insertion_failures():
     document = valid()
     document["particles"][0]["positions"][1] = [0.01, 0.01, 0.0025]

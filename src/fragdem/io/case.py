@@ -957,8 +957,9 @@ def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
     """Create the :class:`fragdem.Simulation` of a validated case; returns ``(sim, steps)``.
 
     Materials, interactions, walls and particle groups are added in the order of the file
-    (inserted groups avoid every particle added before them), then the initial state is
-    checked (overlaps, particles behind walls, missing interactions) without running a step.
+    (inserted groups avoid every particle added before them and every wall), then the initial
+    state is checked (overlaps, particles behind walls, missing interactions) without running a
+    step.
     With ``with_outputs`` the writers of ``[output]`` are attached (:func:`attach_outputs`).
     """
     case = _as_case(case)
@@ -974,7 +975,7 @@ def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
 
 
 def _build(case: Case):
-    from ..insertion import BoxRegion, CylinderRegion, fill_region
+    from ..insertion import BoxRegion, CylinderRegion, fill_region, wall_obstacles
     from ..mesh import MeshWall
     from ..simulation import Simulation
     from ..walls import PlaneWall, box_walls
@@ -1025,12 +1026,13 @@ def _build(case: Case):
 
     placed_positions = [np.empty((0, 3))]
     placed_radii = [np.empty(0)]
+    walls = wall_obstacles(simulation)   # inserted particles keep off planes and meshes
     total = 0
     for index, group in enumerate(model.particles):
         path = f"particles[{index}]"
         with _context(path):
             batches = _group_particles(case, path, group, placed_positions, placed_radii,
-                                       BoxRegion, CylinderRegion, fill_region)
+                                       BoxRegion, CylinderRegion, fill_region, walls)
             for material, positions, radii, velocities, spins in batches:
                 total += positions.shape[0]
                 if total > MAX_PARTICLES:
@@ -1083,8 +1085,9 @@ def _region(section, BoxRegion, CylinderRegion):
 
 
 def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegion, CylinderRegion,
-                     fill_region):
-    """[(material, positions, radii, velocities, angular velocities)] of one particle group."""
+                     fill_region, walls):
+    """[(material, positions, radii, velocities, angular velocities)] of one particle group
+    (an inserted group keeps off the particles placed before it and off ``walls``)."""
     velocity = None if group.velocity is None else np.asarray(group.velocity, float)
     if group.positions is not None:
         positions = np.asarray(group.positions, dtype=np.float64).reshape(-1, 3)
@@ -1115,7 +1118,8 @@ def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegio
                                        volume_fraction=insert.volume_fraction, seed=insert.seed,
                                        existing_positions=np.concatenate(placed_positions),
                                        existing_radii=np.concatenate(placed_radii),
-                                       max_attempts_per_particle=insert.max_attempts)
+                                       max_attempts_per_particle=insert.max_attempts,
+                                       walls=walls)
     return [(group.material, positions, radii, velocity, None)]
 
 
