@@ -60,7 +60,8 @@ def main():
         p.impact_completed), args.repeat, results)
     near_particles, near_masks = sim._plane_wall_candidates(points, normals)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
-        near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii, p.masses, p.material,
+        near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii,
+        p.masses, p.material,
         points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
         p.wall_impact_state, p.wall_previous_force, p.wall_unloading_scale, sim.timestep, model.limit_force,
         model.tangential_damping, model.fragmentation, False, p.wall_overlap,

@@ -48,7 +48,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         torques = np.zeros((1, 3))
         shear_history = shear.reshape(1, 1, 3).copy()
         kernels.plane_wall_forces(
-            np.zeros(1, np.int64), np.full(1, kernels.ALL_WALLS, np.int64), positions[:1], velocities[:1], omegas[:1], radii[:1], masses[:1], materials[:1],
+            np.zeros(1, np.int64), np.full(1, kernels.ALL_WALLS, np.int64), positions[:1],
+            velocities[:1], omegas[:1], radii[:1], masses[:1], materials[:1],
             np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
             table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)), np.ones((1, 1)),
             timestep, limit_force, damping, False, True, np.zeros((1, 1)), np.zeros((1, 1)),

@@ -27,7 +27,8 @@ def pile(moving_lid: bool) -> fragdem.Simulation:
     positions, radii = fill_region(BoxRegion((0, 0, 0.003), (side, side, 0.02)),
                                    Monodisperse(2 * RADIUS), count=100, seed=4)
     rng = np.random.default_rng(3)
-    sim.add_particles(positions, radii, "glass", velocities=rng.normal(0.0, 0.5, (100, 3)) - (0, 0, 1.0),
+    sim.add_particles(positions, radii, "glass",
+                      velocities=rng.normal(0.0, 0.5, (100, 3)) - (0, 0, 1.0),
                       angular_velocities=rng.normal(0.0, 50.0, (100, 3)))
     return sim
 

@@ -225,9 +225,10 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
     partner share (force on i, n x F_t, R_j - delta/2; zeros when not touching) to row
     ``pair_slot[k]`` of ``partner_rows``, and sets forces/torques of i to m g plus the owned
     contacts. The partners' shares are added afterwards by :func:`add_partner_forces`, which
-    then reads each particle's shares as one contiguous block. With ``track_impacts``, ``impact_completed[i]`` says whether an
-    impact of a pair owned by i completed in this step (add_partner_forces adds the partners;
-    the fragmentation stage evaluates damage only for flagged particles). With
+    then reads each particle's shares as one contiguous block. With ``track_impacts``,
+    ``impact_completed[i]`` says whether an impact of a pair owned by i completed in this step
+    (add_partner_forces adds the partners; the fragmentation stage evaluates damage only for
+    flagged particles). With
     ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
     springs are used as stored and no history is changed.
 
