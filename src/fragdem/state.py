@@ -108,11 +108,15 @@ class ParticleArrays:
     def size_classes(self) -> int:
         return self._dims["K"]
 
-    def __getattr__(self, name):
-        buffers = self.__dict__.get("_buffers")
-        if buffers is not None and name in buffers:
-            return buffers[name][: self._count]
-        raise AttributeError(name)
+    def __getstate__(self):
+        # the views are derived from the buffers: a copy makes them again (a copied view would
+        # no longer share memory with its buffer)
+        return {name: value for name, value in self.__dict__.items()
+                if name not in PARTICLE_FIELDS}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._refresh_views()
 
     def field(self, name) -> np.ndarray:
         return self._buffers[name][: self._count]

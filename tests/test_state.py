@@ -1,0 +1,41 @@
+"""ParticleArrays: the public field attributes are views of the live rows of the buffers."""
+import copy
+import pickle
+
+import numpy as np
+
+from fragdem.state import PARTICLE_FIELDS, ParticleArrays
+
+
+def filled(count=5):
+    particles = ParticleArrays(capacity=2, wall_count=3)
+    particles.append(ids=np.arange(count), positions=np.arange(3.0 * count).reshape(count, 3),
+                     radii=np.full(count, 1e-3))
+    return particles
+
+
+def test_views_follow_appends_removals_and_new_dimensions():
+    particles = filled()
+    assert particles.positions.shape == (5, 3) and particles.wall_shear.shape == (5, 3, 3)
+    particles.remove(np.array([True, False, False, True, False]))
+    assert particles.ids.tolist() == [1, 2, 4]
+    particles.set_dimension("W", 4)
+    assert particles.wall_overlap.shape == (3, 4)
+    particles.enable_wall_loads()
+    assert particles.wall_force.shape == (3, 4, 3)
+    for name in PARTICLE_FIELDS:
+        assert np.shares_memory(getattr(particles, name), particles._buffers[name]), name
+    assert all(getattr(particles, name).size for name in PARTICLE_FIELDS)
+
+
+def test_copies_keep_views_of_their_own_buffers():
+    original = filled()
+    original.enable_wall_loads()   # (so that no field is empty: empty arrays share no memory)
+    for duplicate in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
+        for name in PARTICLE_FIELDS:
+            view = getattr(duplicate, name)
+            assert np.shares_memory(view, duplicate._buffers[name]), name
+            assert not np.shares_memory(view, original._buffers[name]), name
+            assert np.array_equal(view, getattr(original, name)), name
+        duplicate.positions[0, 0] = -1.0
+        assert duplicate.field("positions")[0, 0] == -1.0 and original.positions[0, 0] == 0.0
