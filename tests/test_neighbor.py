@@ -1,4 +1,5 @@
-"""The cell-list Verlet list finds exactly the pairs within R_i + R_j + skin (brute force)."""
+"""The cell-list Verlet list finds exactly the pairs within R_i + R_j + skin (brute force),
+touching pairs first in each owner's block."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -47,6 +48,15 @@ def test_pairs_match_brute_force(seed, count, periodic, polydisperse):
     for row in range(count):
         owned = slice(neighbors.owned_start[row], neighbors.owned_start[row + 1])
         assert np.all(neighbors.pair_i[owned] == row)
+    # inside each block the pairs touching at the build come first (what the kernel relies on
+    # for its branch prediction, not for correctness)
+    delta = positions[neighbors.pair_i] - positions[neighbors.pair_j]
+    delta -= periodic * (upper - lower) * np.rint(delta / (upper - lower))
+    touching = (np.linalg.norm(delta, axis=1)
+                < radii[neighbors.pair_i] + radii[neighbors.pair_j])
+    for row in range(count):
+        block = touching[neighbors.owned_start[row]:neighbors.owned_start[row + 1]]
+        assert np.all(np.diff(block.astype(int)) <= 0), f"block of row {row}: {block}"
     assert neighbors.partner_offsets[-1] == neighbors.pair_count
     assert np.array_equal(np.sort(neighbors.partner_pairs), np.arange(neighbors.pair_count))
 
