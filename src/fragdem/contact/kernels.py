@@ -181,8 +181,8 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     normal_z = dz * inverse_distance
     lever_i = radii[i] - 0.5 * overlap
     lever_j = radii[j] - 0.5 * overlap
-    type_i = material[i]
-    type_j = material[j]
+    type_i = np.uint64(material[i])
+    type_j = np.uint64(material[j])
     scale = unloading_scale[k]
     result = hertz_history_law(
         normal_x, normal_y, normal_z, overlap,
@@ -251,17 +251,20 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
         torque_y = 0.0
         torque_z = 0.0
         completed_any = False
-        for k in range(owned_start[i], owned_start[i + 1]):
-            j = pair_j[k]
+        for pair_row in range(owned_start[i], owned_start[i + 1]):
+            # unsigned rows: numba then drops the negative-index wraparound of each of the
+            # ~30 array accesses of a contact (-5 % on this kernel)
+            k = np.uint64(pair_row)
+            j = np.uint64(pair_j[k])
             fx, fy, fz, ax, ay, az, overlap = _pair_contact(
-                k, i, j, positions, velocities, angular_velocities, radii, masses,
+                k, np.uint64(i), j, positions, velocities, angular_velocities, radii, masses,
                 material, pair_table, box_length, image_inverse, any_periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
                 spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
                 pair_overlap, completed_energy)
             # the partner's share; all zeros when not touching, which add_partner_forces
             # subtracts as an exact no-op (x - (+0.0) == x, signed zeros included)
-            slot = pair_slot[k]
+            slot = np.uint64(pair_slot[k])
             partner_rows[slot, 0] = fx
             partner_rows[slot, 1] = fy
             partner_rows[slot, 2] = fz
@@ -306,7 +309,8 @@ def add_partner_forces(count, partner_offsets, partner_rows, forces, torques, tr
         torque_x = 0.0
         torque_y = 0.0
         torque_z = 0.0
-        for slot in range(partner_offsets[j], partner_offsets[j + 1]):
+        for partner_slot in range(partner_offsets[j], partner_offsets[j + 1]):
+            slot = np.uint64(partner_slot)   # unsigned: no negative-index wraparound
             # rows of pairs that are not touching are zeros: exact no-ops, no branch
             force_x -= partner_rows[slot, 0]
             force_y -= partner_rows[slot, 1]
@@ -374,10 +378,13 @@ def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angu
         torque_x = 0.0
         torque_y = 0.0
         torque_z = 0.0
-        for k in range(owned_start[i], owned_start[i + 1]):
-            j = pair_j[k]
+        for pair_row in range(owned_start[i], owned_start[i + 1]):
+            # unsigned rows: numba then drops the negative-index wraparound of each of the
+            # ~30 array accesses of a contact (-5 % on this kernel)
+            k = np.uint64(pair_row)
+            j = np.uint64(pair_j[k])
             fx, fy, fz, ax, ay, az, overlap = _pair_contact(
-                k, i, j, positions, velocities, angular_velocities, radii, masses,
+                k, np.uint64(i), j, positions, velocities, angular_velocities, radii, masses,
                 material, pair_table, box_length, image_inverse, any_periodic, shear,
                 impact_energy, impact_state, previous_force, unloading_scale, timestep,
                 spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
@@ -480,7 +487,7 @@ def plane_wall_forces(near_particles, near_masks, positions, velocities, angular
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
     for n in prange(near_particles.shape[0]):
-        a = near_particles[n]
+        a = np.uint64(near_particles[n])   # unsigned: no negative-index wraparound
         mask = near_masks[n]
         for w in range(wall_count):
             if mask != ALL_WALLS and (mask >> w) & 1 == 0:
@@ -497,8 +504,8 @@ def plane_wall_forces(near_particles, near_masks, positions, velocities, angular
                 continue
             completed_energy[a, w] = 0.0
             lever = radii[a] - 0.5 * overlap
-            type_a = material[a]
-            type_w = wall_material[w]
+            type_a = np.uint64(material[a])
+            type_w = np.uint64(wall_material[w])
             scale = unloading_scale[a, w]
             result = hertz_history_law(
                 wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], overlap,
