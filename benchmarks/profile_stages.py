@@ -34,7 +34,6 @@ def main():
     sim = build(args.data, args.threads, args.model)
     sim.run(args.settle, progress=False)
     p = sim.particles
-    h = sim.pair_history
     nb = sim.neighbors
     model = sim.contact_model
     table = sim.pair_table()
@@ -47,17 +46,8 @@ def main():
     timed("needs_rebuild", lambda: nb.needs_rebuild(p.positions, p.radii, box, sim.periodic),
           args.repeat, results)
     timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
-    partner_rows = h.partner_rows_for(nb.pair_count)
-    timed("pair_forces (owned pairs)", lambda: kernels.pair_forces(
-        p.count, nb.owned_start, nb.pair_j, p.positions, p.velocities, p.angular_velocities,
-        p.radii, p.masses, p.material, table, sim.gravity, box, sim.periodic, h.shear,
-        h.impact_energy, h.impact_state, h.previous_force, h.unloading_scale, sim.timestep,
-        model.limit_force, model.tangential_damping, model.fragmentation, False, nb.pair_slot,
-        partner_rows, h.overlap, h.completed_energy, p.forces, p.torques, p.impact_completed),
-        args.repeat, results)
-    timed("add_partner_forces", lambda: kernels.add_partner_forces(
-        p.count, nb.partner_offsets, partner_rows, p.forces, p.torques, model.fragmentation,
-        p.impact_completed), args.repeat, results)
+    pair_arguments = sim.pair_force_arguments(update_history=False)
+    timed("pair_forces", lambda: kernels.pair_forces(*pair_arguments), args.repeat, results)
     near_particles, near_masks = sim._plane_wall_candidates(points, normals)
     timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
         near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii,

@@ -252,6 +252,47 @@ def _partner_lists(count, pair_j):
 
 
 @njit(cache=True)
+def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_pairs):
+    """Split of the owners into ``chunks`` runs of consecutive rows with about equal pair
+    counts (chunk_start, chunks + 1 rows), and which partners are shared between chunks.
+
+    A particle j is shared when the pairs of which it is the partner have owners in more than
+    one chunk: two threads would then add to its partner sum. Its partner shares get rows of
+    their own instead, one block per shared particle in ascending pair order (shared_start,
+    count + 1 rows; empty blocks for the others), and ``shared_row[k]`` is the row of pair k's
+    share (-1: the partner is not shared). The particles are sorted in space and pairs are
+    local, so only the particles at the borders of the chunks are shared.
+    """
+    pairs = owned_start[count]
+    chunk_start = np.empty(chunks + 1, np.int64)
+    chunk_start[0] = 0
+    for chunk in range(1, chunks):
+        # the first owner whose block starts at or after the chunk's share of the pairs
+        chunk_start[chunk] = max(chunk_start[chunk - 1],
+                                 np.searchsorted(owned_start[:count + 1],
+                                                 (pairs * chunk) // chunks))
+    chunk_start[chunks] = count
+    shared_start = np.zeros(count + 1, np.int64)
+    for j in range(count):
+        first = partner_offsets[j]
+        last = partner_offsets[j + 1]
+        shared = False
+        if last - first > 1:
+            # partner pairs are in ascending order, so are their owners and the owners' chunks
+            low_owner = pair_i[partner_pairs[first]]
+            high_owner = pair_i[partner_pairs[last - 1]]
+            boundary = np.searchsorted(chunk_start, low_owner, side="right")
+            shared = boundary < chunks and high_owner >= chunk_start[boundary]
+        shared_start[j + 1] = shared_start[j] + (last - first if shared else 0)
+    shared_row = np.full(pairs, -1, np.int64)
+    for j in range(count):
+        if shared_start[j + 1] > shared_start[j]:
+            for slot in range(partner_offsets[j], partner_offsets[j + 1]):
+                shared_row[partner_pairs[slot]] = shared_start[j] + slot - partner_offsets[j]
+    return chunk_start, shared_start, shared_row
+
+
+@njit(cache=True)
 def pair_keys(pair_i, pair_j, ids):
     keys = np.empty(pair_i.shape[0], np.int64)
     for k in range(pair_i.shape[0]):
@@ -350,9 +391,10 @@ class NeighborList:
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
         self.reference_ids = None   # ids at the last build (None: unknown, e.g. after restart)
-        # slot of each pair in partner order, derived from partner_pairs when first needed
-        self._pair_slot = empty.copy()
-        self._pair_slot_of = self.partner_pairs
+        # the pair kernel's split into chunks, derived from partner_pairs when first needed
+        self._split = None
+        self._split_of = None
+        self._split_chunks = 0
         self.builds = 0
         self.valid = False
 
@@ -360,16 +402,17 @@ class NeighborList:
     def pair_count(self) -> int:
         return self.pair_i.shape[0]
 
-    @property
-    def pair_slot(self) -> np.ndarray:
-        """Position of each pair in the partner lists (the inverse of ``partner_pairs``): the
-        two-pass kernels write a pair's partner share there, so that each particle then reads
-        its partner shares as one contiguous block."""
-        if self._pair_slot_of is not self.partner_pairs:
-            slot = np.empty(self.partner_pairs.shape[0], np.int64)
-            slot[self.partner_pairs] = np.arange(self.partner_pairs.shape[0])
-            self._pair_slot, self._pair_slot_of = slot, self.partner_pairs
-        return self._pair_slot
+    def partner_split(self, chunks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
+        into ``chunks`` (one per thread): (chunk_start, shared_start, shared_row) of
+        :func:`_partner_split`, computed once per build and chunk count."""
+        chunks = int(chunks)
+        if self._split_of is not self.partner_pairs or self._split_chunks != chunks:
+            self._split = _partner_split(self.owned_start.shape[0] - 1, chunks,
+                                         self.owned_start, self.pair_i, self.partner_offsets,
+                                         self.partner_pairs)
+            self._split_of, self._split_chunks = self.partner_pairs, chunks
+        return self._split
 
     def pairs_of(self, row: int) -> np.ndarray:
         """Rows of every candidate pair of particle ``row`` (owned ones first)."""

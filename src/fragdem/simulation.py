@@ -111,7 +111,9 @@ class Simulation:
         self.gravity = validation.vector3("gravity", gravity)
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
-        self._partner_sums = np.zeros((0, 6))   # scratch of the one-thread pair kernel
+        # scratch of the pair kernel: partner sums and impact flags per particle
+        self._partner_sums = np.zeros((0, 6))
+        self._partner_completed = np.zeros(0, np.bool_)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -618,45 +620,39 @@ class Simulation:
         """Call after particles were added or removed inside a run (fragmentation, insertion)."""
         self.neighbors.invalidate()
 
-    def _compute_forces(self, update_history: bool):
+    def pair_force_arguments(self, update_history: bool) -> tuple:
+        """The arguments of :func:`fragdem.contact.kernels.pair_forces` for the current state,
+        with the owners cut into one chunk per numba thread (the results do not depend on the
+        chunks). Used by the step and by the stage profile in ``benchmarks/``."""
         particles = self.particles
         count = particles.count
         history = self.pair_history
         neighbors = self.neighbors
         model = self._contact_model
-        table = self.pair_table()
-        box_length = self._box_length()
-        track = model.fragmentation
-        if numba.get_num_threads() == 1:
-            # one pass that adds the partner's share at once (bit-identical to the two passes)
-            if self._partner_sums.shape[0] < count:
-                self._partner_sums = np.zeros((max(count, 2 * self._partner_sums.shape[0]), 6))
-            kernels.pair_forces_one_thread(
-                count, neighbors.owned_start, neighbors.pair_j, particles.positions,
+        chunk_start, shared_start, shared_row = neighbors.partner_split(numba.get_num_threads())
+        shared_rows = int(shared_start[-1])
+        if self._partner_sums.shape[0] < count:
+            size = max(count, 2 * self._partner_sums.shape[0])
+            self._partner_sums = np.zeros((size, 6))
+            self._partner_completed = np.zeros(size, np.bool_)
+        return (count, chunk_start, neighbors.owned_start, neighbors.pair_j, particles.positions,
                 particles.velocities, particles.angular_velocities, particles.radii,
-                particles.masses, particles.material, table, self.gravity, box_length,
-                self.periodic, history.shear, history.impact_energy, history.impact_state,
-                history.previous_force, history.unloading_scale, self.timestep,
-                model.limit_force, model.tangential_damping, track, update_history,
-                history.overlap, history.completed_energy, self._partner_sums, particles.forces,
-                particles.torques, particles.impact_completed)
-        else:
-            # one thread per owner particle, then one per partner particle (no shared writes)
-            partner_rows = history.partner_rows_for(neighbors.pair_count)
-            kernels.pair_forces(count, neighbors.owned_start, neighbors.pair_j,
-                                particles.positions, particles.velocities,
-                                particles.angular_velocities, particles.radii, particles.masses,
-                                particles.material, table, self.gravity, box_length,
-                                self.periodic, history.shear, history.impact_energy,
-                                history.impact_state, history.previous_force,
-                                history.unloading_scale, self.timestep, model.limit_force,
-                                model.tangential_damping, track, update_history,
-                                neighbors.pair_slot, partner_rows, history.overlap,
-                                history.completed_energy, particles.forces, particles.torques,
-                                particles.impact_completed)
-            kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows,
-                                       particles.forces, particles.torques, track,
-                                       particles.impact_completed)
+                particles.masses, particles.material, self.pair_table(), self.gravity,
+                self._box_length(), self.periodic, history.shear, history.impact_energy,
+                history.impact_state, history.previous_force, history.unloading_scale,
+                self.timestep, model.limit_force, model.tangential_damping,
+                model.fragmentation, update_history, history.overlap,
+                history.completed_energy, shared_row if shared_rows else None, shared_start,
+                history.partner_rows_for(shared_rows), self._partner_sums,
+                self._partner_completed, particles.forces, particles.torques,
+                particles.impact_completed)
+
+    def _compute_forces(self, update_history: bool):
+        particles = self.particles
+        model = self._contact_model
+        table = self.pair_table()
+        track = model.fragmentation
+        kernels.pair_forces(*self.pair_force_arguments(update_history))
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(
                 self.materials.index, self._force_time(update_history))

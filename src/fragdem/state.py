@@ -213,7 +213,8 @@ class ParticleArrays:
         return {name: self.field(name).copy() for name in PARTICLE_FIELDS}
 
 
-# force (3), n x F_t (3), R_j - delta/2 (0 when not touching), impact completed (1 or 0)
+# force on the owner (3), n x F_t (3), R_j - delta/2 (0 when not touching), impact completed
+# (1 or 0)
 PARTNER_ROW_WIDTH = 8
 
 
@@ -231,15 +232,16 @@ class PairHistory:
         self.unloading_scale = np.ones(pairs)
         self.completed_energy = np.zeros(pairs)
         self.overlap = np.zeros(pairs)
-        # scratch of the two-pass (several threads) kernels, allocated when first needed
+        # scratch of the pair kernel with several threads, allocated when first needed
         self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
 
-    def partner_rows_for(self, pairs: int) -> np.ndarray:
-        """The partner's share of each pair, (force on the owner, n x F_t, lever of the
-        partner), in partner order: written and read within one force evaluation by the
-        two-pass kernels (not history, not checkpointed)."""
-        if self.partner_rows.shape[0] != pairs:
-            self.partner_rows = np.zeros((pairs, PARTNER_ROW_WIDTH))
+    def partner_rows_for(self, rows: int) -> np.ndarray:
+        """``rows`` rows for the partner shares of the particles that two threads' chunks
+        share (:func:`fragdem.neighbor._partner_split`), written and read within one force
+        evaluation (not history, not checkpointed)."""
+        if self.partner_rows.shape[0] < rows:
+            self.partner_rows = np.zeros((max(rows, 2 * self.partner_rows.shape[0]),
+                                          PARTNER_ROW_WIDTH))
         return self.partner_rows
 
     def remap(self, source_rows: np.ndarray, flipped: np.ndarray | None = None):

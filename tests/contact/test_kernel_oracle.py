@@ -66,19 +66,17 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         positions[0], positions[1], velocities[0], velocities[1], omegas[0], omegas[1], radii[0],
         radii[1], masses[0], masses[1], table[0, 1, 0], table[0, 1, 1], table[0, 1, 2],
         table[0, 1, 3], shear, timestep, limit_force, damping)
-    partner_rows = np.full((1, 8), np.nan)   # every row is written
     pair_overlap = np.zeros(1)
     shear_history = shear.reshape(1, 3).copy()
     forces = np.zeros((2, 3))
     torques = np.zeros((2, 3))
-    kernels.pair_forces(2, np.array([0, 1, 1]), np.array([1]), positions, velocities, omegas,
-                        radii, masses, materials, table, np.zeros(3), np.ones(3),
-                        np.zeros(3, np.bool_), shear_history, np.zeros(1), np.zeros(1, np.int8),
-                        np.zeros(1), np.ones(1), timestep, limit_force, damping, False, True,
-                        np.array([0]), partner_rows, pair_overlap, np.zeros(1), forces,
-                        torques, np.zeros(2, np.bool_))
-    kernels.add_partner_forces(2, np.array([0, 0, 1]), partner_rows, forces, torques, False,
-                               np.zeros(2, np.bool_))
+    kernels.pair_forces(2, np.array([0, 2]), np.array([0, 1, 1]), np.array([1]), positions,
+                        velocities, omegas, radii, masses, materials, table, np.zeros(3),
+                        np.ones(3), np.zeros(3, np.bool_), shear_history, np.zeros(1),
+                        np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
+                        damping, False, True, pair_overlap, np.zeros(1), None,
+                        np.zeros(3, np.int64), np.zeros((0, 8)), np.zeros((2, 6)),
+                        np.zeros(2, np.bool_), forces, torques, np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -92,10 +90,11 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
 
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), track=st.booleans(), update=st.booleans())
-def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track, update):
-    """The one-thread kernel scatters the partner's share at once; the two-pass kernels (used
-    with several threads) store it per pair and gather it: same bits, so results do not depend
-    on the thread count."""
+def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
+    """The pair kernel cuts the owners into one chunk per thread; a partner shared by two
+    chunks gets its shares through rows, the others at once. Either way its shares are summed
+    from zero in ascending pair order: every output is bit-identical for 1, 2, 3 and 5 chunks
+    (run with the threads numba has), so results do not depend on the thread count."""
     from fragdem.neighbor import NeighborList
     rng = np.random.default_rng(seed)
     side = 7
@@ -120,7 +119,24 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
     start_overlap = rng.uniform(0.0, 1e-5, pairs) * (rng.random(pairs) < 0.5)
     start_flags = rng.random(count) < 0.5   # stale flags of the last step
     results = []
-    for one_thread in (True, False):
+    for chunks in (1, 2, 3, 5):
+        chunk_start, shared_start, shared_row = neighbors.partner_split(chunks)
+        assert chunk_start[0] == 0 and chunk_start[-1] == count
+        assert np.all(np.diff(chunk_start) > 0)
+        shared = int(shared_start[-1])
+        assert (shared > 0) == (chunks > 1)   # the shared rows are exercised
+        # shared: exactly the partners whose pairs have owners in more than one chunk (two
+        # threads would add to their sums), with one row per such pair, in pair order
+        owner_chunk = np.searchsorted(chunk_start, neighbors.pair_i, side="right") - 1
+        for j in range(count):
+            partner = neighbors.partner_pairs[
+                neighbors.partner_offsets[j]:neighbors.partner_offsets[j + 1]]
+            if len(set(owner_chunk[partner].tolist())) > 1:
+                assert np.array_equal(shared_row[partner],
+                                      np.arange(shared_start[j], shared_start[j + 1]))
+            else:
+                assert shared_start[j + 1] == shared_start[j]
+                assert np.all(shared_row[partner] == -1)
         shear = start_shear.copy()
         state = start_state.copy()
         energy = np.full(pairs, 1e-9)
@@ -130,25 +146,14 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
         forces = np.zeros((count, 3))
         torques = np.zeros((count, 3))
         flags = start_flags.copy()
-        common = (count, neighbors.owned_start, neighbors.pair_j, positions, velocities, omegas,
-                  radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
-                  np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
-                  False, True, track, update)
-        if one_thread:
-            threads = numba.get_num_threads()
-            numba.set_num_threads(1)
-            try:
-                kernels.pair_forces_one_thread(*common, overlap, completed,
-                                               np.zeros((count, 6)), forces, torques, flags)
-            finally:
-                numba.set_num_threads(threads)
-        else:
-            # NaN first: every row must be written, zeros for pairs that are not touching
-            partner_rows = np.full((pairs, 8), np.nan)
-            kernels.pair_forces(*common, neighbors.pair_slot, partner_rows, overlap, completed,
-                                forces, torques, flags)
-            kernels.add_partner_forces(count, neighbors.partner_offsets, partner_rows, forces,
-                                       torques, track, flags)
+        # NaN first: every shared row must be written, zeros for pairs that are not touching
+        kernels.pair_forces(
+            count, chunk_start, neighbors.owned_start, neighbors.pair_j, positions, velocities,
+            omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
+            np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
+            False, True, track, update, overlap, completed, shared_row if shared else None,
+            shared_start, np.full((shared, 8), np.nan), np.full((count, 6), np.nan),
+            np.ones(count, np.bool_), forces, torques, flags)
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several
@@ -160,9 +165,6 @@ def test_one_thread_kernel_is_bit_identical_to_the_two_pass_kernels(seed, track,
         expected[neighbors.pair_i[completed]] = True
         expected[neighbors.pair_j[completed]] = True
         assert np.array_equal(results[0][8], expected)
-    if numba.get_num_threads() > 1:
-        with pytest.raises(ValueError, match="one_thread"):
-            kernels.pair_forces_one_thread(*common, overlap, completed, np.zeros((count, 6)),
-                                           forces, torques, flags)
-    for one, two in zip(*results):
-        assert np.array_equal(one, two)
+    for other in results[1:]:
+        for one, two in zip(results[0], other):
+            assert np.array_equal(one, two)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
@@ -215,26 +214,34 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def pair_forces(count, owned_start, pair_j, positions, velocities, angular_velocities, radii,
-                masses, material, pair_table, gravity, box_length, periodic, shear,
-                impact_energy, impact_state, previous_force, unloading_scale, timestep,
-                limit_force, tangential_damping, track_impacts, update_history, pair_slot,
-                partner_rows, pair_overlap, completed_energy, forces, torques, impact_completed):
-    """One thread per particle i over the pairs it owns (rows owned_start[i] to
-    owned_start[i+1]): evaluates each contact once, writes the pair's history rows and its
-    partner share (force on i, n x F_t, R_j - delta/2; zeros when not touching) to row
-    ``pair_slot[k]`` of ``partner_rows``, and sets forces/torques of i to m g plus the owned
-    contacts. The partners' shares are added afterwards by :func:`add_partner_forces`, which
-    then reads each particle's shares as one contiguous block. With ``track_impacts``,
-    ``impact_completed[i]`` says whether an impact of a pair owned by i completed in this step
-    (add_partner_forces adds the partners; the fragmentation stage evaluates damage only for
-    flagged particles). With
-    ``update_history`` false (force evaluation at set-up, as LAMMPS does in setup()) the
-    springs are used as stored and no history is changed.
+def pair_forces(count, chunk_start, owned_start, pair_j, positions, velocities,
+                angular_velocities, radii, masses, material, pair_table, gravity, box_length,
+                periodic, shear, impact_energy, impact_state, previous_force, unloading_scale,
+                timestep, limit_force, tangential_damping, track_impacts, update_history,
+                pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
+                partner_sums, partner_completed, forces, torques, impact_completed):
+    """Forces and torques of all candidate pairs, each contact evaluated once by its owner.
 
-    The owner loop is repeated in :func:`_pair_forces_scatter` on purpose: numba refuses an
-    ``inline="always"`` function inside a prange loop here ("Calling a closure with *args is
-    unsupported"), and the same loop as a called (not inlined) function is 4x slower.
+    The owners are cut into chunks of consecutive rows (``chunk_start``, from
+    :meth:`fragdem.neighbor.NeighborList.partner_split`); one thread takes a chunk and walks
+    its owners i in order, each over the pairs it owns (rows owned_start[i] to
+    owned_start[i+1]). It writes the pair's history rows, sets forces/torques of i to m g plus
+    the owned contacts, and hands the partner j its share (-F, -(R_j - delta/2) n x F_t):
+    * when all pairs of which j is the partner lie in this chunk (``shared_row[k]`` = -1, or
+      ``shared_row`` None when no partner is shared, as with one chunk: numba then compiles a
+      version without the test, which costs 4 % of this kernel), the share is added to
+      ``partner_sums[j]`` at once (nobody else writes that row);
+    * otherwise j is shared between chunks, and the share goes to row ``shared_row[k]`` of
+      ``shared_rows`` (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not
+      touching), j's rows being one block in ascending pair order (``shared_start``).
+    A last pass adds to each particle its partner sum minus its shared rows. Either way the
+    partner shares of j are summed from zero in ascending pair order, whatever the chunks:
+    the results are bit-identical for every chunk and thread count (tested).
+
+    With ``track_impacts``, ``impact_completed`` flags the owner and the partner of every pair
+    whose impact completed in this step (the fragmentation stage evaluates damage only for
+    flagged particles). With ``update_history`` false (force evaluation at set-up, as LAMMPS
+    does in setup()) the springs are used as stored and no history is changed.
     """
     spring_timestep = timestep if update_history else 0.0
     image_inverse = np.zeros(3)
@@ -243,184 +250,104 @@ def pair_forces(count, owned_start, pair_j, positions, velocities, angular_veloc
         if periodic[axis]:
             image_inverse[axis] = 1.0 / box_length[axis]
             any_periodic = True
-    for i in prange(count):
-        force_x = masses[i] * gravity[0]
-        force_y = masses[i] * gravity[1]
-        force_z = masses[i] * gravity[2]
-        torque_x = 0.0
-        torque_y = 0.0
-        torque_z = 0.0
-        completed_any = False
-        for pair_row in range(owned_start[i], owned_start[i + 1]):
-            # unsigned rows: numba then drops the negative-index wraparound of each of the
-            # ~30 array accesses of a contact (-5 % on this kernel)
-            k = np.uint64(pair_row)
-            j = np.uint64(pair_j[k])
-            fx, fy, fz, ax, ay, az, overlap = _pair_contact(
-                k, np.uint64(i), j, positions, velocities, angular_velocities, radii, masses,
-                material, pair_table, box_length, image_inverse, any_periodic, shear,
-                impact_energy, impact_state, previous_force, unloading_scale, timestep,
-                spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
-                pair_overlap, completed_energy)
-            # the partner's share; all zeros when not touching, which add_partner_forces
-            # subtracts as an exact no-op (x - (+0.0) == x, signed zeros included)
-            slot = np.uint64(pair_slot[k])
-            partner_rows[slot, 0] = fx
-            partner_rows[slot, 1] = fy
-            partner_rows[slot, 2] = fz
-            partner_rows[slot, 3] = ax
-            partner_rows[slot, 4] = ay
-            partner_rows[slot, 5] = az
-            partner_rows[slot, 6] = radii[j] - 0.5 * overlap if overlap > 0.0 else 0.0
-            # 1 when an impact of the pair completed in this step (the partner is flagged too)
-            partner_rows[slot, 7] = 1.0 if track_impacts and completed_energy[k] > 0.0 else 0.0
-            if overlap > 0.0:
-                lever = radii[i] - 0.5 * overlap
-                force_x += fx
-                force_y += fy
-                force_z += fz
-                torque_x -= lever * ax
-                torque_y -= lever * ay
-                torque_z -= lever * az
-                if track_impacts and completed_energy[k] > 0.0:
-                    completed_any = True
-        if track_impacts:
-            impact_completed[i] = completed_any
-        forces[i, 0] = force_x
-        forces[i, 1] = force_y
-        forces[i, 2] = force_z
-        torques[i, 0] = torque_x
-        torques[i, 1] = torque_y
-        torques[i, 2] = torque_z
-
-
-@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def add_partner_forces(count, partner_offsets, partner_rows, forces, torques, track_impacts,
-                       impact_completed):
-    """Add -F and -(R - delta/2) n x F_t of every pair in which the particle is the partner j,
-    from the contiguous block of ``partner_rows`` written by :func:`pair_forces`, in ascending
-    pair order (fixed order: results do not depend on the thread count). With
-    ``track_impacts``, also flags j when an impact of one of these pairs completed."""
+    for a in prange(count):
+        for c in range(6):
+            partner_sums[a, c] = 0.0
+        partner_completed[a] = False
+    for chunk in prange(chunk_start.shape[0] - 1):
+        for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
+            force_x = masses[i] * gravity[0]
+            force_y = masses[i] * gravity[1]
+            force_z = masses[i] * gravity[2]
+            torque_x = 0.0
+            torque_y = 0.0
+            torque_z = 0.0
+            completed_any = False
+            for pair_row in range(owned_start[i], owned_start[i + 1]):
+                # unsigned rows: numba then drops the negative-index wraparound of each of
+                # the ~30 array accesses of a contact (-5 % on this kernel)
+                k = np.uint64(pair_row)
+                j = np.uint64(pair_j[k])
+                fx, fy, fz, ax, ay, az, overlap = _pair_contact(
+                    k, np.uint64(i), j, positions, velocities, angular_velocities, radii,
+                    masses, material, pair_table, box_length, image_inverse, any_periodic,
+                    shear, impact_energy, impact_state, previous_force, unloading_scale,
+                    timestep, spring_timestep, limit_force, tangential_damping, track_impacts,
+                    update_history, pair_overlap, completed_energy)
+                row = -1
+                if shared_row is not None:   # None (one chunk): compiled without this branch
+                    row = shared_row[k]
+                if row >= 0:
+                    # j's share for the last pass; zeros when not touching, which it subtracts
+                    # as an exact no-op (x - (+0.0) == x, signed zeros included)
+                    slot = np.uint64(row)
+                    shared_rows[slot, 0] = fx
+                    shared_rows[slot, 1] = fy
+                    shared_rows[slot, 2] = fz
+                    shared_rows[slot, 3] = ax
+                    shared_rows[slot, 4] = ay
+                    shared_rows[slot, 5] = az
+                    shared_rows[slot, 6] = radii[j] - 0.5 * overlap if overlap > 0.0 else 0.0
+                    shared_rows[slot, 7] = (1.0 if track_impacts and completed_energy[k] > 0.0
+                                            else 0.0)
+                if overlap > 0.0:
+                    lever = radii[i] - 0.5 * overlap
+                    force_x += fx
+                    force_y += fy
+                    force_z += fz
+                    torque_x -= lever * ax
+                    torque_y -= lever * ay
+                    torque_z -= lever * az
+                    completed = track_impacts and completed_energy[k] > 0.0
+                    if completed:
+                        completed_any = True
+                    if row < 0:
+                        # the partner: -F and -(R_j - delta/2) n x F_t
+                        partner_lever = radii[j] - 0.5 * overlap
+                        partner_sums[j, 0] -= fx
+                        partner_sums[j, 1] -= fy
+                        partner_sums[j, 2] -= fz
+                        partner_sums[j, 3] -= partner_lever * ax
+                        partner_sums[j, 4] -= partner_lever * ay
+                        partner_sums[j, 5] -= partner_lever * az
+                        if completed:
+                            partner_completed[j] = True
+            forces[i, 0] = force_x
+            forces[i, 1] = force_y
+            forces[i, 2] = force_z
+            torques[i, 0] = torque_x
+            torques[i, 1] = torque_y
+            torques[i, 2] = torque_z
+            if track_impacts:
+                impact_completed[i] = completed_any
     for j in prange(count):
-        completed_any = False
-        force_x = 0.0
-        force_y = 0.0
-        force_z = 0.0
-        torque_x = 0.0
-        torque_y = 0.0
-        torque_z = 0.0
-        for partner_slot in range(partner_offsets[j], partner_offsets[j + 1]):
-            slot = np.uint64(partner_slot)   # unsigned: no negative-index wraparound
-            # rows of pairs that are not touching are zeros: exact no-ops, no branch
-            force_x -= partner_rows[slot, 0]
-            force_y -= partner_rows[slot, 1]
-            force_z -= partner_rows[slot, 2]
-            lever = partner_rows[slot, 6]
-            torque_x -= lever * partner_rows[slot, 3]
-            torque_y -= lever * partner_rows[slot, 4]
-            torque_z -= lever * partner_rows[slot, 5]
-            completed_any |= partner_rows[slot, 7] > 0.0
-        if track_impacts and completed_any:
-            impact_completed[j] = True
+        # the partner shares: summed at once (partner_sums) or from j's shared rows, never both
+        force_x = partner_sums[j, 0]
+        force_y = partner_sums[j, 1]
+        force_z = partner_sums[j, 2]
+        torque_x = partner_sums[j, 3]
+        torque_y = partner_sums[j, 4]
+        torque_z = partner_sums[j, 5]
+        completed_any = partner_completed[j]
+        if shared_row is not None:
+            for shared_slot in range(shared_start[j], shared_start[j + 1]):
+                slot = np.uint64(shared_slot)
+                force_x -= shared_rows[slot, 0]
+                force_y -= shared_rows[slot, 1]
+                force_z -= shared_rows[slot, 2]
+                lever = shared_rows[slot, 6]
+                torque_x -= lever * shared_rows[slot, 3]
+                torque_y -= lever * shared_rows[slot, 4]
+                torque_z -= lever * shared_rows[slot, 5]
+                completed_any |= shared_rows[slot, 7] > 0.0
         forces[j, 0] += force_x
         forces[j, 1] += force_y
         forces[j, 2] += force_z
         torques[j, 0] += torque_x
         torques[j, 1] += torque_y
         torques[j, 2] += torque_z
-
-
-def pair_forces_one_thread(*arguments):
-    """:func:`_pair_forces_scatter`, refused unless numba runs one thread (checked here, not in
-    the kernel: numba cannot cache a kernel that asks for the thread count)."""
-    if numba.get_num_threads() != 1:
-        raise ValueError(f"pair_forces_one_thread needs one numba thread, not "
-                         f"{numba.get_num_threads()} (use pair_forces + add_partner_forces)")
-    _pair_forces_scatter(*arguments)
-
-
-@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def _pair_forces_scatter(count, owned_start, pair_j, positions, velocities, angular_velocities,
-                         radii, masses, material, pair_table, gravity, box_length, periodic,
-                         shear, impact_energy, impact_state, previous_force, unloading_scale,
-                         timestep, limit_force, tangential_damping, track_impacts,
-                         update_history, pair_overlap, completed_energy, partner_sums, forces,
-                         torques, impact_completed):
-    """:func:`pair_forces` followed by :func:`add_partner_forces` in one pass, for one thread.
-
-    The partner's share of each contact is added to ``partner_sums`` (count, 6) right away
-    instead of being stored per pair and gathered in a second pass. Pairs are visited in
-    ascending row order, which is the order add_partner_forces sums them in, and the partner
-    sums are added to the owner sums at the end as there: the result is bit-identical to the
-    two-pass kernels (tested), without writing and re-reading the force rows of every pair.
-
-    ONLY FOR ONE THREAD: the scatter into partner_sums is a shared write. The loop is a prange
-    nevertheless, because numba compiles the same loop 4x slower as a plain serial function
-    (measured; the parallel lowering gives LLVM a loop it optimises), and with one thread the
-    iterations run in order.
-    """
-    spring_timestep = timestep if update_history else 0.0
-    image_inverse = np.zeros(3)
-    any_periodic = False
-    for axis in range(3):
-        if periodic[axis]:
-            image_inverse[axis] = 1.0 / box_length[axis]
-            any_periodic = True
-    for a in range(count):
-        for c in range(6):
-            partner_sums[a, c] = 0.0
-        if track_impacts:
-            impact_completed[a] = False
-    for i in prange(count):
-        force_x = masses[i] * gravity[0]
-        force_y = masses[i] * gravity[1]
-        force_z = masses[i] * gravity[2]
-        torque_x = 0.0
-        torque_y = 0.0
-        torque_z = 0.0
-        for pair_row in range(owned_start[i], owned_start[i + 1]):
-            # unsigned rows: numba then drops the negative-index wraparound of each of the
-            # ~30 array accesses of a contact (-5 % on this kernel)
-            k = np.uint64(pair_row)
-            j = np.uint64(pair_j[k])
-            fx, fy, fz, ax, ay, az, overlap = _pair_contact(
-                k, np.uint64(i), j, positions, velocities, angular_velocities, radii, masses,
-                material, pair_table, box_length, image_inverse, any_periodic, shear,
-                impact_energy, impact_state, previous_force, unloading_scale, timestep,
-                spring_timestep, limit_force, tangential_damping, track_impacts, update_history,
-                pair_overlap, completed_energy)
-            if overlap > 0.0:
-                lever = radii[i] - 0.5 * overlap
-                force_x += fx
-                force_y += fy
-                force_z += fz
-                torque_x -= lever * ax
-                torque_y -= lever * ay
-                torque_z -= lever * az
-                # the partner: -F and -(R_j - delta/2) n x F_t (as add_partner_forces)
-                partner_lever = radii[j] - 0.5 * overlap
-                partner_sums[j, 0] -= fx
-                partner_sums[j, 1] -= fy
-                partner_sums[j, 2] -= fz
-                partner_sums[j, 3] -= partner_lever * ax
-                partner_sums[j, 4] -= partner_lever * ay
-                partner_sums[j, 5] -= partner_lever * az
-                if track_impacts and completed_energy[k] > 0.0:
-                    impact_completed[i] = True
-                    impact_completed[j] = True
-        forces[i, 0] = force_x
-        forces[i, 1] = force_y
-        forces[i, 2] = force_z
-        torques[i, 0] = torque_x
-        torques[i, 1] = torque_y
-        torques[i, 2] = torque_z
-    for j in prange(count):
-        forces[j, 0] += partner_sums[j, 0]
-        forces[j, 1] += partner_sums[j, 1]
-        forces[j, 2] += partner_sums[j, 2]
-        torques[j, 0] += partner_sums[j, 3]
-        torques[j, 1] += partner_sums[j, 4]
-        torques[j, 2] += partner_sums[j, 5]
+        if track_impacts and completed_any:
+            impact_completed[j] = True
 
 
 @njit(cache=True, inline="always")

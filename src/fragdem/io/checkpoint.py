@@ -87,15 +87,16 @@ FORMAT_NAME = "fragdem-checkpoint"
 # refuses these files instead of silently running them without their motions or meshes
 FORMAT_VERSION = 2
 
-# (PairHistory.partner_rows are scratch rows of the two-pass kernels, not history)
+# (PairHistory.partner_rows are scratch rows of the pair kernel, not history)
 PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
                        "unloading_scale", "completed_energy", "overlap")
 PAIR_HISTORY_SCRATCH = ("partner_rows",)
 NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
 # reference_ids only selects the faster history transfer at the next rebuild (None after a
-# restart: the sort-based transfer, same result); the pair slots are derived from partner_pairs
-NEIGHBOR_NOT_STORED = ("reference_ids", "_pair_slot", "_pair_slot_of")
+# restart: the sort-based transfer, same result); the pair kernel's split into chunks is derived
+# from partner_pairs and the thread count
+NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
@@ -118,7 +119,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_running",         # True only inside run(); a loaded simulation is not running
     "_kick_pending",    # True only inside run(), between two steps
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
-    "_partner_sums",    # scratch of the one-thread pair kernel (rewritten before it is read)
+    "_partner_sums", "_partner_completed",   # pair kernel scratch (rewritten before read)
     # planes each particle may touch, derived from the neighbour list's reference positions
     "_wall_candidates", "_wall_candidates_key",
     "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
