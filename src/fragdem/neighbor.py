@@ -171,6 +171,13 @@ def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_o
     (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
     Two passes as :func:`_find_pairs`."""
     count = positions.shape[0]
+    # minimum image without a branch per candidate: 1/L on periodic axes, 0 on the others
+    image_inverse = np.zeros(3)
+    any_periodic = False
+    for axis in range(3):
+        if periodic[axis]:
+            image_inverse[axis] = 1.0 / box_length[axis]
+            any_periodic = True
     for a in prange(count):
         flat = cell_of[a]
         cz = flat % cells[2]
@@ -210,16 +217,15 @@ def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_o
             first = cell_start[cell]
             if offset == 13:
                 first = slot_of[a] + 1   # own cell: only the particles after a
-            for slot in range(first, cell_start[cell + 1]):
+            for cell_slot in range(first, cell_start[cell + 1]):
+                slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
                 dx = own_x - sorted_positions[slot, 0]
                 dy = own_y - sorted_positions[slot, 1]
                 dz = own_z - sorted_positions[slot, 2]
-                if periodic[0]:
-                    dx -= box_length[0] * np.rint(dx / box_length[0])
-                if periodic[1]:
-                    dy -= box_length[1] * np.rint(dy / box_length[1])
-                if periodic[2]:
-                    dz -= box_length[2] * np.rint(dz / box_length[2])
+                if any_periodic:
+                    dx -= box_length[0] * np.rint(dx * image_inverse[0])
+                    dy -= box_length[1] * np.rint(dy * image_inverse[1])
+                    dz -= box_length[2] * np.rint(dz * image_inverse[2])
                 reach = own_reach + sorted_radii[slot]
                 distance_squared = dx * dx + dy * dy + dz * dz
                 if distance_squared < reach * reach:
