@@ -429,7 +429,8 @@ def plane_wall_forces(near_particles, near_masks, positions, velocities, angular
                     _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
                                         unloading_scale, wall_overlap, completed_energy)
                 continue
-            completed_energy[a, w] = 0.0
+            if track_impacts:
+                completed_energy[a, w] = 0.0   # (stays 0 without impact tracking)
             lever = radii[a] - 0.5 * overlap
             type_a = np.uint64(material[a])
             type_w = np.uint64(wall_material[w])
