@@ -29,11 +29,12 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
 @njit(parallel=True, cache=True)
 def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
                                        torques, masses, radii, timestep, reference_positions,
-                                       reference_radii, previous_final_kick):
+                                       reference_radii, previous_final_kick, moved):
     """:func:`initial_integrate`, and in the same pass over the particles the largest
     |x - x_build| + max(R - R_build, 0) of the neighbour-list test
     (:func:`fragdem.neighbor.max_displacement_and_growth`), which would read the positions
-    again. With ``previous_final_kick``, first the half kick of :func:`final_integrate` that
+    again; ``moved`` gets each particle's value (the pair kernel skips pairs whose gap at the
+    build exceeds the sum of their two). With ``previous_final_kick``, first the half kick of :func:`final_integrate` that
     the previous step left pending (same forces, same operations in the same order: the result
     is bit-identical to the two passes)."""
     half = 0.5 * timestep
@@ -49,8 +50,9 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
             velocities[a, axis] += kick * forces[a, axis]
             positions[a, axis] += timestep * velocities[a, axis]
             angular_velocities[a, axis] += spin * torques[a, axis]
-        largest = max(largest, displacement_and_growth(a, positions, reference_positions, radii,
-                                                       reference_radii))
+        moved[a] = displacement_and_growth(a, positions, reference_positions, radii,
+                                           reference_radii)
+        largest = max(largest, moved[a])
     return largest
 
 

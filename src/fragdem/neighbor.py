@@ -26,6 +26,9 @@ from numba import njit, prange
 from .errors import ValidationError
 
 MAX_ID = (1 << 31) - 1
+# relative margin on the gaps stored at a build (rounding of the force kernel's own evaluation
+# of the same distance, with fused multiply-adds, is ~1e-16)
+GAP_MARGIN = 1e-9
 
 
 @njit(cache=True, inline="always")
@@ -55,21 +58,25 @@ def _wrap(coordinate, cells):
 
 @njit(cache=True, inline="always")
 def _place_pair(a, b, distance_squared, contact_distance, start, touching_written, back,
-                pair_i, pair_j):
+                pair_i, pair_j, build_gap):
     """Write the pair (a, b) into a's block (rows start..): the pairs touching at the build
     from the front, the others from the back (``back`` is the first row of those). The force
     kernel's touching test then sees runs of the same outcome, which the branch predictor gets
     right (contacts persist over the steps between builds): -10 % on the pair kernel in a
-    settled bed. Returns the new (touching_written, back)."""
+    settled bed. ``build_gap`` gets the gap |x_a - x_b| - (R_a + R_b), less a margin of
+    GAP_MARGIN (R_a + R_b) for the rounding of another evaluation of the same positions.
+    Returns the new (touching_written, back)."""
     if distance_squared < contact_distance * contact_distance:
-        pair_i[start + touching_written] = a
-        pair_j[start + touching_written] = b
-        return touching_written + 1, back
-    back -= 1
-    pair_i[back] = a
-    pair_j[back] = b
+        row = start + touching_written
+        touching_written += 1
+    else:
+        back -= 1
+        row = back
+    pair_i[row] = a
+    pair_j[row] = b
+    build_gap[row] = (math.sqrt(distance_squared) - contact_distance
+                      - GAP_MARGIN * contact_distance)
     return touching_written, back
-
 
 @njit(cache=True)
 def _bin_particles(positions, lower, cell_size, cells, periodic):
@@ -104,7 +111,7 @@ def _bin_particles(positions, lower, cell_size, cells, periodic):
 @njit(parallel=True, cache=True)
 def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, box_length,
                 cell_of, cell_start, sorted_particles, sorted_positions, sorted_radii,
-                sorted_ids, counts, pair_i, pair_j, fill):
+                sorted_ids, counts, pair_i, pair_j, build_gap, touching_end, fill):
     """Full 27-cell stencil, each pair owned by the lower id. Two passes (fill=False counts,
     fill=True writes)."""
     count = positions.shape[0]
@@ -155,17 +162,19 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
                                 written, back = _place_pair(
                                     a, sorted_particles[slot], distance_squared,
                                     own_radius + sorted_radii[slot], start, written, back,
-                                    pair_i, pair_j)
+                                    pair_i, pair_j, build_gap)
                             else:
                                 written += 1
-        if not fill:
+        if fill:
+            touching_end[a] = start + written
+        else:
             counts[a] = written
 
 
 @njit(parallel=True, cache=True)
 def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_of, slot_of,
                      cell_start, sorted_particles, sorted_positions, sorted_radii, counts, pair_i,
-                     pair_j, fill):
+                     pair_j, build_gap, touching_end, fill):
     """Half stencil (needs >= 3 cells on every periodic axis): particle a checks the particles
     after it in its own cell and all particles of the 13 neighbour cells whose offset
     (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
@@ -233,10 +242,12 @@ def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_o
                         written, back = _place_pair(a, sorted_particles[slot],
                                                     distance_squared,
                                                     own_radius + sorted_radii[slot], start,
-                                                    written, back, pair_i, pair_j)
+                                                    written, back, pair_i, pair_j, build_gap)
                     else:
                         written += 1
-        if not fill:
+        if fill:
+            touching_end[a] = start + written
+        else:
             counts[a] = written
 
 
@@ -397,6 +408,9 @@ class NeighborList:
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
         self.reference_ids = None   # ids at the last build (None: unknown, e.g. after restart)
+        # pairs of owner i touching at the build: owned_start[i]..touching_end[i]; build_gap:
+        # gap of each pair at the build (not stored in checkpoints, see forget_build_gaps)
+        self.forget_build_gaps()
         # the pair kernel's split into chunks, derived from partner_pairs when first needed
         self._split = None
         self._split_of = None
@@ -419,6 +433,12 @@ class NeighborList:
                                          self.partner_pairs)
             self._split_of, self._split_chunks = self.partner_pairs, chunks
         return self._split
+
+    def forget_build_gaps(self):
+        """Treat every pair as touching at the build (after a restart): the pair kernel then
+        skips none until the next build. Skipping changes no result, only the work."""
+        self.touching_end = self.owned_start[1:].copy()
+        self.build_gap = np.zeros(0)
 
     def pairs_of(self, row: int) -> np.ndarray:
         """Rows of every candidate pair of particle ``row`` (owned ones first)."""
@@ -477,24 +497,27 @@ class NeighborList:
         # then be reached through two offsets)
         half = not np.any(periodic & (cells < 3))
 
-        def find(starts, pair_i, pair_j, fill):
+        def find(starts, pair_i, pair_j, build_gap, touching_end, fill):
             if half:
                 _find_pairs_half(positions, radii, self.skin, cells, periodic, box_length,
                                  cell_of, slot_of, cell_start, sorted_particles,
-                                 sorted_positions, sorted_radii, starts, pair_i, pair_j, fill)
+                                 sorted_positions, sorted_radii, starts, pair_i, pair_j,
+                                 build_gap, touching_end, fill)
             else:
                 _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells,
                             periodic, box_length, cell_of, cell_start, sorted_particles,
                             sorted_positions, sorted_radii, ids[sorted_particles], starts,
-                            pair_i, pair_j, fill)
+                            pair_i, pair_j, build_gap, touching_end, fill)
 
-        find(counts, dummy, dummy, False)
+        find(counts, dummy, dummy, np.zeros(0), dummy, False)
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts[:count], out=starts[1:])
         total = int(starts[-1])
         pair_i = np.empty(total, np.int64)
         pair_j = np.empty(total, np.int64)
-        find(starts, pair_i, pair_j, True)
+        build_gap = np.empty(total)
+        touching_end = np.empty(count, np.int64)
+        find(starts, pair_i, pair_j, build_gap, touching_end, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
         if (self.reference_ids is not None and self.reference_ids.shape == ids.shape
                 and np.array_equal(self.reference_ids, ids)):
@@ -505,6 +528,7 @@ class NeighborList:
             source, flip = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
         self.owned_start = starts
+        self.touching_end, self.build_gap = touching_end, build_gap
         self.partner_offsets, self.partner_pairs = _partner_lists(count, pair_j)
         self.reference_positions = positions.copy()
         self.reference_radii = radii.copy()

@@ -114,6 +114,9 @@ class Simulation:
         # scratch of the pair kernel: partner sums and impact flags per particle
         self._partner_sums = np.zeros((0, 6))
         self._partner_completed = np.zeros(0, np.bool_)
+        # displacement + radius growth of each particle since the last neighbour build (the
+        # pair kernel skips pairs whose gap at the build is larger than the sum of their two)
+        self._moved = np.zeros(0)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -595,9 +598,17 @@ class Simulation:
         if (self.sort_every and particles.count >= SORT_MIN_PARTICLES
                 and self.step - self._last_sort_step >= self.sort_every):
             self._sort_particles()
-        transfer = self.neighbors.build(particles.positions, particles.radii, particles.ids,
-                                      lower, upper, self.periodic)
-        self.pair_history.remap(*transfer)   # (source rows, orientation changed)
+        neighbors = self.neighbors
+        transfer = neighbors.build(particles.positions, particles.radii, particles.ids, lower,
+                                   upper, self.periodic)
+        history = self.pair_history
+        history.remap(*transfer)   # (source rows, orientation changed)
+        # pairs apart at the build may be skipped from now on: their history must be clean
+        kernels.reset_pairs_open_at_build(
+            neighbors.owned_start, neighbors.touching_end, neighbors.build_gap, history.shear,
+            history.impact_energy, history.impact_state, history.previous_force,
+            history.unloading_scale, history.overlap, history.completed_energy)
+        self._moved = np.zeros(particles.count)   # nothing moved since the build
 
     def _sort_particles(self):
         """Re-order the particle rows by cell of a grid with cells of the neighbour reach, the
@@ -635,7 +646,9 @@ class Simulation:
             size = max(count, 2 * self._partner_sums.shape[0])
             self._partner_sums = np.zeros((size, 6))
             self._partner_completed = np.zeros(size, np.bool_)
-        return (count, chunk_start, neighbors.owned_start, neighbors.pair_j, particles.positions,
+        return (count, chunk_start, neighbors.owned_start, neighbors.touching_end,
+                neighbors.build_gap, self._moved_since_build(), neighbors.pair_j,
+                particles.positions,
                 particles.velocities, particles.angular_velocities, particles.radii,
                 particles.masses, particles.material, self.pair_table(), self.gravity,
                 self._box_length(), self.periodic, history.shear, history.impact_energy,
@@ -646,6 +659,14 @@ class Simulation:
                 history.partner_rows_for(shared_rows), self._partner_sums,
                 self._partner_completed, particles.forces, particles.torques,
                 particles.impact_completed)
+
+    def _moved_since_build(self) -> np.ndarray:
+        """Each particle's displacement + radius growth since the last neighbour build, as the
+        last pass over the particles left it; inf (skip no pair) where not known, e.g. after a
+        restart, until the next build."""
+        if self._moved.shape[0] != self.particles.count:
+            self._moved = np.full(self.particles.count, math.inf)
+        return self._moved
 
     def _compute_forces(self, update_history: bool):
         particles = self.particles
@@ -718,7 +739,8 @@ class Simulation:
                 particles.count, particles.positions, particles.velocities,
                 particles.angular_velocities, particles.forces, particles.torques,
                 particles.masses, particles.radii, self.timestep,
-                neighbors.reference_positions, neighbors.reference_radii, pending)
+                neighbors.reference_positions, neighbors.reference_radii, pending,
+                self._moved_since_build())
             rebuild = moved > 0.5 * neighbors.skin
         else:
             if pending:

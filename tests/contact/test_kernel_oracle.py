@@ -70,7 +70,9 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
     shear_history = shear.reshape(1, 3).copy()
     forces = np.zeros((2, 3))
     torques = np.zeros((2, 3))
-    kernels.pair_forces(2, np.array([0, 2]), np.array([0, 1, 1]), np.array([1]), positions,
+    # one pair owned by particle 0, touching at the build (rows 0..1 of its block)
+    kernels.pair_forces(2, np.array([0, 2]), np.array([0, 1, 1]), np.array([1, 1]),
+                        np.zeros(1), np.zeros(2), np.array([1]), positions,
                         velocities, omegas, radii, masses, materials, table, np.zeros(3),
                         np.ones(3), np.zeros(3, np.bool_), shear_history, np.zeros(1),
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
@@ -148,7 +150,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
         flags = start_flags.copy()
         # NaN first: every shared row must be written, zeros for pairs that are not touching
         kernels.pair_forces(
-            count, chunk_start, neighbors.owned_start, neighbors.pair_j, positions, velocities,
+            count, chunk_start, neighbors.owned_start, neighbors.touching_end,
+            neighbors.build_gap, np.zeros(count), neighbors.pair_j, positions, velocities,
             omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
             False, True, track, update, overlap, completed, shared_row if shared else None,

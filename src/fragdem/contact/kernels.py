@@ -139,6 +139,21 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
     return state, energy, force, completed
 
 
+@njit(cache=True, inline="always")
+def _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force, unloading_scale,
+                        pair_overlap, completed_energy):
+    """Clean history for pair row k, whose contact opened."""
+    shear[k, 0] = 0.0
+    shear[k, 1] = 0.0
+    shear[k, 2] = 0.0
+    impact_state[k] = IMPACT_NONE
+    impact_energy[k] = 0.0
+    previous_force[k] = 0.0
+    unloading_scale[k] = 1.0
+    pair_overlap[k] = 0.0
+    completed_energy[k] = 0.0
+
+
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, box_length, image_inverse, any_periodic, shear, impact_energy, impact_state,
@@ -162,15 +177,8 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         # that was touching at the last evaluation is reset (the spring is zeroed when a contact
         # opens, also at set-up).
         if pair_overlap[k] != 0.0:
-            shear[k, 0] = 0.0
-            shear[k, 1] = 0.0
-            shear[k, 2] = 0.0
-            impact_state[k] = IMPACT_NONE
-            impact_energy[k] = 0.0
-            previous_force[k] = 0.0
-            unloading_scale[k] = 1.0
-            pair_overlap[k] = 0.0
-            completed_energy[k] = 0.0
+            _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force,
+                                unloading_scale, pair_overlap, completed_energy)
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     distance = math.sqrt(distance_squared)
     overlap = radius_sum - distance
@@ -214,7 +222,8 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def pair_forces(count, chunk_start, owned_start, pair_j, positions, velocities,
+def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved, pair_j,
+                positions, velocities,
                 angular_velocities, radii, masses, material, pair_table, gravity, box_length,
                 periodic, shear, impact_energy, impact_state, previous_force, unloading_scale,
                 timestep, limit_force, tangential_damping, track_impacts, update_history,
@@ -237,6 +246,13 @@ def pair_forces(count, chunk_start, owned_start, pair_j, positions, velocities,
     A last pass adds to each particle its partner sum minus its shared rows. Either way the
     partner shares of j are summed from zero in ascending pair order, whatever the chunks:
     the results are bit-identical for every chunk and thread count (tested).
+
+    A pair that did not touch at the last neighbour build (rows touching_end[i] to
+    owned_start[i+1]) is skipped while its gap at the build, ``build_gap``, exceeds
+    moved[i] + moved[j], the displacements plus radius growths of its particles since the
+    build: its gap cannot have closed (the Verlet-list argument, per pair), and its history is
+    clean (:func:`reset_pairs_open_at_build`). Skipping changes no result, only the work: in
+    a bed at rest nearly every pair apart at the build is skipped.
 
     With ``track_impacts``, ``impact_completed`` flags the owner and the partner of every pair
     whose impact completed in this step (the fragmentation stage evaluates damage only for
@@ -263,11 +279,20 @@ def pair_forces(count, chunk_start, owned_start, pair_j, positions, velocities,
             torque_y = 0.0
             torque_z = 0.0
             completed_any = False
+            first_open = touching_end[i]
+            own_moved = moved[i]
             for pair_row in range(owned_start[i], owned_start[i + 1]):
                 # unsigned rows: numba then drops the negative-index wraparound of each of
                 # the ~30 array accesses of a contact (-5 % on this kernel)
                 k = np.uint64(pair_row)
                 j = np.uint64(pair_j[k])
+                if pair_row >= first_open and build_gap[k] > own_moved + moved[j]:
+                    # cannot touch yet: no force, clean history, a zero row if shared
+                    if shared_row is not None and shared_row[k] >= 0:
+                        slot = np.uint64(shared_row[k])
+                        for c in range(shared_rows.shape[1]):
+                            shared_rows[slot, c] = 0.0
+                    continue
                 fx, fy, fz, ax, ay, az, overlap = _pair_contact(
                     k, np.uint64(i), j, positions, velocities, angular_velocities, radii,
                     masses, material, pair_table, box_length, image_inverse, any_periodic,
@@ -348,6 +373,21 @@ def pair_forces(count, chunk_start, owned_start, pair_j, positions, velocities,
         torques[j, 2] += torque_z
         if track_impacts and completed_any:
             impact_completed[j] = True
+
+
+@njit(parallel=True, cache=True)
+def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, impact_energy,
+                              impact_state, previous_force, unloading_scale, pair_overlap,
+                              completed_energy):
+    """Clean the history of every pair that does not touch at a neighbour build but touched at
+    the last force evaluation (its rows were moved over from the old list): the pair kernel may
+    skip such a pair from now on, and would otherwise have reset it at its next evaluation."""
+    for i in prange(owned_start.shape[0] - 1):
+        for pair_row in range(touching_end[i], owned_start[i + 1]):
+            k = np.uint64(pair_row)
+            if build_gap[k] > 0.0 and pair_overlap[k] != 0.0:
+                _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force,
+                                    unloading_scale, pair_overlap, completed_energy)
 
 
 @njit(cache=True, inline="always")

@@ -95,8 +95,10 @@ NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
 # reference_ids only selects the faster history transfer at the next rebuild (None after a
 # restart: the sort-based transfer, same result); the pair kernel's split into chunks is derived
-# from partner_pairs and the thread count
-NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks")
+# from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
+# work (after a restart it skips nothing until the next build: same results)
+NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", "touching_end",
+                       "build_gap")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
@@ -120,6 +122,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_kick_pending",    # True only inside run(), between two steps
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums", "_partner_completed",   # pair kernel scratch (rewritten before read)
+    "_moved",           # displacements since the build, rewritten every step (inf: unknown)
     # planes each particle may touch, derived from the neighbour list's reference positions
     "_wall_candidates", "_wall_candidates_key",
     "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
@@ -846,6 +849,7 @@ def _restore_neighbors(sim, group, history_group):
                            f"{sim.particles.count} particles are stored")
         for name, values in arrays.items():
             setattr(neighbors, name, values)
+        neighbors.forget_build_gaps()
         sim.neighbors = neighbors
     history = PairHistory()
     for name in PAIR_HISTORY_FIELDS:

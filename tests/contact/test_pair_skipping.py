@@ -1,0 +1,116 @@
+"""The pair kernel skips a pair that was apart at the neighbour build while its gap then is
+larger than the two particles' displacements plus radius growths since: no touching contact is
+skipped, and the results are bit-identical to evaluating every candidate pair."""
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from fragdem.contact import kernels
+from fragdem.neighbor import NeighborList
+from test_kernel_oracle import pair_table
+from test_wall_candidates import pile
+
+
+def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
+    count = positions.shape[0]
+    pairs = neighbors.pair_count
+    chunk_start, shared_start, shared_row = neighbors.partner_split(2)
+    shared = int(shared_start[-1])
+    history = [np.zeros((pairs, 3)), np.zeros(pairs), np.zeros(pairs, np.int8), np.zeros(pairs),
+               np.ones(pairs)]
+    overlap = np.zeros(pairs)
+    completed = np.zeros(pairs)
+    forces = np.zeros((count, 3))
+    torques = np.zeros((count, 3))
+    flags = np.zeros(count, np.bool_)
+    masses = 2500.0 * 4 / 3 * np.pi * radii ** 3
+    kernels.pair_forces(
+        count, chunk_start, neighbors.owned_start, neighbors.touching_end, neighbors.build_gap,
+        moved, neighbors.pair_j, positions, velocities, omegas, radii, masses,
+        np.zeros(count, np.int32), pair_table(0.4, 0.5), np.array([0.0, 0.0, -9.81]),
+        np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, True, overlap,
+        completed, shared_row if shared else None, shared_start, np.full((shared, 8), np.nan),
+        np.zeros((count, 6)), np.zeros(count, np.bool_), forces, torques, flags)
+    return (forces, torques, overlap, completed, flags, *history)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_no_touching_pair_is_skipped_before_the_next_build(seed):
+    """A loose packing, then every sphere moved and grown by up to half the skin (the most a
+    build allows): every output equals the one of evaluating every pair, while many pairs were
+    skipped and many pairs apart at the build touch now."""
+    rng = np.random.default_rng(seed)
+    radius, skin = 1e-3, 2e-4
+    grid = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    count = grid.shape[0]
+    reference = grid * 2.05 * radius + rng.normal(scale=0.05 * radius, size=(count, 3))
+    reference_radii = radius * rng.uniform(0.95, 1.05, count)
+    neighbors = NeighborList(skin)
+    neighbors.build(reference, reference_radii, np.arange(count, dtype=np.int64),
+                    reference.min(0), reference.max(0), np.zeros(3, np.bool_))
+    direction = rng.normal(size=(count, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    share = rng.uniform(0.0, 1.0, count)   # of the budget: displacement, the rest growth
+    budget = 0.4999 * skin * rng.uniform(0.0, 1.0, count)
+    positions = reference + direction * (share * budget)[:, None]
+    radii = reference_radii + (1.0 - share) * budget
+    moved = np.linalg.norm(positions - reference, axis=1) + (radii - reference_radii)
+    velocities = rng.normal(size=(count, 3))
+    omegas = rng.normal(size=(count, 3)) * 100.0
+    skipping = run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved)
+    every = run_pair_kernel(neighbors, positions, radii, velocities, omegas,
+                            np.full(count, np.inf))
+    for with_skips, without in zip(skipping, every):
+        assert np.array_equal(with_skips, without)
+    owner = np.repeat(np.arange(count), np.diff(neighbors.owned_start))
+    apart_at_build = np.arange(neighbors.pair_count) >= neighbors.touching_end[owner]
+    skipped = apart_at_build & (neighbors.build_gap
+                                > moved[neighbors.pair_i] + moved[neighbors.pair_j])
+    assert skipped.sum() > 0.2 * apart_at_build.sum()
+    assert (apart_at_build & (every[2] > 0)).sum() > 5   # contacts formed since the build
+
+
+def test_a_settling_pile_gives_the_same_bits_without_skipping(monkeypatch):
+    """Spheres thrown into a box settle over many builds (contacts open and close, and rows
+    that touched at the last step are apart at a build): skipping changes no bit."""
+    states = []
+    for skip in (True, False):
+        sim = pile(moving_lid=False)
+        if not skip:
+            # nothing known about the displacements: every candidate pair is evaluated
+            monkeypatch.setattr(type(sim), "_moved_since_build",
+                                lambda self: np.full(self.particles.count, np.inf))
+        sim.run(10000, progress=False)
+        assert sim.neighbors.builds > 5 and sim.contact_count() > 50
+        states.append((sim.particles.snapshot(), sim.pair_history.shear.copy(),
+                       sim.pair_history.overlap.copy()))
+        monkeypatch.undo()
+    for name, values in states[0][0].items():
+        assert np.array_equal(values, states[1][0][name]), name
+    assert np.array_equal(states[0][1], states[1][1])
+    assert np.array_equal(states[0][2], states[1][2])
+
+
+def test_rows_apart_at_a_build_get_clean_history(monkeypatch):
+    """A contact that opened in the drift of the step that rebuilds the list still has the
+    history of its last evaluation; the build cleans it (the kernel may skip the pair from then
+    on). Checked after every build of a settling pile, which has such rows."""
+    original = kernels.reset_pairs_open_at_build
+    dirty_rows = []
+
+    def checked(owned_start, touching_end, build_gap, shear, energy, state, previous, scale,
+                overlap, completed):
+        owner = np.repeat(np.arange(owned_start.shape[0] - 1), np.diff(owned_start))
+        apart = (np.arange(owner.shape[0]) >= touching_end[owner]) & (build_gap > 0.0)
+        dirty_rows.append(int(np.count_nonzero(overlap[apart])))
+        original(owned_start, touching_end, build_gap, shear, energy, state, previous, scale,
+                 overlap, completed)
+        assert np.all(overlap[apart] == 0.0) and np.all(shear[apart] == 0.0)
+        assert np.all(state[apart] == kernels.IMPACT_NONE) and np.all(scale[apart] == 1.0)
+        assert np.all(energy[apart] == 0.0) and np.all(previous[apart] == 0.0)
+
+    monkeypatch.setattr(kernels, "reset_pairs_open_at_build", checked)
+    sim = pile(moving_lid=False)
+    sim.run(10000, progress=False)
+    assert len(dirty_rows) == sim.neighbors.builds
+    assert sum(dirty_rows) > 0   # the case occurs
