@@ -35,10 +35,7 @@ def main():
     sim.run(args.settle, progress=False)
     p = sim.particles
     nb = sim.neighbors
-    model = sim.contact_model
-    table = sim.pair_table()
     box = sim._box_length()
-    points, normals, velocities, materials = sim.walls.arrays(sim.materials.index, sim.time)
     results = {}
     timed("initial_integrate", lambda: initial_integrate(
         p.count, p.positions, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0,
@@ -47,16 +44,7 @@ def main():
           args.repeat, results)
     timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
     pair_arguments = sim.pair_force_arguments(update_history=False)
-    timed("pair_forces", lambda: kernels.pair_forces(*pair_arguments), args.repeat, results)
-    near_particles, near_masks = sim._plane_wall_candidates(points, normals)
-    timed("plane_wall_forces", lambda: kernels.plane_wall_forces(
-        near_particles, near_masks, p.positions, p.velocities, p.angular_velocities, p.radii,
-        p.masses, p.material,
-        points, normals, velocities, materials, table, p.wall_shear, p.wall_impact_energy,
-        p.wall_impact_state, p.wall_previous_force, p.wall_unloading_scale, sim.timestep, model.limit_force,
-        model.tangential_damping, model.fragmentation, False, p.wall_overlap,
-        p.wall_completed_energy, p.forces, p.torques, p.impact_completed), args.repeat,
-        results)
+    timed("pair_forces (pairs and planes)", lambda: kernels.pair_forces(*pair_arguments), args.repeat, results)
     timed("final_integrate", lambda: final_integrate(
         p.count, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0, p.masses,
         p.radii, 0.0), args.repeat, results)

@@ -119,7 +119,7 @@ class Simulation:
         self._moved = np.zeros(0)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
-        self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        self._wall_candidates = np.zeros(0, np.int64)
         self._wall_candidates_key = None
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
         # instability guard: non-finite state or overlap / radius above this stops the run
@@ -657,8 +657,25 @@ class Simulation:
                 model.fragmentation, update_history, history.overlap,
                 history.completed_energy, shared_row if shared_rows else None, shared_start,
                 history.partner_rows_for(shared_rows), self._partner_sums,
-                self._partner_completed, particles.forces, particles.torques,
-                particles.impact_completed)
+                self._partner_completed, *self._plane_wall_arguments(update_history),
+                particles.forces, particles.torques, particles.impact_completed)
+
+    def _plane_wall_arguments(self, update_history: bool) -> tuple:
+        """The plane-wall arguments of the pair kernel: candidate masks (None without planes),
+        the planes at the time the force evaluation sees, and the wall history."""
+        particles = self.particles
+        if len(self.walls):
+            points, normals, velocities, materials = self.walls.arrays(
+                self.materials.index, self._force_time(update_history))
+            masks = self._plane_wall_candidates(points, normals)
+        else:
+            points = normals = velocities = np.zeros((0, 3))
+            materials = np.zeros(0, np.int32)
+            masks = None
+        return (masks, points, normals, velocities, materials, particles.wall_shear,
+                particles.wall_impact_energy, particles.wall_impact_state,
+                particles.wall_previous_force, particles.wall_unloading_scale,
+                particles.wall_overlap, particles.wall_completed_energy)
 
     def _moved_since_build(self) -> np.ndarray:
         """Each particle's displacement + radius growth since the last neighbour build, as the
@@ -669,35 +686,16 @@ class Simulation:
         return self._moved
 
     def _compute_forces(self, update_history: bool):
-        particles = self.particles
-        model = self._contact_model
-        table = self.pair_table()
-        track = model.fragmentation
+        # pairs and plane walls in one pass over the particles
         kernels.pair_forces(*self.pair_force_arguments(update_history))
-        if len(self.walls):
-            points, normals, velocities, materials = self.walls.arrays(
-                self.materials.index, self._force_time(update_history))
-            near_particles, near_masks = self._plane_wall_candidates(points, normals)
-            kernels.plane_wall_forces(near_particles, near_masks, particles.positions,
-                                      particles.velocities,
-                                      particles.angular_velocities, particles.radii,
-                                      particles.masses, particles.material, points, normals,
-                                      velocities, materials, table, particles.wall_shear,
-                                      particles.wall_impact_energy, particles.wall_impact_state,
-                                      particles.wall_previous_force,
-                                      particles.wall_unloading_scale, self.timestep,
-                                      model.limit_force, model.tangential_damping, track,
-                                      update_history, particles.wall_overlap,
-                                      particles.wall_completed_energy, particles.forces,
-                                      particles.torques, particles.impact_completed)
         # mesh walls, and the loads on all walls (fragdem.mesh)
         if len(self.walls) or "mesh_walls" in self.__dict__:
             from .mesh import after_plane_walls
             after_plane_walls(self, update_history)
 
     def _plane_wall_candidates(self, points, normals):
-        """(rows, plane bit masks) of the particles that may touch a plane before the next
-        neighbour build (kernels.plane_wall_candidates), computed once per build."""
+        """The bit mask of the planes each particle may touch before the next neighbour build
+        (kernels.plane_wall_candidates; 0: none), computed once per build."""
         particles = self.particles
         neighbors = self.neighbors
         key = (neighbors.builds, particles.count, self.walls.version)
@@ -705,7 +703,6 @@ class Simulation:
             return self._wall_candidates
         if (len(self.walls) > kernels.WALL_MASK_BITS
                 or neighbors.reference_positions.shape[0] != particles.count):
-            rows = np.arange(particles.count, dtype=np.int64)
             masks = np.full(particles.count, kernels.ALL_WALLS, np.int64)
         else:
             masks = np.zeros(particles.count, np.int64)
@@ -715,9 +712,7 @@ class Simulation:
                 particles.wall_impact_energy, particles.wall_impact_state,
                 particles.wall_previous_force, particles.wall_unloading_scale,
                 particles.wall_overlap, particles.wall_completed_energy, masks)
-            rows = np.flatnonzero(masks)
-            masks = masks[rows]
-        self._wall_candidates = (rows, masks)
+        self._wall_candidates = masks
         self._wall_candidates_key = key
         return self._wall_candidates
 

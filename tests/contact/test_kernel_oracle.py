@@ -1,12 +1,18 @@
 """The numba kernels agree with the plain NumPy reference of the contact law."""
-import numba
 import numpy as np
-import pytest
 from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
 from fragdem.contact.hertz import contact_force_reference
 from fragdem.materials import Material, MaterialTable
+
+
+def no_planes(count):
+    """The plane-wall arguments of the pair kernel for a case without planes."""
+    return (None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int32),
+            np.zeros((count, 0, 3)), np.zeros((count, 0)), np.zeros((count, 0), np.int8),
+            np.zeros((count, 0)), np.ones((count, 0)), np.zeros((count, 0)),
+            np.zeros((count, 0)))
 
 
 def pair_table(restitution, friction):
@@ -47,13 +53,19 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         forces = np.zeros((1, 3))
         torques = np.zeros((1, 3))
         shear_history = shear.reshape(1, 1, 3).copy()
-        kernels.plane_wall_forces(
-            np.zeros(1, np.int64), np.full(1, kernels.ALL_WALLS, np.int64), positions[:1],
-            velocities[:1], omegas[:1], radii[:1], masses[:1], materials[:1],
-            np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
-            table, shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)), np.ones((1, 1)),
-            timestep, limit_force, damping, False, True, np.zeros((1, 1)), np.zeros((1, 1)),
-            forces, torques, np.zeros(1, np.bool_))
+        # one particle, no pairs: the pair kernel evaluates its plane contacts
+        kernels.pair_forces(
+            1, np.array([0, 1]), np.array([0, 0]), np.array([0]), np.zeros(0), np.zeros(1),
+            np.zeros(0, np.int64), positions[:1], velocities[:1], omegas[:1], radii[:1],
+            masses[:1], materials[:1], table, np.zeros(3), np.ones(3), np.zeros(3, np.bool_),
+            np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int8), np.zeros(0), np.ones(0),
+            timestep, limit_force, damping, False, True, np.zeros(0), np.zeros(0), None,
+            np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros((1, 6)), np.zeros(1, np.bool_),
+            np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)),
+            wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
+            shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)),
+            np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), forces, torques,
+            np.zeros(1, np.bool_))
         np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-14 *
                                    np.abs(reference[0]).max())
         np.testing.assert_allclose(torques[0], reference[1], rtol=1e-9,
@@ -78,7 +90,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
                         damping, False, True, pair_overlap, np.zeros(1), None,
                         np.zeros(3, np.int64), np.zeros((0, 8)), np.zeros((2, 6)),
-                        np.zeros(2, np.bool_), forces, torques, np.zeros(2, np.bool_))
+                        np.zeros(2, np.bool_), *no_planes(2), forces, torques,
+                        np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -156,7 +169,7 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
             False, True, track, update, overlap, completed, shared_row if shared else None,
             shared_start, np.full((shared, 8), np.nan), np.full((count, 6), np.nan),
-            np.ones(count, np.bool_), forces, torques, flags)
+            np.ones(count, np.bool_), *no_planes(count), forces, torques, flags)
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
 from fragdem.neighbor import NeighborList
-from test_kernel_oracle import pair_table
+from test_kernel_oracle import no_planes, pair_table
 from test_wall_candidates import pile
 
 
@@ -29,7 +29,8 @@ def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
         np.zeros(count, np.int32), pair_table(0.4, 0.5), np.array([0.0, 0.0, -9.81]),
         np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, True, overlap,
         completed, shared_row if shared else None, shared_start, np.full((shared, 8), np.nan),
-        np.zeros((count, 6)), np.zeros(count, np.bool_), forces, torques, flags)
+        np.zeros((count, 6)), np.zeros(count, np.bool_), *no_planes(count), forces, torques,
+        flags)
     return (forces, torques, overlap, completed, flags, *history)
 
 

@@ -156,8 +156,8 @@ def _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force, u
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
-                  pair_table, box_length, image_inverse, any_periodic, shear, impact_energy, impact_state,
-                  previous_force, unloading_scale, timestep, spring_timestep, limit_force,
+                  pair_table, box_length, image_inverse, any_periodic, shear, impact_energy,
+                  impact_state, previous_force, unloading_scale, timestep, spring_timestep, limit_force,
                   tangential_damping, track_impacts, update_history, pair_overlap,
                   completed_energy):
     """Contact of candidate pair k = (i, j): writes the pair's history rows, returns the force
@@ -228,8 +228,12 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 periodic, shear, impact_energy, impact_state, previous_force, unloading_scale,
                 timestep, limit_force, tangential_damping, track_impacts, update_history,
                 pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
-                partner_sums, partner_completed, forces, torques, impact_completed):
-    """Forces and torques of all candidate pairs, each contact evaluated once by its owner.
+                partner_sums, partner_completed, wall_masks, wall_points, wall_normals,
+                wall_velocities, wall_material, wall_shear, wall_impact_energy,
+                wall_impact_state, wall_previous_force, wall_unloading_scale, wall_overlap,
+                wall_completed_energy, forces, torques, impact_completed):
+    """Forces and torques of all candidate pairs, each contact evaluated once by its owner,
+    and of the plane walls.
 
     The owners are cut into chunks of consecutive rows (``chunk_start``, from
     :meth:`fragdem.neighbor.NeighborList.partner_split`); one thread takes a chunk and walks
@@ -254,6 +258,13 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     clean (:func:`reset_pairs_open_at_build`). Skipping changes no result, only the work: in
     a bed at rest nearly every pair apart at the build is skipped.
 
+    The plane walls (``wall_*``; ``wall_masks`` None without planes) are evaluated for each
+    owner after its pairs, for the planes in its bit mask (:func:`plane_wall_candidates`;
+    ``ALL_WALLS``: every plane), while the owner's data are at hand: as a separate pass over
+    the particles near a plane this cost 0.15 ms per step at 20,000 spheres and 1.07 ms at
+    100,000, mostly fetching those particles' rows again. Each particle's sum is thus m g, its
+    owned pairs and its planes in order, then its partner shares.
+
     With ``track_impacts``, ``impact_completed`` flags the owner and the partner of every pair
     whose impact completed in this step (the fragmentation stage evaluates damage only for
     flagged particles). With ``update_history`` false (force evaluation at set-up, as LAMMPS
@@ -266,10 +277,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         if periodic[axis]:
             image_inverse[axis] = 1.0 / box_length[axis]
             any_periodic = True
-    for a in prange(count):
+    wall_count = wall_points.shape[0]
+    for row in prange(count):
         for c in range(6):
-            partner_sums[a, c] = 0.0
-        partner_completed[a] = False
+            partner_sums[row, c] = 0.0
+        partner_completed[row] = False
     for chunk in prange(chunk_start.shape[0] - 1):
         for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
             force_x = masses[i] * gravity[0]
@@ -337,6 +349,70 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                         partner_sums[j, 5] -= partner_lever * az
                         if completed:
                             partner_completed[j] = True
+            if wall_masks is not None and wall_masks[i] != 0:
+                # the planes i may touch (plane_wall_candidates), while its data are at hand
+                # (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i). A plane is one-sided: its unit
+                # normal points to the side where particles live; a particle touches it when
+                # its signed distance is below its radius. History arrays are (N, W, ...).
+                a = np.uint64(i)
+                mask = wall_masks[i]
+                for w in range(wall_count):
+                    if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                        continue
+                    signed_distance = (
+                        (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                        + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
+                        + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+                    wall_gap_overlap = radii[a] - signed_distance
+                    if wall_gap_overlap <= 0.0:
+                        # not touching; as for pairs, only a contact that just opened is reset
+                        if wall_overlap[a, w] != 0.0:
+                            _reset_wall_contact(a, w, wall_shear, wall_impact_energy,
+                                                wall_impact_state, wall_previous_force,
+                                                wall_unloading_scale, wall_overlap,
+                                                wall_completed_energy)
+                        continue
+                    if track_impacts:
+                        wall_completed_energy[a, w] = 0.0   # (stays 0 without tracking)
+                    wall_lever = radii[a] - 0.5 * wall_gap_overlap
+                    type_w = np.uint64(wall_material[w])
+                    type_a = np.uint64(material[a])
+                    wall_scale = wall_unloading_scale[a, w]
+                    law = hertz_history_law(
+                        wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                        wall_gap_overlap, velocities[a, 0] - wall_velocities[w, 0],
+                        velocities[a, 1] - wall_velocities[w, 1],
+                        velocities[a, 2] - wall_velocities[w, 2],
+                        wall_lever * angular_velocities[a, 0],
+                        wall_lever * angular_velocities[a, 1],
+                        wall_lever * angular_velocities[a, 2], radii[a], masses[a],
+                        pair_table[type_a, type_w, 0], pair_table[type_a, type_w, 1],
+                        pair_table[type_a, type_w, 2], pair_table[type_a, type_w, 3],
+                        wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2],
+                        spring_timestep, limit_force, tangential_damping,
+                        wall_scale * wall_scale, wall_scale)
+                    force_x += law[0]
+                    force_y += law[1]
+                    force_z += law[2]
+                    torque_x -= wall_lever * law[3]
+                    torque_y -= wall_lever * law[4]
+                    torque_z -= wall_lever * law[5]
+                    wall_overlap[a, w] = wall_gap_overlap
+                    if not update_history:
+                        continue
+                    wall_shear[a, w, 0] = law[6]
+                    wall_shear[a, w, 1] = law[7]
+                    wall_shear[a, w, 2] = law[8]
+                    if track_impacts:
+                        wall_state, wall_energy, wall_force, wall_completed = _impact_update(
+                            wall_impact_state[a, w], wall_impact_energy[a, w],
+                            wall_previous_force[a, w], law[9], law[10], timestep)
+                        wall_impact_state[a, w] = wall_state
+                        wall_impact_energy[a, w] = wall_energy
+                        wall_previous_force[a, w] = wall_force
+                        wall_completed_energy[a, w] = wall_completed
+                        if wall_completed > 0.0:
+                            completed_any = True
             forces[i, 0] = force_x
             forces[i, 1] = force_y
             forces[i, 2] = force_z
@@ -435,76 +511,3 @@ def plane_wall_candidates(reference_positions, reference_radii, wall_points, wal
                 _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
                                     unloading_scale, wall_overlap, completed_energy)
         masks[a] = mask
-
-
-@njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
-def plane_wall_forces(near_particles, near_masks, positions, velocities, angular_velocities,
-                      radii, masses, material, wall_points, wall_normals, wall_velocities,
-                      wall_material, pair_table, shear, impact_energy, impact_state,
-                      previous_force, unloading_scale, timestep, limit_force,
-                      tangential_damping, track_impacts, update_history, wall_overlap,
-                      completed_energy, forces, torques, impact_completed):
-    """Add the force of every plane wall (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i).
-
-    A plane is one-sided: its unit normal points to the side where particles live; a particle
-    touches it when its signed distance is below its radius. History arrays are (N, W, ...).
-    Only the particles ``near_particles`` are visited, each for the planes of its bit mask
-    (:func:`plane_wall_candidates`; ``ALL_WALLS``: every plane); the others touch no plane.
-    """
-    wall_count = wall_points.shape[0]
-    spring_timestep = timestep if update_history else 0.0
-    for n in prange(near_particles.shape[0]):
-        a = np.uint64(near_particles[n])   # unsigned: no negative-index wraparound
-        mask = near_masks[n]
-        for w in range(wall_count):
-            if mask != ALL_WALLS and (mask >> w) & 1 == 0:
-                continue
-            signed_distance = ((positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
-                               + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
-                               + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
-            overlap = radii[a] - signed_distance
-            if overlap <= 0.0:
-                # not touching; as for pairs, only a contact that just opened is reset
-                if wall_overlap[a, w] != 0.0:
-                    _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
-                                        unloading_scale, wall_overlap, completed_energy)
-                continue
-            if track_impacts:
-                completed_energy[a, w] = 0.0   # (stays 0 without impact tracking)
-            lever = radii[a] - 0.5 * overlap
-            type_a = np.uint64(material[a])
-            type_w = np.uint64(wall_material[w])
-            scale = unloading_scale[a, w]
-            result = hertz_history_law(
-                wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], overlap,
-                velocities[a, 0] - wall_velocities[w, 0], velocities[a, 1] - wall_velocities[w, 1],
-                velocities[a, 2] - wall_velocities[w, 2],
-                lever * angular_velocities[a, 0], lever * angular_velocities[a, 1],
-                lever * angular_velocities[a, 2],
-                radii[a], masses[a],
-                pair_table[type_a, type_w, 0], pair_table[type_a, type_w, 1],
-                pair_table[type_a, type_w, 2], pair_table[type_a, type_w, 3],
-                shear[a, w, 0], shear[a, w, 1], shear[a, w, 2], spring_timestep, limit_force,
-                tangential_damping, scale * scale, scale)
-            forces[a, 0] += result[0]
-            forces[a, 1] += result[1]
-            forces[a, 2] += result[2]
-            torques[a, 0] -= lever * result[3]
-            torques[a, 1] -= lever * result[4]
-            torques[a, 2] -= lever * result[5]
-            wall_overlap[a, w] = overlap
-            if not update_history:
-                continue
-            shear[a, w, 0] = result[6]
-            shear[a, w, 1] = result[7]
-            shear[a, w, 2] = result[8]
-            if track_impacts:
-                state, energy, force, completed = _impact_update(
-                    impact_state[a, w], impact_energy[a, w], previous_force[a, w], result[9],
-                    result[10], timestep)
-                impact_state[a, w] = state
-                impact_energy[a, w] = energy
-                previous_force[a, w] = force
-                completed_energy[a, w] = completed
-                if completed > 0.0:
-                    impact_completed[a] = True

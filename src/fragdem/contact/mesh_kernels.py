@@ -602,8 +602,8 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                      load_shear, unloading_scale, timestep, limit_force, tangential_damping,
                      update_history, wall_overlap, shear, wall_force, contact_point):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
-    :func:`fragdem.contact.kernels.plane_wall_forces` used (``load_shear`` is the spring it
-    started from); then ``load_shear`` takes the new spring for the next evaluation.
+    that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
+    spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
 
     The contact point is the point of the plane closest to the centre, x - n (R - delta)."""
     wall_count = wall_points.shape[0]
