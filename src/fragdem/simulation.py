@@ -118,7 +118,7 @@ class Simulation:
         # pair kernel skips pairs whose gap at the build is larger than the sum of their two)
         self._moved = np.zeros(0)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
-        # (rows, plane bit masks) of the particles near a plane, and the build they belong to
+        # the bit mask of the planes each particle may touch, and the build it belongs to
         self._wall_candidates = np.zeros(0, np.int64)
         self._wall_candidates_key = None
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
@@ -648,9 +648,8 @@ class Simulation:
             self._partner_completed = np.zeros(size, np.bool_)
         return (count, chunk_start, neighbors.owned_start, neighbors.touching_end,
                 neighbors.build_gap, self._moved_since_build(), neighbors.pair_j,
-                particles.positions,
-                particles.velocities, particles.angular_velocities, particles.radii,
-                particles.masses, particles.material, self.pair_table(), self.gravity,
+                particles.positions, particles.velocities, particles.angular_velocities,
+                particles.radii, particles.masses, particles.material, self.pair_table(), self.gravity,
                 self._box_length(), self.periodic, history.shear, history.impact_energy,
                 history.impact_state, history.previous_force, history.unloading_scale,
                 self.timestep, model.limit_force, model.tangential_damping,
