@@ -46,6 +46,20 @@ def _axis_range(coordinate, cells, periodic):
 
 
 @njit(cache=True, inline="always")
+def minimum_image_factors(box_length, periodic):
+    """(1/L on periodic axes and 0 on the others, whether any axis is periodic): the minimum
+    image of a difference d is then d - L rint(d / L) behind one flag, without a branch per
+    axis and pair."""
+    image_inverse = np.zeros(3)
+    any_periodic = False
+    for axis in range(3):
+        if periodic[axis]:
+            image_inverse[axis] = 1.0 / box_length[axis]
+            any_periodic = True
+    return image_inverse, any_periodic
+
+
+@njit(cache=True, inline="always")
 def _wrap(coordinate, cells):
     """coordinate mod cells for coordinate in [-1, cells] (no integer division: the stencil
     loop runs 27 times per particle)."""
@@ -180,13 +194,7 @@ def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_o
     (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
     Two passes as :func:`_find_pairs`."""
     count = positions.shape[0]
-    # minimum image without a branch per candidate: 1/L on periodic axes, 0 on the others
-    image_inverse = np.zeros(3)
-    any_periodic = False
-    for axis in range(3):
-        if periodic[axis]:
-            image_inverse[axis] = 1.0 / box_length[axis]
-            any_periodic = True
+    image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     for a in prange(count):
         flat = cell_of[a]
         cz = flat % cells[2]

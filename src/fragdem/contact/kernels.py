@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..neighbor import minimum_image_factors
+
 SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
 
 # Floating-point freedoms of the contact kernels: fused multiply-add and x/y as x*(1/y) (one
@@ -271,12 +273,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     does in setup()) the springs are used as stored and no history is changed.
     """
     spring_timestep = timestep if update_history else 0.0
-    image_inverse = np.zeros(3)
-    any_periodic = False
-    for axis in range(3):
-        if periodic[axis]:
-            image_inverse[axis] = 1.0 / box_length[axis]
-            any_periodic = True
+    image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     wall_count = wall_points.shape[0]
     for row in prange(count):
         for c in range(6):
