@@ -9,10 +9,12 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from settle import build
 
 from fragdem.contact import kernels
-from fragdem.integrate import final_integrate, initial_integrate
+from fragdem.integrate import final_integrate, initial_integrate_and_displacement
 
 
 def timed(label, function, repeat, results):
@@ -35,13 +37,12 @@ def main():
     sim.run(args.settle, progress=False)
     p = sim.particles
     nb = sim.neighbors
-    box = sim._box_length()
     results = {}
-    timed("initial_integrate", lambda: initial_integrate(
+    moved = np.zeros(p.count)
+    timed("integration + displacement test", lambda: initial_integrate_and_displacement(
         p.count, p.positions, p.velocities, p.angular_velocities, p.forces * 0, p.torques * 0,
-        p.masses, p.radii, 0.0), args.repeat, results)
-    timed("needs_rebuild", lambda: nb.needs_rebuild(p.positions, p.radii, box, sim.periodic),
-          args.repeat, results)
+        p.masses, p.radii, 0.0, nb.reference_positions, nb.reference_radii, False, moved),
+        args.repeat, results)
     timed("neighbor_build (per build)", lambda: sim._rebuild_neighbors(), 20, results)
     pair_arguments = sim.pair_force_arguments(update_history=False)
     timed("pair_forces (pairs and planes)", lambda: kernels.pair_forces(*pair_arguments), args.repeat, results)

@@ -30,13 +30,13 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
 def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
                                        torques, masses, radii, timestep, reference_positions,
                                        reference_radii, previous_final_kick, moved):
-    """:func:`initial_integrate`, and in the same pass over the particles the largest
-    |x - x_build| + max(R - R_build, 0) of the neighbour-list test
-    (:func:`fragdem.neighbor.max_displacement_and_growth`), which would read the positions
-    again; ``moved`` gets each particle's value (the pair kernel skips pairs whose gap at the
-    build exceeds the sum of their two). With ``previous_final_kick``, first the half kick of :func:`final_integrate` that
-    the previous step left pending (same forces, same operations in the same order: the result
-    is bit-identical to the two passes)."""
+    """:func:`initial_integrate`, and in the same pass over the particles the neighbour-list
+    test: returns the largest |x - x_build| + max(R - R_build, 0)
+    (:func:`fragdem.neighbor.displacement_and_growth`), and ``moved`` gets each particle's
+    value (the pair kernel skips pairs whose gap at the build exceeds the sum of their two).
+    With ``previous_final_kick``, first the half kick of :func:`final_integrate` that the
+    previous step left pending (same forces, same operations in the same order: the result is
+    bit-identical to the two passes)."""
     half = 0.5 * timestep
     largest = 0.0
     for a in prange(count):

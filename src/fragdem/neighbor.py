@@ -391,16 +391,6 @@ def displacement_and_growth(a, positions, reference_positions, radii, reference_
     return math.sqrt(dx * dx + dy * dy + dz * dz) + max(radii[a] - reference_radii[a], 0.0)
 
 
-@njit(parallel=True, cache=True)
-def max_displacement_and_growth(positions, reference_positions, radii, reference_radii):
-    """Largest :func:`displacement_and_growth` over all particles."""
-    largest = 0.0
-    for a in prange(positions.shape[0]):
-        largest = max(largest, displacement_and_growth(a, positions, reference_positions, radii,
-                                                       reference_radii))
-    return largest
-
-
 class NeighborList:
     """Half Verlet list of candidate pairs plus the per-particle pair lists used for gathering."""
 
@@ -453,13 +443,6 @@ class NeighborList:
         owned = np.arange(self.owned_start[row], self.owned_start[row + 1])
         partner = self.partner_pairs[self.partner_offsets[row]:self.partner_offsets[row + 1]]
         return np.concatenate([owned, partner])
-
-    def needs_rebuild(self, positions, radii, box_length, periodic) -> bool:
-        if not self.valid or positions.shape[0] != self.reference_positions.shape[0]:
-            return True
-        moved = max_displacement_and_growth(positions, self.reference_positions, radii,
-                                            self.reference_radii)
-        return moved > 0.5 * self.skin
 
     def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
         """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1:
