@@ -225,10 +225,10 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved, pair_j,
-                positions, velocities,
-                angular_velocities, radii, masses, material, pair_table, gravity, box_length,
-                periodic, shear, impact_energy, impact_state, previous_force, unloading_scale,
-                timestep, limit_force, tangential_damping, track_impacts, update_history,
+                positions, velocities, angular_velocities, radii, masses, material, pair_table,
+                gravity, box_length, periodic, shear, impact_energy, impact_state,
+                previous_force, unloading_scale, timestep, limit_force, tangential_damping,
+                track_impacts, update_history,
                 pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
                 partner_sums, partner_completed, wall_masks, wall_points, wall_normals,
                 wall_velocities, wall_material, wall_shear, wall_impact_energy,
