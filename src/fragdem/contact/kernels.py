@@ -159,8 +159,8 @@ def _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force, u
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, box_length, image_inverse, any_periodic, shear, impact_energy,
-                  impact_state, previous_force, unloading_scale, timestep, spring_timestep, limit_force,
-                  tangential_damping, track_impacts, update_history, pair_overlap,
+                  impact_state, previous_force, unloading_scale, timestep, spring_timestep,
+                  limit_force, tangential_damping, track_impacts, update_history, pair_overlap,
                   completed_energy):
     """Contact of candidate pair k = (i, j): writes the pair's history rows, returns the force
     on i, n x F_t and the overlap (all 0 when not touching)."""
