@@ -161,6 +161,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
         forces = np.zeros((count, 3))
         torques = np.zeros((count, 3))
         flags = start_flags.copy()
+        partner_sums = np.zeros((count, 6))
+        partner_completed = np.zeros(count, np.bool_)
         # NaN first: every shared row must be written, zeros for pairs that are not touching
         kernels.pair_forces(
             count, chunk_start, neighbors.owned_start, neighbors.touching_end,
@@ -168,8 +170,10 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
             False, True, track, update, overlap, completed, shared_row if shared else None,
-            shared_start, np.full((shared, 8), np.nan), np.full((count, 6), np.nan),
-            np.ones(count, np.bool_), *no_planes(count), forces, torques, flags)
+            shared_start, np.full((shared, 8), np.nan), partner_sums, partner_completed,
+            *no_planes(count), forces, torques, flags)
+        # the partner scratch is left cleared, as the next call needs it
+        assert not partner_sums.any() and not partner_completed.any()
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several

@@ -249,7 +249,10 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     * otherwise j is shared between chunks, and the share goes to row ``shared_row[k]`` of
       ``shared_rows`` (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not
       touching), j's rows being one block in ascending pair order (``shared_start``).
-    A last pass adds to each particle its partner sum minus its shared rows. Either way the
+    A last pass adds to each particle its partner sum minus its shared rows and clears the
+    sums: ``partner_sums`` and ``partner_completed`` must be zero (False) on entry, and are
+    again on return (a clearing pass at the start cost 6 % of this kernel with two threads,
+    mostly the start of one more parallel region). Either way the
     partner shares of j are summed from zero in ascending pair order, whatever the chunks:
     the results are bit-identical for every chunk and thread count (tested).
 
@@ -275,10 +278,6 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     spring_timestep = timestep if update_history else 0.0
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     wall_count = wall_points.shape[0]
-    for row in prange(count):
-        for c in range(6):
-            partner_sums[row, c] = 0.0
-        partner_completed[row] = False
     for chunk in prange(chunk_start.shape[0] - 1):
         for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
             force_x = masses[i] * gravity[0]
@@ -419,14 +418,18 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             if track_impacts:
                 impact_completed[i] = completed_any
     for j in prange(count):
-        # the partner shares: summed at once (partner_sums) or from j's shared rows, never both
+        # the partner shares: summed at once (partner_sums) or from j's shared rows, never
+        # both; partner_sums and partner_completed are left cleared for the next call
         force_x = partner_sums[j, 0]
         force_y = partner_sums[j, 1]
         force_z = partner_sums[j, 2]
         torque_x = partner_sums[j, 3]
         torque_y = partner_sums[j, 4]
         torque_z = partner_sums[j, 5]
+        for c in range(6):
+            partner_sums[j, c] = 0.0
         completed_any = partner_completed[j]
+        partner_completed[j] = False
         if shared_row is not None:
             for shared_slot in range(shared_start[j], shared_start[j + 1]):
                 slot = np.uint64(shared_slot)

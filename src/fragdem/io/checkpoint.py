@@ -121,7 +121,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_running",         # True only inside run(); a loaded simulation is not running
     "_kick_pending",    # True only inside run(), between two steps
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
-    "_partner_sums", "_partner_completed",   # pair kernel scratch (rewritten before read)
+    "_partner_sums", "_partner_completed",   # pair kernel scratch (zero between calls)
     "_moved",           # displacements since the build, rewritten every step (inf: unknown)
     # planes each particle may touch, derived from the neighbour list's reference positions
     "_wall_candidates", "_wall_candidates_key",
