@@ -287,6 +287,13 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
     count + 1 rows; empty blocks for the others), and ``shared_row[k]`` is the row of pair k's
     share (-1: the partner is not shared). The particles are sorted in space and pairs are
     local, so only the particles at the borders of the chunks are shared.
+
+    ``partner_early[j]``: every pair of which j is the partner has its owner in j's chunk and
+    before j, so the thread has j's partner sum complete when it comes to j as an owner and
+    adds it there. The kernel's last pass visits only the others that are partners of a pair,
+    ``late_partners`` (ascending rows). The owner of a pair is the particle that finds it in
+    the half stencil, mostly the one in the lower cell, i.e. the lower row after the spatial
+    sort: 99 % of the partners are early in a settled bed.
     """
     pairs = owned_start[count]
     chunk_start = np.empty(chunks + 1, np.int64)
@@ -298,23 +305,35 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
                                                  (pairs * chunk) // chunks))
     chunk_start[chunks] = count
     shared_start = np.zeros(count + 1, np.int64)
+    partner_early = np.zeros(count, np.bool_)
+    late = 0
     for j in range(count):
         first = partner_offsets[j]
         last = partner_offsets[j + 1]
         shared = False
-        if last - first > 1:
+        if last > first:
             # partner pairs are in ascending order, so are their owners and the owners' chunks
             low_owner = pair_i[partner_pairs[first]]
             high_owner = pair_i[partner_pairs[last - 1]]
             boundary = np.searchsorted(chunk_start, low_owner, side="right")
             shared = boundary < chunks and high_owner >= chunk_start[boundary]
+            # boundary - 1: the owners' chunk (all of them when not shared)
+            partner_early[j] = not shared and high_owner < j < chunk_start[boundary]
+            if not partner_early[j]:
+                late += 1
         shared_start[j + 1] = shared_start[j] + (last - first if shared else 0)
+    late_partners = np.empty(late, np.int64)
+    late = 0
+    for j in range(count):
+        if partner_offsets[j + 1] > partner_offsets[j] and not partner_early[j]:
+            late_partners[late] = j
+            late += 1
     shared_row = np.full(pairs, -1, np.int64)
     for j in range(count):
         if shared_start[j + 1] > shared_start[j]:
             for slot in range(partner_offsets[j], partner_offsets[j + 1]):
                 shared_row[partner_pairs[slot]] = shared_start[j] + slot - partner_offsets[j]
-    return chunk_start, shared_start, shared_row
+    return chunk_start, shared_start, shared_row, partner_early, late_partners
 
 
 @njit(cache=True)
@@ -420,9 +439,10 @@ class NeighborList:
     def pair_count(self) -> int:
         return self.pair_i.shape[0]
 
-    def partner_split(self, chunks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def partner_split(self, chunks: int) -> tuple[np.ndarray, ...]:
         """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
-        into ``chunks`` (one per thread): (chunk_start, shared_start, shared_row) of
+        into ``chunks`` (one per thread): (chunk_start, shared_start, shared_row,
+        partner_early, late_partners) of
         :func:`_partner_split`, computed once per build and chunk count."""
         chunks = int(chunks)
         if self._split_of is not self.partner_pairs or self._split_chunks != chunks:

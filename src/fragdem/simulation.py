@@ -120,6 +120,7 @@ class Simulation:
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # the bit mask of the planes each particle may touch, and the build it belongs to
         self._wall_candidates = np.zeros(0, np.int64)
+        self._wall_candidate_rows = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
         # instability guard: non-finite state or overlap / radius above this stops the run
@@ -640,7 +641,8 @@ class Simulation:
         history = self.pair_history
         neighbors = self.neighbors
         model = self._contact_model
-        chunk_start, shared_start, shared_row = neighbors.partner_split(numba.get_num_threads())
+        chunk_start, shared_start, shared_row, partner_early, late_partners = \
+            neighbors.partner_split(numba.get_num_threads())
         shared_rows = int(shared_start[-1])
         if self._partner_sums.shape[0] < count:
             size = max(count, 2 * self._partner_sums.shape[0])
@@ -655,23 +657,25 @@ class Simulation:
                 self.timestep, model.limit_force, model.tangential_damping,
                 model.fragmentation, update_history, history.overlap,
                 history.completed_energy, shared_row if shared_rows else None, shared_start,
-                history.partner_rows_for(shared_rows), self._partner_sums,
-                self._partner_completed, *self._plane_wall_arguments(update_history),
+                history.partner_rows_for(shared_rows), partner_early, late_partners,
+                self._partner_sums, self._partner_completed,
+                *self._plane_wall_arguments(update_history),
                 particles.forces, particles.torques, particles.impact_completed)
 
     def _plane_wall_arguments(self, update_history: bool) -> tuple:
-        """The plane-wall arguments of the pair kernel: candidate masks (None without planes),
-        the planes at the time the force evaluation sees, and the wall history."""
+        """The plane-wall arguments of the pair kernel: the particles that may touch a plane
+        and their candidate masks (None, None without planes), the planes at the time the force
+        evaluation sees, and the wall history."""
         particles = self.particles
         if len(self.walls):
             points, normals, velocities, materials = self.walls.arrays(
                 self.materials.index, self._force_time(update_history))
-            masks = self._plane_wall_candidates(points, normals)
+            rows, masks = self._plane_wall_candidates(points, normals)
         else:
             points = normals = velocities = np.zeros((0, 3))
             materials = np.zeros(0, np.int32)
-            masks = None
-        return (masks, points, normals, velocities, materials, particles.wall_shear,
+            rows = masks = None
+        return (rows, masks, points, normals, velocities, materials, particles.wall_shear,
                 particles.wall_impact_energy, particles.wall_impact_state,
                 particles.wall_previous_force, particles.wall_unloading_scale,
                 particles.wall_overlap, particles.wall_completed_energy)
@@ -685,7 +689,7 @@ class Simulation:
         return self._moved
 
     def _compute_forces(self, update_history: bool):
-        # pairs and plane walls in one pass over the particles
+        # pairs, then plane walls (one kernel)
         kernels.pair_forces(*self.pair_force_arguments(update_history))
         # mesh walls, and the loads on all walls (fragdem.mesh)
         if len(self.walls) or "mesh_walls" in self.__dict__:
@@ -693,13 +697,14 @@ class Simulation:
             after_plane_walls(self, update_history)
 
     def _plane_wall_candidates(self, points, normals):
-        """The bit mask of the planes each particle may touch before the next neighbour build
-        (kernels.plane_wall_candidates; 0: none), computed once per build."""
+        """The particles that may touch a plane before the next neighbour build (ascending
+        rows) and the bit masks of those planes (kernels.plane_wall_candidates, which gives 0
+        for the others), computed once per build."""
         particles = self.particles
         neighbors = self.neighbors
         key = (neighbors.builds, particles.count, self.walls.version)
         if self._wall_candidates_key == key:
-            return self._wall_candidates
+            return self._wall_candidate_rows
         if (len(self.walls) > kernels.WALL_MASK_BITS
                 or neighbors.reference_positions.shape[0] != particles.count):
             masks = np.full(particles.count, kernels.ALL_WALLS, np.int64)
@@ -711,9 +716,11 @@ class Simulation:
                 particles.wall_impact_energy, particles.wall_impact_state,
                 particles.wall_previous_force, particles.wall_unloading_scale,
                 particles.wall_overlap, particles.wall_completed_energy, masks)
+        rows = np.flatnonzero(masks)
         self._wall_candidates = masks
+        self._wall_candidate_rows = (rows, masks[rows])
         self._wall_candidates_key = key
-        return self._wall_candidates
+        return self._wall_candidate_rows
 
     def _advance(self, last: bool = True):
         """One time step, in the order documented at the top of this module.

@@ -9,7 +9,7 @@ from fragdem.materials import Material, MaterialTable
 
 def no_planes(count):
     """The plane-wall arguments of the pair kernel for a case without planes."""
-    return (None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int32),
+    return (None, None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int32),
             np.zeros((count, 0, 3)), np.zeros((count, 0)), np.zeros((count, 0), np.int8),
             np.zeros((count, 0)), np.ones((count, 0)), np.zeros((count, 0)),
             np.zeros((count, 0)))
@@ -60,9 +60,9 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             masses[:1], materials[:1], table, np.zeros(3), np.ones(3), np.zeros(3, np.bool_),
             np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int8), np.zeros(0), np.ones(0),
             timestep, limit_force, damping, False, True, np.zeros(0), np.zeros(0), None,
-            np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros((1, 6)), np.zeros(1, np.bool_),
-            np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)),
-            wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
+            np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros(1, np.bool_),
+            np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_), np.array([0]),
+            np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
             shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)),
             np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), forces, torques,
             np.zeros(1, np.bool_))
@@ -89,7 +89,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         np.ones(3), np.zeros(3, np.bool_), shear_history, np.zeros(1),
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
                         damping, False, True, pair_overlap, np.zeros(1), None,
-                        np.zeros(3, np.int64), np.zeros((0, 8)), np.zeros((2, 6)),
+                        np.zeros(3, np.int64), np.zeros((0, 8)),
+                        np.array([False, True]), np.zeros(0, np.int64), np.zeros((2, 6)),
                         np.zeros(2, np.bool_), *no_planes(2), forces, torques,
                         np.zeros(2, np.bool_))
     scale = np.abs(reference[0]).max()
@@ -135,7 +136,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
     start_flags = rng.random(count) < 0.5   # stale flags of the last step
     results = []
     for chunks in (1, 2, 3, 5):
-        chunk_start, shared_start, shared_row = neighbors.partner_split(chunks)
+        chunk_start, shared_start, shared_row, partner_early, late_partners = \
+            neighbors.partner_split(chunks)
         assert chunk_start[0] == 0 and chunk_start[-1] == count
         assert np.all(np.diff(chunk_start) > 0)
         shared = int(shared_start[-1])
@@ -152,6 +154,15 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             else:
                 assert shared_start[j + 1] == shared_start[j]
                 assert np.all(shared_row[partner] == -1)
+            # early: j's partner sum is complete when the thread comes to j as an owner
+            owner_rows = neighbors.pair_i[partner]
+            j_chunk = np.searchsorted(chunk_start, j, side="right") - 1
+            assert partner_early[j] == (len(partner) > 0 and np.all(owner_rows < j)
+                                        and np.all(owner_chunk[partner] == j_chunk))
+        # the last pass gets every other partner of a pair, in ascending rows
+        has_partner_pairs = np.diff(neighbors.partner_offsets) > 0
+        assert np.array_equal(late_partners, np.flatnonzero(has_partner_pairs & ~partner_early))
+        assert partner_early.any() and len(late_partners) > 0   # both ways are exercised
         shear = start_shear.copy()
         state = start_state.copy()
         energy = np.full(pairs, 1e-9)
@@ -170,7 +181,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
             False, True, track, update, overlap, completed, shared_row if shared else None,
-            shared_start, np.full((shared, 8), np.nan), partner_sums, partner_completed,
+            shared_start, np.full((shared, 8), np.nan), partner_early, late_partners,
+            partner_sums, partner_completed,
             *no_planes(count), forces, torques, flags)
         # the partner scratch is left cleared, as the next call needs it
         assert not partner_sums.any() and not partner_completed.any()

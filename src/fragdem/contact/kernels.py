@@ -230,10 +230,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 previous_force, unloading_scale, timestep, limit_force, tangential_damping,
                 track_impacts, update_history,
                 pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
-                partner_sums, partner_completed, wall_masks, wall_points, wall_normals,
-                wall_velocities, wall_material, wall_shear, wall_impact_energy,
-                wall_impact_state, wall_previous_force, wall_unloading_scale, wall_overlap,
-                wall_completed_energy, forces, torques, impact_completed):
+                partner_early, late_partners, partner_sums, partner_completed, wall_rows,
+                wall_masks, wall_points, wall_normals, wall_velocities, wall_material,
+                wall_shear, wall_impact_energy, wall_impact_state, wall_previous_force,
+                wall_unloading_scale, wall_overlap, wall_completed_energy, forces, torques,
+                impact_completed):
     """Forces and torques of all candidate pairs, each contact evaluated once by its owner,
     and of the plane walls.
 
@@ -249,10 +250,15 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     * otherwise j is shared between chunks, and the share goes to row ``shared_row[k]`` of
       ``shared_rows`` (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not
       touching), j's rows being one block in ascending pair order (``shared_start``).
-    A last pass adds to each particle its partner sum minus its shared rows and clears the
-    sums: ``partner_sums`` and ``partner_completed`` must be zero (False) on entry, and are
-    again on return (a clearing pass at the start cost 6 % of this kernel with two threads,
-    mostly the start of one more parallel region). Either way the
+    A particle whose partner sum is complete when its own turn as an owner comes (every pair
+    of which it is the partner has an earlier owner in the same chunk, ``partner_early``: 99 %
+    of the partners in a settled bed) gets it added there, as its own sum plus its partner
+    sum. A last pass does the same for the other partners of a pair (``late_partners``), with
+    their shared rows subtracted (as a pass over every particle it cost 5 % of this kernel
+    with one thread, 10 % with two and 20 % in a sparse packing). Either way the sum is
+    cleared after use: ``partner_sums`` and ``partner_completed`` must be zero (False) on
+    entry and are again on return (clearing them in a first pass cost 6 % with two threads).
+    Either way the
     partner shares of j are summed from zero in ascending pair order, whatever the chunks:
     the results are bit-identical for every chunk and thread count (tested).
 
@@ -263,12 +269,10 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     clean (:func:`reset_pairs_open_at_build`). Skipping changes no result, only the work: in
     a bed at rest nearly every pair apart at the build is skipped.
 
-    The plane walls (``wall_*``; ``wall_masks`` None without planes) are evaluated for each
-    owner after its pairs, for the planes in its bit mask (:func:`plane_wall_candidates`;
-    ``ALL_WALLS``: every plane), while the owner's data are at hand: as a separate pass over
-    the particles near a plane this cost 0.15 ms per step at 20,000 spheres and 1.07 ms at
-    100,000, mostly fetching those particles' rows again. Each particle's sum is thus m g, its
-    owned pairs and its planes in order, then its partner shares.
+    The plane walls (``wall_*``; ``wall_rows`` and ``wall_masks`` None without planes) come
+    last, for the particles that may touch a plane (``wall_rows``) and the planes in their bit
+    masks. Each particle's sum is thus m g, its owned pairs, its partner shares, then its
+    planes in order.
 
     With ``track_impacts``, ``impact_completed`` flags the owner and the partner of every pair
     whose impact completed in this step (the fragmentation stage evaluates damage only for
@@ -345,70 +349,20 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                         partner_sums[j, 5] -= partner_lever * az
                         if completed:
                             partner_completed[j] = True
-            if wall_masks is not None and wall_masks[i] != 0:
-                # the planes i may touch (plane_wall_candidates), while its data are at hand
-                # (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i). A plane is one-sided: its unit
-                # normal points to the side where particles live; a particle touches it when
-                # its signed distance is below its radius. History arrays are (N, W, ...).
+            if partner_early[i]:
+                # i's partner sum is complete (every pair of which i is the partner has an
+                # earlier owner in this chunk): added here as the last pass would, then cleared
                 a = np.uint64(i)
-                mask = wall_masks[i]
-                for w in range(wall_count):
-                    if mask != ALL_WALLS and (mask >> w) & 1 == 0:
-                        continue
-                    signed_distance = (
-                        (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
-                        + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
-                        + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
-                    wall_gap_overlap = radii[a] - signed_distance
-                    if wall_gap_overlap <= 0.0:
-                        # not touching; as for pairs, only a contact that just opened is reset
-                        if wall_overlap[a, w] != 0.0:
-                            _reset_wall_contact(a, w, wall_shear, wall_impact_energy,
-                                                wall_impact_state, wall_previous_force,
-                                                wall_unloading_scale, wall_overlap,
-                                                wall_completed_energy)
-                        continue
-                    if track_impacts:
-                        wall_completed_energy[a, w] = 0.0   # (stays 0 without tracking)
-                    wall_lever = radii[a] - 0.5 * wall_gap_overlap
-                    type_w = np.uint64(wall_material[w])
-                    type_a = np.uint64(material[a])
-                    wall_scale = wall_unloading_scale[a, w]
-                    law = hertz_history_law(
-                        wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
-                        wall_gap_overlap, velocities[a, 0] - wall_velocities[w, 0],
-                        velocities[a, 1] - wall_velocities[w, 1],
-                        velocities[a, 2] - wall_velocities[w, 2],
-                        wall_lever * angular_velocities[a, 0],
-                        wall_lever * angular_velocities[a, 1],
-                        wall_lever * angular_velocities[a, 2], radii[a], masses[a],
-                        pair_table[type_a, type_w, 0], pair_table[type_a, type_w, 1],
-                        pair_table[type_a, type_w, 2], pair_table[type_a, type_w, 3],
-                        wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2],
-                        spring_timestep, limit_force, tangential_damping,
-                        wall_scale * wall_scale, wall_scale)
-                    force_x += law[0]
-                    force_y += law[1]
-                    force_z += law[2]
-                    torque_x -= wall_lever * law[3]
-                    torque_y -= wall_lever * law[4]
-                    torque_z -= wall_lever * law[5]
-                    wall_overlap[a, w] = wall_gap_overlap
-                    if not update_history:
-                        continue
-                    wall_shear[a, w, 0] = law[6]
-                    wall_shear[a, w, 1] = law[7]
-                    wall_shear[a, w, 2] = law[8]
-                    if track_impacts:
-                        wall_state, wall_energy, wall_force, wall_completed = _impact_update(
-                            wall_impact_state[a, w], wall_impact_energy[a, w],
-                            wall_previous_force[a, w], law[9], law[10], timestep)
-                        wall_impact_state[a, w] = wall_state
-                        wall_impact_energy[a, w] = wall_energy
-                        wall_previous_force[a, w] = wall_force
-                        wall_completed_energy[a, w] = wall_completed
-                        if wall_completed > 0.0:
-                            completed_any = True
+                force_x += partner_sums[a, 0]
+                force_y += partner_sums[a, 1]
+                force_z += partner_sums[a, 2]
+                torque_x += partner_sums[a, 3]
+                torque_y += partner_sums[a, 4]
+                torque_z += partner_sums[a, 5]
+                for c in range(6):
+                    partner_sums[a, c] = 0.0
+                completed_any |= partner_completed[a]
+                partner_completed[a] = False
             forces[i, 0] = force_x
             forces[i, 1] = force_y
             forces[i, 2] = force_z
@@ -417,9 +371,10 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             torques[i, 2] = torque_z
             if track_impacts:
                 impact_completed[i] = completed_any
-    for j in prange(count):
+    for late in prange(late_partners.shape[0]):
         # the partner shares: summed at once (partner_sums) or from j's shared rows, never
         # both; partner_sums and partner_completed are left cleared for the next call
+        j = np.uint64(late_partners[late])
         force_x = partner_sums[j, 0]
         force_y = partner_sums[j, 1]
         force_z = partner_sums[j, 2]
@@ -449,6 +404,91 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         torques[j, 2] += torque_z
         if track_impacts and completed_any:
             impact_completed[j] = True
+
+    if wall_rows is not None:
+        # the plane walls (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i), for the particles that
+        # may touch one (wall_rows, ascending) and the planes in their bit masks
+        # (plane_wall_candidates; ALL_WALLS: every plane), added to their complete pair sums.
+        # A plane is one-sided: its unit normal points to the side where particles live; a
+        # particle touches it when its signed distance is below its radius. History arrays
+        # are (N, W, ...). As a loop inside the owner loop this cost 2x more (numba then
+        # allocates the registers of the pair loop worse): 5 % of this kernel at 100,000
+        # spheres in a bed, 12 % in a sparse packing.
+        for near in prange(wall_rows.shape[0]):
+            a = np.uint64(wall_rows[near])
+            mask = wall_masks[near]
+            force_x = forces[a, 0]
+            force_y = forces[a, 1]
+            force_z = forces[a, 2]
+            torque_x = torques[a, 0]
+            torque_y = torques[a, 1]
+            torque_z = torques[a, 2]
+            completed_any = False
+            for w in range(wall_count):
+                if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                    continue
+                signed_distance = (
+                    (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                    + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
+                    + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+                wall_gap_overlap = radii[a] - signed_distance
+                if wall_gap_overlap <= 0.0:
+                    # not touching; as for pairs, only a contact that just opened is reset
+                    if wall_overlap[a, w] != 0.0:
+                        _reset_wall_contact(a, w, wall_shear, wall_impact_energy,
+                                            wall_impact_state, wall_previous_force,
+                                            wall_unloading_scale, wall_overlap,
+                                            wall_completed_energy)
+                    continue
+                if track_impacts:
+                    wall_completed_energy[a, w] = 0.0   # (stays 0 without tracking)
+                wall_lever = radii[a] - 0.5 * wall_gap_overlap
+                type_w = np.uint64(wall_material[w])
+                type_a = np.uint64(material[a])
+                wall_scale = wall_unloading_scale[a, w]
+                law = hertz_history_law(
+                    wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
+                    wall_gap_overlap, velocities[a, 0] - wall_velocities[w, 0],
+                    velocities[a, 1] - wall_velocities[w, 1],
+                    velocities[a, 2] - wall_velocities[w, 2],
+                    wall_lever * angular_velocities[a, 0],
+                    wall_lever * angular_velocities[a, 1],
+                    wall_lever * angular_velocities[a, 2], radii[a], masses[a],
+                    pair_table[type_a, type_w, 0], pair_table[type_a, type_w, 1],
+                    pair_table[type_a, type_w, 2], pair_table[type_a, type_w, 3],
+                    wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2],
+                    spring_timestep, limit_force, tangential_damping,
+                    wall_scale * wall_scale, wall_scale)
+                force_x += law[0]
+                force_y += law[1]
+                force_z += law[2]
+                torque_x -= wall_lever * law[3]
+                torque_y -= wall_lever * law[4]
+                torque_z -= wall_lever * law[5]
+                wall_overlap[a, w] = wall_gap_overlap
+                if not update_history:
+                    continue
+                wall_shear[a, w, 0] = law[6]
+                wall_shear[a, w, 1] = law[7]
+                wall_shear[a, w, 2] = law[8]
+                if track_impacts:
+                    wall_state, wall_energy, wall_force, wall_completed = _impact_update(
+                        wall_impact_state[a, w], wall_impact_energy[a, w],
+                        wall_previous_force[a, w], law[9], law[10], timestep)
+                    wall_impact_state[a, w] = wall_state
+                    wall_impact_energy[a, w] = wall_energy
+                    wall_previous_force[a, w] = wall_force
+                    wall_completed_energy[a, w] = wall_completed
+                    if wall_completed > 0.0:
+                        completed_any = True
+            forces[a, 0] = force_x
+            forces[a, 1] = force_y
+            forces[a, 2] = force_z
+            torques[a, 0] = torque_x
+            torques[a, 1] = torque_y
+            torques[a, 2] = torque_z
+            if track_impacts and completed_any:
+                impact_completed[a] = True
 
 
 @njit(parallel=True, cache=True)
