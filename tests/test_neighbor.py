@@ -61,6 +61,38 @@ def test_pairs_match_brute_force(seed, count, periodic, polydisperse):
     assert np.array_equal(np.sort(neighbors.partner_pairs), np.arange(neighbors.pair_count))
 
 
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10**6), threads=st.sampled_from([1, 2, 3]),
+       room=st.sampled_from([0.0, 0.3, 8.0]), scratch=st.sampled_from([1, 64]))
+def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, scratch):
+    """The half-stencil search writes each chunk of owners into its own stretch, with room
+    from the last build and a retry with more when a chunk or an owner's scratch overflows:
+    the list is the same, bit for bit and in the same order, for any number of chunks (8 per
+    thread) and any room."""
+    import fragdem.neighbor as neighbor_module
+    rng = np.random.default_rng(seed)
+    count = 400
+    upper = np.full(3, 0.01)
+    positions = rng.uniform(0.0, 0.01, (count, 3))
+    radii = rng.uniform(2e-4, 1.2e-3, count)
+    ids = np.arange(count, dtype=np.int64)
+    periodic = np.zeros(3, np.bool_)
+    reference = NeighborList(2e-4)
+    reference.build(positions, radii, ids, np.zeros(3), upper, periodic)
+    neighbors = NeighborList(2e-4)
+    neighbors._pairs_per_particle = room   # 0 and 0.3: at least one retry
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(neighbor_module.numba, "get_num_threads", lambda: threads)
+        patch.setattr(neighbor_module, "FOUND_SCRATCH", scratch)   # 1: the scratch grows
+        neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
+    assert reference.pair_count > count   # several pairs per particle
+    for name in ("pair_i", "pair_j", "build_gap", "owned_start", "touching_end"):
+        assert np.array_equal(getattr(neighbors, name), getattr(reference, name)), name
+    # the next build gets room for the pairs found, 25 % more
+    assert neighbors._pairs_per_particle == pytest.approx(
+        1.25 * neighbors.pair_count / count + 1.0)
+
+
 def test_history_rows_follow_ids_after_reordering():
     rng = np.random.default_rng(1)
     positions = rng.uniform(0, 0.02, (200, 3))

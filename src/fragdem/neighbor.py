@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -185,78 +186,102 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
             counts[a] = written
 
 
+# pairs of one owner the one-pass search holds before placing them (grown when exceeded)
+FOUND_SCRATCH = 64
+
+
 @njit(parallel=True, cache=True)
 def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_of, slot_of,
-                     cell_start, sorted_particles, sorted_positions, sorted_radii, counts, pair_i,
-                     pair_j, build_gap, touching_end, fill):
+                     cell_start, sorted_particles, sorted_positions, sorted_radii, chunk_start,
+                     capacity_start, pair_i, pair_j, build_gap, counts, touching_counts,
+                     found_partner, found_distance_squared, found_contact_distance, used):
     """Half stencil (needs >= 3 cells on every periodic axis): particle a checks the particles
     after it in its own cell and all particles of the 13 neighbour cells whose offset
     (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
-    Two passes as :func:`_find_pairs`."""
-    count = positions.shape[0]
+
+    One pass: the owners are cut into chunks (``chunk_start``), and each chunk writes the
+    blocks of its owners one after the other into its own stretch of the pair arrays
+    (rows capacity_start[chunk] to capacity_start[chunk + 1]), each block ordered by
+    :func:`_place_pair`. ``counts`` and ``touching_counts`` get each owner's pairs and
+    touching pairs, ``used[chunk]`` the rows the chunk wrote, or -1 when its pairs did not fit
+    and -2 when an owner had more pairs than a row of the ``found_*`` scratch (chunks x S: the
+    pairs of one owner in the order found, before they are placed); the caller then tries
+    again with more room. Counting first in a pass of its own, as
+    :func:`_find_pairs` does, costs a second search of the stencil."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
-    for a in prange(count):
-        flat = cell_of[a]
-        cz = flat % cells[2]
-        cy = (flat // cells[2]) % cells[1]
-        cx = flat // (cells[1] * cells[2])
-        written = 0
-        start = 0
-        back = 0   # fill: the first row of the pairs not touching (written from the back)
-        if fill:
-            start = counts[a]
-            back = counts[a + 1]
-        own_x = positions[a, 0]
-        own_y = positions[a, 1]
-        own_z = positions[a, 2]
-        own_radius = radii[a]
-        own_reach = own_radius + skin
-        for offset in range(13, 27):   # offsets 13..26 of the 27: (0,0,0) and the later half
-            ox = offset // 9 - 1
-            oy = (offset // 3) % 3 - 1
-            oz = offset % 3 - 1
-            nx = cx + ox
-            ny = cy + oy
-            nz = cz + oz
-            if periodic[0]:
-                nx = _wrap(nx, cells[0])
-            elif nx < 0 or nx >= cells[0]:
-                continue
-            if periodic[1]:
-                ny = _wrap(ny, cells[1])
-            elif ny < 0 or ny >= cells[1]:
-                continue
-            if periodic[2]:
-                nz = _wrap(nz, cells[2])
-            elif nz < 0 or nz >= cells[2]:
-                continue
-            cell = (nx * cells[1] + ny) * cells[2] + nz
-            first = cell_start[cell]
-            if offset == 13:
-                first = slot_of[a] + 1   # own cell: only the particles after a
-            for cell_slot in range(first, cell_start[cell + 1]):
-                slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
-                dx = own_x - sorted_positions[slot, 0]
-                dy = own_y - sorted_positions[slot, 1]
-                dz = own_z - sorted_positions[slot, 2]
-                if any_periodic:
-                    dx -= box_length[0] * np.rint(dx * image_inverse[0])
-                    dy -= box_length[1] * np.rint(dy * image_inverse[1])
-                    dz -= box_length[2] * np.rint(dz * image_inverse[2])
-                reach = own_reach + sorted_radii[slot]
-                distance_squared = dx * dx + dy * dy + dz * dz
-                if distance_squared < reach * reach:
-                    if fill:
-                        written, back = _place_pair(a, sorted_particles[slot],
-                                                    distance_squared,
-                                                    own_radius + sorted_radii[slot], start,
-                                                    written, back, pair_i, pair_j, build_gap)
-                    else:
-                        written += 1
-        if fill:
-            touching_end[a] = start + written
-        else:
-            counts[a] = written
+    for chunk in prange(chunk_start.shape[0] - 1):
+        cursor = capacity_start[chunk]
+        limit = capacity_start[chunk + 1]
+        scratch = found_partner.shape[1]
+        status = 0
+        for a in range(chunk_start[chunk], chunk_start[chunk + 1]):
+            flat = cell_of[a]
+            cz = flat % cells[2]
+            cy = (flat // cells[2]) % cells[1]
+            cx = flat // (cells[1] * cells[2])
+            found = 0
+            own_x = positions[a, 0]
+            own_y = positions[a, 1]
+            own_z = positions[a, 2]
+            own_radius = radii[a]
+            own_reach = own_radius + skin
+            for offset in range(13, 27):   # offsets 13..26 of the 27: (0,0,0) and the later half
+                ox = offset // 9 - 1
+                oy = (offset // 3) % 3 - 1
+                oz = offset % 3 - 1
+                nx = cx + ox
+                ny = cy + oy
+                nz = cz + oz
+                if periodic[0]:
+                    nx = _wrap(nx, cells[0])
+                elif nx < 0 or nx >= cells[0]:
+                    continue
+                if periodic[1]:
+                    ny = _wrap(ny, cells[1])
+                elif ny < 0 or ny >= cells[1]:
+                    continue
+                if periodic[2]:
+                    nz = _wrap(nz, cells[2])
+                elif nz < 0 or nz >= cells[2]:
+                    continue
+                cell = (nx * cells[1] + ny) * cells[2] + nz
+                first = cell_start[cell]
+                if offset == 13:
+                    first = slot_of[a] + 1   # own cell: only the particles after a
+                for cell_slot in range(first, cell_start[cell + 1]):
+                    slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
+                    dx = own_x - sorted_positions[slot, 0]
+                    dy = own_y - sorted_positions[slot, 1]
+                    dz = own_z - sorted_positions[slot, 2]
+                    if any_periodic:
+                        dx -= box_length[0] * np.rint(dx * image_inverse[0])
+                        dy -= box_length[1] * np.rint(dy * image_inverse[1])
+                        dz -= box_length[2] * np.rint(dz * image_inverse[2])
+                    reach = own_reach + sorted_radii[slot]
+                    distance_squared = dx * dx + dy * dy + dz * dz
+                    if distance_squared < reach * reach:
+                        if found < scratch:
+                            found_partner[chunk, found] = sorted_particles[slot]
+                            found_distance_squared[chunk, found] = distance_squared
+                            found_contact_distance[chunk, found] = own_radius + sorted_radii[slot]
+                        found += 1
+            if found > scratch:
+                status = -2
+                break
+            if cursor + found > limit:
+                status = -1
+                break
+            written = 0
+            back = cursor + found
+            for t in range(found):
+                written, back = _place_pair(a, found_partner[chunk, t],
+                                            found_distance_squared[chunk, t],
+                                            found_contact_distance[chunk, t], cursor, written,
+                                            back, pair_i, pair_j, build_gap)
+            counts[a] = found
+            touching_counts[a] = written
+            cursor += found
+        used[chunk] = cursor - capacity_start[chunk] if status == 0 else status
 
 
 @njit(cache=True)
@@ -434,6 +459,8 @@ class NeighborList:
         self._split_chunks = 0
         self.builds = 0
         self.valid = False
+        # room per particle for the one-pass search of the next build (see _search_half)
+        self._pairs_per_particle = 8.0
 
     @property
     def pair_count(self) -> int:
@@ -463,6 +490,46 @@ class NeighborList:
         owned = np.arange(self.owned_start[row], self.owned_start[row + 1])
         partner = self.partner_pairs[self.partner_offsets[row]:self.partner_offsets[row + 1]]
         return np.concatenate([owned, partner])
+
+    def _search_half(self, positions, radii, cells, periodic, box_length, cell_of, slot_of,
+                     cell_start, sorted_particles, sorted_positions, sorted_radii):
+        """The half-stencil search in one pass (:func:`_find_pairs_half`): each chunk of owners
+        gets room for ``pairs_per_particle`` pairs per owner (from the last build, 25 % more),
+        twice as much again when some chunk's pairs did not fit; then the chunks' rows are
+        copied into place. Returns (owned_start, pair_i, pair_j, build_gap, touching_end)."""
+        count = positions.shape[0]
+        chunks = max(1, min(count, 8 * numba.get_num_threads()))
+        chunk_start = (np.arange(chunks + 1, dtype=np.int64) * count) // chunks
+        counts = np.zeros(count, np.int64)
+        touching_counts = np.zeros(count, np.int64)
+        used = np.zeros(chunks, np.int64)
+        per_particle = self._pairs_per_particle
+        scratch = FOUND_SCRATCH
+        while True:
+            capacity_start = np.zeros(chunks + 1, np.int64)
+            np.cumsum(np.ceil(per_particle * np.diff(chunk_start)).astype(np.int64) + 16,
+                      out=capacity_start[1:])
+            rows = int(capacity_start[-1])
+            buffers = np.empty(rows, np.int64), np.empty(rows, np.int64), np.empty(rows)
+            _find_pairs_half(positions, radii, self.skin, cells, periodic, box_length, cell_of,
+                             slot_of, cell_start, sorted_particles, sorted_positions,
+                             sorted_radii, chunk_start, capacity_start, *buffers, counts,
+                             touching_counts, np.empty((chunks, scratch), np.int64),
+                             np.empty((chunks, scratch)), np.empty((chunks, scratch)), used)
+            if np.all(used >= 0):
+                break
+            if np.any(used == -1):
+                per_particle = max(2.0 * per_particle, 1.0)
+            if np.any(used == -2):
+                scratch *= 4
+        starts = np.zeros(count + 1, np.int64)
+        np.cumsum(counts, out=starts[1:])
+        # the chunks' rows, in chunk order: the blocks of all owners in ascending order
+        taken = np.concatenate([np.arange(capacity_start[c], capacity_start[c] + used[c])
+                                for c in range(chunks)]) if chunks > 1 else np.arange(used[0])
+        pair_i, pair_j, build_gap = (values[taken] for values in buffers)
+        self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
+        return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 
     def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
         """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1:
@@ -508,27 +575,26 @@ class NeighborList:
         # then be reached through two offsets)
         half = not np.any(periodic & (cells < 3))
 
-        def find(starts, pair_i, pair_j, build_gap, touching_end, fill):
-            if half:
-                _find_pairs_half(positions, radii, self.skin, cells, periodic, box_length,
-                                 cell_of, slot_of, cell_start, sorted_particles,
-                                 sorted_positions, sorted_radii, starts, pair_i, pair_j,
-                                 build_gap, touching_end, fill)
-            else:
+        if half:
+            starts, pair_i, pair_j, build_gap, touching_end = self._search_half(
+                positions, radii, cells, periodic, box_length, cell_of, slot_of, cell_start,
+                sorted_particles, sorted_positions, sorted_radii)
+        else:
+            def find(starts, pair_i, pair_j, build_gap, touching_end, fill):
                 _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells,
                             periodic, box_length, cell_of, cell_start, sorted_particles,
                             sorted_positions, sorted_radii, ids[sorted_particles], starts,
                             pair_i, pair_j, build_gap, touching_end, fill)
 
-        find(counts, dummy, dummy, np.zeros(0), dummy, False)
-        starts = np.zeros(count + 1, np.int64)
-        np.cumsum(counts[:count], out=starts[1:])
-        total = int(starts[-1])
-        pair_i = np.empty(total, np.int64)
-        pair_j = np.empty(total, np.int64)
-        build_gap = np.empty(total)
-        touching_end = np.empty(count, np.int64)
-        find(starts, pair_i, pair_j, build_gap, touching_end, True)
+            find(counts, dummy, dummy, np.zeros(0), dummy, False)
+            starts = np.zeros(count + 1, np.int64)
+            np.cumsum(counts[:count], out=starts[1:])
+            total = int(starts[-1])
+            pair_i = np.empty(total, np.int64)
+            pair_j = np.empty(total, np.int64)
+            build_gap = np.empty(total)
+            touching_end = np.empty(count, np.int64)
+            find(starts, pair_i, pair_j, build_gap, touching_end, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
         if (self.reference_ids is not None and self.reference_ids.shape == ids.shape
                 and np.array_equal(self.reference_ids, ids)):

@@ -98,7 +98,7 @@ NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
 # from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
 # work (after a restart it skips nothing until the next build: same results)
 NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", "touching_end",
-                       "build_gap")
+                       "build_gap", "_pairs_per_particle")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
