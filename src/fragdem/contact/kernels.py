@@ -223,6 +223,23 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     return result[0], result[1], result[2], result[3], result[4], result[5], overlap
 
 
+@njit(cache=True, inline="always")
+def _take_partner_sum(j, partner_sums, partner_completed):
+    """Particle j's partner sum (force, torque, impact completed), and its rows cleared (the
+    pair kernel keeps them zero between calls). Written out, without a loop: numba does not
+    inline a function with a loop into a parallel loop."""
+    share = (partner_sums[j, 0], partner_sums[j, 1], partner_sums[j, 2], partner_sums[j, 3],
+             partner_sums[j, 4], partner_sums[j, 5], partner_completed[j])
+    partner_sums[j, 0] = 0.0
+    partner_sums[j, 1] = 0.0
+    partner_sums[j, 2] = 0.0
+    partner_sums[j, 3] = 0.0
+    partner_sums[j, 4] = 0.0
+    partner_sums[j, 5] = 0.0
+    partner_completed[j] = False
+    return share
+
+
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved, pair_j,
                 positions, velocities, angular_velocities, radii, masses, material, pair_table,
@@ -352,17 +369,14 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             if partner_early[i]:
                 # i's partner sum is complete (every pair of which i is the partner has an
                 # earlier owner in this chunk): added here as the last pass would, then cleared
-                a = np.uint64(i)
-                force_x += partner_sums[a, 0]
-                force_y += partner_sums[a, 1]
-                force_z += partner_sums[a, 2]
-                torque_x += partner_sums[a, 3]
-                torque_y += partner_sums[a, 4]
-                torque_z += partner_sums[a, 5]
-                for c in range(6):
-                    partner_sums[a, c] = 0.0
-                completed_any |= partner_completed[a]
-                partner_completed[a] = False
+                share = _take_partner_sum(np.uint64(i), partner_sums, partner_completed)
+                force_x += share[0]
+                force_y += share[1]
+                force_z += share[2]
+                torque_x += share[3]
+                torque_y += share[4]
+                torque_z += share[5]
+                completed_any |= share[6]
             forces[i, 0] = force_x
             forces[i, 1] = force_y
             forces[i, 2] = force_z
@@ -375,16 +389,8 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         # the partner shares: summed at once (partner_sums) or from j's shared rows, never
         # both; partner_sums and partner_completed are left cleared for the next call
         j = np.uint64(late_partners[late])
-        force_x = partner_sums[j, 0]
-        force_y = partner_sums[j, 1]
-        force_z = partner_sums[j, 2]
-        torque_x = partner_sums[j, 3]
-        torque_y = partner_sums[j, 4]
-        torque_z = partner_sums[j, 5]
-        for c in range(6):
-            partner_sums[j, c] = 0.0
-        completed_any = partner_completed[j]
-        partner_completed[j] = False
+        (force_x, force_y, force_z, torque_x, torque_y, torque_z,
+         completed_any) = _take_partner_sum(j, partner_sums, partner_completed)
         if shared_row is not None:
             for shared_slot in range(shared_start[j], shared_start[j + 1]):
                 slot = np.uint64(shared_slot)
