@@ -567,19 +567,19 @@ class NeighborList:
         cell_of, cell_start, sorted_particles, slot_of = _bin_particles(positions, lower,
                                                                         cell_size, cells,
                                                                         periodic)
-        counts = np.zeros(count + 1, np.int64)
-        dummy = np.zeros(0, np.int64)
         sorted_positions = positions[sorted_particles]
         sorted_radii = radii[sorted_particles]
         # half stencil unless a periodic axis has fewer than 3 cells (a neighbour cell would
         # then be reached through two offsets)
-        half = not np.any(periodic & (cells < 3))
-
-        if half:
+        if not np.any(periodic & (cells < 3)):
             starts, pair_i, pair_j, build_gap, touching_end = self._search_half(
                 positions, radii, cells, periodic, box_length, cell_of, slot_of, cell_start,
                 sorted_particles, sorted_positions, sorted_radii)
         else:
+            # full stencil, two passes: count, then fill
+            counts = np.zeros(count + 1, np.int64)
+            dummy = np.zeros(0, np.int64)
+
             def find(starts, pair_i, pair_j, build_gap, touching_end, fill):
                 _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells,
                             periodic, box_length, cell_of, cell_start, sorted_particles,

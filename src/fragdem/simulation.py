@@ -118,7 +118,8 @@ class Simulation:
         # pair kernel skips pairs whose gap at the build is larger than the sum of their two)
         self._moved = np.zeros(0)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
-        # the bit mask of the planes each particle may touch, and the build it belongs to
+        # the bit mask of the planes each particle may touch (also as the rows with a plane
+        # and their masks), and the build it belongs to
         self._wall_candidates = np.zeros(0, np.int64)
         self._wall_candidate_rows = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
