@@ -118,10 +118,8 @@ class Simulation:
         # pair kernel skips pairs whose gap at the build is larger than the sum of their two)
         self._moved = np.zeros(0)
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
-        # the bit mask of the planes each particle may touch (also as the rows with a plane
-        # and their masks), and the build it belongs to
-        self._wall_candidates = np.zeros(0, np.int64)
-        self._wall_candidate_rows = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        # (rows, plane bit masks) of the particles near a plane, and the build they belong to
+        self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
         self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
         # instability guard: non-finite state or overlap / radius above this stops the run
@@ -653,15 +651,15 @@ class Simulation:
                 neighbors.build_gap, self._moved_since_build(), neighbors.pair_j,
                 particles.positions, particles.velocities, particles.angular_velocities,
                 particles.radii, particles.masses, particles.material, self.pair_table(),
-                self.gravity, self._box_length(), self.periodic, history.shear, history.impact_energy,
-                history.impact_state, history.previous_force, history.unloading_scale,
-                self.timestep, model.limit_force, model.tangential_damping,
-                model.fragmentation, update_history, history.overlap,
+                self.gravity, self._box_length(), self.periodic, history.shear,
+                history.impact_energy, history.impact_state, history.previous_force,
+                history.unloading_scale, self.timestep, model.limit_force,
+                model.tangential_damping, model.fragmentation, update_history, history.overlap,
                 history.completed_energy, shared_row if shared_rows else None, shared_start,
                 history.partner_rows_for(shared_rows), partner_early, late_partners,
                 self._partner_sums, self._partner_completed,
-                *self._plane_wall_arguments(update_history),
-                particles.forces, particles.torques, particles.impact_completed)
+                *self._plane_wall_arguments(update_history), particles.forces,
+                particles.torques, particles.impact_completed)
 
     def _plane_wall_arguments(self, update_history: bool) -> tuple:
         """The plane-wall arguments of the pair kernel: the particles that may touch a plane
@@ -698,14 +696,13 @@ class Simulation:
             after_plane_walls(self, update_history)
 
     def _plane_wall_candidates(self, points, normals):
-        """The particles that may touch a plane before the next neighbour build (ascending
-        rows) and the bit masks of those planes (kernels.plane_wall_candidates, which gives 0
-        for the others), computed once per build."""
+        """(rows, plane bit masks) of the particles that may touch a plane before the next
+        neighbour build (kernels.plane_wall_candidates), computed once per build."""
         particles = self.particles
         neighbors = self.neighbors
         key = (neighbors.builds, particles.count, self.walls.version)
         if self._wall_candidates_key == key:
-            return self._wall_candidate_rows
+            return self._wall_candidates
         if (len(self.walls) > kernels.WALL_MASK_BITS
                 or neighbors.reference_positions.shape[0] != particles.count):
             masks = np.full(particles.count, kernels.ALL_WALLS, np.int64)
@@ -718,10 +715,9 @@ class Simulation:
                 particles.wall_previous_force, particles.wall_unloading_scale,
                 particles.wall_overlap, particles.wall_completed_energy, masks)
         rows = np.flatnonzero(masks)
-        self._wall_candidates = masks
-        self._wall_candidate_rows = (rows, masks[rows])
+        self._wall_candidates = (rows, masks[rows])
         self._wall_candidates_key = key
-        return self._wall_candidate_rows
+        return self._wall_candidates
 
     def _advance(self, last: bool = True):
         """One time step, in the order documented at the top of this module.

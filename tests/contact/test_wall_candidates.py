@@ -42,17 +42,16 @@ def test_culled_planes_give_the_same_bits_as_checking_every_plane(monkeypatch, m
             monkeypatch.setattr(kernels, "WALL_MASK_BITS", 0)
         sim = pile(moving_lid)
         sim.run(10000, progress=False)
-        masks = sim._wall_candidates
-        assert masks.shape == (sim.particles.count,)
+        rows, masks = sim._wall_candidates
         if cull:
             # the static planes are culled; a moving plane is checked for every particle
             bits = sum(int(mask).bit_count() for mask in masks)
             assert 0 < bits < sim.particles.count * len(sim.walls)
-            assert np.all(masks != 0) == moving_lid
+            assert (rows.size == sim.particles.count) == moving_lid
             assert sim.neighbors.builds > 5
             assert np.count_nonzero(sim.particles.wall_overlap) > 20
         else:
-            assert np.all(masks == kernels.ALL_WALLS)
+            assert rows.size == sim.particles.count and np.all(masks == kernels.ALL_WALLS)
         states.append(sim.particles.snapshot())
     for name, values in states[0].items():
         assert np.array_equal(values, states[1][name]), name

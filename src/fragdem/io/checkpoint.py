@@ -124,7 +124,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "_partner_sums", "_partner_completed",   # pair kernel scratch (zero between calls)
     "_moved",           # displacements since the build, rewritten every step (inf: unknown)
     # planes each particle may touch, derived from the neighbour list's reference positions
-    "_wall_candidates", "_wall_candidate_rows", "_wall_candidates_key",
+    "_wall_candidates", "_wall_candidates_key",
     "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
 }
 # Attributes of MeshWallSet (tested like those of Simulation)
