@@ -93,6 +93,7 @@ def _place_pair(a, b, distance_squared, contact_distance, start, touching_writte
                       - GAP_MARGIN * contact_distance)
     return touching_written, back
 
+
 @njit(cache=True)
 def _bin_particles(positions, lower, cell_size, cells, periodic):
     count = positions.shape[0]
@@ -469,8 +470,8 @@ class NeighborList:
     def partner_split(self, chunks: int) -> tuple[np.ndarray, ...]:
         """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
         into ``chunks`` (one per thread): (chunk_start, shared_start, shared_row,
-        partner_early, late_partners) of
-        :func:`_partner_split`, computed once per build and chunk count."""
+        partner_early, late_partners) of :func:`_partner_split`, computed once per build and
+        chunk count."""
         chunks = int(chunks)
         if self._split_of is not self.partner_pairs or self._split_chunks != chunks:
             self._split = _partner_split(self.owned_start.shape[0] - 1, chunks,
@@ -494,7 +495,7 @@ class NeighborList:
     def _search_half(self, positions, radii, cells, periodic, box_length, cell_of, slot_of,
                      cell_start, sorted_particles, sorted_positions, sorted_radii):
         """The half-stencil search in one pass (:func:`_find_pairs_half`): each chunk of owners
-        gets room for ``pairs_per_particle`` pairs per owner (from the last build, 25 % more),
+        gets room for ``_pairs_per_particle`` pairs per owner (from the last build, 25 % more),
         twice as much again when some chunk's pairs did not fit; then the chunks' rows are
         copied into place. Returns (owned_start, pair_i, pair_j, build_gap, touching_end)."""
         count = positions.shape[0]
@@ -526,7 +527,7 @@ class NeighborList:
         np.cumsum(counts, out=starts[1:])
         # the chunks' rows, in chunk order: the blocks of all owners in ascending order
         taken = np.concatenate([np.arange(capacity_start[c], capacity_start[c] + used[c])
-                                for c in range(chunks)]) if chunks > 1 else np.arange(used[0])
+                                for c in range(chunks)])
         pair_i, pair_j, build_gap = (values[taken] for values in buffers)
         self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts

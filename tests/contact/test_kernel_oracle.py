@@ -62,7 +62,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             timestep, limit_force, damping, False, True, np.zeros(0), np.zeros(0), None,
             np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros(1, np.bool_),
             np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_), np.array([0]),
-            np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3), np.zeros((1, 3)), np.array([1], np.int32),
+            np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3),
+            np.zeros((1, 3)), np.array([1], np.int32),
             shear_history, np.zeros((1, 1)), np.zeros((1, 1), np.int8), np.zeros((1, 1)),
             np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), forces, torques,
             np.zeros(1, np.bool_))
