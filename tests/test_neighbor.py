@@ -145,6 +145,46 @@ def test_orientation_changes_flip_the_spring_sign(same_particles):
         assert flipped[k] == (before[pair] != ids[i])
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10**6), replaced=st.floats(0.0, 0.5), appended=st.integers(0, 40),
+       swap=st.booleans())
+def test_transfer_by_kept_rows_equals_transfer_by_keys(seed, replaced, appended, swap):
+    """After some particles were replaced in their rows by new ones and others appended (as
+    fragmentation does), the transfer that searches by row finds the same history rows as the
+    one that sorts pair keys; when an old particle moved to another row, the build falls back
+    to the keys."""
+    rng = np.random.default_rng(seed)
+    count = 300
+    positions = rng.uniform(0, 0.02, (count, 3))
+    radii = rng.uniform(5e-4, 1e-3, count)
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    neighbors = NeighborList(5e-4)
+    neighbors.build(positions, radii, ids, np.zeros(3), np.ones(3), np.zeros(3, bool))
+    old_keys = neighbors.keys.copy()
+    new_ids = ids.copy()
+    gone = rng.random(count) < replaced
+    new_ids[gone] = count + 1 + np.arange(gone.sum())
+    new_ids = np.concatenate([new_ids, new_ids.max() + 1 + np.arange(appended)])
+    moved = positions + rng.normal(scale=1e-4, size=positions.shape)
+    new_positions = np.concatenate([moved, rng.uniform(0, 0.02, (appended, 3))])
+    new_radii = np.concatenate([radii, rng.uniform(5e-4, 1e-3, appended)])
+    if swap:   # two old particles change rows
+        pair = np.flatnonzero(~gone)[:2]
+        new_ids[pair] = new_ids[pair[::-1]]
+        new_positions[pair] = new_positions[pair[::-1]]
+        new_radii[pair] = new_radii[pair[::-1]]
+        assert neighbors._kept_rows(new_ids) is None
+    else:
+        assert neighbors._kept_rows(new_ids) is not None
+    rows, flipped = neighbors.build(new_positions, new_radii, new_ids, np.zeros(3), np.ones(3),
+                                    np.zeros(3, bool))
+    from fragdem.neighbor import transfer_rows
+    expected_rows, expected_flipped = transfer_rows(old_keys, neighbors.keys)
+    np.testing.assert_array_equal(rows, expected_rows)
+    np.testing.assert_array_equal(flipped, expected_flipped)
+    assert (rows >= 0).any() and ((rows < 0).any() or not (gone.any() or appended))
+
+
 def test_spring_survives_an_orientation_change():
     """A sheared contact keeps its force when its orientation flips at a rebuild."""
     from fragdem.state import PairHistory

@@ -39,3 +39,21 @@ def test_copies_keep_views_of_their_own_buffers():
             assert np.array_equal(view, getattr(original, name)), name
         duplicate.positions[0, 0] = -1.0
         assert duplicate.field("positions")[0, 0] == -1.0 and original.positions[0, 0] == 0.0
+
+
+def test_replace_puts_new_particles_into_rows_and_appends_the_rest():
+    particles = filled()
+    particles.wall_overlap[:] = 7.0
+    particles.marked[:] = 1
+    written = particles.replace(np.array([3, 1]), ids=np.array([10, 11, 12]),
+                                radii=np.array([1.0, 2.0, 3.0]))
+    assert written.tolist() == [3, 1, 5]
+    assert particles.ids.tolist() == [0, 11, 2, 10, 4, 12]
+    assert particles.radii.tolist() == [1e-3, 2.0, 1e-3, 1.0, 1e-3, 3.0]
+    # the other rows are untouched; the new ones get the fill value of every other field
+    np.testing.assert_array_equal(particles.positions[[0, 2, 4]],
+                                  np.arange(15.0).reshape(5, 3)[[0, 2, 4]])
+    np.testing.assert_array_equal(particles.positions[[1, 3, 5]], 0.0)
+    assert particles.marked.tolist() == [1, 0, 1, 0, 1, 0]
+    assert np.all(particles.wall_overlap[[1, 3, 5]] == 0.0)
+    assert np.all(particles.wall_overlap[[0, 2, 4]] == 7.0)

@@ -403,16 +403,19 @@ def transfer_rows(old_keys, new_keys):
 
 
 @njit(parallel=True, cache=True)
-def transfer_rows_same_particles(old_owned_start, old_pair_j, new_pair_i, new_pair_j):
-    """:func:`transfer_rows` when the particles (ids and order) did not change since the last
-    build: a pair (a, b) was either owned by a or by b, so only those two short blocks are
-    searched (no sort)."""
+def transfer_rows_kept_particles(old_owned_start, old_pair_j, new_pair_i, new_pair_j, kept):
+    """:func:`transfer_rows` when every particle of the last build that is still there kept its
+    row (``kept[row]``: the row holds the same particle as at the last build; the others hold
+    new particles): a pair (a, b) of kept particles was owned by a or by b, so only those two
+    short blocks are searched (no sort); a pair with a new particle is new."""
     pairs = new_pair_i.shape[0]
     source = np.full(pairs, -1, np.int64)
     flip = np.zeros(pairs, np.bool_)
     for k in prange(pairs):
         a = new_pair_i[k]
         b = new_pair_j[k]
+        if not (kept[a] and kept[b]):
+            continue
         for row in range(old_owned_start[a], old_owned_start[a + 1]):
             if old_pair_j[row] == b:
                 source[k] = row
@@ -597,11 +600,11 @@ class NeighborList:
             touching_end = np.empty(count, np.int64)
             find(starts, pair_i, pair_j, build_gap, touching_end, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
-        if (self.reference_ids is not None and self.reference_ids.shape == ids.shape
-                and np.array_equal(self.reference_ids, ids)):
-            # same particles in the same order: search the two owner blocks of each pair
-            source, flip = transfer_rows_same_particles(self.owned_start, self.pair_j, pair_i,
-                                                        pair_j)
+        kept = self._kept_rows(ids)
+        if kept is not None:
+            # no particle changed its row: search the two owner blocks of each pair
+            source, flip = transfer_rows_kept_particles(self.owned_start, self.pair_j, pair_i,
+                                                        pair_j, kept)
         else:
             source, flip = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
@@ -614,6 +617,21 @@ class NeighborList:
         self.builds += 1
         self.valid = True
         return source, flip
+
+    def _kept_rows(self, ids) -> np.ndarray | None:
+        """Whether each row holds the particle it held at the last build, when every particle
+        of the last build that is still there kept its row (else None). That holds when the
+        rows whose id changed, and the rows added, all hold ids above every id of the last
+        build: then none of them is an old particle that moved (fragments taking their
+        parent's row, fed particles appended)."""
+        reference = self.reference_ids
+        if reference is None or ids.shape[0] < reference.shape[0]:
+            return None
+        kept = np.zeros(ids.shape[0], np.bool_)
+        np.equal(ids[:reference.shape[0]], reference, out=kept[:reference.shape[0]])
+        if kept.all() or not reference.size or ids[~kept].min() > reference.max():
+            return kept
+        return None
 
     def invalidate(self):
         self.valid = False

@@ -189,6 +189,25 @@ class ParticleArrays:
         self._refresh_views()
         return slice(start, start + rows)
 
+    def replace(self, rows: np.ndarray, **columns) -> np.ndarray:
+        """Put the first ``len(rows)`` entries of ``columns`` into ``rows`` (their particles
+        are gone; every field not in ``columns`` gets its fill value there) and append the
+        others. The other rows keep their place, so nothing moves. Returns the rows written,
+        in the order of ``columns``."""
+        rows = np.asarray(rows, dtype=np.int64)
+        unknown = set(columns) - set(PARTICLE_FIELDS)
+        if unknown:
+            raise ValueError(f"unknown particle fields {sorted(unknown)}")
+        lengths = {np.shape(values)[0] for values in columns.values()}
+        if len(lengths) != 1 or lengths.pop() < rows.size:
+            raise ValueError(f"columns of lengths {lengths} for {rows.size} rows to replace")
+        replaced = rows.size
+        for name in PARTICLE_FIELDS:
+            fill = PARTICLE_FIELDS[name][2]
+            self._buffers[name][rows] = columns[name][:replaced] if name in columns else fill
+        appended = self.append(**{name: values[replaced:] for name, values in columns.items()})
+        return np.concatenate([rows, np.arange(appended.start, appended.stop)])
+
     def remove(self, remove_mask: np.ndarray):
         """Remove the rows where ``remove_mask`` is true, keeping the survivors' order."""
         keep = ~np.asarray(remove_mask, dtype=bool)
