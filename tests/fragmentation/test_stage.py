@@ -188,6 +188,13 @@ def test_replacement_does_not_raise_kinetic_energy():
     np.testing.assert_allclose(new_momentum, momentum, rtol=1e-12, atol=1e-15)
 
 
+def _by_id(ids, values, wanted):
+    """values[k] of the particles ids[k] = wanted (the rows need not be in id order: fragments
+    take their parent's row)."""
+    order = np.argsort(ids)
+    return values[order[np.searchsorted(ids[order], wanted)]]
+
+
 def test_fragments_metadata_and_growth_bound():
     sim, contact, timestep = replacement_case(max_fragments=20)
     growth_rate = sim.contact_model.growth_rate
@@ -203,7 +210,7 @@ def test_fragments_metadata_and_growth_bound():
     radii = particles.radii.copy()
     sim.run(1)
     same = np.isin(particles.ids, ids)
-    previous = radii[np.searchsorted(ids, particles.ids[same])]
+    previous = _by_id(ids, radii, particles.ids[same])
     volume_ratio = (particles.radii[same] / previous) ** 3
     assert np.all(volume_ratio <= 1 + growth_rate + 1e-12)
     assert np.all(volume_ratio >= 1 - growth_rate - 1e-12)
@@ -221,8 +228,8 @@ def test_fragments_metadata_and_growth_bound():
     sim.run(1)
     if held.any():
         same = np.isin(particles.ids, ids[held])
-        assert np.array_equal(particles.radii[same], radii[held][np.searchsorted(
-            ids[held], particles.ids[same])])
+        assert np.array_equal(particles.radii[same], _by_id(ids[held], radii[held],
+                                                            particles.ids[same]))
     # eventually every fragment reaches its target radius
     for _ in range(40):
         sim.run(100)

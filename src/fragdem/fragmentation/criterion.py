@@ -9,8 +9,7 @@ therefore exactly p(D).
 """
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from numba import njit, prange
 
 
@@ -55,8 +54,10 @@ def damage_from_completed_impacts(rows, radii_for_size, material, e0_times_d, br
 
 
 def breakage_probability(damage, diameter, beta):
-    """p = 1 - exp(-beta D d) (seed document)."""
-    return -math.expm1(-beta * damage * diameter) if beta * damage * diameter < 745 else 1.0
+    """p = 1 - exp(-beta D d) (seed document), for numbers or arrays (element by element)."""
+    exponent = np.multiply(np.multiply(beta, damage), diameter)
+    probability = np.where(exponent < 745.0, -np.expm1(-exponent), 1.0)
+    return float(probability) if probability.ndim == 0 else probability
 
 
 @njit(parallel=True, cache=True)

@@ -29,6 +29,7 @@ a budget of 50 about 0.19. The inertia bound is not the limiting one for these a
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -36,6 +37,7 @@ from numba import njit
 
 from .. import validation
 from ..errors import ValidationError
+from .rng import uniform_open01
 
 # Relative safety margin applied to the scale and to r0 (placement step 6).
 SAFETY_FACTOR = 1.0 - 1e-9
@@ -118,33 +120,86 @@ def _relax_arrangement(points, steps):
 def unit_ball_arrangement(count) -> np.ndarray:
     """Deterministic arrangement of ``count`` well-separated points in the unit ball, shape (n, 3).
 
-    Sorted by distance from the origin (innermost first). Pure function of ``count``.
+    Sorted by distance from the origin (innermost first). Pure function of ``count``, computed
+    once per count and kept.
     """
     count = validation.integer_at_least("fragment count", count, 1)
+    return _arrangement(count).copy()
+
+
+@functools.lru_cache(maxsize=None)
+def _arrangement(count: int) -> np.ndarray:
     if count == 1:
-        return np.zeros((1, 3))
-    points = _relax_arrangement(_initial_arrangement(count), _RELAXATION_STEPS)
-    order = np.argsort(np.einsum("ij,ij->i", points, points), kind="stable")
-    return points[order]
+        points = np.zeros((1, 3))
+    else:
+        points = _relax_arrangement(_initial_arrangement(count), _RELAXATION_STEPS)
+        points = points[np.argsort(np.einsum("ij,ij->i", points, points), kind="stable")]
+    points.flags.writeable = False
+    return points
 
 
-def _minimum_pair_distance(points: np.ndarray) -> float:
-    difference = points[:, None, :] - points[None, :, :]
-    distance = np.sqrt(np.einsum("ijk,ijk->ij", difference, difference))
-    np.fill_diagonal(distance, np.inf)
-    return float(distance.min())
+def arrangement_table(counts) -> tuple[np.ndarray, np.ndarray]:
+    """The arrangements of the fragment counts in ``counts`` as one table for kernels:
+    (start, points), the points of count n at rows start[n]..start[n] + n (start[n] = -1 for
+    counts not asked for)."""
+    wanted = np.unique(np.asarray(counts, dtype=np.int64))
+    start = np.full(int(wanted.max(initial=0)) + 1, -1, np.int64)
+    blocks = []
+    rows = 0
+    for count in wanted.tolist():   # once per distinct fragment count, not per particle
+        start[count] = rows
+        blocks.append(_arrangement(count))
+        rows += count
+    points = np.concatenate(blocks) if blocks else np.zeros((0, 3))
+    return start, points
+
+
+@njit(cache=True)
+def rotation_from_quaternion(w, x, y, z, rotation):
+    """Rotation matrix of the quaternion (w, x, y, z), normalised here, into ``rotation``."""
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if norm == 0.0:
+        w, norm = 1.0, 1.0
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    rotation[0, 0] = 1 - 2 * (y * y + z * z)
+    rotation[0, 1] = 2 * (x * y - w * z)
+    rotation[0, 2] = 2 * (x * z + w * y)
+    rotation[1, 0] = 2 * (x * y + w * z)
+    rotation[1, 1] = 1 - 2 * (x * x + z * z)
+    rotation[1, 2] = 2 * (y * z - w * x)
+    rotation[2, 0] = 2 * (x * z - w * y)
+    rotation[2, 1] = 2 * (y * z + w * x)
+    rotation[2, 2] = 1 - 2 * (x * x + y * y)
+    return rotation
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:
     """Uniformly distributed rotation matrix from a normalised Gaussian quaternion."""
     w, x, y, z = rng.normal(size=4)
-    norm = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
-    w, x, y, z = w / norm, x / norm, y / norm, z / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return rotation_from_quaternion(w, x, y, z, np.empty((3, 3)))
+
+
+# streams of the counter-based generator (rng.py) for the arrangement's rotation; stream 0 is
+# the particle's strength
+ROTATION_STREAMS = (1, 2, 3, 4)
+
+
+@njit(cache=True)
+def parent_rotation(seed, parent_id, rotation):
+    """Uniformly distributed rotation of a broken parent's fragment arrangement, a function of
+    (seed, parent id) only: a quaternion of four standard normal numbers (uniformly distributed
+    on the unit 3-sphere after normalisation; Shoemake, Graphics Gems III, 1992), each pair from
+    two uniforms by the Box-Muller transform (Box & Muller, Ann. Math. Stat. 29, 1958)."""
+    u1 = uniform_open01(seed, parent_id, ROTATION_STREAMS[0])
+    u2 = uniform_open01(seed, parent_id, ROTATION_STREAMS[1])
+    u3 = uniform_open01(seed, parent_id, ROTATION_STREAMS[2])
+    u4 = uniform_open01(seed, parent_id, ROTATION_STREAMS[3])
+    first = math.sqrt(-2.0 * math.log(u1))
+    second = math.sqrt(-2.0 * math.log(u3))
+    return rotation_from_quaternion(first * math.cos(2.0 * math.pi * u2),
+                                    first * math.sin(2.0 * math.pi * u2),
+                                    second * math.cos(2.0 * math.pi * u4),
+                                    second * math.sin(2.0 * math.pi * u4), rotation)
 
 
 def fragment_inertia_tensor(positions, masses, insertion_radius, centre) -> np.ndarray:
@@ -160,7 +215,8 @@ def fragment_inertia_tensor(positions, masses, insertion_radius, centre) -> np.n
     return tensor + np.eye(3) * (0.4 * masses.sum() * insertion_radius ** 2)
 
 
-def place_fragments(parent_position, parent_radius, fragment_masses, free_radius=None, rng=None):
+def place_fragments(parent_position, parent_radius, fragment_masses, free_radius=None, rng=None,
+                    rotation=None):
     """Positions and common insertion radius of the fragments of a broken parent.
 
     Parameters
@@ -172,8 +228,11 @@ def place_fragments(parent_position, parent_radius, fragment_masses, free_radius
         in (0, R]; default R. The caller passes R minus the largest overlap with neighbours so that
         no new overlaps appear.
     rng : numpy.random.Generator, optional
-        If given, the arrangement is turned by a random rotation (nothing else changes); without
-        it the result is a deterministic function of the arguments.
+        If given, the arrangement is turned by a random rotation (nothing else changes).
+    rotation : (3, 3) rotation matrix, optional
+        The rotation to turn the arrangement by (the simulation passes :func:`parent_rotation`);
+        not together with ``rng``. Without either the result is a deterministic function of the
+        other arguments.
 
     Returns
     -------
@@ -196,32 +255,86 @@ def place_fragments(parent_position, parent_radius, fragment_masses, free_radius
         raise ValidationError(f"fragment_masses = {fragment_masses!r} must be finite and > 0")
     if rng is not None and not isinstance(rng, np.random.Generator):
         raise ValidationError(f"rng = {rng!r} must be a numpy.random.Generator or None")
-    count = masses.size
-    total_mass = float(masses.sum())
-    if count == 1:
-        return parent_position.reshape(1, 3).copy(), free_radius * SAFETY_FACTOR
-
-    points = unit_ball_arrangement(count)
+    if rng is not None and rotation is not None:
+        raise ValidationError("rng and rotation: give at most one of them")
     if rng is not None:
-        points = points @ _random_rotation(rng).T
+        rotation = _random_rotation(rng)
+    elif rotation is None:
+        rotation = np.eye(3)
+    else:
+        rotation = np.asarray(rotation, dtype=np.float64)
+        if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3),
+                                                       atol=1e-12):
+            raise ValidationError(f"rotation = {rotation!r} must be a (3, 3) rotation matrix")
+    positions = np.empty((masses.size, 3))
+    insertion_radius = place_into(parent_position, parent_radius, np.ascontiguousarray(masses),
+                                  free_radius, np.ascontiguousarray(rotation),
+                                  _arrangement(masses.size), positions)
+    return positions, insertion_radius
+
+
+@njit(cache=True)
+def place_into(parent_position, parent_radius, masses, free_radius, rotation, points, positions):
+    """The placement of :func:`place_fragments` (steps 2 to 6 of the module docstring) without
+    checks, for kernels: ``points`` is the arrangement of ``masses.size`` points
+    (:func:`unit_ball_arrangement`), turned by ``rotation``; writes ``positions`` (n, 3) and
+    returns the insertion radius."""
+    count = masses.shape[0]
+    if count == 1:
+        for axis in range(3):
+            positions[0, axis] = parent_position[axis]
+        return free_radius * SAFETY_FACTOR
     # Step 2: heaviest fragment on the innermost point (stable order for equal masses).
-    assigned = np.empty_like(points)
-    assigned[np.argsort(-masses, kind="stable")] = points
+    order = np.argsort(-masses, kind="mergesort")
+    relative = np.empty((count, 3))
+    total_mass = 0.0
+    centroid = np.zeros(3)
+    for k in range(count):
+        point = points[k]
+        fragment = order[k]
+        for axis in range(3):
+            turned = (rotation[axis, 0] * point[0] + rotation[axis, 1] * point[1]
+                      + rotation[axis, 2] * point[2])
+            relative[fragment, axis] = turned
+    for k in range(count):
+        total_mass += masses[k]
+        for axis in range(3):
+            centroid[axis] += masses[k] * relative[k, axis]
     # Step 3: mass-weighted centroid to the origin.
-    centroid = masses @ assigned / total_mass
-    relative = assigned - centroid
-    minimum_distance = _minimum_pair_distance(relative)
-    largest_offset = float(np.sqrt(np.einsum("ij,ij->i", relative, relative)).max())
+    for k in range(count):
+        for axis in range(3):
+            relative[k, axis] -= centroid[axis] / total_mass
+    minimum_distance = np.inf
+    largest_offset = 0.0
+    for k in range(count):
+        offset = math.sqrt(relative[k, 0] ** 2 + relative[k, 1] ** 2 + relative[k, 2] ** 2)
+        largest_offset = max(largest_offset, offset)
+        for other in range(k + 1, count):
+            distance = math.sqrt((relative[k, 0] - relative[other, 0]) ** 2
+                                 + (relative[k, 1] - relative[other, 1]) ** 2
+                                 + (relative[k, 2] - relative[other, 2]) ** 2)
+            minimum_distance = min(minimum_distance, distance)
     # Step 4: containment, s (max|q| + dmin/2) <= R_free.
     scale = free_radius / (largest_offset + 0.5 * minimum_distance)
-    # Step 5: inertia, s**2 lambda_max(J) <= 2/5 M R**2.
-    unit_inertia = fragment_inertia_tensor(relative, masses, 0.5 * minimum_distance, np.zeros(3))
-    largest_eigenvalue = float(np.linalg.eigvalsh(unit_inertia)[-1])
+    # Step 5: inertia, s**2 lambda_max(J) <= 2/5 M R**2, J about the origin with spheres of
+    # radius dmin/2 (parallel-axis theorem, see fragment_inertia_tensor).
+    inertia = np.zeros((3, 3))
+    for k in range(count):
+        squared = relative[k, 0] ** 2 + relative[k, 1] ** 2 + relative[k, 2] ** 2
+        for row in range(3):
+            inertia[row, row] += masses[k] * squared
+            for column in range(3):
+                inertia[row, column] -= masses[k] * relative[k, row] * relative[k, column]
+    for axis in range(3):
+        inertia[axis, axis] += 0.4 * total_mass * (0.5 * minimum_distance) ** 2
+    largest_eigenvalue = np.linalg.eigvalsh(inertia)[-1]
     scale = min(scale, parent_radius * math.sqrt(0.4 * total_mass / largest_eigenvalue))
     # Step 6: safety margins.
     scale *= SAFETY_FACTOR
-    insertion_radius = 0.5 * scale * minimum_distance * SAFETY_FACTOR
-    return parent_position + scale * relative, insertion_radius
+    for k in range(count):
+        for axis in range(3):
+            positions[k, axis] = parent_position[axis] + scale * relative[k, axis]
+    return 0.5 * scale * minimum_distance * SAFETY_FACTOR
 
 
 def fragment_velocities(parent_velocity, parent_angular_velocity, positions, parent_position):

@@ -1,12 +1,14 @@
 """Resolved fragmentation: marked spheres are replaced by fragment spheres.
 
-For each marked parent (in id order, so the result does not depend on memory order):
+For each marked parent (in id order, so the result does not depend on memory order; all parents
+of a step at once, in two numba kernels that run over the parents in parallel):
 
 * t10 = A p / 100 (seed document; t_n = mass fraction finer than d/n), fragment masses from
   :func:`resolved_fragment_masses` (at most ``max_fragments``; fines lumped or put in the ledger).
 * All fragments are inserted with one common radius inside the part of the parent that no
   neighbour or wall overlaps (radius R - largest overlap), so no new overlap (and no elastic energy)
-  appears at the replacement; mass-weighted centre = parent centre.
+  appears at the replacement; mass-weighted centre = parent centre. The arrangement is turned
+  by a random rotation that depends on (seed, parent id) only (:func:`parent_rotation`).
 * Velocities of a rigid body: v_k = v_p + w_p x (x_k - x_p), w_k = w_p, so linear momentum is
   unchanged, and since the fragments' inertia about the parent centre is below the parent's, the
   kinetic energy does not rise.
@@ -18,82 +20,164 @@ For each marked parent (in id order, so the result does not depend on memory ord
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, prange
 
-from .placement import fragment_velocities, place_fragments
+from ..errors import ValidationError
+from .placement import arrangement_table, parent_rotation, place_into
 from .rng import strengths_for_ids
-from .size_distribution import resolved_fragment_masses
+from .size_distribution import (FINES_CLASS_ROOM, fragment_sizes_into, resolution_class_edges)
+
+# relative tolerance of the parent's density against mass / (pi/6 d^3), as resolved_fragment_masses
+DENSITY_TOLERANCE = 1e-6
 
 
-def _largest_overlap(simulation, row) -> float:
-    neighbors = simulation.neighbors
-    history = simulation.pair_history
-    slots = neighbors.pairs_of(row)
-    largest = float(history.overlap[slots].max()) if slots.size else 0.0
-    if simulation.particles.wall_count:
-        largest = max(largest, float(simulation.particles.wall_overlap[row].max()))
-    return largest
+@njit(parallel=True, cache=True)
+def fragment_sizes_of_parents(parent_masses, parent_diameters, t10s, densities, max_fragments,
+                              ledger, edges, counts, masses, diameters, fines_masses,
+                              fines_class_counts, fines_class_diameters, fines_class_masses,
+                              realised_t10s):
+    """:func:`fragment_sizes_into` for every parent p: fragments in masses[p, :counts[p]] and
+    diameters[p, :counts[p]], coarse to fine; the ledger's fines classes likewise."""
+    for parent in prange(parent_masses.shape[0]):
+        counts[parent], fines_masses[parent], fines_class_counts[parent], \
+            realised_t10s[parent] = fragment_sizes_into(
+                parent_masses[parent], parent_diameters[parent], t10s[parent], max_fragments,
+                ledger, densities[parent], edges, masses[parent], diameters[parent],
+                fines_class_diameters[parent], fines_class_masses[parent])
+    return counts
+
+
+@njit(parallel=True, cache=True)
+def place_fragments_of_parents(parent_rows, parent_ids, seed, positions, velocities,
+                               angular_velocities, radii, owned_start, partner_offsets,
+                               partner_pairs, pair_overlap, wall_overlap, counts, first_fragment,
+                               fragment_masses, arrangement_start, arrangement_points,
+                               fragment_positions, fragment_velocities,
+                               fragment_angular_velocities, insertion_radii):
+    """Positions, velocities and insertion radius of the fragments of every parent; parent p's
+    fragments go to rows first_fragment[p] .. first_fragment[p] + counts[p]."""
+    rotation_room = np.empty((parent_rows.shape[0], 3, 3))
+    for parent in prange(parent_rows.shape[0]):
+        row = parent_rows[parent]
+        # the part of the parent that no neighbour or wall overlaps: radius R - largest overlap
+        largest = 0.0
+        for pair in range(owned_start[row], owned_start[row + 1]):
+            largest = max(largest, pair_overlap[pair])
+        for slot in range(partner_offsets[row], partner_offsets[row + 1]):
+            largest = max(largest, pair_overlap[partner_pairs[slot]])
+        for wall in range(wall_overlap.shape[1]):
+            largest = max(largest, wall_overlap[row, wall])
+        radius = radii[row]
+        free_radius = max(radius - largest, 0.5 * radius)
+        rotation = parent_rotation(seed, parent_ids[parent], rotation_room[parent])
+        count = counts[parent]
+        start = first_fragment[parent]
+        points = arrangement_points[arrangement_start[count]:arrangement_start[count] + count]
+        insertion_radius = place_into(positions[row], radius, fragment_masses[parent, :count],
+                                      free_radius, rotation, points,
+                                      fragment_positions[start:start + count])
+        spin = angular_velocities[row]
+        for k in range(start, start + count):
+            insertion_radii[k] = insertion_radius
+            # rigid-body velocities v_k = v_p + w_p x (x_k - x_p), w_k = w_p (placement.py)
+            dx = fragment_positions[k, 0] - positions[row, 0]
+            dy = fragment_positions[k, 1] - positions[row, 1]
+            dz = fragment_positions[k, 2] - positions[row, 2]
+            fragment_velocities[k, 0] = velocities[row, 0] + spin[1] * dz - spin[2] * dy
+            fragment_velocities[k, 1] = velocities[row, 1] + spin[2] * dx - spin[0] * dz
+            fragment_velocities[k, 2] = velocities[row, 2] + spin[0] * dy - spin[1] * dx
+            for axis in range(3):
+                fragment_angular_velocities[k, axis] = spin[axis]
+    return insertion_radii
 
 
 def replace_marked(simulation, stage):
+    """Replace every marked particle by its fragments (module docstring); log one event each."""
     particles = simulation.particles
     model = stage.model
     marked_rows = np.flatnonzero(particles.marked == 1)
-    marked_rows = marked_rows[np.argsort(particles.ids[marked_rows], kind="stable")]
-    size_param = stage.material_arrays["size_param"]
-    density = stage.material_arrays["density"]
-    new_columns = []
-    for row in marked_rows:
-        parent_id = int(particles.ids[row])
-        kind = int(particles.material[row])
-        mass = float(particles.masses[row])
-        diameter = 2.0 * float(particles.target_radii[row])
-        probability = float(particles.breakage_probability[row])
-        t10 = size_param[kind] * probability / 100.0
-        sizes = resolved_fragment_masses(mass, diameter, t10, model.max_fragments, model.fines,
-                                         density[kind])
-        radius = float(particles.radii[row])
-        free_radius = max(radius - _largest_overlap(simulation, row), 0.5 * radius)
-        rng = np.random.default_rng([model.seed, parent_id])
-        positions, insertion_radius = place_fragments(particles.positions[row], radius,
-                                                      sizes.masses, free_radius, rng)
-        # with ledger fines the fragments' mass centre moves off the parent centre only by the
-        # fines' share; fragment velocities stay those of the rigid parent
-        velocities, omegas = fragment_velocities(particles.velocities[row],
-                                                 particles.angular_velocities[row], positions,
-                                                 particles.positions[row])
-        count = sizes.count
-        ids = np.arange(simulation.next_id, simulation.next_id + count, dtype=np.int64)
-        simulation.next_id += count
-        new_columns.append({
-            "ids": ids, "positions": positions, "velocities": velocities,
-            "angular_velocities": omegas, "radii": np.full(count, insertion_radius),
-            "target_radii": 0.5 * sizes.diameters, "masses": sizes.masses,
-            "material": np.full(count, kind, np.int32),
-            "generation": np.full(count, particles.generation[row] + 1, np.int32),
-            "parent_ids": np.full(count, parent_id, np.int64),
-            "strength": strengths_for_ids(model.seed, ids),
-            "d_sauter": sizes.diameters.copy(),
-        })
-        if sizes.fines_mass > 0.0:
-            stage.fines_mass += sizes.fines_mass
-            # the fines leave with the parent's centre-of-mass velocity
-            stage.fines_momentum += sizes.fines_mass * particles.velocities[row]
-            stage.fines_ledger(sizes.fines_class_diameters, sizes.fines_class_masses)
-        stage.events.append({
-            "step": simulation.step, "time": simulation.time, "parent_id": parent_id,
-            "diameter": diameter, "x": float(particles.positions[row, 0]),
-            "y": float(particles.positions[row, 1]), "z": float(particles.positions[row, 2]),
-            "p": probability, "damage": float(particles.damage[row]),
-            "requested_t10": sizes.requested_t10, "realised_t10": sizes.realised_t10,
-            "fragment_count": count, "fragment_ids": " ".join(str(i) for i in ids)})
-        stage.unwritten_events += 1
-    if not new_columns:
+    if not marked_rows.size:
         return
-    remove = np.zeros(particles.count, dtype=bool)
-    remove[marked_rows] = True
-    particles.remove(remove)
-    merged = {name: np.concatenate([columns[name] for columns in new_columns])
-              for name in new_columns[0]}
-    particles.append(**merged)
+    rows = marked_rows[np.argsort(particles.ids[marked_rows], kind="stable")]
+    parent_ids = particles.ids[rows]
+    kind = particles.material[rows]
+    parent_masses = particles.masses[rows]
+    parent_diameters = 2.0 * particles.target_radii[rows]
+    probability = particles.breakage_probability[rows]
+    # seed document: t10 = A p (A in percent here)
+    t10 = stage.material_arrays["size_param"][kind] * probability / 100.0
+    density = stage.material_arrays["density"][kind]
+    implied = parent_masses / (math.pi / 6.0 * parent_diameters ** 3)
+    off = np.abs(density - implied) > DENSITY_TOLERANCE * implied
+    if off.any():
+        first = int(np.argmax(off))
+        raise ValidationError(
+            f"particle id {int(parent_ids[first])}: mass {parent_masses[first]!r} kg and "
+            f"diameter {parent_diameters[first]!r} m give a density of {implied[first]!r} "
+            f"kg/m^3, but its material's density = {density[first]!r}: they must agree to a "
+            f"relative {DENSITY_TOLERANCE} for the fragments to be smaller than the parent")
+
+    parents = rows.size
+    room = model.max_fragments
+    counts = np.empty(parents, np.int64)
+    masses = np.empty((parents, room))
+    diameters = np.empty((parents, room))
+    fines_masses = np.empty(parents)
+    fines_class_counts = np.empty(parents, np.int64)
+    fines_class_diameters = np.empty((parents, FINES_CLASS_ROOM))
+    fines_class_masses = np.empty((parents, FINES_CLASS_ROOM))
+    realised_t10 = np.empty(parents)
+    fragment_sizes_of_parents(parent_masses, parent_diameters, t10, density, room,
+                              model.fines == "ledger", resolution_class_edges(), counts, masses,
+                              diameters, fines_masses, fines_class_counts, fines_class_diameters,
+                              fines_class_masses, realised_t10)
+
+    first_fragment = np.zeros(parents + 1, np.int64)
+    np.cumsum(counts, out=first_fragment[1:])
+    total = int(first_fragment[-1])
+    arrangement_start, arrangement_points = arrangement_table(counts)
+    positions = np.empty((total, 3))
+    velocities = np.empty((total, 3))
+    angular_velocities = np.empty((total, 3))
+    insertion_radii = np.empty(total)
+    neighbors = simulation.neighbors
+    place_fragments_of_parents(
+        rows, parent_ids, model.seed, particles.positions, particles.velocities,
+        particles.angular_velocities, particles.radii, neighbors.owned_start,
+        neighbors.partner_offsets, neighbors.partner_pairs, simulation.pair_history.overlap,
+        particles.wall_overlap, counts, first_fragment, masses, arrangement_start,
+        arrangement_points, positions, velocities, angular_velocities, insertion_radii)
+
+    taken = np.arange(room) < counts[:, None]          # parent-major, coarse to fine
+    fragment_diameters = diameters[taken]
+    ids = np.arange(simulation.next_id, simulation.next_id + total, dtype=np.int64)
+    simulation.next_id += total
+    columns = {
+        "ids": ids, "positions": positions, "velocities": velocities,
+        "angular_velocities": angular_velocities, "radii": insertion_radii,
+        "target_radii": 0.5 * fragment_diameters, "masses": masses[taken],
+        "material": np.repeat(kind, counts).astype(np.int32),
+        "generation": np.repeat(particles.generation[rows] + 1, counts).astype(np.int32),
+        "parent_ids": np.repeat(parent_ids, counts),
+        "strength": strengths_for_ids(model.seed, ids),
+        "d_sauter": fragment_diameters.copy(),
+    }
+    broke_fines = fines_masses > 0.0
+    if broke_fines.any():
+        stage.fines_mass += float(fines_masses.sum())
+        # the fines leave with the parent's centre-of-mass velocity
+        stage.fines_momentum += (fines_masses[:, None] * particles.velocities[rows]).sum(axis=0)
+        classes = np.arange(FINES_CLASS_ROOM) < fines_class_counts[:, None]
+        stage.fines_ledger(fines_class_diameters[classes], fines_class_masses[classes])
+    stage.log_events(simulation, rows, t10, realised_t10, counts, ids[first_fragment[:-1]])
+
+    # each parent's first (largest) fragment takes the parent's row, the others are appended:
+    # no other particle moves, so the contact history of the rest is found by row at the next
+    # build (NeighborList.build)
+    order = np.concatenate([first_fragment[:-1], np.delete(np.arange(total),
+                                                           first_fragment[:-1])])
+    particles.replace(rows, **{name: values[order] for name, values in columns.items()})
     simulation.particle_set_changed()

@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .. import validation
 from ..errors import ValidationError
@@ -80,24 +81,34 @@ def _checked_t10(t10) -> float:
     return validation.in_range("t10 (mass fraction finer than d/10)", t10, 0.0, 1.0)
 
 
-def _knot_values(t10: float) -> np.ndarray:
-    """P at the knots (1/50, 1/25, 1/10, 1): (t50, t25, t10, 1)."""
-    return np.array([T50_PER_T10 * t10, T25_PER_T10 * t10, t10, 1.0])
+@njit(cache=True)
+def _cumulative_at(size_ratio, t10):
+    """P(x) at one size ratio x >= 0 (module docstring), no checks; for kernels."""
+    if size_ratio >= 1.0:
+        return 1.0
+    knot_p = (T50_PER_T10 * t10, T25_PER_T10 * t10, t10, 1.0)
+    if size_ratio < KNOT_SIZE_RATIOS[0]:
+        # Power-law tail P = t50 (50 x)**m below x = 1/50 (derived here, see FINE_TAIL_EXPONENT).
+        return knot_p[0] * (size_ratio / KNOT_SIZE_RATIOS[0]) ** FINE_TAIL_EXPONENT
+    # Linear in log(x) between the knots (interpolation chosen here, see module docstring).
+    piece = 0
+    while size_ratio >= KNOT_SIZE_RATIOS[piece + 1]:
+        piece += 1
+    low = math.log(KNOT_SIZE_RATIOS[piece])
+    fraction = (math.log(size_ratio) - low) / (math.log(KNOT_SIZE_RATIOS[piece + 1]) - low)
+    return knot_p[piece] + fraction * (knot_p[piece + 1] - knot_p[piece])
+
+
+@njit(cache=True)
+def _cumulative_into(size_ratio, t10, out):
+    for k in range(size_ratio.shape[0]):
+        out[k] = _cumulative_at(size_ratio[k], t10)
+    return out
 
 
 def _cumulative_unchecked(size_ratio: np.ndarray, t10: float) -> np.ndarray:
-    knot_x = np.array(KNOT_SIZE_RATIOS)
-    knot_p = _knot_values(t10)
-    result = np.ones_like(size_ratio)
-    fine = size_ratio < knot_x[0]
-    middle = (size_ratio >= knot_x[0]) & (size_ratio < 1.0)
-    if np.any(middle):
-        # Linear in log(x) between the knots (interpolation chosen here, see module docstring).
-        result[middle] = np.interp(np.log(size_ratio[middle]), np.log(knot_x), knot_p)
-    if np.any(fine):
-        # Power-law tail P = t50 (50 x)**m below x = 1/50 (derived here, see FINE_TAIL_EXPONENT).
-        result[fine] = knot_p[0] * (size_ratio[fine] / knot_x[0]) ** FINE_TAIL_EXPONENT
-    return result
+    flat = np.ascontiguousarray(size_ratio, dtype=np.float64).reshape(-1)
+    return _cumulative_into(flat, float(t10), np.empty_like(flat)).reshape(np.shape(size_ratio))
 
 
 def cumulative_mass_fraction_finer(size_ratio, t10):
@@ -142,23 +153,42 @@ def fragment_number_between(lower_ratio, upper_ratio, t10):
     return _number_unchecked(lower, upper, t10)
 
 
-def _number_unchecked(lower: np.ndarray, upper: np.ndarray, t10: float) -> np.ndarray:
-    knot_x = np.array(KNOT_SIZE_RATIOS)
-    knot_p = _knot_values(t10)
-    number = np.zeros(np.broadcast(lower, upper).shape)
-    # Log-linear pieces between neighbouring knots.
-    for piece in range(len(knot_x) - 1):
-        slope = (knot_p[piece + 1] - knot_p[piece]) / math.log(knot_x[piece + 1] / knot_x[piece])
-        a = np.clip(lower, knot_x[piece], knot_x[piece + 1])
-        b = np.clip(upper, knot_x[piece], knot_x[piece + 1])
+@njit(cache=True)
+def _number_at(lower, upper, t10):
+    """N(lower, upper) of :func:`fragment_number_between` for 0 < lower <= upper <= 1, no
+    checks; for kernels."""
+    knot_p = (T50_PER_T10 * t10, T25_PER_T10 * t10, t10, 1.0)
+    number = 0.0
+    # Log-linear pieces between neighbouring knots: s (a**-3 - b**-3) / 3.
+    for piece in range(len(KNOT_SIZE_RATIOS) - 1):
+        low = KNOT_SIZE_RATIOS[piece]
+        high = KNOT_SIZE_RATIOS[piece + 1]
+        slope = (knot_p[piece + 1] - knot_p[piece]) / math.log(high / low)
+        a = min(max(lower, low), high)
+        b = min(max(upper, low), high)
         number += slope * (a ** -3 - b ** -3) / 3.0
-    # Power-law tail below 1/50.
+    # Power-law tail below 1/50: t50 m 50**m (a**(m-3) - b**(m-3)) / (3 - m).
     exponent = FINE_TAIL_EXPONENT
-    tail_factor = knot_p[0] * exponent * (1.0 / knot_x[0]) ** exponent / (3.0 - exponent)
-    a = np.minimum(lower, knot_x[0])
-    b = np.minimum(upper, knot_x[0])
-    number += tail_factor * (a ** (exponent - 3.0) - b ** (exponent - 3.0))
-    return number
+    tail_factor = (knot_p[0] * exponent * (1.0 / KNOT_SIZE_RATIOS[0]) ** exponent
+                   / (3.0 - exponent))
+    a = min(lower, KNOT_SIZE_RATIOS[0])
+    b = min(upper, KNOT_SIZE_RATIOS[0])
+    return number + tail_factor * (a ** (exponent - 3.0) - b ** (exponent - 3.0))
+
+
+@njit(cache=True)
+def _number_into(lower, upper, t10, out):
+    for k in range(lower.shape[0]):
+        out[k] = _number_at(lower[k], upper[k], t10)
+    return out
+
+
+def _number_unchecked(lower: np.ndarray, upper: np.ndarray, t10: float) -> np.ndarray:
+    lower, upper = np.broadcast_arrays(np.asarray(lower, np.float64), np.asarray(upper, np.float64))
+    shape = lower.shape
+    lower = np.ascontiguousarray(lower).reshape(-1)
+    upper = np.ascontiguousarray(upper).reshape(-1)
+    return _number_into(lower, upper, float(t10), np.empty_like(lower)).reshape(shape)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -198,10 +228,6 @@ class FragmentSizes:
 def resolution_class_edges() -> np.ndarray:
     """Size-ratio edges 1 = x_0 > x_1 > ... > x_J of the resolved scheme's classes, x_j = 2**(-j/3)."""
     return RESOLUTION_CLASS_RATIO ** np.arange(RESOLUTION_CLASS_COUNT + 1, dtype=np.float64)
-
-
-def _round_half_up(value: float) -> int:
-    return int(math.floor(value + 0.5))
 
 
 def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DEFAULT_MAX_FRAGMENTS,
@@ -262,30 +288,68 @@ def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DE
                 f"density = {density!r} is inconsistent with parent_mass / (pi/6 parent_diameter^3) "
                 f"= {implied_density!r}: must agree to a relative 1e-6")
 
-    edges = resolution_class_edges()
-    cumulative = _cumulative_unchecked(edges, t10)
-    cumulative[0] = 1.0
-    class_mass = np.maximum(cumulative[:-1] - cumulative[1:], 0.0)
-    class_number = _number_unchecked(edges[1:], edges[:-1], t10)
+    masses = np.empty(max_fragments)
+    diameters = np.empty(max_fragments)
+    class_diameters = np.empty(FINES_CLASS_ROOM)
+    class_masses = np.empty(FINES_CLASS_ROOM)
+    count, fines_mass, classes, realised_t10 = fragment_sizes_into(
+        parent_mass, parent_diameter, t10, max_fragments, fines == "ledger", density,
+        resolution_class_edges(), masses, diameters, class_diameters, class_masses)
+    return FragmentSizes(diameters=diameters[:count], masses=masses[:count],
+                         fines_mass=fines_mass, fines_class_diameters=class_diameters[:classes],
+                         fines_class_masses=class_masses[:classes], requested_t10=t10,
+                         realised_t10=realised_t10)
 
+
+# room for the fines classes of one parent: every unresolved class plus the tail below the
+# finest edge
+FINES_CLASS_ROOM = RESOLUTION_CLASS_COUNT + 1
+
+
+@njit(cache=True)
+def fragment_sizes_into(parent_mass, parent_diameter, t10, max_fragments, ledger, density, edges,
+                        masses, diameters, fines_class_diameters, fines_class_masses):
+    """The scheme of :func:`resolved_fragment_masses` without checks, for kernels.
+
+    ``edges`` are :func:`resolution_class_edges`; ``masses`` and ``diameters`` need room for
+    ``max_fragments`` (>= 2) values, the fines class arrays for ``FINES_CLASS_ROOM``. Writes the
+    fragments coarse to fine and returns (fragment count, fines mass [kg], fines class count,
+    realised t10).
+    """
+    classes = edges.shape[0] - 1
+    cumulative = np.empty(classes + 1)
+    for j in range(classes + 1):
+        cumulative[j] = _cumulative_at(edges[j], t10)
+    cumulative[0] = 1.0
+    class_mass = np.empty(classes)
+    class_number = np.empty(classes)
+    for j in range(classes):
+        class_mass[j] = max(cumulative[j] - cumulative[j + 1], 0.0)
+        class_number[j] = _number_at(edges[j + 1], edges[j], t10)
+
+    # groups of equal spheres, coarse to fine: sphere count and mass fraction of one sphere
+    group_count = np.zeros(classes + 1, np.int64)
+    group_each = np.zeros(classes + 1)
+    groups = 0
     budget = max_fragments
     carry = 0.0
-    groups: list[list] = []  # [sphere count, mass fraction of one sphere]
-    stop = RESOLUTION_CLASS_COUNT  # first class not resolved
+    stop = classes  # first class not resolved
     budget_break = False
-    for j in range(RESOLUTION_CLASS_COUNT):
+    for j in range(classes):
         if class_mass[j] <= 0.0 or class_number[j] <= 0.0:
             continue
         available = class_mass[j] + carry
         mean_sphere_mass = class_mass[j] / class_number[j]
-        count = _round_half_up(available / mean_sphere_mass)
+        count = int(math.floor(available / mean_sphere_mass + 0.5))   # round half up
         if count == 0:
             carry = available
             continue
         if count > budget:
             stop, budget_break = j, True
             break
-        groups.append([count, available / count])
+        group_count[groups] = count
+        group_each[groups] = available / count
+        groups += 1
         budget -= count
         carry = 0.0
         if budget == 0:
@@ -294,79 +358,86 @@ def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DE
 
     # Unresolved mass fraction: carried remainder plus everything finer than the stop edge.
     tail = cumulative[stop]
-    if not budget_break and carry > 0.0 and groups:
+    if not budget_break and carry > 0.0 and groups > 0:
         # The classes ran out (only for t10 = 0 or huge budgets): the rounding remainder is not
         # fines, it belongs to the finest resolved class.
-        count, each = groups[-1]
-        groups[-1] = [count, each + carry / count]
+        group_each[groups - 1] += carry / group_count[groups - 1]
         carry = 0.0
     unresolved = carry + tail
-
-    ledger_groups = [list(group) for group in groups]
-    lump_groups = [list(group) for group in groups]
-    if unresolved > 0.0:
+    resolved_count = 0
+    for g in range(groups):
+        resolved_count += group_count[g]
+    use_ledger = ledger and resolved_count >= 2
+    if not use_ledger and unresolved > 0.0:
+        # lump: the unresolved mass goes to the remaining budget, else to the finest group
         if budget_break and budget > 0:
-            lump_groups.append([budget, unresolved / budget])
-        elif lump_groups:
-            count, each = lump_groups[-1]
-            lump_groups[-1] = [count, each + unresolved / count]
+            group_count[groups] = budget
+            group_each[groups] = unresolved / budget
+            groups += 1
+        elif groups > 0:
+            group_each[groups - 1] += unresolved / group_count[groups - 1]
         else:
-            lump_groups.append([2, unresolved / 2.0])
+            group_count[groups] = 2
+            group_each[groups] = unresolved / 2.0
+            groups += 1
+    count = 0
+    fraction_sum = 0.0
+    for g in range(groups):
+        for _ in range(group_count[g]):
+            masses[count] = group_each[g]
+            fraction_sum += group_each[g]
+            count += 1
+    if count < 2:  # safety net: a broken particle gives two halves at least
+        total = fraction_sum if count else 1.0
+        masses[0] = masses[1] = 0.5 * total
+        count = 2
+        fraction_sum = total
 
-    use_ledger = fines == "ledger" and sum(group[0] for group in ledger_groups) >= 2
-    chosen = ledger_groups if use_ledger else lump_groups
-    fraction_per_sphere = np.concatenate([np.full(count, each) for count, each in chosen])
-    if fraction_per_sphere.size < 2:  # safety net: a broken particle gives two halves at least
-        total = float(fraction_per_sphere.sum()) if fraction_per_sphere.size else 1.0
-        fraction_per_sphere = np.full(2, 0.5 * total)
-
+    fines_mass = 0.0
+    fines_classes = 0
     if use_ledger:
         fines_mass = parent_mass * unresolved
-        class_masses, class_diameters = _ledger_classes(stop, carry, class_mass, class_number,
-                                                        edges, cumulative)
-        class_masses = class_masses * parent_mass
-        class_diameters = class_diameters * parent_diameter
-        # Make the class masses sum to fines_mass to round-off.
-        if class_masses.size:
-            class_masses *= fines_mass / class_masses.sum()
-    else:
-        fines_mass = 0.0
-        class_masses = np.zeros(0)
-        class_diameters = np.zeros(0)
+        # the unresolved classes, coarse to fine, at the size of their mean sphere
+        # x = (mass / number)**(1/3); the tail below the finest edge shown at that edge
+        for j in range(stop, classes):
+            if class_mass[j] > 0.0 and class_number[j] > 0.0:
+                fines_class_masses[fines_classes] = class_mass[j]
+                fines_class_diameters[fines_classes] = np.cbrt(class_mass[j] / class_number[j])
+                fines_classes += 1
+        if cumulative[classes] > 0.0:
+            fines_class_masses[fines_classes] = cumulative[classes]
+            fines_class_diameters[fines_classes] = edges[classes]
+            fines_classes += 1
+        if carry > 0.0:
+            if fines_classes:
+                fines_class_masses[0] += carry
+            else:
+                fines_class_masses[0] = carry
+                fines_class_diameters[0] = edges[stop]
+                fines_classes = 1
+        class_sum = 0.0
+        for k in range(fines_classes):
+            class_sum += fines_class_masses[k]
+        for k in range(fines_classes):
+            # class masses in kg, summing to fines_mass to round-off
+            fines_class_masses[k] *= fines_mass / class_sum
+            fines_class_diameters[k] *= parent_diameter
 
     # Masses in kg; scale so that fragments + fines = parent mass to round-off.
-    masses = fraction_per_sphere * ((parent_mass - fines_mass) / fraction_per_sphere.sum())
-    # Sphere of the parent's density: d = (6 m / (pi rho))**(1/3).
-    diameters = np.cbrt(6.0 * masses / (math.pi * density))
-    order = np.argsort(-masses, kind="stable")
-    masses = masses[order]
-    diameters = diameters[order]
-    finer_than_tenth = masses[diameters < parent_diameter / 10.0].sum() + fines_mass
-    realised_t10 = float(min(1.0, finer_than_tenth / parent_mass))
-    return FragmentSizes(diameters=diameters, masses=masses, fines_mass=float(fines_mass),
-                         fines_class_diameters=class_diameters, fines_class_masses=class_masses,
-                         requested_t10=t10, realised_t10=realised_t10)
-
-
-def _ledger_classes(stop, carry, class_mass, class_number, edges, cumulative):
-    """Mass fractions and representative size ratios of the unresolved classes, coarse to fine."""
-    masses, ratios = [], []
-    for j in range(stop, RESOLUTION_CLASS_COUNT):
-        if class_mass[j] > 0.0 and class_number[j] > 0.0:
-            masses.append(class_mass[j])
-            # Representative size: the class's mean sphere, x = (mass / number)**(1/3).
-            ratios.append(np.cbrt(class_mass[j] / class_number[j]))
-    tail = cumulative[RESOLUTION_CLASS_COUNT]
-    if tail > 0.0:
-        masses.append(tail)
-        ratios.append(edges[RESOLUTION_CLASS_COUNT])  # tail below the finest edge, shown at the edge
-    if carry > 0.0:
-        if masses:
-            masses[0] += carry
-        else:
-            masses.append(carry)
-            ratios.append(edges[stop])
-    return np.array(masses, dtype=np.float64), np.array(ratios, dtype=np.float64)
+    scale = (parent_mass - fines_mass) / fraction_sum
+    for k in range(count):
+        masses[k] *= scale
+    # coarse to fine (stable for equal masses)
+    order = np.argsort(-masses[:count], kind="mergesort")
+    sorted_masses = masses[:count][order]
+    finer_than_tenth = fines_mass
+    for k in range(count):
+        masses[k] = sorted_masses[k]
+        # Sphere of the parent's density: d = (6 m / (pi rho))**(1/3).
+        diameters[k] = np.cbrt(6.0 * masses[k] / (math.pi * density))
+        if diameters[k] < parent_diameter / 10.0:
+            finer_than_tenth += masses[k]
+    return count, fines_mass, fines_classes, min(1.0, finer_than_tenth / parent_mass)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -397,9 +468,37 @@ def halving_class_mass_fractions(t10, class_count) -> np.ndarray:
     """
     t10 = _checked_t10(t10)
     edges = halving_class_edges(class_count)
-    cumulative = _cumulative_unchecked(edges, t10)
-    cumulative[0], cumulative[-1] = 1.0, 0.0
-    return np.maximum(cumulative[:-1] - cumulative[1:], 0.0)
+    return halving_fractions_into(t10, edges, np.empty(edges.size - 1))
+
+
+@njit(cache=True)
+def halving_fractions_into(t10, edges, fractions):
+    """:func:`halving_class_mass_fractions` into ``fractions`` for the class ``edges``, no
+    checks; for kernels."""
+    classes = edges.shape[0] - 1
+    upper = 1.0                      # P(1) = 1
+    for k in range(classes):
+        lower = _cumulative_at(edges[k + 1], t10) if k < classes - 1 else 0.0   # P(0) = 0
+        fractions[k] = max(upper - lower, 0.0)
+        upper = lower
+    return fractions
+
+
+@njit(cache=True)
+def halving_numbers_into(parent_diameter, t10, edges, numbers):
+    """Numbers n_k of :func:`halving_class_numbers` into ``numbers``; returns their Sauter
+    diameter (:func:`sauter_diameter`). No checks; for kernels."""
+    halving_fractions_into(t10, edges, numbers)
+    volume_sum = 0.0
+    surface_sum = 0.0
+    for k in range(numbers.shape[0]):
+        class_diameter = parent_diameter * 2.0 ** -(k + 1)
+        # n_k = f_k d**3 / d_k**3 (halving_class_numbers)
+        numbers[k] *= (parent_diameter / class_diameter) ** 3
+        volume_sum += class_diameter ** 3 * numbers[k]
+        surface_sum += class_diameter ** 2 * numbers[k]
+    # Sauter diameter sum d**3 n / sum d**2 n (seed document)
+    return volume_sum / surface_sum
 
 
 def halving_class_diameters(parent_diameter, class_count) -> np.ndarray:
@@ -415,10 +514,12 @@ def halving_class_numbers(parent_diameter, t10, class_count) -> np.ndarray:
     ``n_k = f_k d**3 / d_k**3 = f_k 2**(3k)`` (derived here: class mass f_k M realised by spheres of
     mass M (d_k/d)**3), so ``sum n_k d_k**3 = d**3`` to round-off.
     """
-    fractions = halving_class_mass_fractions(t10, class_count)
+    t10 = _checked_t10(t10)
     parent_diameter = validation.positive("parent_diameter", parent_diameter)
-    class_diameters = halving_class_diameters(parent_diameter, class_count)
-    return fractions * (parent_diameter / class_diameters) ** 3
+    edges = halving_class_edges(class_count)
+    numbers = np.empty(edges.size - 1)
+    halving_numbers_into(parent_diameter, t10, edges, numbers)
+    return numbers
 
 
 def sauter_diameter(class_diameters, numbers) -> float:

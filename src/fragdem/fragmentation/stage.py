@@ -114,8 +114,7 @@ class FragmentationStage:
         beta = self.material_arrays["beta"][particles.material[rows]]
         diameter = 2.0 * particles.target_radii[rows]
         previous = particles.breakage_probability[rows].copy()
-        probability = np.array([breakage_probability(damage, size, rate) for damage, size, rate
-                                in zip(particles.damage[rows], diameter, beta)])
+        probability = breakage_probability(particles.damage[rows], diameter, beta)
         particles.breakage_probability[rows] = probability
         newly = rows[(probability >= particles.strength[rows]) & (particles.marked[rows] == 0)]
         particles.marked[newly] = 1
@@ -171,6 +170,27 @@ class FragmentationStage:
             "fines_mass": self.fines_mass,
             "particles": particles.count,
         }
+
+    def log_events(self, simulation, rows, requested_t10, realised_t10, fragment_counts,
+                   first_fragment_ids):
+        """One event record per particle of ``rows`` that broke (resolved: its fragments got
+        the ids first .. first + count - 1) or became fragmented (unresolved: count 0), with
+        the particle's state before the event."""
+        particles = simulation.particles
+        step, time = simulation.step, simulation.time
+        self.events.extend(
+            {"step": step, "time": time, "parent_id": parent_id, "diameter": 2.0 * radius,
+             "x": x, "y": y, "z": z, "p": p, "damage": damage, "requested_t10": requested,
+             "realised_t10": realised, "fragment_count": count,
+             "fragment_ids": " ".join(map(str, range(first, first + count)))}
+            for parent_id, radius, (x, y, z), p, damage, requested, realised, count, first
+            in zip(particles.ids[rows].tolist(), particles.target_radii[rows].tolist(),
+                   particles.positions[rows].tolist(),
+                   particles.breakage_probability[rows].tolist(),
+                   particles.damage[rows].tolist(), np.asarray(requested_t10).tolist(),
+                   np.asarray(realised_t10).tolist(), np.asarray(fragment_counts).tolist(),
+                   np.asarray(first_fragment_ids).tolist()))
+        self.unwritten_events += len(rows)
 
     def take_unwritten_events(self) -> list[dict]:
         if not self.unwritten_events:

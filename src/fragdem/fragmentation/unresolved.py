@@ -11,30 +11,38 @@ particle can crack further but its fragments never re-join.
 from __future__ import annotations
 
 
-from .size_distribution import halving_class_diameters, halving_class_numbers, sauter_diameter
+import numpy as np
+from numba import njit, prange
+
+from .size_distribution import halving_class_edges, halving_numbers_into
+
+
+@njit(parallel=True, cache=True)
+def refine_rows(rows, target_radii, material, breakage_probability, size_param, edges, psd,
+                d_sauter, fragmented):
+    """PSD (halving-class numbers) and Sauter diameter of each of ``rows`` from its p, with
+    t10 = A p / 100 (seed document); marks them fragmented."""
+    for k in prange(rows.shape[0]):
+        row = rows[k]
+        t10 = size_param[material[row]] * breakage_probability[row] / 100.0
+        d_sauter[row] = halving_numbers_into(2.0 * target_radii[row], t10, edges, psd[row])
+        fragmented[row] = 1
+    return rows
 
 
 def refine(simulation, stage, rows, newly_fragmented):
-    """Set fragmented = 1 and recompute PSD and Sauter diameter of ``rows`` from their p."""
+    """Set fragmented = 1 and recompute PSD and Sauter diameter of ``rows`` from their p; log an
+    event for each of ``newly_fragmented``."""
     particles = simulation.particles
-    classes = stage.model.fragment_size_classes
     size_param = stage.material_arrays["size_param"]
-    newly = set(int(row) for row in newly_fragmented)
-    for row in rows:
-        diameter = 2.0 * particles.target_radii[row]
-        t10 = size_param[particles.material[row]] * particles.breakage_probability[row] / 100.0
-        numbers = halving_class_numbers(diameter, t10, classes)
-        particles.psd[row] = numbers
-        particles.d_sauter[row] = sauter_diameter(halving_class_diameters(diameter, classes),
-                                                  numbers)
-        particles.fragmented[row] = 1
-        if int(row) in newly:
-            stage.events.append({
-                "step": simulation.step, "time": simulation.time,
-                "parent_id": int(particles.ids[row]), "diameter": diameter,
-                "x": float(particles.positions[row, 0]), "y": float(particles.positions[row, 1]),
-                "z": float(particles.positions[row, 2]),
-                "p": float(particles.breakage_probability[row]),
-                "damage": float(particles.damage[row]), "requested_t10": t10,
-                "realised_t10": t10, "fragment_count": 0, "fragment_ids": ""})
-            stage.unwritten_events += 1
+    rows = np.asarray(rows, dtype=np.int64)
+    refine_rows(rows, particles.target_radii, particles.material,
+                particles.breakage_probability, size_param,
+                halving_class_edges(stage.model.fragment_size_classes), particles.psd,
+                particles.d_sauter, particles.fragmented)
+    newly = np.asarray(newly_fragmented, dtype=np.int64)
+    newly = newly[np.isin(newly, rows)]
+    t10 = size_param[particles.material[newly]] * particles.breakage_probability[newly] / 100.0
+    # an unresolved event has no fragment spheres; its realised t10 is the requested one
+    stage.log_events(simulation, newly, t10, t10, np.zeros(newly.size, np.int64),
+                     np.zeros(newly.size, np.int64))
