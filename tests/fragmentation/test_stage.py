@@ -188,6 +188,70 @@ def test_replacement_does_not_raise_kinetic_energy():
     np.testing.assert_allclose(new_momentum, momentum, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("fines", ["lump", "ledger"])
+def test_replacement_kernels_equal_the_functions_of_one_parent(fines):
+    """The replacement of all marked parents at once gives each parent the fragments that the
+    public functions of one parent give (sizes, free radius, placement turned by the parent's
+    rotation, rigid-body velocities), the fines in the ledger, and new ids in parent id order."""
+    from fragdem.fragmentation import resolved
+    from fragdem.fragmentation.placement import (fragment_velocities, parent_rotation,
+                                                 place_fragments)
+    from fragdem.fragmentation.size_distribution import resolved_fragment_masses
+    sim, contact, timestep = replacement_case(fines, max_fragments=25)
+    for _ in range(int(contact / timestep)):
+        sim.run(1)
+        if np.count_nonzero(sim.particles.marked) >= 2:
+            break
+    particles = sim.particles
+    rows = np.flatnonzero(particles.marked)
+    assert rows.size >= 2 and np.any(particles.wall_overlap[rows] > 0)
+    model = sim.contact_model
+    parents = {}
+    for row in rows:
+        pairs = sim.neighbors.pairs_of(row)
+        largest = max(sim.pair_history.overlap[pairs].max(initial=0.0),
+                      particles.wall_overlap[row].max())
+        parents[int(particles.ids[row])] = dict(
+            position=particles.positions[row].copy(), radius=particles.radii[row],
+            velocity=particles.velocities[row].copy(),
+            spin=particles.angular_velocities[row].copy(), mass=particles.masses[row],
+            diameter=2 * particles.target_radii[row], largest=largest,
+            t10=0.5 * particles.breakage_probability[row], generation=particles.generation[row])
+    stage = sim._fragmentation_stage
+    first_id = sim.next_id
+    resolved.replace_marked(sim, stage)
+    assert not np.isin(list(parents), particles.ids).any()
+    next_id = first_id
+    fines_mass = 0.0
+    for parent_id in sorted(parents):
+        parent = parents[parent_id]
+        sizes = resolved_fragment_masses(parent["mass"], parent["diameter"], parent["t10"], 25,
+                                         fines, DENSITY)
+        free_radius = max(parent["radius"] - parent["largest"], 0.5 * parent["radius"])
+        positions, insertion_radius = place_fragments(
+            parent["position"], parent["radius"], sizes.masses, free_radius,
+            rotation=parent_rotation(model.seed, parent_id, np.empty((3, 3))))
+        velocities, spins = fragment_velocities(parent["velocity"], parent["spin"], positions,
+                                                parent["position"])
+        mine = np.flatnonzero(particles.parent_ids == parent_id)
+        mine = mine[np.argsort(particles.ids[mine])]
+        assert particles.ids[mine].tolist() == list(range(next_id, next_id + sizes.count))
+        next_id += sizes.count
+        np.testing.assert_array_equal(particles.masses[mine], sizes.masses)
+        np.testing.assert_array_equal(2 * particles.target_radii[mine], sizes.diameters)
+        np.testing.assert_array_equal(particles.positions[mine], positions)
+        np.testing.assert_array_equal(particles.radii[mine], insertion_radius)
+        # the kernel's cross product may round differently from np.cross
+        scale = np.abs(parent["velocity"]).max() + np.abs(parent["spin"]).max() * parent["radius"]
+        np.testing.assert_allclose(particles.velocities[mine], velocities, rtol=0,
+                                   atol=4 * np.finfo(float).eps * scale)
+        np.testing.assert_array_equal(particles.angular_velocities[mine], spins)
+        assert np.all(particles.generation[mine] == parent["generation"] + 1)
+        fines_mass += sizes.fines_mass
+    assert stage.fines_mass == pytest.approx(fines_mass, rel=1e-15)
+    assert (stage.fines_mass > 0) == (fines == "ledger")
+
+
 def _by_id(ids, values, wanted):
     """values[k] of the particles ids[k] = wanted (the rows need not be in id order: fragments
     take their parent's row)."""
