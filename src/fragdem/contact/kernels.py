@@ -83,13 +83,13 @@ def hertz_history_law(normal_x, normal_y, normal_z, overlap, relative_vx, relati
     force_tx = -tangential_spring * shear_x
     force_ty = -tangential_spring * shear_y
     force_tz = -tangential_spring * shear_z
-    shear_magnitude = math.sqrt(shear_x * shear_x + shear_y * shear_y + shear_z * shear_z)
-    spring_force = tangential_spring * shear_magnitude
+    shear_squared = shear_x * shear_x + shear_y * shear_y + shear_z * shear_z
     friction_limit = friction * abs(normal_force)
-    if spring_force > friction_limit:
+    # |F_t| = k_t |spring| > mu |F_n|, compared squared: the root only when sliding
+    if tangential_spring * tangential_spring * shear_squared > friction_limit * friction_limit:
         # Coulomb sliding: scale the force to mu |F_n|, reset the spring to -F_t / k_t
-        if shear_magnitude > 0.0:
-            ratio = friction_limit / spring_force
+        if shear_squared > 0.0:
+            ratio = friction_limit / (tangential_spring * math.sqrt(shear_squared))
             force_tx *= ratio
             force_ty *= ratio
             force_tz *= ratio
