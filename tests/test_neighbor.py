@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from fragdem import neighbor as nb
 from fragdem.neighbor import NeighborList
 
 
@@ -183,6 +184,78 @@ def test_transfer_by_kept_rows_equals_transfer_by_keys(seed, replaced, appended,
     np.testing.assert_array_equal(rows, expected_rows)
     np.testing.assert_array_equal(flipped, expected_flipped)
     assert (rows >= 0).any() and ((rows < 0).any() or not (gone.any() or appended))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10**6), ratio=st.floats(4.0, 40.0), periodic=st.booleans(),
+       big_fraction=st.floats(0.01, 0.5))
+def test_multilevel_grids_find_the_pairs_of_widely_different_sizes(seed, ratio, periodic,
+                                                                   big_fraction):
+    """Spheres of two sizes 4 to 40 apart (as after breakage) sit on grids of several levels;
+    the pairs within each level and across levels are found once each, as brute force finds
+    them, also through periodic boundaries."""
+    rng = np.random.default_rng(seed)
+    count = 400
+    big = rng.random(count) < big_fraction
+    big[:2] = True, False
+    radii = np.where(big, 1e-3, 1e-3 / ratio) * rng.uniform(0.9, 1.0, count)
+    skin = 5e-5
+    upper = np.full(3, 0.012)
+    positions = rng.uniform(0.0, upper, (count, 3))
+    periodic = np.array([periodic, periodic, False])
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    neighbors = NeighborList(skin, multilevel=True)
+    grid = neighbors._grids(positions, radii, periodic, upper, np.zeros(3), 6)
+    assert grid[3].shape[0] == 1 + min(5, int(np.log2((2 * radii.max() + skin)
+                                                      / (2 * radii.min() + skin))))
+    assert grid[3].shape[0] >= 2
+    neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
+    found = [(int(ids[i]), int(ids[j])) for i, j in zip(neighbors.pair_i, neighbors.pair_j)]
+    assert len(found) == len(set(found))   # each pair once
+    found = {(min(pair), max(pair)) for pair in found}
+    assert found == brute_force_pairs(positions, radii, ids, skin, upper, periodic)
+
+
+def test_grids_per_size_class_are_chosen_when_the_one_grid_is_crowded():
+    """Fine spheres ten times smaller than the coarse ones, of equal total volume, crowd the
+    cells of one grid (about 100 per cell): the build then uses one grid per size class and
+    finds the same pairs; a monodisperse packing keeps one grid."""
+    rng = np.random.default_rng(5)
+    radii = np.concatenate([np.full(20, 1e-3), np.full(20000, 1e-4)])
+    side = ((4 / 3 * np.pi * radii ** 3).sum() / 0.3) ** (1 / 3)
+    positions = rng.uniform(0.0, side, (radii.size, 3))
+    ids = np.arange(1, radii.size + 1, dtype=np.int64)
+    args = (positions, radii, ids, np.zeros(3), np.ones(3), np.zeros(3, bool))
+    levels = []
+    automatic = NeighborList(1e-4)
+    original = nb._bin_particles.py_func
+
+    def spy(*grid_args):
+        levels.append(grid_args[3].shape[0])
+        return original(*grid_args)
+
+    nb._bin_particles, saved = spy, nb._bin_particles
+    try:
+        automatic.build(*args)
+    finally:
+        nb._bin_particles = saved
+    assert levels[-1] >= 2
+    one = NeighborList(1e-4, multilevel=False)
+    one.build(*args)
+    assert automatic.pair_count == one.pair_count > 0
+    def unoriented(keys):
+        return {(min(k >> 32, k & 0xFFFFFFFF), max(k >> 32, k & 0xFFFFFFFF))
+                for k in keys.tolist()}
+
+    assert unoriented(automatic.keys) == unoriented(one.keys)
+    levels.clear()
+    nb._bin_particles = spy
+    try:
+        NeighborList(1e-4).build(positions[20:], np.full(20000, 1e-4), ids[20:], np.zeros(3),
+                                 np.ones(3), np.zeros(3, bool))
+    finally:
+        nb._bin_particles = saved
+    assert levels == [1]
 
 
 def test_spring_survives_an_orientation_change():

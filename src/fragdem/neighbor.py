@@ -9,7 +9,10 @@ so the pairs a particle owns are contiguous; a CSR lists the pairs where it is t
 Inside a block the pairs that touch at the build come first, the others after them.
 The owner is the particle that finds the pair in a half stencil: its own cell (partners later
 in the cell) and the 13 neighbouring cells that follow it. (A periodic axis with fewer than 3
-cells falls back to the full 27-cell stencil, where the lower id owns the pair.) A pair can
+cells falls back to the full 27-cell stencil, where the lower id owns the pair.) When the cells
+of one grid sized for the largest particle are crowded (a wide size distribution, as after
+breakage), each particle goes to a grid of its size class, and a pair of two size classes is
+owned by the smaller particle, which looks for it in the coarser grid. A pair can
 therefore change its orientation from one build to the next. Its history key is
 (id_owner << 32) | id_partner; history is matched on the orientation-free key
 (id_low << 32) | id_high, and the tangential spring, the only oriented history (it is the
@@ -27,6 +30,13 @@ from numba import njit, prange
 from .errors import ValidationError
 
 MAX_ID = (1 << 31) - 1
+# most grids of the multi-level cell list (cells of 2**-(MAX_LEVELS - 1) of the largest reach)
+MAX_LEVELS = 6
+# particles a particle meets per cell of the one grid (the mean occupancy weighted by the
+# particles, sum n_c**2 / N) above which a build uses one grid per size class: measured on
+# two-size random packings, 7 (the breakage-heavy benchmark) was 1.45x slower with the levels,
+# 46 (sizes 5 apart) 1.4x faster, 390 (sizes 10 apart, equal volumes) 4.7x faster
+CROWDED = 16.0
 # relative margin on the gaps stored at a build (rounding of the force kernel's own evaluation
 # of the same distance, with fused multiply-adds, is ~1e-16)
 GAP_MARGIN = 1e-9
@@ -94,21 +104,50 @@ def _place_pair(a, b, distance_squared, contact_distance, start, touching_writte
     return touching_written, back
 
 
+@njit(cache=True, inline="always")
+def _cell_coordinate(coordinate, lower, size, cells, periodic):
+    """Cell of a coordinate along one axis of a grid (wrapped on a periodic axis, clamped to the
+    grid on the others)."""
+    cell = int(np.floor((coordinate - lower) / size))
+    if periodic:
+        return cell % cells
+    return min(max(cell, 0), cells - 1)
+
+
+def _crowding(cell_start, count) -> float:
+    """Mean number of particles in a particle's cell, sum n_c**2 / N (CROWDED)."""
+    occupancy = np.diff(cell_start).astype(np.float64)
+    return float(occupancy @ occupancy) / count
+
+
+@njit(cache=True, inline="always")
+def _reach_offsets(coordinate, half_width, lower, size):
+    """Lowest and highest cell offset (-1, 0 or 1) along one axis of a grid whose cells are at
+    least ``half_width``, that the interval coordinate +- half_width overlaps."""
+    cell = np.floor((coordinate - lower) / size)
+    low = int(np.floor((coordinate - half_width - lower) / size) - cell)
+    high = int(np.floor((coordinate + half_width - lower) / size) - cell)
+    return max(low, -1), min(high, 1)
+
+
 @njit(cache=True)
-def _bin_particles(positions, lower, cell_size, cells, periodic):
+def _bin_particles(positions, level_of, level_lower, level_size, level_cells, level_offset,
+                   periodic):
+    """Counting sort of the particles by (level, cell): particle a lies in cell ``cell_of[a]``
+    of all levels' cells (level l's cells are level_offset[l] to level_offset[l + 1], in
+    row-major order), whose particles are sorted_particles[cell_start[c]:cell_start[c + 1]] in
+    ascending index; ``slot_of[a]`` is a's place there."""
     count = positions.shape[0]
     cell_of = np.empty(count, np.int64)
     for a in range(count):
+        level = level_of[a]
         flat = 0
         for axis in range(3):
-            coordinate = int(np.floor((positions[a, axis] - lower[axis]) / cell_size[axis]))
-            if periodic[axis]:
-                coordinate = coordinate % cells[axis]
-            else:
-                coordinate = min(max(coordinate, 0), cells[axis] - 1)
-            flat = flat * cells[axis] + coordinate
-        cell_of[a] = flat
-    total = cells[0] * cells[1] * cells[2]
+            flat = flat * level_cells[level, axis] + _cell_coordinate(
+                positions[a, axis], level_lower[level, axis], level_size[level, axis],
+                level_cells[level, axis], periodic[axis])
+        cell_of[a] = level_offset[level] + flat
+    total = level_offset[-1]
     cell_start = np.zeros(total + 1, np.int64)
     for a in range(count):
         cell_start[cell_of[a] + 1] += 1
@@ -192,13 +231,19 @@ FOUND_SCRATCH = 64
 
 
 @njit(parallel=True, cache=True)
-def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_of, slot_of,
-                     cell_start, sorted_particles, sorted_positions, sorted_radii, chunk_start,
+def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, level_lower,
+                     level_size, level_cells, level_offset, level_largest, cell_of, slot_of,
+                     cell_start,
+                     sorted_particles, sorted_positions, sorted_radii, chunk_start,
                      capacity_start, pair_i, pair_j, build_gap, counts, touching_counts,
                      found_partner, found_distance_squared, found_contact_distance, used):
-    """Half stencil (needs >= 3 cells on every periodic axis): particle a checks the particles
-    after it in its own cell and all particles of the 13 neighbour cells whose offset
-    (dx, dy, dz) is lexicographically positive; every pair is found once, by its owner a.
+    """Half stencil on a hierarchy of grids (needs >= 3 cells on every periodic axis of every
+    level). Particle a, at level l (the finest grid whose cells are at least 2 R_a + skin),
+    checks the particles after it in its own cell and all particles of the 13 neighbour cells
+    of its level whose offset (dx, dy, dz) is lexicographically positive, then in every coarser
+    level the cells around it that its reach R_a + R_max + skin overlaps (R_max: the largest
+    radius there, ``level_largest``): every pair is found once, by its owner a (the smaller
+    particle of a pair across levels).
 
     One pass: the owners are cut into chunks (``chunk_start``), and each chunk writes the
     blocks of its owners one after the other into its own stretch of the pair arrays
@@ -210,44 +255,80 @@ def _find_pairs_half(positions, radii, skin, cells, periodic, box_length, cell_o
     again with more room. Counting first in a pass of its own, as
     :func:`_find_pairs` does, costs a second search of the stencil."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
+    levels = level_cells.shape[0]
     for chunk in prange(chunk_start.shape[0] - 1):
         cursor = capacity_start[chunk]
         limit = capacity_start[chunk + 1]
         scratch = found_partner.shape[1]
         status = 0
         for a in range(chunk_start[chunk], chunk_start[chunk + 1]):
-            flat = cell_of[a]
-            cz = flat % cells[2]
-            cy = (flat // cells[2]) % cells[1]
-            cx = flat // (cells[1] * cells[2])
+            level = level_of[a]
+            cells_x = level_cells[level, 0]
+            cells_y = level_cells[level, 1]
+            cells_z = level_cells[level, 2]
+            flat = cell_of[a] - level_offset[level]
+            cz = flat % cells_z
+            cy = (flat // cells_z) % cells_y
+            cx = flat // (cells_y * cells_z)
             found = 0
             own_x = positions[a, 0]
             own_y = positions[a, 1]
             own_z = positions[a, 2]
             own_radius = radii[a]
             own_reach = own_radius + skin
-            for offset in range(13, 27):   # offsets 13..26 of the 27: (0,0,0) and the later half
+            low_x = low_y = low_z = -1
+            high_x = high_y = high_z = 1
+            # visits 0..13: offsets 13..26 of the 27 in a's level ((0,0,0) and the later
+            # half); then 27 per coarser level
+            for visit in range(14 + 27 * (levels - 1 - level_of[a])):
+                if visit < 14:
+                    offset = 13 + visit
+                else:
+                    offset = (visit - 14) % 27
+                    if offset == 0:   # the next coarser level: a's cell there
+                        level += 1
+                        cells_x = level_cells[level, 0]
+                        cells_y = level_cells[level, 1]
+                        cells_z = level_cells[level, 2]
+                        cx = _cell_coordinate(own_x, level_lower[level, 0],
+                                              level_size[level, 0], cells_x, periodic[0])
+                        cy = _cell_coordinate(own_y, level_lower[level, 1],
+                                              level_size[level, 1], cells_y, periodic[1])
+                        cz = _cell_coordinate(own_z, level_lower[level, 2],
+                                              level_size[level, 2], cells_z, periodic[2])
+                        # the offsets (-1, 0 or 1 per axis) of the cells that a's reach there
+                        # overlaps
+                        half_width = own_reach + level_largest[level]
+                        low_x, high_x = _reach_offsets(own_x, half_width, level_lower[level, 0],
+                                                       level_size[level, 0])
+                        low_y, high_y = _reach_offsets(own_y, half_width, level_lower[level, 1],
+                                                       level_size[level, 1])
+                        low_z, high_z = _reach_offsets(own_z, half_width, level_lower[level, 2],
+                                                       level_size[level, 2])
                 ox = offset // 9 - 1
                 oy = (offset // 3) % 3 - 1
                 oz = offset % 3 - 1
+                if visit >= 14 and (ox < low_x or ox > high_x or oy < low_y or oy > high_y
+                                    or oz < low_z or oz > high_z):
+                    continue
                 nx = cx + ox
                 ny = cy + oy
                 nz = cz + oz
                 if periodic[0]:
-                    nx = _wrap(nx, cells[0])
-                elif nx < 0 or nx >= cells[0]:
+                    nx = _wrap(nx, cells_x)
+                elif nx < 0 or nx >= cells_x:
                     continue
                 if periodic[1]:
-                    ny = _wrap(ny, cells[1])
-                elif ny < 0 or ny >= cells[1]:
+                    ny = _wrap(ny, cells_y)
+                elif ny < 0 or ny >= cells_y:
                     continue
                 if periodic[2]:
-                    nz = _wrap(nz, cells[2])
-                elif nz < 0 or nz >= cells[2]:
+                    nz = _wrap(nz, cells_z)
+                elif nz < 0 or nz >= cells_z:
                     continue
-                cell = (nx * cells[1] + ny) * cells[2] + nz
+                cell = level_offset[level] + (nx * cells_y + ny) * cells_z + nz
                 first = cell_start[cell]
-                if offset == 13:
+                if visit == 0:
                     first = slot_of[a] + 1   # own cell: only the particles after a
                 for cell_slot in range(first, cell_start[cell + 1]):
                     slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
@@ -442,8 +523,11 @@ def displacement_and_growth(a, positions, reference_positions, radii, reference_
 class NeighborList:
     """Half Verlet list of candidate pairs plus the per-particle pair lists used for gathering."""
 
-    def __init__(self, skin: float):
+    def __init__(self, skin: float, multilevel: bool | None = None):
         self.skin = float(skin)
+        # grids per size class: None chooses at each build (when the one grid is crowded),
+        # True and False force them on or off (the pairs found are the same)
+        self.multilevel = multilevel
         empty = np.zeros(0, np.int64)
         self.pair_i = empty.copy()
         self.pair_j = empty.copy()
@@ -495,7 +579,7 @@ class NeighborList:
         partner = self.partner_pairs[self.partner_offsets[row]:self.partner_offsets[row + 1]]
         return np.concatenate([owned, partner])
 
-    def _search_half(self, positions, radii, cells, periodic, box_length, cell_of, slot_of,
+    def _search_half(self, positions, radii, grid, periodic, box_length, cell_of, slot_of,
                      cell_start, sorted_particles, sorted_positions, sorted_radii):
         """The half-stencil search in one pass (:func:`_find_pairs_half`): each chunk of owners
         gets room for ``_pairs_per_particle`` pairs per owner (from the last build, 25 % more),
@@ -509,13 +593,17 @@ class NeighborList:
         used = np.zeros(chunks, np.int64)
         per_particle = self._pairs_per_particle
         scratch = FOUND_SCRATCH
+        level_of, levels = grid[0], grid[3].shape[0]
+        level_largest = np.zeros(levels)   # the largest radius on each grid
+        np.maximum.at(level_largest, level_of, radii)
         while True:
             capacity_start = np.zeros(chunks + 1, np.int64)
             np.cumsum(np.ceil(per_particle * np.diff(chunk_start)).astype(np.int64) + 16,
                       out=capacity_start[1:])
             rows = int(capacity_start[-1])
             buffers = np.empty(rows, np.int64), np.empty(rows, np.int64), np.empty(rows)
-            _find_pairs_half(positions, radii, self.skin, cells, periodic, box_length, cell_of,
+            _find_pairs_half(positions, radii, self.skin, periodic, box_length, *grid,
+                             level_largest, cell_of,
                              slot_of, cell_start, sorted_particles, sorted_positions,
                              sorted_radii, chunk_start, capacity_start, *buffers, counts,
                              touching_counts, np.empty((chunks, scratch), np.int64),
@@ -544,45 +632,32 @@ class NeighborList:
         if count and ids.max() > MAX_ID:
             raise ValidationError(f"particle id = {int(ids.max())} is out of range: ids must be "
                                   f"<= {MAX_ID}")
-        reach = (2.0 * radii.max() + self.skin) if count else self.skin
-        lower = np.empty(3)
-        cells = np.ones(3, np.int64)
-        cell_size = np.empty(3)
-        for axis in range(3):
-            if periodic[axis]:
-                lower[axis] = domain_lower[axis]
-                cells[axis] = max(1, int(box_length[axis] // reach))
-                cell_size[axis] = box_length[axis] / cells[axis]
-            else:
-                low = positions[:, axis].min() if count else 0.0
-                high = positions[:, axis].max() if count else 0.0
-                lower[axis] = low
-                cells[axis] = max(1, int((high - low) // reach) + 1)
-                cell_size[axis] = reach
-        # Never more cells than a few per particle (sparse systems with distant particles).
-        while cells.prod() > 4 * count + 1000:
-            for axis in range(3):
-                if cells[axis] > 1:
-                    cells[axis] = max(1, cells[axis] // 2)
-                    if periodic[axis]:
-                        cell_size[axis] = box_length[axis] / cells[axis]
-                    else:
-                        cell_size[axis] *= 2.0
-        cell_of, cell_start, sorted_particles, slot_of = _bin_particles(positions, lower,
-                                                                        cell_size, cells,
-                                                                        periodic)
+        grid = self._grids(positions, radii, periodic, box_length, domain_lower,
+                           MAX_LEVELS if self.multilevel else 1)
+        binned = _bin_particles(positions, *grid, periodic)
+        if self.multilevel is None and count and _crowding(binned[1], count) > CROWDED:
+            grid = self._grids(positions, radii, periodic, box_length, domain_lower, MAX_LEVELS)
+            if grid[3].shape[0] > 1:
+                binned = _bin_particles(positions, *grid, periodic)
+        # half stencil unless a periodic axis has fewer than 3 cells (a neighbour cell would
+        # then be reached through two offsets); the full stencil works on one grid
+        half = not np.any(periodic & (grid[3] < 3))
+        if not half and grid[3].shape[0] > 1:
+            grid = self._grids(positions, radii, periodic, box_length, domain_lower, 1)
+            binned = _bin_particles(positions, *grid, periodic)
+        cell_of, cell_start, sorted_particles, slot_of = binned
         sorted_positions = positions[sorted_particles]
         sorted_radii = radii[sorted_particles]
-        # half stencil unless a periodic axis has fewer than 3 cells (a neighbour cell would
-        # then be reached through two offsets)
-        if not np.any(periodic & (cells < 3)):
+        if half:
             starts, pair_i, pair_j, build_gap, touching_end = self._search_half(
-                positions, radii, cells, periodic, box_length, cell_of, slot_of, cell_start,
+                positions, radii, grid, periodic, box_length, cell_of, slot_of, cell_start,
                 sorted_particles, sorted_positions, sorted_radii)
         else:
             # full stencil, two passes: count, then fill
             counts = np.zeros(count + 1, np.int64)
             dummy = np.zeros(0, np.int64)
+
+            lower, cell_size, cells = grid[1][0], grid[2][0], grid[3][0]   # one grid
 
             def find(starts, pair_i, pair_j, build_gap, touching_end, fill):
                 _find_pairs(positions, radii, ids, self.skin, lower, cell_size, cells,
@@ -617,6 +692,55 @@ class NeighborList:
         self.builds += 1
         self.valid = True
         return source, flip
+
+    def _grids(self, positions, radii, periodic, box_length, domain_lower, max_levels):
+        """The hierarchy of cell grids of a build: (level_of, level_lower, level_size,
+        level_cells, level_offset). The coarsest grid has cells of at least the largest reach
+        2 R_max + skin, each finer one cells of half the size, down to the reach of the
+        smallest particle (at most ``max_levels`` grids); each particle goes to the finest
+        grid whose cells are at least its own reach 2 R + skin. A pair is then within one
+        cell of the grid of its larger particle (multi-level grids for polydisperse
+        particles: Ogarko & Luding, Comput. Phys. Commun. 183, 931-936, 2012)."""
+        count = positions.shape[0]
+        skin = self.skin
+        reach = (2.0 * radii.max() + skin) if count else skin
+        smallest = (2.0 * radii.min() + skin) if count else skin
+        levels = 1 + min(max_levels - 1, int(math.floor(math.log2(reach / smallest))))
+        level_reach = reach * 0.5 ** np.arange(levels - 1, -1, -1)
+        # the finest level whose cells hold the particle's reach (checked, not trusted to
+        # the logarithm's rounding)
+        level_of = np.searchsorted(level_reach, 2.0 * radii + skin, side="left").astype(
+            np.int64)
+        np.minimum(level_of, levels - 1, out=level_of)
+        members = np.bincount(level_of, minlength=levels)
+        level_lower = np.empty((levels, 3))
+        level_size = np.empty((levels, 3))
+        level_cells = np.ones((levels, 3), np.int64)
+        for level in range(levels):   # once per grid, at most MAX_LEVELS
+            lower, size, cells = level_lower[level], level_size[level], level_cells[level]
+            for axis in range(3):
+                if periodic[axis]:
+                    lower[axis] = domain_lower[axis]
+                    cells[axis] = max(1, int(box_length[axis] // level_reach[level]))
+                    size[axis] = box_length[axis] / cells[axis]
+                else:
+                    low = positions[:, axis].min() if count else 0.0
+                    high = positions[:, axis].max() if count else 0.0
+                    lower[axis] = low
+                    cells[axis] = max(1, int((high - low) // level_reach[level]) + 1)
+                    size[axis] = level_reach[level]
+            # Never more cells than a few per particle (sparse systems, distant particles).
+            while cells.prod() > 4 * members[level] + 1000:
+                for axis in range(3):
+                    if cells[axis] > 1:
+                        cells[axis] = max(1, cells[axis] // 2)
+                        if periodic[axis]:
+                            size[axis] = box_length[axis] / cells[axis]
+                        else:
+                            size[axis] *= 2.0
+        level_offset = np.zeros(levels + 1, np.int64)
+        np.cumsum(level_cells.prod(axis=1), out=level_offset[1:])
+        return level_of, level_lower, level_size, level_cells, level_offset
 
     def _kept_rows(self, ids) -> np.ndarray | None:
         """Whether each row holds the particle it held at the last build, when every particle

@@ -235,9 +235,8 @@ def test_every_attribute_is_accounted_for():
     assert unknown == set()
     assert set(vars(PairHistory())) == set(checkpoint.PAIR_HISTORY_FIELDS) | \
         set(checkpoint.PAIR_HISTORY_SCRATCH)
-    assert set(vars(NeighborList(1.0))) == set(checkpoint.NEIGHBOR_ARRAYS) | {"skin", "builds",
-                                                                            "valid"} | \
-        set(checkpoint.NEIGHBOR_NOT_STORED)
+    assert set(vars(NeighborList(1.0))) == set(checkpoint.NEIGHBOR_ARRAYS) | {
+        "skin", "builds", "valid", "multilevel"} | set(checkpoint.NEIGHBOR_NOT_STORED)
 
 
 def test_file_layout(tmp_path):

@@ -97,6 +97,9 @@ NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
 # restart: the sort-based transfer, same result); the pair kernel's split into chunks is derived
 # from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
 # work (after a restart it skips nothing until the next build: same results)
+# NeighborList.multilevel (grids per size class: automatic, forced on, forced off)
+MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
+MULTILEVEL_SETTINGS = {name: value for value, name in MULTILEVEL_NAMES.items()}
 NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", "touching_end",
                        "build_gap", "_pairs_per_particle")
 
@@ -278,6 +281,7 @@ def _write(file, sim):
         neighbors.attrs["skin"] = np.float64(sim.neighbors.skin)
         neighbors.attrs["builds"] = np.int64(sim.neighbors.builds)
         neighbors.attrs["valid"] = bool(sim.neighbors.valid)
+        neighbors.attrs["multilevel"] = MULTILEVEL_NAMES[sim.neighbors.multilevel]
         for name in NEIGHBOR_ARRAYS:
             _dataset(neighbors, name, getattr(sim.neighbors, name))
 
@@ -823,6 +827,12 @@ def _restore_neighbors(sim, group, history_group):
         neighbors = NeighborList(_attr(group, "skin", "float"))
         neighbors.builds = _attr(group, "builds", "int")
         neighbors.valid = _attr(group, "valid", "bool")
+        # (files written before the setting existed have the automatic choice)
+        multilevel = _attr(group, "multilevel", "str", optional=True) or "auto"
+        if multilevel not in MULTILEVEL_SETTINGS:
+            raise _Damaged(f"neighbour list attribute multilevel = {multilevel!r} is not one of "
+                           f"{sorted(MULTILEVEL_SETTINGS)}")
+        neighbors.multilevel = MULTILEVEL_SETTINGS[multilevel]
         arrays = {}
         for name in NEIGHBOR_ARRAYS:
             like = getattr(template, name)
