@@ -223,3 +223,11 @@ def test_growth_rejects_bad_radii():
         growth_radius_step([0.0], [2.0])
     with pytest.raises(ValidationError, match="same length"):
         growth_radius_step([1.0, 2.0], [2.0])
+
+
+@given(values=st.lists(st.sampled_from([0.1, 0.2, 0.5, 1.0, 3.0]), min_size=0, max_size=60))
+def test_descending_order_is_a_stable_sort(values):
+    from fragdem.fragmentation.size_distribution import descending_order
+    values = np.array(values, dtype=np.float64)
+    np.testing.assert_array_equal(descending_order(values),
+                                  np.argsort(-values, kind="stable"))

@@ -38,6 +38,7 @@ from numba import njit
 from .. import validation
 from ..errors import ValidationError
 from .rng import uniform_open01
+from .size_distribution import descending_order
 
 # Relative safety margin applied to the scale and to r0 (placement step 6).
 SAFETY_FACTOR = 1.0 - 1e-9
@@ -285,7 +286,7 @@ def place_into(parent_position, parent_radius, masses, free_radius, rotation, po
             positions[0, axis] = parent_position[axis]
         return free_radius * SAFETY_FACTOR
     # Step 2: heaviest fragment on the innermost point (stable order for equal masses).
-    order = np.argsort(-masses, kind="mergesort")
+    order = descending_order(masses)
     relative = np.empty((count, 3))
     total_mass = 0.0
     centroid = np.zeros(3)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..errors import ValidationError
 from .placement import arrangement_table, parent_rotation, place_into
@@ -34,14 +34,14 @@ from .size_distribution import (FINES_CLASS_ROOM, fragment_sizes_into, resolutio
 DENSITY_TOLERANCE = 1e-6
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def fragment_sizes_of_parents(parent_masses, parent_diameters, t10s, densities, max_fragments,
                               ledger, edges, counts, masses, diameters, fines_masses,
                               fines_class_counts, fines_class_diameters, fines_class_masses,
                               realised_t10s):
     """:func:`fragment_sizes_into` for every parent p: fragments in masses[p, :counts[p]] and
     diameters[p, :counts[p]], coarse to fine; the ledger's fines classes likewise."""
-    for parent in prange(parent_masses.shape[0]):
+    for parent in range(parent_masses.shape[0]):
         counts[parent], fines_masses[parent], fines_class_counts[parent], \
             realised_t10s[parent] = fragment_sizes_into(
                 parent_masses[parent], parent_diameters[parent], t10s[parent], max_fragments,
@@ -50,7 +50,7 @@ def fragment_sizes_of_parents(parent_masses, parent_diameters, t10s, densities, 
     return counts
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def place_fragments_of_parents(parent_rows, parent_ids, seed, positions, velocities,
                                angular_velocities, radii, owned_start, partner_offsets,
                                partner_pairs, pair_overlap, wall_overlap, counts, first_fragment,
@@ -58,9 +58,11 @@ def place_fragments_of_parents(parent_rows, parent_ids, seed, positions, velocit
                                fragment_positions, fragment_velocities,
                                fragment_angular_velocities, insertion_radii):
     """Positions, velocities and insertion radius of the fragments of every parent; parent p's
-    fragments go to rows first_fragment[p] .. first_fragment[p] + counts[p]."""
+    fragments go to rows first_fragment[p] .. first_fragment[p] + counts[p]. (Serial, as the
+    sizes kernel: a few microseconds per parent, and a parallel version takes seconds longer
+    to compile on the first run.)"""
     rotation_room = np.empty((parent_rows.shape[0], 3, 3))
-    for parent in prange(parent_rows.shape[0]):
+    for parent in range(parent_rows.shape[0]):
         row = parent_rows[parent]
         # the part of the parent that no neighbour or wall overlaps: radius R - largest overlap
         largest = 0.0

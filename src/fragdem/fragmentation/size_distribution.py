@@ -301,6 +301,22 @@ def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DE
                          realised_t10=realised_t10)
 
 
+@njit(cache=True)
+def descending_order(values):
+    """Indices that sort ``values`` from the largest down, equal values in their order (a
+    stable insertion sort: fragment counts are small, and numba's merge sort takes a second and
+    a half to compile)."""
+    order = np.arange(values.shape[0])
+    for k in range(1, values.shape[0]):
+        index = order[k]
+        slot = k
+        while slot > 0 and values[order[slot - 1]] < values[index]:
+            order[slot] = order[slot - 1]
+            slot -= 1
+        order[slot] = index
+    return order
+
+
 # room for the fines classes of one parent: every unresolved class plus the tail below the
 # finest edge
 FINES_CLASS_ROOM = RESOLUTION_CLASS_COUNT + 1
@@ -428,8 +444,7 @@ def fragment_sizes_into(parent_mass, parent_diameter, t10, max_fragments, ledger
     for k in range(count):
         masses[k] *= scale
     # coarse to fine (stable for equal masses)
-    order = np.argsort(-masses[:count], kind="mergesort")
-    sorted_masses = masses[:count][order]
+    sorted_masses = masses[:count][descending_order(masses[:count])]
     finer_than_tenth = fines_mass
     for k in range(count):
         masses[k] = sorted_masses[k]
