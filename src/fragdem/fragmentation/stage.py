@@ -200,5 +200,6 @@ class FragmentationStage:
         return fresh
 
     def fines_ledger(self, diameters, masses):
-        self.fines_class_diameters.extend(float(d) for d in diameters)
-        self.fines_class_masses.extend(float(m) for m in masses)
+        """Record fines classes (diameter [m], mass [kg]) that left the DEM."""
+        self.fines_class_diameters.extend(np.asarray(diameters, dtype=np.float64).tolist())
+        self.fines_class_masses.extend(np.asarray(masses, dtype=np.float64).tolist())
