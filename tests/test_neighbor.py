@@ -64,12 +64,14 @@ def test_pairs_match_brute_force(seed, count, periodic, polydisperse):
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10**6), threads=st.sampled_from([1, 2, 3]),
-       room=st.sampled_from([0.0, 0.3, 8.0]), scratch=st.sampled_from([1, 64]))
-def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, scratch):
+       room=st.sampled_from([0.0, 0.3, 8.0]), scratch=st.sampled_from([1, 64]),
+       multilevel=st.booleans())
+def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, scratch,
+                                                           multilevel):
     """The half-stencil search writes each chunk of owners into its own stretch, with room
     from the last build and a retry with more when a chunk or an owner's scratch overflows:
     the list is the same, bit for bit and in the same order, for any number of chunks (8 per
-    thread) and any room."""
+    thread) and any room, on one grid or on grids per size class."""
     import fragdem.neighbor as neighbor_module
     rng = np.random.default_rng(seed)
     count = 400
@@ -78,9 +80,9 @@ def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, 
     radii = rng.uniform(2e-4, 1.2e-3, count)
     ids = np.arange(count, dtype=np.int64)
     periodic = np.zeros(3, np.bool_)
-    reference = NeighborList(2e-4)
+    reference = NeighborList(2e-4, multilevel=multilevel)
     reference.build(positions, radii, ids, np.zeros(3), upper, periodic)
-    neighbors = NeighborList(2e-4)
+    neighbors = NeighborList(2e-4, multilevel=multilevel)
     neighbors._pairs_per_particle = room   # 0 and 0.3: at least one retry
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(neighbor_module.numba, "get_num_threads", lambda: threads)
