@@ -303,3 +303,45 @@ def test_forces_unchanged_by_a_rebuild_that_reorients_pairs():
     np.testing.assert_allclose(sim.particles.forces, forces, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(sim.particles.torques, torques, rtol=0,
                                atol=1e-12 * np.abs(torques).max())
+
+
+def test_forces_unchanged_when_the_list_switches_to_grids_per_size_class():
+    """A frictional pile of two sizes four apart (springs loaded): rebuilding on one grid and
+    then again on grids per size class changes the owner of every pair of two sizes; the
+    forces stay the same to round-off, so the springs were carried over with the right
+    sign."""
+    from helpers import make_simulation
+    sim = make_simulation(4e-6, restitution=0.3, friction=0.8, gravity=(0.0, 0.0, -9.81))
+    sim.add_box((0, 0, 0), (0.0085, 0.0085, 0.03), "glass", open_top=True)
+    rng = np.random.default_rng(2)
+    grid = np.stack(np.meshgrid(np.arange(3), np.arange(3), np.arange(4), indexing="ij"),
+                    -1).reshape(-1, 3)
+    sim.add_particles((1.05e-3, 1.05e-3, 1.01e-3) + grid * 2.05e-3
+                      + rng.uniform(-2e-5, 2e-5, grid.shape), 1e-3, "glass")
+    fine = np.stack(np.meshgrid(np.arange(10), np.arange(10), np.arange(3), indexing="ij"),
+                    -1).reshape(-1, 3)
+    sim.add_particles((1.5e-3, 1.5e-3, 8.46e-3) + fine * 5.2e-4
+                      + rng.uniform(-5e-6, 5e-6, fine.shape), 2.5e-4, "glass")
+    sim.run(3000, progress=False)
+    assert np.abs(sim.pair_history.shear).max() > 0
+    # the fines crowd the cells of one grid: the automatic choice took grids per size class,
+    # where the smaller particle owns every pair of two sizes
+    radii = sim.particles.radii
+    owner, partner = radii[sim.neighbors.pair_i], radii[sim.neighbors.pair_j]
+    assert np.count_nonzero(owner < partner) > 20 and not np.any(owner > partner)
+    for multilevel in (False, True):
+        sim._compute_forces(update_history=False)
+        forces = sim.particles.forces.copy()
+        torques = sim.particles.torques.copy()
+        owners = {frozenset(p): p[0] for p in zip(sim.particles.ids[sim.neighbors.pair_i],
+                                                  sim.particles.ids[sim.neighbors.pair_j])}
+        sim.neighbors.multilevel = multilevel
+        sim._rebuild_neighbors()
+        new_owners = {frozenset(p): p[0] for p in zip(sim.particles.ids[sim.neighbors.pair_i],
+                                                      sim.particles.ids[sim.neighbors.pair_j])}
+        assert sum(owners[p] != new_owners[p] for p in owners if p in new_owners) > 10
+        sim._compute_forces(update_history=False)
+        np.testing.assert_allclose(sim.particles.forces, forces, rtol=0,
+                                   atol=1e-12 * np.abs(forces).max())
+        np.testing.assert_allclose(sim.particles.torques, torques, rtol=0,
+                                   atol=1e-12 * np.abs(torques).max())
