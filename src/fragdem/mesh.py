@@ -337,8 +337,10 @@ class MeshWallSet:
             rows = slice(vertex_start[m], vertex_start[m + 1])
             if motion.rotates:
                 rotation[m] = turn
-                vertices[rows] = mesh._vertices @ rotation[m].T + shift
-                normals[triangle_start[m]:triangle_start[m + 1]] = mesh._normals @ rotation[m].T
+                # x R^T by einsum, not BLAS (see fragdem._threads)
+                vertices[rows] = np.einsum("ij,kj->ik", mesh._vertices, rotation[m]) + shift
+                normals[triangle_start[m]:triangle_start[m + 1]] = np.einsum(
+                    "ij,kj->ik", mesh._normals, rotation[m])
             else:
                 vertices[rows] = mesh._vertices + shift
         return vertices, normals, rotation, translation, linear, omega, point

@@ -85,7 +85,7 @@ class Motion:
         points = np.asarray(reference_points, dtype=np.float64)
         if rotation is _IDENTITY:
             return points + translation
-        return points @ rotation.T + translation
+        return np.einsum("...j,kj->...k", points, rotation) + translation   # not BLAS: _threads
 
     def velocity_at(self, points, time: float) -> np.ndarray:
         """Wall velocity at the (current) ``points`` at ``time``."""

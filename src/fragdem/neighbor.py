@@ -115,9 +115,12 @@ def _cell_coordinate(coordinate, lower, size, cells, periodic):
 
 
 def _crowding(cell_start, count) -> float:
-    """Mean number of particles in a particle's cell, sum n_c**2 / N (CROWDED)."""
-    occupancy = np.diff(cell_start).astype(np.float64)
-    return float(occupancy @ occupancy) / count
+    """Mean number of particles in a particle's cell, sum n_c**2 / N (CROWDED). In integers:
+    a float dot product would go to BLAS, whose threads then spin for a while after the call
+    and take the cores from the numba threads (two threads ran at half speed for the steps
+    after each build)."""
+    occupancy = np.diff(cell_start)
+    return float(np.sum(occupancy * occupancy)) / count
 
 
 @njit(cache=True, inline="always")

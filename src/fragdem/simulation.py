@@ -352,7 +352,8 @@ class Simulation:
         """Gravitational potential energy -m g.x plus the elastic Hertz energy of the contacts
         (2/5 k_n delta^2 = 8/15 Y* sqrt(R*) delta^(5/2))."""
         particles = self.particles
-        gravitational = -float(np.sum(particles.masses * (particles.positions @ self.gravity)))
+        gravitational = -float(np.sum(particles.masses * np.einsum(
+            "ij,j->i", particles.positions, self.gravity)))   # not BLAS: see fragdem._threads
         table = self.pair_table()
         elastic = 0.0
         history = self.pair_history

@@ -76,7 +76,9 @@ class PlaneWall:
         return self._point.copy()
 
     def signed_distance(self, points) -> np.ndarray:
-        return (np.asarray(points, float) - self._point) @ self._normal
+        # einsum, not @: a BLAS call would leave BLAS threads spinning on the cores of
+        # numba's threads (see fragdem._threads)
+        return np.einsum("...j,j->...", np.asarray(points, float) - self._point, self._normal)
 
 
 def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int = 2):
