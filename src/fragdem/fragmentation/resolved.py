@@ -1,7 +1,7 @@
 """Resolved fragmentation: marked spheres are replaced by fragment spheres.
 
 For each marked parent (in id order, so the result does not depend on memory order; all parents
-of a step at once, in two numba kernels that run over the parents in parallel):
+of a step at once, in two numba kernels over the parents):
 
 * t10 = A p / 100 (seed document; t_n = mass fraction finer than d/n), fragment masses from
   :func:`resolved_fragment_masses` (at most ``max_fragments``; fines lumped or put in the ledger).
