@@ -597,8 +597,10 @@ class NeighborList:
         per_particle = self._pairs_per_particle
         scratch = FOUND_SCRATCH
         level_of, levels = grid[0], grid[3].shape[0]
-        level_largest = np.zeros(levels)   # the largest radius on each grid
-        np.maximum.at(level_largest, level_of, radii)
+        # the largest radius on each grid (a pass per grid, at most MAX_LEVELS: ufunc.at is
+        # several times slower)
+        level_largest = np.array([radii[level_of == level].max(initial=0.0)
+                                  for level in range(levels)])
         while True:
             capacity_start = np.zeros(chunks + 1, np.int64)
             np.cumsum(np.ceil(per_particle * np.diff(chunk_start)).astype(np.int64) + 16,
@@ -646,8 +648,10 @@ class NeighborList:
         # then be reached through two offsets); the full stencil works on one grid
         half = not np.any(periodic & (grid[3] < 3))
         if not half and grid[3].shape[0] > 1:
+            # a grid of few cells on a periodic axis: one grid, which may have enough
             grid = self._grids(positions, radii, periodic, box_length, domain_lower, 1)
             binned = _bin_particles(positions, *grid, periodic)
+            half = not np.any(periodic & (grid[3] < 3))
         cell_of, cell_start, sorted_particles, slot_of = binned
         sorted_positions = positions[sorted_particles]
         sorted_radii = radii[sorted_particles]
@@ -719,6 +723,10 @@ class NeighborList:
         level_lower = np.empty((levels, 3))
         level_size = np.empty((levels, 3))
         level_cells = np.ones((levels, 3), np.int64)
+        # the particles' bounding box, for the axes that are not periodic (column by column:
+        # a reduction over axis 0 of the (N, 3) array is several times slower)
+        low_corner = np.array([positions[:, axis].min() if count else 0.0 for axis in range(3)])
+        high_corner = np.array([positions[:, axis].max() if count else 0.0 for axis in range(3)])
         for level in range(levels):   # once per grid, at most MAX_LEVELS
             lower, size, cells = level_lower[level], level_size[level], level_cells[level]
             for axis in range(3):
@@ -727,10 +735,9 @@ class NeighborList:
                     cells[axis] = max(1, int(box_length[axis] // level_reach[level]))
                     size[axis] = box_length[axis] / cells[axis]
                 else:
-                    low = positions[:, axis].min() if count else 0.0
-                    high = positions[:, axis].max() if count else 0.0
-                    lower[axis] = low
-                    cells[axis] = max(1, int((high - low) // level_reach[level]) + 1)
+                    lower[axis] = low_corner[axis]
+                    cells[axis] = max(1, int((high_corner[axis] - low_corner[axis])
+                                             // level_reach[level]) + 1)
                     size[axis] = level_reach[level]
             # Never more cells than a few per particle (sparse systems, distant particles).
             while cells.prod() > 4 * members[level] + 1000:
