@@ -401,3 +401,10 @@ def test_breakage_events_are_public_and_a_copy():
     assert {"step", "time", "parent_id", "fragment_ids"} <= set(events[0])
     events[0]["step"] = -1
     assert sim.breakage_events[0]["step"] != -1
+
+
+def test_replacement_rejects_a_parent_whose_mass_does_not_match_its_density():
+    sim, contact, timestep = replacement_case(max_fragments=12)
+    sim.particles.masses[0] *= 1.01   # no longer density x volume: fragments would not fit
+    with pytest.raises(fragdem.ValidationError, match=r"particle id 1: .*density"):
+        sim.run(int(contact / timestep), progress=False)

@@ -28,10 +28,8 @@ from numba import njit
 from ..errors import ValidationError
 from .placement import arrangement_table, parent_rotation, place_into
 from .rng import strengths_for_ids
-from .size_distribution import (FINES_CLASS_ROOM, fragment_sizes_into, resolution_class_edges)
-
-# relative tolerance of the parent's density against mass / (pi/6 d^3), as resolved_fragment_masses
-DENSITY_TOLERANCE = 1e-6
+from .size_distribution import (DENSITY_TOLERANCE, FINES_CLASS_ROOM, fragment_sizes_into,
+                                resolution_class_edges)
 
 
 @njit(cache=True)

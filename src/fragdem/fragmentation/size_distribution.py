@@ -53,6 +53,9 @@ RESOLUTION_CLASS_RATIO = 2.0 ** (-1.0 / 3.0)
 RESOLUTION_CLASS_COUNT = 60
 
 FINES_MODES = ("lump", "ledger")
+# relative tolerance of a parent's density against mass / (pi/6 d^3): within it every fragment
+# is smaller than the parent
+DENSITY_TOLERANCE = 1e-6
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,10 +286,10 @@ def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DE
         density = implied_density
     else:
         density = validation.positive("density", density)
-        if abs(density - implied_density) > 1e-6 * implied_density:
+        if abs(density - implied_density) > DENSITY_TOLERANCE * implied_density:
             raise ValidationError(
                 f"density = {density!r} is inconsistent with parent_mass / (pi/6 parent_diameter^3) "
-                f"= {implied_density!r}: must agree to a relative 1e-6")
+                f"= {implied_density!r}: must agree to a relative {DENSITY_TOLERANCE}")
 
     masses = np.empty(max_fragments)
     diameters = np.empty(max_fragments)
