@@ -1,0 +1,59 @@
+"""Every function that a kernel compiled with floating-point freedoms (``fastmath``) calls must
+be inlined (``inline="always"``).
+
+Numba compiles a jitted function that a kernel calls for the first time with the kernel's
+fastmath flags, and then uses that compiled version for every caller, also for direct calls
+(checked with numba 0.68: ``x + dt * v`` in a helper gave fused multiply-adds in 11 % of 10^5
+cases after a first call from a ``fastmath={"contract"}`` caller, and none after a first direct
+call). A helper shared by a fastmath kernel and plain code would then round differently
+depending on which was compiled first, i.e. on the order of calls and on the state of the
+on-disk cache. Inlined helpers are always lowered with the flags of the function they are
+inlined into, so every caller knows the freedoms its code runs under."""
+import ast
+import pathlib
+
+import fragdem
+
+SOURCE = pathlib.Path(fragdem.__file__).parent
+
+
+def _jit_functions():
+    """{name: (module path, decorator source, function node)} of every numba-jitted function."""
+    functions = {}
+    for path in sorted(SOURCE.rglob("*.py")):
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            for decorator in node.decorator_list:
+                text = ast.unparse(decorator)
+                if text.split("(")[0].split(".")[-1] in ("njit", "jit"):
+                    functions.setdefault(node.name, []).append((path, text, node))
+    return functions
+
+
+def _called_names(node):
+    names = set()
+    for call in ast.walk(node):
+        if isinstance(call, ast.Call):
+            if isinstance(call.func, ast.Name):
+                names.add(call.func.id)
+            elif isinstance(call.func, ast.Attribute):
+                names.add(call.func.attr)
+    return names
+
+
+def test_fastmath_kernels_call_only_inlined_jit_functions():
+    functions = _jit_functions()
+    kernels = [(name, entry) for name, entries in functions.items() for entry in entries
+               if "fastmath" in entry[1]]
+    assert len(kernels) >= 5, "the scan no longer finds the contact kernels"
+    offenders = []
+    for name, (path, _, node) in kernels:
+        for called in sorted(_called_names(node) - {name}):
+            for callee_path, decorator, _ in functions.get(called, []):
+                if 'inline="always"' not in decorator.replace("'", '"'):
+                    offenders.append(f"{path.name}:{name} calls {callee_path.name}:{called} "
+                                     f"({decorator})")
+    assert not offenders, ("functions called from fastmath kernels must be inline='always' "
+                           "(see this module's docstring):\n" + "\n".join(offenders))
