@@ -18,7 +18,8 @@ SOURCE = pathlib.Path(fragdem.__file__).parent
 
 
 def _jit_functions():
-    """{name: (module path, decorator source, function node)} of every numba-jitted function."""
+    """{name: [(module path, decorator source, function node), ...]} of every numba-jitted
+    function."""
     functions = {}
     for path in sorted(SOURCE.rglob("*.py")):
         tree = ast.parse(path.read_text(), filename=str(path))
@@ -43,17 +44,28 @@ def _called_names(node):
     return names
 
 
+def _inlined(decorator):
+    return 'inline="always"' in decorator.replace("'", '"')
+
+
 def test_fastmath_kernels_call_only_inlined_jit_functions():
+    """Also through inlined helpers: their calls are compiled inside the kernel too."""
     functions = _jit_functions()
     kernels = [(name, entry) for name, entries in functions.items() for entry in entries
                if "fastmath" in entry[1]]
     assert len(kernels) >= 5, "the scan no longer finds the contact kernels"
     offenders = []
     for name, (path, _, node) in kernels:
-        for called in sorted(_called_names(node) - {name}):
-            for callee_path, decorator, _ in functions.get(called, []):
-                if 'inline="always"' not in decorator.replace("'", '"'):
-                    offenders.append(f"{path.name}:{name} calls {callee_path.name}:{called} "
-                                     f"({decorator})")
+        seen = {name}
+        reach = [node]
+        while reach:
+            for called in sorted(_called_names(reach.pop()) - seen):
+                seen.add(called)
+                for callee_path, decorator, callee in functions.get(called, []):
+                    if _inlined(decorator):
+                        reach.append(callee)
+                    else:
+                        offenders.append(f"{path.name}:{name} calls {callee_path.name}:"
+                                         f"{called} ({decorator})")
     assert not offenders, ("functions called from fastmath kernels must be inline='always' "
                            "(see this module's docstring):\n" + "\n".join(offenders))
