@@ -377,7 +377,9 @@ def test_fill_rejects_bad_parameters(call, parameter):
 
 
 @settings(max_examples=40, deadline=None)
-@given(extents=st.tuples(*[st.floats(2.0, 12.0)] * 3),
+# (boxes from 3 diameters: in a box of 2, the first sphere near the middle can leave no spot
+# for a second one, which random sequential addition then cannot place; found by hypothesis)
+@given(extents=st.tuples(*[st.floats(3.0, 12.0)] * 3),
        fraction=st.floats(0.005, 0.15),
        spread=st.floats(0.0, 0.8),
        seed=st.integers(0, 2**31 - 1))
