@@ -263,15 +263,27 @@ def test_grids_per_size_class_are_chosen_when_the_one_grid_is_crowded():
 def test_spring_survives_an_orientation_change():
     """A sheared contact keeps its force when its orientation flips at a rebuild."""
     from fragdem.state import PairHistory
-    history = PairHistory()
+    history = PairHistory(track_impacts=True)
     history.resize(2)
     history.shear[:] = [[1.0, -2.0, 3.0], [0.5, 0.0, 0.0]]
     history.impact_energy[:] = [1e-6, 2e-6]
     history.impact_state[:] = [1, 2]
+    history.unloading_scale[:] = [0.5, 0.25]
     history.remap(np.array([1, 0, -1]), np.array([False, True, False]))
     np.testing.assert_array_equal(history.shear, [[0.5, 0, 0], [-1.0, 2.0, -3.0], [0, 0, 0]])
     np.testing.assert_array_equal(history.impact_energy, [2e-6, 1e-6, 0.0])
     np.testing.assert_array_equal(history.impact_state, [2, 1, 0])
+    np.testing.assert_array_equal(history.unloading_scale, [0.25, 0.5, 1.0])
+    # without impact tracking the impact fields have no rows, before and after a remap
+    plain = PairHistory()
+    plain.resize(2)
+    plain.shear[:] = [[1.0, -2.0, 3.0], [0.5, 0.0, 0.0]]
+    plain.remap(np.array([1, 0, -1]), np.array([False, True, False]))
+    np.testing.assert_array_equal(plain.shear, [[0.5, 0, 0], [-1.0, 2.0, -3.0], [0, 0, 0]])
+    assert all(getattr(plain, name).shape == (0,) for name in PairHistory.IMPACT_FIELDS)
+    plain.set_impact_tracking(True)   # fresh rows for every pair
+    np.testing.assert_array_equal(plain.unloading_scale, [1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(plain.impact_state, [0, 0, 0])
 
 
 def test_forces_unchanged_by_a_rebuild_that_reorients_pairs():

@@ -23,14 +23,38 @@ def test_views_follow_appends_removals_and_new_dimensions():
     assert particles.wall_overlap.shape == (3, 4)
     particles.enable_wall_loads()
     assert particles.wall_force.shape == (3, 4, 3)
+    particles.set_impact_tracking(True)
+    assert particles.wall_impact_energy.shape == (3, 4)
     for name in PARTICLE_FIELDS:
         assert np.shares_memory(getattr(particles, name), particles._buffers[name]), name
     assert all(getattr(particles, name).size for name in PARTICLE_FIELDS)
 
 
+def test_impact_fields_have_wall_columns_only_while_tracked():
+    particles = filled()
+    impact_fields = [name for name, (_, trailing, _) in PARTICLE_FIELDS.items()
+                     if "I" in trailing]
+    assert sorted(impact_fields) == sorted(["wall_impact_energy", "wall_impact_state",
+                                            "wall_previous_force", "wall_unloading_scale",
+                                            "wall_completed_energy"])
+    assert all(getattr(particles, name).shape == (5, 0) for name in impact_fields)
+    particles.set_impact_tracking(True)
+    assert all(getattr(particles, name).shape == (5, 3) for name in impact_fields)
+    assert np.all(particles.wall_unloading_scale == 1.0)    # fresh values
+    particles.wall_impact_energy[2, 1] = 4.0
+    particles.set_dimension("W", 5)                          # the columns follow W
+    assert particles.wall_impact_energy.shape == (5, 5)
+    assert particles.wall_impact_energy[2, 1] == 4.0 and particles.wall_unloading_scale[0, 4] == 1
+    particles.set_impact_tracking(False)
+    assert all(getattr(particles, name).shape == (5, 0) for name in impact_fields)
+    particles.set_dimension("W", 6)
+    assert particles.wall_impact_energy.shape == (5, 0) and particles.wall_shear.shape == (5, 6, 3)
+
+
 def test_copies_keep_views_of_their_own_buffers():
     original = filled()
     original.enable_wall_loads()   # (so that no field is empty: empty arrays share no memory)
+    original.set_impact_tracking(True)
     for duplicate in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
         for name in PARTICLE_FIELDS:
             view = getattr(duplicate, name)

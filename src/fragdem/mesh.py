@@ -540,7 +540,7 @@ def _plane_loads(sim, update_history: bool, load_shear):
         particles.angular_velocities, particles.radii, particles.masses, particles.material,
         points, normals, velocities, materials, sim.pair_table(), load_shear,
         particles.wall_unloading_scale, sim.timestep, model.limit_force,
-        model.tangential_damping, update_history, particles.wall_overlap,
+        model.tangential_damping, model.fragmentation, update_history, particles.wall_overlap,
         particles.wall_shear, particles.wall_force, particles.wall_contact_point)
 
 

@@ -172,12 +172,21 @@ class Simulation:
         if not isinstance(model, ContactModel):
             raise ValidationError(f"contact_model = {model!r} must be a fragdem.ContactModel")
         self._contact_model = model
+        self.track_impacts_as_model_needs()
         self._fragmentation_stage = None
         self._forces_current = False
         if self.particles.count:
             # a particle's strength is a function of (seed, id) drawn when it is created: the
             # particles that exist already get theirs from this model now
             self._on_particles_created(slice(0, self.particles.count))
+
+    def track_impacts_as_model_needs(self):
+        """Give the impact-energy history (per pair and per particle and wall) its rows when
+        the contact model has fragmentation, and none otherwise (fresh values where it had
+        none; a model without fragmentation never reads them)."""
+        tracked = self._contact_model.fragmentation
+        self.particles.set_impact_tracking(tracked)
+        self.pair_history.set_impact_tracking(tracked)
 
     def add_material(self, name: str, density: float, youngs_modulus: float,
                      poissons_ratio: float, **breakage) -> Material:
@@ -485,6 +494,7 @@ class Simulation:
 
     def _prepare(self):
         """Validate the set-up and compute F(t) before the first half kick (LAMMPS setup())."""
+        self.track_impacts_as_model_needs()   # (idempotent; the kernels index by it)
         if self.particles.count == 0 and not self._forces_current:
             pass
         used = sorted({self.materials.names[m] for m in np.unique(self.particles.material)}
@@ -608,7 +618,8 @@ class Simulation:
         kernels.reset_pairs_open_at_build(
             neighbors.owned_start, neighbors.touching_end, neighbors.build_gap, history.shear,
             history.impact_energy, history.impact_state, history.previous_force,
-            history.unloading_scale, history.overlap, history.completed_energy)
+            history.unloading_scale, history.overlap, history.completed_energy,
+            self._contact_model.fragmentation)
         self._moved = np.zeros(particles.count)   # nothing moved since the build
 
     def _sort_particles(self):
@@ -714,7 +725,8 @@ class Simulation:
                 self.walls.moving(), neighbors.skin, particles.wall_shear,
                 particles.wall_impact_energy, particles.wall_impact_state,
                 particles.wall_previous_force, particles.wall_unloading_scale,
-                particles.wall_overlap, particles.wall_completed_energy, masks)
+                particles.wall_overlap, particles.wall_completed_energy,
+                self._contact_model.fragmentation, masks)
         rows = np.flatnonzero(masks)
         self._wall_candidates = (rows, masks[rows])
         self._wall_candidates_key = key

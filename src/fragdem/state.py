@@ -16,6 +16,9 @@ from numba import njit
 # "L" is the number of wall-load columns: W once wall loads are needed (mesh walls, moving walls,
 # wall-load output; see ParticleArrays.enable_wall_loads), else 0, so a run with static planes
 # only does not carry 4 x 24 bytes per particle and wall that it never uses.
+# "I" is the number of impact columns: W while the contact model tracks impacts (fragmentation,
+# see ParticleArrays.set_impact_tracking), else 0, so a plain Hertz run does not carry the
+# 33 bytes per particle and wall of the impact-energy bookkeeping that it never reads.
 # The W columns are: one per plane wall (in the order of Simulation.walls), then the contact slots
 # of the mesh walls (max_contacts per mesh, in the order the meshes were added; see
 # fragdem.mesh), so the fragmentation stage, the overlap guard and the contact count see mesh
@@ -43,13 +46,13 @@ PARTICLE_FIELDS = {
     "psd": (np.float64, ("K",), 0.0),
     "damage_increment": (np.float64, (), 0.0),
     "impact_completed": (np.bool_, (), False),   # an impact of this particle completed this step
-    # per-(particle, wall) contact history
+    # per-(particle, wall) contact history; the impact fields ("I") only while impacts are tracked
     "wall_shear": (np.float64, ("W", 3), 0.0),
-    "wall_impact_energy": (np.float64, ("W",), 0.0),
-    "wall_impact_state": (np.int8, ("W",), 0),
-    "wall_previous_force": (np.float64, ("W",), 0.0),
-    "wall_unloading_scale": (np.float64, ("W",), 1.0),
-    "wall_completed_energy": (np.float64, ("W",), 0.0),
+    "wall_impact_energy": (np.float64, ("I",), 0.0),
+    "wall_impact_state": (np.int8, ("I",), 0),
+    "wall_previous_force": (np.float64, ("I",), 0.0),
+    "wall_unloading_scale": (np.float64, ("I",), 1.0),
+    "wall_completed_energy": (np.float64, ("I",), 0.0),
     "wall_overlap": (np.float64, ("W",), 0.0),
     # wall loads and mesh contact slots (fragdem.mesh): force the particle exerts on the wall and
     # the contact point (on the wall surface) at the last force evaluation; for mesh slots the
@@ -68,7 +71,7 @@ class ParticleArrays:
 
     def __init__(self, capacity: int = 16, wall_count: int = 0, size_classes: int = 1):
         self._count = 0
-        self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0}
+        self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0, "I": 0}
         self._buffers = {name: self._allocate(name, max(int(capacity), 1))
                          for name in PARTICLE_FIELDS}
         self._refresh_views()
@@ -133,12 +136,27 @@ class ParticleArrays:
         self._loads = True
         self.set_dimension("L", self._dims["W"])
 
+    @property
+    def impacts_tracked(self) -> bool:
+        """Whether the wall impact fields have a column per wall ("I" = "W")."""
+        return self.__dict__.get("_impacts", False)
+
+    def set_impact_tracking(self, tracked: bool):
+        """Give the wall impact fields (wall_impact_energy, wall_impact_state,
+        wall_previous_force, wall_unloading_scale, wall_completed_energy) a column per wall
+        while ``tracked`` (fresh values where they had none), none otherwise."""
+        self._impacts = bool(tracked)
+        self.set_dimension("I", self._dims["W"] if tracked else 0)
+
     def set_dimension(self, dimension: str, size: int):
-        """Change the number of walls ("W"), size classes ("K") or wall-load columns ("L");
-        existing columns are kept. Once wall loads are enabled, "L" follows "W"."""
+        """Change the number of walls ("W"), size classes ("K"), wall-load columns ("L") or
+        impact columns ("I"); existing columns are kept. Once wall loads are enabled, "L"
+        follows "W"; while impacts are tracked, "I" does."""
         size = int(size)
         if dimension == "W" and self.__dict__.get("_loads", False):
             self.set_dimension("L", size)
+        if dimension == "W" and self.__dict__.get("_impacts", False):
+            self.set_dimension("I", size)
         if self._dims[dimension] == size:
             return
         old = self._buffers
@@ -154,7 +172,7 @@ class ParticleArrays:
     def reset_columns(self, dimension: str, start: int, stop: int | None = None):
         """Set the columns [start, stop) of every field with ``dimension`` to their fill value
         (fresh contacts), e.g. when the meaning of wall columns changed."""
-        dimensions = {dimension, "L"} if dimension == "W" else {dimension}
+        dimensions = {dimension, "L", "I"} if dimension == "W" else {dimension}
         for name, (_, trailing, fill) in PARTICLE_FIELDS.items():
             if dimensions & set(trailing):
                 self._buffers[name][:, start:stop] = fill
@@ -238,21 +256,41 @@ PARTNER_ROW_WIDTH = 8
 
 
 class PairHistory:
-    """History of particle-particle contacts, one row per candidate pair of the neighbour list."""
+    """History of particle-particle contacts, one row per candidate pair of the neighbour list.
 
-    def __init__(self):
+    The impact fields (impact_energy, impact_state, previous_force, unloading_scale,
+    completed_energy) have a row per pair only while impacts are tracked
+    (:meth:`set_impact_tracking`, the contact model has fragmentation), else none: a plain
+    Hertz run does not carry their 33 bytes per pair."""
+
+    IMPACT_FIELDS = ("impact_energy", "impact_state", "previous_force", "unloading_scale",
+                     "completed_energy")
+
+    def __init__(self, track_impacts: bool = False):
+        self.track_impacts = bool(track_impacts)
         self.resize(0)
 
     def resize(self, pairs: int):
         self.shear = np.zeros((pairs, 3))
-        self.impact_energy = np.zeros(pairs)
-        self.impact_state = np.zeros(pairs, np.int8)
-        self.previous_force = np.zeros(pairs)
-        self.unloading_scale = np.ones(pairs)
-        self.completed_energy = np.zeros(pairs)
         self.overlap = np.zeros(pairs)
+        self._fresh_impact_fields(pairs if self.track_impacts else 0)
         # scratch of the pair kernel with several threads, allocated when first needed
         self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
+
+    def _fresh_impact_fields(self, rows: int):
+        self.impact_energy = np.zeros(rows)
+        self.impact_state = np.zeros(rows, np.int8)
+        self.previous_force = np.zeros(rows)
+        self.unloading_scale = np.ones(rows)
+        self.completed_energy = np.zeros(rows)
+
+    def set_impact_tracking(self, tracked: bool):
+        """Give the impact fields a row per pair (fresh values where they had none) while
+        ``tracked``, none otherwise."""
+        self.track_impacts = bool(tracked)
+        rows = self.shear.shape[0] if self.track_impacts else 0
+        if self.impact_energy.shape[0] != rows:
+            self._fresh_impact_fields(rows)
 
     def partner_rows_for(self, rows: int) -> np.ndarray:
         """``rows`` rows for the partner shares of the particles that two threads' chunks
@@ -272,14 +310,15 @@ class PairHistory:
         self.resize(source_rows.shape[0])
         if flipped is None:
             flipped = np.zeros(source_rows.shape[0], np.bool_)
-        _take_history_rows(source_rows, flipped, *old, self.shear, self.impact_energy,
-                           self.impact_state, self.unloading_scale, self.overlap,
-                           self.previous_force)
+        _take_history_rows(source_rows, flipped, self.track_impacts, *old, self.shear,
+                           self.impact_energy, self.impact_state, self.unloading_scale,
+                           self.overlap, self.previous_force)
 
 
 @njit(cache=True)
-def _take_history_rows(source_rows, flipped, old_shear, old_energy, old_state, old_scale,
-                       old_overlap, old_previous, shear, energy, state, scale, overlap, previous):
+def _take_history_rows(source_rows, flipped, track_impacts, old_shear, old_energy, old_state,
+                       old_scale, old_overlap, old_previous, shear, energy, state, scale, overlap,
+                       previous):
     for k in range(source_rows.shape[0]):
         row = source_rows[k]
         if row < 0:
@@ -288,8 +327,9 @@ def _take_history_rows(source_rows, flipped, old_shear, old_energy, old_state, o
         shear[k, 0] = sign * old_shear[row, 0]
         shear[k, 1] = sign * old_shear[row, 1]
         shear[k, 2] = sign * old_shear[row, 2]
-        energy[k] = old_energy[row]
-        state[k] = old_state[row]
-        scale[k] = old_scale[row]
         overlap[k] = old_overlap[row]
-        previous[k] = old_previous[row]
+        if track_impacts:   # (the impact fields have no rows otherwise)
+            energy[k] = old_energy[row]
+            state[k] = old_state[row]
+            scale[k] = old_scale[row]
+            previous[k] = old_previous[row]

@@ -1,7 +1,9 @@
 """The pair kernel skips a pair that was apart at the neighbour build while its gap then is
 larger than the two particles' displacements plus radius growths since: no touching contact is
 skipped, and the results are bit-identical to evaluating every candidate pair."""
+import fragdem
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
@@ -93,7 +95,8 @@ def test_a_settling_pile_gives_the_same_bits_without_skipping(monkeypatch):
     assert np.array_equal(states[0][2], states[1][2])
 
 
-def test_rows_apart_at_a_build_get_clean_history(monkeypatch):
+@pytest.mark.parametrize("fragmentation", [False, True])
+def test_rows_apart_at_a_build_get_clean_history(monkeypatch, fragmentation):
     """A contact that opened in the drift of the step that rebuilds the list still has the
     history of its last evaluation; the build cleans it (the kernel may skip the pair from then
     on). Checked after every build of a settling pile, which has such rows."""
@@ -101,18 +104,25 @@ def test_rows_apart_at_a_build_get_clean_history(monkeypatch):
     dirty_rows = []
 
     def checked(owned_start, touching_end, build_gap, shear, energy, state, previous, scale,
-                overlap, completed):
+                overlap, completed, track_impacts):
         owner = np.repeat(np.arange(owned_start.shape[0] - 1), np.diff(owned_start))
         apart = (np.arange(owner.shape[0]) >= touching_end[owner]) & (build_gap > 0.0)
         dirty_rows.append(int(np.count_nonzero(overlap[apart])))
         original(owned_start, touching_end, build_gap, shear, energy, state, previous, scale,
-                 overlap, completed)
+                 overlap, completed, track_impacts)
         assert np.all(overlap[apart] == 0.0) and np.all(shear[apart] == 0.0)
+        assert track_impacts == fragmentation
+        if not track_impacts:   # the impact fields have no rows
+            assert energy.size == state.size == previous.size == scale.size == completed.size == 0
+            return
         assert np.all(state[apart] == kernels.IMPACT_NONE) and np.all(scale[apart] == 1.0)
         assert np.all(energy[apart] == 0.0) and np.all(previous[apart] == 0.0)
+        assert np.all(completed[apart] == 0.0)
 
     monkeypatch.setattr(kernels, "reset_pairs_open_at_build", checked)
     sim = pile(moving_lid=False)
+    if fragmentation:   # impacts tracked (glass has no breakage properties: nothing breaks)
+        sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")
     sim.run(10000, progress=False)
     assert len(dirty_rows) == sim.neighbors.builds
     assert sum(dirty_rows) > 0   # the case occurs

@@ -76,7 +76,7 @@ def test_no_touching_plane_is_missed_before_the_next_build(seed):
                np.zeros((count, 4))]
     masks = np.zeros(count, np.int64)
     kernels.plane_wall_candidates(reference, reference_radii, points, normals, moves, skin,
-                                  *history, masks)
+                                  *history, True, masks)
     direction = rng.normal(size=(count, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
     share = rng.uniform(0.0, 1.0, count)   # of the half skin: displacement, the rest growth

@@ -234,7 +234,7 @@ def test_every_attribute_is_accounted_for():
                and not checkpoint._plain_scalar(value)}
     assert unknown == set()
     assert set(vars(PairHistory())) == set(checkpoint.PAIR_HISTORY_FIELDS) | \
-        set(checkpoint.PAIR_HISTORY_SCRATCH)
+        set(checkpoint.PAIR_HISTORY_SCRATCH) | set(checkpoint.PAIR_HISTORY_NOT_STORED)
     assert set(vars(NeighborList(1.0))) == set(checkpoint.NEIGHBOR_ARRAYS) | {
         "skin", "builds", "valid", "multilevel"} | set(checkpoint.NEIGHBOR_NOT_STORED)
 
@@ -528,3 +528,62 @@ def test_checkpoint_written_by_an_operation_during_a_run(tmp_path):
     assert resumed.step == 150 and resumed.operations == []
     resumed.run(300)
     assert_same_state(reference, resumed)
+
+
+def test_impact_history_round_trip(tmp_path, good_checkpoint):
+    # without fragmentation the impact fields have no rows, in memory and in the file
+    sim = box_case("hertz", count=60)
+    sim.run(50)
+    pairs = sim.pair_history.shear.shape[0]
+    assert pairs > 0 and sim.particles.field("wall_impact_energy").shape == (60, 0)
+    assert all(getattr(sim.pair_history, name).shape == (0,)
+               for name in PairHistory.IMPACT_FIELDS)
+    path = save_checkpoint(sim, tmp_path / "hertz.h5")
+    with h5py.File(path, "r") as file:
+        assert file["particles"].attrs["I"] == 0
+        assert file["particles/wall_unloading_scale"].shape == (60, 0)
+        assert file["pair_history/unloading_scale"].shape == (0,)
+    loaded = load_checkpoint(path)
+    assert_same_state(sim, loaded)
+    # files written before the I attribute existed hold the impact fields of every wall and
+    # pair; a model without fragmentation never reads them, so they are dropped on load
+    walls = sim.particles.wall_count
+    with h5py.File(path, "r+") as file:
+        del file["particles"].attrs["I"]
+        for name in ("wall_impact_energy", "wall_previous_force", "wall_completed_energy"):
+            del file["particles"][name]
+            file["particles"][name] = np.zeros((60, walls))
+        del file["particles/wall_unloading_scale"]
+        file["particles/wall_unloading_scale"] = np.ones((60, walls))
+        del file["particles/wall_impact_state"]
+        file["particles/wall_impact_state"] = np.zeros((60, walls), np.int8)
+        for name in ("impact_energy", "previous_force", "completed_energy", "unloading_scale",
+                     "impact_state"):
+            like = getattr(PairHistory(track_impacts=True), name)
+            del file["pair_history"][name]
+            file["pair_history"][name] = np.full(pairs, 1 if name == "unloading_scale" else 0,
+                                                 like.dtype)
+    old_format = load_checkpoint(path)
+    assert old_format.particles.field("wall_impact_energy").shape == (60, 0)
+    assert old_format.pair_history.impact_energy.shape == (0,)
+    sim.run(100)
+    old_format.run(100)
+    assert_same_state(sim, old_format)
+    with h5py.File(path, "r+") as file:
+        file["particles"].attrs["I"] = 1
+    _refused(path, "I = 1", f"0 or W = {walls}")
+    # a model with fragmentation: a row per pair and a column per wall, in memory and file
+    broken = load_checkpoint(good_checkpoint)
+    count, box_walls = broken.particles.count, broken.particles.wall_count
+    assert broken.particles.field("wall_impact_state").shape == (count, box_walls)
+    with h5py.File(good_checkpoint, "r") as file:
+        assert file["particles"].attrs["I"] == box_walls
+        assert file["pair_history/impact_state"].shape == file["pair_history/overlap"].shape
+    # switching a Hertz run to fragmentation gives fresh impact history to every contact
+    loaded.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")
+    assert np.all(loaded.particles.wall_unloading_scale == 1.0)
+    assert loaded.particles.wall_unloading_scale.shape == (60, walls)
+    assert np.all(loaded.pair_history.unloading_scale == 1.0)
+    assert loaded.pair_history.unloading_scale.shape == (pairs,)
+    loaded.run(100)
+    assert np.all(np.isfinite(loaded.particles.positions))

@@ -146,17 +146,19 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
 
 @njit(cache=True, inline="always")
 def _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force, unloading_scale,
-                        pair_overlap, completed_energy):
-    """Clean history for pair row k, whose contact opened."""
+                        pair_overlap, completed_energy, track_impacts):
+    """Clean history for pair row k, whose contact opened (the impact fields have rows only
+    with ``track_impacts``)."""
     shear[k, 0] = 0.0
     shear[k, 1] = 0.0
     shear[k, 2] = 0.0
-    impact_state[k] = IMPACT_NONE
-    impact_energy[k] = 0.0
-    previous_force[k] = 0.0
-    unloading_scale[k] = 1.0
     pair_overlap[k] = 0.0
-    completed_energy[k] = 0.0
+    if track_impacts:
+        impact_state[k] = IMPACT_NONE
+        impact_energy[k] = 0.0
+        previous_force[k] = 0.0
+        unloading_scale[k] = 1.0
+        completed_energy[k] = 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
@@ -183,7 +185,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         # opens, also at set-up).
         if pair_overlap[k] != 0.0:
             _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force,
-                                unloading_scale, pair_overlap, completed_energy)
+                                unloading_scale, pair_overlap, completed_energy, track_impacts)
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     distance = math.sqrt(distance_squared)
     overlap = radius_sum - distance
@@ -195,7 +197,8 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     lever_j = radii[j] - 0.5 * overlap
     type_i = np.uint64(material[i])
     type_j = np.uint64(material[j])
-    scale = unloading_scale[k]
+    # (the impact fields, the unloading scale among them, have rows only with track_impacts)
+    scale = unloading_scale[k] if track_impacts else 1.0
     result = hertz_history_law(
         normal_x, normal_y, normal_z, overlap,
         velocities[i, 0] - velocities[j, 0], velocities[i, 1] - velocities[j, 1],
@@ -447,14 +450,14 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                         _reset_wall_contact(a, w, wall_shear, wall_impact_energy,
                                             wall_impact_state, wall_previous_force,
                                             wall_unloading_scale, wall_overlap,
-                                            wall_completed_energy)
+                                            wall_completed_energy, track_impacts)
                     continue
                 if track_impacts:
                     wall_completed_energy[a, w] = 0.0   # (stays 0 without tracking)
                 wall_lever = radii[a] - 0.5 * wall_gap_overlap
                 type_w = np.uint64(wall_material[w])
                 type_a = np.uint64(material[a])
-                wall_scale = wall_unloading_scale[a, w]
+                wall_scale = wall_unloading_scale[a, w] if track_impacts else 1.0
                 law = hertz_history_law(
                     wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
                     wall_gap_overlap, velocities[a, 0] - wall_velocities[w, 0],
@@ -503,7 +506,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
 @njit(parallel=True, cache=True)
 def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, impact_energy,
                               impact_state, previous_force, unloading_scale, pair_overlap,
-                              completed_energy):
+                              completed_energy, track_impacts):
     """Clean the history of every pair that does not touch at a neighbour build but touched at
     the last force evaluation (its rows were moved over from the old list): the pair kernel may
     skip such a pair from now on, and would otherwise have reset it at its next evaluation."""
@@ -512,22 +515,25 @@ def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, impac
             k = np.uint64(pair_row)
             if build_gap[k] > 0.0 and pair_overlap[k] != 0.0:
                 _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force,
-                                    unloading_scale, pair_overlap, completed_energy)
+                                    unloading_scale, pair_overlap, completed_energy,
+                                    track_impacts)
 
 
 @njit(cache=True, inline="always")
 def _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
-                        unloading_scale, wall_overlap, completed_energy):
-    """Clean history for the (particle, plane) contact that opened."""
+                        unloading_scale, wall_overlap, completed_energy, track_impacts):
+    """Clean history for the (particle, plane) contact that opened (the impact fields have
+    columns only with ``track_impacts``)."""
     shear[a, w, 0] = 0.0
     shear[a, w, 1] = 0.0
     shear[a, w, 2] = 0.0
-    impact_state[a, w] = IMPACT_NONE
-    impact_energy[a, w] = 0.0
-    previous_force[a, w] = 0.0
-    unloading_scale[a, w] = 1.0
     wall_overlap[a, w] = 0.0
-    completed_energy[a, w] = 0.0
+    if track_impacts:
+        impact_state[a, w] = IMPACT_NONE
+        impact_energy[a, w] = 0.0
+        previous_force[a, w] = 0.0
+        unloading_scale[a, w] = 1.0
+        completed_energy[a, w] = 0.0
 
 
 # planes a particle may touch, one bit per plane; with more planes than bits, all are checked
@@ -538,7 +544,7 @@ ALL_WALLS = -1
 @njit(parallel=True, cache=True)
 def plane_wall_candidates(reference_positions, reference_radii, wall_points, wall_normals,
                           wall_moves, skin, shear, impact_energy, impact_state, previous_force,
-                          unloading_scale, wall_overlap, completed_energy, masks):
+                          unloading_scale, wall_overlap, completed_energy, track_impacts, masks):
     """Which planes each particle may touch until the next neighbour build (a bit per plane
     in ``masks``): those whose gap at the build, signed distance - R, is below the skin, and
     every moving plane. A particle then moves (and grows) less than skin / 2 before the next
@@ -558,5 +564,6 @@ def plane_wall_candidates(reference_positions, reference_radii, wall_points, wal
                 mask |= 1 << w
             elif wall_overlap[a, w] != 0.0:
                 _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force,
-                                    unloading_scale, wall_overlap, completed_energy)
+                                    unloading_scale, wall_overlap, completed_energy,
+                                    track_impacts)
         masks[a] = mask

@@ -307,20 +307,22 @@ def _preferred(k, j, feature, distance):
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _reset_slot(a, column, shear, impact_energy, impact_state, unloading_scale, wall_overlap,
-                completed_energy, contact_normal, wall_force, contact_point):
-    """Free a slot whose contact ended (written only where not reset yet)."""
-    if (impact_state[a, column] != IMPACT_NONE or shear[a, column, 0] != 0.0
-            or shear[a, column, 1] != 0.0 or shear[a, column, 2] != 0.0
-            or unloading_scale[a, column] != 1.0 or impact_energy[a, column] != 0.0):
+                completed_energy, contact_normal, wall_force, contact_point, track_impacts):
+    """Free a slot whose contact ended (written only where not reset yet; the impact fields
+    have columns only with ``track_impacts``)."""
+    if shear[a, column, 0] != 0.0 or shear[a, column, 1] != 0.0 or shear[a, column, 2] != 0.0:
         shear[a, column, 0] = 0.0
         shear[a, column, 1] = 0.0
         shear[a, column, 2] = 0.0
+    if track_impacts and (impact_state[a, column] != IMPACT_NONE
+                          or unloading_scale[a, column] != 1.0
+                          or impact_energy[a, column] != 0.0):
         impact_state[a, column] = IMPACT_NONE
         impact_energy[a, column] = 0.0
         unloading_scale[a, column] = 1.0
     if wall_overlap[a, column] != 0.0:
         wall_overlap[a, column] = 0.0
-    if completed_energy[a, column] != 0.0:
+    if track_impacts and completed_energy[a, column] != 0.0:
         completed_energy[a, column] = 0.0
     if (contact_normal[a, column, 0] != 0.0 or contact_normal[a, column, 1] != 0.0
             or contact_normal[a, column, 2] != 0.0):
@@ -502,7 +504,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 if not (matched >> s) & 1:
                     _reset_slot(a, slot_first + s, shear, impact_energy, impact_state,
                                 unloading_scale, wall_overlap, completed_energy, contact_normal,
-                                wall_force, contact_point)
+                                wall_force, contact_point, track_impacts)
             if touching > 0:
                 # new contacts take the lowest free slots
                 for k in range(first, last):
@@ -542,7 +544,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 lever = radius - 0.5 * overlap
                 type_a = material[a]
                 type_w = mesh_material[m]
-                scale = unloading_scale[a, column]
+                scale = unloading_scale[a, column] if track_impacts else 1.0
                 result = hertz_history_law(
                     nx, ny, nz, overlap,
                     velocities[a, 0] - wall_vx, velocities[a, 1] - wall_vy,
@@ -570,7 +572,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 wall_force[a, column, 0] = -result[0]
                 wall_force[a, column, 1] = -result[1]
                 wall_force[a, column, 2] = -result[2]
-                completed_energy[a, column] = 0.0
+                if track_impacts:
+                    completed_energy[a, column] = 0.0
                 if not update_history:
                     continue
                 shear[a, column, 0] = result[6]
@@ -600,7 +603,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
                      wall_points, wall_normals, wall_velocities, wall_material, pair_table,
                      load_shear, unloading_scale, timestep, limit_force, tangential_damping,
-                     update_history, wall_overlap, shear, wall_force, contact_point):
+                     track_impacts, update_history, wall_overlap, shear, wall_force,
+                     contact_point):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
     that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
     spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
@@ -621,7 +625,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                 lever = radii[a] - 0.5 * overlap
                 type_a = material[a]
                 type_w = wall_material[w]
-                scale = unloading_scale[a, w]
+                scale = unloading_scale[a, w] if track_impacts else 1.0
                 result = hertz_history_law(
                     wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2], overlap,
                     velocities[a, 0] - wall_velocities[w, 0],

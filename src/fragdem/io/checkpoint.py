@@ -29,9 +29,12 @@ wall motions and mesh walls, load as before)::
                            merge_cosine, removed_triangles, motion (JSON spec or ""), source
                            (the file it was read from; optional)
     /contact_model         attributes: every ContactModel field (None: absent)
-    /particles             attributes count, W, K; one dataset per PARTICLE_FIELDS entry
-                           (live rows only, the dtype of the field)
-    /pair_history          one dataset per PairHistory array
+    /particles             attributes count, W, K, L, I; one dataset per PARTICLE_FIELDS
+                           entry (live rows only, the dtype of the field); I, the columns of
+                           the wall impact fields, is W or 0 (impacts not tracked; files
+                           without the attribute have W)
+    /pair_history          one dataset per PairHistory array (the impact fields have a row
+                           per pair or, when impacts are not tracked, none)
     /neighbors             attributes present, skin, builds, valid; the NeighborList arrays
     /fragmentation         only when the fragmentation stage exists: attributes
                            unwritten_events, fines_mass, growing; datasets fines_momentum,
@@ -91,6 +94,8 @@ FORMAT_VERSION = 2
 PAIR_HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
                        "unloading_scale", "completed_energy", "overlap")
 PAIR_HISTORY_SCRATCH = ("partner_rows",)
+# whether the impact fields have rows: follows the contact model (set again on load)
+PAIR_HISTORY_NOT_STORED = ("track_impacts",)
 NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
 # reference_ids only selects the faster history transfer at the next rebuild (None after a
@@ -268,6 +273,7 @@ def _write(file, sim):
     particles.attrs["W"] = np.int64(sim.particles.wall_count)
     particles.attrs["K"] = np.int64(sim.particles.size_classes)
     particles.attrs["L"] = np.int64(sim.particles.field("wall_force").shape[1])
+    particles.attrs["I"] = np.int64(sim.particles.field("wall_impact_energy").shape[1])
     for name in PARTICLE_FIELDS:
         _dataset(particles, name, sim.particles.field(name))
 
@@ -638,6 +644,7 @@ def _build(file, threads):
         # then rearranges the columns as it would have in the saved run)
         sim.mesh_walls.plane_count = plane_count
     _restore_neighbors(sim, _group(root, "neighbors"), _group(root, "pair_history"))
+    sim.track_impacts_as_model_needs()   # (files may hold impact history a model never reads)
 
     sim.step = _attr(root, "step", "int")
     sim.time = _attr(root, "time", "float")
@@ -785,10 +792,18 @@ def _restore_particles(sim, group, material_count):
     if load_columns not in (0, walls):
         raise _Damaged(f"particle arrays with L = {load_columns} wall-load columns; allowed: 0 "
                        f"or W = {walls}")
+    # impact columns: W, or 0 when impacts were not tracked; files written before the
+    # attribute existed hold them for every wall
+    impact_columns = _attr(group, "I", "int", optional=True)
+    if impact_columns is None:
+        impact_columns = walls
+    if impact_columns not in (0, walls):
+        raise _Damaged(f"particle arrays with I = {impact_columns} impact columns; allowed: 0 "
+                       f"or W = {walls}")
     unknown = set(group) - set(PARTICLE_FIELDS)
     if unknown:
         raise _Damaged(f"unknown particle fields {sorted(unknown)}")
-    dims = {"W": walls, "K": classes, "L": load_columns}
+    dims = {"W": walls, "K": classes, "L": load_columns, "I": impact_columns}
     columns = {}
     for name, (dtype, trailing, _) in PARTICLE_FIELDS.items():
         shape = (count,) + tuple(dims[d] if isinstance(d, str) else d for d in trailing)
@@ -799,6 +814,7 @@ def _restore_particles(sim, group, material_count):
     particles = sim.particles
     particles.set_dimension("W", walls)
     particles.set_dimension("K", classes)
+    particles.set_dimension("I", impact_columns)   # (then as the contact model needs)
     if load_columns:
         particles.enable_wall_loads()
     if particles.count:
@@ -862,15 +878,24 @@ def _restore_neighbors(sim, group, history_group):
         neighbors.forget_build_gaps()
         sim.neighbors = neighbors
     history = PairHistory()
+    # the impact fields have a row per pair, or none when impacts were not tracked
+    node = history_group.get("impact_energy")
+    impact_rows = node.shape[0] if isinstance(node, h5py.Dataset) and node.shape else None
     for name in PAIR_HISTORY_FIELDS:
         like = getattr(empty, name)
-        values = _array(history_group, name, like.dtype, (pairs if present else None,)
-                        + like.shape[1:])
+        rows = pairs if present else None
+        if name in PairHistory.IMPACT_FIELDS and impact_rows == 0:
+            rows = 0
+        values = _array(history_group, name, like.dtype, (rows,) + like.shape[1:])
         setattr(history, name, values)
-    lengths = {getattr(history, name).shape[0] for name in PAIR_HISTORY_FIELDS}
-    if len(lengths) != 1 or (not present and lengths != {0}):
-        raise _Damaged(f"pair history arrays have lengths {sorted(lengths)}, expected "
-                       f"{pairs if present else 0}")
+    lengths = {getattr(history, name).shape[0] for name in PAIR_HISTORY_FIELDS
+               if name not in PairHistory.IMPACT_FIELDS}
+    impact_lengths = {getattr(history, name).shape[0] for name in PairHistory.IMPACT_FIELDS}
+    if (len(lengths) != 1 or (not present and lengths != {0}) or len(impact_lengths) != 1
+            or not impact_lengths <= lengths | {0}):
+        raise _Damaged(f"pair history arrays have lengths {sorted(lengths | impact_lengths)}, "
+                       f"expected {pairs if present else 0} (or 0 for the impact fields)")
+    history.track_impacts = bool(impact_lengths - {0})
     sim.pair_history = history
 
 
