@@ -7,10 +7,17 @@ worker threads keep spinning for a while, on the same cores as numba's threads, 
 with two threads then went at half speed for the steps after every such call (measured: a
 float dot product at each neighbour build slowed the settled 20k bed from 1.05 to 2.1 ms per
 step). User code that calls BLAS between steps can do the same; OPENBLAS_NUM_THREADS=1 avoids
-it."""
+it.
+
+The layer must be chosen before numba starts its threads, i.e. before the first parallel numba
+function or ``numba.set_num_threads`` runs. When that happened before ``import fragdem``, numba
+has already started its own default layer (TBB where it is installed) and keeps it: fragdem
+then warns. TBB was much slower here: two threads took 1.29 instead of 1.03 ms per step on the
+settled 20k bed (eighth session, docs/performance.md)."""
 from __future__ import annotations
 
 import os
+import warnings
 
 import numba
 
@@ -18,9 +25,12 @@ from . import validation
 
 
 def _select_layer() -> str:
-    requested = os.environ.get("FRAGDEM_THREADING_LAYER")
-    if requested:
-        return requested
+    """FRAGDEM_THREADING_LAYER, else NUMBA_THREADING_LAYER (numba's own setting), else OpenMP
+    when numba has it, else numba's workqueue."""
+    for variable in ("FRAGDEM_THREADING_LAYER", "NUMBA_THREADING_LAYER"):
+        requested = os.environ.get(variable)
+        if requested:
+            return requested
     try:
         from numba.np.ufunc import omppool  # noqa: F401
         return "omp"
@@ -28,7 +38,30 @@ def _select_layer() -> str:
         return "workqueue"
 
 
-numba.config.THREADING_LAYER = _select_layer()
+def _layer_started() -> str | None:
+    """The layer numba's threads run on, or None while they have not been started."""
+    try:
+        return numba.threading_layer()
+    except ValueError:   # "Threading layer is not initialized."
+        return None
+
+
+def _choose_layer():
+    layer = _select_layer()
+    started = _layer_started()
+    if started is not None and started != layer and layer not in ("default", "safe",
+                                                                  "threadsafe", "forksafe"):
+        warnings.warn(
+            f"numba's threads were started on the {started!r} threading layer before fragdem "
+            f"was imported (by numba.set_num_threads or a parallel numba function), so "
+            f"fragdem's choice {layer!r} has no effect; {started!r} can be much slower (TBB "
+            f"took 25 % longer per step with two threads in fragdem's benchmark). Import "
+            f"fragdem first, or set NUMBA_THREADING_LAYER={layer}.", RuntimeWarning,
+            stacklevel=3)
+    numba.config.THREADING_LAYER = layer
+
+
+_choose_layer()
 
 
 def configure_threads(threads: int | None) -> int:
