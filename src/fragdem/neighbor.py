@@ -386,7 +386,7 @@ def _partner_lists(count, pair_j):
     return offsets, index
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_pairs):
     """Split of the owners into ``chunks`` runs of consecutive rows with about equal pair
     counts (chunk_start, chunks + 1 rows), and which partners are shared between chunks.
@@ -414,11 +414,13 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
                                  np.searchsorted(owned_start[:count + 1],
                                                  (pairs * chunk) // chunks))
     chunk_start[chunks] = count
+    shared_start = np.zeros(count + 1, np.int64)
     partner_early = np.zeros(count, np.bool_)
-    shared_size = np.zeros(count, np.int64)   # j's partner pairs when j is shared, else 0
-    for j in prange(count):
+    late = 0
+    for j in range(count):
         first = partner_offsets[j]
         last = partner_offsets[j + 1]
+        shared = False
         if last > first:
             # partner pairs are in ascending order, so are their owners and the owners' chunks
             low_owner = pair_i[partner_pairs[first]]
@@ -427,59 +429,29 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
             shared = boundary < chunks and high_owner >= chunk_start[boundary]
             # boundary - 1: the owners' chunk (all of them when not shared)
             partner_early[j] = not shared and high_owner < j < chunk_start[boundary]
-            if shared:
-                shared_size[j] = last - first
-    shared_start = np.zeros(count + 1, np.int64)
-    late = 0
-    for j in range(count):
-        shared_start[j + 1] = shared_start[j] + shared_size[j]
-        if partner_offsets[j + 1] > partner_offsets[j] and not partner_early[j]:
-            late += 1
+            if not partner_early[j]:
+                late += 1
+        shared_start[j + 1] = shared_start[j] + (last - first if shared else 0)
     late_partners = np.empty(late, np.int64)
     late = 0
     for j in range(count):
         if partner_offsets[j + 1] > partner_offsets[j] and not partner_early[j]:
             late_partners[late] = j
             late += 1
-    shared_row = np.empty(pairs, np.int64)
-    for k in prange(pairs):
-        shared_row[k] = -1
-    for j in prange(count):   # (each pair has one partner: one writer per row)
-        if shared_size[j]:
+    shared_row = np.full(pairs, -1, np.int64)
+    for j in range(count):
+        if shared_start[j + 1] > shared_start[j]:
             for slot in range(partner_offsets[j], partner_offsets[j + 1]):
                 shared_row[partner_pairs[slot]] = shared_start[j] + slot - partner_offsets[j]
     return chunk_start, shared_start, shared_row, partner_early, late_partners
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def pair_keys(pair_i, pair_j, ids):
     keys = np.empty(pair_i.shape[0], np.int64)
-    for k in prange(pair_i.shape[0]):
+    for k in range(pair_i.shape[0]):
         keys[k] = (ids[pair_i[k]] << 32) | ids[pair_j[k]]
     return keys
-
-
-@njit(parallel=True, cache=True)
-def _gather_chunks(capacity_start, used, pair_i, pair_j, build_gap):
-    """The rows each chunk of the one-pass search wrote (``used[c]`` from
-    ``capacity_start[c]``), one after the other in chunk order: the blocks of all owners in
-    ascending order. Each chunk copies its own rows."""
-    chunks = used.shape[0]
-    offsets = np.zeros(chunks + 1, np.int64)
-    for c in range(chunks):
-        offsets[c + 1] = offsets[c] + used[c]
-    total = offsets[chunks]
-    out_i = np.empty(total, np.int64)
-    out_j = np.empty(total, np.int64)
-    out_gap = np.empty(total)
-    for c in prange(chunks):
-        source = capacity_start[c]
-        for row in range(offsets[c], offsets[c + 1]):
-            out_i[row] = pair_i[source]
-            out_j[row] = pair_j[source]
-            out_gap[row] = build_gap[source]
-            source += 1
-    return out_i, out_j, out_gap
 
 
 @njit(cache=True, inline="always")
@@ -649,7 +621,10 @@ class NeighborList:
                 scratch *= 4
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts, out=starts[1:])
-        pair_i, pair_j, build_gap = _gather_chunks(capacity_start, used, *buffers)
+        # the chunks' rows, in chunk order: the blocks of all owners in ascending order
+        taken = np.concatenate([np.arange(capacity_start[c], capacity_start[c] + used[c])
+                                for c in range(chunks)])
+        pair_i, pair_j, build_gap = (values[taken] for values in buffers)
         self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 

@@ -9,7 +9,7 @@ particle-particle contacts, aligned with the neighbour list and keyed by id pair
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 # name -> (dtype, trailing shape, fill value). "W" in a shape is the number of wall contact
 # columns and "K" the number of unresolved fragment size classes, both fixed when a run starts.
@@ -315,15 +315,14 @@ class PairHistory:
                            self.overlap, self.previous_force)
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def _take_history_rows(source_rows, flipped, track_impacts, old_shear, old_energy, old_state,
                        old_scale, old_overlap, old_previous, shear, energy, state, scale, overlap,
                        previous):
-    """Copy each new row's history from its source row (each row written by one thread)."""
-    for k in prange(source_rows.shape[0]):
-        if source_rows[k] < 0:
+    for k in range(source_rows.shape[0]):
+        row = source_rows[k]
+        if row < 0:
             continue   # a new pair keeps the fresh history of resize()
-        row = np.uint64(source_rows[k])
         sign = -1.0 if flipped[k] else 1.0
         shear[k, 0] = sign * old_shear[row, 0]
         shear[k, 1] = sign * old_shear[row, 1]
