@@ -769,6 +769,18 @@ def _restore_meshes(sim, group) -> int | None:
     return plane_count
 
 
+def _wall_columns(group, attribute, kind, walls):
+    """The number of columns of an optional per-wall dimension: 0 or W (W when the attribute
+    is missing)."""
+    columns = _attr(group, attribute, "int", optional=True)
+    if columns is None:
+        return walls
+    if columns not in (0, walls):
+        raise _Damaged(f"particle arrays with {attribute} = {columns} {kind} columns; allowed: "
+                       f"0 or W = {walls}")
+    return columns
+
+
 def _restore_particles(sim, group, material_count):
     count = _attr(group, "count", "int")
     walls = _attr(group, "W", "int")
@@ -784,22 +796,10 @@ def _restore_particles(sim, group, material_count):
             f"{len(sim.walls)} plane walls + {slots} mesh contact slots"
         raise _Damaged(f"particle arrays for W = {walls} wall columns, but the stored walls "
                        f"need {needed}")
-    # wall-load columns: 0 (loads never needed) or W; files written before the attribute
-    # existed hold them for every wall
-    load_columns = _attr(group, "L", "int", optional=True)
-    if load_columns is None:
-        load_columns = walls
-    if load_columns not in (0, walls):
-        raise _Damaged(f"particle arrays with L = {load_columns} wall-load columns; allowed: 0 "
-                       f"or W = {walls}")
-    # impact columns: W, or 0 when impacts were not tracked; files written before the
-    # attribute existed hold them for every wall
-    impact_columns = _attr(group, "I", "int", optional=True)
-    if impact_columns is None:
-        impact_columns = walls
-    if impact_columns not in (0, walls):
-        raise _Damaged(f"particle arrays with I = {impact_columns} impact columns; allowed: 0 "
-                       f"or W = {walls}")
+    # wall-load columns: 0 (loads never needed) or W; impact columns: 0 (impacts not tracked)
+    # or W. Files written before these attributes existed hold both for every wall.
+    load_columns = _wall_columns(group, "L", "wall-load", walls)
+    impact_columns = _wall_columns(group, "I", "impact", walls)
     unknown = set(group) - set(PARTICLE_FIELDS)
     if unknown:
         raise _Damaged(f"unknown particle fields {sorted(unknown)}")
@@ -895,8 +895,7 @@ def _restore_neighbors(sim, group, history_group):
             or not impact_lengths <= lengths | {0}):
         raise _Damaged(f"pair history arrays have lengths {sorted(lengths | impact_lengths)}, "
                        f"expected {pairs if present else 0} (or 0 for the impact fields)")
-    history.track_impacts = bool(impact_lengths - {0})
-    sim.pair_history = history
+    sim.pair_history = history   # (its impact tracking follows the model: _build)
 
 
 def _restore_stage(stage, group):
