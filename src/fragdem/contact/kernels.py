@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..neighbor import minimum_image_factors
+from .prefetch import prefetch
 
 SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
 
@@ -426,9 +427,32 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         # are (N, W, ...). As a loop inside the owner loop this cost 2x more (numba then
         # allocates the registers of the pair loop worse): 5 % of this kernel at 100,000
         # spheres in a bed, 12 % in a sparse packing.
-        for near in prange(wall_rows.shape[0]):
+        near_count = wall_rows.shape[0]
+        last_plane = np.uint64(max(wall_count - 1, 0))
+        for near in prange(near_count):
             a = np.uint64(wall_rows[near])
             mask = wall_masks[near]
+            if near + PLANE_PREFETCH_AHEAD < near_count:
+                # The rows of the particles near a plane are scattered, and the hardware
+                # prefetchers do not guess them: ask for the wall history and the sums of the
+                # particle PLANE_PREFETCH_AHEAD rows ahead (a row of the (N, W) history spans
+                # up to three lines; the first and the last plane's columns are asked for).
+                # 100,000 spheres in the settled bed: the planes 1.12-1.22 -> 0.66-0.74 ms per
+                # step; no change to any result.
+                ahead = np.uint64(wall_rows[near + PLANE_PREFETCH_AHEAD])
+                first_plane = np.uint64(0)
+                prefetch(wall_shear, ahead, first_plane)
+                prefetch(wall_shear, ahead, last_plane)
+                prefetch(wall_overlap, ahead, first_plane)
+                prefetch(wall_overlap, ahead, last_plane)
+                prefetch(forces, ahead, first_plane)
+                prefetch(torques, ahead, first_plane)
+                if track_impacts:
+                    prefetch(wall_unloading_scale, ahead, last_plane)
+                    prefetch(wall_completed_energy, ahead, last_plane)
+                    prefetch(wall_impact_energy, ahead, last_plane)
+                    prefetch(wall_previous_force, ahead, last_plane)
+                    prefetch(wall_impact_state, ahead, last_plane)
             force_x = forces[a, 0]
             force_y = forces[a, 1]
             force_z = forces[a, 2]
@@ -535,6 +559,9 @@ def _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force
         unloading_scale[a, w] = 1.0
         completed_energy[a, w] = 0.0
 
+
+# rows ahead in the plane pass of pair_forces whose wall history is prefetched
+PLANE_PREFETCH_AHEAD = 8
 
 # planes a particle may touch, one bit per plane; with more planes than bits, all are checked
 WALL_MASK_BITS = 62
