@@ -357,3 +357,38 @@ def test_forces_unchanged_when_the_list_switches_to_grids_per_size_class():
                                    atol=1e-12 * np.abs(forces).max())
         np.testing.assert_allclose(sim.particles.torques, torques, rtol=0,
                                    atol=1e-12 * np.abs(torques).max())
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), old_count=st.integers(0, 300), new_count=st.integers(0, 300),
+       kept_fraction=st.floats(0.0, 1.0))
+def test_transfer_rows_finds_each_pair_by_its_ids_in_either_orientation(
+        seed, old_count, new_count, kept_fraction):
+    """The key-matching history transfer (used after particles changed rows) against a
+    dictionary of unordered id pairs: the old row of every pair that existed, -1 for new pairs,
+    and a flip exactly where the owner and the partner swapped."""
+    from fragdem.neighbor import transfer_rows
+    rng = np.random.default_rng(seed)
+    ids = rng.choice(np.arange(1, 200), size=(old_count, 2))
+    ids = ids[ids[:, 0] != ids[:, 1]]
+    # each unordered pair once in the old list
+    _, first = np.unique(np.sort(ids, axis=1), axis=0, return_index=True)
+    old_pairs = ids[np.sort(first)]
+    kept = old_pairs[rng.random(old_pairs.shape[0]) < kept_fraction]
+    kept = np.where(rng.random((kept.shape[0], 1)) < 0.5, kept, kept[:, ::-1])
+    fresh = rng.choice(np.arange(200, 400), size=(new_count, 2))
+    fresh = fresh[fresh[:, 0] != fresh[:, 1]]
+    _, first = np.unique(np.sort(fresh, axis=1), axis=0, return_index=True)
+    new_pairs = np.concatenate([kept, fresh[np.sort(first)]])
+    new_pairs = new_pairs[rng.permutation(new_pairs.shape[0])]
+    old_keys = (old_pairs[:, 0].astype(np.int64) << 32) | old_pairs[:, 1]
+    new_keys = (new_pairs[:, 0].astype(np.int64) << 32) | new_pairs[:, 1]
+    rows, flipped = transfer_rows(old_keys, new_keys)
+    where = {frozenset(map(int, pair)): (row, int(pair[0])) for row, pair in enumerate(old_pairs)}
+    for k, pair in enumerate(new_pairs):
+        found = where.get(frozenset(map(int, pair)))
+        if found is None:
+            assert rows[k] == -1 and not flipped[k]
+        else:
+            assert rows[k] == found[0]
+            assert flipped[k] == (found[1] != int(pair[0]))

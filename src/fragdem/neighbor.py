@@ -454,35 +454,35 @@ def pair_keys(pair_i, pair_j, ids):
     return keys
 
 
-@njit(cache=True, inline="always")
-def _unoriented(key):
-    """(id_low << 32 | id_high, whether the key is (high, low)) of an oriented pair key."""
-    owner = key >> 32
-    partner = key & 0xFFFFFFFF
-    if owner > partner:
-        return (partner << 32) | owner, True
-    return key, False
+def _unoriented(keys):
+    """(id_low << 32 | id_high, whether the key is (high, low)) of oriented pair keys
+    (id_owner << 32 | id_partner, :func:`pair_keys`)."""
+    owner = keys >> 32
+    partner = keys & 0xFFFFFFFF
+    flipped = owner > partner
+    return np.where(flipped, (partner << 32) | owner, keys), flipped
 
 
-@njit(cache=True)
 def transfer_rows(old_keys, new_keys):
     """For each new key the row of the same pair among the old ones (-1: new pair), and whether
-    the pair's orientation changed (then the tangential spring changes sign)."""
-    pairs = old_keys.shape[0]
-    plain = np.empty(pairs, np.int64)
-    old_flipped = np.empty(pairs, np.bool_)
-    for k in range(pairs):
-        plain[k], old_flipped[k] = _unoriented(old_keys[k])
-    order = np.argsort(plain, kind="mergesort")
-    sorted_keys = plain[order]
-    source = np.full(new_keys.shape[0], -1, np.int64)
-    flip = np.zeros(new_keys.shape[0], np.bool_)
-    for k in range(new_keys.shape[0]):
-        key, flipped = _unoriented(new_keys[k])
-        position = np.searchsorted(sorted_keys, key)
-        if position < pairs and sorted_keys[position] == key:
-            source[k] = order[position]
-            flip[k] = flipped != old_flipped[order[position]]
+    the pair's orientation changed (then the tangential spring changes sign).
+
+    NumPy, not numba: a sort and a binary search of whole arrays, which NumPy does as fast
+    (9 ms for 66,800 pairs, 85 ms for 338,000, either way), while numba compiled its merge sort
+    on the first run after install, 2 s of every start-up. This path runs only when particles
+    changed rows (spatial sort, removals, restart)."""
+    old_plain, old_flipped = _unoriented(np.asarray(old_keys, dtype=np.int64))
+    new_plain, new_flipped = _unoriented(np.asarray(new_keys, dtype=np.int64))
+    source = np.full(new_plain.shape[0], -1, np.int64)
+    flip = np.zeros(new_plain.shape[0], np.bool_)
+    if old_plain.shape[0] == 0:
+        return source, flip
+    order = np.argsort(old_plain, kind="stable")
+    sorted_keys = old_plain[order]
+    position = np.minimum(np.searchsorted(sorted_keys, new_plain), old_plain.shape[0] - 1)
+    found = sorted_keys[position] == new_plain
+    source[found] = order[position[found]]
+    flip[found] = new_flipped[found] != old_flipped[source[found]]
     return source, flip
 
 
