@@ -392,3 +392,45 @@ def test_transfer_rows_finds_each_pair_by_its_ids_in_either_orientation(
         else:
             assert rows[k] == found[0]
             assert flipped[k] == (found[1] != int(pair[0]))
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10**6), ratio=st.floats(1.0, 6.0), periodic=st.booleans())
+def test_the_search_finds_the_same_list_with_and_without_the_branch(seed, ratio, periodic):
+    """Keeping candidates by counting (branch-free) or by a branch on the distance test gives
+    the same pairs in the same rows, with the same gaps."""
+    rng = np.random.default_rng(seed)
+    count = 500
+    radii = 1e-3 * np.where(rng.random(count) < 0.3, 1.0, 1.0 / ratio)
+    positions = rng.uniform(0.0, 0.025, (count, 3))
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    lists = []
+    for threshold in (0.0, 2.0):   # always branch-free, never
+        original = nb.BRANCH_FREE_HIT_RATE
+        nb.BRANCH_FREE_HIT_RATE = threshold
+        try:
+            neighbors = NeighborList(3e-4)
+            neighbors.build(positions, radii, ids, np.zeros(3), np.full(3, 0.025),
+                            np.full(3, periodic))
+        finally:
+            nb.BRANCH_FREE_HIT_RATE = original
+        lists.append(neighbors)
+    first, second = lists
+    assert first.pair_count > 0
+    for name in ("pair_i", "pair_j", "owned_start", "touching_end", "build_gap"):
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+
+
+def test_search_hit_rate_estimate():
+    """0.155 for spheres of one size in cells of their reach (the half sphere of the reach
+    over the 13.5 cells of the half stencil), less for fines in cells of the largest reach."""
+    neighbors = NeighborList(2e-4)
+    one_size = np.full(1000, 1e-3)
+    positions = np.random.default_rng(3).uniform(0, 0.02, (1000, 3))   # cells of the reach
+    grid = neighbors._grids(positions, one_size, np.zeros(3, bool), np.ones(3), np.zeros(3), 1)
+    assert nb.search_hit_rate(one_size, 2e-4, grid) == pytest.approx(2 * np.pi / 3 / 13.5)
+    mixed = np.where(np.arange(1000) < 100, 1e-3, 2.5e-4)
+    grid = neighbors._grids(positions, mixed, np.zeros(3, bool), np.ones(3), np.zeros(3), 1)
+    rate = nb.search_hit_rate(mixed, 2e-4, grid)
+    assert rate < nb.BRANCH_FREE_HIT_RATE < nb.HALF_STENCIL_HIT_RATE
+    assert nb.search_hit_rate(np.zeros(0), 2e-4, grid) == 0.0

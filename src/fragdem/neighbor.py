@@ -232,6 +232,30 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
 # pairs of one owner the one-pass search holds before placing them (grown when exceeded)
 FOUND_SCRATCH = 64
 
+# the estimated share of the half-stencil candidates that are pairs above which the search
+# keeps candidates without a branch (between the 0.03 of fragments on one grid, where the
+# branch is faster, and the 0.155 of one size, where it is slower; see _find_pairs_half)
+BRANCH_FREE_HIT_RATE = 0.08
+# the volume of a half sphere of radius c over that of 13.5 cubes of side c (the own cell
+# counts half): the share of the candidates of the half stencil within a reach of one cell c
+HALF_STENCIL_HIT_RATE = (2.0 * math.pi / 3.0) / 13.5
+
+
+def search_hit_rate(radii, skin, grid) -> float:
+    """Estimated share of the half-stencil candidates that are pairs: for particle a in cells
+    of side c_a (its grid level), about HALF_STENCIL_HIT_RATE ((2 R_a + skin) / c_a)^3 (the
+    reach of a pair of a's size over the cell), averaged over the particles. 0.155 for spheres
+    of one size in cells of their reach, whatever the packing density."""
+    if radii.shape[0] == 0:
+        return 0.0
+    level_of, level_size = grid[0], grid[2]
+    cell = level_size.max(axis=1)
+    if cell.shape[0] == 1:
+        ratio_cubed = ((2.0 * radii + skin) / cell[0]) ** 3
+    else:
+        ratio_cubed = ((2.0 * radii + skin) / cell[level_of]) ** 3
+    return HALF_STENCIL_HIT_RATE * float(ratio_cubed.mean())
+
 
 @njit(parallel=True, cache=True)
 def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, level_lower,
@@ -239,7 +263,8 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                      cell_start,
                      sorted_particles, sorted_positions, sorted_radii, chunk_start,
                      capacity_start, pair_i, pair_j, build_gap, counts, touching_counts,
-                     found_partner, found_distance_squared, found_contact_distance, used):
+                     found_partner, found_distance_squared, found_contact_distance, used,
+                     branch_free):
     """Half stencil on a hierarchy of grids (needs >= 3 cells on every periodic axis of every
     level). Particle a, at level l (the finest grid whose cells are at least 2 R_a + skin),
     checks the particles after it in its own cell and all particles of the 13 neighbour cells
@@ -256,7 +281,14 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     and -2 when an owner had more pairs than a row of the ``found_*`` scratch (chunks x S: the
     pairs of one owner in the order found, before they are placed); the caller then tries
     again with more room. Counting first in a pass of its own, as
-    :func:`_find_pairs` does, costs a second search of the stencil."""
+    :func:`_find_pairs` does, costs a second search of the stencil.
+
+    ``branch_free``: keep a candidate by counting it instead of branching on the distance test
+    (:func:`search_hit_rate`). The lists are the same either way. Where about 1 candidate in 6
+    is a pair (spheres of one size) the test is hard to predict, and the branch made the
+    search 17 % slower (4.74 against 3.92 ms for the settled bed of 20,000 spheres); where 1
+    in 50 is (fragments of many sizes on one grid) the branch is predicted and the writes of
+    every candidate cost 20 % more (41.5 against 49.6 ms for 131,000 spheres)."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     levels = level_cells.shape[0]
     for chunk in prange(chunk_start.shape[0] - 1):
@@ -344,11 +376,21 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                         dz -= box_length[2] * np.rint(dz * image_inverse[2])
                     reach = own_reach + sorted_radii[slot]
                     distance_squared = dx * dx + dy * dy + dz * dz
-                    if distance_squared < reach * reach:
+                    if branch_free:
+                        # every candidate is written at the next free place and kept by
+                        # counting it when it is within reach (see branch_free above)
                         if found < scratch:
                             found_partner[chunk, found] = sorted_particles[slot]
                             found_distance_squared[chunk, found] = distance_squared
-                            found_contact_distance[chunk, found] = own_radius + sorted_radii[slot]
+                            found_contact_distance[chunk, found] = (own_radius
+                                                                    + sorted_radii[slot])
+                        found += 1 if distance_squared < reach * reach else 0
+                    elif distance_squared < reach * reach:
+                        if found < scratch:
+                            found_partner[chunk, found] = sorted_particles[slot]
+                            found_distance_squared[chunk, found] = distance_squared
+                            found_contact_distance[chunk, found] = (own_radius
+                                                                    + sorted_radii[slot])
                         found += 1
             if found > scratch:
                 status = -2
@@ -601,6 +643,7 @@ class NeighborList:
         # several times slower)
         level_largest = np.array([radii[level_of == level].max(initial=0.0)
                                   for level in range(levels)])
+        branch_free = bool(search_hit_rate(radii, self.skin, grid) >= BRANCH_FREE_HIT_RATE)
         while True:
             capacity_start = np.zeros(chunks + 1, np.int64)
             np.cumsum(np.ceil(per_particle * np.diff(chunk_start)).astype(np.int64) + 16,
@@ -612,7 +655,8 @@ class NeighborList:
                              slot_of, cell_start, sorted_particles, sorted_positions,
                              sorted_radii, chunk_start, capacity_start, *buffers, counts,
                              touching_counts, np.empty((chunks, scratch), np.int64),
-                             np.empty((chunks, scratch)), np.empty((chunks, scratch)), used)
+                             np.empty((chunks, scratch)), np.empty((chunks, scratch)), used,
+                             branch_free)
             if np.all(used >= 0):
                 break
             if np.any(used == -1):
