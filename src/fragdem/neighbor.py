@@ -250,11 +250,10 @@ def search_hit_rate(radii, skin, grid) -> float:
         return 0.0
     level_of, level_size = grid[0], grid[2]
     cell = level_size.max(axis=1)
-    if cell.shape[0] == 1:
-        ratio_cubed = ((2.0 * radii + skin) / cell[0]) ** 3
-    else:
-        ratio_cubed = ((2.0 * radii + skin) / cell[level_of]) ** 3
-    return HALF_STENCIL_HIT_RATE * float(ratio_cubed.mean())
+    ratio = 2.0 * radii + skin
+    ratio /= cell[0] if cell.shape[0] == 1 else cell[level_of]
+    # sum of cubes by einsum (no temporary per power, and no BLAS, whose threads would spin)
+    return HALF_STENCIL_HIT_RATE * float(np.einsum("i,i,i->", ratio, ratio, ratio)) / ratio.size
 
 
 @njit(parallel=True, cache=True)
