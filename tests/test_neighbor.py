@@ -434,3 +434,71 @@ def test_search_hit_rate_estimate():
     rate = nb.search_hit_rate(mixed, 2e-4, grid)
     assert rate < nb.BRANCH_FREE_HIT_RATE < nb.HALF_STENCIL_HIT_RATE
     assert nb.search_hit_rate(np.zeros(0), 2e-4, grid) == 0.0
+
+
+def _half_stencil_reference(positions, radii, skin, periodic, box_length, grid, binned):
+    """The half-stencil list of one grid level in its documented order, one cell at a time:
+    each owner a (ascending) visits offsets 13..26 of the 27 ((0,0,0) from after a), each
+    cell's particles in ascending index; a block holds the pairs touching at the build first
+    (in the order found), then the others from the back."""
+    level_of, level_lower, level_size, level_cells, level_offset = grid
+    cell_of, cell_start, sorted_particles, slot_of = binned
+    cells = level_cells[0]
+    pair_i, pair_j, gaps = [], [], []
+    for a in range(positions.shape[0]):
+        flat = cell_of[a]
+        cz, cy, cx = flat % cells[2], (flat // cells[2]) % cells[1], flat // (cells[1] * cells[2])
+        found = []
+        for offset in range(13, 27):
+            o = (offset // 9 - 1, (offset // 3) % 3 - 1, offset % 3 - 1)
+            n = [cx + o[0], cy + o[1], cz + o[2]]
+            if any(not periodic[axis] and not 0 <= n[axis] < cells[axis] for axis in range(3)):
+                continue
+            n = [n[axis] % cells[axis] if periodic[axis] else n[axis] for axis in range(3)]
+            cell = (n[0] * cells[1] + n[1]) * cells[2] + n[2]
+            first = slot_of[a] + 1 if offset == 13 else cell_start[cell]
+            for slot in range(first, cell_start[cell + 1]):
+                b = sorted_particles[slot]
+                d = positions[a] - positions[b]
+                d -= np.where(periodic, box_length * np.rint(d / box_length), 0.0)
+                if d @ d < (radii[a] + radii[b] + skin) ** 2:
+                    found.append((b, d @ d))
+        touching = [(b, d2) for b, d2 in found if d2 < (radii[a] + radii[b]) ** 2]
+        apart = [(b, d2) for b, d2 in found if d2 >= (radii[a] + radii[b]) ** 2]
+        for b, d2 in touching + apart[::-1]:
+            contact = radii[a] + radii[b]
+            pair_i.append(a)
+            pair_j.append(b)
+            gaps.append(np.sqrt(d2) - contact - nb.GAP_MARGIN * contact)
+    return np.array(pair_i, np.int64), np.array(pair_j, np.int64), np.array(gaps)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10**6), periodic_x=st.booleans(), periodic_y=st.booleans(),
+       periodic_z=st.booleans(), thin=st.booleans())
+def test_half_stencil_list_in_its_documented_order(seed, periodic_x, periodic_y, periodic_z,
+                                                   thin):
+    """The one-grid search gives the reference's pairs in the same rows with the same gaps:
+    along a z axis that is not periodic it scans runs of consecutive cells, along a periodic
+    one the cells one by one; both must keep the order of the 14 cells (the pair rows, and so
+    the bits of the sums, depend on it). ``thin``: one or two cells along z."""
+    rng = np.random.default_rng(seed)
+    count = 250
+    periodic = np.array([periodic_x, periodic_y, periodic_z and not thin])
+    upper = np.array([0.012, 0.012, 0.003 if thin else 0.012])
+    positions = rng.uniform(0.0, 1.0, (count, 3)) * upper
+    radii = rng.uniform(4e-4, 1e-3, count)
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    skin = 2e-4
+    neighbors = NeighborList(skin, multilevel=False)
+    neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
+    grid = neighbors._grids(positions, radii, periodic, upper, np.zeros(3), 1)
+    if np.any(periodic & (grid[3][0] < 3)):
+        return   # a full-stencil case: not the half-stencil search
+    binned = nb._bin_particles(positions, *grid, periodic)
+    pair_i, pair_j, gaps = _half_stencil_reference(positions, radii, skin, periodic, upper,
+                                                   grid, binned)
+    assert pair_i.size > 0
+    np.testing.assert_array_equal(neighbors.pair_i, pair_i)
+    np.testing.assert_array_equal(neighbors.pair_j, pair_j)
+    np.testing.assert_allclose(neighbors.build_gap, gaps, rtol=0, atol=1e-15)

@@ -290,6 +290,8 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     every candidate cost 20 % more (41.5 against 49.6 ms for 131,000 spheres)."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     levels = level_cells.shape[0]
+    z_runs = not periodic[2]
+    same_level_visits = 5 if z_runs else 14
     for chunk in prange(chunk_start.shape[0] - 1):
         cursor = capacity_start[chunk]
         limit = capacity_start[chunk + 1]
@@ -312,59 +314,89 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             own_reach = own_radius + skin
             low_x = low_y = low_z = -1
             high_x = high_y = high_z = 1
-            # visits 0..13: offsets 13..26 of the 27 in a's level ((0,0,0) and the later
-            # half); then 27 per coarser level
-            for visit in range(14 + 27 * (levels - 1 - level_of[a])):
-                if visit < 14:
-                    offset = 13 + visit
+            # The cells of a's own level first: the offsets 13..26 of the 27 ((0,0,0) and the
+            # later half), in that order. Along a z axis that is not periodic, the cells of
+            # one (x, y) row are consecutive, so these are five runs of slots: (0,0,0) from
+            # after a and (0,0,1); then the rows (0,1), (1,-1), (1,0) and (1,1) from z-1 to
+            # z+1 (the same candidates in the same order as the 14 cells one by one, with
+            # 5 instead of 14 cell look-ups). Then 27 cells per coarser level.
+            for visit in range(same_level_visits + 27 * (levels - 1 - level_of[a])):
+                if visit < same_level_visits and z_runs:
+                    nx = cx
+                    ny = cy
+                    if visit > 0:
+                        nx = cx + (0 if visit == 1 else 1)
+                        ny = cy + (1 if visit == 1 else visit - 3)
+                        if periodic[0]:
+                            nx = _wrap(nx, cells_x)
+                        elif nx >= cells_x:
+                            continue
+                        if periodic[1]:
+                            ny = _wrap(ny, cells_y)
+                        elif ny < 0 or ny >= cells_y:
+                            continue
+                    row = level_offset[level] + (nx * cells_y + ny) * cells_z
+                    last = cell_start[row + min(cz + 1, cells_z - 1) + 1]
+                    if visit == 0:
+                        first = slot_of[a] + 1   # own cell: only the particles after a
+                    else:
+                        first = cell_start[row + max(cz - 1, 0)]
                 else:
-                    offset = (visit - 14) % 27
-                    if offset == 0:   # the next coarser level: a's cell there
-                        level += 1
-                        cells_x = level_cells[level, 0]
-                        cells_y = level_cells[level, 1]
-                        cells_z = level_cells[level, 2]
-                        cx = _cell_coordinate(own_x, level_lower[level, 0],
-                                              level_size[level, 0], cells_x, periodic[0])
-                        cy = _cell_coordinate(own_y, level_lower[level, 1],
-                                              level_size[level, 1], cells_y, periodic[1])
-                        cz = _cell_coordinate(own_z, level_lower[level, 2],
-                                              level_size[level, 2], cells_z, periodic[2])
-                        # the offsets (-1, 0 or 1 per axis) of the cells that a's reach there
-                        # overlaps
-                        half_width = own_reach + level_largest[level]
-                        low_x, high_x = _reach_offsets(own_x, half_width, level_lower[level, 0],
-                                                       level_size[level, 0])
-                        low_y, high_y = _reach_offsets(own_y, half_width, level_lower[level, 1],
-                                                       level_size[level, 1])
-                        low_z, high_z = _reach_offsets(own_z, half_width, level_lower[level, 2],
-                                                       level_size[level, 2])
-                ox = offset // 9 - 1
-                oy = (offset // 3) % 3 - 1
-                oz = offset % 3 - 1
-                if visit >= 14 and (ox < low_x or ox > high_x or oy < low_y or oy > high_y
-                                    or oz < low_z or oz > high_z):
-                    continue
-                nx = cx + ox
-                ny = cy + oy
-                nz = cz + oz
-                if periodic[0]:
-                    nx = _wrap(nx, cells_x)
-                elif nx < 0 or nx >= cells_x:
-                    continue
-                if periodic[1]:
-                    ny = _wrap(ny, cells_y)
-                elif ny < 0 or ny >= cells_y:
-                    continue
-                if periodic[2]:
-                    nz = _wrap(nz, cells_z)
-                elif nz < 0 or nz >= cells_z:
-                    continue
-                cell = level_offset[level] + (nx * cells_y + ny) * cells_z + nz
-                first = cell_start[cell]
-                if visit == 0:
-                    first = slot_of[a] + 1   # own cell: only the particles after a
-                for cell_slot in range(first, cell_start[cell + 1]):
+                    if visit < same_level_visits:
+                        offset = 13 + visit
+                    else:
+                        offset = (visit - same_level_visits) % 27
+                        if offset == 0:   # the next coarser level: a's cell there
+                            level += 1
+                            cells_x = level_cells[level, 0]
+                            cells_y = level_cells[level, 1]
+                            cells_z = level_cells[level, 2]
+                            cx = _cell_coordinate(own_x, level_lower[level, 0],
+                                                  level_size[level, 0], cells_x, periodic[0])
+                            cy = _cell_coordinate(own_y, level_lower[level, 1],
+                                                  level_size[level, 1], cells_y, periodic[1])
+                            cz = _cell_coordinate(own_z, level_lower[level, 2],
+                                                  level_size[level, 2], cells_z, periodic[2])
+                            # the offsets (-1, 0 or 1 per axis) of the cells that a's reach
+                            # there overlaps
+                            half_width = own_reach + level_largest[level]
+                            low_x, high_x = _reach_offsets(own_x, half_width,
+                                                           level_lower[level, 0],
+                                                           level_size[level, 0])
+                            low_y, high_y = _reach_offsets(own_y, half_width,
+                                                           level_lower[level, 1],
+                                                           level_size[level, 1])
+                            low_z, high_z = _reach_offsets(own_z, half_width,
+                                                           level_lower[level, 2],
+                                                           level_size[level, 2])
+                    ox = offset // 9 - 1
+                    oy = (offset // 3) % 3 - 1
+                    oz = offset % 3 - 1
+                    if visit >= same_level_visits and (
+                            ox < low_x or ox > high_x or oy < low_y or oy > high_y
+                            or oz < low_z or oz > high_z):
+                        continue
+                    nx = cx + ox
+                    ny = cy + oy
+                    nz = cz + oz
+                    if periodic[0]:
+                        nx = _wrap(nx, cells_x)
+                    elif nx < 0 or nx >= cells_x:
+                        continue
+                    if periodic[1]:
+                        ny = _wrap(ny, cells_y)
+                    elif ny < 0 or ny >= cells_y:
+                        continue
+                    if periodic[2]:
+                        nz = _wrap(nz, cells_z)
+                    elif nz < 0 or nz >= cells_z:
+                        continue
+                    cell = level_offset[level] + (nx * cells_y + ny) * cells_z + nz
+                    first = cell_start[cell]
+                    if visit == 0:
+                        first = slot_of[a] + 1   # own cell: only the particles after a
+                    last = cell_start[cell + 1]
+                for cell_slot in range(first, last):
                     slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
                     dx = own_x - sorted_positions[slot, 0]
                     dy = own_y - sorted_positions[slot, 1]
