@@ -290,8 +290,6 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     every candidate cost 20 % more (41.5 against 49.6 ms for 131,000 spheres)."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     levels = level_cells.shape[0]
-    z_runs = not periodic[2]
-    same_level_visits = 5 if z_runs else 14
     for chunk in prange(chunk_start.shape[0] - 1):
         cursor = capacity_start[chunk]
         limit = capacity_start[chunk + 1]
@@ -315,11 +313,14 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             low_x = low_y = low_z = -1
             high_x = high_y = high_z = 1
             # The cells of a's own level first: the offsets 13..26 of the 27 ((0,0,0) and the
-            # later half), in that order. Along a z axis that is not periodic, the cells of
-            # one (x, y) row are consecutive, so these are five runs of slots: (0,0,0) from
-            # after a and (0,0,1); then the rows (0,1), (1,-1), (1,0) and (1,1) from z-1 to
-            # z+1 (the same candidates in the same order as the 14 cells one by one, with
-            # 5 instead of 14 cell look-ups). Then 27 cells per coarser level.
+            # later half), in that order. The cells of one (x, y) row are consecutive along z,
+            # so these are five runs of slots: (0,0,0) from after a and (0,0,1); then the rows
+            # (0,1), (1,-1), (1,0) and (1,1) from z-1 to z+1 (the same candidates in the same
+            # order as the 14 cells one by one, with 5 instead of 14 cell look-ups). Not where
+            # such a run would wrap around a periodic z axis (a in its first or last z cell):
+            # there the 14 cells one by one. Then 27 cells per coarser level.
+            z_runs = not periodic[2] or (cz > 0 and cz < cells_z - 1)
+            same_level_visits = 5 if z_runs else 14
             for visit in range(same_level_visits + 27 * (levels - 1 - level_of[a])):
                 if visit < same_level_visits and z_runs:
                     nx = cx
