@@ -285,9 +285,10 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     ``branch_free``: keep a candidate by counting it instead of branching on the distance test
     (:func:`search_hit_rate`). The lists are the same either way. Where about 1 candidate in 6
     is a pair (spheres of one size) the test is hard to predict, and the branch made the
-    search 17 % slower (4.74 against 3.92 ms for the settled bed of 20,000 spheres); where 1
-    in 50 is (fragments of many sizes on one grid) the branch is predicted and the writes of
-    every candidate cost 20 % more (41.5 against 49.6 ms for 131,000 spheres)."""
+    search 20 % slower (2.85 against 2.36 ms for the settled bed of 20,000 spheres, one
+    thread); where 1 in 50 is (fragments of many sizes on one grid) the branch is predicted
+    and the writes of every candidate cost 34 % more (36.8 against 27.6 ms for 131,000
+    spheres)."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     levels = level_cells.shape[0]
     for chunk in prange(chunk_start.shape[0] - 1):
