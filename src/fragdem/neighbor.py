@@ -666,16 +666,20 @@ class NeighborList:
         count = positions.shape[0]
         chunks = max(1, min(count, 8 * numba.get_num_threads()))
         chunk_start = (np.arange(chunks + 1, dtype=np.int64) * count) // chunks
-        counts = np.zeros(count, np.int64)
-        touching_counts = np.zeros(count, np.int64)
+        # (written for every owner by a search whose chunks all fit)
+        counts = np.empty(count, np.int64)
+        touching_counts = np.empty(count, np.int64)
         used = np.zeros(chunks, np.int64)
         per_particle = self._pairs_per_particle
         scratch = FOUND_SCRATCH
         level_of, levels = grid[0], grid[3].shape[0]
         # the largest radius on each grid (a pass per grid, at most MAX_LEVELS: ufunc.at is
         # several times slower)
-        level_largest = np.array([radii[level_of == level].max(initial=0.0)
-                                  for level in range(levels)])
+        if levels == 1:
+            level_largest = np.array([radii.max(initial=0.0)])
+        else:
+            level_largest = np.array([radii[level_of == level].max(initial=0.0)
+                                      for level in range(levels)])
         branch_free = bool(search_hit_rate(radii, self.skin, grid) >= BRANCH_FREE_HIT_RATE)
         while True:
             capacity_start = np.zeros(chunks + 1, np.int64)
@@ -699,9 +703,11 @@ class NeighborList:
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts, out=starts[1:])
         # the chunks' rows, in chunk order: the blocks of all owners in ascending order
-        taken = np.concatenate([np.arange(capacity_start[c], capacity_start[c] + used[c])
-                                for c in range(chunks)])
-        pair_i, pair_j, build_gap = (values[taken] for values in buffers)
+        # (slices: copied as blocks, where an index array of the rows was gathered)
+        stretches = [slice(capacity_start[c], capacity_start[c] + used[c])
+                     for c in range(chunks)]
+        pair_i, pair_j, build_gap = (np.concatenate([values[stretch] for stretch in stretches])
+                                     for values in buffers)
         self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 
