@@ -409,22 +409,16 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                         dz -= box_length[2] * np.rint(dz * image_inverse[2])
                     reach = own_reach + sorted_radii[slot]
                     distance_squared = dx * dx + dy * dy + dz * dz
-                    if branch_free:
-                        # every candidate is written at the next free place and kept by
-                        # counting it when it is within reach (see branch_free above)
+                    within = distance_squared < reach * reach
+                    # branch-free: every candidate is written at the next free place and kept
+                    # by counting it when it is within reach (see branch_free above)
+                    if branch_free or within:
                         if found < scratch:
                             found_partner[chunk, found] = sorted_particles[slot]
                             found_distance_squared[chunk, found] = distance_squared
                             found_contact_distance[chunk, found] = (own_radius
                                                                     + sorted_radii[slot])
-                        found += 1 if distance_squared < reach * reach else 0
-                    elif distance_squared < reach * reach:
-                        if found < scratch:
-                            found_partner[chunk, found] = sorted_particles[slot]
-                            found_distance_squared[chunk, found] = distance_squared
-                            found_contact_distance[chunk, found] = (own_radius
-                                                                    + sorted_radii[slot])
-                        found += 1
+                        found += 1 if within else 0
             if found > scratch:
                 status = -2
                 break
