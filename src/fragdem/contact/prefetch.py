@@ -56,8 +56,10 @@ def prefetch(typingctx, array, row, column):
         byte_pointer = builder.bitcast(pointer, ir.IntType(8).as_pointer())
         int32 = ir.IntType(32)
         function_type = ir.FunctionType(ir.VoidType(), [byte_pointer.type, int32, int32, int32])
+        # the name mangled for an i8 pointer, as LLVM 14 (numba 0.59) needs it with typed
+        # pointers; newer LLVMs, with opaque pointers, rename it to llvm.prefetch.p0 on load
         function = cgutils.get_or_insert_function(builder.module, function_type,
-                                                  "llvm.prefetch.p0")
+                                                  "llvm.prefetch.p0i8")
         builder.call(function, [byte_pointer, ir.Constant(int32, _FOR_WRITE),
                                 ir.Constant(int32, _ALL_LEVELS), ir.Constant(int32, _DATA_CACHE)])
         return context.get_dummy_value()
