@@ -218,6 +218,38 @@ def test_multilevel_grids_find_the_pairs_of_widely_different_sizes(seed, ratio, 
     assert found == brute_force_pairs(positions, radii, ids, skin, upper, periodic)
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10**6), periodic=st.booleans(), multilevel=st.booleans())
+def test_fines_find_the_largest_spheres_at_the_edge_of_their_reach(seed, periodic, multilevel):
+    """A sphere smaller than the largest of its grid looks for partners only in the cells its
+    reach R + R_max + skin overlaps. Each fine here sits just inside that reach from a
+    largest sphere (1e-3 to 1e-8 of it short), in a random direction, so that the pair is
+    often in a neighbour cell of the fine's forward half stencil: every such pair must be
+    found (a search interval 3 % too short loses some in most examples)."""
+    rng = np.random.default_rng(seed)
+    skin = 2e-4
+    largest = 1e-3
+    sites = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    upper = np.full(3, 5 * 8e-3)
+    centres = (sites + 0.5) * 8e-3 + rng.uniform(-1e-3, 1e-3, sites.shape)
+    fine_radii = rng.uniform(1e-4, 6e-4, len(sites))
+    direction = rng.normal(size=sites.shape)
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    short = 10.0 ** -rng.uniform(3, 8, len(sites))
+    fines = centres + direction * ((fine_radii + largest + skin) * (1 - short))[:, None]
+    positions = np.concatenate([centres, fines])
+    radii = np.concatenate([np.full(len(sites), largest), fine_radii])
+    ids = rng.permutation(len(positions)).astype(np.int64) + 1
+    periodic = np.full(3, periodic)
+    neighbors = NeighborList(skin, multilevel=multilevel)
+    neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
+    found = {tuple(sorted((int(ids[i]), int(ids[j]))))
+             for i, j in zip(neighbors.pair_i, neighbors.pair_j)}
+    expected = brute_force_pairs(positions, radii, ids, skin, upper, periodic)
+    assert len(expected) == len(sites)   # each fine with its largest sphere, nothing else
+    assert found == expected
+
+
 def test_grids_per_size_class_are_chosen_when_the_one_grid_is_crowded():
     """Fine spheres ten times smaller than the coarse ones, of equal total volume, crowd the
     cells of one grid (about 100 per cell): the build then uses one grid per size class and

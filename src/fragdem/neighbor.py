@@ -229,6 +229,12 @@ def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, 
             counts[a] = written
 
 
+# the half width of the interval of cells a particle's reach is looked for in, relative to
+# the reach itself: 1e-6 more, far above the rounding of coordinate +- half width (so a pair
+# within reach is never in a cell left out, for coordinates up to 1e9 reaches from the grid's
+# corner) and far below a cell, so the cells left out are the same
+REACH_MARGIN = 1.0 + 1e-6
+
 # pairs of one owner the one-pass search holds before placing them (grown when exceeded)
 FOUND_SCRATCH = 64
 
@@ -270,7 +276,9 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     of its level whose offset (dx, dy, dz) is lexicographically positive, then in every coarser
     level the cells around it that its reach R_a + R_max + skin overlaps (R_max: the largest
     radius there, ``level_largest``): every pair is found once, by its owner a (the smaller
-    particle of a pair across levels).
+    particle of a pair across levels). On its own level too, a particle smaller than that
+    level's largest visits only the cells its reach R_a + R_max + skin overlaps: a fragment in
+    cells of the largest reach then meets about a third of the candidates.
 
     One pass: the owners are cut into chunks (``chunk_start``), and each chunk writes the
     blocks of its owners one after the other into its own stretch of the pair arrays
@@ -313,6 +321,19 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             own_reach = own_radius + skin
             low_x = low_y = low_z = -1
             high_x = high_y = high_z = 1
+            if own_radius < level_largest[level]:
+                # a's pairs on its own level reach at most R_a + R_max + skin (R_max: the
+                # largest radius there), less than a cell for fines in cells of the largest
+                # reach: only the cells that this interval overlaps along each axis can hold
+                # a partner (the others' candidates would all fail the distance test, so the
+                # list is the same, in the same order)
+                half_width = (own_reach + level_largest[level]) * REACH_MARGIN
+                low_x, high_x = _reach_offsets(own_x, half_width, level_lower[level, 0],
+                                               level_size[level, 0])
+                low_y, high_y = _reach_offsets(own_y, half_width, level_lower[level, 1],
+                                               level_size[level, 1])
+                low_z, high_z = _reach_offsets(own_z, half_width, level_lower[level, 2],
+                                               level_size[level, 2])
             # The cells of a's own level first: the offsets 13..26 of the 27 ((0,0,0) and the
             # later half), in that order. The cells of one (x, y) row are consecutive along z,
             # so these are five runs of slots: (0,0,0) from after a and (0,0,1); then the rows
@@ -327,8 +348,12 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                     nx = cx
                     ny = cy
                     if visit > 0:
-                        nx = cx + (0 if visit == 1 else 1)
-                        ny = cy + (1 if visit == 1 else visit - 3)
+                        ox = 0 if visit == 1 else 1
+                        oy = 1 if visit == 1 else visit - 3
+                        if ox > high_x or oy < low_y or oy > high_y:
+                            continue
+                        nx = cx + ox
+                        ny = cy + oy
                         if periodic[0]:
                             nx = _wrap(nx, cells_x)
                         elif nx >= cells_x:
@@ -338,11 +363,11 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                         elif ny < 0 or ny >= cells_y:
                             continue
                     row = level_offset[level] + (nx * cells_y + ny) * cells_z
-                    last = cell_start[row + min(cz + 1, cells_z - 1) + 1]
+                    last = cell_start[row + min(cz + high_z, cells_z - 1) + 1]
                     if visit == 0:
                         first = slot_of[a] + 1   # own cell: only the particles after a
                     else:
-                        first = cell_start[row + max(cz - 1, 0)]
+                        first = cell_start[row + max(cz + low_z, 0)]
                 else:
                     if visit < same_level_visits:
                         offset = 13 + visit
@@ -361,7 +386,7 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                                                   level_size[level, 2], cells_z, periodic[2])
                             # the offsets (-1, 0 or 1 per axis) of the cells that a's reach
                             # there overlaps
-                            half_width = own_reach + level_largest[level]
+                            half_width = (own_reach + level_largest[level]) * REACH_MARGIN
                             low_x, high_x = _reach_offsets(own_x, half_width,
                                                            level_lower[level, 0],
                                                            level_size[level, 0])
@@ -374,8 +399,7 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                     ox = offset // 9 - 1
                     oy = (offset // 3) % 3 - 1
                     oz = offset % 3 - 1
-                    if visit >= same_level_visits and (
-                            ox < low_x or ox > high_x or oy < low_y or oy > high_y
+                    if (ox < low_x or ox > high_x or oy < low_y or oy > high_y
                             or oz < low_z or oz > high_z):
                         continue
                     nx = cx + ox
