@@ -1,5 +1,6 @@
 """The cell-list Verlet list finds exactly the pairs within R_i + R_j + skin (brute force),
 touching pairs first in each owner's block."""
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -84,9 +85,9 @@ def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, 
     reference.build(positions, radii, ids, np.zeros(3), upper, periodic)
     neighbors = NeighborList(2e-4, multilevel=multilevel)
     neighbors._pairs_per_particle = room   # 0 and 0.3: at least one retry
+    neighbors._found_scratch = scratch     # 1: the scratch grows
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(neighbor_module.numba, "get_num_threads", lambda: threads)
-        patch.setattr(neighbor_module, "FOUND_SCRATCH", scratch)   # 1: the scratch grows
         neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
     assert reference.pair_count > count   # several pairs per particle
     for name in ("pair_i", "pair_j", "build_gap", "owned_start", "touching_end"):
@@ -94,6 +95,57 @@ def test_one_pass_search_does_not_depend_on_chunks_or_room(seed, threads, room, 
     # the next build gets room for the pairs found, 25 % more
     assert neighbors._pairs_per_particle == pytest.approx(
         1.25 * neighbors.pair_count / count + 1.0)
+
+
+def test_the_search_repeats_only_the_chunks_that_did_not_fit():
+    """Room for one pair less than it has in every other chunk: only those chunks are
+    searched again, and the list is the same. The next build has room for each chunk's pairs
+    (25 % more) and an owner's scratch as large as needed so far: it searches once."""
+    import fragdem.neighbor as neighbor_module
+    rng = np.random.default_rng(4)
+    count = 600
+    positions = rng.uniform(0.0, 0.012, (count, 3))
+    radii = rng.uniform(2e-4, 1.2e-3, count)
+    radii[0] = 4e-3   # an owner with more pairs than the first scratch holds
+    ids = np.arange(count, dtype=np.int64)
+    arguments = (positions, radii, ids, np.zeros(3), np.full(3, 0.012), np.zeros(3, np.bool_))
+    reference = NeighborList(2e-4)
+    reference.build(*arguments)
+    chunks = 8 * numba.get_num_threads()
+    bounds = np.arange(chunks + 1) * count // chunks
+    chunk_pairs = reference.owned_start[bounds[1:]] - reference.owned_start[bounds[:-1]]
+    assert chunk_pairs.min() > 16
+    short = np.arange(chunks) % 2 == 1
+    searched = []   # the chunks given to each call of the search
+    search = neighbor_module._find_pairs_half
+
+    def recording(*args):
+        searched.append(args[18].copy())   # chunk_list
+        return search(*args)
+
+    neighbors = NeighborList(2e-4)
+    neighbors._chunk_room = ((count, chunks), chunk_pairs - 16 - short)   # (+16 in the search)
+    neighbors._found_scratch = 1024
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(neighbor_module, "_find_pairs_half", recording)
+        neighbors.build(*arguments)
+        assert [list(chunk_list) for chunk_list in searched] == [
+            list(range(chunks)), list(np.flatnonzero(short))]
+        for name in ("pair_i", "pair_j", "build_gap", "owned_start", "touching_end"):
+            assert np.array_equal(getattr(neighbors, name), getattr(reference, name)), name
+        assert np.array_equal(neighbors._chunk_room[1], np.ceil(1.25 * chunk_pairs))
+        # an owner with more pairs than the scratch: its chunk again with 4x the scratch,
+        # which the next build keeps
+        fresh = NeighborList(2e-4)
+        fresh._found_scratch = 4
+        del searched[:]
+        fresh.build(*arguments)
+        assert len(searched) > 1 and fresh._found_scratch > 4
+        assert np.array_equal(fresh.pair_i, reference.pair_i)
+        del searched[:]
+        fresh.build(*arguments)
+        assert len(searched) == 1
+        assert np.array_equal(fresh.pair_j, reference.pair_j)
 
 
 def test_history_rows_follow_ids_after_reordering():

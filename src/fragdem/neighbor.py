@@ -267,7 +267,8 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                      level_size, level_cells, level_offset, level_largest, cell_of, slot_of,
                      cell_start,
                      sorted_particles, sorted_positions, sorted_radii, chunk_start,
-                     capacity_start, pair_i, pair_j, build_gap, counts, touching_counts,
+                     chunk_list, capacity_start, pair_i, pair_j, build_gap, counts,
+                     touching_counts,
                      found_partner, found_distance_squared, found_contact_distance, used,
                      branch_free):
     """Half stencil on a hierarchy of grids (needs >= 3 cells on every periodic axis of every
@@ -280,14 +281,15 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     level's largest visits only the cells its reach R_a + R_max + skin overlaps: a fragment in
     cells of the largest reach then meets about a third of the candidates.
 
-    One pass: the owners are cut into chunks (``chunk_start``), and each chunk writes the
-    blocks of its owners one after the other into its own stretch of the pair arrays
-    (rows capacity_start[chunk] to capacity_start[chunk + 1]), each block ordered by
-    :func:`_place_pair`. ``counts`` and ``touching_counts`` get each owner's pairs and
-    touching pairs, ``used[chunk]`` the rows the chunk wrote, or -1 when its pairs did not fit
-    and -2 when an owner had more pairs than a row of the ``found_*`` scratch (chunks x S: the
-    pairs of one owner in the order found, before they are placed); the caller then tries
-    again with more room. Counting first in a pass of its own, as
+    One pass: the owners are cut into chunks (``chunk_start``), and task t searches chunk
+    ``chunk_list[t]`` (all chunks, or the ones to search again). It writes the blocks of the
+    chunk's owners one after the other into its own stretch of the pair arrays (rows
+    capacity_start[t] to capacity_start[t + 1]), each block ordered by :func:`_place_pair`.
+    ``counts`` and ``touching_counts`` get each owner's pairs and touching pairs, ``used[t]``
+    the rows the chunk wrote, or -1 when its pairs did not fit and -2 when an owner had more
+    pairs than a row of the ``found_*`` scratch (tasks x S: the pairs of one owner in the
+    order found, before they are placed); the caller then searches that chunk again with
+    more room. Counting first in a pass of its own, as
     :func:`_find_pairs` does, costs a second search of the stencil.
 
     ``branch_free``: keep a candidate by counting it instead of branching on the distance test
@@ -299,9 +301,10 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     spheres)."""
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     levels = level_cells.shape[0]
-    for chunk in prange(chunk_start.shape[0] - 1):
-        cursor = capacity_start[chunk]
-        limit = capacity_start[chunk + 1]
+    for task in prange(chunk_list.shape[0]):
+        chunk = chunk_list[task]
+        cursor = capacity_start[task]
+        limit = capacity_start[task + 1]
         scratch = found_partner.shape[1]
         status = 0
         for a in range(chunk_start[chunk], chunk_start[chunk + 1]):
@@ -438,10 +441,10 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                     # by counting it when it is within reach (see branch_free above)
                     if branch_free or within:
                         if found < scratch:
-                            found_partner[chunk, found] = sorted_particles[slot]
-                            found_distance_squared[chunk, found] = distance_squared
-                            found_contact_distance[chunk, found] = (own_radius
-                                                                    + sorted_radii[slot])
+                            found_partner[task, found] = sorted_particles[slot]
+                            found_distance_squared[task, found] = distance_squared
+                            found_contact_distance[task, found] = (own_radius
+                                                                   + sorted_radii[slot])
                         found += 1 if within else 0
             if found > scratch:
                 status = -2
@@ -452,14 +455,14 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             written = 0
             back = cursor + found
             for t in range(found):
-                written, back = _place_pair(a, found_partner[chunk, t],
-                                            found_distance_squared[chunk, t],
-                                            found_contact_distance[chunk, t], cursor, written,
+                written, back = _place_pair(a, found_partner[task, t],
+                                            found_distance_squared[task, t],
+                                            found_contact_distance[task, t], cursor, written,
                                             back, pair_i, pair_j, build_gap)
             counts[a] = found
             touching_counts[a] = written
             cursor += found
-        used[chunk] = cursor - capacity_start[chunk] if status == 0 else status
+        used[task] = cursor - capacity_start[task] if status == 0 else status
 
 
 @njit(cache=True)
@@ -643,8 +646,11 @@ class NeighborList:
         self._split_chunks = 0
         self.builds = 0
         self.valid = False
-        # room per particle for the one-pass search of the next build (see _search_half)
+        # room for the one-pass search of the next build (see _search_half): per particle,
+        # per chunk when the chunks are the same, and per owner
         self._pairs_per_particle = 8.0
+        self._chunk_room = None
+        self._found_scratch = FOUND_SCRATCH
 
     @property
     def pair_count(self) -> int:
@@ -677,19 +683,25 @@ class NeighborList:
 
     def _search_half(self, positions, radii, grid, periodic, box_length, cell_of, slot_of,
                      cell_start, sorted_particles, sorted_positions, sorted_radii):
-        """The half-stencil search in one pass (:func:`_find_pairs_half`): each chunk of owners
-        gets room for ``_pairs_per_particle`` pairs per owner (from the last build, 25 % more),
-        twice as much again when some chunk's pairs did not fit; then the chunks' rows are
-        copied into place. Returns (owned_start, pair_i, pair_j, build_gap, touching_end)."""
+        """The half-stencil search in one pass (:func:`_find_pairs_half`). Each chunk of owners
+        gets room for 25 % more pairs than it had at the last build (when the chunks are the
+        same rows as then; else ``_pairs_per_particle`` per owner, from the last build's mean),
+        and an owner room for as many as the largest found so far. Only a chunk whose pairs
+        did not fit is searched again, with twice the room (or four times the scratch); then
+        the chunks' rows are copied into place, in chunk order. Returns (owned_start, pair_i,
+        pair_j, build_gap, touching_end)."""
         count = positions.shape[0]
         chunks = max(1, min(count, 8 * numba.get_num_threads()))
         chunk_start = (np.arange(chunks + 1, dtype=np.int64) * count) // chunks
-        # (written for every owner by a search whose chunks all fit)
+        # (written for every owner by the search of its chunk that fits)
         counts = np.empty(count, np.int64)
         touching_counts = np.empty(count, np.int64)
-        used = np.zeros(chunks, np.int64)
-        per_particle = self._pairs_per_particle
-        scratch = FOUND_SCRATCH
+        if self._chunk_room is not None and self._chunk_room[0] == (count, chunks):
+            room = self._chunk_room[1].copy()
+        else:
+            room = np.ceil(self._pairs_per_particle * np.diff(chunk_start)).astype(np.int64)
+        room += 16
+        scratch = self._found_scratch
         level_of, levels = grid[0], grid[3].shape[0]
         # the largest radius on each grid (a pass per grid, at most MAX_LEVELS: ufunc.at is
         # several times slower)
@@ -699,34 +711,38 @@ class NeighborList:
             level_largest = np.array([radii[level_of == level].max(initial=0.0)
                                       for level in range(levels)])
         branch_free = bool(search_hit_rate(radii, self.skin, grid) >= BRANCH_FREE_HIT_RATE)
-        while True:
-            capacity_start = np.zeros(chunks + 1, np.int64)
-            np.cumsum(np.ceil(per_particle * np.diff(chunk_start)).astype(np.int64) + 16,
-                      out=capacity_start[1:])
+        pieces = [None] * chunks   # per chunk: (pair_i, pair_j, build_gap) of its rows
+        todo = np.arange(chunks, dtype=np.int64)
+        while todo.size:
+            capacity_start = np.zeros(todo.size + 1, np.int64)
+            np.cumsum(room[todo], out=capacity_start[1:])
             rows = int(capacity_start[-1])
             buffers = np.empty(rows, np.int64), np.empty(rows, np.int64), np.empty(rows)
+            used = np.zeros(todo.size, np.int64)
             _find_pairs_half(positions, radii, self.skin, periodic, box_length, *grid,
                              level_largest, cell_of,
                              slot_of, cell_start, sorted_particles, sorted_positions,
-                             sorted_radii, chunk_start, capacity_start, *buffers, counts,
-                             touching_counts, np.empty((chunks, scratch), np.int64),
-                             np.empty((chunks, scratch)), np.empty((chunks, scratch)), used,
-                             branch_free)
-            if np.all(used >= 0):
-                break
-            if np.any(used == -1):
-                per_particle = max(2.0 * per_particle, 1.0)
+                             sorted_radii, chunk_start, todo, capacity_start, *buffers, counts,
+                             touching_counts, np.empty((todo.size, scratch), np.int64),
+                             np.empty((todo.size, scratch)), np.empty((todo.size, scratch)),
+                             used, branch_free)
+            for task in np.flatnonzero(used >= 0):
+                # (slices: copied as blocks, where an index array of the rows was gathered)
+                stretch = slice(capacity_start[task], capacity_start[task] + used[task])
+                pieces[todo[task]] = tuple(values[stretch] for values in buffers)
+            room[todo[used == -1]] *= 2
             if np.any(used == -2):
                 scratch *= 4
+            todo = todo[used < 0]
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts, out=starts[1:])
         # the chunks' rows, in chunk order: the blocks of all owners in ascending order
-        # (slices: copied as blocks, where an index array of the rows was gathered)
-        stretches = [slice(capacity_start[c], capacity_start[c] + used[c])
-                     for c in range(chunks)]
-        pair_i, pair_j, build_gap = (np.concatenate([values[stretch] for stretch in stretches])
-                                     for values in buffers)
+        pair_i, pair_j, build_gap = (np.concatenate([piece[column] for piece in pieces])
+                                     for column in range(3))
         self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
+        chunk_pairs = starts[chunk_start[1:]] - starts[chunk_start[:-1]]
+        self._chunk_room = ((count, chunks), np.ceil(1.25 * chunk_pairs).astype(np.int64))
+        self._found_scratch = scratch
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 
     def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):

@@ -101,12 +101,13 @@ NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
 # reference_ids only selects the faster history transfer at the next rebuild (None after a
 # restart: the sort-based transfer, same result); the pair kernel's split into chunks is derived
 # from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
-# work (after a restart it skips nothing until the next build: same results)
+# work (after a restart it skips nothing until the next build: same results); the search's
+# room estimates only size its scratch (any room gives the same list)
 # NeighborList.multilevel (grids per size class: automatic, forced on, forced off)
 MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
 MULTILEVEL_SETTINGS = {name: value for value, name in MULTILEVEL_NAMES.items()}
 NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", "touching_end",
-                       "build_gap", "_pairs_per_particle")
+                       "build_gap", "_pairs_per_particle", "_chunk_room", "_found_scratch")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
