@@ -260,9 +260,14 @@ def test_multilevel_grids_find_the_pairs_of_widely_different_sizes(seed, ratio, 
     ids = np.arange(1, count + 1, dtype=np.int64)
     neighbors = NeighborList(skin, multilevel=True)
     grid = neighbors._grids(positions, radii, periodic, upper, np.zeros(3), 6)
-    assert grid[3].shape[0] == 1 + min(5, int(np.log2((2 * radii.max() + skin)
-                                                      / (2 * radii.min() + skin))))
-    assert grid[3].shape[0] >= 2
+    # the hierarchy halves the cells from the largest reach down to the smallest; only the
+    # grids that hold particles are kept (two sizes: two grids, however far apart)
+    hierarchy = 1 + min(5, int(np.log2((2 * radii.max() + skin) / (2 * radii.min() + skin))))
+    cells = (2 * radii.max() + skin) * 0.5 ** np.arange(hierarchy - 1, -1, -1)
+    occupied = np.unique(np.minimum(np.searchsorted(cells, 2 * radii + skin), hierarchy - 1))
+    assert grid[3].shape[0] == occupied.size >= 2
+    if ratio >= 8:
+        assert occupied.size < hierarchy   # empty grids between the sizes were left out
     neighbors.build(positions, radii, ids, np.zeros(3), upper, periodic)
     found = [(int(ids[i]), int(ids[j])) for i, j in zip(neighbors.pair_i, neighbors.pair_j)]
     assert len(found) == len(set(found))   # each pair once

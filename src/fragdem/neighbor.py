@@ -324,6 +324,7 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             own_reach = own_radius + skin
             low_x = low_y = low_z = -1
             high_x = high_y = high_z = 1
+            coarse_runs = False
             if own_radius < level_largest[level]:
                 # a's pairs on its own level reach at most R_a + R_max + skin (R_max: the
                 # largest radius there), less than a cell for fines in cells of the largest
@@ -343,7 +344,9 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             # (0,1), (1,-1), (1,0) and (1,1) from z-1 to z+1 (the same candidates in the same
             # order as the 14 cells one by one, with 5 instead of 14 cell look-ups). Not where
             # such a run would wrap around a periodic z axis (a in its first or last z cell):
-            # there the 14 cells one by one. Then 27 cells per coarser level.
+            # there the 14 cells one by one. Then, on each coarser level, the cells that a's
+            # reach overlaps, each row (ox, oy) as one run along z where it does not wrap (27
+            # visits per level, of which only the first in range of each row looks cells up).
             z_runs = not periodic[2] or (cz > 0 and cz < cells_z - 1)
             same_level_visits = 5 if z_runs else 14
             for visit in range(same_level_visits + 27 * (levels - 1 - level_of[a])):
@@ -399,15 +402,22 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                             low_z, high_z = _reach_offsets(own_z, half_width,
                                                            level_lower[level, 2],
                                                            level_size[level, 2])
+                            # each row (ox, oy) of these cells as one run of consecutive
+                            # cells along z, unless it would wrap around a periodic z axis
+                            coarse_runs = not periodic[2] or (cz + low_z >= 0
+                                                              and cz + high_z < cells_z)
                     ox = offset // 9 - 1
                     oy = (offset // 3) % 3 - 1
                     oz = offset % 3 - 1
                     if (ox < low_x or ox > high_x or oy < low_y or oy > high_y
                             or oz < low_z or oz > high_z):
                         continue
+                    # a coarser level's row as one run: at its lowest cell, the others skipped
+                    run = visit >= same_level_visits and coarse_runs
+                    if run and oz != low_z:
+                        continue
                     nx = cx + ox
                     ny = cy + oy
-                    nz = cz + oz
                     if periodic[0]:
                         nx = _wrap(nx, cells_x)
                     elif nx < 0 or nx >= cells_x:
@@ -416,15 +426,20 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                         ny = _wrap(ny, cells_y)
                     elif ny < 0 or ny >= cells_y:
                         continue
-                    if periodic[2]:
-                        nz = _wrap(nz, cells_z)
-                    elif nz < 0 or nz >= cells_z:
-                        continue
-                    cell = level_offset[level] + (nx * cells_y + ny) * cells_z + nz
-                    first = cell_start[cell]
-                    if visit == 0:
-                        first = slot_of[a] + 1   # own cell: only the particles after a
-                    last = cell_start[cell + 1]
+                    row = level_offset[level] + (nx * cells_y + ny) * cells_z
+                    if run:
+                        first = cell_start[row + max(cz + low_z, 0)]
+                        last = cell_start[row + min(cz + high_z, cells_z - 1) + 1]
+                    else:
+                        nz = cz + oz
+                        if periodic[2]:
+                            nz = _wrap(nz, cells_z)
+                        elif nz < 0 or nz >= cells_z:
+                            continue
+                        first = cell_start[row + nz]
+                        if visit == 0:
+                            first = slot_of[a] + 1   # own cell: only the particles after a
+                        last = cell_start[row + nz + 1]
                 for cell_slot in range(first, last):
                     slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
                     dx = own_x - sorted_positions[slot, 0]
@@ -822,9 +837,10 @@ class NeighborList:
         level_cells, level_offset). The coarsest grid has cells of at least the largest reach
         2 R_max + skin, each finer one cells of half the size, down to the reach of the
         smallest particle (at most ``max_levels`` grids); each particle goes to the finest
-        grid whose cells are at least its own reach 2 R + skin. A pair is then within one
-        cell of the grid of its larger particle (multi-level grids for polydisperse
-        particles: Ogarko & Luding, Comput. Phys. Commun. 183, 931-936, 2012)."""
+        grid whose cells are at least its own reach 2 R + skin; grids that no particle goes to
+        are left out. A pair is then within one cell of the grid of its larger particle
+        (multi-level grids for polydisperse particles: Ogarko & Luding, Comput. Phys.
+        Commun. 183, 931-936, 2012)."""
         count = positions.shape[0]
         skin = self.skin
         reach = (2.0 * radii.max() + skin) if count else skin
@@ -837,6 +853,14 @@ class NeighborList:
             np.int64)
         np.minimum(level_of, levels - 1, out=level_of)
         members = np.bincount(level_of, minlength=levels)
+        if levels > 1 and not members.all():
+            # only the grids that hold particles: an empty one adds no candidate, but every
+            # particle of a finer grid would visit its cells (sizes 10 apart: two empty grids
+            # between the fines and the coarse spheres)
+            kept = np.flatnonzero(members)
+            level_of = np.searchsorted(kept, level_of).astype(np.int64)
+            level_reach, members = level_reach[kept], members[kept]
+            levels = kept.size
         level_lower = np.empty((levels, 3))
         level_size = np.empty((levels, 3))
         level_cells = np.ones((levels, 3), np.int64)
