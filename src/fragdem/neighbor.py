@@ -851,10 +851,14 @@ class NeighborList:
         level_reach = reach * 0.5 ** np.arange(levels - 1, -1, -1)
         # the finest level whose cells hold the particle's reach (checked, not trusted to
         # the logarithm's rounding)
-        level_of = np.searchsorted(level_reach, 2.0 * radii + skin, side="left").astype(
-            np.int64)
-        np.minimum(level_of, levels - 1, out=level_of)
-        members = np.bincount(level_of, minlength=levels)
+        if levels == 1:
+            level_of = np.zeros(count, np.int64)
+            members = np.array([count])
+        else:
+            level_of = np.searchsorted(level_reach, 2.0 * radii + skin, side="left").astype(
+                np.int64)
+            np.minimum(level_of, levels - 1, out=level_of)
+            members = np.bincount(level_of, minlength=levels)
         if levels > 1 and not members.all():
             # only the grids that hold particles: an empty one adds no candidate, but every
             # particle of a finer grid would visit its cells (sizes 10 apart: two empty grids

@@ -307,29 +307,56 @@ class PairHistory:
         spring, the displacement of the owner relative to the partner, changes sign."""
         old = (self.shear, self.impact_energy, self.impact_state, self.unloading_scale,
                self.overlap, self.previous_force)
-        self.resize(source_rows.shape[0])
+        pairs = source_rows.shape[0]
+        impact_rows = pairs if self.track_impacts else 0
+        # uninitialised: every row is written below, taken over or fresh (np.zeros would map
+        # fresh zero pages, one fault per 4 KiB written, and the rows taken over would be
+        # written twice)
+        self.shear = np.empty((pairs, 3))
+        self.overlap = np.empty(pairs)
+        self.impact_energy = np.empty(impact_rows)
+        self.impact_state = np.empty(impact_rows, np.int8)
+        self.previous_force = np.empty(impact_rows)
+        self.unloading_scale = np.empty(impact_rows)
+        self.completed_energy = np.empty(impact_rows)
+        self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
         if flipped is None:
-            flipped = np.zeros(source_rows.shape[0], np.bool_)
+            flipped = np.zeros(pairs, np.bool_)
         _take_history_rows(source_rows, flipped, self.track_impacts, *old, self.shear,
                            self.impact_energy, self.impact_state, self.unloading_scale,
-                           self.overlap, self.previous_force)
+                           self.overlap, self.previous_force, self.completed_energy)
 
 
 @njit(cache=True)
 def _take_history_rows(source_rows, flipped, track_impacts, old_shear, old_energy, old_state,
                        old_scale, old_overlap, old_previous, shear, energy, state, scale, overlap,
-                       previous):
+                       previous, completed):
+    """Row k of the new history: row source_rows[k] of the old one (the spring negated where
+    ``flipped``), or the fresh history of a new contact where it is -1 (the values of
+    :meth:`PairHistory.resize`). The completed impact energy is fresh in every row (it is
+    published and read within one step)."""
     for k in range(source_rows.shape[0]):
         row = source_rows[k]
         if row < 0:
-            continue   # a new pair keeps the fresh history of resize()
-        sign = -1.0 if flipped[k] else 1.0
-        shear[k, 0] = sign * old_shear[row, 0]
-        shear[k, 1] = sign * old_shear[row, 1]
-        shear[k, 2] = sign * old_shear[row, 2]
-        overlap[k] = old_overlap[row]
-        if track_impacts:   # (the impact fields have no rows otherwise)
-            energy[k] = old_energy[row]
-            state[k] = old_state[row]
-            scale[k] = old_scale[row]
-            previous[k] = old_previous[row]
+            shear[k, 0] = 0.0
+            shear[k, 1] = 0.0
+            shear[k, 2] = 0.0
+            overlap[k] = 0.0
+            if track_impacts:
+                energy[k] = 0.0
+                state[k] = 0
+                scale[k] = 1.0
+                previous[k] = 0.0
+        else:
+            sign = -1.0 if flipped[k] else 1.0
+            shear[k, 0] = sign * old_shear[row, 0]
+            shear[k, 1] = sign * old_shear[row, 1]
+            shear[k, 2] = sign * old_shear[row, 2]
+            overlap[k] = old_overlap[row]
+            if track_impacts:   # (the impact fields have no rows otherwise)
+                energy[k] = old_energy[row]
+                state[k] = old_state[row]
+                scale[k] = old_scale[row]
+                previous[k] = old_previous[row]
+        if track_impacts:
+            completed[k] = 0.0
