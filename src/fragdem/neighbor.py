@@ -527,6 +527,11 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
                                  np.searchsorted(owned_start[:count + 1],
                                                  (pairs * chunk) // chunks))
     chunk_start[chunks] = count
+    # each row's chunk: a load instead of a binary search of chunk_start per particle (1.20 ->
+    # 1.08 ms for the 131,000 spheres of the breakage-heavy state, 2 chunks)
+    chunk_of = np.empty(count, np.int64)
+    for chunk in range(chunks):
+        chunk_of[chunk_start[chunk]:chunk_start[chunk + 1]] = chunk
     shared_start = np.zeros(count + 1, np.int64)
     partner_early = np.zeros(count, np.bool_)
     late = 0
@@ -538,7 +543,7 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
             # partner pairs are in ascending order, so are their owners and the owners' chunks
             low_owner = pair_i[partner_pairs[first]]
             high_owner = pair_i[partner_pairs[last - 1]]
-            boundary = np.searchsorted(chunk_start, low_owner, side="right")
+            boundary = chunk_of[low_owner] + 1   # (searchsorted of chunk_start, side right)
             shared = boundary < chunks and high_owner >= chunk_start[boundary]
             # boundary - 1: the owners' chunk (all of them when not shared)
             partner_early[j] = not shared and high_owner < j < chunk_start[boundary]
