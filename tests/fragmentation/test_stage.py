@@ -302,6 +302,26 @@ def test_fragments_metadata_and_growth_bound():
     np.testing.assert_allclose(particles.radii, particles.target_radii, rtol=0, atol=0)
 
 
+def test_fragments_of_breakages_far_apart_in_one_run_all_grow():
+    """Within one call of run, spheres that hit the wall later break later, and each
+    replacement brings new growing fragments (a cache of the growing rows that were not
+    found again after each replacement would leave them small)."""
+    speed = 3.0
+    timestep, contact = wall_timestep(speed, 60)
+    sim = breakable_simulation(timestep, beta=1e9, size_param=50.0, max_fragments=8,
+                               fragmentation_interval=5, seed=3)
+    sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+    delay = 3.0 * contact   # each sphere reaches the wall this much later than the one before
+    heights = 1.001 * RADIUS + speed * delay * np.arange(3)
+    sim.add_particles(np.column_stack([np.arange(3) * 10 * RADIUS, np.zeros(3), heights]),
+                      RADIUS, "rock", velocities=[[0, 0, -speed]])
+    sim.gravity = np.zeros(3)
+    sim.run(int((3 * delay + 40 * contact) / timestep))
+    particles = sim.particles
+    assert set(particles.parent_ids[particles.generation == 1].tolist()) == {1, 2, 3}
+    np.testing.assert_allclose(particles.radii, particles.target_radii, rtol=0, atol=0)
+
+
 def test_material_without_breakage_never_breaks():
     speed = 5.0
     timestep, contact = wall_timestep(speed, 40)

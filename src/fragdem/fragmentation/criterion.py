@@ -79,10 +79,11 @@ def scale_unloading(pair_i, pair_j, pair_completed_energy, particle_scale, pair_
 
 
 @njit(parallel=True, cache=True)
-def grow_fragments(count, radii, target_radii, growth_rate, overlap_limit, owned_start,
+def grow_fragments(rows, radii, target_radii, growth_rate, overlap_limit, owned_start,
                    partner_offsets, partner_pairs, pair_overlap, wall_overlap):
-    """Move radii toward their targets by at most ``growth_rate`` of the volume per step
-    (seed document: 3 %), r <- min(target, r (1+g)^(1/3)) or max(target, r (1-g)^(1/3)).
+    """Move the radii of ``rows`` (every particle off its target among them) toward their
+    targets by at most ``growth_rate`` of the volume per step (seed document: 3 %),
+    r <- min(target, r (1+g)^(1/3)) or max(target, r (1-g)^(1/3)).
     A fragment only grows while its largest overlap is below ``overlap_limit`` x radius, so
     growing into its siblings and neighbours never stores more elastic energy than contacts at
     that overlap hold; shrinking is never held back. Returns the number still off target."""
@@ -90,7 +91,8 @@ def grow_fragments(count, radii, target_radii, growth_rate, overlap_limit, owned
     shrink_factor = (1.0 - growth_rate) ** (1.0 / 3.0)
     remaining = 0
     wall_count = wall_overlap.shape[1]
-    for a in prange(count):
+    for index in prange(rows.shape[0]):
+        a = rows[index]
         radius = radii[a]
         target = target_radii[a]
         if radius == target:

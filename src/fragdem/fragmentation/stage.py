@@ -39,6 +39,7 @@ class FragmentationStage:
         self.fines_class_diameters: list[float] = []
         self.fines_class_masses: list[float] = []
         self.growing = False
+        self._growing_rows = None
         self.material_arrays = None
         self.feed_diameter = None
 
@@ -56,6 +57,7 @@ class FragmentationStage:
         simulation.particles.set_dimension("K", self.model.fragment_size_classes)
         particles = simulation.particles
         self.growing = bool(np.any(particles.radii != particles.target_radii))
+        self._growing_rows = None   # (key, rows) of the particles still growing, see _grow
         if self.feed_diameter is None and particles.count:
             # mass-weighted mean diameter of the feed, the reference size of the population t10
             self.feed_diameter = float(np.sum(particles.masses * 2.0 * particles.target_radii)
@@ -135,7 +137,14 @@ class FragmentationStage:
         neighbors = simulation.neighbors
         if neighbors.owned_start.shape[0] != particles.count + 1:
             return  # the particle set just changed: the next step rebuilds the lists first
-        remaining = grow_fragments(particles.count, particles.radii, particles.target_radii,
+        key = (neighbors.builds, particles.count)
+        if self._growing_rows is None or self._growing_rows[0] != key:
+            # the rows off their target radius, once per build: between two builds no particle
+            # changes its row and none starts to grow (fragments and fed particles come with a
+            # build, and every run starts afresh in prepare()); 5 % of the rows in the
+            # breakage-heavy state, where a pass over every row took 0.3-0.6 ms per step
+            self._growing_rows = (key, np.flatnonzero(particles.radii != particles.target_radii))
+        remaining = grow_fragments(self._growing_rows[1], particles.radii, particles.target_radii,
                                    self.model.growth_rate, self.model.growth_overlap_limit,
                                    neighbors.owned_start, neighbors.partner_offsets,
                                    neighbors.partner_pairs, simulation.pair_history.overlap,

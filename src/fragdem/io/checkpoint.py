@@ -146,7 +146,8 @@ MESH_SET_ATTRIBUTES_NOT_STORED = {
 }
 STAGE_ATTRIBUTES = {"events", "unwritten_events", "fines_mass", "fines_momentum",
                     "fines_class_diameters", "fines_class_masses", "growing"}
-STAGE_ATTRIBUTES_NOT_STORED = {"model", "material_arrays"}  # the contact model; from prepare()
+# the contact model; from prepare(); a cache of the growing rows, found again after a load
+STAGE_ATTRIBUTES_NOT_STORED = {"model", "material_arrays", "_growing_rows"}
 # any other stage attribute holding None, a bool, a number or a string is stored as "extra"
 
 _STRING = h5py.string_dtype("utf-8")
