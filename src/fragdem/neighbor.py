@@ -135,6 +135,31 @@ def _reach_offsets(coordinate, half_width, lower, size):
     return max(low, -1), min(high, 1)
 
 
+# Called, not inlined, by the search (as _level_cell): numba's passes over the search's
+# parallel loop take time with every inlined copy (the first run after install compiles them)
+
+
+@njit(cache=True)
+def _reach_box(x, y, z, half_width, level_lower, level_size, level):
+    """(low_x, high_x, low_y, high_y, low_z, high_z): the cell offsets (-1, 0 or 1) along
+    each axis of grid ``level`` that the interval position +- half_width overlaps."""
+    low_x, high_x = _reach_offsets(x, half_width, level_lower[level, 0], level_size[level, 0])
+    low_y, high_y = _reach_offsets(y, half_width, level_lower[level, 1], level_size[level, 1])
+    low_z, high_z = _reach_offsets(z, half_width, level_lower[level, 2], level_size[level, 2])
+    return low_x, high_x, low_y, high_y, low_z, high_z
+
+
+@njit(cache=True)
+def _level_cell(x, y, z, level_lower, level_size, level_cells, level, periodic):
+    """The cell (cx, cy, cz) of a position on grid ``level``."""
+    return (_cell_coordinate(x, level_lower[level, 0], level_size[level, 0],
+                             level_cells[level, 0], periodic[0]),
+            _cell_coordinate(y, level_lower[level, 1], level_size[level, 1],
+                             level_cells[level, 1], periodic[1]),
+            _cell_coordinate(z, level_lower[level, 2], level_size[level, 2],
+                             level_cells[level, 2], periodic[2]))
+
+
 @njit(cache=True)
 def _bin_particles(positions, level_of, level_lower, level_size, level_cells, level_offset,
                    periodic):
@@ -333,13 +358,9 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                 # reach: only the cells that this interval overlaps along each axis can hold
                 # a partner (the others' candidates would all fail the distance test, so the
                 # list is the same, in the same order)
-                half_width = (own_reach + level_largest[level]) * REACH_MARGIN
-                low_x, high_x = _reach_offsets(own_x, half_width, level_lower[level, 0],
-                                               level_size[level, 0])
-                low_y, high_y = _reach_offsets(own_y, half_width, level_lower[level, 1],
-                                               level_size[level, 1])
-                low_z, high_z = _reach_offsets(own_z, half_width, level_lower[level, 2],
-                                               level_size[level, 2])
+                low_x, high_x, low_y, high_y, low_z, high_z = _reach_box(
+                    own_x, own_y, own_z, (own_reach + level_largest[level]) * REACH_MARGIN,
+                    level_lower, level_size, level)
             # The cells of a's own level first: the offsets 13..26 of the 27 ((0,0,0) and the
             # later half), in that order. The cells of one (x, y) row are consecutive along z,
             # so these are five runs of slots: (0,0,0) from after a and (0,0,1); then the rows
@@ -386,24 +407,14 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                             cells_x = level_cells[level, 0]
                             cells_y = level_cells[level, 1]
                             cells_z = level_cells[level, 2]
-                            cx = _cell_coordinate(own_x, level_lower[level, 0],
-                                                  level_size[level, 0], cells_x, periodic[0])
-                            cy = _cell_coordinate(own_y, level_lower[level, 1],
-                                                  level_size[level, 1], cells_y, periodic[1])
-                            cz = _cell_coordinate(own_z, level_lower[level, 2],
-                                                  level_size[level, 2], cells_z, periodic[2])
+                            cx, cy, cz = _level_cell(own_x, own_y, own_z, level_lower,
+                                                     level_size, level_cells, level, periodic)
                             # the offsets (-1, 0 or 1 per axis) of the cells that a's reach
                             # there overlaps
-                            half_width = (own_reach + level_largest[level]) * REACH_MARGIN
-                            low_x, high_x = _reach_offsets(own_x, half_width,
-                                                           level_lower[level, 0],
-                                                           level_size[level, 0])
-                            low_y, high_y = _reach_offsets(own_y, half_width,
-                                                           level_lower[level, 1],
-                                                           level_size[level, 1])
-                            low_z, high_z = _reach_offsets(own_z, half_width,
-                                                           level_lower[level, 2],
-                                                           level_size[level, 2])
+                            low_x, high_x, low_y, high_y, low_z, high_z = _reach_box(
+                                own_x, own_y, own_z,
+                                (own_reach + level_largest[level]) * REACH_MARGIN,
+                                level_lower, level_size, level)
                             # each row (ox, oy) of these cells as one run of consecutive
                             # cells along z, unless it would wrap around a periodic z axis
                             coarse_runs = not periodic[2] or (cz + low_z >= 0
