@@ -374,29 +374,12 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
             same_level_visits = 5 if z_runs else 14
             for visit in range(same_level_visits + 27 * (levels - 1 - level_of[a])):
                 if visit < same_level_visits and z_runs:
-                    nx = cx
-                    ny = cy
-                    if visit > 0:
-                        ox = 0 if visit == 1 else 1
-                        oy = 1 if visit == 1 else visit - 3
-                        if ox > high_x or oy < low_y or oy > high_y:
-                            continue
-                        nx = cx + ox
-                        ny = cy + oy
-                        if periodic[0]:
-                            nx = _wrap(nx, cells_x)
-                        elif nx >= cells_x:
-                            continue
-                        if periodic[1]:
-                            ny = _wrap(ny, cells_y)
-                        elif ny < 0 or ny >= cells_y:
-                            continue
-                    row = level_offset[level] + (nx * cells_y + ny) * cells_z
-                    last = cell_start[row + min(cz + high_z, cells_z - 1) + 1]
-                    if visit == 0:
-                        first = slot_of[a] + 1   # own cell: only the particles after a
-                    else:
-                        first = cell_start[row + max(cz + low_z, 0)]
+                    # a's own grid as runs: (0,0) from after a, then (0,1), (1,-1), (1,0), (1,1)
+                    run = True
+                    ox = 0 if visit < 2 else 1
+                    oy = 0 if visit == 0 else (1 if visit == 1 else visit - 3)
+                    if ox > high_x or oy < low_y or oy > high_y:
+                        continue
                 else:
                     if visit < same_level_visits:
                         offset = 13 + visit
@@ -429,30 +412,30 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
                     run = visit >= same_level_visits and coarse_runs
                     if run and oz != low_z:
                         continue
-                    nx = cx + ox
-                    ny = cy + oy
-                    if periodic[0]:
-                        nx = _wrap(nx, cells_x)
-                    elif nx < 0 or nx >= cells_x:
+                nx = cx + ox
+                ny = cy + oy
+                if periodic[0]:
+                    nx = _wrap(nx, cells_x)
+                elif nx < 0 or nx >= cells_x:
+                    continue
+                if periodic[1]:
+                    ny = _wrap(ny, cells_y)
+                elif ny < 0 or ny >= cells_y:
+                    continue
+                row = level_offset[level] + (nx * cells_y + ny) * cells_z
+                if run:
+                    first = cell_start[row + max(cz + low_z, 0)]
+                    last = cell_start[row + min(cz + high_z, cells_z - 1) + 1]
+                else:
+                    nz = cz + oz
+                    if periodic[2]:
+                        nz = _wrap(nz, cells_z)
+                    elif nz < 0 or nz >= cells_z:
                         continue
-                    if periodic[1]:
-                        ny = _wrap(ny, cells_y)
-                    elif ny < 0 or ny >= cells_y:
-                        continue
-                    row = level_offset[level] + (nx * cells_y + ny) * cells_z
-                    if run:
-                        first = cell_start[row + max(cz + low_z, 0)]
-                        last = cell_start[row + min(cz + high_z, cells_z - 1) + 1]
-                    else:
-                        nz = cz + oz
-                        if periodic[2]:
-                            nz = _wrap(nz, cells_z)
-                        elif nz < 0 or nz >= cells_z:
-                            continue
-                        first = cell_start[row + nz]
-                        if visit == 0:
-                            first = slot_of[a] + 1   # own cell: only the particles after a
-                        last = cell_start[row + nz + 1]
+                    first = cell_start[row + nz]
+                    last = cell_start[row + nz + 1]
+                if visit == 0:
+                    first = slot_of[a] + 1   # own cell: only the particles after a
                 for cell_slot in range(first, last):
                     slot = np.uint64(cell_slot)   # unsigned: no negative-index wraparound
                     dx = own_x - sorted_positions[slot, 0]
