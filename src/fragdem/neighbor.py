@@ -135,8 +135,9 @@ def _reach_offsets(coordinate, half_width, lower, size):
     return max(low, -1), min(high, 1)
 
 
-# Called, not inlined, by the search (as _level_cell): numba's passes over the search's
-# parallel loop take time with every inlined copy (the first run after install compiles them)
+# _reach_box and _level_cell are called by the search, not inlined into it: numba's passes
+# over the search's parallel loop take longer with every inlined copy, on every first run
+# after install
 
 
 @njit(cache=True)
@@ -305,8 +306,9 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
     level the cells around it that its reach R_a + R_max + skin overlaps (R_max: the largest
     radius there, ``level_largest``): every pair is found once, by its owner a (the smaller
     particle of a pair across levels). On its own level too, a particle smaller than that
-    level's largest visits only the cells its reach R_a + R_max + skin overlaps: a fragment in
-    cells of the largest reach then meets about a third of the candidates.
+    level's largest visits only the cells its reach R_a + R_max + skin overlaps (fragments in
+    cells of the largest reach: 53.5 instead of 92.9 candidates each in the breakage-heavy
+    state).
 
     One pass: the owners are cut into chunks (``chunk_start``), and task t searches chunk
     ``chunk_list[t]`` (all chunks, or the ones to search again). It writes the blocks of the
