@@ -270,19 +270,23 @@ class PairHistory:
         self.track_impacts = bool(track_impacts)
         self.resize(0)
 
-    def resize(self, pairs: int):
-        self.shear = np.zeros((pairs, 3))
-        self.overlap = np.zeros(pairs)
-        self._fresh_impact_fields(pairs if self.track_impacts else 0)
+    def resize(self, pairs: int, initialised: bool = True):
+        """``pairs`` rows of fresh history, or of uninitialised memory for a caller that
+        writes every row (``initialised`` false)."""
+        make = np.zeros if initialised else np.empty
+        self.shear = make((pairs, 3))
+        self.overlap = make(pairs)
+        self._fresh_impact_fields(pairs if self.track_impacts else 0, initialised)
         # scratch of the pair kernel with several threads, allocated when first needed
         self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
 
-    def _fresh_impact_fields(self, rows: int):
-        self.impact_energy = np.zeros(rows)
-        self.impact_state = np.zeros(rows, np.int8)
-        self.previous_force = np.zeros(rows)
-        self.unloading_scale = np.ones(rows)
-        self.completed_energy = np.zeros(rows)
+    def _fresh_impact_fields(self, rows: int, initialised: bool = True):
+        make = np.zeros if initialised else np.empty
+        self.impact_energy = make(rows)
+        self.impact_state = make(rows, np.int8)
+        self.previous_force = make(rows)
+        self.unloading_scale = np.ones(rows) if initialised else np.empty(rows)
+        self.completed_energy = make(rows)
 
     def set_impact_tracking(self, tracked: bool):
         """Give the impact fields a row per pair (fresh values where they had none) while
@@ -308,18 +312,10 @@ class PairHistory:
         old = (self.shear, self.impact_energy, self.impact_state, self.unloading_scale,
                self.overlap, self.previous_force)
         pairs = source_rows.shape[0]
-        impact_rows = pairs if self.track_impacts else 0
         # uninitialised: every row is written below, taken over or fresh (np.zeros would map
         # fresh zero pages, one fault per 4 KiB written, and the rows taken over would be
         # written twice)
-        self.shear = np.empty((pairs, 3))
-        self.overlap = np.empty(pairs)
-        self.impact_energy = np.empty(impact_rows)
-        self.impact_state = np.empty(impact_rows, np.int8)
-        self.previous_force = np.empty(impact_rows)
-        self.unloading_scale = np.empty(impact_rows)
-        self.completed_energy = np.empty(impact_rows)
-        self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
+        self.resize(pairs, initialised=False)
         if flipped is None:
             flipped = np.zeros(pairs, np.bool_)
         _take_history_rows(source_rows, flipped, self.track_impacts, *old, self.shear,
