@@ -860,14 +860,14 @@ class NeighborList:
                 np.int64)
             np.minimum(level_of, levels - 1, out=level_of)
             members = np.bincount(level_of, minlength=levels)
-        if levels > 1 and not members.all():
-            # only the grids that hold particles: an empty one adds no candidate, but every
-            # particle of a finer grid would visit its cells (sizes 10 apart: two empty grids
-            # between the fines and the coarse spheres)
-            kept = np.flatnonzero(members)
-            level_of = np.searchsorted(kept, level_of).astype(np.int64)
-            level_reach, members = level_reach[kept], members[kept]
-            levels = kept.size
+            if not members.all():
+                # only the grids that hold particles: an empty one adds no candidate, but
+                # every particle of a finer grid would visit its cells (sizes 10 apart: two
+                # empty grids between the fines and the coarse spheres)
+                kept = np.flatnonzero(members)
+                level_of = np.searchsorted(kept, level_of).astype(np.int64)
+                level_reach, members = level_reach[kept], members[kept]
+                levels = kept.size
         level_lower = np.empty((levels, 3))
         level_size = np.empty((levels, 3))
         level_cells = np.ones((levels, 3), np.int64)
