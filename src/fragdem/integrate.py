@@ -32,8 +32,14 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
                                        reference_radii, previous_final_kick, moved):
     """:func:`initial_integrate`, and in the same pass over the particles the neighbour-list
     test: returns the largest |x - x_build| + max(R - R_build, 0)
-    (:func:`fragdem.neighbor.displacement_and_growth`), and ``moved`` gets each particle's
-    value (the pair kernel skips pairs whose gap at the build exceeds the sum of their two).
+    (:func:`fragdem.neighbor.displacement_and_growth`), and ``moved`` keeps each particle's
+    largest value since the build (the pair kernel skips pairs whose gap at the build exceeds
+    the sum of their two). The largest so far, not the present value: a pair that the kernel
+    evaluated once must stay evaluated until the next build, so that the step at which its
+    contact opens resets its history. With the present value, two spheres that bounce apart
+    along the line of their centres are skipped from that step on (their gap is then exactly
+    the build gap less the two displacements) and keep the overlap and spring of their last
+    contact until the next build.
     With ``previous_final_kick``, first the half kick of :func:`final_integrate` that the
     previous step left pending (same forces, same operations in the same order: the result is
     bit-identical to the two passes)."""
@@ -50,9 +56,11 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
             velocities[a, axis] += kick * forces[a, axis]
             positions[a, axis] += timestep * velocities[a, axis]
             angular_velocities[a, axis] += spin * torques[a, axis]
-        moved[a] = displacement_and_growth(a, positions, reference_positions, radii,
-                                           reference_radii)
-        largest = max(largest, moved[a])
+        displacement = displacement_and_growth(a, positions, reference_positions, radii,
+                                               reference_radii)
+        # the pair kernel's bound grows only (see above); the list's test is the present value
+        moved[a] = max(moved[a], displacement)
+        largest = max(largest, displacement)
     return largest
 
 

@@ -126,3 +126,51 @@ def test_rows_apart_at_a_build_get_clean_history(monkeypatch, fragmentation):
     sim.run(10000, progress=False)
     assert len(dirty_rows) == sim.neighbors.builds
     assert sum(dirty_rows) > 0   # the case occurs
+
+
+def bouncing_pair(spin):
+    """Two spheres that meet head-on and bounce apart well within one neighbour build
+    (each moves about 0.03 mm of the 0.1 mm that half the skin allows), optionally spinning
+    about z so that the contact loads its tangential spring."""
+    sim = fragdem.Simulation(timestep=1e-6, gravity=(0.0, 0.0, 0.0), skin=2e-4)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    radius, gap = 1e-3, 5e-5
+    sim.set_domain((-0.01,) * 3, (0.01,) * 3)
+    sim.add_particles(np.array([[-radius - gap / 2, 0.0, 0.0], [radius + gap / 2, 0.0, 0.0]]),
+                      np.full(2, radius), "glass",
+                      velocities=np.array([[0.05, 0.0, 0.0], [-0.05, 0.0, 0.0]]),
+                      angular_velocities=np.array([[0.0, 0.0, spin], [0.0, 0.0, spin]]))
+    return sim
+
+
+@pytest.mark.parametrize("spin", [0.0, 5.0])
+def test_a_contact_that_opens_between_builds_gets_clean_history(monkeypatch, spin):
+    """After a bounce the gap of a head-on pair is exactly its gap at the build less the two
+    displacements, so a bound from the present displacements would skip the pair from the
+    step its contact opens and keep the overlap and spring of its last contact until the next
+    build (a contact counted between spheres 0.03 mm apart; with spin, a spring of 3e-8 m
+    that a new contact of the pair would start from). The bound is the largest
+    displacement since the build: the opened contact is clean, bit for bit as when every
+    pair is evaluated."""
+    runs = []
+    for skip in (True, False):
+        sim = bouncing_pair(spin)
+        if not skip:
+            monkeypatch.setattr(type(sim), "_moved_since_build",
+                                lambda self: np.full(self.particles.count, np.inf))
+        touched = False
+        for _ in range(15):
+            sim.run(100, progress=False)
+            touched |= sim.contact_count() > 0
+        monkeypatch.undo()
+        # apart by more than half their gap at the build, nearer than it (then the present
+        # displacements would reach the build gap again and the pair would be evaluated)
+        positions = sim.particles.positions
+        gap = np.linalg.norm(positions[1] - positions[0]) - 2e-3
+        assert touched and sim.neighbors.builds == 1 and 2.5e-5 < gap < 5e-5
+        assert sim.contact_count() == 0
+        assert np.all(sim.pair_history.overlap == 0.0) and np.all(sim.pair_history.shear == 0.0)
+        runs.append(sim.particles.snapshot())
+    for name, values in runs[0].items():
+        assert np.array_equal(values, runs[1][name]), name

@@ -288,10 +288,13 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
 
     A pair that did not touch at the last neighbour build (rows touching_end[i] to
     owned_start[i+1]) is skipped while its gap at the build, ``build_gap``, exceeds
-    moved[i] + moved[j], the displacements plus radius growths of its particles since the
-    build: its gap cannot have closed (the Verlet-list argument, per pair), and its history is
-    clean (:func:`reset_pairs_open_at_build`). Skipping changes no result, only the work: in
-    a bed at rest nearly every pair apart at the build is skipped.
+    moved[i] + moved[j], the largest displacements plus radius growths of its particles since
+    the build: its gap cannot have closed at any step since (the Verlet-list argument, per
+    pair), so its history is still the clean one of the build
+    (:func:`reset_pairs_open_at_build`). The largest, not the present values: once evaluated,
+    a pair stays evaluated until the next build, and the step at which its contact opens
+    cleans its history. Skipping changes no result, only the work: in a bed at rest nearly
+    every pair apart at the build is skipped.
 
     The plane walls (``wall_*``; ``wall_rows`` and ``wall_masks`` None without planes) come
     last, for the particles that may touch a plane (``wall_rows``) and the planes in their bit
