@@ -26,6 +26,7 @@ from __future__ import annotations
 import os
 import re
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,11 @@ class MeshWall:
     mesh (history slots; more are counted and the shallowest dropped, with a warning).
     ``merge_cosine``: contacts whose normals have a larger cosine are one contact.
     Triangles of zero area (collinear vertices) are removed (``removed_triangles`` says how many).
+
+    ``material``, ``motion`` and ``merge_cosine`` may be edited between runs or from a stage:
+    the new value is checked as at construction, and every simulation that holds the mesh uses
+    it from its next force evaluation on. ``max_contacts`` fixes the history slots and cannot
+    be changed once the mesh is built (make a new MeshWall).
     """
 
     def __init__(self, vertices, triangles, material: str, *, name: str = "",
@@ -127,6 +133,45 @@ class MeshWall:
                                   "be at most 32")
         self.merge_cosine = validation.in_range(f"{where}: merge_cosine", merge_cosine, 0.0, 1.0,
                                                 low_open=True, high_open=True)
+        self._owners = []   # weak references to the mesh wall sets that hold this mesh
+        self._built = True
+
+    def __setattr__(self, name, value):
+        if "_built" not in self.__dict__ or name not in _MESH_EDITABLE:
+            object.__setattr__(self, name, value)   # construction, or a descriptive field
+            return
+        # An edit of a built mesh: the wall sets cache its material, motion and merging in
+        # their kernel arrays, so an edited value was silently not used before.
+        where = f"mesh wall {self.name!r}" if self.name else "mesh wall"
+        if name == "max_contacts":
+            raise ValidationError(f"{where}: max_contacts = {self.max_contacts} cannot be changed "
+                                  f"to {value!r} once the mesh is built (it fixes the history "
+                                  "slots of every particle); make a new MeshWall")
+        if name == "material" and (not isinstance(value, str) or not value):
+            raise ValidationError(f"{where}: material = {value!r} must be a material name")
+        if name == "motion":
+            value = check_motion(where, value)
+        if name == "merge_cosine":
+            value = validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0,
+                                        low_open=True, high_open=True)
+        object.__setattr__(self, name, value)
+        for owner in list(self._owners):
+            mesh_set = owner()
+            if mesh_set is None:
+                self._owners.remove(owner)
+            else:
+                mesh_set.changed()
+
+    def _held_by(self, mesh_set: "MeshWallSet"):
+        self._owners.append(weakref.ref(mesh_set))
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_owners"] = []   # (weak references; a copy belongs to no simulation)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
 
     @classmethod
     def from_file(cls, path, material: str, *, scale: float = 1.0, file_type: str | None = None,
@@ -227,6 +272,9 @@ class MeshWall:
                 f"material={self.material!r}, motion={self.motion!r})")
 
 
+_MESH_EDITABLE = frozenset({"material", "motion", "merge_cosine", "max_contacts"})
+
+
 class MeshWallSet:
     """All mesh walls of a simulation: flat arrays, grids and candidate lists for the kernels."""
 
@@ -250,10 +298,16 @@ class MeshWallSet:
         if not isinstance(mesh, MeshWall):
             raise ValidationError(f"mesh = {mesh!r} must be a fragdem.mesh.MeshWall")
         self.meshes.append(mesh)
+        mesh._held_by(self)
+        self._slot_start = None
+        self.changed()
+
+    def changed(self):
+        """A mesh was added or edited: its kernel arrays, grid and candidates are made anew at
+        the next force evaluation."""
         self._arrays = None
         self._grid = None
         self._candidates = None
-        self._slot_start = None
         self._static_state = None
 
     @property

@@ -6,7 +6,8 @@ effective radius R* = R_i, effective mass m* = m_i, the wall's material for Y, n
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import weakref
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -22,6 +23,11 @@ class PlaneWall:
     velocity of its contacts (the wall position itself moves with it). ``motion`` is a prescribed
     motion of :mod:`fragdem.motion` instead (``ConstantVelocity`` or ``Vibration``; a plane
     cannot rotate): ``point`` is then the position at time 0.
+
+    A wall may be edited between runs or from a stage (``wall.point = (0, 0, -0.01)``): the new
+    value is validated as at construction (an invalid one is refused and the wall keeps its
+    old value), and every simulation that holds the wall uses it from its next force
+    evaluation on.
     """
 
     point: tuple
@@ -30,26 +36,69 @@ class PlaneWall:
     velocity: tuple = (0.0, 0.0, 0.0)
     name: str = ""
     motion: object = None
-    _point: np.ndarray = field(init=False, repr=False)
-    _normal: np.ndarray = field(init=False, repr=False)
+    _point: np.ndarray = field(init=False, repr=False, compare=False)
+    _normal: np.ndarray = field(init=False, repr=False, compare=False)
+    # the wall sets (simulations) that hold this wall, told when it is edited
+    _owners: list = field(init=False, repr=False, compare=False, default_factory=list)
 
     def __post_init__(self):
-        self._point = validation.vector3("wall point", self.point)
+        self._check()
+
+    def _check(self):
+        """Validate the public fields and derive the unit normal and the point as arrays."""
+        point = validation.vector3("wall point", self.point)
         normal = validation.vector3("wall normal", self.normal)
         length = float(np.linalg.norm(normal))
         if not length > 0.0:
             raise ValidationError(f"wall normal = {tuple(self.normal)!r} must be a non-zero vector")
-        self._normal = normal / length
-        self.velocity = tuple(validation.vector3("wall velocity", self.velocity))
+        velocity = tuple(validation.vector3("wall velocity", self.velocity))
         if not isinstance(self.material, str) or not self.material:
             raise ValidationError(f"wall material = {self.material!r} must be a material name")
         from .motion import check_motion
-        self.motion = check_motion(f"wall {self.name or tuple(self.point)}", self.motion,
-                                   allow_rotation=False)
-        if self.motion is not None and any(self.velocity):
+        motion = check_motion(f"wall {self.name or tuple(self.point)}", self.motion,
+                              allow_rotation=False)
+        if motion is not None and any(velocity):
             raise ValidationError(f"wall {self.name or tuple(self.point)}: velocity = "
-                                  f"{self.velocity} and motion = {self.motion!r} are both given; "
+                                  f"{velocity} and motion = {motion!r} are both given; "
                                   "give one of them (motion=ConstantVelocity(v) is velocity=v)")
+        # (object.__setattr__: these are the checked values, not edits)
+        object.__setattr__(self, "_point", point)
+        object.__setattr__(self, "_normal", normal / length)
+        object.__setattr__(self, "velocity", velocity)
+        object.__setattr__(self, "motion", motion)
+
+    def __setattr__(self, name, value):
+        if name not in _PLANE_FIELDS or "_normal" not in self.__dict__:
+            object.__setattr__(self, name, value)   # construction, or a derived field
+            return
+        # An edit: before, a static wall's kernel arrays were made once per run, and an edited
+        # point was silently not used. Now it is checked like a new value, and the wall sets
+        # that hold the wall rebuild their arrays and plane candidates.
+        previous = self.__dict__[name]
+        object.__setattr__(self, name, value)
+        try:
+            self._check()
+        except Exception:
+            object.__setattr__(self, name, previous)
+            self._check()
+            raise
+        for owner in list(self._owners):
+            wall_set = owner()
+            if wall_set is None:
+                self._owners.remove(owner)
+            else:
+                wall_set.changed()
+
+    def _held_by(self, wall_set: "WallSet"):
+        self._owners.append(weakref.ref(wall_set))
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_owners"] = []   # (weak references; a copy belongs to no simulation)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
 
     @property
     def moves(self) -> bool:
@@ -79,6 +128,9 @@ class PlaneWall:
         # einsum, not @: a BLAS call would leave BLAS threads spinning on the cores of
         # numba's threads (see fragdem._threads)
         return np.einsum("...j,j->...", np.asarray(points, float) - self._point, self._normal)
+
+
+_PLANE_FIELDS = frozenset(f.name for f in fields(PlaneWall) if not f.name.startswith("_"))
 
 
 def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int = 2):
@@ -119,6 +171,7 @@ class WallSet:
         if not isinstance(wall, PlaneWall):
             raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
         self.walls.append(wall)
+        wall._held_by(self)
         self._cache = None
         self.version += 1
 

@@ -499,9 +499,10 @@ def test_empty_and_wall_free_simulations(tmp_path):
     assert reference.contact_count() == 0 and reference.neighbors.builds > 1
 
 
-def test_wall_with_mutated_point_keeps_the_geometry_in_use(tmp_path):
+def test_an_edited_wall_is_saved_as_edited(tmp_path):
     sim = box_case("hertz", count=20)
-    sim.walls.walls[0].point = (5.0, 5.0, 5.0)   # not what the kernels use
+    sim.walls.walls[0].point = (5.0, 5.0, 5.0)   # an edit is used (tests/test_walls.py)
+    assert np.array_equal(sim.walls.walls[0].origin, [5.0, 5.0, 5.0])
     save_checkpoint(sim, tmp_path / "w.h5")
     loaded = load_checkpoint(tmp_path / "w.h5")
     assert np.array_equal(loaded.walls.walls[0].origin, sim.walls.walls[0].origin)
