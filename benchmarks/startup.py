@@ -5,7 +5,11 @@ replacement: the kernels of model hertz/fragmentation/bruchmueller and of fragme
   python benchmarks/startup.py            # twice each: an empty numba cache, then the warm cache
 
 Each measurement runs in a new process; the cold one gets an empty NUMBA_CACHE_DIR, so it
-compiles every kernel the case uses (the first run after install).
+compiles every kernel the case uses (the first run after install). The time is taken from
+just before the process is started to the moment the child reaches the end of its first step
+(or of the breakage run) and prints the clock; the interpreter's exit after that is reported
+apart ("process"): with numba loaded, Python's last garbage collection at exit walks numba's
+objects and takes about 0.4 s on its own, which is not start-up.
 """
 from __future__ import annotations
 
@@ -20,12 +24,11 @@ HERE = Path(__file__).resolve().parent
 
 CHILD = """
 import sys, time
-started = time.perf_counter()
 sys.path.insert(0, {here!r})
 from settle import build
 sim = build({data!r}, 1, "hertz")
 sim.run(1, progress=False)
-print(time.perf_counter() - started)
+print(time.time())
 """
 
 
@@ -47,17 +50,23 @@ for _ in range(2000):
         break
 assert sim.particles.count > 2, "the spheres did not break"
 sim.run(50, progress=False)
+import time
+print(time.time())
 """
 
 
-def measure(data: Path, cache_dir: str | None, child: str = CHILD) -> float:
+def measure(data: Path, cache_dir: str | None, child: str = CHILD) -> tuple[float, float]:
+    """(seconds from process start to the child's end of work, to the process's end); the
+    child prints the wall clock (time.time, comparable between processes) at its end of work."""
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
-    started = time.perf_counter()
-    subprocess.run([sys.executable, "-c", child.format(here=str(HERE), data=str(data))],
-                   check=True, env=env, capture_output=True, text=True)
-    return time.perf_counter() - started
+    started = time.time()
+    result = subprocess.run([sys.executable, "-c",
+                             child.format(here=str(HERE), data=str(data))],
+                            check=True, env=env, capture_output=True, text=True)
+    ended = time.time()
+    return float(result.stdout.split()[-1]) - started, ended - started
 
 
 def main():
@@ -65,16 +74,14 @@ def main():
     from run import data_file, reference_folder, work_folder
     data = data_file(work_folder(reference_folder(None if len(sys.argv) < 2 else sys.argv[1])),
                      "20k")
-    with tempfile.TemporaryDirectory() as cache:
-        cold = measure(data, cache)
-        warm = measure(data, cache)
-    print(f"first step after start-up: {cold:.2f} s with an empty numba cache, "
-          f"{warm:.2f} s with the warm cache")
-    with tempfile.TemporaryDirectory() as cache:
-        cold = measure(data, cache, BREAKAGE_CHILD)
-        warm = measure(data, cache, BREAKAGE_CHILD)
-    print(f"small breakage run (resolved fragmentation): {cold:.2f} s with an empty numba "
-          f"cache, {warm:.2f} s with the warm cache")
+    for name, child in (("end of the first step after start-up", CHILD),
+                        ("end of a small breakage run (resolved fragmentation)",
+                         BREAKAGE_CHILD)):
+        with tempfile.TemporaryDirectory() as cache:
+            cold = measure(data, cache, child)
+            warm = measure(data, cache, child)
+        print(f"{name}: {cold[0]:.2f} s with an empty numba cache, {warm[0]:.2f} s with the "
+              f"warm cache (process: {cold[1]:.2f} and {warm[1]:.2f} s with its exit)")
 
 
 if __name__ == "__main__":
