@@ -107,8 +107,12 @@ class Simulation:
                  threads: int | None = None, on_leave: str = "remove",
                  max_overlap_fraction: float = 0.5, check_every: int = 100,
                  sort_every: int = 1000):
-        self.timestep = validation.positive("timestep", timestep)
-        self.gravity = validation.vector3("gravity", gravity)
+        # t = t_0 + (step - step_0) dt: (step_0, t_0) moves to the present step and time when
+        # the time step is changed, so that time goes on (moving walls, outputs) and does not
+        # jump to step x new dt
+        self._time_origin = (0, 0.0)
+        self.timestep = timestep
+        self.gravity = gravity
         self.skin = None if skin is None else validation.positive("skin", skin)
         self.threads = configure_threads(threads)
         # scratch of the pair kernel: partner sums and impact flags per particle
@@ -163,6 +167,33 @@ class Simulation:
         self._running = False
 
     # -- set-up ---------------------------------------------------------------------------------
+    @property
+    def timestep(self) -> float:
+        """Time step [s]; may be changed between runs (after a TimestepWarning, say): the time
+        goes on from the present one with the new step."""
+        return self._timestep
+
+    @timestep.setter
+    def timestep(self, value: float):
+        value = validation.positive("timestep", value)
+        if "_timestep" in self.__dict__ and value != self._timestep:
+            self._time_origin = (self.step, self.time)
+        self._timestep = value
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravitational acceleration [m/s^2], a 3-vector (checked when set)."""
+        return self._gravity
+
+    @gravity.setter
+    def gravity(self, value):
+        self._gravity = validation.vector3("gravity", value)
+
+    def _time_at(self, step: int) -> float:
+        """The time at ``step`` (0.0 + step * dt exactly while the time step never changed)."""
+        origin_step, origin_time = self._time_origin
+        return origin_time + (step - origin_step) * self.timestep
+
     @property
     def contact_model(self) -> ContactModel:
         return self._contact_model
@@ -477,7 +508,7 @@ class Simulation:
     def _force_time(self, update_history: bool) -> float:
         """The time of the positions a force evaluation sees: t + dt inside a step (velocity
         Verlet drifts first), t at set-up and between steps. Moving walls are placed there."""
-        return (self.step + 1) * self.timestep if update_history else self.time
+        return self._time_at(self.step + 1) if update_history else self.time
 
     # -- running ---------------------------------------------------------------------------------
     def _stage(self):
@@ -764,7 +795,7 @@ class Simulation:
             self._rebuild_neighbors()
         self._compute_forces(update_history=True)
         self.step += 1
-        self.time = self.step * self.timestep
+        self.time = self._time_at(self.step)
         if not last and self._nothing_looks_before_next_step():
             self._kick_pending = True
         else:

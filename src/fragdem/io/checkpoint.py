@@ -13,7 +13,8 @@ wall motions and mesh walls, load as before)::
                            lost_mass, lost_count, wall_time, domain_lower/domain_upper (absent:
                            no domain), periodic, forces_current, initial_output_done,
                            checked_count, max_overlap_fraction, check_every, sort_every,
-                           last_sort_step
+                           last_sort_step, time_origin_step/time_origin (the step and time
+                           from which the present time step counts; absent: 0, 0.0)
     /materials/<i>         attributes: every Material field in order (None: absent)
     /interactions          datasets name_a, name_b (strings), restitution, friction
     /walls                 datasets point, normal (as given), unit_normal, velocity (n, 3),
@@ -113,8 +114,8 @@ NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", 
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
 SIMULATION_ATTRIBUTES = {
     # root attributes
-    "step", "time", "timestep", "gravity", "skin", "on_leave", "next_id", "lost_mass",
-    "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
+    "step", "time", "_timestep", "_time_origin", "_gravity", "skin", "on_leave", "next_id",
+    "lost_mass", "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
     "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
     "sort_every", "_last_sort_step", "operation_state",
     # groups
@@ -201,6 +202,9 @@ def _write(file, sim):
     attrs["step"] = np.int64(sim.step)
     attrs["time"] = np.float64(sim.time)
     attrs["timestep"] = np.float64(sim.timestep)
+    # (step, time) from which the present time step counts (0, 0.0 unless it was changed)
+    attrs["time_origin_step"] = np.int64(sim._time_origin[0])
+    attrs["time_origin"] = np.float64(sim._time_origin[1])
     attrs["gravity"] = np.asarray(sim.gravity, dtype=np.float64)
     _set_optional(attrs, "skin", None if sim.skin is None else np.float64(sim.skin))
     attrs["on_leave"] = str(sim.on_leave)
@@ -650,6 +654,9 @@ def _build(file, threads):
 
     sim.step = _attr(root, "step", "int")
     sim.time = _attr(root, "time", "float")
+    origin_step = _attr(root, "time_origin_step", "int", optional=True)
+    if origin_step is not None:   # (files of earlier versions: the time step never changed)
+        sim._time_origin = (origin_step, _attr(root, "time_origin", "float"))
     sim.next_id = _attr(root, "next_id", "int")
     sim.lost_mass = _attr(root, "lost_mass", "float")
     sim.lost_count = _attr(root, "lost_count", "int")
