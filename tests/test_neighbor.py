@@ -591,3 +591,34 @@ def test_half_stencil_list_in_its_documented_order(seed, periodic_x, periodic_y,
     np.testing.assert_array_equal(neighbors.pair_i, pair_i)
     np.testing.assert_array_equal(neighbors.pair_j, pair_j)
     np.testing.assert_allclose(neighbors.build_gap, gaps, rtol=0, atol=1e-15)
+
+
+def test_a_skin_changed_between_runs_is_used():
+    """The list is rebuilt with the new skin at the next step: it then holds exactly the pairs
+    within 2 R + skin (brute force over all pairs)."""
+    import fragdem
+
+    rng = np.random.default_rng(7)
+    sim = fragdem.Simulation(timestep=1e-6, skin=1e-4)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    radius = 1e-3
+    grid = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    sim.add_particles(grid * 2.3 * radius + rng.uniform(0, 0.2 * radius, grid.shape), radius,
+                      "glass")
+    sim.run(5, progress=False)
+
+    def brute_force_pairs(skin):
+        positions = sim.neighbors.reference_positions
+        distance = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+        return int(np.count_nonzero(np.triu(distance < 2 * radius + skin, 1)))
+
+    assert sim.neighbors.pair_count == brute_force_pairs(1e-4)
+    builds = sim.neighbors.builds
+    sim.skin = 8e-4
+    sim.run(1, progress=False)
+    assert sim.neighbors.builds == builds + 1 and sim.neighbors.skin == 8e-4
+    assert sim.neighbors.pair_count == brute_force_pairs(8e-4) > brute_force_pairs(1e-4)
+    with pytest.raises(fragdem.ValidationError, match="skin"):
+        sim.skin = -1.0
+    assert sim.skin == 8e-4

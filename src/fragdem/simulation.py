@@ -113,7 +113,8 @@ class Simulation:
         self._time_origin = (0, 0.0)
         self.timestep = timestep
         self.gravity = gravity
-        self.skin = None if skin is None else validation.positive("skin", skin)
+        self.neighbors: NeighborList | None = None
+        self.skin = skin
         self.threads = configure_threads(threads)
         # scratch of the pair kernel: partner sums and impact flags per particle
         self._partner_sums = np.zeros((0, 6))
@@ -144,7 +145,6 @@ class Simulation:
         self.walls = WallSet()
         self.particles = ParticleArrays()
         self.pair_history = PairHistory()
-        self.neighbors: NeighborList | None = None
         self._contact_model = ContactModel()
         self.step = 0
         self.time = 0.0
@@ -179,6 +179,20 @@ class Simulation:
         if "_timestep" in self.__dict__ and value != self._timestep:
             self._time_origin = (self.step, self.time)
         self._timestep = value
+
+    @property
+    def skin(self) -> float | None:
+        """Neighbour-list skin [m] (None: 0.1 x the largest diameter, chosen at the first run).
+        May be changed between runs: the list is rebuilt with it at the next step."""
+        return self._skin
+
+    @skin.setter
+    def skin(self, value):
+        self._skin = None if value is None else validation.positive("skin", value)
+        neighbors = self.neighbors
+        if neighbors is not None and self._skin is not None and neighbors.skin != self._skin:
+            neighbors.skin = self._skin
+            neighbors.invalidate()
 
     @property
     def gravity(self) -> np.ndarray:

@@ -114,7 +114,7 @@ NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", 
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
 SIMULATION_ATTRIBUTES = {
     # root attributes
-    "step", "time", "_timestep", "_time_origin", "_gravity", "skin", "on_leave", "next_id",
+    "step", "time", "_timestep", "_time_origin", "_gravity", "_skin", "on_leave", "next_id",
     "lost_mass", "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
     "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
     "sort_every", "_last_sort_step", "operation_state",
