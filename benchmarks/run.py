@@ -8,6 +8,11 @@ Each fragdem case runs in a fresh process (benchmarks/settle.py) so peak memory 
 --liggghts the LIGGGHTS Debian package runs the same data file in the same invocation (serial for
 1 thread, mpirun -np 2 for 2), and the table shows the ratio of particle-steps per second. Tests
 never assert on time; this script only reports.
+
+On a shared host whose speed drifts (the development VM's ran at half speed for minutes at a
+time), ``--repeat R`` runs each LIGGGHTS/fragdem pair R times, one right after the other: the
+table then shows the medians, the ratio is the median of the R paired ratios, and "range" their
+smallest and largest.
 """
 from __future__ import annotations
 
@@ -81,6 +86,43 @@ def run_liggghts(work: Path, size: str, ranks: int, settle: int, steps: int) -> 
             "peak_rss_mb": max(rss) if rss else float("nan")}
 
 
+def summary(runs: list[tuple[dict, dict | None]], size: str) -> dict:
+    """One table row from the repeats of a case: medians, and the paired ratios."""
+    middle = len(runs) // 2
+
+    def median(values):
+        values = sorted(values)
+        return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
+
+    row = dict(runs[0][0])
+    for key in ("ms_per_step", "particle_steps_per_s", "peak_rss_mb"):
+        row[key] = median([result[key] for result, _ in runs])
+    row["size"] = size
+    row["repeats"] = [result for result, _ in runs]
+    if runs[0][1] is not None:
+        ratios = [result["particle_steps_per_s"] / reference["particle_steps_per_s"]
+                  for result, reference in runs]
+        row["liggghts"] = dict(runs[0][1], ms_per_step=median(
+            [reference["ms_per_step"] for _, reference in runs]))
+        row["liggghts_repeats"] = [reference for _, reference in runs]
+        row["ratio"] = median(ratios)
+        row["ratio_range"] = (min(ratios), max(ratios))
+    return row
+
+
+def print_row(row: dict, model: str, threads: int, repeat: int):
+    reference = row.get("liggghts")
+    lig = f"{reference['ms_per_step']:11.3f}" if reference else f"{'-':>11s}"
+    ratio = f"{row['ratio']:6.2f}" if reference else f"{'-':>6s}"
+    spread = ""
+    if repeat > 1:
+        spread = (f" {row['ratio_range'][0]:5.2f}-{row['ratio_range'][1]:<5.2f}" if reference
+                  else f" {'-':>11s}")
+    print(f"{model:13s} {row['N']:8d} {threads:3d} {row['ms_per_step']:9.3f} "
+          f"{row['particle_steps_per_s']:10.3g} {row['peak_rss_mb']:7.0f} {lig} {ratio}{spread}",
+          flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=["20k"], choices=sorted(DIMENSIONS))
@@ -92,31 +134,31 @@ def main(argv=None):
     parser.add_argument("--liggghts", action="store_true", help="run LIGGGHTS beside fragdem")
     parser.add_argument("--reference", help="folder of the settle reference case")
     parser.add_argument("--json", help="also write the rows to this JSON file")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run each LIGGGHTS/fragdem pair this many times (medians)")
     args = parser.parse_args(argv)
     work = work_folder(reference_folder(args.reference))
     rows = []
+    if args.repeat < 1:
+        parser.error(f"--repeat = {args.repeat} must be at least 1")
     header = (f"{'case':13s} {'N':>8s} {'thr':>3s} {'ms/step':>9s} {'p-steps/s':>10s} "
-              f"{'RSS MB':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}")
+              f"{'RSS MB':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}"
+              + (f" {'range':>11s}" if args.repeat > 1 else ""))
     print(header)
     for size in args.sizes:
         data = data_file(work, size)
         for threads in args.threads:
-            reference = None
-            if args.liggghts:
-                reference = run_liggghts(work, size, threads, args.settle, args.steps)
+            runs = {model: [] for model in args.models}   # (fragdem, LIGGGHTS or None)
+            for _ in range(args.repeat):
+                reference = None
+                if args.liggghts:
+                    reference = run_liggghts(work, size, threads, args.settle, args.steps)
+                for model in args.models:
+                    runs[model].append((run_fragdem(data, threads, model, args.settle,
+                                                    args.steps), reference))
             for model in args.models:
-                result = run_fragdem(data, threads, model, args.settle, args.steps)
-                result["size"] = size
-                if reference is not None:
-                    result["liggghts"] = reference
-                    result["ratio"] = (result["particle_steps_per_s"]
-                                       / reference["particle_steps_per_s"])
-                rows.append(result)
-                lig = f"{reference['ms_per_step']:11.3f}" if reference else f"{'-':>11s}"
-                ratio = f"{result['ratio']:6.2f}" if reference else f"{'-':>6s}"
-                print(f"{model:13s} {result['N']:8d} {threads:3d} {result['ms_per_step']:9.3f} "
-                      f"{result['particle_steps_per_s']:10.3g} {result['peak_rss_mb']:7.0f} "
-                      f"{lig} {ratio}", flush=True)
+                rows.append(summary(runs[model], size))
+                print_row(rows[-1], model, threads, args.repeat)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
 
