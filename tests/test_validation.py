@@ -131,3 +131,28 @@ def test_leaving_the_domain_is_counted_or_an_error():
         assert sim.particles.count == 1 and sim.lost_count == 1
         assert sim.particles.masses.sum() + sim.lost_mass == pytest.approx(mass, rel=1e-15)
         assert np.all(np.isfinite(sim.particles.positions))
+
+
+@pytest.mark.parametrize("name, bad, match", [
+    ("on_leave", "bounce", "on_leave"),
+    ("max_overlap_fraction", 0.0, "max_overlap_fraction = 0"),
+    ("max_overlap_fraction", 1.5, "max_overlap_fraction = 1.5"),
+    ("check_every", 0, "check_every = 0"),
+    ("check_every", 2.5, "check_every"),
+    ("sort_every", -1, "sort_every = -1"),
+    ("timestep", 0.0, "timestep = 0"),
+    ("skin", -1e-4, "skin"),
+    ("gravity", (0.0, -9.81), "gravity"),
+])
+def test_settings_set_after_construction_are_checked(name, bad, match):
+    """Set after the constructor (between runs), a setting gets the constructor's check: the
+    invalid value is refused, naming it, and the old value is kept (check_every = 0 was a
+    ZeroDivisionError inside the next run; max_overlap_fraction = 1.5 turned the guard off)."""
+    sim = make_simulation(1e-6)
+    sim.add_particles([[0, 0, 0]], RADIUS, "glass")
+    sim.run(2)
+    before = getattr(sim, name)
+    with pytest.raises(ValidationError, match=match):
+        setattr(sim, name, bad)
+    assert np.array_equal(getattr(sim, name), before)
+    sim.run(2)

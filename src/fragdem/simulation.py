@@ -97,11 +97,44 @@ class Operation:
         """Called at the end of every run()."""
 
 
+class _Setting:
+    """A setting of the simulation that is checked whenever it is set, in the constructor and
+    after it (an invalid value is refused, naming it, and the old one kept); stored as
+    ``_name``."""
+
+    def __init__(self, check, doc: str):
+        self.check = check
+        self.__doc__ = doc
+
+    def __set_name__(self, owner, name):
+        self.name, self.slot = name, "_" + name
+
+    def __get__(self, instance, owner=None):
+        return self if instance is None else instance.__dict__[self.slot]
+
+    def __set__(self, instance, value):
+        instance.__dict__[self.slot] = self.check(self.name, value)
+
+
 class Simulation:
     """A DEM simulation of spheres.
 
     >>> sim = Simulation(timestep=1e-6, gravity=(0, 0, -9.81))
     """
+
+    on_leave = _Setting(lambda name, value: validation.choice(name, value, ("remove", "error")),
+                        "Particles that leave a non-periodic domain: removed and counted "
+                        "(lost_mass, lost_count), or the run stops ('error').")
+    max_overlap_fraction = _Setting(
+        lambda name, value: validation.in_range(name, value, 0.0, 1.0, low_open=True),
+        "Instability guard: an overlap above this fraction of the smaller radius stops the run.")
+    check_every = _Setting(lambda name, value: validation.integer_at_least(name, value, 1),
+                           "Steps between two checks of the instability guard.")
+    sort_every = _Setting(
+        lambda name, value: validation.integer_at_least(name, value, 0),
+        "Spatial sort of the particle rows (as LAMMPS atom_modify sort, every 1000 steps by "
+        "default): at the first neighbour rebuild at least sort_every steps after the last "
+        "sort, for SORT_MIN_PARTICLES particles or more; 0 = never. Rows (not ids) change.")
 
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
                  threads: int | None = None, on_leave: str = "remove",
@@ -126,16 +159,11 @@ class Simulation:
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
-        self.on_leave = validation.choice("on_leave", on_leave, ("remove", "error"))
-        # instability guard: non-finite state or overlap / radius above this stops the run
-        self.max_overlap_fraction = validation.in_range("max_overlap_fraction",
-                                                        max_overlap_fraction, 0.0, 1.0,
-                                                        low_open=True)
-        self.check_every = validation.integer_at_least("check_every", check_every, 1)
-        # spatial sort of the particle rows (as LAMMPS atom_modify sort, every 1000 steps by
-        # default): at the first neighbour rebuild at least sort_every steps after the last
-        # sort, for SORT_MIN_PARTICLES particles or more; 0 = never. Rows (not ids) change.
-        self.sort_every = validation.integer_at_least("sort_every", sort_every, 0)
+        # (settings checked whenever they are set: see the _Setting attributes of the class)
+        self.on_leave = on_leave
+        self.max_overlap_fraction = max_overlap_fraction
+        self.check_every = check_every
+        self.sort_every = sort_every
         self._last_sort_step = 0
         self.last_checkpoint: str | None = None
         self.checkpoint_path: str | None = None   # where SIGINT/SIGTERM checkpoints go

@@ -114,10 +114,10 @@ NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", 
 # tests check that every attribute of a fresh object is listed, so new state is not forgotten).
 SIMULATION_ATTRIBUTES = {
     # root attributes
-    "step", "time", "_timestep", "_time_origin", "_gravity", "_skin", "on_leave", "next_id",
-    "lost_mass", "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic", "_forces_current",
-    "_initial_output_done", "_checked_count", "max_overlap_fraction", "check_every",
-    "sort_every", "_last_sort_step", "operation_state",
+    "step", "time", "_timestep", "_time_origin", "_gravity", "_skin", "_on_leave", "next_id",
+    "lost_mass", "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic",
+    "_forces_current", "_initial_output_done", "_checked_count", "_max_overlap_fraction",
+    "_check_every", "_sort_every", "_last_sort_step", "operation_state",
     # groups
     "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
     "_fragmentation_stage", "mesh_walls",
