@@ -30,9 +30,9 @@ def test_the_time_goes_on_and_free_fall_stays_exact():
     sim.run(400, progress=False)
     sim.timestep = 2.5e-6
     sim.run(800, progress=False)
-    sim.timestep = 4e-5
+    sim.timestep = 1.5e-5   # (17 % of the Rayleigh time)
     sim.run(100, progress=False)
-    elapsed = 400 * 1e-5 + 800 * 2.5e-6 + 100 * 4e-5
+    elapsed = 400 * 1e-5 + 800 * 2.5e-6 + 100 * 1.5e-5
     assert sim.step == 1300
     assert sim.time == pytest.approx(elapsed, rel=1e-12)
     assert sim.particles.positions[0, 2] == pytest.approx(HEIGHT - 0.5 * GRAVITY * elapsed ** 2,
@@ -79,3 +79,14 @@ def test_an_invalid_time_step_or_gravity_is_refused():
     assert sim.gravity.dtype == np.float64 and sim.gravity[2] == -1.0
     sim.run(10, progress=False)
     assert sim.time == 20 * 1e-5
+
+
+def test_a_time_step_raised_too_far_is_warned_about():
+    """Raised between runs above 20 % of the Rayleigh time, the time step gets the warning of a
+    too large step at the guard's next check (it was checked at step 0 only)."""
+    sim = falling_sphere_over_a_rising_floor(1e-6)
+    sim.run(100, progress=False)
+    rayleigh = fragdem.contact.hertz.rayleigh_time(1e-3, 2500.0, 1e7, 0.3)
+    sim.timestep = 0.5 * rayleigh
+    with pytest.warns(fragdem.simulation.TimestepWarning, match="Rayleigh time"):
+        sim.run(sim.check_every, progress=False)

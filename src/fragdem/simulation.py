@@ -206,6 +206,9 @@ class Simulation:
         value = validation.positive("timestep", value)
         if "_timestep" in self.__dict__ and value != self._timestep:
             self._time_origin = (self.step, self.time)
+            # the guard's next check compares the new step with the Rayleigh time again
+            self._time_step_checked_count = -1
+            self._time_step_warned = False
         self._timestep = value
 
     @property
@@ -905,9 +908,9 @@ class Simulation:
             f"too large for the stiffest contact ({report}); reduce the time step{checkpoint}")
 
     def _check_time_step_of_new_particles(self):
-        """Fragments and fed particles can be smaller than those of step 0: warn (once per
-        run) when the time step exceeds 20 % of the Rayleigh time of the smallest final
-        (target) size of any material now present."""
+        """Fragments and fed particles can be smaller than those of step 0, and the time step
+        may have been raised since: warn (once per run) when the time step exceeds 20 % of the
+        Rayleigh time of the smallest final (target) size of any material now present."""
         particles = self.particles
         self._time_step_checked_count = particles.count
         if particles.count == 0 or self._time_step_warned:
@@ -918,11 +921,12 @@ class Simulation:
                        self._smallest_radius_per_material(particles.target_radii))
         if self.timestep > 0.2 * rayleigh:
             self._time_step_warned = True
-            warnings.warn(f"step {self.step}: the smallest particles now present (fragments or "
-                          f"fed particles) have a Rayleigh time of {rayleigh:.3g} s; the time "
-                          f"step {self.timestep:.3g} s is {100 * self.timestep / rayleigh:.0f} % "
-                          "of it (more than 20 %): the run may become unstable; reduce the time "
-                          "step or raise min_breakage_diameter", TimestepWarning, stacklevel=3)
+            warnings.warn(f"step {self.step}: the smallest particles now present (with "
+                          f"fragments or fed particles) have a Rayleigh time of "
+                          f"{rayleigh:.3g} s; the time step {self.timestep:.3g} s is "
+                          f"{100 * self.timestep / rayleigh:.0f} % of it (more than 20 %): the "
+                          "run may become unstable; reduce the time step or raise "
+                          "min_breakage_diameter", TimestepWarning, stacklevel=3)
 
     def _worst_overlap_ids(self):
         history = self.pair_history
