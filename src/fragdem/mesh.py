@@ -26,7 +26,6 @@ from __future__ import annotations
 import os
 import re
 import warnings
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +35,7 @@ from .contact import mesh_kernels
 from .errors import ValidationError
 from .motion import Motion, check_motion
 from .state import PARTICLE_FIELDS
+from .walls import HeldWall
 
 __all__ = ["MeshWall", "MeshWallSet", "WallLoad", "wall_loads", "wall_load_thermo",
            "wall_load_columns", "track_wall_loads", "MAX_GRID_CELLS"]
@@ -51,7 +51,7 @@ DEFAULT_MERGE_COSINE = 1.0 - 1e-6
 MAX_COORDINATE = 1e150
 
 
-class MeshWall:
+class MeshWall(HeldWall):
     """A rigid triangle-mesh wall.
 
     ``vertices`` (V, 3) are the positions at time 0 [m] after multiplying by ``scale``;
@@ -133,7 +133,7 @@ class MeshWall:
                                   "be at most 32")
         self.merge_cosine = validation.in_range(f"{where}: merge_cosine", merge_cosine, 0.0, 1.0,
                                                 low_open=True, high_open=True)
-        self._owners = []   # weak references to the mesh wall sets that hold this mesh
+        self._owners = []   # the mesh wall sets that hold this mesh (HeldWall)
         self._built = True
 
     def __setattr__(self, name, value):
@@ -155,23 +155,7 @@ class MeshWall:
             value = validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0,
                                         low_open=True, high_open=True)
         object.__setattr__(self, name, value)
-        for owner in list(self._owners):
-            mesh_set = owner()
-            if mesh_set is None:
-                self._owners.remove(owner)
-            else:
-                mesh_set.changed()
-
-    def _held_by(self, mesh_set: "MeshWallSet"):
-        self._owners.append(weakref.ref(mesh_set))
-
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_owners"] = []   # (weak references; a copy belongs to no simulation)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
+        self._tell_owners()
 
     @classmethod
     def from_file(cls, path, material: str, *, scale: float = 1.0, file_type: str | None = None,

@@ -15,8 +15,33 @@ from . import validation
 from .errors import ValidationError
 
 
+class HeldWall:
+    """A wall that tells the wall sets holding it when it is edited (``changed()``), so they
+    rebuild what they cached of it. The references are weak: a wall keeps no simulation alive,
+    and a copy of a wall (copy, pickle) belongs to none. The class sets ``_owners = []``."""
+
+    def _held_by(self, wall_set):
+        self._owners.append(weakref.ref(wall_set))
+
+    def _tell_owners(self):
+        for owner in list(self._owners):
+            wall_set = owner()
+            if wall_set is None:
+                self._owners.remove(owner)
+            else:
+                wall_set.changed()
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_owners"] = []
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+
 @dataclass
-class PlaneWall:
+class PlaneWall(HeldWall):
     """Infinite plane through ``point`` with unit ``normal`` pointing to the particle side.
 
     ``velocity`` is a constant translation velocity of the wall [m/s] that enters the relative
@@ -82,23 +107,7 @@ class PlaneWall:
             object.__setattr__(self, name, previous)
             self._check()
             raise
-        for owner in list(self._owners):
-            wall_set = owner()
-            if wall_set is None:
-                self._owners.remove(owner)
-            else:
-                wall_set.changed()
-
-    def _held_by(self, wall_set: "WallSet"):
-        self._owners.append(weakref.ref(wall_set))
-
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_owners"] = []   # (weak references; a copy belongs to no simulation)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
+        self._tell_owners()
 
     @property
     def moves(self) -> bool:
