@@ -13,7 +13,9 @@ standard error with exit status 2; a simulation that cannot continue exits with 
 """
 from __future__ import annotations
 
+import atexit
 import functools
+import gc
 import math
 import sys
 import warnings
@@ -101,11 +103,24 @@ def _count_by_material(simulation) -> str:
     return ", ".join(f"{names[int(i)]} {int(c)}" for i, c in zip(indices, counts))
 
 
+def _skip_the_last_collection():
+    """At the exit of the ``fragdem`` process, leave the objects alive then out of Python's
+    last garbage collection (gc.freeze). With numba loaded, that collection walks numba's
+    objects for about 0.4 s (a fifth of ``fragdem validate``); the operating system takes the
+    memory back anyway. Safe here because the process is the command line's own: each command
+    has closed its files (outputs, checkpoints, plots) before it returns, and objects that no
+    cycle holds are still freed, with their finalizers, as the modules are torn down. Not done
+    for ``import fragdem``: a library must not change how its user's process ends."""
+    gc.freeze()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="fragdem")
 def main():
     """fragdem: DEM of brittle spheres (LIGGGHTS Hertz + tangential history contacts,
     Bruchmueller fragmentation)."""
+    atexit.unregister(_skip_the_last_collection)   # (once, however often main runs)
+    atexit.register(_skip_the_last_collection)
 
 
 @main.command()
