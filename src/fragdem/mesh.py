@@ -72,8 +72,7 @@ class MeshWall(HeldWall):
                  motion: Motion | None = None, scale: float = 1.0, max_contacts: int = 4,
                  merge_cosine: float = DEFAULT_MERGE_COSINE):
         where = f"mesh wall {name!r}" if name else "mesh wall"
-        if not isinstance(material, str) or not material:
-            raise ValidationError(f"{where}: material = {material!r} must be a material name")
+        material = _checked_edit(where, "material", material)
         if not isinstance(name, str):
             raise ValidationError(f"{where}: name = {name!r} must be a string")
         scale = validation.positive(f"{where}: scale", scale)
@@ -126,13 +125,12 @@ class MeshWall(HeldWall):
         # what the geometry came from, for reports and checkpoints (vertices are already scaled)
         self.scale = scale
         self.source = None          # the file of from_file
-        self.motion = check_motion(where, motion)
+        self.motion = _checked_edit(where, "motion", motion)
         self.max_contacts = validation.integer_at_least(f"{where}: max_contacts", max_contacts, 1)
         if self.max_contacts > 32:
             raise ValidationError(f"{where}: max_contacts = {max_contacts} is out of range: must "
                                   "be at most 32")
-        self.merge_cosine = validation.in_range(f"{where}: merge_cosine", merge_cosine, 0.0, 1.0,
-                                                low_open=True, high_open=True)
+        self.merge_cosine = _checked_edit(where, "merge_cosine", merge_cosine)
         self._owners = []   # the mesh wall sets that hold this mesh (HeldWall)
         self._built = True
 
@@ -147,14 +145,7 @@ class MeshWall(HeldWall):
             raise ValidationError(f"{where}: max_contacts = {self.max_contacts} cannot be changed "
                                   f"to {value!r} once the mesh is built (it fixes the history "
                                   "slots of every particle); make a new MeshWall")
-        if name == "material" and (not isinstance(value, str) or not value):
-            raise ValidationError(f"{where}: material = {value!r} must be a material name")
-        if name == "motion":
-            value = check_motion(where, value)
-        if name == "merge_cosine":
-            value = validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0,
-                                        low_open=True, high_open=True)
-        object.__setattr__(self, name, value)
+        object.__setattr__(self, name, _checked_edit(where, name, value))
         self._tell_owners()
 
     @classmethod
@@ -257,6 +248,20 @@ class MeshWall(HeldWall):
 
 
 _MESH_EDITABLE = frozenset({"material", "motion", "merge_cosine", "max_contacts"})
+
+
+def _checked_edit(where: str, name: str, value):
+    """A mesh wall's ``material``, ``motion`` or ``merge_cosine``, checked (at construction
+    and when edited)."""
+    if name == "material":
+        if not isinstance(value, str) or not value:
+            raise ValidationError(f"{where}: material = {value!r} must be a material name")
+        return value
+    if name == "motion":
+        return check_motion(where, value)
+    assert name == "merge_cosine", name
+    return validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0, low_open=True,
+                               high_open=True)
 
 
 class MeshWallSet:

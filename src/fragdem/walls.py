@@ -181,8 +181,7 @@ class WallSet:
             raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
         self.walls.append(wall)
         wall._held_by(self)
-        self._cache = None
-        self.version += 1
+        self.changed()
 
     def arrays(self, material_index, time: float):
         """(points, normals, velocities, material indices) at ``time`` (planes translate with
