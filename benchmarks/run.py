@@ -94,16 +94,19 @@ def summary(runs: list[tuple[dict, dict | None]], size: str) -> dict:
         values = sorted(values)
         return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
 
-    row = dict(runs[0][0])
-    for key in ("ms_per_step", "particle_steps_per_s", "peak_rss_mb"):
-        row[key] = median([result[key] for result, _ in runs])
+    keys = ("ms_per_step", "particle_steps_per_s", "peak_rss_mb")
+
+    def medians(results):
+        return dict(results[0], **{key: median([result[key] for result in results])
+                                   for key in keys})
+
+    row = medians([result for result, _ in runs])
     row["size"] = size
     row["repeats"] = [result for result, _ in runs]
     if runs[0][1] is not None:
         ratios = [result["particle_steps_per_s"] / reference["particle_steps_per_s"]
                   for result, reference in runs]
-        row["liggghts"] = dict(runs[0][1], ms_per_step=median(
-            [reference["ms_per_step"] for _, reference in runs]))
+        row["liggghts"] = medians([reference for _, reference in runs])
         row["liggghts_repeats"] = [reference for _, reference in runs]
         row["ratio"] = median(ratios)
         row["ratio_range"] = (min(ratios), max(ratios))
