@@ -122,6 +122,7 @@ class Simulation:
     >>> sim = Simulation(timestep=1e-6, gravity=(0, 0, -9.81))
     """
 
+    gravity = _Setting(validation.vector3, "Gravitational acceleration [m/s^2], a 3-vector.")
     on_leave = _Setting(lambda name, value: validation.choice(name, value, ("remove", "error")),
                         "Particles that leave a non-periodic domain: removed and counted "
                         "(lost_mass, lost_count), or the run stops ('error').")
@@ -224,15 +225,6 @@ class Simulation:
         if neighbors is not None and self._skin is not None and neighbors.skin != self._skin:
             neighbors.skin = self._skin
             neighbors.invalidate()
-
-    @property
-    def gravity(self) -> np.ndarray:
-        """Gravitational acceleration [m/s^2], a 3-vector (checked when set)."""
-        return self._gravity
-
-    @gravity.setter
-    def gravity(self, value):
-        self._gravity = validation.vector3("gravity", value)
 
     def _time_at(self, step: int) -> float:
         """The time at ``step`` (0.0 + step * dt exactly while the time step never changed)."""
