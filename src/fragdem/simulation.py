@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from . import diagnostics, validation
+from . import compile_ahead, diagnostics, validation
 from ._threads import configure_threads
 from .contact import kernels
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
@@ -583,6 +583,8 @@ class Simulation:
                         f"diameter + skin) = {2 * reach:g} m")
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
+        # the first run after install: the kernels compile in parallel processes
+        compile_ahead.ensure_compiled(self)
         stage = self._stage()
         if stage is not None:
             stage.prepare(self)

@@ -1,0 +1,383 @@
+"""The first run after install: the kernels a run needs are compiled in parallel processes.
+
+numba compiles a kernel at its first call, and one kernel after another: a small breakage run
+spends 40-50 s compiling on a 2-core laptop-class machine (the pair kernel 15 s, the neighbour
+search 10 s; docs/performance.md), all on one core. When the on-disk cache does not have them
+yet, :func:`ensure_compiled` (called by the first :meth:`Simulation.run` of a process) compiles
+the kernels of :data:`KERNELS` that the simulation will call, split between this process and
+worker processes (``python -m fragdem.compile_ahead``), which write them to numba's cache; this
+process then loads them from there. The results are the same bits: the same code is compiled,
+only earlier and elsewhere.
+
+With a warm cache this only loads the kernels, which their first calls would do anyway.
+``FRAGDEM_COMPILE_WORKERS`` sets the number of worker processes (default: the usable cores less
+one; 0: compile at the first call as numba does by itself).
+
+The argument types of each kernel are written out below (numba compiles one version per
+argument types). ``tests/test_compile_ahead.py`` runs simulations of every kind listed in
+:func:`requests_for` and checks that they call exactly these versions; when a kernel's
+arguments change, it prints the line to put here. A version missing here is not an error: it
+is compiled at its first call, as without this module.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import logging
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+from numba.core import types
+from numba.core.compiler_lock import global_compiler_lock
+
+from .errors import ValidationError
+
+log = logging.getLogger(__name__)
+
+WORKERS_VARIABLE = "FRAGDEM_COMPILE_WORKERS"
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A kernel called from Python: its module, its function, its argument types (``{name}``
+    marks an argument whose type depends on the case, see :func:`requests_for`) and the
+    seconds its compilation took (breakage run of ``benchmarks/startup.py``, AMD EPYC Zen 5;
+    only their proportions matter: they balance the work between the processes)."""
+    module: str
+    function: str
+    arguments: str
+    compile_seconds: float = 1.0
+
+
+def _kernel(path: str, arguments: str, compile_seconds: float = 1.0) -> Kernel:
+    module, function = path.rsplit(".", 1)
+    return Kernel("fragdem." + module, function, " ".join(arguments.split()), compile_seconds)
+
+
+KERNELS = {kernel.function: kernel for kernel in (
+    # every run
+    _kernel("contact.kernels.pair_forces", """
+        int64, int64[:], int64[:], int64[:], float64[:], float64[:], int64[:], float64[:,:],
+        float64[:,:], float64[:,:], float64[:], float64[:], int32[:], float64[:,:,:], float64[:],
+        float64[:], bool[:], float64[:,:], float64[:], int8[:], float64[:], float64[:], float64,
+        bool, bool, bool, bool, float64[:], float64[:], {shared_row}, int64[:], float64[:,:],
+        bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks}, float64[:,:],
+        float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:], int8[:,:],
+        float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
+        bool[:]""", 15.0),
+    _kernel("contact.kernels.reset_pairs_open_at_build", """
+        int64[:], int64[:], float64[:], float64[:,:], float64[:], int8[:], float64[:], float64[:],
+        float64[:], float64[:], bool""", 1.2),
+    _kernel("integrate.initial_integrate", """
+        int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:],
+        float64[:], float64""", 1.2),
+    _kernel("integrate.initial_integrate_and_displacement", """
+        int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:],
+        float64[:], float64, float64[:,:], float64[:], bool, float64[:]""", 1.7),
+    _kernel("integrate.final_integrate", """
+        int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:],
+        float64""", 0.6),
+    _kernel("neighbor._bin_particles", """
+        float64[:,:], int64[:], float64[:,:], float64[:,:], int64[:,:], int64[:], bool[:]""",
+            1.0),
+    _kernel("neighbor._find_pairs_half", """
+        float64[:,:], float64[:], float64, bool[:], float64[:], int64[:], float64[:,:],
+        float64[:,:], int64[:,:], int64[:], float64[:], int64[:], int64[:], int64[:], int64[:],
+        float64[:,:], float64[:], int64[:], int64[:], int64[:], int64[:], int64[:], float64[:],
+        int64[:], int64[:], int64[:,:], float64[:,:], float64[:,:], int64[:], bool""", 10.1),
+    _kernel("neighbor._partner_lists", "int64, int64[:]", 0.3),
+    _kernel("neighbor._partner_split", "int64, int64, int64[:], int64[:], int64[:], int64[:]",
+            1.9),
+    _kernel("neighbor.pair_keys", "int64[:], int64[:], int64[:]", 0.2),
+    _kernel("neighbor.transfer_rows_kept_particles",
+            "int64[:], int64[:], int64[:], int64[:], bool[:]", 1.25),
+    _kernel("state._take_history_rows", """
+        int64[:], bool[:], bool, float64[:,:], float64[:], int8[:], float64[:], float64[:],
+        float64[:], float64[:,:], float64[:], int8[:], float64[:], float64[:], float64[:],
+        float64[:]""", 0.4),
+    _kernel("diagnostics.max_overlap_ratio",
+            "int64[:], int64[:], float64[:], float64[:,:], float64[:], float64[:], bool", 0.4),
+    _kernel("diagnostics.first_non_finite", "float64[:,:], float64[:,:], float64[:,:], int64[:]",
+            0.2),
+    # plane walls
+    _kernel("contact.kernels.plane_wall_candidates", """
+        float64[:,:], float64[:], float64[:,:], float64[:,:], bool[:], float64, float64[:,:,:],
+        float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], bool,
+        int64[:]""", 1.3),
+    # mesh walls
+    _kernel("contact.mesh_kernels.bin_triangles", """
+        float64[:,:], int64[:,:], int64, int64, float64[:], float64, int64[:], bool, int64[:],
+        int64[:], int64[:]"""),
+    _kernel("contact.mesh_kernels.count_candidates", """
+        int64, float64[:,:], float64[:], float64, float64[:,:,:], float64[:,:], float64[:,:],
+        float64[:], int64[:,:], int64[:], int64[:], int64[:], float64[:,:], int64[:,:],
+        int64[:]"""),
+    _kernel("contact.mesh_kernels.fill_candidates", """
+        int64, float64[:,:], float64[:], float64, float64[:,:,:], float64[:,:], float64[:,:],
+        float64[:], int64[:,:], int64[:], int64[:], int64[:], float64[:,:], int64[:,:], int64[:],
+        int64[:], int64[:], float64[:,:,:], float64[:], int64[:], int64[:]"""),
+    _kernel("contact.mesh_kernels.compact_candidates", "int64, int64[:], int64[:], int64[:], int64[:]",
+            0.5),
+    _kernel("contact.mesh_kernels.candidate_drift", """
+        int64, float64[:,:], float64[:], int64[:], float64[:,:,:], float64[:,:], float64[:,:,:],
+        float64[:], int64[:], float64[:]"""),
+    _kernel("contact.mesh_kernels.mesh_wall_forces", """
+        int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
+        int64[:], int64[:], float64[:,:], int64[:,:], float64[:,:], int64[:], int32[:], int64[:],
+        float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], float64[:], float64, float64,
+        float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
+        float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,
+        float64[:,:], float64[:,:], float64[:,:,:], float64[:,:,:], float64[:,:,:], float64[:,:],
+        float64[:,:], int64[:], bool[:]""", 8.0),
+    _kernel("contact.mesh_kernels.plane_wall_loads", """
+        int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
+        float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:],
+        float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
+        float64[:,:,:], float64[:,:,:]""", 2.0),
+    # fragmentation (model hertz/fragmentation/bruchmueller)
+    _kernel("fragmentation.criterion.damage_from_completed_impacts", """
+        int64[:], float64[:], int32[:], float64[:], bool[:], float64, int64[:], int64[:],
+        int64[:], float64[:], float64[:,:], float64[:]""", 1.5),
+    _kernel("fragmentation.criterion.grow_fragments", """
+        int64[:], float64[:], float64[:], float64, float64, int64[:], int64[:], int64[:],
+        float64[:], float64[:,:]""", 1.6),
+    _kernel("fragmentation.resolved.fragment_sizes_of_parents", """
+        float64[:], float64[:], float64[:], float64[:], int64, bool, float64[:], int64[:],
+        float64[:,:], float64[:,:], float64[:], int64[:], float64[:,:], float64[:,:],
+        float64[:]""", 3.8),
+    _kernel("fragmentation.resolved.place_fragments_of_parents", """
+        int64[:], int64[:], int64, float64[:,:], float64[:,:], float64[:,:], float64[:],
+        int64[:], int64[:], int64[:], float64[:], float64[:,:], int64[:], int64[:], float64[:,:],
+        int64[:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:]""", 4.7),
+    _kernel("fragmentation.placement._relax_arrangement", "float64[:,:], int64", 0.9),
+    _kernel("fragmentation.unresolved.refine_rows", """
+        int64[:], float64[:], int32[:], float64[:], float64[:], float64[:], float64[:,:],
+        float64[:], int8[:]"""),
+    _kernel("fragmentation.criterion.scale_unloading", """
+        int64[:], int64[:], float64[:], float64[:], float64[:], float64[:,:], float64[:,:]"""),
+)}
+
+_EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement", "final_integrate", "_bin_particles",
+              "_find_pairs_half", "_partner_lists", "_partner_split", "pair_keys",
+              "transfer_rows_kept_particles", "_take_history_rows", "max_overlap_ratio",
+              "first_non_finite")
+_MESH = ("bin_triangles", "count_candidates", "fill_candidates", "compact_candidates",
+         "candidate_drift", "mesh_wall_forces")
+_RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_parents",
+             "_relax_arrangement")
+
+
+def requests_for(simulation) -> list[tuple[str, str]]:
+    """(kernel, argument types) of the kernels that ``simulation``'s runs call.
+
+    The pair kernel's ``shared_row`` is None when no partner is shared between the threads'
+    chunks, which is always so with one thread (with more threads it is so only while no
+    contact crosses a chunk border, e.g. a sparse start: that version is then compiled at its
+    call); the plane arguments are None without plane walls. The first step after the particle
+    set changed (fragment replacement, a feed) integrates without the displacement test, and
+    the loads on the plane walls are a second kernel where walls move, a mesh exists or loads
+    are tracked; what is not foreseen here (e.g. particles that leave the domain, loads first
+    asked for during a run) is compiled at its first call."""
+    from .mesh import mesh_walls, walls_move_or_meshes
+    names = list(_EVERY_RUN)
+    planes = len(simulation.walls) > 0
+    fill = {"shared_row": "none" if numba.get_num_threads() == 1 else "int64[:]",
+            "wall_rows": "int64[:]" if planes else "none",
+            "wall_masks": "int64[:]" if planes else "none"}
+    if planes:
+        names.append("plane_wall_candidates")
+        if getattr(simulation.walls, "track_loads", False) or walls_move_or_meshes(simulation):
+            names.append("plane_wall_loads")
+    meshes = mesh_walls(simulation)
+    if meshes is not None and len(meshes):
+        names.extend(_MESH)
+    from .feed import Feed
+    model = simulation.contact_model
+    resolved = model.fragmentation and not model.unresolved_fragmentation
+    if resolved or any(isinstance(operation, Feed) for operation in simulation.operations):
+        names.append("initial_integrate")   # the step after the particle set changed
+    if model.fragmentation:
+        names.append("damage_from_completed_impacts")
+        if model.unresolved_fragmentation:
+            names.extend(("refine_rows", "scale_unloading"))
+        else:
+            names.extend(_RESOLVED)
+    return [(name, KERNELS[name].arguments.format(**fill)) for name in names]
+
+
+_SCALARS = {"int64": types.int64, "int32": types.int32, "int8": types.int8,
+            "uint64": types.uint64, "float64": types.float64, "bool": types.boolean}
+
+
+def argument_type(text: str) -> types.Type:
+    """numba type of one argument: a scalar (``float64``), ``none`` or a C-contiguous array
+    (``float64[:,:]``, ``readonly float64[:]``)."""
+    text = text.strip()
+    if text == "none":
+        return types.none
+    readonly = text.startswith("readonly ")
+    if readonly:
+        text = text[len("readonly "):]
+    if text.endswith("]"):
+        name, dimensions = text[:-1].split("[")
+        return types.Array(_SCALARS[name], dimensions.count(":"), "C", readonly=readonly)
+    return _SCALARS[text]
+
+
+def argument_text(numba_type: types.Type) -> str:
+    """The inverse of :func:`argument_type` (what the test prints for a kernel to list)."""
+    if numba_type == types.none:
+        return "none"
+    if isinstance(numba_type, types.Array):
+        prefix = "" if numba_type.mutable else "readonly "
+        if numba_type.layout != "C":
+            return f"{numba_type} (not C-contiguous: cannot be listed)"
+        return f"{prefix}{numba_type.dtype}[{','.join(':' * numba_type.ndim)}]"
+    return str(numba_type)
+
+
+def signature(arguments: str) -> tuple:
+    """numba argument types of a comma-separated list (commas inside [] belong to an array)."""
+    return tuple(argument_type(part) for part in re.split(r",(?![^\[]*\])", arguments))
+
+
+def dispatcher(name: str):
+    kernel = KERNELS[name]
+    return getattr(importlib.import_module(kernel.module), kernel.function)
+
+
+def load_cached(name: str, arguments: str) -> bool:
+    """Whether this process has the kernel version now: already loaded, or loaded here from
+    numba's on-disk cache (never compiled here)."""
+    function = dispatcher(name)
+    argument_types = signature(arguments)
+    if argument_types in function.overloads:
+        return True
+    # Dispatcher.compile() without its last resort (compiling): what it does with a version
+    # found in the disk cache (numba 0.68, numba/core/dispatcher.py)
+    with global_compiler_lock:
+        compiled = function._cache.load_overload(argument_types, function.targetctx)
+        if compiled is None:
+            return False
+        function.targetctx.insert_user_function(compiled.entry_point, compiled.fndesc,
+                                                [compiled.library])
+        function.add_overload(compiled)
+    return True
+
+
+def worker_count() -> int:
+    """FRAGDEM_COMPILE_WORKERS, else the usable cores less one."""
+    text = os.environ.get(WORKERS_VARIABLE)
+    if text is not None and text.strip():
+        try:
+            value = int(text)
+        except ValueError:
+            value = -1
+        if value < 0:
+            raise ValidationError(f"{WORKERS_VARIABLE} = {text!r} is out of range: it must be "
+                                  "an integer >= 0 (0: no worker processes)")
+        return value
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:   # (not on every platform)
+        cores = os.cpu_count() or 1
+    return max(cores - 1, 0)
+
+
+WORKER_START_SECONDS = 1.5   # a worker's Python start and `import fragdem`, before it compiles
+
+
+def plan(requests: list[tuple[str, str]], workers: int) -> list[list[tuple[str, str]]]:
+    """The requests split into this process's part and at most ``workers`` workers' parts,
+    longest compilation first, each to the part that would finish first (a worker starts
+    WORKER_START_SECONDS later); the number of workers is the one that finishes soonest,
+    fewest on a tie (none when the compilations are short)."""
+    ordered = sorted(requests, key=lambda request: -KERNELS[request[0]].compile_seconds)
+    best = None
+    for count in range(workers + 1):
+        loads = [0.0] + [WORKER_START_SECONDS] * count
+        parts: list[list[tuple[str, str]]] = [[] for _ in range(count + 1)]
+        for request in ordered:
+            part = loads.index(min(loads))
+            parts[part].append(request)
+            loads[part] += KERNELS[request[0]].compile_seconds
+        finish = max(load for load, part in zip(loads, parts) if part or load == 0.0)
+        if best is None or finish < best[0]:
+            best = (finish, [part for part in parts if part] or [[]])
+    return best[1]
+
+
+_done: set[tuple[str, str]] = set()
+
+
+def ensure_compiled(simulation) -> None:
+    """Load, or compile in parallel, the kernel versions ``simulation`` will call."""
+    if numba.config.DISABLE_JIT or not hasattr(dispatcher("pair_forces"), "_cache"):
+        return   # (no jit; or a numba whose dispatchers this module does not know)
+    requests = [request for request in requests_for(simulation) if request not in _done]
+    if not requests:
+        return
+    missing = [request for request in requests if not load_cached(*request)]
+    _done.update(requests)
+    workers = worker_count()
+    if not missing or workers == 0:
+        return   # (what is missing compiles at its first call)
+    parts = plan(missing, workers)
+    if len(parts) == 1:
+        return   # short enough to compile at the first calls
+    started = [_start_worker(part) for part in parts[1:]]
+    try:
+        for name, arguments in parts[0]:
+            dispatcher(name).compile(signature(arguments))
+        for process, output in started:
+            process.wait()
+            if process.returncode != 0:
+                output.seek(0)
+                log.debug("compile worker failed (%s): %s", process.returncode,
+                          output.read().decode(errors="replace")[-2000:])
+    finally:
+        for process, output in started:
+            if process.poll() is None:   # (interrupted here: the workers go too)
+                process.kill()
+                process.wait()
+            output.close()
+    for part in parts[1:]:
+        for request in part:
+            if not load_cached(*request):
+                log.debug("%s was not compiled by a worker: it compiles at its first call",
+                          request[0])
+
+
+def _start_worker(part: list[tuple[str, str]]):
+    package = Path(__file__).resolve().parent
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        [str(package.parent)] + ([environment["PYTHONPATH"]] if environment.get("PYTHONPATH")
+                                 else []))
+    if numba.config.CACHE_DIR:
+        environment["NUMBA_CACHE_DIR"] = numba.config.CACHE_DIR
+    output = tempfile.TemporaryFile()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "fragdem.compile_ahead", str(package), json.dumps(part)],
+        env=environment, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
+    return process, output
+
+
+def _worker(package: str, part: str) -> int:
+    import fragdem
+    if Path(fragdem.__file__).resolve().parent != Path(package):
+        print(f"this worker imported fragdem from {fragdem.__file__}, not from {package}")
+        return 2
+    for name, arguments in json.loads(part):
+        dispatcher(name).compile(signature(arguments))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_worker(sys.argv[1], sys.argv[2]))

@@ -1,0 +1,206 @@
+"""The kernels compiled ahead (fragdem.compile_ahead) are the versions that runs call, and a run
+after compiling ahead on an empty cache compiles nothing more and gives the same bits.
+
+Each case runs in a new process, so that a kernel's versions are the ones that case loaded or
+compiled (in this process they would add up over the tests)."""
+import inspect
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numba
+import pytest
+
+import fragdem
+from fragdem import compile_ahead
+from fragdem.errors import ValidationError
+
+MATERIAL = """
+import numpy as np
+import fragdem
+def rock(sim, **extra):
+    sim.add_material("rock", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3,
+                     breakage_e0_times_d=0.0, breakage_probability_param=1e9,
+                     breakage_size_param=50.0, **extra)
+    sim.set_interaction("rock", "rock", restitution=0.5, friction=0.5)
+def lattice(sim, count, spacing, z0, speed=0.0):
+    side = int(np.ceil(count ** (1 / 3)))
+    index = np.arange(count)
+    points = np.column_stack([index % side, index // side % side, index // side ** 2])
+    sim.add_particles(points * spacing + (0, 0, z0), 1e-3, "rock",
+                      velocities=np.tile((0.0, 0.0, -speed), (count, 1)))
+"""
+
+# name: (threads, the set-up, the run); each case runs until at least two neighbour builds
+# and a stability check (check_every) have happened
+CASES = {
+    "bed on planes, one thread": (1, """
+sim = fragdem.Simulation(timestep=2e-6, threads=1, check_every=50)
+rock(sim)
+sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+lattice(sim, 64, 2.1e-3, 1.1e-3, speed=0.5)
+""", "sim.run(400, progress=False)"),
+    # touching from the start: contacts cross the threads' chunks at every step
+    "dense bed, two threads": (2, """
+sim = fragdem.Simulation(timestep=2e-6, threads=2, check_every=50)
+rock(sim)
+sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+lattice(sim, 216, 1.999e-3, 1.0e-3, speed=0.2)
+""", "sim.run(400, progress=False)"),
+    "no walls": (1, """
+sim = fragdem.Simulation(timestep=2e-6, threads=1, gravity=(0.0, 0.0, 0.0), check_every=50)
+rock(sim)
+sim.add_particles([[0, 0, 0], [3e-3, 0, 0]], 1e-3, "rock", velocities=[[2, 0, 0], [-2, 0, 0]])
+""", "sim.run(600, progress=False)"),
+    "mesh floor": (1, """
+sim = fragdem.Simulation(timestep=2e-6, threads=1, check_every=50)
+rock(sim)
+vertices = np.array([[-0.02, -0.02, 0], [0.02, -0.02, 0], [0.02, 0.02, 0], [-0.02, 0.02, 0]])
+sim.add_mesh_wall((vertices, np.array([[0, 1, 2], [0, 2, 3]])), "rock")
+lattice(sim, 27, 2.1e-3, 1.1e-3, speed=0.5)
+""", "sim.run(400, progress=False)"),
+    "resolved breakage": (1, """
+sim = fragdem.Simulation(timestep=2e-7, threads=1)
+rock(sim)
+sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller",
+                                         fragmentation_interval=5)
+sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+sim.add_particles([[0, 0, 1.001e-3], [0.01, 0, 1.001e-3]], 1e-3, "rock",
+                  velocities=[[0, 0, -3.0]])
+""", """
+for _ in range(2000):
+    sim.run(1, progress=False)
+    if sim.particles.count > 2:
+        break
+assert sim.particles.count > 2, "the spheres did not break"
+sim.run(50, progress=False)
+"""),
+    "unresolved breakage": (1, """
+sim = fragdem.Simulation(timestep=2e-7, threads=1)
+rock(sim, energy_dissipation_coeff=0.7)
+sim.contact_model = fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller",
+                                         unresolved_fragmentation=True)
+sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+sim.add_particles([[0, 0, 1.001e-3], [0.01, 0, 1.001e-3]], 1e-3, "rock",
+                  velocities=[[0, 0, -3.0]])
+""", """
+sim.run(1500, progress=False)
+assert sim.particles.marked.any(), "no sphere broke"
+"""),
+}
+
+# in a new process: the versions of the listed kernels that the case called, and the ones
+# fragdem.compile_ahead asks for (with compiling ahead off, so that it loads nothing)
+USED = """
+from fragdem import compile_ahead
+compile_ahead.ensure_compiled = lambda simulation: None
+{material}
+{setup}
+requested = compile_ahead.requests_for(sim)
+{run}
+used = [[name, ", ".join(compile_ahead.argument_text(t) for t in version)]
+        for name in compile_ahead.KERNELS
+        for version in compile_ahead.dispatcher(name).signatures]
+import json
+print(json.dumps({{"requested": requested, "used": used, "builds": sim.neighbors.builds}}))
+"""
+
+
+def run_child(code, **environment):
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env={**os.environ, **environment}, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
+    fills = [{"shared_row": row, "wall_rows": walls, "wall_masks": walls}
+             for row in ("none", "int64[:]") for walls in ("none", "int64[:]")]
+    for name, kernel in compile_ahead.KERNELS.items():
+        function = compile_ahead.dispatcher(name)
+        assert hasattr(function, "signatures"), f"{name} is not a numba kernel"
+        parameters = inspect.signature(function.py_func).parameters
+        for fill in fills:
+            types = compile_ahead.signature(kernel.arguments.format(**fill))
+            assert len(types) == len(parameters), name
+            assert ", ".join(map(compile_ahead.argument_text, types)) == \
+                kernel.arguments.format(**fill)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_run_calls_exactly_the_kernel_versions_compiled_ahead(case):
+    threads, setup, run = CASES[case]
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs two numba threads")
+    result = run_child(USED.format(material=MATERIAL, setup=textwrap.dedent(setup),
+                                   run=textwrap.dedent(run)))
+    assert result["builds"] >= 2
+    requested = {tuple(request) for request in result["requested"]}
+    used = {tuple(version) for version in result["used"]}
+    missing = sorted(used - requested)
+    assert not missing, (
+        "kernel versions that this run calls and fragdem.compile_ahead does not compile; "
+        "list them in KERNELS (or extend requests_for):\n"
+        + "\n".join(f'{name}: "{arguments}"' for name, arguments in missing))
+    assert requested <= used, ("compiled ahead but not called by this run: "
+                               f"{sorted(requested - used)}")
+
+
+BREAKAGE_HASH = MATERIAL + """
+import hashlib, time
+from numba.core import event
+{setup}
+compiled = []
+class Compiled(event.Listener):
+    def on_start(self, ev): pass
+    def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+fragdem.compile_ahead.ensure_compiled(sim)
+event.register("numba:compile", Compiled())
+{run}
+particles = sim.particles
+state = b"".join(a[:particles.count].tobytes() for a in
+                 (particles.positions, particles.velocities, particles.radii, particles.ids))
+print(json.dumps({{"hash": hashlib.sha256(state).hexdigest(), "count": particles.count,
+                  "compiled": sorted(set(compiled) & set(fragdem.compile_ahead.KERNELS))}}))
+""".replace("import hashlib", "import hashlib, json")
+
+
+def test_a_run_on_an_empty_cache_compiles_ahead_in_a_worker_and_gives_the_same_bits(tmp_path):
+    """The breakage run of benchmarks/startup.py on an empty numba cache with one worker
+    process: after compile_ahead, nothing listed is compiled; the state at the end is the
+    same, bit for bit, as in a run that compiled nothing ahead (this process's warm cache)."""
+    _, setup, run = CASES["resolved breakage"]
+    code = BREAKAGE_HASH.format(setup=textwrap.dedent(setup), run=textwrap.dedent(run))
+    cold = run_child(code, NUMBA_CACHE_DIR=str(tmp_path), FRAGDEM_COMPILE_WORKERS="1")
+    assert cold["compiled"] == []
+    assert any(tmp_path.rglob("*pair_forces*.nbc")), "nothing was written to the cache"
+    plain = run_child(code, FRAGDEM_COMPILE_WORKERS="0")
+    assert cold["count"] == plain["count"] > 2
+    assert cold["hash"] == plain["hash"]
+
+
+def test_plan_balances_and_needs_no_worker_for_short_work():
+    requests = [("pair_forces", ""), ("_find_pairs_half", ""), ("pair_keys", "")]
+    parts = compile_ahead.plan(requests, 1)
+    assert [[name for name, _ in part] for part in parts] == [
+        ["pair_forces"], ["_find_pairs_half", "pair_keys"]]
+    assert compile_ahead.plan([("pair_keys", ""), ("_partner_lists", "")], 3) == [
+        [("_partner_lists", ""), ("pair_keys", "")]]
+    assert compile_ahead.plan(requests, 0) == [sorted(
+        requests, key=lambda r: -compile_ahead.KERNELS[r[0]].compile_seconds)]
+
+
+@pytest.mark.parametrize("text", ["-1", "two", "1.5"])
+def test_bad_worker_count_is_refused_naming_the_variable(monkeypatch, text):
+    monkeypatch.setenv(compile_ahead.WORKERS_VARIABLE, text)
+    with pytest.raises(ValidationError, match="FRAGDEM_COMPILE_WORKERS.*integer >= 0"):
+        compile_ahead.worker_count()
+
+
+def test_worker_count_from_the_variable(monkeypatch):
+    monkeypatch.setenv(compile_ahead.WORKERS_VARIABLE, "0")
+    assert compile_ahead.worker_count() == 0
+    monkeypatch.setenv(compile_ahead.WORKERS_VARIABLE, "3")
+    assert compile_ahead.worker_count() == 3
