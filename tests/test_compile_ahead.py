@@ -49,6 +49,14 @@ rock(sim)
 sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
 lattice(sim, 216, 1.999e-3, 1.0e-3, speed=0.2)
 """, "sim.run(400, progress=False)"),
+    # farther apart than the skin at the start: no pair crosses the threads' chunks until the
+    # bed closes up (the pair kernel must not need a second version then)
+    "sparse start, two threads": (2, """
+sim = fragdem.Simulation(timestep=2e-6, threads=2, check_every=50)
+rock(sim)
+sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="rock"))
+lattice(sim, 216, 2.5e-3, 1.02e-3, speed=0.5)
+""", "sim.run(800, progress=False)"),
     "no walls": (1, """
 sim = fragdem.Simulation(timestep=2e-6, threads=1, gravity=(0.0, 0.0, 0.0), check_every=50)
 rock(sim)

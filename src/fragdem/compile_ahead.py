@@ -176,14 +176,12 @@ _RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_
 def requests_for(simulation) -> list[tuple[str, str]]:
     """(kernel, argument types) of the kernels that ``simulation``'s runs call.
 
-    The pair kernel's ``shared_row`` is None when no partner is shared between the threads'
-    chunks, which is always so with one thread (with more threads it is so only while no
-    contact crosses a chunk border, e.g. a sparse start: that version is then compiled at its
-    call); the plane arguments are None without plane walls. The first step after the particle
-    set changed (fragment replacement, a feed) integrates without the displacement test, and
-    the loads on the plane walls are a second kernel where walls move, a mesh exists or loads
-    are tracked; what is not foreseen here (e.g. particles that leave the domain, loads first
-    asked for during a run) is compiled at its first call."""
+    The pair kernel's ``shared_row`` is None with one thread and an array with more
+    (Simulation.pair_force_arguments); its plane arguments are None without plane walls. The
+    first step after the particle set changed (fragment replacement, a feed) integrates
+    without the displacement test, and the loads on the plane walls are a second kernel where
+    walls move, a mesh exists or loads are tracked. What is not foreseen here (e.g. particles
+    that leave the domain, loads first asked for during a run) is compiled at its first call."""
     from .mesh import mesh_walls, walls_move_or_meshes
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0

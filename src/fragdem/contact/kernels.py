@@ -268,7 +268,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     owned_start[i+1]). It writes the pair's history rows, sets forces/torques of i to m g plus
     the owned contacts, and hands the partner j its share (-F, -(R_j - delta/2) n x F_t):
     * when all pairs of which j is the partner lie in this chunk (``shared_row[k]`` = -1, or
-      ``shared_row`` None when no partner is shared, as with one chunk: numba then compiles a
+      ``shared_row`` None with one thread, where nothing is shared: numba then compiles a
       version without the test, which costs 4 % of this kernel), the share is added to
       ``partner_sums[j]`` at once (nobody else writes that row);
     * otherwise j is shared between chunks, and the share goes to row ``shared_row[k]`` of
