@@ -164,6 +164,9 @@ compiled = []
 class Compiled(event.Listener):
     def on_start(self, ev): pass
     def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+if {early}:   # fragdem run: started before the particle insertion, finished at the run
+    fragdem.compile_ahead.start_early(sim, 5.0)
+    assert fragdem.compile_ahead._early is not None, "no worker was started"
 fragdem.compile_ahead.ensure_compiled(sim)
 event.register("numba:compile", Compiled())
 {run}
@@ -175,16 +178,20 @@ print(json.dumps({{"hash": hashlib.sha256(state).hexdigest(), "count": particles
 """.replace("import hashlib", "import hashlib, json")
 
 
-def test_a_run_on_an_empty_cache_compiles_ahead_in_a_worker_and_gives_the_same_bits(tmp_path):
+@pytest.mark.parametrize("early", [False, True], ids=["at the run", "started early"])
+def test_a_run_on_an_empty_cache_compiles_ahead_in_a_worker_and_gives_the_same_bits(tmp_path,
+                                                                                      early):
     """The breakage run of benchmarks/startup.py on an empty numba cache with one worker
     process: after compile_ahead, nothing listed is compiled; the state at the end is the
     same, bit for bit, as in a run that compiled nothing ahead (this process's warm cache)."""
     _, setup, run = CASES["resolved breakage"]
-    code = BREAKAGE_HASH.format(setup=textwrap.dedent(setup), run=textwrap.dedent(run))
-    cold = run_child(code, NUMBA_CACHE_DIR=str(tmp_path), FRAGDEM_COMPILE_WORKERS="1")
+    def code(early):
+        return BREAKAGE_HASH.format(setup=textwrap.dedent(setup), run=textwrap.dedent(run),
+                                    early=early)
+    cold = run_child(code(early), NUMBA_CACHE_DIR=str(tmp_path), FRAGDEM_COMPILE_WORKERS="1")
     assert cold["compiled"] == []
     assert any(tmp_path.rglob("*pair_forces*.nbc")), "nothing was written to the cache"
-    plain = run_child(code, FRAGDEM_COMPILE_WORKERS="0")
+    plain = run_child(code(False), FRAGDEM_COMPILE_WORKERS="0")
     assert cold["count"] == plain["count"] > 2
     assert cold["hash"] == plain["hash"]
 
@@ -196,6 +203,9 @@ def test_plan_balances_and_needs_no_worker_for_short_work():
         ["pair_forces"], ["_find_pairs_half", "pair_keys"]]
     assert compile_ahead.plan([("pair_keys", ""), ("_partner_lists", "")], 3) == [
         [("_partner_lists", ""), ("pair_keys", "")]]
+    # this process busy with other work first: the longest goes to the worker
+    assert [[name for name, _ in part] for part in compile_ahead.plan(requests, 1, 8.0)] == [
+        ["_find_pairs_half"], ["pair_forces", "pair_keys"]]
     assert compile_ahead.plan(requests, 0) == [sorted(
         requests, key=lambda r: -compile_ahead.KERNELS[r[0]].compile_seconds)]
 

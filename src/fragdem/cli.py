@@ -66,12 +66,13 @@ def _reporting(command):
     return wrapper
 
 
-def _build(case, output_dir=None, with_outputs=True):
+def _build(case, output_dir=None, with_outputs=True, compile_early=False):
     """build_simulation, with Python warnings (time step) shown as ``warning:`` lines."""
     from .io.case import build_simulation
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        simulation, steps = build_simulation(case, output_dir, with_outputs=with_outputs)
+        simulation, steps = build_simulation(case, output_dir, with_outputs=with_outputs,
+                                             compile_early=compile_early)
     for warning in caught:
         click.echo(f"warning: {warning.message}", err=True)
     return simulation, steps
@@ -141,7 +142,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         case = resume_dir / "case.toml"
     else:
         loaded = _load(case).with_overrides(steps=steps, threads=threads)
-        simulation, steps = _build(loaded, output_dir)
+        simulation, steps = _build(loaded, output_dir, compile_early=True)
         out = output_directory(loaded, output_dir)
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")

@@ -161,6 +161,11 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:], int8[:]"""),
     _kernel("fragmentation.criterion.scale_unloading", """
         int64[:], int64[:], float64[:], float64[:], float64[:], float64[:,:], float64[:,:]"""),
+    # filling a region (fragdem.insertion.fill_region), before a run: see start_early()
+    _kernel("insertion._random_sequential_addition", """
+        int64, float64[:], float64[:], float64[:,:], float64[:], float64[:], float64, int64[:],
+        int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:], int64[:,:]""",
+            6.7),
 )}
 
 _EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement", "final_integrate", "_bin_particles",
@@ -209,16 +214,19 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     return [(name, KERNELS[name].arguments.format(**fill)) for name in names]
 
 
+_GENERATOR = types.NumPyRandomGeneratorType("NumPyRandomGeneratorType")
 _SCALARS = {"int64": types.int64, "int32": types.int32, "int8": types.int8,
             "uint64": types.uint64, "float64": types.float64, "bool": types.boolean}
 
 
 def argument_type(text: str) -> types.Type:
-    """numba type of one argument: a scalar (``float64``), ``none`` or a C-contiguous array
-    (``float64[:,:]``, ``readonly float64[:]``)."""
+    """numba type of one argument: a scalar (``float64``), ``none``, ``generator`` (a NumPy
+    random Generator) or a C-contiguous array (``float64[:,:]``, ``readonly float64[:]``)."""
     text = text.strip()
     if text == "none":
         return types.none
+    if text == "generator":   # numpy.random.Generator
+        return _GENERATOR
     readonly = text.startswith("readonly ")
     if readonly:
         text = text[len("readonly "):]
@@ -232,6 +240,8 @@ def argument_text(numba_type: types.Type) -> str:
     """The inverse of :func:`argument_type` (what the test prints for a kernel to list)."""
     if numba_type == types.none:
         return "none"
+    if numba_type == _GENERATOR:
+        return "generator"
     if isinstance(numba_type, types.Array):
         prefix = "" if numba_type.mutable else "readonly "
         if numba_type.layout != "C":
@@ -291,33 +301,61 @@ def worker_count() -> int:
 WORKER_START_SECONDS = 1.5   # a worker's Python start and `import fragdem`, before it compiles
 
 
-def plan(requests: list[tuple[str, str]], workers: int) -> list[list[tuple[str, str]]]:
+def plan(requests: list[tuple[str, str]], workers: int,
+         busy_seconds: float = 0.0) -> list[list[tuple[str, str]]]:
     """The requests split into this process's part and at most ``workers`` workers' parts,
     longest compilation first, each to the part that would finish first (a worker starts
-    WORKER_START_SECONDS later); the number of workers is the one that finishes soonest,
-    fewest on a tie (none when the compilations are short)."""
+    WORKER_START_SECONDS later, this process after ``busy_seconds`` of other work); the number
+    of workers is the one that finishes soonest, fewest on a tie (none when the compilations
+    are short). This process's part is the first, possibly empty."""
     ordered = sorted(requests, key=lambda request: -KERNELS[request[0]].compile_seconds)
     best = None
     for count in range(workers + 1):
-        loads = [0.0] + [WORKER_START_SECONDS] * count
+        loads = [busy_seconds] + [WORKER_START_SECONDS] * count
         parts: list[list[tuple[str, str]]] = [[] for _ in range(count + 1)]
         for request in ordered:
             part = loads.index(min(loads))
             parts[part].append(request)
             loads[part] += KERNELS[request[0]].compile_seconds
-        finish = max(load for load, part in zip(loads, parts) if part or load == 0.0)
+        finish = max(load for index, load in enumerate(loads) if index == 0 or parts[index])
         if best is None or finish < best[0]:
-            best = (finish, [part for part in parts if part] or [[]])
+            best = (finish, [parts[0]] + [part for part in parts[1:] if part])
     return best[1]
 
 
 _done: set[tuple[str, str]] = set()
+_early: tuple[list, list] | None = None   # (this process's part, workers) from start_early()
+
+
+def _usable() -> bool:
+    # (no jit; or a numba whose dispatchers this module does not know)
+    return not numba.config.DISABLE_JIT and hasattr(dispatcher("pair_forces"), "_cache")
+
+
+def start_early(simulation, busy_seconds: float) -> None:
+    """Start the workers now, when this process has about ``busy_seconds`` of other
+    compilation to do before the run (``fragdem run``: the case's particle insertion);
+    :func:`ensure_compiled` at the run compiles this process's part and waits for them."""
+    global _early
+    if _early is not None or not _usable():
+        return
+    missing = [request for request in requests_for(simulation) if not load_cached(*request)]
+    workers = worker_count()
+    if not missing or workers == 0:
+        return
+    parts = plan(missing, workers, busy_seconds)
+    if len(parts) > 1:
+        _early = (parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
 
 
 def ensure_compiled(simulation) -> None:
     """Load, or compile in parallel, the kernel versions ``simulation`` will call."""
-    if numba.config.DISABLE_JIT or not hasattr(dispatcher("pair_forces"), "_cache"):
-        return   # (no jit; or a numba whose dispatchers this module does not know)
+    global _early
+    if _early is not None:
+        (own, started), _early = _early, None
+        _finish(own, started)
+    if not _usable():
+        return
     requests = [request for request in requests_for(simulation) if request not in _done]
     if not requests:
         return
@@ -329,23 +367,28 @@ def ensure_compiled(simulation) -> None:
     parts = plan(missing, workers)
     if len(parts) == 1:
         return   # short enough to compile at the first calls
-    started = [_start_worker(part) for part in parts[1:]]
+    _finish(parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
+
+
+def _finish(own: list[tuple[str, str]], started: list) -> None:
+    """Compile this process's part, wait for the workers, load what they compiled."""
     try:
-        for name, arguments in parts[0]:
-            dispatcher(name).compile(signature(arguments))
-        for process, output in started:
+        for name, arguments in own:
+            if not load_cached(name, arguments):
+                dispatcher(name).compile(signature(arguments))
+        for process, output, _ in started:
             process.wait()
             if process.returncode != 0:
                 output.seek(0)
                 log.debug("compile worker failed (%s): %s", process.returncode,
                           output.read().decode(errors="replace")[-2000:])
     finally:
-        for process, output in started:
+        for process, output, _ in started:
             if process.poll() is None:   # (interrupted here: the workers go too)
                 process.kill()
                 process.wait()
             output.close()
-    for part in parts[1:]:
+    for _, _, part in started:
         for request in part:
             if not load_cached(*request):
                 log.debug("%s was not compiled by a worker: it compiles at its first call",

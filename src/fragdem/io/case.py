@@ -953,7 +953,7 @@ def _as_case(case) -> Case:
 
 
 def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
-                     with_outputs: bool = True):
+                     with_outputs: bool = True, compile_early: bool = False):
     """Create the :class:`fragdem.Simulation` of a validated case; returns ``(sim, steps)``.
 
     Materials, interactions, walls and particle groups are added in the order of the file
@@ -961,10 +961,13 @@ def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
     state is checked (overlaps, particles behind walls, missing interactions) without running a
     step.
     With ``with_outputs`` the writers of ``[output]`` are attached (:func:`attach_outputs`).
+    With ``compile_early`` (for a run that follows: ``fragdem run``), kernels missing from
+    numba's cache start compiling in worker processes before the particles are inserted
+    (:func:`fragdem.compile_ahead.start_early`).
     """
     case = _as_case(case)
     try:
-        simulation = _build(case)
+        simulation = _build(case, compile_early)
         if with_outputs:
             attach_outputs(simulation, case, output_dir)
     except ValidationError as error:
@@ -974,7 +977,7 @@ def build_simulation(case: Case, output_dir: str | os.PathLike | None = None,
     return simulation, case.steps
 
 
-def _build(case: Case):
+def _build(case: Case, compile_early: bool = False):
     from ..insertion import BoxRegion, CylinderRegion, fill_region, wall_obstacles
     from ..mesh import MeshWall
     from ..simulation import Simulation
@@ -1026,6 +1029,8 @@ def _build(case: Case):
 
     placed_positions = [np.empty((0, 3))]
     placed_radii = [np.empty(0)]
+    if compile_early:
+        _start_compiling(simulation, any(group.insert is not None for group in model.particles))
     walls = wall_obstacles(simulation)   # inserted particles keep off planes and meshes
     total = 0
     for index, group in enumerate(model.particles):
@@ -1062,6 +1067,17 @@ def _build(case: Case):
         # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
         simulation._prepare()
     return simulation
+
+
+def _start_compiling(simulation, inserting: bool):
+    """The run's kernels start compiling in workers while this process inserts the particles
+    (whose kernel it compiles meanwhile, unless the cache has it)."""
+    from .. import compile_ahead
+    insertion = compile_ahead.KERNELS["_random_sequential_addition"]
+    busy = 0.0
+    if inserting and not compile_ahead.load_cached(insertion.function, insertion.arguments):
+        busy = insertion.compile_seconds
+    compile_ahead.start_early(simulation, busy)
 
 
 def _check_inside_domain(path: str, domain: DomainSection | None, positions: np.ndarray):
