@@ -5,7 +5,9 @@ replacement: the kernels of model hertz/fragmentation/bruchmueller and of fragme
   python benchmarks/startup.py            # twice each: an empty numba cache, then the warm cache
 
 Each measurement runs in a new process; the cold one gets an empty NUMBA_CACHE_DIR, so it
-compiles every kernel the case uses (the first run after install). The time is taken from
+compiles every kernel the case uses (the first run after install), in parallel processes as
+fragdem does on an empty cache (fragdem.compile_ahead); FRAGDEM_COMPILE_WORKERS=0 times the
+compilation in one process, kernel after kernel at their first calls. The time is taken from
 just before the process is started to the moment the child reaches the end of its first step
 (or of the breakage run) and prints the clock; the interpreter's exit after that is reported
 apart ("process"): with numba loaded, Python's last garbage collection at exit walks numba's
