@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import numba
 import pytest
@@ -222,3 +223,23 @@ def test_worker_count_from_the_variable(monkeypatch):
     assert compile_ahead.worker_count() == 0
     monkeypatch.setenv(compile_ahead.WORKERS_VARIABLE, "3")
     assert compile_ahead.worker_count() == 3
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
+def test_one_process_at_a_time_compiles_ahead_for_one_cache():
+    """A second process waits while the first holds the lock, and is told that it waited (its
+    kernels are then loaded from the cache instead of compiled again)."""
+    assert compile_ahead._take_lock() is False
+    compile_ahead._release_lock()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import time, fragdem.compile_ahead as c; c._take_lock(); "
+                               "print('held', flush=True); time.sleep(1.5)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        started = time.perf_counter()
+        assert compile_ahead._take_lock() is True
+        assert time.perf_counter() - started > 0.5, "not blocked while the other held it"
+    finally:
+        compile_ahead._release_lock()
+        holder.wait()

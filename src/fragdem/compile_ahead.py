@@ -5,13 +5,14 @@ spends 40-50 s compiling on a 2-core laptop-class machine (the pair kernel 15 s,
 search 10 s; docs/performance.md), all on one core. When the on-disk cache does not have them
 yet, :func:`ensure_compiled` (called by the first :meth:`Simulation.run` of a process) compiles
 the kernels of :data:`KERNELS` that the simulation will call, split between this process and
-worker processes (``python -m fragdem.compile_ahead``), which write them to numba's cache; this
-process then loads them from there. The results are the same bits: the same code is compiled,
-only earlier and elsewhere.
+worker processes (``python -m fragdem._compile_worker``), which write them to numba's cache;
+this process then loads them from there. The results are the same bits: the same code is
+compiled, only earlier and elsewhere. One process at a time does this for one cache (a file
+lock): runs started together on an empty cache wait for the first, then load its kernels.
 
 With a warm cache this only loads the kernels, which their first calls would do anyway.
 ``FRAGDEM_COMPILE_WORKERS`` sets the number of worker processes (default: the usable cores less
-one; 0: compile at the first call as numba does by itself).
+one, at most 3; 0: compile at the first call as numba does by itself).
 
 The argument types of each kernel are written out below (numba compiles one version per
 argument types). ``tests/test_compile_ahead.py`` runs simulations of every kind listed in
@@ -122,8 +123,8 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, float64[:,:], float64[:], float64, float64[:,:,:], float64[:,:], float64[:,:],
         float64[:], int64[:,:], int64[:], int64[:], int64[:], float64[:,:], int64[:,:], int64[:],
         int64[:], int64[:], float64[:,:,:], float64[:], int64[:], int64[:]"""),
-    _kernel("contact.mesh_kernels.compact_candidates", "int64, int64[:], int64[:], int64[:], int64[:]",
-            0.5),
+    _kernel("contact.mesh_kernels.compact_candidates",
+            "int64, int64[:], int64[:], int64[:], int64[:]", 0.5),
     _kernel("contact.mesh_kernels.candidate_drift", """
         int64, float64[:,:], float64[:], int64[:], float64[:,:,:], float64[:,:], float64[:,:,:],
         float64[:], int64[:], float64[:]"""),
@@ -168,10 +169,10 @@ KERNELS = {kernel.function: kernel for kernel in (
             6.7),
 )}
 
-_EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement", "final_integrate", "_bin_particles",
-              "_find_pairs_half", "_partner_lists", "_partner_split", "pair_keys",
-              "transfer_rows_kept_particles", "_take_history_rows", "max_overlap_ratio",
-              "first_non_finite")
+_EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement",
+              "final_integrate", "_bin_particles", "_find_pairs_half", "_partner_lists",
+              "_partner_split", "pair_keys", "transfer_rows_kept_particles", "_take_history_rows",
+              "max_overlap_ratio", "first_non_finite")
 _MESH = ("bin_triangles", "count_candidates", "fill_candidates", "compact_candidates",
          "candidate_drift", "mesh_wall_forces")
 _RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_parents",
@@ -279,8 +280,14 @@ def load_cached(name: str, arguments: str) -> bool:
     return True
 
 
+# the pair kernel alone compiles for about a third of the total (15 of 45 s), which bounds the
+# gain of more workers; each takes about 230 MB while it compiles (peak RSS of a worker compiling
+# the pair kernel)
+DEFAULT_MAX_WORKERS = 3
+
+
 def worker_count() -> int:
-    """FRAGDEM_COMPILE_WORKERS, else the usable cores less one."""
+    """FRAGDEM_COMPILE_WORKERS, else the usable cores less one, at most DEFAULT_MAX_WORKERS."""
     text = os.environ.get(WORKERS_VARIABLE)
     if text is not None and text.strip():
         try:
@@ -295,7 +302,7 @@ def worker_count() -> int:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:   # (not on every platform)
         cores = os.cpu_count() or 1
-    return max(cores - 1, 0)
+    return min(max(cores - 1, 0), DEFAULT_MAX_WORKERS)
 
 
 WORKER_START_SECONDS = 1.5   # a worker's Python start and `import fragdem`, before it compiles
@@ -325,6 +332,48 @@ def plan(requests: list[tuple[str, str]], workers: int,
 
 _done: set[tuple[str, str]] = set()
 _early: tuple[list, list] | None = None   # (this process's part, workers) from start_early()
+_lock = None   # the open lock file while this process compiles ahead
+
+
+def _take_lock() -> bool:
+    """One process at a time compiles ahead for one cache: runs started together on an empty
+    cache (a parameter sweep) would otherwise each start workers for the same kernels. Blocks
+    while another process holds it; True when it had to wait (the other process's kernels are
+    then in the cache). Without fcntl (Windows) or a writable temporary folder: no lock."""
+    global _lock
+    try:
+        import fcntl
+        import hashlib
+        key = hashlib.sha256(f"{Path(__file__).resolve()}|{numba.config.CACHE_DIR}|"
+                             f"{numba.__version__}".encode()).hexdigest()[:16]
+        handle = open(Path(tempfile.gettempdir()) / f"fragdem-compile-{key}.lock", "a")
+    except (ImportError, OSError):
+        return False
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        waited = False
+    except OSError:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        waited = True
+    _lock = handle
+    return waited
+
+
+def _release_lock() -> None:
+    global _lock
+    if _lock is not None:
+        _lock.close()   # (closing the file releases the lock)
+        _lock = None
+
+
+def _missing_after_lock(requests: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """The requests not in the cache, once this process holds the lock."""
+    missing = [request for request in requests if not load_cached(*request)]
+    if missing and _take_lock():
+        missing = [request for request in missing if not load_cached(*request)]
+    if not missing:
+        _release_lock()
+    return missing
 
 
 def _usable() -> bool:
@@ -339,13 +388,17 @@ def start_early(simulation, busy_seconds: float) -> None:
     global _early
     if _early is not None or not _usable():
         return
-    missing = [request for request in requests_for(simulation) if not load_cached(*request)]
     workers = worker_count()
-    if not missing or workers == 0:
+    if workers == 0:
+        return
+    missing = _missing_after_lock(requests_for(simulation))
+    if not missing:
         return
     parts = plan(missing, workers, busy_seconds)
     if len(parts) > 1:
         _early = (parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
+    else:
+        _release_lock()   # (this process compiles them at their first calls)
 
 
 def ensure_compiled(simulation) -> None:
@@ -359,13 +412,15 @@ def ensure_compiled(simulation) -> None:
     requests = [request for request in requests_for(simulation) if request not in _done]
     if not requests:
         return
-    missing = [request for request in requests if not load_cached(*request)]
     _done.update(requests)
-    workers = worker_count()
-    if not missing or workers == 0:
+    if worker_count() == 0:
         return   # (what is missing compiles at its first call)
-    parts = plan(missing, workers)
+    missing = _missing_after_lock(requests)
+    if not missing:
+        return
+    parts = plan(missing, worker_count())
     if len(parts) == 1:
+        _release_lock()
         return   # short enough to compile at the first calls
     _finish(parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
 
@@ -388,6 +443,7 @@ def _finish(own: list[tuple[str, str]], started: list) -> None:
                 process.kill()
                 process.wait()
             output.close()
+        _release_lock()
     for _, _, part in started:
         for request in part:
             if not load_cached(*request):
@@ -405,20 +461,6 @@ def _start_worker(part: list[tuple[str, str]]):
         environment["NUMBA_CACHE_DIR"] = numba.config.CACHE_DIR
     output = tempfile.TemporaryFile()
     process = subprocess.Popen(
-        [sys.executable, "-m", "fragdem.compile_ahead", str(package), json.dumps(part)],
+        [sys.executable, "-m", "fragdem._compile_worker", str(package), json.dumps(part)],
         env=environment, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
     return process, output
-
-
-def _worker(package: str, part: str) -> int:
-    import fragdem
-    if Path(fragdem.__file__).resolve().parent != Path(package):
-        print(f"this worker imported fragdem from {fragdem.__file__}, not from {package}")
-        return 2
-    for name, arguments in json.loads(part):
-        dispatcher(name).compile(signature(arguments))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(_worker(sys.argv[1], sys.argv[2]))
