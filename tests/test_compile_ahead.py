@@ -243,3 +243,12 @@ def test_one_process_at_a_time_compiles_ahead_for_one_cache():
     finally:
         compile_ahead._release_lock()
         holder.wait()
+
+
+def test_a_worker_that_cannot_start_is_left_out(monkeypatch):
+    """(e.g. an embedded interpreter without a Python executable): its part compiles at the
+    first calls instead, and the run goes on."""
+    def refuse(part):
+        raise OSError("no python here")
+    monkeypatch.setattr(compile_ahead, "_start_worker", refuse)
+    assert compile_ahead._start_workers([[("pair_keys", "int64[:], int64[:], int64[:]")]]) == []

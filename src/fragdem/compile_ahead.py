@@ -396,7 +396,7 @@ def start_early(simulation, busy_seconds: float) -> None:
         return
     parts = plan(missing, workers, busy_seconds)
     if len(parts) > 1:
-        _early = (parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
+        _early = (parts[0], _start_workers(parts[1:]))
     else:
         _release_lock()   # (this process compiles them at their first calls)
 
@@ -413,16 +413,17 @@ def ensure_compiled(simulation) -> None:
     if not requests:
         return
     _done.update(requests)
-    if worker_count() == 0:
+    workers = worker_count()
+    if workers == 0:
         return   # (what is missing compiles at its first call)
     missing = _missing_after_lock(requests)
     if not missing:
         return
-    parts = plan(missing, worker_count())
+    parts = plan(missing, workers)
     if len(parts) == 1:
         _release_lock()
         return   # short enough to compile at the first calls
-    _finish(parts[0], [_start_worker(part) + (part,) for part in parts[1:]])
+    _finish(parts[0], _start_workers(parts[1:]))
 
 
 def _finish(own: list[tuple[str, str]], started: list) -> None:
@@ -451,6 +452,18 @@ def _finish(own: list[tuple[str, str]], started: list) -> None:
                           request[0])
 
 
+def _start_workers(parts: list[list[tuple[str, str]]]) -> list:
+    """[(process, output file, part)]; a worker that cannot be started (e.g. no Python
+    executable in an embedded interpreter) is left out: its part compiles at the first calls."""
+    started = []
+    for part in parts:
+        try:
+            started.append(_start_worker(part) + (part,))
+        except OSError as error:
+            log.debug("no compile worker: %s", error)
+    return started
+
+
 def _start_worker(part: list[tuple[str, str]]):
     package = Path(__file__).resolve().parent
     environment = dict(os.environ)
@@ -460,7 +473,11 @@ def _start_worker(part: list[tuple[str, str]]):
     if numba.config.CACHE_DIR:
         environment["NUMBA_CACHE_DIR"] = numba.config.CACHE_DIR
     output = tempfile.TemporaryFile()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "fragdem._compile_worker", str(package), json.dumps(part)],
-        env=environment, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
+    try:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "fragdem._compile_worker", str(package), json.dumps(part)],
+            env=environment, stdin=subprocess.DEVNULL, stdout=output, stderr=subprocess.STDOUT)
+    except OSError:
+        output.close()
+        raise
     return process, output
