@@ -252,3 +252,21 @@ def test_a_worker_that_cannot_start_is_left_out(monkeypatch):
         raise OSError("no python here")
     monkeypatch.setattr(compile_ahead, "_start_worker", refuse)
     assert compile_ahead._start_workers([[("pair_keys", "int64[:], int64[:], int64[:]")]]) == []
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
+def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch):
+    monkeypatch.setattr(compile_ahead, "LOCK_WAIT_SECONDS", 0.3)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import time, fragdem.compile_ahead as c; c._take_lock(); "
+                               "print('held', flush=True); time.sleep(30)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        started = time.perf_counter()
+        assert compile_ahead._take_lock() is True
+        assert compile_ahead._lock is None, "went on without the lock"
+        assert 0.3 < time.perf_counter() - started < 10.0
+    finally:
+        holder.kill()
+        holder.wait()

@@ -30,6 +30,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -333,13 +334,15 @@ def plan(requests: list[tuple[str, str]], workers: int,
 _done: set[tuple[str, str]] = set()
 _early: tuple[list, list] | None = None   # (this process's part, workers) from start_early()
 _lock = None   # the open lock file while this process compiles ahead
+LOCK_WAIT_SECONDS = 300.0   # the longest wait for another process's compiling (a few minutes)
 
 
 def _take_lock() -> bool:
     """One process at a time compiles ahead for one cache: runs started together on an empty
-    cache (a parameter sweep) would otherwise each start workers for the same kernels. Blocks
-    while another process holds it; True when it had to wait (the other process's kernels are
-    then in the cache). Without fcntl (Windows) or a writable temporary folder: no lock."""
+    cache (a parameter sweep) would otherwise each start workers for the same kernels. Waits
+    while another process holds it (at most LOCK_WAIT_SECONDS, then goes on without it); True
+    when it had to wait (the other process's kernels are then in the cache). Without fcntl
+    (Windows) or a writable temporary folder: no lock."""
     global _lock
     try:
         import fcntl
@@ -349,14 +352,21 @@ def _take_lock() -> bool:
         handle = open(Path(tempfile.gettempdir()) / f"fragdem-compile-{key}.lock", "a")
     except (ImportError, OSError):
         return False
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        waited = False
-    except OSError:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        waited = True
+    waited_since = None
+    while True:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except OSError:
+            now = time.monotonic()
+            waited_since = now if waited_since is None else waited_since
+            if now - waited_since > LOCK_WAIT_SECONDS:
+                # the holder is stuck (a stopped process, say): go on without the lock
+                handle.close()
+                return True
+            time.sleep(0.1)
     _lock = handle
-    return waited
+    return waited_since is not None
 
 
 def _release_lock() -> None:
