@@ -189,7 +189,7 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     without the displacement test, and the loads on the plane walls are a second kernel where
     walls move, a mesh exists or loads are tracked. What is not foreseen here (e.g. particles
     that leave the domain, loads first asked for during a run) is compiled at its first call."""
-    from .mesh import mesh_walls, walls_move_or_meshes
+    from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
     fill = {"shared_row": "none" if numba.get_num_threads() == 1 else "int64[:]",
@@ -197,7 +197,7 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             "wall_masks": "int64[:]" if planes else "none"}
     if planes:
         names.append("plane_wall_candidates")
-        if getattr(simulation.walls, "track_loads", False) or walls_move_or_meshes(simulation):
+        if plane_loads_tracked(simulation):
             names.append("plane_wall_loads")
     meshes = mesh_walls(simulation)
     if meshes is not None and len(meshes):
@@ -396,19 +396,8 @@ def start_early(simulation, busy_seconds: float) -> None:
     compilation to do before the run (``fragdem run``: the case's particle insertion);
     :func:`ensure_compiled` at the run compiles this process's part and waits for them."""
     global _early
-    if _early is not None or not _usable():
-        return
-    workers = worker_count()
-    if workers == 0:
-        return
-    missing = _missing_after_lock(requests_for(simulation))
-    if not missing:
-        return
-    parts = plan(missing, workers, busy_seconds)
-    if len(parts) > 1:
-        _early = (parts[0], _start_workers(parts[1:]))
-    else:
-        _release_lock()   # (this process compiles them at their first calls)
+    if _early is None and _usable():
+        _early = _launch(requests_for(simulation), busy_seconds)
 
 
 def ensure_compiled(simulation) -> None:
@@ -420,20 +409,27 @@ def ensure_compiled(simulation) -> None:
     if not _usable():
         return
     requests = [request for request in requests_for(simulation) if request not in _done]
-    if not requests:
-        return
     _done.update(requests)
+    launched = _launch(requests, 0.0)
+    if launched is not None:
+        _finish(*launched)
+
+
+def _launch(requests: list[tuple[str, str]], busy_seconds: float) -> tuple[list, list] | None:
+    """(this process's part, started workers) for the requests missing from the cache, with
+    the lock held; None (lock released) when there is nothing for workers to do: no workers,
+    nothing missing, or too little to be worth a worker (it compiles at the first calls)."""
     workers = worker_count()
-    if workers == 0:
-        return   # (what is missing compiles at its first call)
+    if not requests or workers == 0:
+        return None
     missing = _missing_after_lock(requests)
     if not missing:
-        return
-    parts = plan(missing, workers)
+        return None
+    parts = plan(missing, workers, busy_seconds)
     if len(parts) == 1:
         _release_lock()
-        return   # short enough to compile at the first calls
-    _finish(parts[0], _start_workers(parts[1:]))
+        return None
+    return parts[0], _start_workers(parts[1:])
 
 
 def _finish(own: list[tuple[str, str]], started: list) -> None:

@@ -592,8 +592,7 @@ def after_plane_walls(sim, update_history: bool):
     tracked), then the mesh walls' contacts."""
     particles = sim.particles
     walls = sim.walls
-    tracked = bool(len(walls) and (getattr(walls, "track_loads", False)
-                                  or walls_move_or_meshes(sim)))
+    tracked = plane_loads_tracked(sim)
     if tracked and particles.count:
         particles.enable_wall_loads()
         if not update_history:
@@ -708,6 +707,14 @@ def wall_load_columns(sim) -> tuple[str, ...]:
     """Thermo column names of the wall loads: <label>_fx/fy/fz/tx/ty/tz/power per wall."""
     return tuple(f"{label}_{suffix}" for label in _labels(wall_loads(sim))
                  for suffix in _SUFFIXES)
+
+
+def plane_loads_tracked(sim) -> bool:
+    """Whether the loads on the plane walls are evaluated at each step (plane_wall_loads):
+    there are planes, and they move, a mesh exists or loads were asked for."""
+    walls = sim.walls
+    return bool(len(walls) and (getattr(walls, "track_loads", False)
+                                or walls_move_or_meshes(sim)))
 
 
 def walls_move_or_meshes(sim) -> bool:
