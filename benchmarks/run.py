@@ -26,8 +26,12 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+# lattice sites (NX, NY, NZ) of gen_packing.py. 20k and 100k are the reference case's; every size
+# is a bed 10 spheres deep, so that the cost per particle compares like with like (a 20-deep 1M bed
+# is still collapsing after the 10,000 settling steps and has twice the pressure at its floor)
 DIMENSIONS = {"10k": (50, 20, 10), "20k": (50, 40, 10), "100k": (100, 100, 10),
-              "1m": (200, 250, 20)}
+              "1m": (400, 250, 10)}
+LIGGGHTS_SIZES = ("20k", "100k")   # the sizes that run_one.sh of the reference case knows
 
 
 def reference_folder(path: str | None) -> Path:
@@ -50,7 +54,12 @@ def work_folder(reference: Path) -> Path:
 
 
 def data_file(work: Path, size: str) -> Path:
-    path = work / "work" / f"n{size}.data"
+    """The data file of a size: the reference case's name for the sizes LIGGGHTS runs (its
+    run_one.sh reads that file), the lattice in the name for the others, so that a file from an
+    earlier geometry of the same size is not taken."""
+    name = (f"n{size}.data" if size in LIGGGHTS_SIZES
+            else f"n{size}_{'x'.join(map(str, DIMENSIONS[size]))}.data")
+    path = work / "work" / name
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run([sys.executable, str(work / "gen_packing.py"), *map(str, DIMENSIONS[size]),
@@ -144,6 +153,9 @@ def main(argv=None):
     rows = []
     if args.repeat < 1:
         parser.error(f"--repeat = {args.repeat} must be at least 1")
+    if args.liggghts and set(args.sizes) - set(LIGGGHTS_SIZES):
+        parser.error(f"--liggghts runs the sizes {', '.join(LIGGGHTS_SIZES)} of the reference "
+                     f"case only, not {', '.join(sorted(set(args.sizes) - set(LIGGGHTS_SIZES)))}")
     header = (f"{'case':13s} {'N':>8s} {'thr':>3s} {'ms/step':>9s} {'p-steps/s':>10s} "
               f"{'RSS MB':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}"
               + (f" {'range':>11s}" if args.repeat > 1 else ""))

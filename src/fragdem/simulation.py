@@ -563,8 +563,6 @@ class Simulation:
     def _prepare(self):
         """Validate the set-up and compute F(t) before the first half kick (LAMMPS setup())."""
         self.track_impacts_as_model_needs()   # (idempotent; the kernels index by it)
-        if self.particles.count == 0 and not self._forces_current:
-            pass
         used = sorted({self.materials.names[m] for m in np.unique(self.particles.material)}
                       | {wall.material for wall in self.walls.walls})
         self.materials.check_complete(used)
