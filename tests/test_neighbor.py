@@ -206,8 +206,8 @@ def test_orientation_changes_flip_the_spring_sign(same_particles):
 def test_transfer_by_kept_rows_equals_transfer_by_keys(seed, replaced, appended, swap):
     """After some particles were replaced in their rows by new ones and others appended (as
     fragmentation does), the transfer that searches by row finds the same history rows as the
-    one that sorts pair keys; when an old particle moved to another row, the build falls back
-    to the keys."""
+    one that sorts pair keys; when an old particle moved to another row, the rows are mapped
+    through a table by id, with the same result."""
     rng = np.random.default_rng(seed)
     count = 300
     positions = rng.uniform(0, 0.02, (count, 3))
@@ -229,6 +229,7 @@ def test_transfer_by_kept_rows_equals_transfer_by_keys(seed, replaced, appended,
         new_positions[pair] = new_positions[pair[::-1]]
         new_radii[pair] = new_radii[pair[::-1]]
         assert neighbors._kept_rows(new_ids) is None
+        assert neighbors._old_rows(new_ids) is not None
     else:
         assert neighbors._kept_rows(new_ids) is not None
     rows, flipped = neighbors.build(new_positions, new_radii, new_ids, np.zeros(3), np.ones(3),
@@ -238,6 +239,45 @@ def test_transfer_by_kept_rows_equals_transfer_by_keys(seed, replaced, appended,
     np.testing.assert_array_equal(rows, expected_rows)
     np.testing.assert_array_equal(flipped, expected_flipped)
     assert (rows >= 0).any() and ((rows < 0).any() or not (gone.any() or appended))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10**6), removed=st.floats(0.0, 0.3), appended=st.integers(0, 40),
+       id_gap=st.sampled_from([0, 500, 10**6]))
+def test_transfer_after_a_sort_and_removals_equals_transfer_by_keys(seed, removed, appended,
+                                                                     id_gap):
+    """A spatial sort puts every particle in another row, and removed particles shift the
+    rows after them: the transfer through the id-to-row table finds the same history rows and
+    orientations as the sort of the pair keys. Ids too sparse for a table (a gap of 10**6
+    among 300 particles) take the keys."""
+    rng = np.random.default_rng(seed)
+    count = 300
+    positions = rng.uniform(0, 0.02, (count, 3))
+    radii = rng.uniform(5e-4, 1e-3, count)
+    ids = np.arange(1, count + 1, dtype=np.int64)
+    ids[count // 2:] += id_gap
+    neighbors = NeighborList(5e-4)
+    neighbors.build(positions, radii, ids, np.zeros(3), np.ones(3), np.zeros(3, bool))
+    old_keys = neighbors.keys.copy()
+    kept = rng.random(count) >= removed
+    order = rng.permutation(np.flatnonzero(kept))
+    new_ids = np.concatenate([ids[order], ids.max() + 1 + np.arange(appended)])
+    moved = positions[order] + rng.normal(scale=1e-4, size=(order.size, 3))
+    new_positions = np.concatenate([moved, rng.uniform(0, 0.02, (appended, 3))])
+    new_radii = np.concatenate([radii[order], rng.uniform(5e-4, 1e-3, appended)])
+    old_rows = neighbors._old_rows(new_ids)
+    if id_gap == 10**6:
+        assert old_rows is None
+    else:
+        expected = np.concatenate([order, np.full(appended, -1)])
+        np.testing.assert_array_equal(old_rows, expected)
+    rows, flipped = neighbors.build(new_positions, new_radii, new_ids, np.zeros(3), np.ones(3),
+                                    np.zeros(3, bool))
+    from fragdem.neighbor import transfer_rows
+    expected_rows, expected_flipped = transfer_rows(old_keys, neighbors.keys)
+    np.testing.assert_array_equal(rows, expected_rows)
+    np.testing.assert_array_equal(flipped, expected_flipped)
+    assert (rows >= 0).any() and flipped.any()
 
 
 @settings(max_examples=30, deadline=None)

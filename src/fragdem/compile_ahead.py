@@ -97,8 +97,8 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("neighbor._partner_split", "int64, int64, int64[:], int64[:], int64[:], int64[:]",
             1.9),
     _kernel("neighbor.pair_keys", "int64[:], int64[:], int64[:]", 0.2),
-    _kernel("neighbor.transfer_rows_kept_particles",
-            "int64[:], int64[:], int64[:], int64[:], bool[:]", 1.25),
+    _kernel("neighbor.transfer_rows_mapped",
+            "int64[:], int64[:], int64[:], int64[:], int64[:]", 1.25),
     _kernel("state._take_history_rows", """
         int64[:], bool[:], bool, float64[:,:], float64[:], int8[:], float64[:], float64[:],
         float64[:], float64[:,:], float64[:], int8[:], float64[:], float64[:], float64[:],
@@ -172,7 +172,7 @@ KERNELS = {kernel.function: kernel for kernel in (
 
 _EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement",
               "final_integrate", "_bin_particles", "_find_pairs_half", "_partner_lists",
-              "_partner_split", "pair_keys", "transfer_rows_kept_particles", "_take_history_rows",
+              "_partner_split", "pair_keys", "transfer_rows_mapped", "_take_history_rows",
               "max_overlap_ratio", "first_non_finite")
 _MESH = ("bin_triangles", "count_candidates", "fill_candidates", "compact_candidates",
          "candidate_drift", "mesh_wall_forces")

@@ -30,6 +30,9 @@ from numba import njit, prange
 from .errors import ValidationError
 
 MAX_ID = (1 << 31) - 1
+# an id-to-row table is used up to this many entries per particle (ids of removed particles
+# are not reused, so the ids of a long breakage run spread out)
+ID_TABLE_FACTOR = 4
 # most grids of the multi-level cell list (cells of 2**-(MAX_LEVELS - 1) of the largest reach)
 MAX_LEVELS = 6
 # particles a particle meets per cell of the one grid (the mean occupancy weighted by the
@@ -584,7 +587,8 @@ def transfer_rows(old_keys, new_keys):
     NumPy, not numba: a sort and a binary search of whole arrays, which NumPy does as fast
     (9 ms for 66,800 pairs, 85 ms for 338,000, either way), while numba compiled its merge sort
     on the first run after install, 2 s of every start-up. This path runs only when particles
-    changed rows (spatial sort, removals, restart)."""
+    changed rows where no table from id to row maps them (:meth:`NeighborList._old_rows`: the
+    first build after a restart, ids too sparse for a table)."""
     old_plain, old_flipped = _unoriented(np.asarray(old_keys, dtype=np.int64))
     new_plain, new_flipped = _unoriented(np.asarray(new_keys, dtype=np.int64))
     source = np.full(new_plain.shape[0], -1, np.int64)
@@ -593,7 +597,12 @@ def transfer_rows(old_keys, new_keys):
         return source, flip
     order = np.argsort(old_plain, kind="stable")
     sorted_keys = old_plain[order]
-    position = np.minimum(np.searchsorted(sorted_keys, new_plain), old_plain.shape[0] - 1)
+    # the new keys searched in ascending order: each search starts where the last one ended,
+    # in cache (3.4 million keys: 1.1 s with this sort against 2.2 s without)
+    new_order = np.argsort(new_plain, kind="stable")
+    position = np.empty(new_plain.shape[0], np.int64)
+    position[new_order] = np.minimum(np.searchsorted(sorted_keys, new_plain[new_order]),
+                                     old_plain.shape[0] - 1)
     found = sorted_keys[position] == new_plain
     source[found] = order[position[found]]
     flip[found] = new_flipped[found] != old_flipped[source[found]]
@@ -601,18 +610,19 @@ def transfer_rows(old_keys, new_keys):
 
 
 @njit(parallel=True, cache=True)
-def transfer_rows_kept_particles(old_owned_start, old_pair_j, new_pair_i, new_pair_j, kept):
-    """:func:`transfer_rows` when every particle of the last build that is still there kept its
-    row (``kept[row]``: the row holds the same particle as at the last build; the others hold
-    new particles): a pair (a, b) of kept particles was owned by a or by b, so only those two
-    short blocks are searched (no sort); a pair with a new particle is new."""
+def transfer_rows_mapped(old_owned_start, old_pair_j, new_pair_i, new_pair_j, old_row):
+    """:func:`transfer_rows` when the row of each particle at the last build is known
+    (``old_row[row]``; -1 for a particle new since then): a pair (a, b) of old particles was
+    owned by a or by b, so only those two short blocks of the last list are searched (no sort
+    of the pair keys); a pair with a new particle is new. Found in b's block, the pair's
+    orientation changed."""
     pairs = new_pair_i.shape[0]
     source = np.full(pairs, -1, np.int64)
     flip = np.zeros(pairs, np.bool_)
     for k in prange(pairs):
-        a = new_pair_i[k]
-        b = new_pair_j[k]
-        if not (kept[a] and kept[b]):
+        a = old_row[new_pair_i[k]]
+        b = old_row[new_pair_j[k]]
+        if a < 0 or b < 0:
             continue
         for row in range(old_owned_start[a], old_owned_start[a + 1]):
             if old_pair_j[row] == b:
@@ -817,11 +827,12 @@ class NeighborList:
             touching_end = np.empty(count, np.int64)
             find(starts, pair_i, pair_j, build_gap, touching_end, True)
         new_keys = pair_keys(pair_i, pair_j, ids)
-        kept = self._kept_rows(ids)
-        if kept is not None:
-            # no particle changed its row: search the two owner blocks of each pair
-            source, flip = transfer_rows_kept_particles(self.owned_start, self.pair_j, pair_i,
-                                                        pair_j, kept)
+        old_row = self._old_rows(ids)
+        if old_row is not None:
+            # each particle's row at the last build is known: search the two owner blocks of
+            # each pair there
+            source, flip = transfer_rows_mapped(self.owned_start, self.pair_j, pair_i, pair_j,
+                                                old_row)
         else:
             source, flip = transfer_rows(self.keys, new_keys)
         self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
@@ -914,6 +925,29 @@ class NeighborList:
         if kept.all() or not reference.size or ids[~kept].min() > reference.max():
             return kept
         return None
+
+    def _old_rows(self, ids) -> np.ndarray | None:
+        """For each row, the row that held the same particle at the last build (-1: a
+        particle new since then); None when the last build's ids are unknown (a first build, a
+        restart) or too sparse for a table indexed by id (the keys are then sorted).
+
+        Rows kept in place (fragments taking their parent's row, particles appended) are the
+        common case; a spatial sort or a removal moves particles, and a table from id to old
+        row then maps them (at 1,000,000 spheres the sort of 3.4 million pair keys and their
+        binary search took 2.1 s per spatial sort)."""
+        kept = self._kept_rows(ids)
+        if kept is not None:
+            return np.where(kept, np.arange(ids.shape[0]), -1)
+        reference = self.reference_ids
+        if reference is None or not reference.size or not ids.size:
+            return None
+        largest = int(max(ids.max(), reference.max()))
+        if (min(int(ids.min()), int(reference.min())) < 0
+                or largest > ID_TABLE_FACTOR * (ids.size + reference.size)):
+            return None
+        row_of_id = np.full(largest + 1, -1, np.int64)
+        row_of_id[reference] = np.arange(reference.shape[0])
+        return row_of_id[ids]
 
     def invalidate(self):
         self.valid = False
