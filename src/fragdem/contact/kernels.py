@@ -219,7 +219,9 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         shear[k, 0] = result[6]
         shear[k, 1] = result[7]
         shear[k, 2] = result[8]
-        if track_impacts:
+        if track_impacts and impact_state[k] != IMPACT_DONE:
+            # (a finished impact stays finished while the contact lasts, and its energy and
+            # force are read no more: a settled bed's contacts skip these rows)
             state, energy, force, completed = _impact_update(
                 impact_state[k], impact_energy[k], previous_force[k], result[9], result[10],
                 timestep)
@@ -511,7 +513,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 wall_shear[a, w, 0] = law[6]
                 wall_shear[a, w, 1] = law[7]
                 wall_shear[a, w, 2] = law[8]
-                if track_impacts:
+                if track_impacts and wall_impact_state[a, w] != IMPACT_DONE:
                     wall_state, wall_energy, wall_force, wall_completed = _impact_update(
                         wall_impact_state[a, w], wall_impact_energy[a, w],
                         wall_previous_force[a, w], law[9], law[10], timestep)
