@@ -27,8 +27,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 # lattice sites (NX, NY, NZ) of gen_packing.py. 20k and 100k are the reference case's; every size
-# is a bed 10 spheres deep, so that the cost per particle compares like with like (a 20-deep 1M bed
-# is still collapsing after the 10,000 settling steps and has twice the pressure at its floor)
+# is a bed 10 spheres deep, so that the cost per particle compares like with like (a bed twice as
+# deep has twice the pressure at its floor and, after the 10,000 settling steps, twice the kinetic
+# energy: 100,000 spheres 20 deep made 308 neighbour builds while settling against 225 10 deep)
 DIMENSIONS = {"10k": (50, 20, 10), "20k": (50, 40, 10), "100k": (100, 100, 10),
               "1m": (400, 250, 10)}
 LIGGGHTS_SIZES = ("20k", "100k")   # the sizes that run_one.sh of the reference case knows
