@@ -225,18 +225,28 @@ def test_worker_count_from_the_variable(monkeypatch):
     assert compile_ahead.worker_count() == 3
 
 
+def _process_holding_the_lock(seconds: float) -> subprocess.Popen:
+    """Another process that takes the compile lock and holds it for ``seconds``; returned once
+    it holds it."""
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import time, fragdem.compile_ahead as c; c._take_lock(); "
+                               f"print('held', flush=True); time.sleep({seconds})"],
+        stdout=subprocess.PIPE, text=True)
+    if holder.stdout.readline().strip() != "held":
+        holder.kill()
+        holder.wait()
+        pytest.fail("the other process did not take the lock")
+    return holder
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
 def test_one_process_at_a_time_compiles_ahead_for_one_cache():
     """A second process waits while the first holds the lock, and is told that it waited (its
     kernels are then loaded from the cache instead of compiled again)."""
     assert compile_ahead._take_lock() is False
     compile_ahead._release_lock()
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import time, fragdem.compile_ahead as c; c._take_lock(); "
-                               "print('held', flush=True); time.sleep(1.5)"],
-        stdout=subprocess.PIPE, text=True)
+    holder = _process_holding_the_lock(1.5)
     try:
-        assert holder.stdout.readline().strip() == "held"
         started = time.perf_counter()
         assert compile_ahead._take_lock() is True
         assert time.perf_counter() - started > 0.5, "not blocked while the other held it"
@@ -257,12 +267,8 @@ def test_a_worker_that_cannot_start_is_left_out(monkeypatch):
 @pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
 def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch):
     monkeypatch.setattr(compile_ahead, "LOCK_WAIT_SECONDS", 0.3)
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import time, fragdem.compile_ahead as c; c._take_lock(); "
-                               "print('held', flush=True); time.sleep(30)"],
-        stdout=subprocess.PIPE, text=True)
+    holder = _process_holding_the_lock(30)
     try:
-        assert holder.stdout.readline().strip() == "held"
         started = time.perf_counter()
         assert compile_ahead._take_lock() is True
         assert compile_ahead._lock is None, "went on without the lock"
