@@ -68,7 +68,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, int64[:], int64[:], int64[:], float64[:], float64[:], int64[:], float64[:,:],
         float64[:,:], float64[:,:], float64[:], float64[:], int32[:], float64[:,:,:], float64[:],
         float64[:], bool[:], float64[:,:], float64[:], int8[:], float64[:], float64[:], float64,
-        bool, bool, bool, bool, float64[:], float64[:], {shared_row}, int64[:], float64[:,:],
+        bool, bool, bool, bool, bool, float64[:], float64[:], {shared_row}, int64[:], float64[:,:],
         bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks}, float64[:,:],
         float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:], int8[:,:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],

@@ -156,6 +156,8 @@ class Simulation:
         # displacement + radius growth of each particle since the last neighbour build (the
         # pair kernel skips pairs whose gap at the build is larger than the sum of their two)
         self._moved = np.zeros(0)
+        # whether any unloading scale may differ from 1 (set at every run's start, _prepare)
+        self._unloading_scaled = True
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -586,6 +588,13 @@ class Simulation:
         stage = self._stage()
         if stage is not None:
             stage.prepare(self)
+        # whether the pair and plane kernels must read the unloading scales: only the energy
+        # dissipation of unresolved fragmentation sets them, else every one is 1 (restarts and
+        # edits between runs included: the arrays are looked at once per run)
+        self._unloading_scaled = bool(
+            (stage is not None and stage.may_scale_unloading())
+            or np.any(self.pair_history.unloading_scale != 1.0)
+            or np.any(self.particles.wall_unloading_scale != 1.0))
         if self.step == 0 and self._checked_count != self.particles.count:
             self._check_time_step()
         if not self._forces_current:
@@ -740,7 +749,8 @@ class Simulation:
                 self.gravity, self._box_length(), self.periodic, history.shear,
                 history.impact_energy, history.impact_state, history.previous_force,
                 history.unloading_scale, self.timestep, model.limit_force,
-                model.tangential_damping, model.fragmentation, update_history, history.overlap,
+                model.tangential_damping, model.fragmentation, self._unloading_scaled,
+                update_history, history.overlap,
                 history.completed_energy, None if unshared else shared_row, shared_start,
                 history.partner_rows_for(shared_rows), partner_early, late_partners,
                 self._partner_sums, self._partner_completed,

@@ -59,7 +59,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             np.zeros(0, np.int64), positions[:1], velocities[:1], omegas[:1], radii[:1],
             masses[:1], materials[:1], table, np.zeros(3), np.ones(3), np.zeros(3, np.bool_),
             np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int8), np.zeros(0), np.ones(0),
-            timestep, limit_force, damping, False, True, np.zeros(0), np.zeros(0), None,
+            timestep, limit_force, damping, False, False, True, np.zeros(0), np.zeros(0), None,
             np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros(1, np.bool_),
             np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_), np.array([0]),
             np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3),
@@ -89,7 +89,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         velocities, omegas, radii, masses, materials, table, np.zeros(3),
                         np.ones(3), np.zeros(3, np.bool_), shear_history, np.zeros(1),
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
-                        damping, False, True, pair_overlap, np.zeros(1), None,
+                        damping, False, False, True, pair_overlap, np.zeros(1), None,
                         np.zeros(3, np.int64), np.zeros((0, 8)),
                         np.array([False, True]), np.zeros(0, np.int64), np.zeros((2, 6)),
                         np.zeros(2, np.bool_), *no_planes(2), forces, torques,
@@ -111,7 +111,9 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
     """The pair kernel cuts the owners into one chunk per thread; a partner shared by two
     chunks gets its shares through rows, the others at once. Either way its shares are summed
     from zero in ascending pair order: every output is bit-identical for 1, 2, 3 and 5 chunks
-    (run with the threads numba has), so results do not depend on the thread count."""
+    (run with the threads numba has), so results do not depend on the thread count. The
+    unloading scales are all 1 and read with 1 and 3 chunks only (``unloading_scaled``): the
+    same bits."""
     from fragdem.neighbor import NeighborList
     rng = np.random.default_rng(seed)
     side = 7
@@ -132,9 +134,12 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
                     np.zeros(3, np.bool_))
     pairs = neighbors.pair_count
     start_shear = rng.normal(size=(pairs, 3)) * 1e-6
-    start_state = rng.integers(0, 3, pairs).astype(np.int8)
+    start_state = rng.integers(0, 4, pairs).astype(np.int8)   # IMPACT_NONE .. IMPACT_PUBLISHED
     start_overlap = rng.uniform(0.0, 1e-5, pairs) * (rng.random(pairs) < 0.5)
     start_flags = rng.random(count) < 0.5   # stale flags of the last step
+    gaps = (np.linalg.norm(positions[neighbors.pair_i] - positions[neighbors.pair_j], axis=1)
+            - radii[neighbors.pair_i] - radii[neighbors.pair_j])
+    touching = gaps < 0.0
     results = []
     for chunks in (1, 2, 3, 5):
         chunk_start, shared_start, shared_row, partner_early, late_partners = \
@@ -169,7 +174,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
         energy = np.full(pairs, 1e-9)
         previous = np.full(pairs, 1e-3)
         overlap = start_overlap.copy()
-        completed = np.zeros(pairs)
+        # the energy published at the last step, by the touching contacts in state 3
+        completed = np.where((start_state == kernels.IMPACT_PUBLISHED) & touching, 1e-9, 0.0)
         forces = np.zeros((count, 3))
         torques = np.zeros((count, 3))
         flags = start_flags.copy()
@@ -181,7 +187,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             neighbors.build_gap, np.zeros(count), neighbors.pair_j, positions, velocities,
             omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
-            False, True, track, update, overlap, completed, shared_row if shared else None,
+            False, True, track, chunks % 2 == 1, update, overlap, completed,
+            shared_row if shared else None,
             shared_start, np.full((shared, 8), np.nan), partner_early, late_partners,
             partner_sums, partner_completed,
             *no_planes(count), forces, torques, flags)
@@ -191,8 +198,15 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
                         flags))
     assert (results[0][6] > 0).sum() > count   # many contacts, most particles with several
     if track and update:
-        # every particle of a pair whose impact completed is flagged, owner and partner
+        # an impact's energy is published for the step it completed only (state 3), and the
+        # energy published at the step before is cleared where that contact still touches
         completed = results[0][7] > 0
+        assert np.array_equal(completed[touching],
+                              results[0][3][touching] == kernels.IMPACT_PUBLISHED)
+        cleared = touching & (start_state == kernels.IMPACT_PUBLISHED)
+        assert cleared.any() and np.all(results[0][3][cleared] == kernels.IMPACT_DONE)
+        assert not np.any(completed[cleared])
+        # every particle of a pair whose impact completed is flagged, owner and partner
         assert completed.any()
         expected = np.zeros(count, np.bool_)
         expected[neighbors.pair_i[completed]] = True

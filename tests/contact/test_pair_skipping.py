@@ -30,7 +30,8 @@ def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
         count, chunk_start, neighbors.owned_start, neighbors.touching_end, neighbors.build_gap,
         moved, neighbors.pair_j, positions, velocities, omegas, radii, masses,
         np.zeros(count, np.int32), pair_table(0.4, 0.5), np.array([0.0, 0.0, -9.81]),
-        np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, True, overlap,
+        np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, False, True,
+        overlap,
         completed, shared_row if shared else None, shared_start, np.full((shared, 8), np.nan),
         partner_early, late_partners, np.zeros((count, 6)), np.zeros(count, np.bool_),
         *no_planes(count), forces, torques, flags)

@@ -7,12 +7,15 @@ fixed order (owned pairs, then partner pairs, then walls).
 
 Impact-energy bookkeeping for the Bruchmueller criterion (seed document): while a contact is
 approaching, E_impact += |F_n| v_n dt; at the first step where the normal velocity changes sign
-the impact is complete and its energy is published once in ``completed_energy``. |F_n| is taken
+the impact is complete and its energy is published once in ``completed_energy``, for that step:
+the contact's next evaluation sets it back to 0 (state 3 -> 2), so a finished contact of a
+settled bed writes nothing at all. |F_n| is taken
 as the mean of this and the previous step's force (trapezoidal rule: with velocity Verlet the
 displacement of a step is exactly v_n dt, so the sum is then the discrete work of the contact
 force, which equals 1/2 m* v^2 within 0.03 % at 50 steps of compression, where the one-sided sum
 is 2.4 % high). Impact states:
-0 = new/not touching, 1 = accumulating, 2 = impact complete (no further impacts in this contact).
+0 = new/not touching, 1 = accumulating, 3 = impact completed at the last evaluation (its energy is
+in ``completed_energy``), 2 = impact complete (no further impacts in this contact).
 """
 from __future__ import annotations
 
@@ -37,6 +40,7 @@ CONTACT_FASTMATH = {"contract", "arcp"}
 IMPACT_NONE = 0
 IMPACT_LOADING = 1
 IMPACT_DONE = 2
+IMPACT_PUBLISHED = 3
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
@@ -125,7 +129,9 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
     """Advance the impact-energy state machine of one touching contact.
 
     Returns (state, energy, |F_n| of this step, completed_energy): completed_energy > 0 only at
-    the step the impact completes (seed document: sum F_n v_n dt until v_n changes sign).
+    the step the impact completes (seed document: sum F_n v_n dt until v_n changes sign). The
+    state is then IMPACT_PUBLISHED for one step, so that the caller, which writes the returned
+    completed_energy for every state but IMPACT_DONE, clears the published energy at the next.
     """
     approach_speed = -normal_speed
     force = abs(normal_force)
@@ -140,8 +146,10 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
         if approach_speed > 0.0:
             energy += 0.5 * (force + previous_force) * approach_speed * timestep
         else:
-            state = IMPACT_DONE
+            state = IMPACT_PUBLISHED
             completed = energy
+    elif state == IMPACT_PUBLISHED:
+        state = IMPACT_DONE
     return state, energy, force, completed
 
 
@@ -166,10 +174,10 @@ def _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force, u
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, box_length, image_inverse, any_periodic, shear, impact_energy,
                   impact_state, previous_force, unloading_scale, timestep, spring_timestep,
-                  limit_force, tangential_damping, track_impacts, update_history, pair_overlap,
-                  completed_energy):
+                  limit_force, tangential_damping, track_impacts, unloading_scaled,
+                  update_history, pair_overlap, completed_energy):
     """Contact of candidate pair k = (i, j): writes the pair's history rows, returns the force
-    on i, n x F_t and the overlap (all 0 when not touching)."""
+    on i, n x F_t, the overlap (all 0 when not touching) and whether its impact completed."""
     dx = positions[i, 0] - positions[j, 0]
     dy = positions[i, 1] - positions[j, 1]
     dz = positions[i, 2] - positions[j, 2]
@@ -187,7 +195,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         if pair_overlap[k] != 0.0:
             _reset_pair_contact(k, shear, impact_energy, impact_state, previous_force,
                                 unloading_scale, pair_overlap, completed_energy, track_impacts)
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
     distance = math.sqrt(distance_squared)
     overlap = radius_sum - distance
     inverse_distance = 1.0 / distance
@@ -198,8 +206,9 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     lever_j = radii[j] - 0.5 * overlap
     type_i = np.uint64(material[i])
     type_j = np.uint64(material[j])
-    # (the impact fields, the unloading scale among them, have rows only with track_impacts)
-    scale = unloading_scale[k] if track_impacts else 1.0
+    # (the impact fields, the unloading scale among them, have rows only with track_impacts;
+    # every scale is 1 unless ``unloading_scaled``, and is then not read)
+    scale = unloading_scale[k] if track_impacts and unloading_scaled else 1.0
     result = hertz_history_law(
         normal_x, normal_y, normal_z, overlap,
         velocities[i, 0] - velocities[j, 0], velocities[i, 1] - velocities[j, 1],
@@ -213,15 +222,16 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         shear[k, 0], shear[k, 1], shear[k, 2], spring_timestep, limit_force,
         tangential_damping, scale * scale, scale)
     pair_overlap[k] = overlap
-    if track_impacts:
-        completed_energy[k] = 0.0   # (stays 0 without impact tracking)
+    completed = 0.0
     if update_history:
         shear[k, 0] = result[6]
         shear[k, 1] = result[7]
         shear[k, 2] = result[8]
         if track_impacts and impact_state[k] != IMPACT_DONE:
             # (a finished impact stays finished while the contact lasts, and its energy and
-            # force are read no more: a settled bed's contacts skip these rows)
+            # force are read no more: a settled bed's contacts skip these rows. The energy
+            # published at the step before is cleared here, state 3 -> 2: without impact
+            # tracking completed_energy has no rows)
             state, energy, force, completed = _impact_update(
                 impact_state[k], impact_energy[k], previous_force[k], result[9], result[10],
                 timestep)
@@ -229,7 +239,8 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
             impact_energy[k] = energy
             previous_force[k] = force
             completed_energy[k] = completed
-    return result[0], result[1], result[2], result[3], result[4], result[5], overlap
+    return (result[0], result[1], result[2], result[3], result[4], result[5], overlap,
+            completed > 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -254,8 +265,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 positions, velocities, angular_velocities, radii, masses, material, pair_table,
                 gravity, box_length, periodic, shear, impact_energy, impact_state,
                 previous_force, unloading_scale, timestep, limit_force, tangential_damping,
-                track_impacts, update_history,
-                pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
+                track_impacts, unloading_scaled, update_history, pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
                 partner_early, late_partners, partner_sums, partner_completed, wall_rows,
                 wall_masks, wall_points, wall_normals, wall_velocities, wall_material,
                 wall_shear, wall_impact_energy, wall_impact_state, wall_previous_force,
@@ -305,8 +315,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
 
     With ``track_impacts``, ``impact_completed`` flags the owner and the partner of every pair
     whose impact completed in this step (the fragmentation stage evaluates damage only for
-    flagged particles). With ``update_history`` false (force evaluation at set-up, as LAMMPS
-    does in setup()) the springs are used as stored and no history is changed.
+    flagged particles). ``completed_energy`` holds the energy of such an impact for this step
+    only; a finished contact's rows are not touched. ``unloading_scaled`` false says that every
+    unloading scale (pairs and planes) is 1: the scales are then not read (the same numbers,
+    fewer bytes per contact). With ``update_history`` false (force evaluation at set-up, as
+    LAMMPS does in setup()) the springs are used as stored and no history is changed.
     """
     spring_timestep = timestep if update_history else 0.0
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
@@ -334,12 +347,12 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                         for c in range(shared_rows.shape[1]):
                             shared_rows[slot, c] = 0.0
                     continue
-                fx, fy, fz, ax, ay, az, overlap = _pair_contact(
+                fx, fy, fz, ax, ay, az, overlap, completed = _pair_contact(
                     k, np.uint64(i), j, positions, velocities, angular_velocities, radii,
                     masses, material, pair_table, box_length, image_inverse, any_periodic,
                     shear, impact_energy, impact_state, previous_force, unloading_scale,
                     timestep, spring_timestep, limit_force, tangential_damping, track_impacts,
-                    update_history, pair_overlap, completed_energy)
+                    unloading_scaled, update_history, pair_overlap, completed_energy)
                 row = -1
                 if shared_row is not None:   # None (one chunk): compiled without this branch
                     row = shared_row[k]
@@ -354,8 +367,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                     shared_rows[slot, 4] = ay
                     shared_rows[slot, 5] = az
                     shared_rows[slot, 6] = radii[j] - 0.5 * overlap if overlap > 0.0 else 0.0
-                    shared_rows[slot, 7] = (1.0 if track_impacts and completed_energy[k] > 0.0
-                                            else 0.0)
+                    shared_rows[slot, 7] = 1.0 if completed else 0.0
                 if overlap > 0.0:
                     lever = radii[i] - 0.5 * overlap
                     force_x += fx
@@ -364,7 +376,6 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                     torque_x -= lever * ax
                     torque_y -= lever * ay
                     torque_z -= lever * az
-                    completed = track_impacts and completed_energy[k] > 0.0
                     if completed:
                         completed_any = True
                     if row < 0:
@@ -454,7 +465,8 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 prefetch(forces, ahead, first_plane)
                 prefetch(torques, ahead, first_plane)
                 if track_impacts:
-                    prefetch(wall_unloading_scale, ahead, last_plane)
+                    if unloading_scaled:
+                        prefetch(wall_unloading_scale, ahead, last_plane)
                     prefetch(wall_completed_energy, ahead, last_plane)
                     prefetch(wall_impact_energy, ahead, last_plane)
                     prefetch(wall_previous_force, ahead, last_plane)
@@ -482,12 +494,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                                             wall_unloading_scale, wall_overlap,
                                             wall_completed_energy, track_impacts)
                     continue
-                if track_impacts:
-                    wall_completed_energy[a, w] = 0.0   # (stays 0 without tracking)
                 wall_lever = radii[a] - 0.5 * wall_gap_overlap
                 type_w = np.uint64(wall_material[w])
                 type_a = np.uint64(material[a])
-                wall_scale = wall_unloading_scale[a, w] if track_impacts else 1.0
+                wall_scale = (wall_unloading_scale[a, w] if track_impacts and unloading_scaled
+                              else 1.0)
                 law = hertz_history_law(
                     wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2],
                     wall_gap_overlap, velocities[a, 0] - wall_velocities[w, 0],
@@ -514,6 +525,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 wall_shear[a, w, 1] = law[7]
                 wall_shear[a, w, 2] = law[8]
                 if track_impacts and wall_impact_state[a, w] != IMPACT_DONE:
+                    # (as for pairs: state 3 -> 2 clears the energy published at the last step)
                     wall_state, wall_energy, wall_force, wall_completed = _impact_update(
                         wall_impact_state[a, w], wall_impact_energy[a, w],
                         wall_previous_force[a, w], law[9], law[10], timestep)

@@ -101,6 +101,13 @@ class FragmentationStage:
         if self.growing:
             self._grow(simulation)
 
+    def may_scale_unloading(self) -> bool:
+        """Whether this stage may rescale the unloading of contacts (unresolved mode, a
+        material with energy_dissipation_coeff != 1; after :meth:`prepare`)."""
+        return bool(self.model.unresolved_fragmentation and self.fragmentation_performed
+                    and self.material_arrays is not None
+                    and np.any(self.material_arrays["dissipation"] != 1.0))
+
     def may_change_particles(self, simulation) -> bool:
         """Whether :meth:`after_step` at the current step may replace or resize particles
         (fragment replacement at an interval step, fragment growth); damage and unresolved

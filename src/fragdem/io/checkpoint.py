@@ -133,6 +133,7 @@ SIMULATION_ATTRIBUTES_NOT_STORED = {
     "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
     "_partner_sums", "_partner_completed",   # pair kernel scratch (zero between calls)
     "_moved",           # displacements since the build, rewritten every step (inf: unknown)
+    "_unloading_scaled",   # whether the kernels read the unloading scales: set by _prepare
     # planes each particle may touch, derived from the neighbour list's reference positions
     "_wall_candidates", "_wall_candidates_key",
     "_time_step_checked_count", "_time_step_warned",   # in-run time-step warning (once a run)
