@@ -585,10 +585,11 @@ def transfer_rows(old_keys, new_keys):
     the pair's orientation changed (then the tangential spring changes sign).
 
     NumPy, not numba: a sort and a binary search of whole arrays, which NumPy does as fast
-    (9 ms for 66,800 pairs, 85 ms for 338,000, either way), while numba compiled its merge sort
-    on the first run after install, 2 s of every start-up. This path runs only when particles
-    changed rows where no table from id to row maps them (:meth:`NeighborList._old_rows`: the
-    first build after a restart, ids too sparse for a table)."""
+    (90 ms for 338,000 pairs, 1.2 s for 3.4 million, thirteenth session), while numba compiled
+    its merge sort on the first run after install, 2 s of every start-up. This path runs only
+    when particles changed rows where no table from id to row maps them
+    (:meth:`NeighborList._old_rows`: ids too sparse for a table, and the first build after
+    loading a checkpoint written without the ids of the last build)."""
     old_plain, old_flipped = _unoriented(np.asarray(old_keys, dtype=np.int64))
     new_plain, new_flipped = _unoriented(np.asarray(new_keys, dtype=np.int64))
     source = np.full(new_plain.shape[0], -1, np.int64)
@@ -664,7 +665,7 @@ class NeighborList:
         self.partner_pairs = empty.copy()
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
-        self.reference_ids = None   # ids at the last build (None: unknown, e.g. after restart)
+        self.reference_ids = None   # ids at the last build (None: no build yet, or unknown)
         # pairs of owner i touching at the build: owned_start[i]..touching_end[i]; build_gap:
         # gap of each pair at the build (not stored in checkpoints, see forget_build_gaps)
         self.forget_build_gaps()
@@ -929,7 +930,7 @@ class NeighborList:
     def _old_rows(self, ids) -> np.ndarray | None:
         """For each row, the row that held the same particle at the last build (-1: a
         particle new since then); None when the last build's ids are unknown (a first build, a
-        restart) or too sparse for a table indexed by id (the keys are then sorted).
+        restart from a checkpoint written without them) or too sparse for a table indexed by id (the keys are then sorted).
 
         Rows kept in place (fragments taking their parent's row, particles appended) are the
         common case; a spatial sort or a removal moves particles, and a table from id to old

@@ -88,6 +88,9 @@ def assert_same_state(a: fragdem.Simulation, b: fragdem.Simulation):
             assert np.array_equal(getattr(a.neighbors, name), getattr(b.neighbors, name)), name
         assert (a.neighbors.skin, a.neighbors.builds, a.neighbors.valid) == \
             (b.neighbors.skin, b.neighbors.builds, b.neighbors.valid)
+        assert (a.neighbors.reference_ids is None) == (b.neighbors.reference_ids is None)
+        if a.neighbors.reference_ids is not None:
+            assert np.array_equal(a.neighbors.reference_ids, b.neighbors.reference_ids)
     stage_a, stage_b = a._fragmentation_stage, b._fragmentation_stage
     assert (stage_a is None) == (stage_b is None)
     if stage_a is not None:
@@ -146,6 +149,34 @@ def test_resume_is_bit_identical(tmp_path, kind, first, second, third):
             assert resumed.particles.count == 300
         else:
             assert resumed.particles.count > 300
+
+
+def test_resume_maps_the_history_by_the_ids_of_the_last_build(tmp_path, monkeypatch):
+    """The ids of the last build are stored, so the first build after a restart maps the pair
+    history through rows (no sort of the pair keys), as the uninterrupted run does; a file
+    without them (written before they were stored) takes the keys. Both give the same bits."""
+    from fragdem import neighbor
+    reference = box_case("hertz")
+    reference.run(900)
+    sim = box_case("hertz")
+    sim.run(500)
+    path = tmp_path / "run.h5"
+    save_checkpoint(sim, path)
+    older = _copy(path, tmp_path / "older.h5")
+    with h5py.File(older, "a") as file:
+        del file["neighbors/reference_ids"]
+    key_sorts = []
+    original = neighbor.transfer_rows
+    monkeypatch.setattr(neighbor, "transfer_rows",
+                        lambda *args: key_sorts.append(1) or original(*args))
+    for file, sorts in ((path, 0), (older, 1)):
+        key_sorts.clear()
+        loaded = load_checkpoint(file)
+        builds = loaded.neighbors.builds
+        loaded.run(400)
+        assert loaded.neighbors.builds > builds   # the list was rebuilt after the load
+        assert len(key_sorts) == sorts
+        assert_same_state(reference, loaded)
 
 
 def test_resume_before_the_first_run(tmp_path):
@@ -236,7 +267,8 @@ def test_every_attribute_is_accounted_for():
     assert set(vars(PairHistory())) == set(checkpoint.PAIR_HISTORY_FIELDS) | \
         set(checkpoint.PAIR_HISTORY_SCRATCH) | set(checkpoint.PAIR_HISTORY_NOT_STORED)
     assert set(vars(NeighborList(1.0))) == set(checkpoint.NEIGHBOR_ARRAYS) | {
-        "skin", "builds", "valid", "multilevel"} | set(checkpoint.NEIGHBOR_NOT_STORED)
+        "skin", "builds", "valid", "multilevel"} | set(checkpoint.NEIGHBOR_OPTIONAL) | set(
+        checkpoint.NEIGHBOR_NOT_STORED)
 
 
 def test_file_layout(tmp_path):
@@ -461,6 +493,14 @@ def test_inconsistent_arrays_are_refused_not_crashing(tmp_path, good_checkpoint)
             del file[name]
             file[name] = values
         _refused(path, name.split("/")[1])
+    for values in (lambda a: a[::-1].copy(), lambda a: a[:-1].copy()):
+        # ids that are not those of the stored pairs' build, or too few of them
+        path = _copy(good_checkpoint, tmp_path / "bad.h5")
+        with h5py.File(path, "a") as file:
+            edited = values(file["neighbors/reference_ids"][()])
+            del file["neighbors/reference_ids"]
+            file["neighbors/reference_ids"] = edited
+        _refused(path, "reference_ids")
     path = _copy(good_checkpoint, tmp_path / "bad.h5")
     with h5py.File(path, "a") as file:
         del file["pair_history/overlap"]

@@ -37,6 +37,7 @@ wall motions and mesh walls, load as before)::
     /pair_history          one dataset per PairHistory array (the impact fields have a row
                            per pair or, when impacts are not tracked, none)
     /neighbors             attributes present, skin, builds, valid; the NeighborList arrays
+                           (reference_ids, the ids at the last build, only after a build)
     /fragmentation         only when the fragmentation stage exists: attributes
                            unwritten_events, fines_mass, growing; datasets fines_momentum,
                            fines_class_diameters, fines_class_masses; attribute extra (JSON
@@ -99,15 +100,17 @@ PAIR_HISTORY_SCRATCH = ("partner_rows",)
 PAIR_HISTORY_NOT_STORED = ("track_impacts",)
 NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
-# reference_ids only selects the faster history transfer at the next rebuild (None after a
-# restart: the sort-based transfer, same result); the pair kernel's split into chunks is derived
+# reference_ids (the ids at the last build, an optional dataset: None where no build was made,
+# and in files of earlier versions) only selects the faster history transfer at the next
+# rebuild (None: the sort-based transfer, same result); the pair kernel's split into chunks is derived
 # from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
 # work (after a restart it skips nothing until the next build: same results); the search's
 # room estimates only size its scratch (any room gives the same list)
 # NeighborList.multilevel (grids per size class: automatic, forced on, forced off)
 MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
 MULTILEVEL_SETTINGS = {name: value for value, name in MULTILEVEL_NAMES.items()}
-NEIGHBOR_NOT_STORED = ("reference_ids", "_split", "_split_of", "_split_chunks", "touching_end",
+NEIGHBOR_OPTIONAL = ("reference_ids",)
+NEIGHBOR_NOT_STORED = ("_split", "_split_of", "_split_chunks", "touching_end",
                        "build_gap", "_pairs_per_particle", "_chunk_room", "_found_scratch")
 
 # Attributes of Simulation, FragmentationStage and NeighborList and what becomes of them (the
@@ -297,6 +300,8 @@ def _write(file, sim):
         neighbors.attrs["multilevel"] = MULTILEVEL_NAMES[sim.neighbors.multilevel]
         for name in NEIGHBOR_ARRAYS:
             _dataset(neighbors, name, getattr(sim.neighbors, name))
+        if sim.neighbors.reference_ids is not None:
+            _dataset(neighbors, "reference_ids", sim.neighbors.reference_ids)
 
     stage = sim._fragmentation_stage
     if stage is not None:
@@ -883,6 +888,14 @@ def _restore_neighbors(sim, group, history_group):
                                 or arrays["reference_positions"].shape[0] != rows):
             raise _Damaged(f"a valid neighbour list for {rows} particles, but "
                            f"{sim.particles.count} particles are stored")
+        if "reference_ids" in group:
+            ids = _array(group, "reference_ids", np.int64, (rows,))
+            # the ids of the build that made the stored pairs: their keys must be these ids'
+            if pairs and not np.array_equal(
+                    (ids[arrays["pair_i"]] << 32) | ids[arrays["pair_j"]], arrays["keys"]):
+                raise _Damaged("neighbour list reference_ids are not the ids of the stored "
+                               "pair keys")
+            arrays["reference_ids"] = ids
         for name, values in arrays.items():
             setattr(neighbors, name, values)
         neighbors.forget_build_gaps()
