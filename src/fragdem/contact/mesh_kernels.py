@@ -35,7 +35,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import CONTACT_FASTMATH, IMPACT_NONE, _impact_update, hertz_history_law
+from .kernels import (CONTACT_FASTMATH, IMPACT_DONE, IMPACT_NONE, _impact_update,
+                      hertz_history_law)
 
 FEATURE_FACE = 0
 FEATURE_EDGE = 1
@@ -572,14 +573,14 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 wall_force[a, column, 0] = -result[0]
                 wall_force[a, column, 1] = -result[1]
                 wall_force[a, column, 2] = -result[2]
-                if track_impacts:
-                    completed_energy[a, column] = 0.0
                 if not update_history:
                     continue
                 shear[a, column, 0] = result[6]
                 shear[a, column, 1] = result[7]
                 shear[a, column, 2] = result[8]
-                if track_impacts:
+                if track_impacts and impact_state[a, column] != IMPACT_DONE:
+                    # (as for pairs: a finished impact's rows are not touched, and state 3 -> 2
+                    # clears the energy published at the last step)
                     state, energy, force, completed = _impact_update(
                         impact_state[a, column], impact_energy[a, column],
                         previous_force[a, column], result[9], result[10], timestep)
