@@ -68,8 +68,9 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, int64[:], int64[:], int64[:], float64[:], float64[:], int64[:], float64[:,:],
         float64[:,:], float64[:,:], float64[:], float64[:], int32[:], float64[:,:,:], float64[:],
         float64[:], bool[:], float64[:,:], float64[:], int8[:], float64[:], float64[:], float64,
-        bool, bool, bool, bool, bool, float64[:], float64[:], {shared_row}, int64[:], float64[:,:],
-        bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks}, float64[:,:],
+        bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], {partner_pairs}, int64[:],
+        float64[:,:], bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks},
+        float64[:,:],
         float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:], int8[:,:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
         bool[:]""", 15.0),
@@ -183,7 +184,7 @@ _RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_
 def requests_for(simulation) -> list[tuple[str, str]]:
     """(kernel, argument types) of the kernels that ``simulation``'s runs call.
 
-    The pair kernel's ``shared_row`` is None with one thread and an array with more
+    The pair kernel's ``partner_pairs`` is None with one thread and an array with more
     (Simulation.pair_force_arguments); its plane arguments are None without plane walls. The
     first step after the particle set changed (fragment replacement, a feed) integrates
     without the displacement test, and the loads on the plane walls are a second kernel where
@@ -192,7 +193,7 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
-    fill = {"shared_row": "none" if numba.get_num_threads() == 1 else "int64[:]",
+    fill = {"partner_pairs": "none" if numba.get_num_threads() == 1 else "int64[:]",
             "wall_rows": "int64[:]" if planes else "none",
             "wall_masks": "int64[:]" if planes else "none"}
     if planes:

@@ -506,8 +506,9 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
     A particle j is shared when the pairs of which it is the partner have owners in more than
     one chunk: two threads would then add to its partner sum. Its partner shares get rows of
     their own instead, one block per shared particle in ascending pair order (shared_start,
-    count + 1 rows; empty blocks for the others), and ``shared_row[k]`` is the row of pair k's
-    share (-1: the partner is not shared). The particles are sorted in space and pairs are
+    count + 1 rows; empty blocks for the others): the share of the pair in slot s of j's
+    partner list (partner_pairs[partner_offsets[j] + s]) has row shared_start[j] + s. The
+    particles are sorted in space and pairs are
     local, so only the particles at the borders of the chunks are shared.
 
     ``partner_early[j]``: every pair of which j is the partner has its owner in j's chunk and
@@ -555,12 +556,7 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
         if partner_offsets[j + 1] > partner_offsets[j] and not partner_early[j]:
             late_partners[late] = j
             late += 1
-    shared_row = np.full(pairs, -1, np.int64)
-    for j in range(count):
-        if shared_start[j + 1] > shared_start[j]:
-            for slot in range(partner_offsets[j], partner_offsets[j + 1]):
-                shared_row[partner_pairs[slot]] = shared_start[j] + slot - partner_offsets[j]
-    return chunk_start, shared_start, shared_row, partner_early, late_partners
+    return chunk_start, shared_start, partner_early, late_partners
 
 
 @njit(cache=True)
@@ -687,8 +683,8 @@ class NeighborList:
 
     def partner_split(self, chunks: int) -> tuple[np.ndarray, ...]:
         """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
-        into ``chunks`` (one per thread): (chunk_start, shared_start, shared_row,
-        partner_early, late_partners) of :func:`_partner_split`, computed once per build and
+        into ``chunks`` (one per thread): (chunk_start, shared_start, partner_early,
+        late_partners) of :func:`_partner_split`, computed once per build and
         chunk count."""
         chunks = int(chunks)
         if self._split_of is not self.partner_pairs or self._split_chunks != chunks:
@@ -930,7 +926,8 @@ class NeighborList:
     def _old_rows(self, ids) -> np.ndarray | None:
         """For each row, the row that held the same particle at the last build (-1: a
         particle new since then); None when the last build's ids are unknown (a first build, a
-        restart from a checkpoint written without them) or too sparse for a table indexed by id (the keys are then sorted).
+        restart from a checkpoint written without them) or too sparse for a table indexed by
+        id (the keys are then sorted).
 
         Rows kept in place (fragments taking their parent's row, particles appended) are the
         common case; a spatial sort or a removal moves particles, and a table from id to old

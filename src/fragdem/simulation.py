@@ -730,13 +730,14 @@ class Simulation:
         neighbors = self.neighbors
         model = self._contact_model
         threads = numba.get_num_threads()
-        chunk_start, shared_start, shared_row, partner_early, late_partners = \
+        chunk_start, shared_start, partner_early, late_partners = \
             neighbors.partner_split(threads)
         shared_rows = int(shared_start[-1])
-        # one thread (one chunk, nothing shared): None, and numba compiles the kernel without
-        # the shared-row test (4 % of it). More threads: the rows (all -1 while nothing is
-        # shared, e.g. before contacts form) rather than None then and rows later, which would
-        # compile the pair kernel a second time during the run (15 s); the same results.
+        # one thread (one chunk, nothing shared): partner_pairs None, and numba compiles the
+        # kernel without the shared-partner test (4 % of it). More threads: the list, also
+        # while nothing is shared (e.g. before contacts form), rather than None then and the
+        # list later, which would compile the pair kernel a second time during the run (15 s);
+        # the same results.
         unshared = threads == 1 and shared_rows == 0
         if self._partner_sums.shape[0] < count:
             size = max(count, 2 * self._partner_sums.shape[0])
@@ -751,7 +752,8 @@ class Simulation:
                 history.unloading_scale, self.timestep, model.limit_force,
                 model.tangential_damping, model.fragmentation, self._unloading_scaled,
                 update_history, history.overlap,
-                history.completed_energy, None if unshared else shared_row, shared_start,
+                history.completed_energy, neighbors.partner_offsets,
+                None if unshared else neighbors.partner_pairs, shared_start,
                 history.partner_rows_for(shared_rows), partner_early, late_partners,
                 self._partner_sums, self._partner_completed,
                 *self._plane_wall_arguments(update_history), particles.forces,

@@ -59,8 +59,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             np.zeros(0, np.int64), positions[:1], velocities[:1], omegas[:1], radii[:1],
             masses[:1], materials[:1], table, np.zeros(3), np.ones(3), np.zeros(3, np.bool_),
             np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int8), np.zeros(0), np.ones(0),
-            timestep, limit_force, damping, False, False, True, np.zeros(0), np.zeros(0), None,
-            np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros(1, np.bool_),
+            timestep, limit_force, damping, False, False, True, np.zeros(0), np.zeros(0),
+            np.zeros(2, np.int64), None, np.zeros(2, np.int64), np.zeros((0, 8)), np.zeros(1, np.bool_),
             np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_), np.array([0]),
             np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3),
             np.zeros((1, 3)), np.array([1], np.int32),
@@ -89,8 +89,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         velocities, omegas, radii, masses, materials, table, np.zeros(3),
                         np.ones(3), np.zeros(3, np.bool_), shear_history, np.zeros(1),
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
-                        damping, False, False, True, pair_overlap, np.zeros(1), None,
-                        np.zeros(3, np.int64), np.zeros((0, 8)),
+                        damping, False, False, True, pair_overlap, np.zeros(1),
+                        np.array([0, 0, 1]), None, np.zeros(3, np.int64), np.zeros((0, 8)),
                         np.array([False, True]), np.zeros(0, np.int64), np.zeros((2, 6)),
                         np.zeros(2, np.bool_), *no_planes(2), forces, torques,
                         np.zeros(2, np.bool_))
@@ -142,24 +142,23 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
     touching = gaps < 0.0
     results = []
     for chunks in (1, 2, 3, 5):
-        chunk_start, shared_start, shared_row, partner_early, late_partners = \
+        chunk_start, shared_start, partner_early, late_partners = \
             neighbors.partner_split(chunks)
         assert chunk_start[0] == 0 and chunk_start[-1] == count
         assert np.all(np.diff(chunk_start) > 0)
         shared = int(shared_start[-1])
         assert (shared > 0) == (chunks > 1)   # the shared rows are exercised
         # shared: exactly the partners whose pairs have owners in more than one chunk (two
-        # threads would add to their sums), with one row per such pair, in pair order
+        # threads would add to their sums), with one row per such pair (in the order of the
+        # partner list, where the kernel looks each pair up)
         owner_chunk = np.searchsorted(chunk_start, neighbors.pair_i, side="right") - 1
         for j in range(count):
             partner = neighbors.partner_pairs[
                 neighbors.partner_offsets[j]:neighbors.partner_offsets[j + 1]]
             if len(set(owner_chunk[partner].tolist())) > 1:
-                assert np.array_equal(shared_row[partner],
-                                      np.arange(shared_start[j], shared_start[j + 1]))
+                assert shared_start[j + 1] - shared_start[j] == len(partner)
             else:
                 assert shared_start[j + 1] == shared_start[j]
-                assert np.all(shared_row[partner] == -1)
             # early: j's partner sum is complete when the thread comes to j as an owner
             owner_rows = neighbors.pair_i[partner]
             j_chunk = np.searchsorted(chunk_start, j, side="right") - 1
@@ -188,8 +187,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             omegas, radii, masses, materials, table, np.array([0.0, 0.0, -9.81]), np.ones(3),
             np.zeros(3, np.bool_), shear, energy, state, previous, np.ones(pairs), 1e-6,
             False, True, track, chunks % 2 == 1, update, overlap, completed,
-            shared_row if shared else None,
-            shared_start, np.full((shared, 8), np.nan), partner_early, late_partners,
+            neighbors.partner_offsets, neighbors.partner_pairs if shared else None, shared_start,
+            np.full((shared, 8), np.nan), partner_early, late_partners,
             partner_sums, partner_completed,
             *no_planes(count), forces, torques, flags)
         # the partner scratch is left cleared, as the next call needs it

@@ -15,7 +15,7 @@ from test_wall_candidates import pile
 def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
     count = positions.shape[0]
     pairs = neighbors.pair_count
-    chunk_start, shared_start, shared_row, partner_early, late_partners = \
+    chunk_start, shared_start, partner_early, late_partners = \
         neighbors.partner_split(2)
     shared = int(shared_start[-1])
     history = [np.zeros((pairs, 3)), np.zeros(pairs), np.zeros(pairs, np.int8), np.zeros(pairs),
@@ -31,8 +31,8 @@ def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
         moved, neighbors.pair_j, positions, velocities, omegas, radii, masses,
         np.zeros(count, np.int32), pair_table(0.4, 0.5), np.array([0.0, 0.0, -9.81]),
         np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, False, True,
-        overlap,
-        completed, shared_row if shared else None, shared_start, np.full((shared, 8), np.nan),
+        overlap, completed, neighbors.partner_offsets,
+        neighbors.partner_pairs if shared else None, shared_start, np.full((shared, 8), np.nan),
         partner_early, late_partners, np.zeros((count, 6)), np.zeros(count, np.bool_),
         *no_planes(count), forces, torques, flags)
     return (forces, torques, overlap, completed, flags, *history)

@@ -265,9 +265,10 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 positions, velocities, angular_velocities, radii, masses, material, pair_table,
                 gravity, box_length, periodic, shear, impact_energy, impact_state,
                 previous_force, unloading_scale, timestep, limit_force, tangential_damping,
-                track_impacts, unloading_scaled, update_history, pair_overlap, completed_energy, shared_row, shared_start, shared_rows,
-                partner_early, late_partners, partner_sums, partner_completed, wall_rows,
-                wall_masks, wall_points, wall_normals, wall_velocities, wall_material,
+                track_impacts, unloading_scaled, update_history, pair_overlap, completed_energy,
+                partner_offsets, partner_pairs, shared_start, shared_rows, partner_early,
+                late_partners, partner_sums, partner_completed, wall_rows, wall_masks,
+                wall_points, wall_normals, wall_velocities, wall_material,
                 wall_shear, wall_impact_energy, wall_impact_state, wall_previous_force,
                 wall_unloading_scale, wall_overlap, wall_completed_energy, forces, torques,
                 impact_completed):
@@ -279,13 +280,18 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     its owners i in order, each over the pairs it owns (rows owned_start[i] to
     owned_start[i+1]). It writes the pair's history rows, sets forces/torques of i to m g plus
     the owned contacts, and hands the partner j its share (-F, -(R_j - delta/2) n x F_t):
-    * when all pairs of which j is the partner lie in this chunk (``shared_row[k]`` = -1, or
-      ``shared_row`` None with one thread, where nothing is shared: numba then compiles a
-      version without the test, which costs 4 % of this kernel), the share is added to
-      ``partner_sums[j]`` at once (nobody else writes that row);
-    * otherwise j is shared between chunks, and the share goes to row ``shared_row[k]`` of
-      ``shared_rows`` (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not
-      touching), j's rows being one block in ascending pair order (``shared_start``).
+    * when all pairs of which j is the partner lie in this chunk (j's block of shared rows,
+      ``shared_start[j]`` to ``shared_start[j+1]``, is empty; or ``partner_pairs`` is None
+      with one thread, where nothing is shared: numba then compiles a version without the
+      test, which costs 4 % of this kernel), the share is added to ``partner_sums[j]`` at
+      once (nobody else writes that row);
+    * otherwise j is shared between chunks, and the share goes to a row of ``shared_rows``
+      (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not touching): j's
+      block has a row per pair of which j is the partner, in their order in j's partner list
+      (``partner_pairs[partner_offsets[j]:partner_offsets[j+1]]``, ascending), where the
+      thread looks k up. Only the few particles at the borders of the chunks are shared, so
+      the lookup is rare; a row index per pair, read for every pair, cost 8 bytes per pair
+      of the kernel's memory traffic.
     A particle whose partner sum is complete when its own turn as an owner comes (every pair
     of which it is the partner has an earlier owner in the same chunk, ``partner_early``: 99 %
     of the partners in a settled bed) gets it added there, as its own sum plus its partner
@@ -340,10 +346,20 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 # the ~30 array accesses of a contact (-5 % on this kernel)
                 k = np.uint64(pair_row)
                 j = np.uint64(pair_j[k])
+                row = -1
+                if partner_pairs is not None:   # None (one chunk): compiled without this
+                    first_row = shared_start[j]
+                    if shared_start[j + 1] > first_row:
+                        # j is shared: k's row in j's block, by k's place in j's partner list
+                        first_slot = partner_offsets[j]
+                        slot_of_k = first_slot
+                        while partner_pairs[np.uint64(slot_of_k)] != pair_row:
+                            slot_of_k += 1
+                        row = first_row + slot_of_k - first_slot
                 if pair_row >= first_open and build_gap[k] > own_moved + moved[j]:
                     # cannot touch yet: no force, clean history, a zero row if shared
-                    if shared_row is not None and shared_row[k] >= 0:
-                        slot = np.uint64(shared_row[k])
+                    if row >= 0:
+                        slot = np.uint64(row)
                         for c in range(shared_rows.shape[1]):
                             shared_rows[slot, c] = 0.0
                     continue
@@ -353,9 +369,6 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                     shear, impact_energy, impact_state, previous_force, unloading_scale,
                     timestep, spring_timestep, limit_force, tangential_damping, track_impacts,
                     unloading_scaled, update_history, pair_overlap, completed_energy)
-                row = -1
-                if shared_row is not None:   # None (one chunk): compiled without this branch
-                    row = shared_row[k]
                 if row >= 0:
                     # j's share for the last pass; zeros when not touching, which it subtracts
                     # as an exact no-op (x - (+0.0) == x, signed zeros included)
@@ -414,7 +427,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         j = np.uint64(late_partners[late])
         (force_x, force_y, force_z, torque_x, torque_y, torque_z,
          completed_any) = _take_partner_sum(j, partner_sums, partner_completed)
-        if shared_row is not None:
+        if partner_pairs is not None:
             for shared_slot in range(shared_start[j], shared_start[j + 1]):
                 slot = np.uint64(shared_slot)
                 force_x -= shared_rows[slot, 0]
