@@ -81,6 +81,44 @@ def test_damage_is_only_the_surplus_over_threshold():
     assert sim.particles.damage[0] == 0.0
 
 
+def test_impact_bookkeeping_changes_no_motion():
+    """Below the breakage probability's reach (beta tiny: p stays 0, nothing breaks), model
+    hertz/fragmentation/bruchmueller must move the particles as model hertz does, bit for bit:
+    the impact energies, states and damage are bookkeeping, and the unloading scales stay 1.
+    Spheres rain into a box, so pair and wall impacts complete throughout."""
+    rng = np.random.default_rng(11)
+    count = 120
+    positions = np.column_stack([rng.uniform(1.5, 10.5, count), rng.uniform(1.5, 10.5, count),
+                                 rng.uniform(1.5, 24, count)]) * RADIUS
+    positions = positions[np.argsort(positions[:, 2])]
+    # (rejection of overlapping starts: keep a sphere only if it is clear of the kept ones)
+    kept = []
+    for position in positions:
+        if all(np.linalg.norm(position - other) > 2.2 * RADIUS for other in kept):
+            kept.append(position)
+    positions = np.array(kept)
+    velocities = rng.normal(scale=0.3, size=positions.shape) - [0.0, 0.0, 1.0]
+    timestep, _ = wall_timestep(1.0, 60)
+    runs = {}
+    for normal in ("hertz", "hertz/fragmentation/bruchmueller"):
+        sim = breakable_simulation(timestep, beta=1e-30)
+        sim.contact_model = fragdem.ContactModel(normal=normal)
+        sim.gravity = np.array([0.0, 0.0, -9.81])
+        sim.add_box(np.zeros(3), np.array([12, 12, 60]) * RADIUS, "rock", open_top=True)
+        sim.add_particles(positions, RADIUS, "rock", velocities=velocities)
+        sim.run(10000)
+        runs[normal] = sim
+    plain, tracked = runs["hertz"], runs["hertz/fragmentation/bruchmueller"]
+    assert np.count_nonzero(tracked.particles.damage > 0) > len(positions) // 2
+    assert not tracked.breakage_events and tracked.particles.count == len(positions)
+    # still settling on the floor and against the side walls: pair and wall contacts
+    assert np.count_nonzero(tracked.pair_history.overlap > 0) > 10
+    assert np.count_nonzero(tracked.particles.wall_overlap > 0) > 10
+    for name in ("ids", "positions", "velocities", "angular_velocities", "wall_shear"):
+        assert np.array_equal(plain.particles.field(name), tracked.particles.field(name)), name
+    assert np.array_equal(plain.pair_history.shear, tracked.pair_history.shear)
+
+
 def test_a_contact_gives_one_impact_only():
     """A sphere settling onto the floor under gravity: one impact (approach until the first
     reversal of the normal velocity), after which the resting contact adds no damage."""
