@@ -102,10 +102,10 @@ NEIGHBOR_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                    "partner_pairs", "reference_positions", "reference_radii")
 # reference_ids (the ids at the last build, an optional dataset: None where no build was made,
 # and in files of earlier versions) only selects the faster history transfer at the next
-# rebuild (None: the sort-based transfer, same result); the pair kernel's split into chunks is derived
-# from partner_pairs and the thread count; the gaps at the build only let the pair kernel skip
-# work (after a restart it skips nothing until the next build: same results); the search's
-# room estimates only size its scratch (any room gives the same list)
+# rebuild (None: the sort-based transfer, same result); the pair kernel's split into chunks
+# is derived from partner_pairs and the thread count; the gaps at the build only let the pair
+# kernel skip work (after a restart it skips nothing until the next build: same results); the
+# search's room estimates only size its scratch (any room gives the same list)
 # NeighborList.multilevel (grids per size class: automatic, forced on, forced off)
 MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
 MULTILEVEL_SETTINGS = {name: value for value, name in MULTILEVEL_NAMES.items()}
