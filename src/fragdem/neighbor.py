@@ -508,8 +508,8 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
     their own instead, one block per shared particle in ascending pair order (shared_start,
     count + 1 rows; empty blocks for the others): the share of the pair in slot s of j's
     partner list (partner_pairs[partner_offsets[j] + s]) has row shared_start[j] + s. The
-    particles are sorted in space and pairs are
-    local, so only the particles at the borders of the chunks are shared.
+    particles are sorted in space and pairs are local, so only the particles at the borders
+    of the chunks are shared.
 
     ``partner_early[j]``: every pair of which j is the partner has its owner in j's chunk and
     before j, so the thread has j's partner sum complete when it comes to j as an owner and

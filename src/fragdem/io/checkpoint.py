@@ -80,7 +80,7 @@ from ..errors import ValidationError
 from ..materials import Material
 from ..mesh import MeshWall, MeshWallSet, mesh_walls
 from ..motion import motion_from_spec
-from ..neighbor import NeighborList
+from ..neighbor import NeighborList, pair_keys
 from ..state import PARTICLE_FIELDS, PairHistory
 from ..walls import PlaneWall
 from .atomic import atomic_path
@@ -891,8 +891,8 @@ def _restore_neighbors(sim, group, history_group):
         if "reference_ids" in group:
             ids = _array(group, "reference_ids", np.int64, (rows,))
             # the ids of the build that made the stored pairs: their keys must be these ids'
-            if pairs and not np.array_equal(
-                    (ids[arrays["pair_i"]] << 32) | ids[arrays["pair_j"]], arrays["keys"]):
+            if not np.array_equal(pair_keys(arrays["pair_i"], arrays["pair_j"], ids),
+                                  arrays["keys"]):
                 raise _Damaged("neighbour list reference_ids are not the ids of the stored "
                                "pair keys")
             arrays["reference_ids"] = ids
