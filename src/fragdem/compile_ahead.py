@@ -144,8 +144,8 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
         float64[:,:,:], float64[:,:,:]""", 2.0),
     # fragmentation (model hertz/fragmentation/bruchmueller)
-    _kernel("fragmentation.criterion.damage_from_completed_impacts", """
-        int64[:], float64[:], int32[:], float64[:], bool[:], float64, int64[:], int64[:],
+    _kernel("fragmentation.criterion.damage_of_flagged_particles", """
+        bool[:], float64[:], int32[:], float64[:], bool[:], float64, int64[:], int64[:],
         int64[:], float64[:], float64[:,:], float64[:]""", 1.5),
     _kernel("fragmentation.criterion.grow_fragments", """
         int64[:], float64[:], float64[:], float64, float64, int64[:], int64[:], int64[:],
@@ -209,7 +209,7 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     if resolved or any(isinstance(operation, Feed) for operation in simulation.operations):
         names.append("initial_integrate")   # the step after the particle set changed
     if model.fragmentation:
-        names.append("damage_from_completed_impacts")
+        names.append("damage_of_flagged_particles")
         if model.unresolved_fragmentation:
             names.extend(("refine_rows", "scale_unloading"))
         else:

@@ -13,43 +13,75 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(parallel=True, cache=True)
-def damage_from_completed_impacts(rows, radii_for_size, material, e0_times_d, breakable,
-                                  min_diameter, owned_start, partner_offsets, partner_pairs,
-                                  pair_completed_energy, wall_completed_energy,
-                                  damage_increment):
+# Flags are scanned in blocks of this many: a block with none set (nearly all of them in a bed
+# at rest) costs one OR of its bytes.
+FLAG_BLOCK = 16
+
+
+@njit(cache=True, inline="always")
+def _surplus_of_particle(a, radii_for_size, material, e0_times_d, breakable, min_diameter,
+                         owned_start, partner_offsets, partner_pairs, pair_completed_energy,
+                         wall_completed_energy):
+    """Sum of E_impact - E_0,a over the impacts of particle a completed this step whose energy
+    exceeds its threshold E_0,a = e0_times_d / d_a (seed document): owned pairs, partner pairs,
+    then walls, in a fixed order."""
+    increment = 0.0
+    kind = material[a]
+    if breakable[kind] and 2.0 * radii_for_size[a] >= min_diameter:
+        threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
+        for k in range(owned_start[a], owned_start[a + 1]):
+            energy = pair_completed_energy[k]
+            if energy > threshold:
+                increment += energy - threshold
+        for slot in range(partner_offsets[a], partner_offsets[a + 1]):
+            energy = pair_completed_energy[partner_pairs[slot]]
+            if energy > threshold:
+                increment += energy - threshold
+        for w in range(wall_completed_energy.shape[1]):
+            energy = wall_completed_energy[a, w]
+            if energy > threshold:
+                increment += energy - threshold
+    return increment
+
+
+@njit(cache=True)
+def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, breakable,
+                                min_diameter, owned_start, partner_offsets, partner_pairs,
+                                pair_completed_energy, wall_completed_energy, damage_increment):
     """Surplus energy over the threshold of every impact that completed this step, for the
-    particles ``rows`` (those the force kernels flagged in ``impact_completed``; every other
-    particle had no impact complete, so its increment is 0).
+    particles the force kernels flagged in ``flagged`` (``impact_completed``; every other
+    particle had no impact complete, so its increment is 0 and is not written).
 
     ``radii_for_size``: radius whose diameter is the particle size d of the criterion;
     particles smaller than ``min_diameter`` take no damage.
-    Sums owned pairs, partner pairs, then walls, in fixed order (thread-count independent).
-    Writes ``damage_increment[rows]``; returns the number of particles with a positive increment.
+    Writes ``damage_increment`` of the flagged particles (0 where no impact exceeded the
+    threshold); returns the number of particles with a positive increment.
+
+    Serial, one call per step: about 24 of 20,000 particles are flagged per step in a settled
+    bed, and a parallel loop over them, after a scan of the flags in NumPy, took 45-60 us per
+    step in a run (the scan of flags the pair kernel just wrote, and a parallel region for a
+    few rows), against about 10 us for this one pass.
     """
     damaged = 0
-    wall_count = wall_completed_energy.shape[1]
-    for r in prange(rows.shape[0]):
-        a = rows[r]
-        increment = 0.0
-        kind = material[a]
-        if breakable[kind] and 2.0 * radii_for_size[a] >= min_diameter:
-            threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
-            for k in range(owned_start[a], owned_start[a + 1]):
-                energy = pair_completed_energy[k]
-                if energy > threshold:
-                    increment += energy - threshold
-            for slot in range(partner_offsets[a], partner_offsets[a + 1]):
-                energy = pair_completed_energy[partner_pairs[slot]]
-                if energy > threshold:
-                    increment += energy - threshold
-            for w in range(wall_count):
-                energy = wall_completed_energy[a, w]
-                if energy > threshold:
-                    increment += energy - threshold
-        damage_increment[a] = increment
-        if increment > 0.0:
-            damaged += 1
+    count = flagged.shape[0]
+    block_end = count - count % FLAG_BLOCK
+    for block_start in range(0, count, FLAG_BLOCK):
+        block_stop = min(block_start + FLAG_BLOCK, count)
+        if block_start < block_end:
+            any_flagged = False
+            for b in range(FLAG_BLOCK):   # (a fixed count: LLVM ORs the bytes at once)
+                any_flagged |= flagged[block_start + b]
+            if not any_flagged:
+                continue
+        for a in range(block_start, block_stop):
+            if flagged[a]:
+                increment = _surplus_of_particle(
+                    a, radii_for_size, material, e0_times_d, breakable, min_diameter,
+                    owned_start, partner_offsets, partner_pairs, pair_completed_energy,
+                    wall_completed_energy)
+                damage_increment[a] = increment
+                if increment > 0.0:
+                    damaged += 1
     return damaged
 
 

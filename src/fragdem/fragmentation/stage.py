@@ -18,7 +18,7 @@ import numpy as np
 
 from ..contact.model import ContactModel
 from . import resolved, unresolved
-from .criterion import (breakage_probability, damage_from_completed_impacts, grow_fragments,
+from .criterion import (breakage_probability, damage_of_flagged_particles, grow_fragments,
                         scale_unloading)
 from .rng import strengths_for_ids
 
@@ -78,19 +78,19 @@ class FragmentationStage:
         arrays = self.material_arrays
         neighbors = simulation.neighbors
         # only particles with an impact that completed this step can take damage
-        rows = np.flatnonzero(particles.impact_completed)
-        damaged = 0
-        if rows.size:
-            damaged = damage_from_completed_impacts(
-                rows, particles.target_radii, particles.material, arrays["e0_times_d"],
-                arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
-                neighbors.partner_offsets, neighbors.partner_pairs,
-                simulation.pair_history.completed_energy, particles.wall_completed_energy,
-                particles.damage_increment)
+        flagged = particles.impact_completed
+        damaged = damage_of_flagged_particles(
+            flagged, particles.target_radii, particles.material, arrays["e0_times_d"],
+            arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
+            neighbors.partner_offsets, neighbors.partner_pairs,
+            simulation.pair_history.completed_energy, particles.wall_completed_energy,
+            particles.damage_increment)
         if damaged:
+            rows = np.flatnonzero(flagged)
             self._apply_damage(simulation, rows)
-        if rows.size:
-            particles.damage_increment[rows] = 0.0   # the increment is zero between steps
+            # the increment is zero between steps (where nothing was damaged, the kernel wrote
+            # only zeros)
+            particles.damage_increment[rows] = 0.0
         if not self.fragmentation_performed:
             return
         if self.model.unresolved_fragmentation:
