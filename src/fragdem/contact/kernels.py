@@ -330,6 +330,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     spring_timestep = timestep if update_history else 0.0
     image_inverse, any_periodic = minimum_image_factors(box_length, periodic)
     wall_count = wall_points.shape[0]
+    pair_end = owned_start[count]
     for chunk in prange(chunk_start.shape[0] - 1):
         for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
             force_x = masses[i] * gravity[0]
@@ -346,6 +347,19 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 # the ~30 array accesses of a contact (-5 % on this kernel)
                 k = np.uint64(pair_row)
                 j = np.uint64(pair_j[k])
+                if track_impacts and update_history:
+                    # The impact rows of a contact still loading (or with an energy to clear)
+                    # are written at scattered rows, 2.7 % of the contacts of a settled bed:
+                    # ask for them IMPACT_PREFETCH_AHEAD rows ahead (the 20k bed, one and two
+                    # threads: the tracking overhead of this kernel 9.4 -> 6.6 % and
+                    # 12.3 -> 8.7 %). Only a hint: no value changes.
+                    ahead_row = pair_row + IMPACT_PREFETCH_AHEAD
+                    if ahead_row < pair_end:
+                        ahead = np.uint64(ahead_row)
+                        if impact_state[ahead] & 1:   # IMPACT_LOADING or IMPACT_PUBLISHED
+                            prefetch(impact_energy, ahead, 0)
+                            prefetch(previous_force, ahead, 0)
+                            prefetch(completed_energy, ahead, 0)
                 row = -1
                 if partner_pairs is not None:   # None (one chunk): compiled without this
                     first_row = shared_start[j]
@@ -593,6 +607,8 @@ def _reset_wall_contact(a, w, shear, impact_energy, impact_state, previous_force
 
 # rows ahead in the plane pass of pair_forces whose wall history is prefetched
 PLANE_PREFETCH_AHEAD = 8
+# pair rows ahead in the pair loop of pair_forces whose impact rows are prefetched
+IMPACT_PREFETCH_AHEAD = 16
 
 # planes a particle may touch, one bit per plane; with more planes than bits, all are checked
 WALL_MASK_BITS = 62
