@@ -26,7 +26,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from run import DIMENSIONS, data_file, reference_folder, work_folder  # noqa: E402
+from alternating import add_segment_options, check_at_least_one  # noqa: E402
+from run import data_file, reference_folder, work_folder  # noqa: E402
 from settle import build  # noqa: E402
 
 MODELS = ("hertz", "bruchmueller")
@@ -42,17 +43,10 @@ def same_state(first, second) -> bool:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", default="20k", choices=sorted(DIMENSIONS))
+    add_segment_options(parser, rounds=30, steps=200)
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--settle", type=int, default=10000)
-    parser.add_argument("--rounds", type=int, default=30)
-    parser.add_argument("--steps", type=int, default=200, help="steps of each timed segment")
-    parser.add_argument("--reference", help="folder of the settle reference case")
-    parser.add_argument("--json", help="also write the result to this JSON file")
     args = parser.parse_args(argv)
-    for name in ("threads", "settle", "rounds", "steps"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name} = {getattr(args, name)} must be at least 1")
+    check_at_least_one(parser, args, ("threads", "settle", "rounds", "steps"))
     data = data_file(work_folder(reference_folder(args.reference)), args.size)
     sims = {model: build(data, args.threads, model) for model in MODELS}
     done = 0

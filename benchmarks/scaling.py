@@ -24,24 +24,18 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from run import DIMENSIONS, data_file, reference_folder, work_folder  # noqa: E402
+from alternating import add_segment_options, check_at_least_one  # noqa: E402
+from run import data_file, reference_folder, work_folder  # noqa: E402
 from settle import build  # noqa: E402
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", default="20k", choices=sorted(DIMENSIONS))
+    add_segment_options(parser, rounds=10, steps=500)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--model", default="hertz", choices=("hertz", "bruchmueller"))
-    parser.add_argument("--settle", type=int, default=10000)
-    parser.add_argument("--rounds", type=int, default=10)
-    parser.add_argument("--steps", type=int, default=500, help="steps of each timed segment")
-    parser.add_argument("--reference", help="folder of the settle reference case")
-    parser.add_argument("--json", help="also write the result to this JSON file")
     args = parser.parse_args(argv)
-    for name in ("settle", "rounds", "steps"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name} = {getattr(args, name)} must be at least 1")
+    check_at_least_one(parser, args, ("settle", "rounds", "steps"))
     if len(set(args.threads)) < 2 or min(args.threads) < 1:
         parser.error(f"--threads = {args.threads} must name at least two different counts, "
                      "each at least 1")
