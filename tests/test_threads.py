@@ -55,3 +55,19 @@ def test_threads_started_on_another_layer_before_the_import_give_a_warning():
     message = report["warnings"][0]
     assert "'workqueue'" in message and f"'{preferred}'" in message
     assert f"NUMBA_THREADING_LAYER={preferred}" in message
+
+
+def test_more_threads_than_numba_can_start_run_with_a_warning():
+    """A thread count above NUMBA_NUM_THREADS is not clamped silently: the simulation says so,
+    and runs with the threads there are."""
+    import numba
+
+    import fragdem
+    available = numba.config.NUMBA_NUM_THREADS
+    try:
+        with pytest.warns(RuntimeWarning, match=rf"threads = {available + 1}: .*at most "
+                                                rf"{available} thread"):
+            sim = fragdem.Simulation(timestep=1e-6, threads=available + 1)
+        assert sim.threads == available == numba.get_num_threads()
+    finally:
+        numba.set_num_threads(available)

@@ -65,9 +65,16 @@ _choose_layer()
 
 
 def configure_threads(threads: int | None) -> int:
-    """Set the number of numba threads (None: keep the current setting)."""
+    """Set the number of numba threads (None: keep the current setting). More than numba can
+    start here (NUMBA_NUM_THREADS, by default the CPU count) runs with as many as it can, with a
+    warning: a case or checkpoint written on a larger machine still runs on a smaller one."""
     if threads is not None:
         threads = validation.integer_at_least("threads", threads, 1)
-        threads = min(threads, numba.config.NUMBA_NUM_THREADS)
+        available = numba.config.NUMBA_NUM_THREADS
+        if threads > available:
+            warnings.warn(f"threads = {threads}: numba can use at most {available} thread(s) "
+                          f"here (NUMBA_NUM_THREADS, by default the number of CPU cores); "
+                          f"running with {available}", RuntimeWarning, stacklevel=3)
+            threads = available
         numba.set_num_threads(threads)
     return numba.get_num_threads()
