@@ -58,9 +58,10 @@ def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, b
     threshold); returns the number of particles with a positive increment.
 
     Serial, one call per step: about 24 of 20,000 particles are flagged per step in a settled
-    bed, and a parallel loop over them, after a scan of the flags in NumPy, took 45-60 us per
-    step in a run (the scan of flags the pair kernel just wrote, and a parallel region for a
-    few rows), against about 10 us for this one pass.
+    bed. A scan of the flags in NumPy, then a parallel loop over the flagged rows, took 36-52 us
+    per step in two-thread runs of that bed, this one pass 16 us (/tmp/s14/stagecost*.py): the
+    NumPy scan ran on code and data cold after the pair kernel, and a parallel region for a
+    few rows costs more than the rows.
     """
     damaged = 0
     count = flagged.shape[0]
