@@ -720,6 +720,18 @@ class Simulation:
         """Call after particles were added or removed inside a run (fragmentation, insertion)."""
         self.neighbors.invalidate()
 
+    def particles_edited(self):
+        """Call after changing particle arrays in place between runs (``sim.particles.positions``,
+        ``.velocities``, ``.angular_velocities``, ``.radii``, ``.masses``): the next run then
+        rebuilds the neighbour list and computes the forces F(t) of the edited state before its
+        first half kick, as LAMMPS' setup() does at every run. Without it a run starts from the
+        forces of the last step, which keeps a run split in two bit-identical to one run, but
+        would use the forces of the state before the edit (velocities enter the damping
+        force) for the first half kick."""
+        self._forces_current = False
+        if self.neighbors is not None:
+            self.neighbors.invalidate()
+
     def pair_force_arguments(self, update_history: bool) -> tuple:
         """The arguments of :func:`fragdem.contact.kernels.pair_forces` for the current state,
         with the owners cut into one chunk per numba thread (the results do not depend on the
