@@ -727,10 +727,9 @@ class Simulation:
         first half kick, as LAMMPS' setup() does at every run. Without it a run starts from the
         forces of the last step, which keeps a run split in two bit-identical to one run, but
         would use the forces of the state before the edit (velocities enter the damping
-        force) for the first half kick."""
+        force) for the first half kick. (A run whose forces are not current rebuilds the
+        neighbour list in _prepare before it evaluates them.)"""
         self._forces_current = False
-        if self.neighbors is not None:
-            self.neighbors.invalidate()
 
     def pair_force_arguments(self, update_history: bool) -> tuple:
         """The arguments of :func:`fragdem.contact.kernels.pair_forces` for the current state,
