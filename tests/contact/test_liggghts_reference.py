@@ -1,0 +1,130 @@
+"""fragdem against LIGGGHTS 3.8, step for step.
+
+`tests/data/liggghts/*.json` hold small cases and what LIGGGHTS 3.8.0 (Debian package) computed
+for them: positions, velocities, angular velocities, forces and torques every few steps
+(written by `python validation/liggghts_reference.py --write`, which also says how the cases
+are translated into a LIGGGHTS input deck). Each test builds the same case in fragdem, from the
+same file, and compares. The two codes compute the same formulas in the same order up to the
+rounding of fused multiply-adds, so they agree to 1e-15..1e-11 of each quantity's largest value
+in these cases (the box of 27 spheres, where collisions amplify rounding differences, to 2e-9
+after 10,000 steps); the tolerance is 1e-8. Checked by changing the physics on purpose: a
+restitution or friction coefficient 1 % off, a Poisson's ratio of 0.29 instead of 0.3, or
+limitForce or tangential_damping switched, each moved five or six of the six cases by
+5e-8 to 4e-3 of the largest value; keeping the spring of a contact that opened (as LIGGGHTS
+3.8 does while the pair stays in its neighbour list) failed pyramid_reopening at 5e-7.
+
+The model hertz/fragmentation/bruchmueller with materials that cannot break must give the same
+numbers: its force law is that of model hertz (seed document).
+"""
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fragdem
+
+REFERENCE_FOLDER = Path(__file__).resolve().parent.parent / "data" / "liggghts"
+REFERENCES = sorted(REFERENCE_FOLDER.glob("*.json"))
+GENERATOR = Path(__file__).resolve().parents[2] / "validation" / "liggghts_reference.py"
+# columns of a reference frame (after the id) and of fragdem's state compared with them
+GROUPS = {"position": slice(1, 4), "velocity": slice(4, 7), "angular velocity": slice(7, 10),
+          "force": slice(10, 13), "torque": slice(13, 16)}
+TOLERANCE = 1e-8
+
+
+def build_simulation(case, normal, skin_factor=1.0):
+    """The case of a reference file as a fragdem simulation (its neighbour skin times
+    ``skin_factor``)."""
+    sim = fragdem.Simulation(timestep=case["timestep"], gravity=case["gravity"],
+                             skin=case["skin"] * skin_factor)
+    for material in case["materials"]:
+        sim.add_material(material["name"], density=material["density"],
+                         youngs_modulus=material["youngs_modulus"],
+                         poissons_ratio=material["poissons_ratio"])
+    for entry in case["interactions"]:
+        sim.set_interaction(entry["a"], entry["b"], restitution=entry["restitution"],
+                            friction=entry["friction"])
+    sim.contact_model = fragdem.ContactModel(normal=normal, tangential="history",
+                                             limit_force=case["limit_force"],
+                                             tangential_damping=case["tangential_damping"])
+    for wall in case["walls"]:
+        # a LIGGGHTS xplane/yplane/zplane primitive; fragdem planes are one-sided, with the
+        # normal towards the particles
+        axis = "xyz".index(wall["axis"])
+        point, normal_vector = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        point[axis] = wall["coordinate"]
+        normal_vector[axis] = float(wall["side"])
+        sim.add_wall(fragdem.PlaneWall(point=tuple(point), normal=tuple(normal_vector),
+                                       material=wall["material"]))
+    for particle in case["particles"]:
+        sim.add_particles([particle["position"]], 0.5 * particle["diameter"],
+                          particle["material"], velocities=[particle["velocity"]],
+                          angular_velocities=[particle["angular_velocity"]])
+    return sim
+
+
+def state_by_id(sim, ids):
+    """Positions, velocities, angular velocities, forces, torques: a row per id, in `ids` order."""
+    particles = sim.particles
+    row_of_id = {int(identifier): row for row, identifier in enumerate(particles.ids)}
+    rows = [row_of_id[int(identifier)] for identifier in ids]
+    return np.column_stack([particles.positions, particles.velocities,
+                            particles.angular_velocities, particles.forces,
+                            particles.torques])[rows]
+
+
+def test_the_reference_cases_are_there():
+    assert {path.stem for path in REFERENCES} >= {
+        "pair_oblique", "pair_limit_force", "planes_sliding_rolling", "pyramid_rolling_apart",
+        "box_of_spheres"}
+
+
+def test_the_stored_cases_are_those_of_the_generator():
+    """The files hold the cases `validation/liggghts_reference.py` defines (rerun it with
+    --write after changing one)."""
+    spec = importlib.util.spec_from_file_location("liggghts_reference", GENERATOR)
+    generator = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generator)
+    for path in REFERENCES:
+        stored = json.loads(path.read_text())
+        assert stored["case"] == json.loads(json.dumps(generator.CASES[path.stem])), path.stem
+        assert stored["columns"] == list(generator.COLUMNS)
+        assert "LIGGGHTS" in stored["liggghts"]
+
+
+@pytest.mark.parametrize("skin_factor", [1.0, 50.0])
+@pytest.mark.parametrize("normal", ["hertz", "hertz/fragmentation/bruchmueller"])
+@pytest.mark.parametrize("path", REFERENCES, ids=lambda path: path.stem)
+def test_trajectory_matches_liggghts(path, normal, skin_factor):
+    """The same numbers with the case's neighbour skin and with one 50 times larger: fragdem's
+    results do not depend on the skin. (LIGGGHTS' do, where a contact opens and closes again:
+    see pyramid_reopening.)"""
+    record = json.loads(path.read_text())
+    case = record["case"]
+    frames = {int(step): np.asarray(rows) for step, rows in record["frames"].items()}
+    every_frame = np.stack(list(frames.values()))
+    scales = {group: float(np.abs(every_frame[:, :, columns]).max())
+              for group, columns in GROUPS.items()}
+    scales["position"] = max(particle["diameter"] for particle in case["particles"])
+    sim = build_simulation(case, normal, skin_factor)
+    done = 0
+    compared = 0
+    for step in sorted(frames):
+        reference = frames[step]
+        if step > done:
+            sim.run(step - done, progress=False)
+            done = step
+        mine = state_by_id(sim, reference[:, 0])
+        for group, columns in GROUPS.items():
+            if step == 0 and group in ("force", "torque"):
+                continue   # LIGGGHTS' set-up forces; fragdem evaluates them at its first step
+            mine_columns = slice(columns.start - 1, columns.stop - 1)
+            deviation = float(np.abs(mine[:, mine_columns] - reference[:, columns]).max())
+            assert deviation <= TOLERANCE * scales[group], (
+                f"{path.stem}, step {step}: {group} differs from LIGGGHTS by {deviation:.3g}, "
+                f"{deviation / scales[group]:.3g} of its largest value {scales[group]:.3g}")
+            compared += 1
+    assert sim.step == case["steps"]
+    assert compared == 5 * len(frames) - 2

@@ -1,0 +1,348 @@
+"""Reference trajectories from LIGGGHTS for the contact law, stored for the tests.
+
+fragdem claims the Hertz normal force, tangential history friction, the plane walls and the
+integration of LIGGGHTS 3.8 (`pair_style gran model hertz tangential history`, `fix wall/gran
+... primitive`, `fix nve/sphere`), with its options `limitForce` and `tangential_damping`. This
+script runs LIGGGHTS (the Debian package: `apt-get install -y liggghts`) on small cases and
+writes what it computed, every few steps, to `tests/data/liggghts/CASE.json`, together with the
+case itself. `tests/contact/test_liggghts_reference.py` builds each case in fragdem from the
+same file and compares, step for step: positions, velocities, angular velocities, forces and
+torques.
+
+    python validation/liggghts_reference.py           # run LIGGGHTS, compare with the stored files
+    python validation/liggghts_reference.py --write   # run LIGGGHTS, (re)write the stored files
+
+The cases are pure data (SI units). Each material has one density (LIGGGHTS reads a density per
+atom; fragdem per material) and is one LIGGGHTS atom type, in the order given; restitution and
+friction are given for every pair of materials. A plane wall is a LIGGGHTS `xplane`, `yplane`
+or `zplane` primitive; in fragdem it is a one-sided plane whose normal points to the side where
+the particles are (`side`: +1 or -1).
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REFERENCE_FOLDER = Path(__file__).resolve().parent.parent / "tests" / "data" / "liggghts"
+# the per-atom columns dumped by LIGGGHTS and compared by the test, in this order
+COLUMNS = ("id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz",
+           "fx", "fy", "fz", "tqx", "tqy", "tqz")
+
+GLASS = {"name": "glass", "density": 2500.0, "youngs_modulus": 1e7, "poissons_ratio": 0.3}
+ORE = {"name": "ore", "density": 2700.0, "youngs_modulus": 3e7, "poissons_ratio": 0.25}
+STEEL = {"name": "steel", "density": 7800.0, "youngs_modulus": 5e7, "poissons_ratio": 0.28}
+
+
+def _interactions(table):
+    """[(a, b, restitution, friction)] -> the list of dicts of a case."""
+    return [{"a": a, "b": b, "restitution": e, "friction": mu} for a, b, e, mu in table]
+
+
+def _lattice_spheres(count, lower, spacing, per_row, materials, seed):
+    """`count` spheres on a jittered lattice with random velocities and spins (deterministic)."""
+    rng = np.random.default_rng(seed)
+    spheres = []
+    for index in range(count):
+        cell = (index % per_row, (index // per_row) % per_row, index // (per_row * per_row))
+        material, diameter = materials[index % len(materials)]
+        position = (np.asarray(lower) + (np.asarray(cell) + 0.5) * spacing
+                    + rng.uniform(-0.1, 0.1, 3) * (spacing - diameter))
+        spheres.append({"id": index + 1, "material": material, "diameter": diameter,
+                        "position": position.tolist(),
+                        "velocity": rng.uniform(-0.3, 0.3, 3).tolist(),
+                        "angular_velocity": rng.uniform(-50.0, 50.0, 3).tolist()})
+    return spheres
+
+
+def _pyramid(side, bottom_diameter, top_diameter, top_overlap,
+             top_velocity=(0.0, 0.0, 0.0), top_angular_velocity=(1.0, -2.0, 5.0)):
+    """Three spheres on the floor (z = R) at the corners of an equilateral triangle of the
+    given side, and a fourth in their pocket, `top_overlap` into each of them."""
+    bottom_radius, top_radius = 0.5 * bottom_diameter, 0.5 * top_diameter
+    centre_distance = side / math.sqrt(3.0)
+    spheres = []
+    for index in range(3):
+        angle = 2.0 * math.pi * index / 3.0
+        spheres.append({"id": index + 1, "material": "glass", "diameter": bottom_diameter,
+                        "position": [0.005 + centre_distance * math.cos(angle),
+                                     0.005 + centre_distance * math.sin(angle), bottom_radius],
+                        "velocity": [0.0, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0]})
+    height = math.sqrt((bottom_radius + top_radius - top_overlap) ** 2 - centre_distance ** 2)
+    spheres.append({"id": 4, "material": "ore", "diameter": top_diameter,
+                    "position": [0.005, 0.005, bottom_radius + height],
+                    "velocity": list(top_velocity),
+                    "angular_velocity": list(top_angular_velocity)})
+    return spheres
+
+
+CASES = {
+    "pair_oblique": {
+        "description": "two spheres of two materials and sizes, oblique impact with spins; "
+                       "limitForce off, tangential_damping on (LIGGGHTS defaults)",
+        "timestep": 1e-6, "steps": 1500, "dump_every": 50, "gravity": [0.0, 0.0, 0.0],
+        "skin": 5e-4, "box": [[-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE],
+        "interactions": _interactions([("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3),
+                                       ("ore", "ore", 0.7, 0.4)]),
+        "walls": [],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [-0.00102, 0.0, 0.0],
+             "velocity": [0.5, 0.1, 0.0], "angular_velocity": [10.0, -20.0, 30.0]},
+            {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.00155, 0.0003, 0.0],
+             "velocity": [-0.4, 0.0, 0.05], "angular_velocity": [-5.0, 0.0, 15.0]}],
+    },
+    "pair_limit_force": {
+        "description": "two spheres, strongly damped (e = 0.1) oblique impact where the "
+                     "normal force would turn attractive at the end; limitForce on, "
+                     "tangential_damping off",
+        "timestep": 1e-6, "steps": 1500, "dump_every": 50, "gravity": [0.0, 0.0, 0.0],
+        "skin": 5e-4, "box": [[-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]],
+        "limit_force": True, "tangential_damping": False,
+        "materials": [GLASS, ORE],
+        "interactions": _interactions([("glass", "glass", 0.1, 0.5), ("glass", "ore", 0.1, 0.2),
+                                       ("ore", "ore", 0.1, 0.4)]),
+        "walls": [],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [-0.00103, 0.0, 0.0],
+             "velocity": [1.0, 0.2, -0.1], "angular_velocity": [0.0, 40.0, -10.0]},
+            {"id": 2, "material": "ore", "diameter": 0.0025, "position": [0.0013, 0.0004, 0.0],
+             "velocity": [-0.8, 0.0, 0.1], "angular_velocity": [20.0, 0.0, 0.0]}],
+    },
+    "planes_sliding_rolling": {
+        "description": "under gravity, a sphere set down on a floor with a slip between its "
+                       "spin and its speed slides, then rolls; a second one is thrown "
+                       "obliquely with spin against a side wall and falls to the floor; the "
+                       "walls of a third material",
+        "timestep": 2e-6, "steps": 30000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"},
+                  {"axis": "x", "coordinate": 0.03, "side": -1, "material": "steel"}],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.004, 0.0, 0.001],
+             "velocity": [0.3, 0.05, 0.0], "angular_velocity": [20.0, 100.0, 30.0]},
+            {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.0275, 0.004, 0.004],
+             "velocity": [0.4, -0.1, -0.2], "angular_velocity": [50.0, 100.0, 0.0]}],
+    },
+    "pyramid_rolling_apart": {
+        "description": "three spheres on a floor, 2 um apart, and a fourth set down into "
+                       "their pocket with a spin, under gravity: the lower ones roll apart "
+                       "without slipping on the floor (springs that stick), and all six "
+                       "contacts last the whole run",
+        "timestep": 2e-6, "steps": 20000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 2e-4, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.01]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
+        "particles": _pyramid(0.002002, 0.002, 0.0016, 0.0),
+    },
+    "pyramid_reopening": {
+        "description": "the pyramid with its top sphere set 1 um into the lower ones and "
+                       "nudged: it bounces, and its contacts open and close again. LIGGGHTS "
+                       "runs with a neighbour skin of 10 nm, so that its neighbour list drops "
+                       "an opened contact before it closes again; with a larger skin "
+                       "LIGGGHTS 3.8 resumes the old tangential spring (docs/physics.md)",
+        "timestep": 2e-6, "steps": 4000, "dump_every": 100, "gravity": [0.0, 0.0, -9.81],
+        "skin": 1e-8, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.01]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
+        "particles": _pyramid(0.002, 0.002, 0.0016, 1e-6,
+                              top_velocity=[0.002, -0.001, 0.0],
+                              top_angular_velocity=[0.0, 0.0, 5.0]),
+    },
+    "box_of_spheres": {
+        "description": "27 spheres of two materials and sizes, a few tenths of a millimetre "
+                       "apart, with random velocities and spins, in a box of five planes "
+                       "under gravity: many simultaneous pair and wall contacts, limitForce on",
+        "timestep": 2e-6, "steps": 10000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 2e-4, "box": [[0.0, 0.0, 0.0], [0.0063, 0.0063, 0.02]],
+        "limit_force": True, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.7, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.6, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"},
+                  {"axis": "x", "coordinate": 0.0, "side": 1, "material": "steel"},
+                  {"axis": "x", "coordinate": 0.0063, "side": -1, "material": "steel"},
+                  {"axis": "y", "coordinate": 0.0, "side": 1, "material": "steel"},
+                  {"axis": "y", "coordinate": 0.0063, "side": -1, "material": "steel"}],
+        "particles": _lattice_spheres(27, (0.0, 0.0, 0.0), 0.0021, 3,
+                                      [("glass", 0.002), ("ore", 0.0016)], seed=7),
+    },
+}
+
+
+def _atom_types(case):
+    return {material["name"]: index + 1 for index, material in enumerate(case["materials"])}
+
+
+def liggghts_files(case):
+    """The data file and the input deck of a case (texts)."""
+    types = _atom_types(case)
+    density = {material["name"]: material["density"] for material in case["materials"]}
+    (xlo, ylo, zlo), (xhi, yhi, zhi) = case["box"]
+    particles = case["particles"]
+    data = [f"fragdem reference case\n\n{len(particles)} atoms\n{len(types)} atom types\n",
+            f"{xlo!r} {xhi!r} xlo xhi\n{ylo!r} {yhi!r} ylo yhi\n{zlo!r} {zhi!r} zlo zhi\n",
+            "Atoms\n"]
+    data += [f"{p['id']} {types[p['material']]} {p['diameter']!r} {density[p['material']]!r} "
+             + " ".join(repr(float(c)) for c in p["position"]) for p in particles]
+    data += ["\nVelocities\n"]
+    data += [f"{p['id']} " + " ".join(repr(float(c)) for c in p["velocity"] + p["angular_velocity"])
+             for p in particles]
+
+    names = [material["name"] for material in case["materials"]]
+    pair_values = {}
+    for entry in case["interactions"]:
+        pair_values[(entry["a"], entry["b"])] = pair_values[(entry["b"], entry["a"])] = entry
+    missing = [pair for pair in itertools.product(names, names) if pair not in pair_values]
+    if missing:
+        raise ValueError(f"case has no interaction for the material pairs {missing}")
+    restitution = " ".join(repr(pair_values[(a, b)]["restitution"])
+                           for a, b in itertools.product(names, names))
+    friction = " ".join(repr(pair_values[(a, b)]["friction"])
+                        for a, b in itertools.product(names, names))
+    options = (f"limitForce {'on' if case['limit_force'] else 'off'} "
+               f"tangential_damping {'on' if case['tangential_damping'] else 'off'}")
+    gravity = np.asarray(case["gravity"], dtype=float)
+    deck = [
+        "atom_style granular", "atom_modify map array", "boundary f f f", "newton off",
+        "communicate single vel yes", "units si", "read_data case.data",
+        f"neighbor {case['skin']!r} bin", "neigh_modify delay 0 every 1 check yes",
+        "fix m1 all property/global youngsModulus peratomtype "
+        + " ".join(repr(m["youngs_modulus"]) for m in case["materials"]),
+        "fix m2 all property/global poissonsRatio peratomtype "
+        + " ".join(repr(m["poissons_ratio"]) for m in case["materials"]),
+        f"fix m3 all property/global coefficientRestitution peratomtypepair {len(names)} "
+        + restitution,
+        f"fix m4 all property/global coefficientFriction peratomtypepair {len(names)} "
+        + friction,
+        f"pair_style gran model hertz tangential history {options}", "pair_coeff * *",
+        f"timestep {case['timestep']!r}",
+    ]
+    for index, wall in enumerate(case["walls"]):
+        deck.append(f"fix wall{index} all wall/gran model hertz tangential history primitive "
+                    f"type {types[wall['material']]} {wall['axis']}plane "
+                    f"{wall['coordinate']!r} {options}")
+    magnitude = float(np.linalg.norm(gravity))
+    if magnitude > 0.0:
+        direction = gravity / magnitude
+        deck.append(f"fix gravity all gravity {magnitude!r} vector "
+                    + " ".join(repr(float(c)) for c in direction))
+    deck += ["fix integrate all nve/sphere",
+             f"dump trajectory all custom {case['dump_every']} trajectory.txt " + " ".join(COLUMNS),
+             "dump_modify trajectory sort id format \"%d" + " %.17g" * (len(COLUMNS) - 1) + "\"",
+             f"run {case['steps']}"]
+    return "\n".join(data) + "\n", "\n".join(deck) + "\n"
+
+
+def read_dump(path):
+    """{step: (n, len(COLUMNS)) array} from a LIGGGHTS dump custom file."""
+    frames = {}
+    for block in Path(path).read_text().split("ITEM: TIMESTEP\n")[1:]:
+        rows = block.splitlines()
+        step, count = int(rows[0]), int(rows[2])
+        frames[step] = np.array([[float(value) for value in row.split()]
+                                 for row in rows[8:8 + count]])
+    return frames
+
+
+def liggghts_version(executable):
+    """The version line LIGGGHTS prints at start ('LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, ...')."""
+    with tempfile.TemporaryDirectory() as folder:
+        Path(folder, "in.empty").write_text("units si\n")
+        output = subprocess.run([executable, "-in", "in.empty", "-log", "none"], cwd=folder,
+                                capture_output=True, text=True, check=True).stdout
+    return next((line.strip() for line in output.splitlines() if "Version" in line), "unknown")
+
+
+def run_liggghts(case, executable="liggghts"):
+    """Run LIGGGHTS on a case; returns {step: frame}."""
+    data, deck = liggghts_files(case)
+    with tempfile.TemporaryDirectory() as folder:
+        Path(folder, "case.data").write_text(data)
+        Path(folder, "in.case").write_text(deck)
+        result = subprocess.run([executable, "-in", "in.case", "-log", "log.txt",
+                                 "-screen", "none"], cwd=folder, capture_output=True, text=True)
+        if result.returncode != 0:
+            log = Path(folder, "log.txt")
+            tail = log.read_text()[-2000:] if log.exists() else result.stderr
+            raise RuntimeError(f"LIGGGHTS failed (exit {result.returncode}):\n{tail}")
+        frames = read_dump(Path(folder, "trajectory.txt"))
+    expected = list(range(0, case["steps"] + 1, case["dump_every"]))
+    if sorted(frames) != expected:
+        raise RuntimeError(f"LIGGGHTS dumped the steps {sorted(frames)}, expected {expected}")
+    if any(frame.shape[0] != len(case["particles"]) for frame in frames.values()):
+        raise RuntimeError("LIGGGHTS lost particles: make the case's box larger")
+    return frames
+
+
+def reference_text(case, version, frames):
+    """The JSON of a reference file: the case, the LIGGGHTS version, the columns and the frames
+    ({step: rows}), one atom per line (numbers as Python writes them: they read back exactly)."""
+    frame_texts = []
+    for step, frame in sorted(frames.items()):
+        rows = ",\n".join("   " + json.dumps(row) for row in frame.tolist())
+        frame_texts.append(f'  "{step}": [\n{rows}]')
+    return ('{\n "case": ' + json.dumps(case, indent=1).replace("\n", "\n ")
+            + f',\n "liggghts": {json.dumps(version)},\n "columns": {json.dumps(list(COLUMNS))},'
+            + '\n "frames": {\n' + ",\n".join(frame_texts) + "\n }\n}\n")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--write", action="store_true",
+                        help=f"write the reference files into {REFERENCE_FOLDER}")
+    parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES))
+    parser.add_argument("--liggghts", default="liggghts", help="LIGGGHTS executable")
+    args = parser.parse_args(argv)
+    if shutil.which(args.liggghts) is None:
+        parser.error(f"--liggghts {args.liggghts!r} is not an executable on PATH "
+                     "(apt-get install -y liggghts)")
+    version = liggghts_version(args.liggghts)
+    print(version)
+    for name in args.cases:
+        case = CASES[name]
+        frames = run_liggghts(case, args.liggghts)
+        path = REFERENCE_FOLDER / f"{name}.json"
+        if args.write:
+            REFERENCE_FOLDER.mkdir(parents=True, exist_ok=True)
+            path.write_text(reference_text(case, version, frames))
+            print(f"{name}: {len(frames)} frames written to {path}")
+            continue
+        stored = json.loads(path.read_text())
+        largest = max(float(np.max(np.abs(np.asarray(stored["frames"][str(step)]) - frame)))
+                      for step, frame in frames.items())
+        same_case = stored["case"] == json.loads(json.dumps(case))
+        print(f"{name}: largest difference from {path.name}: {largest:.3g}"
+              f"{'' if same_case else ' (the stored case differs from this script: --write)'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
