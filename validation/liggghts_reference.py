@@ -11,6 +11,7 @@ torques.
 
     python validation/liggghts_reference.py           # run LIGGGHTS, compare with the stored files
     python validation/liggghts_reference.py --write   # run LIGGGHTS, (re)write the stored files
+    python validation/liggghts_reference.py --differences  # the two differences from LIGGGHTS
 
 The cases are pure data (SI units). Each material has one density (LIGGGHTS reads a density per
 atom; fragdem per material) and is one LIGGGHTS atom type, in the order given; restitution and
@@ -84,6 +85,28 @@ def _pyramid(side, bottom_diameter, top_diameter, top_overlap,
     return spheres
 
 
+def _floor_and_wall_mesh(length, half_width, height):
+    """A floor at z = 0 (x from 0 to `length`) and a wall at x = `length` up to `height`, two
+    triangles each: the floor's diagonal is an edge between coplanar faces, the foot of the
+    wall a concave edge."""
+    vertices = [[0.0, -half_width, 0.0], [length, -half_width, 0.0], [length, half_width, 0.0],
+                [0.0, half_width, 0.0], [length, -half_width, height],
+                [length, half_width, height]]
+    triangles = [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]]
+    return {"vertices": vertices, "triangles": triangles, "material": "steel"}
+
+
+def _step_mesh(edge_x, drop, half_width, length):
+    """A floor at z = 0 for x < edge_x, a vertical face down to z = -drop and a lower floor
+    beyond, two triangles each: the edge at (edge_x, 0) is convex."""
+    vertices = [[0.0, -half_width, 0.0], [edge_x, -half_width, 0.0], [edge_x, half_width, 0.0],
+                [0.0, half_width, 0.0], [edge_x, -half_width, -drop],
+                [edge_x, half_width, -drop], [length, -half_width, -drop],
+                [length, half_width, -drop]]
+    triangles = [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2], [4, 6, 7], [4, 7, 5]]
+    return {"vertices": vertices, "triangles": triangles, "material": "steel"}
+
+
 CASES = {
     "pair_oblique": {
         "description": "two spheres of two materials and sizes, oblique impact with spins; "
@@ -138,6 +161,25 @@ CASES = {
              "velocity": [0.3, 0.05, 0.0], "angular_velocity": [20.0, 100.0, 30.0]},
             {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.0275, 0.004, 0.004],
              "velocity": [0.4, -0.1, -0.2], "angular_velocity": [50.0, 100.0, 0.0]}],
+    },
+    "mesh_floor_and_wall": {
+        "description": "planes_sliding_rolling with its floor and wall as one triangle mesh: "
+                       "the rolling sphere crosses the floor's diagonal edge, the thrown one "
+                       "lands at the concave foot of the wall (LIGGGHTS fix mesh/surface)",
+        "timestep": 2e-6, "steps": 30000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [_floor_and_wall_mesh(0.03, 0.01, 0.01)],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.004, 0.0, 0.001],
+             "velocity": [0.3, 0.05, 0.0], "angular_velocity": [20.0, 100.0, 30.0]},
+            {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.0283, 0.004, 0.0015],
+             "velocity": [0.2, -0.1, 0.0], "angular_velocity": [50.0, 100.0, 0.0]}],
     },
     "pyramid_rolling_apart": {
         "description": "three spheres on a floor, 2 um apart, and a fourth set down into "
@@ -197,12 +239,110 @@ CASES = {
 }
 
 
+def build_simulation(case, normal="hertz", skin_factor=1.0):
+    """The case as a fragdem simulation (its neighbour skin times ``skin_factor``)."""
+    import fragdem
+
+    sim = fragdem.Simulation(timestep=case["timestep"], gravity=case["gravity"],
+                             skin=case["skin"] * skin_factor)
+    for material in case["materials"]:
+        sim.add_material(material["name"], density=material["density"],
+                         youngs_modulus=material["youngs_modulus"],
+                         poissons_ratio=material["poissons_ratio"])
+    for entry in case["interactions"]:
+        sim.set_interaction(entry["a"], entry["b"], restitution=entry["restitution"],
+                            friction=entry["friction"])
+    sim.contact_model = fragdem.ContactModel(normal=normal, tangential="history",
+                                             limit_force=case["limit_force"],
+                                             tangential_damping=case["tangential_damping"])
+    for wall in case["walls"]:
+        if "vertices" in wall:
+            # a LIGGGHTS fix mesh/surface
+            sim.add_mesh_wall((np.asarray(wall["vertices"]), np.asarray(wall["triangles"])),
+                              material=wall["material"])
+            continue
+        # a LIGGGHTS xplane/yplane/zplane primitive; fragdem planes are one-sided, with the
+        # normal towards the particles
+        axis = "xyz".index(wall["axis"])
+        point, normal_vector = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        point[axis] = wall["coordinate"]
+        normal_vector[axis] = float(wall["side"])
+        sim.add_wall(fragdem.PlaneWall(point=tuple(point), normal=tuple(normal_vector),
+                                       material=wall["material"]))
+    for particle in case["particles"]:
+        sim.add_particles([particle["position"]], 0.5 * particle["diameter"],
+                          particle["material"], velocities=[particle["velocity"]],
+                          angular_velocities=[particle["angular_velocity"]])
+    return sim
+
+
+def state_by_id(sim, ids):
+    """fragdem's state in the columns of a LIGGGHTS frame after the id (COLUMNS[1:]), a row
+    per id in ``ids`` order."""
+    particles = sim.particles
+    row_of_id = {int(identifier): row for row, identifier in enumerate(particles.ids)}
+    rows = [row_of_id[int(identifier)] for identifier in ids]
+    return np.column_stack([particles.positions, particles.velocities,
+                            particles.angular_velocities, particles.forces,
+                            particles.torques])[rows]
+
+
+def fragdem_frames(case, steps):
+    """{step: state_by_id} of fragdem at the given steps (ids 1..n)."""
+    sim = build_simulation(json.loads(json.dumps(case)))
+    ids = [particle["id"] for particle in case["particles"]]
+    frames, done = {}, 0
+    for step in sorted(steps):
+        if step > done:
+            sim.run(step - done, progress=False)
+            done = step
+        frames[step] = state_by_id(sim, ids)
+    return frames
+
+
+def show_differences(executable):
+    """Measure the two differences from LIGGGHTS 3.8 that docs/physics.md describes."""
+    # 1. a contact that opens and closes again: LIGGGHTS with a skin of 0.2 mm and of 10 nm
+    bouncing = json.loads(json.dumps(CASES["pyramid_reopening"]))
+    bouncing["steps"], bouncing["dump_every"] = 600, 600
+    spins = {}
+    for skin in (2e-4, 1e-8):
+        bouncing["skin"] = skin
+        spins[skin] = run_liggghts(bouncing, executable)[600][:, 7:10]
+    mine = fragdem_frames(bouncing, [600])[600][:, 6:9]
+    print("bouncing pyramid after 600 steps, largest difference of the angular velocities:\n"
+          f"  LIGGGHTS skin 0.2 mm against 10 nm: {np.abs(spins[2e-4] - spins[1e-8]).max():.3g}"
+          f" rad/s\n  fragdem against LIGGGHTS 0.2 mm:   {np.abs(mine - spins[2e-4]).max():.3g}"
+          f" rad/s\n  fragdem against LIGGGHTS 10 nm:    {np.abs(mine - spins[1e-8]).max():.3g}"
+          " rad/s")
+    # 2. a sphere rolling over a convex mesh edge
+    step_case = json.loads(json.dumps(CASES["mesh_floor_and_wall"]))
+    step_case["walls"] = [_step_mesh(0.012, 0.004, 0.01, 0.03)]
+    step_case["box"] = [[0.0, -0.01, -0.005], [0.03, 0.01, 0.02]]
+    step_case["particles"] = [{"id": 1, "material": "glass", "diameter": 0.002,
+                               "position": [0.006, 0.001, 0.001], "velocity": [0.3, 0.0, 0.0],
+                               "angular_velocity": [0.0, 300.0, 0.0]}]
+    step_case["steps"], step_case["dump_every"] = 12000, 1
+    theirs = run_liggghts(step_case, executable)
+    mine = fragdem_frames(step_case, theirs)
+    weight = 2500.0 * 4.0 / 3.0 * math.pi * 0.001 ** 3 * 9.81
+    first = next(step for step in sorted(theirs)[1:]
+                 if abs(theirs[step][0, 12] - mine[step][0, 11]) > 1e-6 * weight)
+    print(f"sphere rolling over a convex mesh edge at x = 0.012 m (m g = {weight:.3e} N): forces "
+          f"part at step {first}, centre at x = {theirs[first][0, 1]:.6f} m, overlap "
+          f"{0.001 - theirs[first][0, 3]:.2g} m;\n  the normal force there: LIGGGHTS "
+          f"{theirs[first][0, 12] + weight:.3e} N, fragdem {mine[first][0, 11] + weight:.3e} N;"
+          f" velocities after {step_case['steps']} steps differ by "
+          f"{np.abs(theirs[12000][0, 4:7] - mine[12000][0, 3:6]).max():.2g} m/s")
+
+
 def _atom_types(case):
     return {material["name"]: index + 1 for index, material in enumerate(case["materials"])}
 
 
 def liggghts_files(case):
-    """The data file and the input deck of a case (texts)."""
+    """The data file and the input deck of a case (texts), and {file name: text} of its
+    meshes (ASCII STL)."""
     types = _atom_types(case)
     density = {material["name"]: material["density"] for material in case["materials"]}
     (xlo, ylo, zlo), (xhi, yhi, zhi) = case["box"]
@@ -245,10 +385,21 @@ def liggghts_files(case):
         f"pair_style gran model hertz tangential history {options}", "pair_coeff * *",
         f"timestep {case['timestep']!r}",
     ]
+    meshes = {}
     for index, wall in enumerate(case["walls"]):
+        if "vertices" in wall:
+            name = f"mesh{index}"
+            meshes[f"{name}.stl"] = ascii_stl(name, wall["vertices"], wall["triangles"])
+            deck.append(f"fix {name} all mesh/surface file {name}.stl type "
+                        f"{types[wall['material']]}")
+            continue
         deck.append(f"fix wall{index} all wall/gran model hertz tangential history primitive "
                     f"type {types[wall['material']]} {wall['axis']}plane "
                     f"{wall['coordinate']!r} {options}")
+    if meshes:
+        names = " ".join(name[:-4] for name in meshes)
+        deck.append(f"fix meshes all wall/gran model hertz tangential history mesh "
+                    f"n_meshes {len(meshes)} meshes {names} {options}")
     magnitude = float(np.linalg.norm(gravity))
     if magnitude > 0.0:
         direction = gravity / magnitude
@@ -258,7 +409,21 @@ def liggghts_files(case):
              f"dump trajectory all custom {case['dump_every']} trajectory.txt " + " ".join(COLUMNS),
              "dump_modify trajectory sort id format \"%d" + " %.17g" * (len(COLUMNS) - 1) + "\"",
              f"run {case['steps']}"]
-    return "\n".join(data) + "\n", "\n".join(deck) + "\n"
+    return "\n".join(data) + "\n", "\n".join(deck) + "\n", meshes
+
+
+def ascii_stl(name, vertices, triangles):
+    """An ASCII STL file of a triangle mesh (the facet normals by the right-hand rule)."""
+    vertices = np.asarray(vertices, dtype=float)
+    lines = [f"solid {name}"]
+    for triangle in triangles:
+        a, b, c = vertices[list(triangle)]
+        normal = np.cross(b - a, c - a)
+        normal /= np.linalg.norm(normal)
+        lines += [" facet normal " + " ".join(repr(float(v)) for v in normal), "  outer loop"]
+        lines += ["   vertex " + " ".join(repr(float(v)) for v in point) for point in (a, b, c)]
+        lines += ["  endloop", " endfacet"]
+    return "\n".join(lines + [f"endsolid {name}"]) + "\n"
 
 
 def read_dump(path):
@@ -273,7 +438,7 @@ def read_dump(path):
 
 
 def liggghts_version(executable):
-    """The version line LIGGGHTS prints at start ('LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, ...')."""
+    """The version line LIGGGHTS prints at start ('LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, ..')."""
     with tempfile.TemporaryDirectory() as folder:
         Path(folder, "in.empty").write_text("units si\n")
         output = subprocess.run([executable, "-in", "in.empty", "-log", "none"], cwd=folder,
@@ -283,12 +448,17 @@ def liggghts_version(executable):
 
 def run_liggghts(case, executable="liggghts"):
     """Run LIGGGHTS on a case; returns {step: frame}."""
-    data, deck = liggghts_files(case)
+    data, deck, meshes = liggghts_files(case)
     with tempfile.TemporaryDirectory() as folder:
         Path(folder, "case.data").write_text(data)
         Path(folder, "in.case").write_text(deck)
+        for name, text in meshes.items():
+            Path(folder, name).write_text(text)
+        # (the screen output goes to a file: with -screen none, LIGGGHTS 3.8 crashes reading
+        # a mesh)
         result = subprocess.run([executable, "-in", "in.case", "-log", "log.txt",
-                                 "-screen", "none"], cwd=folder, capture_output=True, text=True)
+                                 "-screen", "screen.txt"], cwd=folder, capture_output=True,
+                                text=True)
         if result.returncode != 0:
             log = Path(folder, "log.txt")
             tail = log.read_text()[-2000:] if log.exists() else result.stderr
@@ -320,12 +490,18 @@ def main(argv=None):
                         help=f"write the reference files into {REFERENCE_FOLDER}")
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES))
     parser.add_argument("--liggghts", default="liggghts", help="LIGGGHTS executable")
+    parser.add_argument("--differences", action="store_true",
+                        help="measure the two differences from LIGGGHTS that docs/physics.md "
+                             "describes (runs fragdem too)")
     args = parser.parse_args(argv)
     if shutil.which(args.liggghts) is None:
         parser.error(f"--liggghts {args.liggghts!r} is not an executable on PATH "
                      "(apt-get install -y liggghts)")
     version = liggghts_version(args.liggghts)
     print(version)
+    if args.differences:
+        show_differences(args.liggghts)
+        return 0
     for name in args.cases:
         case = CASES[name]
         frames = run_liggghts(case, args.liggghts)

@@ -1,17 +1,17 @@
 """fragdem against LIGGGHTS 3.8, step for step.
 
 `tests/data/liggghts/*.json` hold small cases and what LIGGGHTS 3.8.0 (Debian package) computed
-for them: positions, velocities, angular velocities, forces and torques every few steps
-(written by `python validation/liggghts_reference.py --write`, which also says how the cases
-are translated into a LIGGGHTS input deck). Each test builds the same case in fragdem, from the
-same file, and compares. The two codes compute the same formulas in the same order up to the
-rounding of fused multiply-adds, so they agree to 1e-15..1e-11 of each quantity's largest value
-in these cases (the box of 27 spheres, where collisions amplify rounding differences, to 2e-9
-after 10,000 steps); the tolerance is 1e-8. Checked by changing the physics on purpose: a
+for them: positions, velocities, angular velocities, forces and torques every few steps (written
+by `python validation/liggghts_reference.py --write`, which also translates each case into a
+LIGGGHTS input deck and into a fragdem simulation). Each test builds the same case in fragdem,
+from the same file, and compares. The two codes compute the same formulas in the same order up
+to the rounding of fused multiply-adds, so they agree to 1e-15..1e-11 of each quantity's largest
+value in these cases (the box of 27 spheres, where collisions amplify rounding differences, to
+2e-9 after 10,000 steps); the tolerance is 1e-8. Checked by changing the physics on purpose: a
 restitution or friction coefficient 1 % off, a Poisson's ratio of 0.29 instead of 0.3, or
-limitForce or tangential_damping switched, each moved five or six of the six cases by
-5e-8 to 4e-3 of the largest value; keeping the spring of a contact that opened (as LIGGGHTS
-3.8 does while the pair stays in its neighbour list) failed pyramid_reopening at 5e-7.
+limitForce or tangential_damping switched, each moved five to seven of the seven cases by 5e-8
+to 4e-3 of the largest value; keeping the spring of a contact that opened (as LIGGGHTS 3.8 does
+while the pair stays in its neighbour list) failed pyramid_reopening at 5e-7.
 
 The model hertz/fragmentation/bruchmueller with materials that cannot break must give the same
 numbers: its force law is that of model hertz (seed document).
@@ -23,70 +23,35 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import fragdem
-
 REFERENCE_FOLDER = Path(__file__).resolve().parent.parent / "data" / "liggghts"
 REFERENCES = sorted(REFERENCE_FOLDER.glob("*.json"))
-GENERATOR = Path(__file__).resolve().parents[2] / "validation" / "liggghts_reference.py"
+
+
+def _load_generator():
+    """validation/liggghts_reference.py: the cases, and how fragdem builds them."""
+    path = Path(__file__).resolve().parents[2] / "validation" / "liggghts_reference.py"
+    spec = importlib.util.spec_from_file_location("liggghts_reference", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+generator = _load_generator()
 # columns of a reference frame (after the id) and of fragdem's state compared with them
 GROUPS = {"position": slice(1, 4), "velocity": slice(4, 7), "angular velocity": slice(7, 10),
           "force": slice(10, 13), "torque": slice(13, 16)}
 TOLERANCE = 1e-8
 
 
-def build_simulation(case, normal, skin_factor=1.0):
-    """The case of a reference file as a fragdem simulation (its neighbour skin times
-    ``skin_factor``)."""
-    sim = fragdem.Simulation(timestep=case["timestep"], gravity=case["gravity"],
-                             skin=case["skin"] * skin_factor)
-    for material in case["materials"]:
-        sim.add_material(material["name"], density=material["density"],
-                         youngs_modulus=material["youngs_modulus"],
-                         poissons_ratio=material["poissons_ratio"])
-    for entry in case["interactions"]:
-        sim.set_interaction(entry["a"], entry["b"], restitution=entry["restitution"],
-                            friction=entry["friction"])
-    sim.contact_model = fragdem.ContactModel(normal=normal, tangential="history",
-                                             limit_force=case["limit_force"],
-                                             tangential_damping=case["tangential_damping"])
-    for wall in case["walls"]:
-        # a LIGGGHTS xplane/yplane/zplane primitive; fragdem planes are one-sided, with the
-        # normal towards the particles
-        axis = "xyz".index(wall["axis"])
-        point, normal_vector = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        point[axis] = wall["coordinate"]
-        normal_vector[axis] = float(wall["side"])
-        sim.add_wall(fragdem.PlaneWall(point=tuple(point), normal=tuple(normal_vector),
-                                       material=wall["material"]))
-    for particle in case["particles"]:
-        sim.add_particles([particle["position"]], 0.5 * particle["diameter"],
-                          particle["material"], velocities=[particle["velocity"]],
-                          angular_velocities=[particle["angular_velocity"]])
-    return sim
-
-
-def state_by_id(sim, ids):
-    """Positions, velocities, angular velocities, forces, torques: a row per id, in `ids` order."""
-    particles = sim.particles
-    row_of_id = {int(identifier): row for row, identifier in enumerate(particles.ids)}
-    rows = [row_of_id[int(identifier)] for identifier in ids]
-    return np.column_stack([particles.positions, particles.velocities,
-                            particles.angular_velocities, particles.forces,
-                            particles.torques])[rows]
-
-
 def test_the_reference_cases_are_there():
     assert {path.stem for path in REFERENCES} >= {
-        "pair_oblique", "pair_limit_force", "planes_sliding_rolling", "pyramid_rolling_apart",
-        "box_of_spheres"}
+        "pair_oblique", "pair_limit_force", "planes_sliding_rolling", "mesh_floor_and_wall",
+        "pyramid_rolling_apart", "pyramid_reopening", "box_of_spheres"}
 
 
 def test_the_stored_cases_are_those_of_the_generator():
     """The files hold the cases `validation/liggghts_reference.py` defines (rerun it with
     --write after changing one)."""
-    spec = importlib.util.spec_from_file_location("liggghts_reference", GENERATOR)
-    generator = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(generator)
     for path in REFERENCES:
         stored = json.loads(path.read_text())
         assert stored["case"] == json.loads(json.dumps(generator.CASES[path.stem])), path.stem
@@ -108,7 +73,7 @@ def test_trajectory_matches_liggghts(path, normal, skin_factor):
     scales = {group: float(np.abs(every_frame[:, :, columns]).max())
               for group, columns in GROUPS.items()}
     scales["position"] = max(particle["diameter"] for particle in case["particles"])
-    sim = build_simulation(case, normal, skin_factor)
+    sim = generator.build_simulation(case, normal, skin_factor)
     done = 0
     compared = 0
     for step in sorted(frames):
@@ -116,7 +81,7 @@ def test_trajectory_matches_liggghts(path, normal, skin_factor):
         if step > done:
             sim.run(step - done, progress=False)
             done = step
-        mine = state_by_id(sim, reference[:, 0])
+        mine = generator.state_by_id(sim, reference[:, 0])
         for group, columns in GROUPS.items():
             if step == 0 and group in ("force", "torque"):
                 continue   # LIGGGHTS' set-up forces; fragdem evaluates them at its first step
