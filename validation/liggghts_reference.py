@@ -1,8 +1,9 @@
 """Reference trajectories from LIGGGHTS for the contact law, stored for the tests.
 
-fragdem claims the Hertz normal force, tangential history friction, the plane walls and the
-integration of LIGGGHTS 3.8 (`pair_style gran model hertz tangential history`, `fix wall/gran
-... primitive`, `fix nve/sphere`), with its options `limitForce` and `tangential_damping`. This
+fragdem claims the Hertz normal force, tangential history friction, the walls and the
+integration of LIGGGHTS 3.8 (`pair_style gran model hertz tangential history`, `fix wall/gran`
+on primitives and on `fix mesh/surface` meshes, `fix nve/sphere`), with its options
+`limitForce` and `tangential_damping`. This
 script runs LIGGGHTS (the Debian package: `apt-get install -y liggghts`) on small cases and
 writes what it computed, every few steps, to `tests/data/liggghts/CASE.json`, together with the
 case itself. `tests/contact/test_liggghts_reference.py` builds each case in fragdem from the
@@ -17,7 +18,11 @@ The cases are pure data (SI units). Each material has one density (LIGGGHTS read
 atom; fragdem per material) and is one LIGGGHTS atom type, in the order given; restitution and
 friction are given for every pair of materials. A plane wall is a LIGGGHTS `xplane`, `yplane`
 or `zplane` primitive; in fragdem it is a one-sided plane whose normal points to the side where
-the particles are (`side`: +1 or -1).
+the particles are (`side`: +1 or -1); a `velocity` in its own plane along one axis is LIGGGHTS'
+`shear`. A wall with `vertices` and `triangles` is a triangle mesh (an ASCII STL file for
+LIGGGHTS), optionally turned at constant speed (`rotation`: point, axis, period; LIGGGHTS
+`fix move/mesh ... rotate`, fragdem `Rotation` with 2 pi / period). `periodic` (three booleans,
+default none) makes axes of the box periodic.
 """
 from __future__ import annotations
 
@@ -181,6 +186,73 @@ CASES = {
             {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.0283, 0.004, 0.0015],
              "velocity": [0.2, -0.1, 0.0], "angular_velocity": [50.0, 100.0, 0.0]}],
     },
+    "conveyor_belt": {
+        "description": "two spheres dropped onto a floor moving at 0.5 m/s in its own plane "
+                       "(LIGGGHTS primitive wall with shear): they slip, are carried to the "
+                       "belt's speed and rolled against a fixed end wall",
+        "timestep": 2e-6, "steps": 40000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel",
+                   "velocity": [0.5, 0.0, 0.0]},
+                  {"axis": "x", "coordinate": 0.03, "side": -1, "material": "steel"}],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.012, 0.002, 0.0012],
+             "velocity": [0.0, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0]},
+            {"id": 2, "material": "ore", "diameter": 0.003, "position": [0.005, -0.003, 0.0016],
+             "velocity": [0.0, 0.0, -0.1], "angular_velocity": [10.0, 0.0, -20.0]}],
+    },
+    "turntable_mesh": {
+        "description": "two spheres set down on a square triangle-mesh plate turning about "
+                       "the vertical at 2 revolutions per second (LIGGGHTS fix move/mesh "
+                       "rotate): friction carries them along, then outwards",
+        "timestep": 2e-6, "steps": 40000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
+        "skin": 5e-4, "box": [[-0.03, -0.03, -0.01], [0.03, 0.03, 0.02]],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"vertices": [[-0.02, -0.02, 0.0], [0.02, -0.02, 0.0], [0.02, 0.02, 0.0],
+                                [-0.02, 0.02, 0.0]],
+                   "triangles": [[0, 1, 2], [0, 2, 3]], "material": "steel",
+                   "rotation": {"point": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0],
+                                "period": 0.5}}],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.008, 0.0, 0.001],
+             "velocity": [0.0, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0]},
+            {"id": 2, "material": "ore", "diameter": 0.003, "position": [-0.004, 0.009, 0.0015],
+             "velocity": [0.0, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0]}],
+    },
+    "periodic_crossing": {
+        "description": "spheres on a floor in a box periodic along x and y, moving across its "
+                       "faces and colliding with each other across them (minimum image)",
+        "timestep": 2e-6, "steps": 10000, "dump_every": 250, "gravity": [0.0, 0.0, -9.81],
+        "skin": 3e-4, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.02]],
+        "periodic": [True, True, False],
+        "limit_force": False, "tangential_damping": True,
+        "materials": [GLASS, ORE, STEEL],
+        "interactions": _interactions([
+            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
+            ("steel", "steel", 0.9, 0.2)]),
+        "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
+        "particles": [
+            {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.0012, 0.005, 0.001],
+             "velocity": [-0.3, 0.0, 0.0], "angular_velocity": [0.0, -300.0, 0.0]},
+            {"id": 2, "material": "ore", "diameter": 0.002, "position": [0.0088, 0.0052, 0.0011],
+             "velocity": [0.3, 0.02, 0.0], "angular_velocity": [0.0, 0.0, 10.0]},
+            {"id": 3, "material": "glass", "diameter": 0.002, "position": [0.003, 0.0088, 0.001],
+             "velocity": [0.05, 0.4, 0.0], "angular_velocity": [400.0, 0.0, 0.0]},
+            {"id": 4, "material": "ore", "diameter": 0.0025, "position": [0.0035, 0.0016, 0.0013],
+             "velocity": [0.0, -0.2, 0.0], "angular_velocity": [0.0, 0.0, 0.0]}],
+    },
     "pyramid_rolling_apart": {
         "description": "three spheres on a floor, 2 um apart, and a fourth set down into "
                        "their pocket with a spin, under gravity: the lower ones roll apart "
@@ -239,12 +311,14 @@ CASES = {
 }
 
 
-def build_simulation(case, normal="hertz", skin_factor=1.0):
-    """The case as a fragdem simulation (its neighbour skin times ``skin_factor``)."""
+def build_simulation(case, normal="hertz", skin=None):
+    """The case as a fragdem simulation (with another neighbour skin than the case's if
+    ``skin`` is given)."""
     import fragdem
+    import fragdem.motion
 
     sim = fragdem.Simulation(timestep=case["timestep"], gravity=case["gravity"],
-                             skin=case["skin"] * skin_factor)
+                             skin=case["skin"] if skin is None else skin)
     for material in case["materials"]:
         sim.add_material(material["name"], density=material["density"],
                          youngs_modulus=material["youngs_modulus"],
@@ -255,11 +329,19 @@ def build_simulation(case, normal="hertz", skin_factor=1.0):
     sim.contact_model = fragdem.ContactModel(normal=normal, tangential="history",
                                              limit_force=case["limit_force"],
                                              tangential_damping=case["tangential_damping"])
+    if any(case.get("periodic", [False] * 3)):
+        (lower, upper) = case["box"]
+        sim.set_domain(lower, upper, periodic=tuple(case["periodic"]))
     for wall in case["walls"]:
         if "vertices" in wall:
-            # a LIGGGHTS fix mesh/surface
+            # a LIGGGHTS fix mesh/surface, turned by fix move/mesh rotate (omega = 2 pi / period)
+            motion = None
+            if "rotation" in wall:
+                rotation = wall["rotation"]
+                motion = fragdem.motion.Rotation(rotation["point"], rotation["axis"],
+                                                 2.0 * math.pi / rotation["period"])
             sim.add_mesh_wall((np.asarray(wall["vertices"]), np.asarray(wall["triangles"])),
-                              material=wall["material"])
+                              material=wall["material"], motion=motion)
             continue
         # a LIGGGHTS xplane/yplane/zplane primitive; fragdem planes are one-sided, with the
         # normal towards the particles
@@ -268,7 +350,8 @@ def build_simulation(case, normal="hertz", skin_factor=1.0):
         point[axis] = wall["coordinate"]
         normal_vector[axis] = float(wall["side"])
         sim.add_wall(fragdem.PlaneWall(point=tuple(point), normal=tuple(normal_vector),
-                                       material=wall["material"]))
+                                       material=wall["material"],
+                                       velocity=tuple(wall.get("velocity", (0.0, 0.0, 0.0)))))
     for particle in case["particles"]:
         sim.add_particles([particle["position"]], 0.5 * particle["diameter"],
                           particle["material"], velocities=[particle["velocity"]],
@@ -371,7 +454,9 @@ def liggghts_files(case):
                f"tangential_damping {'on' if case['tangential_damping'] else 'off'}")
     gravity = np.asarray(case["gravity"], dtype=float)
     deck = [
-        "atom_style granular", "atom_modify map array", "boundary f f f", "newton off",
+        "atom_style granular", "atom_modify map array",
+        "boundary " + " ".join("p" if flag else "f" for flag in case.get("periodic", [False] * 3)),
+        "newton off",
         "communicate single vel yes", "units si", "read_data case.data",
         f"neighbor {case['skin']!r} bin", "neigh_modify delay 0 every 1 check yes",
         "fix m1 all property/global youngsModulus peratomtype "
@@ -385,21 +470,28 @@ def liggghts_files(case):
         f"pair_style gran model hertz tangential history {options}", "pair_coeff * *",
         f"timestep {case['timestep']!r}",
     ]
-    meshes = {}
+    meshes, motions = {}, []
     for index, wall in enumerate(case["walls"]):
         if "vertices" in wall:
             name = f"mesh{index}"
             meshes[f"{name}.stl"] = ascii_stl(name, wall["vertices"], wall["triangles"])
             deck.append(f"fix {name} all mesh/surface file {name}.stl type "
                         f"{types[wall['material']]}")
+            if "rotation" in wall:
+                rotation = wall["rotation"]
+                motions.append(f"fix move{index} all move/mesh mesh {name} rotate origin "
+                               + " ".join(repr(float(c)) for c in rotation["point"]) + " axis "
+                               + " ".join(repr(float(c)) for c in rotation["axis"])
+                               + f" period {rotation['period']!r}")
             continue
         deck.append(f"fix wall{index} all wall/gran model hertz tangential history primitive "
                     f"type {types[wall['material']]} {wall['axis']}plane "
-                    f"{wall['coordinate']!r} {options}")
+                    f"{wall['coordinate']!r}{_shear(wall)} {options}")
     if meshes:
         names = " ".join(name[:-4] for name in meshes)
         deck.append(f"fix meshes all wall/gran model hertz tangential history mesh "
                     f"n_meshes {len(meshes)} meshes {names} {options}")
+    deck += motions
     magnitude = float(np.linalg.norm(gravity))
     if magnitude > 0.0:
         direction = gravity / magnitude
@@ -410,6 +502,18 @@ def liggghts_files(case):
              "dump_modify trajectory sort id format \"%d" + " %.17g" * (len(COLUMNS) - 1) + "\"",
              f"run {case['steps']}"]
     return "\n".join(data) + "\n", "\n".join(deck) + "\n", meshes
+
+
+def _shear(wall):
+    """The LIGGGHTS `shear` keyword of a plane moving in its own plane along one axis."""
+    velocity = wall.get("velocity")
+    if velocity is None:
+        return ""
+    moving = [axis for axis, component in zip("xyz", velocity) if component != 0.0]
+    if len(moving) != 1 or moving[0] == wall["axis"]:
+        raise ValueError(f"wall velocity {velocity}: LIGGGHTS' shear moves a plane along one "
+                         "axis within the plane")
+    return f" shear {moving[0]} {velocity['xyz'.index(moving[0])]!r}"
 
 
 def ascii_stl(name, vertices, triangles):

@@ -5,13 +5,15 @@ for them: positions, velocities, angular velocities, forces and torques every fe
 by `python validation/liggghts_reference.py --write`, which also translates each case into a
 LIGGGHTS input deck and into a fragdem simulation). Each test builds the same case in fragdem,
 from the same file, and compares. The two codes compute the same formulas in the same order up
-to the rounding of fused multiply-adds, so they agree to 1e-15..1e-11 of each quantity's largest
+to the rounding of fused multiply-adds, so they agree to 1e-15..1e-10 of each quantity's largest
 value in these cases (the box of 27 spheres, where collisions amplify rounding differences, to
 2e-9 after 10,000 steps); the tolerance is 1e-8. Checked by changing the physics on purpose: a
-restitution or friction coefficient 1 % off, a Poisson's ratio of 0.29 instead of 0.3, or
-limitForce or tangential_damping switched, each moved five to seven of the seven cases by 5e-8
-to 4e-3 of the largest value; keeping the spring of a contact that opened (as LIGGGHTS 3.8 does
-while the pair stays in its neighbour list) failed pyramid_reopening at 5e-7.
+restitution coefficient 1 % off, a Poisson's ratio of 0.29 instead of 0.3, or limitForce or
+tangential_damping switched each moved eight to ten of the ten cases by 5e-8 to 5e-3 of the
+largest value, and a friction 1 % off (glass-glass and glass-ore) the six cases with such pair
+contacts; a belt 1 % faster or a turntable 1 % slower failed their cases at 4e-5 and 3e-8;
+keeping the spring of a contact that opened (as LIGGGHTS 3.8 does while the pair stays in its
+neighbour list) failed pyramid_reopening (with the larger skin) and periodic_crossing.
 
 The model hertz/fragmentation/bruchmueller with materials that cannot break must give the same
 numbers: its force law is that of model hertz (seed document).
@@ -46,7 +48,8 @@ TOLERANCE = 1e-8
 def test_the_reference_cases_are_there():
     assert {path.stem for path in REFERENCES} >= {
         "pair_oblique", "pair_limit_force", "planes_sliding_rolling", "mesh_floor_and_wall",
-        "pyramid_rolling_apart", "pyramid_reopening", "box_of_spheres"}
+        "pyramid_rolling_apart", "pyramid_reopening", "box_of_spheres", "conveyor_belt",
+        "turntable_mesh", "periodic_crossing"}
 
 
 def test_the_stored_cases_are_those_of_the_generator():
@@ -59,21 +62,25 @@ def test_the_stored_cases_are_those_of_the_generator():
         assert "LIGGGHTS" in stored["liggghts"]
 
 
-@pytest.mark.parametrize("skin_factor", [1.0, 50.0])
+@pytest.mark.parametrize("skin", ["of the case", "a quarter diameter"])
 @pytest.mark.parametrize("normal", ["hertz", "hertz/fragmentation/bruchmueller"])
 @pytest.mark.parametrize("path", REFERENCES, ids=lambda path: path.stem)
-def test_trajectory_matches_liggghts(path, normal, skin_factor):
-    """The same numbers with the case's neighbour skin and with one 50 times larger: fragdem's
-    results do not depend on the skin. (LIGGGHTS' do, where a contact opens and closes again:
-    see pyramid_reopening.)"""
+def test_trajectory_matches_liggghts(path, normal, skin):
+    """The same numbers with the case's neighbour skin and with a quarter of the smallest
+    diameter: fragdem's results do not depend on the skin. (LIGGGHTS' do, where a contact
+    opens and closes again: see pyramid_reopening, whose skin is 10 nm.)"""
     record = json.loads(path.read_text())
     case = record["case"]
+    skin_length = (None if skin == "of the case"
+                   else 0.25 * min(particle["diameter"] for particle in case["particles"]))
     frames = {int(step): np.asarray(rows) for step, rows in record["frames"].items()}
     every_frame = np.stack(list(frames.values()))
     scales = {group: float(np.abs(every_frame[:, :, columns]).max())
               for group, columns in GROUPS.items()}
     scales["position"] = max(particle["diameter"] for particle in case["particles"])
-    sim = generator.build_simulation(case, normal, skin_factor)
+    box_length = np.subtract(case["box"][1], case["box"][0])
+    periodic = np.asarray(case.get("periodic", [False] * 3), dtype=float)
+    sim = generator.build_simulation(case, normal, skin_length)
     done = 0
     compared = 0
     for step in sorted(frames):
@@ -86,7 +93,11 @@ def test_trajectory_matches_liggghts(path, normal, skin_factor):
             if step == 0 and group in ("force", "torque"):
                 continue   # LIGGGHTS' set-up forces; fragdem evaluates them at its first step
             mine_columns = slice(columns.start - 1, columns.stop - 1)
-            deviation = float(np.abs(mine[:, mine_columns] - reference[:, columns]).max())
+            difference = mine[:, mine_columns] - reference[:, columns]
+            if group == "position":
+                # on a periodic axis the two codes may wrap a particle at the face differently
+                difference -= box_length * np.rint(difference / box_length) * periodic
+            deviation = float(np.abs(difference).max())
             assert deviation <= TOLERANCE * scales[group], (
                 f"{path.stem}, step {step}: {group} differs from LIGGGHTS by {deviation:.3g}, "
                 f"{deviation / scales[group]:.3g} of its largest value {scales[group]:.3g}")
