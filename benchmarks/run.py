@@ -93,7 +93,20 @@ def run_liggghts(work: Path, size: str, ranks: int, settle: int, steps: int) -> 
             rss.append(int(match.group(1)) / 1024.0)
     return {"N": atoms, "ms_per_step": 1e3 * seconds / timed_steps,
             "particle_steps_per_s": atoms * timed_steps / seconds,
-            "peak_rss_mb": max(rss) if rss else float("nan")}
+            "peak_rss_mb": max(rss) if rss else float("nan"), **final_thermo(log)}
+
+
+def final_thermo(log: str) -> dict:
+    """The last thermo row of a LIGGGHTS log of in.liggghts (Step Atoms KinEng rke zmax CPU):
+    the state at the end, to set beside fragdem's."""
+    header = re.findall(r"^\s*Step\s+Atoms\s+KinEng\s+rke\s+zmax\s+CPU\s*$", log, re.MULTILINE)
+    rows = re.findall(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s*$", log,
+                      re.MULTILINE)
+    if not header or not rows:
+        return {}
+    _, _, translational, rotational, max_z, _ = rows[-1]
+    return {"translational_energy": float(translational),
+            "rotational_energy": float(rotational), "max_z": float(max_z)}
 
 
 def summary(runs: list[tuple[dict, dict | None]], size: str) -> dict:
@@ -134,6 +147,15 @@ def print_row(row: dict, model: str, threads: int, repeat: int):
     print(f"{model:13s} {row['N']:8d} {threads:3d} {row['ms_per_step']:9.3f} "
           f"{row['particle_steps_per_s']:10.3g} {row['peak_rss_mb']:7.0f} {lig} {ratio}{spread}",
           flush=True)
+    if reference and "max_z" in reference and model != "breaking":
+        # the same physics? Both beds at the end of the timed phase (one repeat each): a settled
+        # bed's kinetic energy fluctuates by tens of percent from one 1,000 steps to the next,
+        # its height by a fraction of a diameter
+        ours, theirs = row["repeats"][0], row["liggghts_repeats"][0]
+        print(f"{'':13s}   end state, fragdem / LIGGGHTS: translational energy "
+              f"{ours['translational_energy']:.3g} / {theirs['translational_energy']:.3g} J, "
+              f"rotational {ours['rotational_energy']:.3g} / {theirs['rotational_energy']:.3g} J,"
+              f" highest centre {ours['max_z']:.6f} / {theirs['max_z']:.6f} m", flush=True)
 
 
 def main(argv=None):

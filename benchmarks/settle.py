@@ -91,6 +91,11 @@ def main(argv=None):
               "peak_rss_mb": peak_rss_mb, "first_step_s": first_step,
               "particles_end": sim.particles.count,
               "kinetic_energy": sum(sim.kinetic_energy()),
+              # the state at the end, as LIGGGHTS' thermo output of in.liggghts prints it
+              # (ke, c_rke, v_zmax): to see that both codes ran the same physics
+              "translational_energy": sim.kinetic_energy()[0],
+              "rotational_energy": sim.kinetic_energy()[1],
+              "max_z": float(sim.particles.positions[:, 2].max()),
               "neighbor_builds": sim.neighbors.builds}
     print(json.dumps(result))
     return 0
