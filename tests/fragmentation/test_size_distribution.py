@@ -164,6 +164,25 @@ def test_ledger_with_large_budget_reproduces_t10(t10):
     assert P(0.1 * ratio, t10) <= result.realised_t10 <= P(0.1 / ratio, t10)
 
 
+@pytest.mark.parametrize("t10", [0.0, 0.05, 0.2, 0.5, 0.9])
+def test_ledger_fines_count_in_t10_by_their_diameters(t10):
+    """With the default budget of 50 the ledger holds classes coarser than d/10 up to t10 = 0.5
+    (the coarsest at 0.14 d; before, all its mass counted as finer: 0.197 for t10 = 0, 0.358 for
+    0.2): the realised t10 counts each class by its diameter, so it stays at the requested t10
+    (within the resolution classes next to d/10), and 0 for t10 = 0."""
+    result = resolved_fragment_masses(1.0, 1.0, t10, 50, "ledger")
+    assert result.fines_mass > 0.0
+    if t10 <= 0.5:
+        assert result.fines_class_diameters.max() > 0.1
+    fine = (result.masses[result.diameters < 0.1].sum()
+            + result.fines_class_masses[result.fines_class_diameters < 0.1].sum())
+    assert result.realised_t10 == pytest.approx(fine, rel=1e-12, abs=1e-15)
+    ratio = sd.RESOLUTION_CLASS_RATIO
+    assert P(0.1 * ratio, t10) <= result.realised_t10 <= P(0.1 / ratio, t10)
+    if t10 == 0.0:
+        assert result.realised_t10 == 0.0
+
+
 def test_zero_t10_with_enough_budget_resolves_everything():
     result = resolved_fragment_masses(1.0, 1.0, 0.0, 1000, "ledger")
     assert result.fines_mass == 0.0

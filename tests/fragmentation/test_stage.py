@@ -202,6 +202,18 @@ def test_replacement_conserves_mass_and_momentum(fines):
         assert sum(stage.fines_class_masses) == pytest.approx(stage.fines_mass, rel=1e-12)
     else:
         assert stage.fines_mass == 0.0
+    # the population t10: spheres and ledger classes finer than a tenth of the feed's diameter,
+    # each by its own diameter (12 fragments at most: the ledger holds coarse classes too)
+    tenth = 0.1 * stage.feed_diameter
+    ledger_diameters = np.asarray(stage.fines_class_diameters)
+    ledger_masses = np.asarray(stage.fines_class_masses)
+    fine_spheres = sim.particles.masses[2.0 * sim.particles.target_radii < tenth].sum()
+    fine = fine_spheres + ledger_masses[ledger_diameters < tenth].sum()
+    assert stage.summary(sim)["population_t10"] == pytest.approx(fine / mass, rel=1e-12)
+    if fines == "ledger":
+        # (counting the whole ledger as finer, as before, gives more)
+        assert np.any(ledger_diameters >= tenth)
+        assert stage.summary(sim)["population_t10"] < (fine_spheres + stage.fines_mass) / mass
     for event in stage.events:
         assert event["fragment_count"] <= 12
         assert event["requested_t10"] == pytest.approx(0.5 * event["p"])

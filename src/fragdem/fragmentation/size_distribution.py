@@ -211,8 +211,8 @@ class FragmentSizes:
         class edge, represented by that edge.
     fines_class_masses : masses [kg] of those classes; they sum to ``fines_mass``.
     requested_t10 : the t10 asked for.
-    realised_t10 : mass fraction of the parent in fragments with diameter < d/10, ledger fines
-        counted as finer than d/10.
+    realised_t10 : mass fraction of the parent in fragments with diameter < d/10 and in ledger
+        fines classes whose representative diameter is < d/10.
     """
 
     diameters: np.ndarray
@@ -448,7 +448,13 @@ def fragment_sizes_into(parent_mass, parent_diameter, t10, max_fragments, ledger
         masses[k] *= scale
     # coarse to fine (stable for equal masses)
     sorted_masses = masses[:count][descending_order(masses[:count])]
-    finer_than_tenth = fines_mass
+    # t10 (seed document: mass fraction finer than d/10) of what the parent became: fragments
+    # and ledger classes, each by its diameter (the ledger's classes reach up to the coarsest
+    # class the budget could not resolve, often above d/10)
+    finer_than_tenth = 0.0
+    for k in range(fines_classes):
+        if fines_class_diameters[k] < parent_diameter / 10.0:
+            finer_than_tenth += fines_class_masses[k]
     for k in range(count):
         masses[k] = sorted_masses[k]
         # Sphere of the parent's density: d = (6 m / (pi rho))**(1/3).

@@ -161,7 +161,7 @@ class FragmentationStage:
     def summary(self, simulation) -> dict:
         """End-of-run numbers: events, particles broken / fragmented, mass-weighted mean Sauter
         diameter, and the population t10 (mass fraction finer than a tenth of the feed's
-        mass-weighted mean diameter, ledger fines included)."""
+        mass-weighted mean diameter, ledger fines classes included by their diameters)."""
         particles = simulation.particles
         masses = particles.masses
         diameters = 2.0 * particles.target_radii
@@ -176,7 +176,11 @@ class FragmentationStage:
             fine = float(class_mass[class_size < feed / 10.0].sum())
             fine += float(masses[~fragmented][diameters[~fragmented] < feed / 10.0].sum())
         else:
-            fine = float(masses[diameters < feed / 10.0].sum()) + self.fines_mass
+            fine = float(masses[diameters < feed / 10.0].sum())
+            # the ledger's classes by their diameters: many are coarser than feed / 10
+            ledger_diameters = np.asarray(self.fines_class_diameters)
+            ledger_masses = np.asarray(self.fines_class_masses)
+            fine += float(ledger_masses[ledger_diameters < feed / 10.0].sum())
         return {
             "events": len(self.events),
             "fragmented_particles": int(np.count_nonzero(particles.fragmented)),
