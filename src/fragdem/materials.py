@@ -72,9 +72,12 @@ class Material:
                 f"{dict(zip(('breakage_e0_times_d', 'breakage_probability_param', 'breakage_size_param'), breakage))})")
 
     @property
-    def breakable(self) -> bool:
-        """A material without breakage properties never breaks."""
-        return self.breakage_e0_times_d is not None and (self.breakage_probability_param or 0.0) > 0.0
+    def takes_damage(self) -> bool:
+        """Whether its particles take damage: a material with breakage properties does (seed
+        document: every impact above the threshold adds its surplus to E_damage), also with
+        breakage_probability_param = 0, whose breakage probability 1 - exp(0) stays 0 so that it
+        never breaks. A material without breakage properties takes no damage and never breaks."""
+        return self.breakage_e0_times_d is not None
 
 
 @dataclass(frozen=True)

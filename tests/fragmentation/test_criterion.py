@@ -8,14 +8,15 @@ from hypothesis import strategies as st
 from fragdem.fragmentation.criterion import FLAG_BLOCK, damage_of_flagged_particles
 
 
-def surplus_oracle(flagged, radii, material, e0_times_d, breakable, min_diameter, owned_start,
+def surplus_oracle(flagged, radii, material, e0_times_d, takes_damage, min_diameter, owned_start,
                    partner_offsets, partner_pairs, pair_energy, wall_energy):
-    """Seed document: each flagged breakable particle a of diameter d_a >= min_diameter adds
-    sum(E - E_0,a) over its completed impacts with E > E_0,a = e0_times_d / d_a."""
+    """Seed document: each flagged particle a of a material that takes damage, of diameter
+    d_a >= min_diameter, adds sum(E - E_0,a) over its completed impacts with
+    E > E_0,a = e0_times_d / d_a."""
     increment = np.zeros(flagged.size)
     for a in np.flatnonzero(flagged):
         diameter = 2.0 * radii[a]
-        if not breakable[material[a]] or diameter < min_diameter:
+        if not takes_damage[material[a]] or diameter < min_diameter:
             continue
         threshold = e0_times_d[material[a]] / diameter
         energies = np.concatenate([
@@ -46,13 +47,13 @@ def test_damage_of_flagged_particles_equals_the_oracle(count, seed, flag_share):
     radii = rng.uniform(0.25e-3, 1e-3, count)
     material = rng.integers(0, 2, count).astype(np.int32)
     e0_times_d = np.array([1e-3, 2e-3])
-    breakable = np.array([True, rng.random() < 0.5])
+    takes_damage = np.array([True, rng.random() < 0.5])
     flagged = rng.random(count) < flag_share
     increment = np.full(count, -1.0)   # rows not flagged must stay untouched
-    damaged = damage_of_flagged_particles(flagged, radii, material, e0_times_d, breakable, 0.8e-3,
-                                          owned_start, partner_offsets, by_partner, pair_energy,
-                                          wall_energy, increment)
-    expected = surplus_oracle(flagged, radii, material, e0_times_d, breakable, 0.8e-3,
+    damaged = damage_of_flagged_particles(flagged, radii, material, e0_times_d, takes_damage,
+                                          0.8e-3, owned_start, partner_offsets, by_partner,
+                                          pair_energy, wall_energy, increment)
+    expected = surplus_oracle(flagged, radii, material, e0_times_d, takes_damage, 0.8e-3,
                               owned_start, partner_offsets, by_partner, pair_energy, wall_energy)
     np.testing.assert_allclose(increment[flagged], expected[flagged], rtol=1e-14, atol=0.0)
     assert np.all(increment[~flagged] == -1.0)

@@ -407,6 +407,19 @@ def test_fragmentation_is_thread_count_independent():
         assert np.array_equal(results[0][name], results[1][name]), name
 
 
+def test_zero_breakage_probability_param_takes_damage_but_never_breaks():
+    """beta = 0: the damage is recorded as for any material with breakage properties (seed
+    document), the breakage probability 1 - exp(0) stays 0, so nothing breaks."""
+    speed = 2.0
+    timestep, contact = wall_timestep(speed, 100)
+    sim = breakable_simulation(timestep, beta=0.0)
+    drop_on_wall(sim, speed, count=4, spacing=4 * RADIUS)
+    sim.run(int(1.5 * contact / timestep))
+    np.testing.assert_allclose(sim.particles.damage, 0.5 * MASS * speed ** 2, rtol=0.01)
+    assert np.all(sim.particles.breakage_probability == 0.0)
+    assert sim.particles.count == 4 and not sim._fragmentation_stage.events
+
+
 def test_particles_below_min_breakage_diameter_take_no_damage():
     speed = 3.0
     timestep, contact = wall_timestep(speed, 60)

@@ -1,8 +1,9 @@
 """The Bruchmueller breakage criterion (seed document), shared by both fragmentation modes.
 
 When an impact of a contact completes (the force kernel publishes its energy E_impact once),
-each breakable particle i in it adds the surplus E_impact - E_0,i (if positive) to its damage
-energy D_i, where E_0,i = breakage_e0_times_d / d_i. Its breakage probability is
+each particle i in it of a material that takes damage (one with breakage properties) adds the
+surplus E_impact - E_0,i (if positive) to its damage energy D_i, where
+E_0,i = breakage_e0_times_d / d_i. Its breakage probability is
 p_i = 1 - exp(-beta_i D_i d_i). A particle breaks when p_i reaches its strength b_i, a uniform
 draw in (0, 1) made when it is created; over an ensemble the broken fraction after damage D is
 therefore exactly p(D).
@@ -19,7 +20,7 @@ FLAG_BLOCK = 16
 
 
 @njit(cache=True, inline="always")
-def _surplus_of_particle(a, radii_for_size, material, e0_times_d, breakable, min_diameter,
+def _surplus_of_particle(a, radii_for_size, material, e0_times_d, takes_damage, min_diameter,
                          owned_start, partner_offsets, partner_pairs, pair_completed_energy,
                          wall_completed_energy):
     """Sum of E_impact - E_0,a over the impacts of particle a completed this step whose energy
@@ -27,7 +28,7 @@ def _surplus_of_particle(a, radii_for_size, material, e0_times_d, breakable, min
     then walls, in a fixed order."""
     increment = 0.0
     kind = material[a]
-    if breakable[kind] and 2.0 * radii_for_size[a] >= min_diameter:
+    if takes_damage[kind] and 2.0 * radii_for_size[a] >= min_diameter:
         threshold = e0_times_d[kind] / (2.0 * radii_for_size[a])
         for k in range(owned_start[a], owned_start[a + 1]):
             energy = pair_completed_energy[k]
@@ -45,7 +46,7 @@ def _surplus_of_particle(a, radii_for_size, material, e0_times_d, breakable, min
 
 
 @njit(cache=True)
-def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, breakable,
+def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, takes_damage,
                                 min_diameter, owned_start, partner_offsets, partner_pairs,
                                 pair_completed_energy, wall_completed_energy, damage_increment):
     """Surplus energy over the threshold of every impact that completed this step, for the
@@ -77,7 +78,7 @@ def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, b
         for a in range(block_start, block_stop):
             if flagged[a]:
                 increment = _surplus_of_particle(
-                    a, radii_for_size, material, e0_times_d, breakable, min_diameter,
+                    a, radii_for_size, material, e0_times_d, takes_damage, min_diameter,
                     owned_start, partner_offsets, partner_pairs, pair_completed_energy,
                     wall_completed_energy)
                 damage_increment[a] = increment

@@ -51,7 +51,7 @@ class FragmentationStage:
             "beta": np.array([m.breakage_probability_param or 0.0 for m in materials]),
             "size_param": np.array([m.breakage_size_param or 0.0 for m in materials]),
             "dissipation": np.array([m.energy_dissipation_coeff or 1.0 for m in materials]),
-            "breakable": np.array([m.breakable for m in materials], dtype=np.bool_),
+            "takes_damage": np.array([m.takes_damage for m in materials], dtype=np.bool_),
             "density": np.array([m.density for m in materials]),
         }
         simulation.particles.set_dimension("K", self.model.fragment_size_classes)
@@ -81,7 +81,7 @@ class FragmentationStage:
         flagged = particles.impact_completed
         damaged = damage_of_flagged_particles(
             flagged, particles.target_radii, particles.material, arrays["e0_times_d"],
-            arrays["breakable"], self.model.min_breakage_diameter, neighbors.owned_start,
+            arrays["takes_damage"], self.model.min_breakage_diameter, neighbors.owned_start,
             neighbors.partner_offsets, neighbors.partner_pairs,
             simulation.pair_history.completed_energy, particles.wall_completed_energy,
             particles.damage_increment)
