@@ -40,6 +40,28 @@ def test_rebound_scaled_by_energy_dissipation_coeff(dissipation):
                                                                rel=0.02)
 
 
+def _rebound_over_restitution(steps_per_contact, dissipation, restitution=0.5, speed=2.0):
+    timestep, contact = wall_timestep(speed, steps_per_contact)
+    sim = unresolved_simulation(timestep, restitution=restitution, dissipation=dissipation)
+    drop_on_wall(sim, speed)
+    sim.run(int((1.0 + 1.2 / dissipation) * contact / timestep))
+    return sim.particles.velocities[0, 2] / speed / restitution
+
+
+def test_dissipation_lag_of_one_step_is_first_order_in_the_time_step():
+    """The force of the step at which the impact completes is not scaled (the stage decides
+    after it; docs/physics.md): the rebound exceeds e c by an error that halves with the time
+    step. c = 0.2: rebound / (e c) - 1 = 0.132 at 50 steps per contact, 0.024 at 100, 0.012
+    at 200 (with the rebound of c = 1 at the same step as e)."""
+    errors = []
+    for steps in (50, 100, 200):
+        base = _rebound_over_restitution(steps, 1.0)
+        errors.append(_rebound_over_restitution(steps, 0.2) / (0.2 * base) - 1.0)
+    assert 0.0 < errors[2] < errors[1] < errors[0]
+    assert errors[2] < 0.015
+    assert 1.6 < errors[1] / errors[2] < 2.4
+
+
 def test_impact_without_fragmentation_is_not_dissipated():
     speed = 2.0
     timestep, contact = wall_timestep(speed, 200)
