@@ -30,6 +30,8 @@ from numba import njit, prange
 from .errors import ValidationError
 
 MAX_ID = (1 << 31) - 1
+# cells of a grid along one axis at most (products of three stay far below 2**63)
+MAX_CELLS_PER_AXIS = 1 << 20
 # an id-to-row table is used up to this many entries per particle (ids of removed particles
 # are not reused, so the ids of a long breakage run spread out)
 ID_TABLE_FACTOR = 4
@@ -892,9 +894,16 @@ class NeighborList:
                     size[axis] = box_length[axis] / cells[axis]
                 else:
                     lower[axis] = low_corner[axis]
-                    cells[axis] = max(1, int((high_corner[axis] - low_corner[axis])
-                                             // level_reach[level]) + 1)
-                    size[axis] = level_reach[level]
+                    span = high_corner[axis] - low_corner[axis]
+                    if span < (MAX_CELLS_PER_AXIS - 1) * level_reach[level]:
+                        cells[axis] = max(1, int(span // level_reach[level]) + 1)
+                        size[axis] = level_reach[level]
+                    else:
+                        # particles kilometres apart (a diverged state, or a sparse system):
+                        # larger cells, so that the cell counts cannot overflow; the loop below
+                        # coarsens them further anyway
+                        cells[axis] = MAX_CELLS_PER_AXIS
+                        size[axis] = span / (MAX_CELLS_PER_AXIS - 1)
             # Never more cells than a few per particle (sparse systems, distant particles).
             while cells.prod() > 4 * members[level] + 1000:
                 for axis in range(3):

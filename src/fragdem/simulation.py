@@ -61,6 +61,8 @@ class TimestepReport:
     hertz_contact_time: float
     impact_speed: float
     max_overlap_at_speed: float
+    # how impact_speed was chosen, for the message ("" when the caller gave it)
+    speed_basis: str = ""
 
     @property
     def fraction_of_rayleigh(self) -> float:
@@ -72,8 +74,10 @@ class TimestepReport:
 
     def __str__(self):
         return (f"time step {self.timestep:.4g} s = {100 * self.fraction_of_rayleigh:.1f} % of the "
-                f"Rayleigh time {self.rayleigh_time:.4g} s; Hertz contact time at "
-                f"{self.impact_speed:.3g} m/s: {self.hertz_contact_time:.4g} s "
+                f"Rayleigh time {self.rayleigh_time:.4g} s; Hertz contact time of two of the "
+                f"smallest spheres meeting at {self.impact_speed:.3g} m/s"
+                f"{f' ({self.speed_basis})' if self.speed_basis else ''}: "
+                f"{self.hertz_contact_time:.4g} s "
                 f"({self.steps_per_contact:.0f} steps), max overlap "
                 f"{self.max_overlap_at_speed:.3g} m")
 
@@ -521,9 +525,12 @@ class Simulation:
         rayleigh = math.inf
         contact = math.inf
         overlap = 0.0
+        basis = ""
         if impact_speed is None:
             speed = float(np.max(np.linalg.norm(particles.velocities, axis=1)))
             impact_speed = max(1.0, 2.0 * speed)
+            basis = ("twice the largest particle speed now" if impact_speed > 1.0
+                     else "at least 1 m/s")
         table = self.pair_table()
         for index, material, radius in self._smallest_radius_per_material(particles.radii):
             rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
@@ -535,7 +542,7 @@ class Simulation:
                                                       impact_speed))
             overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
                                                      impact_speed))
-        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap)
+        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis)
 
     def _smallest_radius_per_material(self, radii):
         """(material index, Material, smallest of ``radii``) for every material present."""
@@ -850,6 +857,12 @@ class Simulation:
                 neighbors.reference_positions, neighbors.reference_radii, pending,
                 self._moved_since_build())
             rebuild = moved > 0.5 * neighbors.skin
+            if rebuild:
+                # A state that diverges (a time step too large) moves particles by more than
+                # skin/2 at every step: catch it here, with the guard's message, before it
+                # reaches the next check_every step (the guard reads the overlaps of the last
+                # force evaluation; the particle set is the same)
+                self.check_stability()
         else:
             if pending:
                 self._final_kick()
