@@ -169,3 +169,62 @@ def test_default_case_validates(runner):
     result = runner.invoke(main, ["validate"])
     assert result.exit_code == 0, result.output
     assert "built-in default_case.toml: ok" in result.stdout
+
+
+def _resume_case(tmp_path, steps=250, checkpoint_every=100):
+    """TINY_CASE for `steps` steps, checkpoints every `checkpoint_every`."""
+    path = tmp_path / "resumable.toml"
+    path.write_text(TINY_CASE.replace("steps = 300", f"steps = {steps}")
+                    + f"checkpoint_every = {checkpoint_every}\n")
+    return path
+
+
+def test_a_finished_run_checkpoints_its_last_step_and_resumes_from_there(runner, tmp_path):
+    """250 steps with checkpoints every 100: the run writes one at step 250 as well, so
+    --resume of the finished run drops nothing; it says the run is complete, and with --steps
+    it continues from step 250."""
+    import fragdem
+    case = _resume_case(tmp_path)
+    out = tmp_path / "out"
+    assert runner.invoke(main, ["run", str(case), "-o", str(out), "-q"]).exit_code == 0
+    assert fragdem.Simulation.from_checkpoint(out / "checkpoint.h5").step == 250
+    before = (out / "thermo.csv").read_text()
+    complete = runner.invoke(main, ["run", "--resume", str(out), "-q"])
+    assert complete.exit_code == 0 and "complete" in complete.output
+    assert (out / "thermo.csv").read_text() == before
+    more = runner.invoke(main, ["run", "--resume", str(out), "--steps", "50", "-q"])
+    assert more.exit_code == 0, more.output
+    steps = read_thermo(out / "thermo.csv")["step"]
+    assert list(steps) == list(range(0, 301, 50))
+
+
+def test_resume_refuses_another_output_folder(runner, tmp_path):
+    case = _resume_case(tmp_path)
+    out = tmp_path / "out"
+    assert runner.invoke(main, ["run", str(case), "-o", str(out), "-q"]).exit_code == 0
+    result = runner.invoke(main, ["run", "--resume", str(out), "-o", str(tmp_path / "else"),
+                                  "-q"])
+    assert result.exit_code == 2
+    assert "continues in its own folder" in result.output
+    assert not (tmp_path / "else").exists()
+
+
+def test_resume_refuses_steps_that_would_drop_written_output(runner, tmp_path):
+    """A checkpoint older than the output (a crash after it, here made by putting an older
+    checkpoint back): --steps that end before the output does would drop its last rows."""
+    import shutil
+    case = _resume_case(tmp_path, steps=200)
+    out = tmp_path / "out"
+    assert runner.invoke(main, ["run", str(case), "-o", str(out), "-q"]).exit_code == 0
+    shutil.copy(out / "checkpoint.h5", tmp_path / "step200.h5")
+    assert runner.invoke(main, ["run", "--resume", str(out), "--steps", "100",
+                                "-q"]).exit_code == 0
+    shutil.copy(tmp_path / "step200.h5", out / "checkpoint.h5")
+    before = (out / "thermo.csv").read_text()
+    result = runner.invoke(main, ["run", "--resume", str(out), "--steps", "40", "-q"])
+    assert result.exit_code == 2
+    assert "reaches step 300" in result.output and "--steps 100 or more" in result.output
+    assert (out / "thermo.csv").read_text() == before
+    again = runner.invoke(main, ["run", "--resume", str(out), "--steps", "100", "-q"])
+    assert again.exit_code == 0, again.output
+    assert list(read_thermo(out / "thermo.csv")["step"]) == list(range(0, 301, 50))

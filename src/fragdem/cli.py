@@ -78,14 +78,18 @@ def _build(case, output_dir=None, with_outputs=True, compile_early=False):
     return simulation, steps
 
 
-def _resume(resume_dir: Path, case, steps, threads):
+def _resume(resume_dir: Path, case, steps, threads, output_dir=None):
     """The simulation of an earlier run's output folder, continued from its checkpoint; the
-    outputs continue their series (no duplicated or missing frames and rows)."""
+    outputs continue their series (no duplicated or missing frames and rows). Returns None
+    (and says so) when the run is complete and no --steps asks for more."""
     from .io.case import CHECKPOINT_NAME, attach_outputs, load_case
     from .simulation import Simulation
     if case is not None:
         raise ValidationError(f"--resume {resume_dir}: give either a case file or --resume, "
                               "not both (the case is read from the output folder)")
+    if output_dir is not None and output_dir.resolve() != resume_dir.resolve():
+        raise ValidationError(f"--output {output_dir}: a resumed run continues in its own "
+                              f"folder ({resume_dir}); copy that folder to continue elsewhere")
     checkpoint = resume_dir / CHECKPOINT_NAME
     if not checkpoint.exists():
         raise ValidationError(f"--resume {resume_dir}: no {CHECKPOINT_NAME} in that folder "
@@ -93,9 +97,52 @@ def _resume(resume_dir: Path, case, steps, threads):
                               "first checkpoint?)")
     loaded = load_case(resume_dir / "case.toml").with_overrides(threads=threads)
     simulation = Simulation.from_checkpoint(checkpoint, threads=loaded.model.simulation.threads)
-    attach_outputs(simulation, loaded, resume_dir, resume=True)
     remaining = steps if steps is not None else max(0, loaded.steps - simulation.step)
+    if steps is None and remaining == 0:
+        click.echo(f"the run in {resume_dir} is complete: its checkpoint is at step "
+                   f"{simulation.step} of the case's {loaded.steps}; give --steps N to run N "
+                   "steps more")
+        return None
+    # the writers drop what was written after the checkpoint's step and the run writes it
+    # again; a run that would end before the output does would lose the rest
+    written = _last_output_step(resume_dir)
+    if written > simulation.step + remaining:
+        raise ValidationError(
+            f"--steps {remaining}: the output in {resume_dir} reaches step {written}, past its "
+            f"checkpoint at step {simulation.step}; resuming for {remaining} steps would end at "
+            f"step {simulation.step + remaining} and drop the output after it. Give --steps "
+            f"{written - simulation.step} or more, or no --steps")
+    attach_outputs(simulation, loaded, resume_dir, resume=True)
     return simulation, remaining, loaded, resume_dir
+
+
+def _last_output_step(folder: Path) -> int:
+    """The last step of the tables with a step column in an output folder (thermo, PSD,
+    breakage events; 0 without any)."""
+    last = 0
+    for name in ("thermo.csv", "psd.csv", "events.csv"):
+        path = folder / name
+        if not path.exists():
+            continue
+        with open(path, encoding="utf-8") as table:
+            header = table.readline().strip().split(",")
+            if "step" not in header:
+                continue
+            column = header.index("step")
+            for line in table:
+                fields = line.strip().split(",")
+                if len(fields) > column and fields[column].strip().isdigit():
+                    last = max(last, int(fields[column]))
+    return last
+
+
+def _checkpoint_at_the_end(simulation):
+    """A run that ends between two checkpoints writes one at its last step, so that --resume
+    of a finished run continues from its end (and drops nothing)."""
+    from .outputs import CheckpointWriter
+    for operation in simulation.operations:
+        if isinstance(operation, CheckpointWriter) and simulation.step % operation.every:
+            operation(simulation)
 
 
 def _count_by_material(simulation) -> str:
@@ -138,7 +185,10 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     """Run CASE.toml (the built-in demo case without one), or --resume OUTDIR."""
     from .io.case import output_directory
     if resume_dir is not None:
-        simulation, steps, loaded, out = _resume(resume_dir, case, steps, threads)
+        resumed = _resume(resume_dir, case, steps, threads, output_dir)
+        if resumed is None:
+            return
+        simulation, steps, loaded, out = resumed
         case = resume_dir / "case.toml"
     else:
         loaded = _load(case).with_overrides(steps=steps, threads=threads)
@@ -162,6 +212,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     except KeyboardInterrupt:
         click.echo(f"interrupted at step {simulation.step}; output so far in {out}", err=True)
         sys.exit(EXIT_INTERRUPTED)
+    _checkpoint_at_the_end(simulation)
     wall = simulation.wall_time - start_wall
     mean_count = 0.5 * (start_count + simulation.particles.count)
     rate = mean_count * steps / wall if wall > 0.0 else math.inf
