@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
+import fragdem
 from fragdem.errors import ValidationError
 from fragdem.insertion import (
     BoxRegion,
@@ -22,6 +23,7 @@ from fragdem.insertion import (
     Uniform,
     fill_region,
     size_distribution_from_dict,
+    wall_obstacles,
 )
 
 SAMPLE_COUNT = 200_000
@@ -395,3 +397,20 @@ def test_fill_property_random_boxes(extents, fraction, spread, seed):
     assert len(radii) == count
     assert np.all(box.contains(positions, radii))
     assert_no_overlap(positions, radii)
+
+
+def test_a_region_behind_a_wall_is_named_with_the_wall():
+    """A fill region outside the walls: the error says which wall it lies behind, instead of
+    asking for a larger region."""
+    sim = fragdem.Simulation(timestep=1e-6)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.add_box((0.0, 0.0, 0.0), (0.08, 0.08, 0.1), "glass", open_top=True)
+    region = BoxRegion((0.1, 0.1, 0.01), (0.2, 0.2, 0.05))
+    with pytest.raises(InsertionError, match="lies behind wall 'x_upper'"):
+        fill_region(region, Monodisperse(4e-3), count=10, walls=wall_obstacles(sim))
+    close = BoxRegion((0.01, 0.01, -0.05), (0.07, 0.07, 0.001))
+    with pytest.raises(InsertionError, match="reaches only 0.001 m in front of wall 'z_lower'"):
+        fill_region(close, Monodisperse(4e-3), count=10, walls=wall_obstacles(sim))
+    inside = BoxRegion((0.01, 0.01, 0.01), (0.07, 0.07, 0.05))
+    positions, _ = fill_region(inside, Monodisperse(4e-3), count=10, walls=wall_obstacles(sim))
+    assert positions.shape == (10, 3)

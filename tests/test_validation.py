@@ -156,3 +156,19 @@ def test_settings_set_after_construction_are_checked(name, bad, match):
         setattr(sim, name, bad)
     assert np.array_equal(getattr(sim, name), before)
     sim.run(2)
+
+
+def test_particles_behind_several_walls_are_all_named():
+    """Explicit particles behind two walls of a box: the refusal names both walls and their
+    particles, not only the first wall checked."""
+    sim = fragdem.Simulation(timestep=1e-6)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    sim.add_box((0.0, 0.0, 0.0), (0.01, 0.01, 0.02), "glass", open_top=True)
+    sim.add_particles([[0.005, 0.005, -0.001], [0.005, 0.005, 0.005], [0.012, 0.005, 0.005]],
+                      1e-3, "glass")
+    with pytest.raises(fragdem.ValidationError) as error:
+        sim.run(1, progress=False)
+    message = str(error.value)
+    assert message.startswith("2 particles behind a wall")
+    assert "wall 'z_lower': ids [1]" in message and "wall 'x_upper': ids [3]" in message

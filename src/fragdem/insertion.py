@@ -776,9 +776,12 @@ class WallObstacles:
     """Walls that inserted spheres keep off: plane walls (points, unit normals pointing to the
     particle side) and triangles (world vertices (V, 3), vertex indices (T, 3))."""
 
-    def __init__(self, plane_points, plane_normals, vertices, triangles):
+    def __init__(self, plane_points, plane_normals, vertices, triangles, plane_names=None):
         self.plane_points = np.ascontiguousarray(plane_points, dtype=np.float64).reshape(-1, 3)
         self.plane_normals = np.ascontiguousarray(plane_normals, dtype=np.float64).reshape(-1, 3)
+        # for messages: the walls' names (default "plane wall <index>")
+        self.plane_names = (list(plane_names) if plane_names is not None else
+                            [f"plane wall {index}" for index in range(len(self.plane_points))])
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
         self.triangles = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
 
@@ -797,6 +800,26 @@ class WallObstacles:
                              self.triangles[keep])
 
 
+def _check_region_in_front_of_planes(region, walls, radius, requested):
+    """A region whose every point lies less than ``radius`` in front of one plane wall (on its
+    particle side), or behind it, can hold no sphere: say which wall, not that the region is
+    full."""
+    lower, upper = region.bounding_box()
+    corners = np.array([[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])
+                        for z in (lower[2], upper[2])])
+    for name, point, normal in zip(walls.plane_names, walls.plane_points, walls.plane_normals):
+        room = float(np.max((corners - point) @ normal))
+        if room < radius:
+            where = ("lies behind" if room <= 0.0 else
+                     f"reaches only {room:.6g} m in front of")
+            raise InsertionError(
+                f"fill_region placed 0 of {requested} spheres: {region!r} {where} {name} "
+                f"(through {tuple(float(c) for c in point)}, normal "
+                f"{tuple(float(c) for c in normal)}, the particles on the side the normal points "
+                f"to), and the largest sphere needs {radius:.6g} m there; move the region "
+                "inside the walls", placed_count=0, requested_count=requested)
+
+
 def wall_obstacles(simulation) -> WallObstacles:
     """The plane and mesh walls of ``simulation`` where they are at its current time."""
     points, normals, _, _ = simulation.walls.arrays(simulation.materials.index, simulation.time)
@@ -807,7 +830,10 @@ def wall_obstacles(simulation) -> WallObstacles:
         vertices.append(mesh.vertices_at(simulation.time))
         triangles.append(mesh.triangles + offset)
         offset += vertices[-1].shape[0]
-    return WallObstacles(points, normals, np.concatenate(vertices), np.concatenate(triangles))
+    names = [f"wall {wall.name!r}" if wall.name else f"plane wall {index}"
+             for index, wall in enumerate(simulation.walls.walls)]
+    return WallObstacles(points, normals, np.concatenate(vertices), np.concatenate(triangles),
+                         names)
 
 
 def _existing_particles(existing_positions, existing_radii):
@@ -973,6 +999,7 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
         walls = WallObstacles.none()
     elif not isinstance(walls, WallObstacles):
         raise ValidationError(f"walls = {walls!r} must be a fragdem.insertion.WallObstacles")
+    _check_region_in_front_of_planes(region, walls, largest_radius, requested)
     walls = walls.near(bounding_lower, bounding_upper, largest_radius)
     placed = _random_sequential_addition(region._kind, region._parameters,
                                          np.ascontiguousarray(new_radii), old_positions,

@@ -646,14 +646,22 @@ class Simulation:
                     f"{bad.size} pairs of initial particles overlap by more than "
                     f"{100 * tolerance:g} % of the smaller radius (ids {pairs}"
                     f"{' ...' if bad.size > 5 else ''}; largest {overlap.max():.3g} R)")
-        for wall in self.walls.walls:
+        behind = []   # every wall with particles behind it, not only the first
+        outside = np.zeros(particles.count, np.bool_)
+        for index, wall in enumerate(self.walls.walls):
             distance = wall.signed_distance(particles.positions)
             bad = np.flatnonzero(distance < (1.0 - tolerance) * particles.radii)
             if bad.size:
-                raise ValidationError(
-                    f"{bad.size} particles lie outside or deep inside wall {wall.name or wall.point}"
-                    f" (ids {particles.ids[bad[:5]].tolist()}{' ...' if bad.size > 5 else ''}); "
-                    "every particle centre must be at least 0.99 radius on the normal side")
+                outside[bad] = True
+                name = repr(wall.name) if wall.name else f"{index} (through {wall.point})"
+                behind.append(f"wall {name}: ids {particles.ids[bad[:5]].tolist()}"
+                              f"{' ...' if bad.size > 5 else ''}")
+        if behind:
+            count = int(np.count_nonzero(outside))
+            raise ValidationError(
+                f"{count} particle{'s' if count > 1 else ''} behind a wall or too deep in it "
+                f"({'; '.join(behind)}): every particle centre must be at least "
+                f"{1.0 - tolerance:g} radius on the side the wall's normal points to")
 
     def _handle_leavers(self):
         if self.domain_lower is None or self.particles.count == 0:
