@@ -228,3 +228,18 @@ def test_resume_refuses_steps_that_would_drop_written_output(runner, tmp_path):
     again = runner.invoke(main, ["run", "--resume", str(out), "--steps", "100", "-q"])
     assert again.exit_code == 0, again.output
     assert list(read_thermo(out / "thermo.csv")["step"]) == list(range(0, 301, 50))
+
+
+def test_a_new_run_in_an_old_output_folder_replaces_it_with_a_warning(runner, case_file,
+                                                                     tmp_path):
+    """The second, shorter run into the same folder says it replaces the earlier output and
+    leaves no VTK frame of the first one beside its own."""
+    out = tmp_path / "out"
+    first = runner.invoke(main, ["run", str(case_file), "-o", str(out), "-q"])
+    assert first.exit_code == 0 and "warning" not in first.output
+    assert len(list((out / "vtk").glob("particles_*.vtu"))) == 4   # steps 0, 100, 200, 300
+    second = runner.invoke(main, ["run", str(case_file), "-o", str(out), "--steps", "100", "-q"])
+    assert second.exit_code == 0
+    assert "holds the output of an earlier run" in second.output
+    assert len(list((out / "vtk").glob("particles_*.vtu"))) == 2   # steps 0 and 100
+    assert list(read_thermo(out / "thermo.csv")["step"]) == [0, 50, 100]

@@ -54,4 +54,3 @@ def test_without_particles_edited_a_run_goes_on_from_the_last_forces():
     sim.run(0, progress=False)
     np.testing.assert_array_equal(sim.particles.forces, before)
     assert abs(abs(before[0, 0]) - hertz_elastic_force(sim)) > 1e-3 * hertz_elastic_force(sim)
-

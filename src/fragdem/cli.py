@@ -192,6 +192,11 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         case = resume_dir / "case.toml"
     else:
         loaded = _load(case).with_overrides(steps=steps, threads=threads)
+        earlier = output_directory(loaded, output_dir) / "case.toml"
+        if earlier.exists() and not (loaded.source is not None
+                                     and earlier.resolve() == Path(loaded.source).resolve()):
+            click.echo(f"warning: {earlier.parent} holds the output of an earlier run; this run "
+                       "replaces it (use --resume to continue that run instead)", err=True)
         simulation, steps = _build(loaded, output_dir, compile_early=True)
         out = output_directory(loaded, output_dir)
     if not quiet:

@@ -376,8 +376,9 @@ class VTKSeries:
     then rewrites the ``.pvd`` (atomically), so the collection is valid at every moment and lists
     only complete frames.  Frame times must increase strictly.
 
-    With ``resume=False`` a new, empty collection is written at once (an old ``.pvd`` of the same
-    name is replaced; old frame files are overwritten as the new run reaches their numbers).  With
+    With ``resume=False`` a new, empty collection is written at once: an old ``.pvd`` of the same
+    name is replaced and the old frame files of this prefix are removed (a shorter new run would
+    otherwise leave frames of the old one beside its own, which a file-series reader mixes).  With
     ``resume=True`` an existing ``.pvd`` is read and new frames continue after its last frame
     number and time; call :meth:`truncate_after` first if the run restarts from an earlier time.
     """
@@ -401,6 +402,9 @@ class VTKSeries:
             self._next_index = self._index_after(self._frames)
         else:
             self._write_pvd()
+            for stale in self._directory.iterdir():
+                if self._frame_pattern.match(stale.name):
+                    stale.unlink()
 
     # -- properties ----------------------------------------------------------------------------
 
