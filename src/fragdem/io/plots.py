@@ -45,6 +45,8 @@ __all__ = [
 
 #: Prefix of the class columns of a PSD table.
 PSD_FRACTION_PREFIX = "mass_fraction_"
+# units of the event table's columns, for the axis of `plot events`
+EVENT_UNITS = {"time": "s", "diameter": "m", "x": "m", "y": "m", "z": "m", "damage": "J"}
 #: Suffix of the wall power columns of a thermo table (``<wall>_power`` [W],
 #: :meth:`fragdem.Simulation.wall_loads`).
 POWER_SUFFIX = "_power"
@@ -230,14 +232,14 @@ def plot_thermo(thermo_csv: str | os.PathLike, out_png: str | os.PathLike) -> Pa
         axis.plot(time, table[name], label=name.replace("_", " "))
     if len(energies) > 1:
         axis.plot(time, np.sum([table[name] for name in energies], axis=0), "k--", label="total")
-    axis.set_ylabel("energy")
-    axis.set_xlabel("time")
+    axis.set_ylabel("energy [J]")
+    axis.set_xlabel("time [s]")
     axis.legend(fontsize="small")
     axis.grid(True, alpha=0.3)
     if has_count:
         axes[1].plot(time, table["particles"], color="tab:green")
         axes[1].set_ylabel("particles")
-        axes[1].set_xlabel("time")
+        axes[1].set_xlabel("time [s]")
         axes[1].grid(True, alpha=0.3)
     if powers:
         _power_axis(axes[-1], time, table, powers, window=1)
@@ -278,7 +280,7 @@ def _power_axis(axis, time, table, columns, window: int) -> None:
             axis.plot(time, values, color=colour, label=f"{label} (mean {mean:.4g} W)")
     axis.axhline(0.0, color="0.5", lw=0.8)
     axis.set_ylabel("power of the wall drive [W]")
-    axis.set_xlabel("time")
+    axis.set_xlabel("time [s]")
     axis.legend(fontsize="small")
     axis.grid(True, alpha=0.3)
 
@@ -317,7 +319,7 @@ def plot_power(thermo_csv: str | os.PathLike, out_png: str | os.PathLike, *,
         energy_axis.plot(time, energy, color=f"C{k % 10}",
                          label=name[:-len(POWER_SUFFIX)].replace("_", " "))
     energy_axis.set_ylabel("energy delivered [J]")
-    energy_axis.set_xlabel("time")
+    energy_axis.set_xlabel("time [s]")
     energy_axis.legend(fontsize="small")
     energy_axis.grid(True, alpha=0.3)
     if rows == 0:
@@ -327,7 +329,7 @@ def plot_power(thermo_csv: str | os.PathLike, out_png: str | os.PathLike, *,
 
 
 def plot_psd(psd_csv: str | os.PathLike, out_png: str | os.PathLike, *,
-             size_label: str = "particle size", max_curves: int = 40) -> Path:
+             size_label: str = "particle size [m]", max_curves: int = 40) -> Path:
     """Cumulative mass fraction finer than a size versus size (log x), one curve per saved time
     (at most ``max_curves``, evenly picked, first and last included), coloured by time."""
     max_curves = validation.integer_at_least("max_curves", max_curves, 1)
@@ -347,7 +349,7 @@ def plot_psd(psd_csv: str | os.PathLike, out_png: str | os.PathLike, *,
         mappable = ScalarMappable(norm=norm, cmap="viridis")
         for index in picked:
             axis.plot(sizes, cumulative[index], marker=".", color=mappable.to_rgba(times[index]))
-        figure.colorbar(mappable, ax=axis, label="time")
+        figure.colorbar(mappable, ax=axis, label="time [s]")
     axis.set_xscale("log")
     axis.set_xlim(float(sizes[0]), float(sizes[-1]))
     axis.set_ylim(-0.02, 1.02)
@@ -423,8 +425,10 @@ def plot_events(events_csv: str | os.PathLike, out_png: str | os.PathLike, *,
             edges = np.linspace(low, high, bins + 1)
         counts, edges = np.histogram(values, bins=edges)
         axis.stairs(counts, edges, fill=True, alpha=0.7, color="tab:red")
-        axis.set_title(f"{values.size} breakage events, interval {edges[1] - edges[0]:.4g}")
-    axis.set_xlabel(column)
+        unit = EVENT_UNITS.get(column, "")
+        axis.set_title(f"{values.size} breakage events, interval {edges[1] - edges[0]:.4g}"
+                       f"{' ' + unit if unit else ''}")
+    axis.set_xlabel(f"{column} [{EVENT_UNITS[column]}]" if column in EVENT_UNITS else column)
     axis.set_ylabel("breakage events per interval")
     axis.grid(True, alpha=0.3)
     return _save(figure, out_png)
