@@ -66,8 +66,9 @@ def _reporting(command):
     return wrapper
 
 
-def _build(case, output_dir=None, with_outputs=True, compile_early=False):
-    """build_simulation, with Python warnings (time step) shown as ``warning:`` lines."""
+def _build(case, output_dir=None, with_outputs=True, compile_early=False, warned=None):
+    """build_simulation, with Python warnings (time step) shown as ``warning:`` lines (and
+    appended to ``warned`` when given)."""
     from .io.case import build_simulation
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -75,6 +76,8 @@ def _build(case, output_dir=None, with_outputs=True, compile_early=False):
                                              compile_early=compile_early)
     for warning in caught:
         click.echo(f"warning: {warning.message}", err=True)
+        if warned is not None:
+            warned.append(str(warning.message))
     return simulation, steps
 
 
@@ -248,8 +251,12 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
 def validate(case):
     """Check CASE.toml completely (including the initial particles) without running it."""
     loaded = _load(case)
-    simulation, steps = _build(loaded, with_outputs=False)
-    click.echo(f"{_case_label(case)}: ok ({simulation.particles.count} particles, {steps} steps)")
+    warned = []
+    simulation, steps = _build(loaded, with_outputs=False, warned=warned)
+    caveat = (f", with {len(warned)} warning{'s' if len(warned) > 1 else ''} (above)"
+              if warned else "")
+    click.echo(f"{_case_label(case)}: ok{caveat} ({simulation.particles.count} particles, "
+               f"{steps} steps)")
 
 
 def _format_value(value) -> str:
