@@ -87,6 +87,11 @@ def test_validate_ok(runner, case_file):
      "repeats interactions[0]"),
     (("open_top = true", "open_tpo = true"), "did you mean 'open_top'?"),
     (("count = 12", "count = 1000"), "particles[0].insert: fill_region placed"),
+    # size distributions: a boolean or a quoted number is not a diameter (true read as 1 m)
+    (("diameter = 2e-3", "diameter = true"), "diameter = True is not a number"),
+    (("diameter = 2e-3", 'diameter = "2e-3"'), "diameter = '2e-3' is not a number"),
+    (("thermo_every = 50", 'thermo_every = 50\npsd_materials = ["glas"]'),
+     "output.psd_materials[0] = 'glas' is not a defined material"),
 ])
 def test_validate_errors_exit_2_with_message(runner, tmp_path, change, expected):
     path = tmp_path / "bad.toml"

@@ -19,7 +19,15 @@ def finite(name: str, value) -> float:
     return _as_float(name, value)
 
 
+def _not_a_number(value) -> bool:
+    """Values that float() would take but that are not numbers: booleans (True -> 1.0) and
+    strings ("2e-3")."""
+    return isinstance(value, (bool, np.bool_, str, bytes))
+
+
 def _as_float(name: str, value) -> float:
+    if _not_a_number(value):
+        raise ValidationError(f"{name} = {value!r} is not a number")
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -71,6 +79,9 @@ def integer_at_least(name: str, value, minimum: int) -> int:
 
 def vector3(name: str, value) -> np.ndarray:
     """A sequence of three finite numbers."""
+    if _not_a_number(value) or (isinstance(value, (list, tuple))
+                                and any(_not_a_number(component) for component in value)):
+        raise ValidationError(f"{name} = {value!r} must be three numbers (x, y, z)")
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):

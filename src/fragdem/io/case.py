@@ -787,6 +787,10 @@ def _cross_check(case: Case):
             raise ValidationError(f"materials[{index}].{missing[0]} is required: the breakage "
                                   f"properties {list(breakage)} must be given together")
 
+    for position, name in enumerate(model.output.psd_materials or []):
+        # (checked here, so that validate catches it: the PSD writer is attached by run only)
+        _check_name(f"output.psd_materials[{position}]", name, names)
+
     pairs: dict[frozenset, int] = {}
     for index, interaction in enumerate(model.interactions):
         for position, name in enumerate(interaction.materials):
