@@ -658,3 +658,31 @@ def test_sort_every_reaches_the_simulation_and_is_validated():
     data["simulation"]["sort_every"] = -1
     with pytest.raises(ValidationError, match="simulation.sort_every"):
         parse_case(data)
+
+
+@pytest.mark.parametrize("contact, material, expected", [
+    ({"normal": "hertz", "max_fragments": 8}, {}, ["contact_model.max_fragments"]),
+    ({"normal": "hertz"}, {"breakage_e0_times_d": 1e-6, "breakage_probability_param": 1e5,
+                           "breakage_size_param": 40.0},
+     ["materials[0].breakage_e0_times_d", "materials[0].breakage_probability_param",
+      "materials[0].breakage_size_param"]),
+    ({"normal": "hertz/fragmentation/bruchmueller", "unresolved_fragmentation": True,
+      "fines": "ledger"}, {}, ["contact_model.fines"]),
+    ({"normal": "hertz/fragmentation/bruchmueller", "fragment_size_classes": 4},
+     {"energy_dissipation_coeff": 0.5},
+     ["contact_model.fragment_size_classes", "materials[0].energy_dissipation_coeff"]),
+    ({"normal": "hertz/fragmentation/bruchmueller", "max_fragments": 8}, {}, []),
+    # a key at its default value changes nothing and is not warned about
+    ({"normal": "hertz", "max_fragments": 50}, {}, []),
+])
+def test_keys_the_model_does_not_use_are_warned_about(contact, material, expected):
+    """A key set in the file that the chosen model ignores gives a warning that names it."""
+    document = valid()
+    document["contact_model"] = contact
+    document["materials"][0].update(material)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        build_simulation(parse_case(document), with_outputs=False)
+    unused = [str(w.message) for w in caught
+              if issubclass(w.category, case_module.UnusedSettingWarning)]
+    assert [message.split(" has no effect")[0] for message in unused] == expected

@@ -62,6 +62,7 @@ import re
 import tomllib
 import types
 import typing
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -863,6 +864,52 @@ def _cross_check(case: Case):
         ContactModel(**model.contact_model.model_dump())
 
 
+class UnusedSettingWarning(UserWarning):
+    """A case sets a key that the chosen model does not use."""
+
+
+# keys of [contact_model] that only one kind of model reads
+_FRAGMENTATION_KEYS = ("unresolved_fragmentation", "fragmentation_interval", "max_fragments",
+                       "growth_rate", "growth_overlap_limit", "min_breakage_diameter", "fines",
+                       "seed", "fragment_size_classes", "psd_output_classes")
+_RESOLVED_KEYS = ("fragmentation_interval", "max_fragments", "growth_rate",
+                  "growth_overlap_limit", "fines")
+_UNRESOLVED_KEYS = ("fragment_size_classes", "psd_output_classes")
+
+
+def _warn_unused_settings(model):
+    """Warn about settings the chosen model ignores: keys of [contact_model] set to another
+    value than their default, and material properties (a value that does nothing should not
+    pass unnoticed). Defaults, not the keys given, so that a normalised copy of a case, which
+    writes every key, warns the same."""
+    section = model.contact_model
+    defaults = ContactModelSection()
+    given = {key for key in ContactModelSection.model_fields
+             if getattr(section, key) != getattr(defaults, key)}
+    fragmentation = section.normal != "hertz"
+    unused = []
+    if not fragmentation:
+        unused += [(f"contact_model.{key}", "normal = 'hertz' does not fragment")
+                   for key in _FRAGMENTATION_KEYS if key in given]
+        unused += [(f"materials[{index}].{key}", "normal = 'hertz' does not fragment")
+                   for index, material in enumerate(model.materials)
+                   for key in ("breakage_e0_times_d", "breakage_probability_param",
+                               "breakage_size_param", "energy_dissipation_coeff")
+                   if getattr(material, key) is not None]
+    elif section.unresolved_fragmentation:
+        unused += [(f"contact_model.{key}", "the unresolved mode replaces no particle")
+                   for key in _RESOLVED_KEYS if key in given]
+    else:
+        unused += [(f"contact_model.{key}", "it is read by the unresolved mode only")
+                   for key in _UNRESOLVED_KEYS if key in given]
+        unused += [(f"materials[{index}].energy_dissipation_coeff",
+                    "it acts in the unresolved mode only")
+                   for index, material in enumerate(model.materials)
+                   if material.energy_dissipation_coeff is not None]
+    for key, reason in unused:
+        warnings.warn(f"{key} has no effect: {reason}", UnusedSettingWarning, stacklevel=3)
+
+
 def _check_group(path: str, group: ParticleGroupSection, names: list[str]) -> list[str]:
     """Check one particle group; returns the materials it names."""
     given = _given(group)
@@ -998,6 +1045,7 @@ def _build(case: Case, compile_early: bool = False):
             simulation.set_domain(model.domain.lower, model.domain.upper, model.domain.periodic)
     with _context("contact_model"):
         simulation.contact_model = ContactModel(**model.contact_model.model_dump())
+    _warn_unused_settings(model)
     for index, material in enumerate(model.materials):
         with _context(f"materials[{index}]"):
             simulation.add_material(**material.model_dump(exclude_none=True))
