@@ -53,6 +53,16 @@ def _interactions(table):
     return [{"a": a, "b": b, "restitution": e, "friction": mu} for a, b, e, mu in table]
 
 
+# the pairs of the cases with steel walls: a damped glass/steel and ore/steel impact, and (for
+# the box of spheres) livelier ones
+WITH_STEEL = _interactions([
+    ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
+    ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35), ("steel", "steel", 0.9, 0.2)])
+WITH_STEEL_LIVELY = _interactions([
+    ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.7, 0.3),
+    ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.6, 0.35), ("steel", "steel", 0.9, 0.2)])
+
+
 def _lattice_spheres(count, lower, spacing, per_row, materials, seed):
     """`count` spheres on a jittered lattice with random velocities and spins (deterministic)."""
     rng = np.random.default_rng(seed)
@@ -154,11 +164,7 @@ CASES = {
         "timestep": 2e-6, "steps": 30000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"},
                   {"axis": "x", "coordinate": 0.03, "side": -1, "material": "steel"}],
         "particles": [
@@ -174,11 +180,7 @@ CASES = {
         "timestep": 2e-6, "steps": 30000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [_floor_and_wall_mesh(0.03, 0.01, 0.01)],
         "particles": [
             {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.004, 0.0, 0.001],
@@ -193,11 +195,7 @@ CASES = {
         "timestep": 2e-6, "steps": 40000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 5e-4, "box": [[0.0, -0.01, 0.0], [0.03, 0.01, 0.02]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel",
                    "velocity": [0.5, 0.0, 0.0]},
                   {"axis": "x", "coordinate": 0.03, "side": -1, "material": "steel"}],
@@ -214,11 +212,7 @@ CASES = {
         "timestep": 2e-6, "steps": 40000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 5e-4, "box": [[-0.03, -0.03, -0.01], [0.03, 0.03, 0.02]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"vertices": [[-0.02, -0.02, 0.0], [0.02, -0.02, 0.0], [0.02, 0.02, 0.0],
                                 [-0.02, 0.02, 0.0]],
                    "triangles": [[0, 1, 2], [0, 2, 3]], "material": "steel",
@@ -237,11 +231,7 @@ CASES = {
         "skin": 3e-4, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.02]],
         "periodic": [True, True, False],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
         "particles": [
             {"id": 1, "material": "glass", "diameter": 0.002, "position": [0.0012, 0.005, 0.001],
@@ -261,11 +251,7 @@ CASES = {
         "timestep": 2e-6, "steps": 20000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 2e-4, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.01]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
         "particles": _pyramid(0.002002, 0.002, 0.0016, 0.0),
     },
@@ -278,11 +264,7 @@ CASES = {
         "timestep": 2e-6, "steps": 4000, "dump_every": 100, "gravity": [0.0, 0.0, -9.81],
         "skin": 1e-8, "box": [[0.0, 0.0, 0.0], [0.01, 0.01, 0.01]],
         "limit_force": False, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.4, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.3, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"}],
         "particles": _pyramid(0.002, 0.002, 0.0016, 1e-6,
                               top_velocity=[0.002, -0.001, 0.0],
@@ -295,11 +277,7 @@ CASES = {
         "timestep": 2e-6, "steps": 10000, "dump_every": 500, "gravity": [0.0, 0.0, -9.81],
         "skin": 2e-4, "box": [[0.0, 0.0, 0.0], [0.0063, 0.0063, 0.02]],
         "limit_force": True, "tangential_damping": True,
-        "materials": [GLASS, ORE, STEEL],
-        "interactions": _interactions([
-            ("glass", "glass", 0.5, 0.5), ("glass", "ore", 0.6, 0.3), ("glass", "steel", 0.7, 0.3),
-            ("ore", "ore", 0.7, 0.4), ("ore", "steel", 0.6, 0.35),
-            ("steel", "steel", 0.9, 0.2)]),
+        "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL_LIVELY,
         "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"},
                   {"axis": "x", "coordinate": 0.0, "side": 1, "material": "steel"},
                   {"axis": "x", "coordinate": 0.0063, "side": -1, "material": "steel"},
