@@ -148,6 +148,15 @@ def _checkpoint_at_the_end(simulation):
             operation(simulation)
 
 
+def _timestep_line(simulation) -> str:
+    """The time-step report, or why there is none yet (a case whose feeds insert every
+    particle: each new particle's Rayleigh time is checked as it comes)."""
+    if simulation.particles.count == 0:
+        return (f"time step {simulation.timestep:.4g} s; no particles yet: the feeds insert "
+                "them, and the time step is checked against each as it comes")
+    return str(simulation.timestep_report())
+
+
 def _count_by_material(simulation) -> str:
     names = simulation.materials.names
     indices, counts = np.unique(simulation.particles.material, return_counts=True)
@@ -207,7 +216,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
                    f"walls: {len(simulation.walls)}; materials: "
                    f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
-        click.echo(str(simulation.timestep_report()))
+        click.echo(_timestep_line(simulation))
         click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
     progress = False if quiet else loaded.model.output.progress
     start_count = simulation.particles.count
@@ -285,11 +294,14 @@ def info(case):
     if model.domain is not None:
         echo(f"domain: lower {list(model.domain.lower)}, upper {list(model.domain.upper)}, "
              f"periodic {[_format_value(flag) for flag in model.domain.periodic]}")
-    echo(str(simulation.timestep_report()))
+    echo(_timestep_line(simulation))
     radii = simulation.particles.radii
-    echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}), "
-         f"diameter {2 * radii.min():.4g} to {2 * radii.max():.4g} m, mass "
-         f"{float(simulation.particles.masses.sum()):.4g} kg")
+    if simulation.particles.count:
+        echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}), "
+             f"diameter {2 * radii.min():.4g} to {2 * radii.max():.4g} m, mass "
+             f"{float(simulation.particles.masses.sum()):.4g} kg")
+    else:
+        echo("particles: none at the start (the feeds insert them)")
     echo("materials:")
     for material in simulation.materials.materials:
         line = (f"  {material.name}: density {material.density:.6g} kg/m^3, Young's modulus "

@@ -357,7 +357,8 @@ class CaseModel(_Section):
     interactions: list[InteractionSection] = []
     walls: list[WallSection] = []
     meshes: list[MeshSection] = []
-    particles: Annotated[list[ParticleGroupSection], annotated_types.MinLen(1)]
+    # (none, when [[feeds]] insert every particle: checked when the case is built)
+    particles: list[ParticleGroupSection] = []
     feeds: list[FeedSection] = []
     output: OutputSection = OutputSection()
 
@@ -1101,8 +1102,9 @@ def _build(case: Case, compile_early: bool = False):
                                          angular_velocities=spins)
                 placed_positions.append(positions)
                 placed_radii.append(radii)
-    if simulation.particles.count == 0:
-        raise ValidationError("particles: the case creates no particles")
+    if simulation.particles.count == 0 and not model.feeds:
+        raise ValidationError("particles: the case creates no particles and has no [[feeds]]: "
+                              "give a [[particles]] entry, or a feed that inserts them")
     for index, feed in enumerate(model.feeds):
         with _context(f"feeds[{index}]"):
             from ..feed import Feed
