@@ -470,3 +470,42 @@ def test_mesh_impacts_damage_and_break_like_plane_impacts(unresolved):
     assert damage_mesh == pytest.approx(damage_plane, rel=1e-9)
     assert p_mesh == pytest.approx(p_plane, rel=1e-9)
     np.testing.assert_allclose(velocity_mesh, velocity_plane, rtol=0, atol=1e-9)
+
+
+def _mesh_floor_simulation(timestep, gravity):
+    sim = fragdem.Simulation(timestep=timestep, gravity=gravity)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.0)
+    half = 1e-2
+    vertices = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0],
+                         [-half, half, 0.0]])
+    sim.add_mesh_wall((vertices, np.array([[0, 1, 2], [0, 2, 3]])), "glass", name="floor")
+    return sim
+
+
+def test_overlap_guard_covers_mesh_contacts_without_plane_walls():
+    """A sphere at 20 m/s onto a mesh floor with a time step far too large, and no plane wall
+    at all: the guard sees the mesh contact's overlap (before, only plane columns counted, so
+    max_overlap_ratio read 0 and nothing stopped an overlap of 0.65 R)."""
+    sim = _mesh_floor_simulation(2e-5, (0.0, 0.0, 0.0))
+    sim.add_particles([[0.0, 0.0, 1.2e-3]], 1e-3, "glass", velocities=[[0.0, 0.0, -20.0]])
+    sim.check_every = 1
+    with pytest.warns(fragdem.TimestepWarning):
+        with pytest.raises(fragdem.SimulationError, match="mesh wall 'floor'"):
+            sim.run(300, progress=False)
+    assert sim.max_overlap_ratio() > 0.5
+
+
+def test_potential_energy_counts_the_elastic_energy_of_mesh_contacts():
+    """A sphere resting on a mesh floor stores 8/15 Y* sqrt(R) delta^(5/2) in its contact,
+    as on a plane wall."""
+    radius, youngs, poisson, density = 1e-3, 1e7, 0.3, 2500.0
+    mass = density * 4.0 / 3.0 * math.pi * radius ** 3
+    effective_youngs = youngs / (2.0 * (1.0 - poisson ** 2))
+    delta = (mass * 9.81 / (4.0 / 3.0 * effective_youngs * math.sqrt(radius))) ** (2.0 / 3.0)
+    sim = _mesh_floor_simulation(1e-6, (0.0, 0.0, -9.81))
+    sim.add_particles([[0.0, 0.0, radius - delta]], radius, "glass")
+    sim.run(0, progress=False)
+    gravitational = mass * 9.81 * (radius - delta)
+    elastic = 8.0 / 15.0 * effective_youngs * math.sqrt(radius) * delta ** 2.5
+    assert sim.potential_energy() - gravitational == pytest.approx(elastic, rel=1e-9)

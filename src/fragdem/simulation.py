@@ -449,15 +449,24 @@ class Simulation:
             radius = particles.radii[i] * particles.radii[j] / (particles.radii[i]
                                                                + particles.radii[j])
             elastic += float(np.sum(8.0 / 15.0 * youngs * np.sqrt(radius) * overlap ** 2.5))
-        if len(self.walls):
-            _, _, _, wall_material = self.walls.arrays(self.materials.index, self.time)
-            overlap = particles.wall_overlap
-            for w in range(len(self.walls)):
-                touching = overlap[:, w] > 0.0
-                youngs = table[particles.material[touching], wall_material[w], 0]
-                elastic += float(np.sum(8.0 / 15.0 * youngs * np.sqrt(particles.radii[touching])
-                                        * overlap[touching, w] ** 2.5))
+        overlap = particles.wall_overlap
+        for column, wall_material in enumerate(self._wall_column_materials()):
+            # every wall column: the plane walls, then the contact slots of the mesh walls
+            touching = overlap[:, column] > 0.0
+            youngs = table[particles.material[touching], wall_material, 0]
+            elastic += float(np.sum(8.0 / 15.0 * youngs * np.sqrt(particles.radii[touching])
+                                    * overlap[touching, column] ** 2.5))
         return gravitational + elastic
+
+    def _wall_column_materials(self) -> list[int]:
+        """The material index of each wall column of the particle arrays: one per plane wall,
+        then max_contacts per mesh wall (fragdem.mesh)."""
+        index = self.materials.index
+        columns = [index(wall.material) for wall in self.walls.walls]
+        meshes = self.__dict__.get("mesh_walls")
+        for mesh in (meshes.meshes if meshes is not None else []):
+            columns += [index(mesh.material)] * mesh.max_contacts
+        return columns
 
     def contact_count(self) -> int:
         pairs = int(np.count_nonzero(self.pair_history.overlap > 0.0))
@@ -475,7 +484,8 @@ class Simulation:
         pair_i, pair_j, overlap = empty, empty, np.zeros(0)
         if self.neighbors is not None and history.overlap.shape[0] == self.neighbors.pair_count:
             pair_i, pair_j, overlap = self.neighbors.pair_i, self.neighbors.pair_j, history.overlap
-        wall_overlap = particles.wall_overlap if len(self.walls) else np.zeros((0, 0))
+        # every wall column, mesh slots included (a mesh-only case has no plane walls)
+        wall_overlap = particles.wall_overlap
         return float(diagnostics.max_overlap_ratio(pair_i, pair_j, overlap, wall_overlap,
                                                    particles.radii, particles.target_radii,
                                                    settled_only))
@@ -982,12 +992,28 @@ class Simulation:
             best = float(ratio[k])
             ids = (f"particles {int(particles.ids[self.neighbors.pair_i[k]])} and "
                    f"{int(particles.ids[self.neighbors.pair_j[k]])}")
-        if particles.count and len(self.walls):
+        if particles.count and particles.wall_overlap.shape[1]:
             wall_ratio = particles.wall_overlap / particles.radii[:, None]
             row, wall = np.unravel_index(int(np.argmax(wall_ratio)), wall_ratio.shape)
             if wall_ratio[row, wall] > best:
-                ids = f"particle {int(particles.ids[row])} and wall {wall}"
+                ids = f"particle {int(particles.ids[row])} and {self._wall_column_name(wall)}"
         return ids
+
+    def _wall_column_name(self, column: int) -> str:
+        """"wall 'x_lower'" for a plane's column, "mesh wall 'drum' (slot 2)" for a mesh
+        slot's."""
+        planes = self.walls.walls
+        if column < len(planes):
+            wall = planes[column]
+            return f"wall {wall.name!r}" if wall.name else f"wall {column}"
+        start = len(planes)
+        meshes = self.__dict__.get("mesh_walls")
+        for mesh in (meshes.meshes if meshes is not None else []):
+            if column < start + mesh.max_contacts:
+                label = repr(mesh.name) if mesh.name else f"{meshes.meshes.index(mesh)}"
+                return f"mesh wall {label} (slot {column - start})"
+            start += mesh.max_contacts
+        return f"wall column {column}"
 
     def _interrupt_checkpoint(self, signal_name: str):
         """After SIGINT/SIGTERM: checkpoint the finished step and stop with a message."""
