@@ -386,12 +386,16 @@ def show_differences(executable):
     step_case["steps"], step_case["dump_every"] = 12000, 1
     theirs = run_liggghts(step_case, executable)
     mine = fragdem_frames(step_case, theirs)
-    weight = 2500.0 * 4.0 / 3.0 * math.pi * 0.001 ** 3 * 9.81
+    sphere = step_case["particles"][0]
+    density = next(material["density"] for material in step_case["materials"]
+                   if material["name"] == sphere["material"])
+    radius = 0.5 * sphere["diameter"]
+    weight = density * 4.0 / 3.0 * math.pi * radius ** 3 * -step_case["gravity"][2]
     first = next(step for step in sorted(theirs)[1:]
                  if abs(theirs[step][0, 12] - mine[step][0, 11]) > 1e-6 * weight)
     print(f"sphere rolling over a convex mesh edge at x = 0.012 m (m g = {weight:.3e} N): forces "
           f"part at step {first}, centre at x = {theirs[first][0, 1]:.6f} m, overlap "
-          f"{0.001 - theirs[first][0, 3]:.2g} m;\n  the normal force there: LIGGGHTS "
+          f"{radius - theirs[first][0, 3]:.2g} m;\n  the normal force there: LIGGGHTS "
           f"{theirs[first][0, 12] + weight:.3e} N, fragdem {mine[first][0, 11] + weight:.3e} N;"
           f" velocities after {step_case['steps']} steps differ by "
           f"{np.abs(theirs[12000][0, 4:7] - mine[12000][0, 3:6]).max():.2g} m/s")
