@@ -148,6 +148,11 @@ def _checkpoint_at_the_end(simulation):
             operation(simulation)
 
 
+# calibrate warns that counts are overdispersed when a Pearson chi^2 as large as theirs would
+# arise by chance from binomial counts with a probability below this (a chi-squared test)
+OVERDISPERSED = 0.01
+
+
 def _timestep_line(simulation) -> str:
     """The time-step report, or why there is none yet (a case whose feeds insert every
     particle: each new particle's Rayleigh time is checked as it comes)."""
@@ -395,8 +400,11 @@ def plot_events_command(outdir):
               show_default=True, help="Impact energy from 1/2 m v^2 or from fragdem wall impacts.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="PNG of data and fit (default: DATA_fit.png next to DATA).")
+@click.option("--overdispersion", is_flag=True,
+              help="Counts: widen the intervals by the Pearson dispersion (quasi-binomial), "
+                   "for counts that scatter more than binomially.")
 @_reporting
-def calibrate(data, density, method, plot_path):
+def calibrate(data, density, method, plot_path, overdispersion):
     """Fit breakage_e0_times_d and breakage_probability_param to single-impact drop tests.
 
     DATA.csv has the columns diameter [m], energy [J] or velocity [m/s] (with density
@@ -404,13 +412,29 @@ def calibrate(data, density, method, plot_path):
     """
     from .fragmentation.calibration import fit_breakage, plot_calibration_fit, read_breakage_data
     table = read_breakage_data(data, density=density)
-    result = fit_breakage(table, method=method)
+    if overdispersion and not table.has_counts:
+        raise ValidationError("--overdispersion applies to counts (broken and tested columns); "
+                              f"{data} holds fractions, whose least-squares intervals already "
+                              "use the scatter of the data")
+    result = fit_breakage(table, method=method, overdispersion=overdispersion)
     sizes = np.unique(table.diameter).size
     kind = (f"counts, {int(round(float(table.tested.sum())))} particles tested"
             if table.has_counts else "measured broken fractions")
     click.echo(f"data: {data} ({table.count} points, {sizes} particle "
                f"size{'s' if sizes != 1 else ''}, {kind})")
     click.echo(result.summary())
+    if (table.has_counts and not overdispersion and result.degrees_of_freedom > 0
+            and math.isfinite(result.dispersion)):
+        # a binomial fit's intervals hold for binomial scatter (Pearson chi^2 ~ its degrees of
+        # freedom); a chi^2 this large arises by chance with probability below OVERDISPERSED
+        from scipy.stats import chi2
+        chance = float(chi2.sf(result.dispersion * result.degrees_of_freedom,
+                               result.degrees_of_freedom))
+        if chance < OVERDISPERSED:
+            click.echo(f"warning: the counts vary {result.dispersion:.3g} times more about the "
+                       "fit than binomial counts would (Pearson dispersion; by chance with "
+                       f"probability {chance:.2g}): the intervals above are too narrow for "
+                       "them; rerun with --overdispersion to widen them", err=True)
     png = plot_calibration_fit(result, table,
                                plot_path if plot_path is not None
                                else data.with_name(data.stem + "_fit.png"))

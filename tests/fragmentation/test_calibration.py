@@ -252,8 +252,46 @@ def test_cli_calibrate_prints_intervals_and_writes_png(tmp_path):
     assert other.is_file() and str(other) in result.output
 
 
+OVERDISPERSED_COUNTS = """diameter,velocity,density,broken,tested
+0.02,2.0,2650,0,30
+0.02,3.5,2650,9,30
+0.01,6.0,2500,14,30
+0.01,9.0,2500,27,30
+0.005,15,3000,20,30
+"""
+
+
+def _interval_width(output, name):
+    line = next(line for line in output.splitlines() if line.startswith(name + " = "))
+    low, high = line.split("95 % CI ")[1].rstrip(")").split(" to ")
+    return float(high) - float(low)
+
+
+def test_cli_calibrate_warns_of_overdispersed_counts_and_can_widen_the_intervals(tmp_path):
+    """Counts that vary far more than binomially about the fit (Pearson dispersion 60.8 on 3
+    degrees of freedom, by chance with probability 3e-39): the binomial intervals are too
+    narrow, which the command says; --overdispersion widens them by the dispersion. Counts
+    drawn from the model itself give no warning."""
+    path = tmp_path / "mixed.csv"
+    path.write_text(OVERDISPERSED_COUNTS)
+    runner = CliRunner()
+    plain = runner.invoke(main, ["calibrate", str(path)])
+    assert plain.exit_code == 0 and "--overdispersion to widen them" in plain.output
+    widened = runner.invoke(main, ["calibrate", str(path), "--overdispersion"])
+    assert widened.exit_code == 0 and "warning" not in widened.output
+    name = "breakage_probability_param"
+    assert _interval_width(widened.output, name) > 5 * _interval_width(plain.output, name)
+    data = binomial_data(np.random.default_rng(9))
+    model = write_csv(tmp_path / "drops.csv", ["diameter", "energy", "broken", "tested"],
+                      [[d, e, int(k), int(n)] for d, e, k, n in
+                       zip(data.diameter, data.energy, data.broken, data.tested)])
+    assert "warning" not in runner.invoke(main, ["calibrate", str(model)]).output
+
+
 @pytest.mark.parametrize("content, arguments, message", [
     ("diameter,energy,broken,tested\n0.002,oops,1,10\n", [], "column 'energy'"),
+    ("diameter,energy,probability\n0.002,1e-3,0.5\n0.002,2e-3,0.6\n0.002,3e-3,0.7\n",
+     ["--overdispersion"], "--overdispersion applies to counts"),
     ("diameter,velocity,probability\n0.002,3,0.5\n0.002,4,0.6\n0.002,5,0.7\n", [],
      "density"),
     ("diameter,energy,probability\n0.002,1e-3,0.5\n", ["--density", "-1"], "density"),
