@@ -99,3 +99,36 @@ def test_fed_particles_keep_off_plane_and_mesh_walls():
     assert np.all(positions[:, 0] >= RADIUS * (1 - 1e-9))
     assert sim.max_overlap_ratio() < 0.01
     assert np.abs(sim.particles.velocities).max() < 0.1   # nothing was shot out
+
+
+def test_shortfall_is_the_backlog_of_particles_due_and_not_inserted():
+    """The region is too small for the rate: the shortfall is what is due by now minus what
+    went in (before, each insertion added the whole backlog again: 2507 for 466)."""
+    sim = hopper()
+    region = BoxRegion((0.002, 0.002, 0.17), (0.012, 0.012, 0.19))
+    feed = sim.add_operation(Feed(region, Monodisperse(2 * RADIUS), "glass",
+                                  particle_rate=1e6, every=10, seed=2))
+    with pytest.warns(FeedRateWarning):
+        sim.run(40)
+    due = math.floor(1e6 * sim.time + 1e-9)
+    assert feed.shortfall == due - feed.inserted_count > 0
+
+
+def test_nothing_is_inserted_after_end_time():
+    """A mass-rate feed draws its batches by count, so some mass is always left over: the
+    insertion at or after end_time is its last (before, the remainder kept coming: 1-4
+    particles at t = 0.026-0.027 s in 4 of 5 seeds of this case)."""
+    from fragdem.insertion import LogNormal
+    later = []
+    for seed in range(5):
+        sim = hopper(timestep=1e-5)
+        feed = sim.add_operation(Feed(BoxRegion((0.002, 0.002, 0.12), (0.038, 0.038, 0.19)),
+                                      LogNormal(2e-3, 0.3, basis="mass"), "glass",
+                                      mass_rate=0.05, every=100, seed=seed, start_time=0.005,
+                                      end_time=0.025))
+        sim.run(2500)                 # to t = 0.025: the insertion there is the last one
+        at_end = sim.particles.count
+        sim.run(1500)
+        later.append(sim.particles.count - at_end)
+        assert feed.inserted_count == sim.particles.count
+    assert later == [0] * 5

@@ -4,8 +4,10 @@
 due by then, with sizes from a size distribution and an initial velocity, without overlapping the
 particles already there or the walls (planes and meshes, where they are at that time). When the
 region is too full to take what is due, the shortfall is carried over to the next insertion,
-counted in ``shortfall`` and reported once with a :class:`FeedRateWarning`; nothing is silently
-dropped.
+``shortfall`` says how many particles are due and not yet inserted, and a
+:class:`FeedRateWarning` reports it once; nothing is silently dropped. The first insertion at or
+after ``end_time`` inserts what is due up to ``end_time`` and is the feed's last (what still
+does not fit then is reported with a warning).
 """
 from __future__ import annotations
 
@@ -59,7 +61,10 @@ class Feed(Operation):
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_particle",
                                                         max_attempts_per_particle, 1)
         self.name = str(name)
-        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0}
+        # shortfall: particles due and not yet inserted (the backlog of the last insertion);
+        # ended: the insertion at or after end_time has run
+        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0,
+                          "ended": False}
         self._warned = False
         self._mean_mass = None
 
@@ -108,6 +113,11 @@ class Feed(Operation):
         return particles.positions[near], particles.radii[near]
 
     def __call__(self, simulation):
+        if self._counters.get("ended", False):
+            return
+        last = simulation.time >= self.end_time
+        if last:
+            self._counters["ended"] = True
         count = self.due_count(simulation.time)
         if count == 0:
             return
@@ -125,13 +135,19 @@ class Feed(Operation):
                 break
             except InsertionError as error:
                 placed = error.placed_count
-        if placed < count:
-            self._counters["shortfall"] += count - placed
-            if not self._warned:
-                self._warned = True
-                warnings.warn(f"feed into {self.region!r}: at step {simulation.step} only "
-                              f"{placed} of {count} due particles fit; the rest is carried "
-                              "over (see Feed.shortfall)", FeedRateWarning, stacklevel=2)
+        # (count already holds the backlog of earlier insertions: the shortfall is set, not
+        # added to)
+        self._counters["shortfall"] = count - placed
+        if placed < count and last:
+            warnings.warn(f"feed into {self.region!r}: it ended (end_time = {self.end_time:g} s)"
+                          f" at step {simulation.step} with {count - placed} of its due "
+                          "particles not inserted: the region had no room for them",
+                          FeedRateWarning, stacklevel=2)
+        elif placed < count and not self._warned:
+            self._warned = True
+            warnings.warn(f"feed into {self.region!r}: at step {simulation.step} only "
+                          f"{placed} of {count} due particles fit; the rest is carried "
+                          "over (see Feed.shortfall)", FeedRateWarning, stacklevel=2)
         if placed == 0:
             return
         simulation.add_particles(positions, radii, self.material,
