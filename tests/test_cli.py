@@ -250,41 +250,15 @@ def test_a_new_run_in_an_old_output_folder_replaces_it_with_a_warning(runner, ca
     assert list(read_thermo(out / "thermo.csv")["step"]) == [0, 50, 100]
 
 
-FEED_ONLY_CASE = """[simulation]
-timestep = 1e-5
-gravity = [0.0, 0.0, -9.81]
-steps = 1000
-
-[[materials]]
-name = "ore"
-density = 2500
-youngs_modulus = 1e7
-poissons_ratio = 0.3
-
-[[interactions]]
-materials = ["ore", "ore"]
-restitution = 0.5
-friction = 0.5
-
-[[walls]]
-type = "box"
-lower = [0.0, 0.0, 0.0]
-upper = [0.05, 0.05, 0.1]
-material = "ore"
-open_top = true
-
-[[feeds]]
-material = "ore"
-region = { type = "box", lower = [0.01, 0.01, 0.06], upper = [0.04, 0.04, 0.08] }
-distribution = { kind = "monodisperse", diameter = 4e-3 }
+# TINY_CASE with its particles replaced by a feed that inserts every one of them
+FEED_ONLY_CASE = TINY_CASE[:TINY_CASE.index("[[particles]]")] + """[[feeds]]
+material = "glass"
+region = { type = "box", lower = [0.002, 0.002, 0.012], upper = [0.008, 0.008, 0.018] }
+distribution = { kind = "monodisperse", diameter = 2e-3 }
 particle_rate = 2000
-velocity = [0.0, 0.0, -1.0]
 every = 100
 
-[output]
-vtk_every = 500
-thermo_every = 250
-"""
+""" + TINY_CASE[TINY_CASE.index("[output]"):]
 
 
 def test_a_case_whose_feeds_insert_every_particle_runs(runner, tmp_path):
@@ -292,7 +266,7 @@ def test_a_case_whose_feeds_insert_every_particle_runs(runner, tmp_path):
     path = tmp_path / "feed_only.toml"
     path.write_text(FEED_ONLY_CASE)
     validated = runner.invoke(main, ["validate", str(path)])
-    assert validated.exit_code == 0 and "ok (0 particles, 1000 steps)" in validated.output
+    assert validated.exit_code == 0 and "ok (0 particles, 300 steps)" in validated.output
     described = runner.invoke(main, ["info", str(path)])
     assert described.exit_code == 0 and "none at the start" in described.output
     out = tmp_path / "out"
@@ -300,7 +274,7 @@ def test_a_case_whose_feeds_insert_every_particle_runs(runner, tmp_path):
     assert result.exit_code == 0, result.output
     particles = read_thermo(out / "thermo.csv")["particles"]
     assert particles[0] == 0 and particles[-1] > 0
-    without_feed = FEED_ONLY_CASE[:FEED_ONLY_CASE.index("[[feeds]]")] + "[output]\n"
+    without_feed = TINY_CASE[:TINY_CASE.index("[[particles]]")]
     path.write_text(without_feed)
     refused = runner.invoke(main, ["validate", str(path)])
     assert refused.exit_code == 2 and "creates no particles and has no [[feeds]]" in refused.output

@@ -45,11 +45,16 @@ def test_mass_rate_is_met_on_average():
     assert abs(feed.inserted_mass - mass_rate * sim.time) < 3 * mean_mass
 
 
+def overfull_feed(sim):
+    """A feed whose small region cannot take its rate of 1e6 particles per second."""
+    region = BoxRegion((0.002, 0.002, 0.17), (0.012, 0.012, 0.19))
+    return sim.add_operation(Feed(region, Monodisperse(2 * RADIUS), "glass",
+                                  particle_rate=1e6, every=10, seed=2))
+
+
 def test_full_region_reports_shortfall():
     sim = hopper()
-    region = BoxRegion((0.002, 0.002, 0.17), (0.012, 0.012, 0.19))
-    feed = sim.add_operation(Feed(region, Monodisperse(2 * RADIUS), "glass",
-                                  particle_rate=1e6, every=10, seed=2))
+    feed = overfull_feed(sim)
     with pytest.warns(FeedRateWarning):
         sim.run(20)
     assert feed.shortfall > 0
@@ -105,9 +110,7 @@ def test_shortfall_is_the_backlog_of_particles_due_and_not_inserted():
     """The region is too small for the rate: the shortfall is what is due by now minus what
     went in (before, each insertion added the whole backlog again: 2507 for 466)."""
     sim = hopper()
-    region = BoxRegion((0.002, 0.002, 0.17), (0.012, 0.012, 0.19))
-    feed = sim.add_operation(Feed(region, Monodisperse(2 * RADIUS), "glass",
-                                  particle_rate=1e6, every=10, seed=2))
+    feed = overfull_feed(sim)
     with pytest.warns(FeedRateWarning):
         sim.run(40)
     due = math.floor(1e6 * sim.time + 1e-9)

@@ -14,6 +14,7 @@ standard error with exit status 2; a simulation that cannot continue exits with 
 from __future__ import annotations
 
 import atexit
+import csv
 import functools
 import gc
 import math
@@ -127,15 +128,12 @@ def _last_output_step(folder: Path) -> int:
         path = folder / name
         if not path.exists():
             continue
-        with open(path, encoding="utf-8") as table:
-            header = table.readline().strip().split(",")
-            if "step" not in header:
-                continue
-            column = header.index("step")
-            for line in table:
-                fields = line.strip().split(",")
-                if len(fields) > column and fields[column].strip().isdigit():
-                    last = max(last, int(fields[column]))
+        with open(path, encoding="utf-8", newline="") as table:
+            # (csv, as the writers: an event's fragment ids are one quoted field)
+            for row in csv.DictReader(table):
+                step = (row.get("step") or "").strip()
+                if step.isdigit():
+                    last = max(last, int(step))
     return last
 
 

@@ -120,6 +120,7 @@ class Feed(Operation):
             self._counters["ended"] = True
         count = self.due_count(simulation.time)
         if count == 0:
+            self._counters["shortfall"] = 0   # nothing due, so no backlog either
             return
         existing_positions, existing_radii = self._nearby(simulation)
         walls = wall_obstacles(simulation)   # new particles keep off the walls too

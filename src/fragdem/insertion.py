@@ -39,6 +39,7 @@ from numba import njit
 from . import validation
 from .contact.mesh_kernels import distance_squared_to_triangle
 from .errors import ValidationError
+from .walls import wall_label
 
 __all__ = [
     "WallObstacles",
@@ -830,8 +831,7 @@ def wall_obstacles(simulation) -> WallObstacles:
         vertices.append(mesh.vertices_at(simulation.time))
         triangles.append(mesh.triangles + offset)
         offset += vertices[-1].shape[0]
-    names = [f"wall {wall.name!r}" if wall.name else f"plane wall {index}"
-             for index, wall in enumerate(simulation.walls.walls)]
+    names = [wall_label(wall, index) for index, wall in enumerate(simulation.walls.walls)]
     return WallObstacles(points, normals, np.concatenate(vertices), np.concatenate(triangles),
                          names)
 

@@ -41,7 +41,7 @@ from .integrate import final_integrate, initial_integrate, initial_integrate_and
 from .materials import Material, MaterialTable
 from .neighbor import NeighborList
 from .state import PairHistory, ParticleArrays
-from .walls import PlaneWall, WallSet, box_walls
+from .walls import PlaneWall, WallSet, box_walls, wall_label
 
 
 _UNIT_BOX = np.ones(3)   # box lengths without a domain (never written)
@@ -663,8 +663,7 @@ class Simulation:
             bad = np.flatnonzero(distance < (1.0 - tolerance) * particles.radii)
             if bad.size:
                 outside[bad] = True
-                name = repr(wall.name) if wall.name else f"{index} (through {wall.point})"
-                behind.append(f"wall {name}: ids {particles.ids[bad[:5]].tolist()}"
+                behind.append(f"{wall_label(wall, index)}: ids {particles.ids[bad[:5]].tolist()}"
                               f"{' ...' if bad.size > 5 else ''}")
         if behind:
             count = int(np.count_nonzero(outside))
@@ -1004,8 +1003,7 @@ class Simulation:
         slot's."""
         planes = self.walls.walls
         if column < len(planes):
-            wall = planes[column]
-            return f"wall {wall.name!r}" if wall.name else f"wall {column}"
+            return wall_label(planes[column], column)
         start = len(planes)
         meshes = self.__dict__.get("mesh_walls")
         for mesh in (meshes.meshes if meshes is not None else []):

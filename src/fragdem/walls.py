@@ -142,6 +142,11 @@ class PlaneWall(HeldWall):
 _PLANE_FIELDS = frozenset(f.name for f in fields(PlaneWall) if not f.name.startswith("_"))
 
 
+def wall_label(wall: "PlaneWall", index: int) -> str:
+    """How messages name a plane wall: "wall 'x_lower'", or "plane wall 3" without a name."""
+    return f"wall {wall.name!r}" if wall.name else f"plane wall {index}"
+
+
 def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int = 2):
     """Planes bounding the box [lower, upper] from inside (5 with ``open_top``)."""
     lower = validation.vector3("box lower", lower)
