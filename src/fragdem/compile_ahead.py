@@ -38,6 +38,7 @@ import numba
 from numba.core import types
 from numba.core.compiler_lock import global_compiler_lock
 
+from .contact.law import code_tuples
 from .errors import ValidationError
 
 log = logging.getLogger(__name__)
@@ -67,7 +68,7 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("contact.kernels.pair_forces", """
         int64, int64[:], int64[:], int64[:], float64[:], float64[:], int64[:], float64[:,:],
         float64[:,:], float64[:,:], float64[:], float64[:], int32[:], float64[:,:,:],
-        {model_codes}, {model_constants}, float64[:], float64[:], bool[:], float64[:,:],
+        {model_codes}, float64[:], float64[:], float64[:], bool[:], float64[:,:],
         float64[:,:], float64[:],
         int8[:], float64[:], float64[:], float64,
         bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], {partner_pairs}, int64[:],
@@ -140,7 +141,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         int64[:], int64[:], float64[:,:], int64[:,:], float64[:,:], int64[:], int32[:], int64[:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], {model_codes},
-        {model_constants}, float64[:], float64, float64,
+        float64[:], float64[:], float64, float64,
         float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,
         float64[:,:], float64[:,:], float64[:,:,:], float64[:,:,:], float64[:,:,:],
@@ -148,7 +149,7 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], {model_codes},
-        {model_constants}, float64[:,:,:],
+        float64[:], float64[:,:,:],
         float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
         float64[:,:,:], float64[:,:,:]""", 2.0),
     # fragmentation (model hertz/fragmentation/bruchmueller)
@@ -201,12 +202,10 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
-    # (model hertz + tangential history alone: the kernels' own version, with None for the
-    # model codes; see fragdem.contact.law.kernel_model)
-    plain = simulation.contact_model.kernel_arguments[0] is None
+    # (the contact kernels compile one version per combination of models, whose codes are in
+    # the argument types: fragdem.contact.law.code_tuples)
     fill = {"partner_pairs": "none" if numba.get_num_threads() == 1 else "int64[:]",
-            "model_codes": "none" if plain else "int64[:]",
-            "model_constants": "none" if plain else "float64[:]",
+            "model_codes": codes_text(simulation.contact_model.kernel_codes),
             "wall_rows": "int64[:]" if planes else "none",
             "wall_masks": "int64[:]" if planes else "none"}
     if planes:
@@ -235,12 +234,32 @@ _SCALARS = {"int64": types.int64, "int32": types.int32, "int8": types.int8,
             "uint64": types.uint64, "float64": types.float64, "bool": types.boolean}
 
 
+def codes_text(codes) -> str:
+    """The text of the model-codes argument of the contact kernels
+    (fragdem.contact.law.code_tuples), e.g. ``model_codes[0,0,3,1]``."""
+    return f"model_codes[{','.join(str(int(code)) for code in codes)}]"
+
+
+_CODES = re.compile(r"model_codes\[([\d,]*)\]")
+
+
+def _is_code_tuples(numba_type: types.Type) -> bool:
+    return (isinstance(numba_type, types.BaseTuple) and len(numba_type) > 0
+            and all(isinstance(element, types.BaseTuple)
+                    and all(item == types.int64 for item in element)
+                    for element in numba_type))
+
+
 def argument_type(text: str) -> types.Type:
-    """numba type of one argument: a scalar (``float64``), ``none``, ``generator`` (a NumPy
-    random Generator) or a C-contiguous array (``float64[:,:]``, ``readonly float64[:]``)."""
+    """numba type of one argument: a scalar (``float64``), the model codes of the contact
+    kernels (``model_codes[0,0,3,1]``), ``none``, ``generator`` (a NumPy random Generator) or a C-contiguous
+    array (``float64[:,:]``, ``readonly float64[:]``)."""
     text = text.strip()
     if text == "none":
         return types.none
+    codes = _CODES.fullmatch(text)
+    if codes:
+        return numba.typeof(code_tuples(int(code) for code in codes.group(1).split(",")))
     if text == "generator":   # numpy.random.Generator
         return _GENERATOR
     readonly = text.startswith("readonly ")
@@ -256,6 +275,8 @@ def argument_text(numba_type: types.Type) -> str:
     """The inverse of :func:`argument_type` (what the test prints for a kernel to list)."""
     if numba_type == types.none:
         return "none"
+    if _is_code_tuples(numba_type):
+        return codes_text(len(element) for element in numba_type)
     if numba_type == _GENERATOR:
         return "generator"
     if isinstance(numba_type, types.Array):

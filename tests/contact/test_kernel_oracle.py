@@ -7,9 +7,9 @@ from fragdem.contact.hertz import contact_force_reference
 from fragdem.materials import Material, MaterialTable
 
 
-# the kernel codes and global constants of model hertz + tangential history (no rolling
-# friction, no cohesion): fragdem.ContactModel().kernel_codes / .kernel_constants
-HERTZ_MODEL = (np.zeros(4, np.int64), np.full(1, np.nan))
+# the kernel key and global constants of model hertz + tangential history (no rolling
+# friction, no cohesion): fragdem.ContactModel().kernel_arguments
+HERTZ_MODEL = ((), (), (), ()), np.full(1, np.nan)
 
 
 def no_planes(count):

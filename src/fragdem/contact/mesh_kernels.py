@@ -633,7 +633,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
                      wall_points, wall_normals, wall_velocities, wall_material, pair_table,
-                     model_codes, model_constants, load_shear, unloading_scale, timestep, limit_force, tangential_damping,
+                     model_codes, model_constants, load_shear, unloading_scale, timestep,
+                     limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
                      contact_point):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
@@ -641,6 +642,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
     spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
 
     The contact point is the point of the plane closest to the centre, x - n (R - delta)."""
+    model = kernel_model(model_codes, model_constants)
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
     for a in prange(count):
@@ -659,7 +661,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                 scale = unloading_scale[a, w] if track_impacts else 1.0
                 # (the rolling torque does not enter the force: its spring is not needed)
                 result = contact_law(
-                    kernel_model(model_codes, model_constants), pair_table, type_a, type_w,
+                    model, pair_table, type_a, type_w,
                     (wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]), overlap,
                     radii[a] - overlap, radii[a], 0.0, masses[a], 0.0, True,
                     (velocities[a, 0] - wall_velocities[w, 0],

@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import validation
 from ..errors import ValidationError
+from .law import code_tuples
 from .submodels import registry
 from .submodels.base import SubModel
 
@@ -141,8 +142,15 @@ class ContactModel:
     @functools.cached_property
     def kernel_codes(self) -> np.ndarray:
         """The code of each slot's model, in the order the kernels read them
-        (fragdem.contact.law.CODE_*). Made once (read at every force evaluation)."""
+        (fragdem.contact.law.CODE_*). Made once."""
         return np.array([model.code for model in self.sub_models().values()], np.int64)
+
+    @functools.cached_property
+    def kernel_code_tuples(self) -> tuple:
+        """The codes as the kernels take them (fragdem.contact.law.code_tuples): the kernels
+        compile one version per combination of models, with the chosen models' branches
+        alone."""
+        return code_tuples(self.kernel_codes)
 
     @functools.cached_property
     def kernel_constants(self) -> np.ndarray:
@@ -153,12 +161,9 @@ class ContactModel:
 
     @property
     def kernel_arguments(self) -> tuple:
-        """(kernel_codes, kernel_constants), or (None, None) for hertz + tangential history
-        without rolling friction and cohesion: the kernels have a compiled version of their
-        own for that, without the other models' branches (fragdem.contact.law.kernel_model)."""
-        if not self.kernel_codes.any():
-            return None, None
-        return self.kernel_codes, self.kernel_constants
+        """(kernel_code_tuples, kernel_constants): the model arguments of the contact
+        kernels."""
+        return self.kernel_code_tuples, self.kernel_constants
 
     @property
     def rolling_history_size(self) -> int:
