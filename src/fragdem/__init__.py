@@ -9,14 +9,14 @@ from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .materials import Material
 from .simulation import Operation, Simulation, TimestepWarning
 from .stability import OverlapWarning
-from .walls import PlaneWall, box_walls
+from .walls import CylinderWall, PlaneWall, box_walls
 from .mesh import MeshWall
 from .motion import ConstantVelocity, Rotation, Vibration
 from .feed import Feed
 
 __version__ = "0.1.0"
 
-__all__ = ["ConstantVelocity", "ContactModel", "Feed", "Material", "MeshWall", "Operation",
-           "PlaneWall", "Rotation", "Simulation", "SimulationError", "SimulationInterrupted",
-           "TimestepWarning", "OverlapWarning", "ValidationError", "Vibration", "box_walls",
+__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "Material", "MeshWall",
+           "Operation", "PlaneWall", "Rotation", "Simulation", "SimulationError",
+           "SimulationInterrupted", "TimestepWarning", "OverlapWarning", "ValidationError", "Vibration", "box_walls",
            "__version__"]

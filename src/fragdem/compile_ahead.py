@@ -73,7 +73,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], {partner_pairs}, int64[:],
         float64[:,:], bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks},
         float64[:,:],
-        float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:], float64[:,:],
+        float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:], float64[:,:],
         int8[:,:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
         bool[:]""", 15.0),
@@ -116,7 +116,7 @@ KERNELS = {kernel.function: kernel for kernel in (
             0.2),
     # plane walls
     _kernel("contact.kernels.plane_wall_candidates", """
-        float64[:,:], float64[:], float64[:,:], float64[:,:], bool[:], float64, float64[:,:,:],
+        float64[:,:], float64[:], float64[:,:], float64[:,:], float64[:,:], bool[:], float64, float64[:,:,:],
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64[:,:],
         float64[:,:], bool, int64[:]""", 1.3),
     # mesh walls
@@ -147,7 +147,8 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:]""", 8.0),
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
-        float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], {model_codes},
+        float64[:,:], float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:],
+        {model_codes},
         {model_constants}, float64[:,:,:],
         float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
         float64[:,:,:], float64[:,:,:]""", 2.0),
@@ -175,7 +176,8 @@ KERNELS = {kernel.function: kernel for kernel in (
     # filling a region (fragdem.insertion.fill_region), before a run: see start_early()
     _kernel("insertion._random_sequential_addition", """
         int64, float64[:], float64[:], float64[:,:], float64[:], float64[:], float64, int64[:],
-        int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:], int64[:,:]""",
+        int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
+        int64[:,:]""",
             6.7),
 )}
 

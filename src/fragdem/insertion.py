@@ -38,6 +38,7 @@ from numba import njit
 
 from . import validation
 from .contact.mesh_kernels import distance_squared_to_triangle
+from .contact.primitives import SHAPE_RADIUS, SHAPE_SIDE, cylinder_contact
 from .errors import ValidationError
 from .walls import wall_label
 
@@ -723,13 +724,22 @@ def _overlaps_any(point, radius, positions, radii, cell_head, next_in_cell, exis
 
 
 @njit(cache=True)
-def _touches_walls(candidate, radius, plane_points, plane_normals, vertices, triangles):
-    """Whether a sphere at ``candidate`` overlaps (or is behind) a one-sided plane wall or
-    overlaps a triangle of a mesh wall (touching, distance = radius, is allowed)."""
+def _touches_walls(candidate, radius, plane_points, plane_normals, plane_shapes, vertices,
+                   triangles):
+    """Whether a sphere at ``candidate`` overlaps (or is behind) a one-sided plane wall, overlaps
+    a cylinder wall (a row of ``plane_shapes`` with a radius, fragdem.walls.WallSet.shapes)
+    or a triangle of a mesh wall (touching, distance = radius, is allowed)."""
     for w in range(plane_points.shape[0]):
-        signed_distance = ((candidate[0] - plane_points[w, 0]) * plane_normals[w, 0]
-                           + (candidate[1] - plane_points[w, 1]) * plane_normals[w, 1]
-                           + (candidate[2] - plane_points[w, 2]) * plane_normals[w, 2])
+        if plane_shapes[w, SHAPE_RADIUS] != 0.0:
+            signed_distance = cylinder_contact(
+                candidate[0], candidate[1], candidate[2], plane_points[w, 0],
+                plane_points[w, 1], plane_points[w, 2], plane_normals[w, 0],
+                plane_normals[w, 1], plane_normals[w, 2], plane_shapes[w, SHAPE_RADIUS],
+                plane_shapes[w, SHAPE_SIDE], 0.0, 0.0)[0]
+        else:
+            signed_distance = ((candidate[0] - plane_points[w, 0]) * plane_normals[w, 0]
+                               + (candidate[1] - plane_points[w, 1]) * plane_normals[w, 1]
+                               + (candidate[2] - plane_points[w, 2]) * plane_normals[w, 2])
         if signed_distance < radius:
             return True
     radius_squared = radius * radius
@@ -743,7 +753,8 @@ def _touches_walls(candidate, radius, plane_points, plane_normals, vertices, tri
 @njit(cache=True)
 def _random_sequential_addition(kind, parameters, radii, existing_positions, existing_radii,
                                 grid_origin, cell_size, grid_dims, max_attempts, rng, positions,
-                                plane_points, plane_normals, mesh_vertices, mesh_triangles):
+                                plane_points, plane_normals, plane_shapes, mesh_vertices,
+                                mesh_triangles):
     """Place spheres of ``radii`` in order, writing their centres to ``positions``, off the
     other spheres and the walls (planes, triangles).
 
@@ -763,6 +774,7 @@ def _random_sequential_addition(kind, parameters, radii, existing_positions, exi
                                  existing_positions, existing_radii, existing_start,
                                  existing_members, grid_origin, cell_size, grid_dims) and \
                     not _touches_walls(candidate, radius, plane_points, plane_normals,
+                                       plane_shapes,
                                        mesh_vertices, mesh_triangles):
                 positions[index, :] = candidate
                 cell = _cell_of(candidate, grid_origin, cell_size, grid_dims)
@@ -779,9 +791,13 @@ class WallObstacles:
     """Walls that inserted spheres keep off: plane walls (points, unit normals pointing to the
     particle side) and triangles (world vertices (V, 3), vertex indices (T, 3))."""
 
-    def __init__(self, plane_points, plane_normals, vertices, triangles, plane_names=None):
+    def __init__(self, plane_points, plane_normals, vertices, triangles, plane_names=None,
+                 plane_shapes=None):
         self.plane_points = np.ascontiguousarray(plane_points, dtype=np.float64).reshape(-1, 3)
         self.plane_normals = np.ascontiguousarray(plane_normals, dtype=np.float64).reshape(-1, 3)
+        # cylinder walls among them: rows with a radius (fragdem.walls.WallSet.shapes)
+        self.plane_shapes = (np.zeros((len(self.plane_points), 4)) if plane_shapes is None else
+                             np.ascontiguousarray(plane_shapes, dtype=np.float64).reshape(-1, 4))
         # for messages: the walls' names (default "plane wall <index>")
         self.plane_names = (list(plane_names) if plane_names is not None else
                             [f"plane wall {index}" for index in range(len(self.plane_points))])
@@ -800,7 +816,7 @@ class WallObstacles:
         keep = np.all((corners.min(axis=1) <= np.asarray(upper) + radius)
                       & (corners.max(axis=1) >= np.asarray(lower) - radius), axis=1)
         return WallObstacles(self.plane_points, self.plane_normals, self.vertices,
-                             self.triangles[keep])
+                             self.triangles[keep], self.plane_names, self.plane_shapes)
 
 
 def _check_region_in_front_of_planes(region, walls, radius, requested):
@@ -810,7 +826,10 @@ def _check_region_in_front_of_planes(region, walls, radius, requested):
     lower, upper = region.bounding_box()
     corners = np.array([[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])
                         for z in (lower[2], upper[2])])
-    for name, point, normal in zip(walls.plane_names, walls.plane_points, walls.plane_normals):
+    for name, point, normal, shape in zip(walls.plane_names, walls.plane_points,
+                                          walls.plane_normals, walls.plane_shapes):
+        if shape[0] != 0.0:
+            continue   # a cylinder wall
         room = float(np.max((corners - point) @ normal))
         if room < radius:
             where = ("lies behind" if room <= 0.0 else
@@ -835,7 +854,7 @@ def wall_obstacles(simulation) -> WallObstacles:
         offset += vertices[-1].shape[0]
     names = [wall_label(wall, index) for index, wall in enumerate(simulation.walls.walls)]
     return WallObstacles(points, normals, np.concatenate(vertices), np.concatenate(triangles),
-                         names)
+                         names, simulation.walls.shapes())
 
 
 def _existing_particles(existing_positions, existing_radii):
@@ -1007,7 +1026,8 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                                          np.ascontiguousarray(new_radii), old_positions,
                                          old_radii, grid_origin, cell_size, grid_dims,
                                          max_attempts, rng, positions, walls.plane_points,
-                                         walls.plane_normals, walls.vertices, walls.triangles)
+                                         walls.plane_normals, walls.plane_shapes,
+                                         walls.vertices, walls.triangles)
     if placed < requested:
         achieved = float(_sphere_volume(2.0 * new_radii[:placed]).sum()) / region.volume()
         raise InsertionError(f"fill_region placed {placed} of {requested} requested spheres "

@@ -35,7 +35,7 @@ from .contact import mesh_kernels
 from .errors import ValidationError
 from .motion import Motion, check_motion
 from .state import PARTICLE_FIELDS
-from .walls import HeldWall
+from .walls import CylinderWall, HeldWall
 from .walls import motion_spec as _motion_spec
 
 __all__ = ["MeshWall", "MeshWallSet", "WallLoad", "wall_loads", "wall_load_thermo",
@@ -703,7 +703,8 @@ def _plane_loads(sim, update_history: bool, load_shear):
     mesh_kernels.plane_wall_loads(
         particles.count, particles.positions, particles.velocities,
         particles.angular_velocities, particles.radii, particles.masses, particles.material,
-        points, normals, velocities, materials, sim.pair_table(), *model.kernel_arguments,
+        points, normals, velocities, sim.walls.shapes(), materials, sim.pair_table(),
+        *model.kernel_arguments,
         load_shear,
         particles.wall_unloading_scale, sim.timestep, model.limit_force,
         model.tangential_damping, model.fragmentation, update_history, particles.wall_overlap,
@@ -785,15 +786,19 @@ def wall_loads(sim) -> list[WallLoad]:
         track_wall_loads(sim)
     plane_time = getattr(sim.walls, "arrays_time", sim.time)
     for w, wall in enumerate(sim.walls.walls):
-        point = np.zeros(3)
+        # a plane: the torque about the origin; a cylinder: about its axis point, and its drive
+        # turns it (omega) and slides it along its axis (velocity)
+        cylinder = isinstance(wall, CylinderWall)
+        point = wall.origin if cylinder else np.zeros(3)
+        omega = wall.angular_velocity_vector() if cylinder else np.zeros(3)
         velocity = np.asarray(wall.velocity_at(plane_time), dtype=np.float64)
         if particles.count and particles.wall_count > w:
             force, torque, contacts = _sum_loads(particles, slice(w, w + 1), point)
         else:
             force, torque, contacts = np.zeros(3), np.zeros(3), 0
-        power = -float(np.dot(force, velocity))
-        loads.append(WallLoad(wall.name or f"{w}", "plane", w, force, torque, point, power,
-                              contacts, velocity, np.zeros(3)))
+        power = -float(np.dot(force, velocity) + np.dot(torque, omega))
+        loads.append(WallLoad(wall.name or f"{w}", "cylinder" if cylinder else "plane", w,
+                              force, torque, point, power, contacts, velocity, omega))
     meshes = mesh_walls(sim)
     if meshes is not None:
         time = meshes.force_time
@@ -816,7 +821,7 @@ def wall_loads(sim) -> list[WallLoad]:
 def _labels(loads) -> list[str]:
     labels, seen = [], set()
     for load in loads:
-        base = re.sub(r"[^A-Za-z0-9_]", "_", f"{'wall' if load.kind == 'plane' else 'mesh'}_"
+        base = re.sub(r"[^A-Za-z0-9_]", "_", f"{'mesh' if load.kind == 'mesh' else 'wall'}_"
                                              f"{load.name}")
         label = base if base not in seen else f"{base}_{load.index}"
         seen.add(label)

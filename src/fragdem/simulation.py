@@ -42,7 +42,7 @@ from .neighbor import NeighborList
 from .operation import Operation
 from .stability import StabilityGuard
 from .state import PairHistory, ParticleArrays
-from .walls import PlaneWall, WallSet, box_walls, wall_label
+from .walls import CylinderWall, PlaneWall, WallSet, box_walls, wall_label
 
 
 _UNIT_BOX = np.ones(3)   # box lengths without a domain (never written)
@@ -266,13 +266,26 @@ class Simulation:
         self.materials.set_interaction(name_a, name_b, restitution, friction, **parameters)
         self._pair_table = None
 
-    def add_wall(self, wall: PlaneWall) -> PlaneWall:
+    def add_wall(self, wall: PlaneWall | CylinderWall) -> PlaneWall | CylinderWall:
         self.materials.index(wall.material)
         self.walls.add(wall)
         self.particles.set_dimension("W", len(self.walls))
         self._forces_current = False
         self._checked_count = 0
         return wall
+
+    def add_cylinder_wall(self, point, axis, radius: float, material: str, *,
+                          side: str = "both", angular_velocity: float = 0.0,
+                          axial_velocity: float = 0.0, name: str = "") -> CylinderWall:
+        """Add an infinite cylinder wall (:class:`fragdem.CylinderWall`; LIGGGHTS fix wall/gran
+        primitive xcylinder/ycylinder/zcylinder): ``radius`` [m] about the axis through
+        ``point`` along ``axis`` ("x", "y", "z" or a vector), touched from ``side`` "both"
+        (as LIGGGHTS), "inside" or "outside"; ``angular_velocity`` [rad/s] turns its surface
+        about the axis (a drum), ``axial_velocity`` [m/s] slides it along. Returns the wall."""
+        return self.add_wall(CylinderWall(point=point, axis=axis, radius=radius,
+                                          material=material, side=side,
+                                          angular_velocity=angular_velocity,
+                                          axial_velocity=axial_velocity, name=name))
 
     def add_box(self, lower, upper, material: str, open_top: bool = False):
         """Five or six plane walls bounding the box from inside."""

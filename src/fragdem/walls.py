@@ -1,6 +1,9 @@
-"""Wall geometry: infinite planes of any orientation and axis-aligned boxes built from planes.
+"""Wall geometry: infinite planes of any orientation, axis-aligned boxes built from planes, and
+infinite cylinders (the analytic primitives of LIGGGHTS fix wall/gran).
 
 A :class:`PlaneWall` is one-sided: its normal points into the region where the particles are.
+A :class:`CylinderWall` is touched from inside and outside (as LIGGGHTS' xcylinder, ycylinder
+and zcylinder primitives: measured with LIGGGHTS 3.8), or from one side only (``side``).
 Contacts with walls use the same contact model as particle pairs (LIGGGHTS fix wall/gran):
 effective radius R* = R_i, effective mass m* = m_i, the wall's material for Y, nu, e and mu.
 """
@@ -12,6 +15,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import validation
+from .contact.primitives import SHAPE_COLUMNS, SIDE_BOTH, SIDE_INSIDE, SIDE_OUTSIDE
 from .errors import ValidationError
 
 
@@ -184,6 +188,173 @@ class PlaneWall(HeldWall):
 
 _PLANE_FIELDS = frozenset(f.name for f in fields(PlaneWall) if not f.name.startswith("_"))
 
+CYLINDER_SIDES = {"both": SIDE_BOTH, "inside": SIDE_INSIDE, "outside": SIDE_OUTSIDE}
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+@dataclass
+class CylinderWall(HeldWall):
+    """Infinite cylinder of ``radius`` [m] about the axis through ``point`` along ``axis``
+    ("x", "y", "z" or a direction vector): LIGGGHTS fix wall/gran primitive xcylinder,
+    ycylinder, zcylinder.
+
+    ``side`` says where particles touch it: "both" (LIGGGHTS 3.8: a particle inside and one
+    outside are both pushed off the surface, measured), "inside" (a drum or a pipe: particles
+    are kept inside, as by a plane's one side) or "outside" (a pillar). The distance of a
+    centre to the wall is | r - radius | (r: its distance to the axis; one-sided, the signed
+    distance on the particle side), the contact normal radial.
+
+    The geometry never moves, but its surface may: ``angular_velocity`` [rad/s] turns it about
+    its axis (right-hand rule about the unit axis; a drum), ``axial_velocity`` [m/s] slides it
+    along the axis. The wall velocity of a contact is that of the surface at the contact
+    point, omega x (contact point - axis) + axial velocity (LIGGGHTS' ``shear`` keyword on a
+    cylinder, measured). Editing a field between runs is validated as for a plane.
+    """
+
+    point: tuple
+    axis: object
+    radius: float
+    material: str
+    side: str = "both"
+    angular_velocity: float = 0.0
+    axial_velocity: float = 0.0
+    name: str = ""
+    _point: np.ndarray = field(init=False, repr=False, compare=False)
+    _axis: np.ndarray = field(init=False, repr=False, compare=False)
+    _owners: list = field(init=False, repr=False, compare=False, default_factory=list)
+
+    # a cylinder has no translation (its geometry is fixed); the planes' interface
+    motion = None
+
+    def __post_init__(self):
+        self._check()
+
+    def _label(self) -> str:
+        return f"cylinder wall {self.name!r}" if self.name else "cylinder wall"
+
+    def _check(self):
+        label = self._label()
+        point = validation.vector3(f"{label} point", self.point)
+        if isinstance(self.axis, str):
+            if self.axis not in _AXES:
+                raise ValidationError(f"{label} axis = {self.axis!r} must be 'x', 'y', 'z' or "
+                                      "a direction vector")
+            axis = np.array(_AXES[self.axis])
+        else:
+            axis = validation.vector3(f"{label} axis", self.axis)
+            length = float(np.linalg.norm(axis))
+            if not length > 0.0:
+                raise ValidationError(f"{label} axis = {validation.as_written(self.axis)} must "
+                                      "be 'x', 'y', 'z' or a non-zero vector")
+            axis = axis / length
+        radius = validation.positive(f"{label} radius", self.radius)
+        if not isinstance(self.material, str) or not self.material:
+            raise ValidationError(f"{label} material = {self.material!r} must be a material "
+                                  "name")
+        validation.choice(f"{label} side", self.side, CYLINDER_SIDES)
+        angular = validation.finite(f"{label} angular_velocity", self.angular_velocity)
+        axial = validation.finite(f"{label} axial_velocity", self.axial_velocity)
+        object.__setattr__(self, "_point", point)
+        object.__setattr__(self, "_axis", axis)
+        object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "angular_velocity", angular)
+        object.__setattr__(self, "axial_velocity", axial)
+
+    def __setattr__(self, name, value):
+        if name not in _CYLINDER_FIELDS or "_axis" not in self.__dict__:
+            object.__setattr__(self, name, value)
+            return
+        previous = self.__dict__[name]
+        object.__setattr__(self, name, value)
+        try:
+            self._check()
+        except Exception:
+            object.__setattr__(self, name, previous)
+            self._check()
+            raise
+        self._tell_owners()
+
+    @property
+    def moves(self) -> bool:
+        """Whether its surface moves (its geometry never does)."""
+        return self.angular_velocity != 0.0 or self.axial_velocity != 0.0
+
+    @property
+    def velocity(self) -> tuple:
+        return (0.0, 0.0, 0.0)   # the geometry does not translate
+
+    @property
+    def origin(self) -> np.ndarray:
+        return self._point.copy()
+
+    @property
+    def unit_axis(self) -> np.ndarray:
+        return self._axis.copy()
+
+    def position_at(self, time: float) -> np.ndarray:
+        return self._point.copy()
+
+    def velocity_at(self, time: float) -> np.ndarray:
+        """The velocity of the axis point along the axis (the surface's axial velocity)."""
+        return self.axial_velocity * self._axis
+
+    def angular_velocity_vector(self) -> np.ndarray:
+        return self.angular_velocity * self._axis
+
+    def shape_row(self) -> np.ndarray:
+        """The row of :meth:`WallSet.shapes` (radius, side code, omega R, axial speed)."""
+        return np.array([self.radius, CYLINDER_SIDES[self.side],
+                         self.angular_velocity * self.radius, self.axial_velocity])
+
+    def signed_distance(self, points) -> np.ndarray:
+        """Distance of each point to the surface on the side particles touch: | r - radius |
+        with side "both", radius - r inside, r - radius outside (negative: behind it)."""
+        relative = np.asarray(points, float) - self._point
+        along = np.einsum("...j,j->...", relative, self._axis)
+        radial = relative - along[..., None] * self._axis
+        distance = np.sqrt(np.einsum("...j,...j->...", radial, radial)) - self.radius
+        return {"both": np.abs(distance), "outside": distance,
+                "inside": -distance}[self.side]
+
+    # -- state ----------------------------------------------------------------------------------
+    STATE_ATTRIBUTES = frozenset({"point", "axis", "radius", "material", "side",
+                                  "angular_velocity", "axial_velocity", "name", "_point",
+                                  "_axis"})
+    NOT_IN_STATE = frozenset({"_owners"})
+
+    def state_dict(self) -> dict:
+        """The columns of :meth:`PlaneWall.state_dict` (``point``: the axis point, ``normal``
+        and ``unit_normal``: the unit axis the kernels use, ``velocity`` zero, ``motion``
+        None) and ``kind`` "cylinder", ``axis_name`` (the axis as given when it was a letter,
+        else ""), ``radius``, ``side``, ``angular_velocity``, ``axial_velocity``."""
+        return {"point": self._point, "normal": self._axis, "unit_normal": self._axis,
+                "velocity": np.zeros(3), "material": self.material, "name": self.name,
+                "motion": None, "kind": "cylinder",
+                "axis_name": self.axis if isinstance(self.axis, str) else "",
+                "radius": float(self.radius), "side": self.side,
+                "angular_velocity": float(self.angular_velocity),
+                "axial_velocity": float(self.axial_velocity)}
+
+    @classmethod
+    def from_state_dict(cls, state) -> "CylinderWall":
+        """The wall of a :meth:`state_dict` row, with exactly the stored unit axis."""
+        from .state_dict import StateReader
+        state = StateReader.of(state)
+        point = state.array("point", np.float64, (3,))
+        unit = state.array("unit_normal", np.float64, (3,))
+        axis_name = state.value("axis_name", "str")
+        wall = cls(point=tuple(point.tolist()), axis=axis_name or tuple(unit.tolist()),
+                   radius=state.value("radius", "float"),
+                   material=state.value("material", "str"), side=state.value("side", "str"),
+                   angular_velocity=state.value("angular_velocity", "float"),
+                   axial_velocity=state.value("axial_velocity", "float"),
+                   name=state.value("name", "str"))
+        object.__setattr__(wall, "_axis", unit)
+        return wall
+
+
+_CYLINDER_FIELDS = frozenset(f.name for f in fields(CylinderWall) if not f.name.startswith("_"))
+
 
 def motion_spec(motion, where: str) -> dict | None:
     """The :meth:`Motion.to_spec` of a wall's motion (None for none), refused naming the wall
@@ -198,9 +369,11 @@ def motion_spec(motion, where: str) -> dict | None:
                               "fragdem.motion)") from None
 
 
-def wall_label(wall: "PlaneWall", index: int) -> str:
-    """How messages name a plane wall: "wall 'x_lower'", or "plane wall 3" without a name."""
-    return f"wall {wall.name!r}" if wall.name else f"plane wall {index}"
+def wall_label(wall, index: int) -> str:
+    """How messages name a wall: "wall 'x_lower'", or "plane wall 3" ("cylinder wall 3")
+    without a name."""
+    kind = "cylinder" if isinstance(wall, CylinderWall) else "plane"
+    return f"wall {wall.name!r}" if wall.name else f"{kind} wall {index}"
 
 
 def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int = 2):
@@ -225,7 +398,9 @@ def box_walls(lower, upper, material: str, open_top: bool = False, axis_up: int 
 
 
 class WallSet:
-    """Flat arrays of all plane walls for the kernels."""
+    """Flat arrays of all plane and cylinder walls for the kernels (one column of the particle
+    wall history per wall, in the order added). A cylinder's row holds its axis point as the
+    point, its unit axis as the normal, a zero velocity, and its shape in :meth:`shapes`."""
 
     def __init__(self):
         self.walls: list[PlaneWall] = []
@@ -237,9 +412,10 @@ class WallSet:
     def __len__(self):
         return len(self.walls)
 
-    def add(self, wall: PlaneWall):
-        if not isinstance(wall, PlaneWall):
-            raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall")
+    def add(self, wall):
+        if not isinstance(wall, (PlaneWall, CylinderWall)):
+            raise ValidationError(f"wall = {wall!r} must be a fragdem.PlaneWall or "
+                                  "fragdem.CylinderWall")
         self.walls.append(wall)
         wall._held_by(self)
         self.changed()
@@ -266,7 +442,8 @@ class WallSet:
             else:
                 velocities[w] = wall.velocity
                 points[w] = wall.origin + velocities[w] * time
-            normals[w] = wall.unit_normal
+            normals[w] = (wall.unit_axis if isinstance(wall, CylinderWall)
+                          else wall.unit_normal)
             materials[w] = material_index(wall.material)
         self._static = not (moving or np.any(velocities))
         self._cache = (points, normals, velocities, materials)
@@ -280,8 +457,27 @@ class WallSet:
         return self._any_moving[1]
 
     def moving(self) -> np.ndarray:
-        """Per wall: whether it moves (prescribed motion or a velocity)."""
-        return np.array([wall.moves for wall in self.walls], np.bool_)
+        """Per wall: whether its geometry moves (prescribed motion or a velocity; a cylinder's
+        geometry never does, whatever its surface does)."""
+        return np.array([wall.moves and not isinstance(wall, CylinderWall)
+                         for wall in self.walls], np.bool_)
+
+    def shapes(self) -> np.ndarray:
+        """(W, SHAPE_COLUMNS) float64: per wall the cylinder radius (0: a plane), the side code,
+        the surface speed omega R and the axial speed (zeros for a plane). Remembered per
+        version."""
+        cached = getattr(self, "_shapes", None)
+        if cached is None or cached[0] != self.version:
+            shapes = np.zeros((len(self.walls), SHAPE_COLUMNS))
+            for w, wall in enumerate(self.walls):
+                if isinstance(wall, CylinderWall):
+                    shapes[w] = wall.shape_row()
+            cached = (self.version, shapes)
+            self._shapes = cached
+        return cached[1]
+
+    def has_cylinders(self) -> bool:
+        return any(isinstance(wall, CylinderWall) for wall in self.walls)
 
     def changed(self):
         self._cache = None
@@ -291,8 +487,13 @@ class WallSet:
     # the walls and the wall-load bookkeeping (track_loads, loads_tracked: fragdem.mesh;
     # arrays_time: the time of the last arrays) are state; the rest is derived from the walls
     STATE_ATTRIBUTES = frozenset({"walls", "track_loads", "loads_tracked", "arrays_time"})
-    NOT_IN_STATE = frozenset({"_cache", "_static", "version", "_any_moving"})
+    NOT_IN_STATE = frozenset({"_cache", "_static", "version", "_any_moving", "_shapes"})
     WALL_COLUMNS = ("point", "normal", "unit_normal", "velocity", "material", "name", "motion")
+    # the columns added when a cylinder is among the walls (a plane's row: kind "plane")
+    CYLINDER_COLUMNS = ("kind", "axis_name", "radius", "side", "angular_velocity",
+                        "axial_velocity")
+    _PLANE_ROW = {"kind": "plane", "axis_name": "", "radius": 0.0, "side": "both",
+                  "angular_velocity": 0.0, "axial_velocity": 0.0}
 
     def state_dict(self) -> dict:
         """A table with a row per wall: the columns of :meth:`PlaneWall.state_dict` (vectors
@@ -304,6 +505,12 @@ class WallSet:
             values = [wall[name] for wall in walls]
             state[name] = values if name in ("material", "name", "motion") else \
                 np.array(values, dtype=np.float64).reshape(-1, 3)
+        if self.has_cylinders():
+            # (only then: the state of plane walls is as it was before cylinders)
+            for name in self.CYLINDER_COLUMNS:
+                values = [wall.get(name, self._PLANE_ROW[name]) for wall in walls]
+                state[name] = values if name in ("kind", "axis_name", "side") else \
+                    np.array(values, dtype=np.float64)
         state.update(track_loads=bool(getattr(self, "track_loads", False)),
                      loads_tracked=bool(getattr(self, "loads_tracked", False)),
                      arrays_time=getattr(self, "arrays_time", None))
@@ -327,8 +534,18 @@ class WallSet:
                                     or len(motions) != count):
             raise StateError(f"{state.name('motion', 'array')} must be a list of {count} "
                              "motion specs or None")
-        for index in range(count):
-            self.add(PlaneWall.from_state_dict(state.row(index)))
+        kinds = state.strings("kind", count, optional=True) or ["plane"] * count
+        if kinds.count("plane") != count:
+            state.strings("axis_name", count)
+            state.strings("side", count)
+            for name in ("radius", "angular_velocity", "axial_velocity"):
+                state.array(name, np.float64, (count,))
+        for index, kind in enumerate(kinds):
+            if kind not in ("plane", "cylinder"):
+                raise StateError(f"{state.name('kind', 'array')}[{index}] = {kind!r} must be "
+                                 "'plane' or 'cylinder'")
+            wall_class = CylinderWall if kind == "cylinder" else PlaneWall
+            self.add(wall_class.from_state_dict(state.row(index)))
         for name in ("track_loads", "loads_tracked"):
             value = state.value(name, "bool", optional=True)
             if value is not None:

@@ -14,7 +14,8 @@ HERTZ_MODEL = (np.zeros(4, np.int64), np.full(1, np.nan))
 
 def no_planes(count):
     """The plane-wall arguments of the pair kernel for a case without planes."""
-    return (None, None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int32),
+    return (None, None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)),
+            np.zeros(0, np.int32),
             np.zeros((count, 0, 3)), np.zeros((count, 0, 0)), np.zeros((count, 0)),
             np.zeros((count, 0), np.int8),
             np.zeros((count, 0)), np.ones((count, 0)), np.zeros((count, 0)),
@@ -71,7 +72,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             np.zeros(1, np.bool_), np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_),
             np.array([0]),
             np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3),
-            np.zeros((1, 3)), np.array([1], np.int32),
+            np.zeros((1, 3)), np.zeros((1, 4)), np.array([1], np.int32),
             shear_history, np.zeros((1, 1, 0)), np.zeros((1, 1)), np.zeros((1, 1), np.int8),
             np.zeros((1, 1)),
             np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), forces, torques,

@@ -75,9 +75,14 @@ def test_no_touching_plane_is_missed_before_the_next_build(seed):
                np.zeros((count, 4), np.int8),
                np.zeros((count, 4)), np.ones((count, 4)), np.zeros((count, 4)),
                np.zeros((count, 4))]
+    # wall 2 is a cylinder about the axis ``normals[2]`` through ``points[2]`` (of a random
+    # side), the others planes
+    shapes = np.zeros((4, 4))
+    side = rng.choice([0.0, -1.0, 1.0])
+    shapes[2] = (rng.uniform(1e-3, 3e-3), side, 0.0, 0.0)
     masks = np.zeros(count, np.int64)
-    kernels.plane_wall_candidates(reference, reference_radii, points, normals, moves, skin,
-                                  *history, True, masks)
+    kernels.plane_wall_candidates(reference, reference_radii, points, normals, shapes, moves,
+                                  skin, *history, True, masks)
     direction = rng.normal(size=(count, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
     share = rng.uniform(0.0, 1.0, count)   # of the half skin: displacement, the rest growth
@@ -87,6 +92,10 @@ def test_no_touching_plane_is_missed_before_the_next_build(seed):
     # gap[a, w] = signed distance of particle a from plane w - its radius
     gap = np.einsum("wak,wk->aw", positions[None, :, :] - points[:, None, :], normals) \
         - radii[:, None]
+    relative = positions - points[2]
+    radial = relative - np.outer(relative @ normals[2], normals[2])
+    beyond = np.linalg.norm(radial, axis=1) - shapes[2, 0]
+    gap[:, 2] = {0.0: np.abs(beyond), 1.0: beyond, -1.0: -beyond}[side] - radii
     touching = gap < 0.0
     candidate = ((masks[:, None] >> np.arange(4)) & 1).astype(bool)
     assert touching.any() and not candidate.all()

@@ -91,18 +91,21 @@ class ForceCompute:
         if len(sim.walls):
             points, normals, velocities, materials = sim.walls.arrays(
                 sim.materials.index, sim._force_time(update_history))
-            rows, masks = self.plane_wall_candidates(sim, points, normals)
+            shapes = sim.walls.shapes()
+            rows, masks = self.plane_wall_candidates(sim, points, normals, shapes)
         else:
             points = normals = velocities = np.zeros((0, 3))
+            shapes = np.zeros((0, 4))
             materials = np.zeros(0, np.int32)
             rows = masks = None
-        return (rows, masks, points, normals, velocities, materials, particles.wall_shear,
+        return (rows, masks, points, normals, velocities, shapes, materials,
+                particles.wall_shear,
                 particles.wall_rolling_history, particles.wall_impact_energy,
                 particles.wall_impact_state, particles.wall_previous_force,
                 particles.wall_unloading_scale, particles.wall_overlap,
                 particles.wall_completed_energy)
 
-    def plane_wall_candidates(self, sim, points, normals):
+    def plane_wall_candidates(self, sim, points, normals, shapes):
         """(rows, plane bit masks) of the particles that may touch a plane before the next
         neighbour build (kernels.plane_wall_candidates), computed once per build."""
         particles = sim.particles
@@ -117,7 +120,7 @@ class ForceCompute:
             masks = np.zeros(particles.count, np.int64)
             kernels.plane_wall_candidates(
                 neighbors.reference_positions, neighbors.reference_radii, points, normals,
-                sim.walls.moving(), neighbors.skin, particles.wall_shear,
+                shapes, sim.walls.moving(), neighbors.skin, particles.wall_shear,
                 particles.wall_rolling_history, particles.wall_impact_energy,
                 particles.wall_impact_state, particles.wall_previous_force,
                 particles.wall_unloading_scale, particles.wall_overlap,

@@ -29,6 +29,8 @@ from .fastmath import CONTACT_FASTMATH
 from .kernel_cache import drop_stale
 from .law import CODE_ROLLING, ROLLING_OFF, contact_law, kernel_model
 from .prefetch import prefetch
+from .primitives import SHAPE_AXIAL_SPEED, SHAPE_RADIUS, SHAPE_SIDE, SHAPE_SURFACE_SPEED, \
+    cylinder_contact
 
 # (every jitted function these kernels call is inline="always": see contact/fastmath.py)
 
@@ -228,7 +230,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 track_impacts, unloading_scaled, update_history, pair_overlap, completed_energy,
                 partner_offsets, partner_pairs, shared_start, shared_rows, partner_early,
                 late_partners, partner_sums, partner_completed, wall_rows, wall_masks,
-                wall_points, wall_normals, wall_velocities, wall_material,
+                wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
                 wall_shear, wall_rolling_history, wall_impact_energy, wall_impact_state, wall_previous_force,
                 wall_unloading_scale, wall_overlap, wall_completed_energy, forces, torques,
                 impact_completed):
@@ -490,10 +492,29 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             for w in range(wall_count):
                 if mask != ALL_WALLS and (mask >> w) & 1 == 0:
                     continue
-                signed_distance = (
-                    (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
-                    + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
-                    + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+                cylinder_radius = wall_shapes[w, SHAPE_RADIUS]
+                if cylinder_radius == 0.0:
+                    # a plane: its normal and its velocity
+                    signed_distance = (
+                        (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                        + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
+                        + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+                    contact_nx = wall_normals[w, 0]
+                    contact_ny = wall_normals[w, 1]
+                    contact_nz = wall_normals[w, 2]
+                    surface_vx = wall_velocities[w, 0]
+                    surface_vy = wall_velocities[w, 1]
+                    surface_vz = wall_velocities[w, 2]
+                else:
+                    # a cylinder (point: on its axis, normal: its axis): the radial normal
+                    # and the velocity of its surface at the contact point
+                    (signed_distance, contact_nx, contact_ny, contact_nz, surface_vx,
+                     surface_vy, surface_vz) = cylinder_contact(
+                        positions[a, 0], positions[a, 1], positions[a, 2], wall_points[w, 0],
+                        wall_points[w, 1], wall_points[w, 2], wall_normals[w, 0],
+                        wall_normals[w, 1], wall_normals[w, 2], cylinder_radius,
+                        wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
+                        wall_shapes[w, SHAPE_AXIAL_SPEED])
                 wall_gap_overlap = radii[a] - signed_distance
                 if wall_gap_overlap <= 0.0:
                     # not touching; as for pairs, only a contact that just opened is reset
@@ -512,11 +533,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 wall_spring = wall_rolling_spring(wall_rolling_history, a, w, wall_rolling)
                 law = contact_law(
                     model, pair_table, type_a, type_w,
-                    (wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]),
+                    (contact_nx, contact_ny, contact_nz),
                     wall_gap_overlap, signed_distance, radii[a], 0.0, masses[a], 0.0, True,
-                    (velocities[a, 0] - wall_velocities[w, 0],
-                     velocities[a, 1] - wall_velocities[w, 1],
-                     velocities[a, 2] - wall_velocities[w, 2]),
+                    (velocities[a, 0] - surface_vx,
+                     velocities[a, 1] - surface_vy,
+                     velocities[a, 2] - surface_vz),
                     (wall_lever * angular_velocities[a, 0],
                      wall_lever * angular_velocities[a, 1],
                      wall_lever * angular_velocities[a, 2]),
@@ -611,24 +632,34 @@ ALL_WALLS = -1
 
 @njit(parallel=True, cache=True)
 def plane_wall_candidates(reference_positions, reference_radii, wall_points, wall_normals,
-                          wall_moves, skin, shear, rolling_history, impact_energy, impact_state,
+                          wall_shapes, wall_moves, skin, shear, rolling_history, impact_energy, impact_state,
                           previous_force, unloading_scale, wall_overlap, completed_energy,
                           track_impacts, masks):
     """Which planes each particle may touch until the next neighbour build (a bit per plane
     in ``masks``): those whose gap at the build, signed distance - R, is below the skin, and
     every moving plane. A particle then moves (and grows) less than skin / 2 before the next
     build, so a plane beyond the skin at the build cannot be touched (the argument of the
-    Verlet list, with one moving partner). A contact that is no candidate has clean history;
+    Verlet list, with one moving partner; a cylinder's gap is its distance on the side it is
+    touched from, minus R). A contact that is no candidate has clean history;
     one that was touching at the last evaluation is reset here (as the force kernel would)."""
     wall_count = wall_points.shape[0]
     for a in prange(reference_positions.shape[0]):
         mask = 0
         for w in range(wall_count):
-            signed_distance = ((reference_positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
-                               + (reference_positions[a, 1] - wall_points[w, 1])
-                               * wall_normals[w, 1]
-                               + (reference_positions[a, 2] - wall_points[w, 2])
-                               * wall_normals[w, 2])
+            if wall_shapes[w, SHAPE_RADIUS] == 0.0:
+                signed_distance = ((reference_positions[a, 0] - wall_points[w, 0])
+                                   * wall_normals[w, 0]
+                                   + (reference_positions[a, 1] - wall_points[w, 1])
+                                   * wall_normals[w, 1]
+                                   + (reference_positions[a, 2] - wall_points[w, 2])
+                                   * wall_normals[w, 2])
+            else:
+                signed_distance = cylinder_contact(
+                    reference_positions[a, 0], reference_positions[a, 1],
+                    reference_positions[a, 2], wall_points[w, 0], wall_points[w, 1],
+                    wall_points[w, 2], wall_normals[w, 0], wall_normals[w, 1],
+                    wall_normals[w, 2], wall_shapes[w, SHAPE_RADIUS], wall_shapes[w, SHAPE_SIDE],
+                    0.0, 0.0)[0]
             if wall_moves[w] or signed_distance - reference_radii[a] < skin:
                 mask |= 1 << w
             elif wall_overlap[a, w] != 0.0:

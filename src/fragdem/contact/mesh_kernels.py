@@ -40,6 +40,8 @@ from .kernel_cache import drop_stale
 from .kernels import (IMPACT_DONE, IMPACT_NONE, _impact_update, store_wall_springs,
                       wall_rolling_spring)
 from .law import CODE_ROLLING, ROLLING_OFF, contact_law, kernel_model
+from .primitives import SHAPE_AXIAL_SPEED, SHAPE_RADIUS, SHAPE_SIDE, SHAPE_SURFACE_SPEED, \
+    cylinder_contact
 
 FEATURE_FACE = 0
 FEATURE_EDGE = 1
@@ -632,7 +634,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 # -- loads on plane walls -----------------------------------------------------------------------
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
-                     wall_points, wall_normals, wall_velocities, wall_material, pair_table,
+                     wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
+                     pair_table,
                      model_codes, model_constants, load_shear, unloading_scale, timestep, limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
                      contact_point):
@@ -640,7 +643,9 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
     that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
     spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
 
-    The contact point is the point of the plane closest to the centre, x - n (R - delta)."""
+    The contact point is the point of the plane closest to the centre, x - n (R - delta); for
+    a cylinder (``wall_shapes``) the normal and the surface velocity are those of
+    :func:`fragdem.contact.primitives.cylinder_contact`, as in the pair kernel."""
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
     for a in prange(count):
@@ -657,14 +662,28 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                 type_a = material[a]
                 type_w = wall_material[w]
                 scale = unloading_scale[a, w] if track_impacts else 1.0
+                normal_x = wall_normals[w, 0]
+                normal_y = wall_normals[w, 1]
+                normal_z = wall_normals[w, 2]
+                surface_vx = wall_velocities[w, 0]
+                surface_vy = wall_velocities[w, 1]
+                surface_vz = wall_velocities[w, 2]
+                if wall_shapes[w, SHAPE_RADIUS] != 0.0:
+                    (_, normal_x, normal_y, normal_z, surface_vx, surface_vy,
+                     surface_vz) = cylinder_contact(
+                        positions[a, 0], positions[a, 1], positions[a, 2], wall_points[w, 0],
+                        wall_points[w, 1], wall_points[w, 2], wall_normals[w, 0],
+                        wall_normals[w, 1], wall_normals[w, 2], wall_shapes[w, SHAPE_RADIUS],
+                        wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
+                        wall_shapes[w, SHAPE_AXIAL_SPEED])
                 # (the rolling torque does not enter the force: its spring is not needed)
                 result = contact_law(
                     kernel_model(model_codes, model_constants), pair_table, type_a, type_w,
-                    (wall_normals[w, 0], wall_normals[w, 1], wall_normals[w, 2]), overlap,
+                    (normal_x, normal_y, normal_z), overlap,
                     radii[a] - overlap, radii[a], 0.0, masses[a], 0.0, True,
-                    (velocities[a, 0] - wall_velocities[w, 0],
-                     velocities[a, 1] - wall_velocities[w, 1],
-                     velocities[a, 2] - wall_velocities[w, 2]),
+                    (velocities[a, 0] - surface_vx,
+                     velocities[a, 1] - surface_vy,
+                     velocities[a, 2] - surface_vz),
                     (lever * angular_velocities[a, 0], lever * angular_velocities[a, 1],
                      lever * angular_velocities[a, 2]),
                     (angular_velocities[a, 0], angular_velocities[a, 1],
@@ -673,10 +692,12 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                     (0.0, 0.0, 0.0), spring_timestep, timestep, (limit_force, tangential_damping),
                     (scale * scale, scale))
                 distance = radii[a] - overlap
-                for axis in range(3):
-                    wall_force[a, w, axis] = -result[axis]
-                    contact_point[a, w, axis] = (positions[a, axis]
-                                                 - distance * wall_normals[w, axis])
+                wall_force[a, w, 0] = -result[0]
+                wall_force[a, w, 1] = -result[1]
+                wall_force[a, w, 2] = -result[2]
+                contact_point[a, w, 0] = positions[a, 0] - distance * normal_x
+                contact_point[a, w, 1] = positions[a, 1] - distance * normal_y
+                contact_point[a, w, 2] = positions[a, 2] - distance * normal_z
             for axis in range(3):
                 if load_shear[a, w, axis] != shear[a, w, axis]:
                     load_shear[a, w, axis] = shear[a, w, axis]

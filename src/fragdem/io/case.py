@@ -30,7 +30,8 @@ with the density), ``positions`` with ``radius`` or ``radii``, or ``insert`` (``
 ``distribution`` for :func:`fragdem.insertion.size_distribution_from_dict`, ``count`` or
 ``volume_fraction``, ``seed``, ``max_attempts``).
 
-Walls: ``[[walls]]`` are planes (``type = "plane"``) or boxes of planes (``type = "box"``);
+Walls: ``[[walls]]`` are planes (``type = "plane"``), boxes of planes (``type = "box"``) or
+infinite cylinders (``type = "cylinder"``, :class:`WallSection`);
 ``[[meshes]]`` are triangle-mesh walls read from a file (``file``, ``material``, optional
 ``name``, ``scale`` = 1, ``max_contacts`` = 4, ``merge_cosine``; :class:`MeshSection`). Both
 take an optional ``motion`` table whose ``type`` picks its keys (:mod:`fragdem.motion`,
@@ -273,16 +274,26 @@ def _motion(path: str, section):
 
 
 WALL_KEYS = {"plane": ("type", "material", "point", "normal", "velocity", "motion", "name"),
-             "box": ("type", "material", "lower", "upper", "open_top", "motion")}
-WALL_REQUIRED = {"plane": ("point", "normal"), "box": ("lower", "upper")}
+             "box": ("type", "material", "lower", "upper", "open_top", "motion"),
+             "cylinder": ("type", "material", "axis", "radius", "point", "side",
+                          "angular_velocity", "axial_velocity", "name")}
+WALL_REQUIRED = {"plane": ("point", "normal"), "box": ("lower", "upper"),
+                 "cylinder": ("axis", "radius", "point")}
 
 
 class WallSection(_Section):
     """``type = "plane"`` (point, normal, optional velocity or motion, and name) or
     ``type = "box"`` (lower, upper, optional open_top and motion): five or six planes bounding
-    the box from inside (with a motion, all of them move together). Planes cannot rotate."""
+    the box from inside (with a motion, all of them move together). Planes cannot rotate.
+    ``type = "cylinder"`` (axis, radius, point on the axis, optional side, angular_velocity,
+    axial_velocity and name): an infinite cylinder (LIGGGHTS primitive x/y/zcylinder)."""
 
-    type: Literal["plane", "box"]
+    type: Literal["plane", "box", "cylinder"]
+    axis: Literal["x", "y", "z"] | None = None
+    radius: Positive | None = None
+    side: Literal["both", "inside", "outside"] | None = None
+    angular_velocity: Float | None = None
+    axial_velocity: Float | None = None
     material: Name
     point: Vector3 | None = None
     normal: Vector3 | None = None
@@ -863,6 +874,8 @@ def _cross_check(case: Case):
         if wall.type == "plane":
             if not any(component != 0.0 for component in wall.normal):
                 raise ValidationError(f"{path}.normal = {wall.normal} must be a non-zero vector")
+        elif wall.type == "cylinder":
+            pass   # (its keys are checked by their types)
         elif not all(high > low for low, high in zip(wall.lower, wall.upper)):
             raise ValidationError(f"{path}.upper = {wall.upper} is out of range: must exceed "
                                   f"{path}.lower = {wall.lower} along every axis")
@@ -1116,7 +1129,13 @@ def _build(case: Case, compile_early: bool = False):
     for index, wall in enumerate(model.walls):
         motion = _motion(f"walls[{index}].motion", wall.motion)
         with _context(f"walls[{index}]"):
-            if wall.type == "plane":
+            if wall.type == "cylinder":
+                simulation.add_cylinder_wall(
+                    tuple(wall.point), wall.axis, wall.radius, wall.material,
+                    side=wall.side or "both", angular_velocity=wall.angular_velocity or 0.0,
+                    axial_velocity=wall.axial_velocity or 0.0,
+                    name=wall.name or f"wall_{index}")
+            elif wall.type == "plane":
                 simulation.add_wall(PlaneWall(point=tuple(wall.point), normal=tuple(wall.normal),
                                               material=wall.material,
                                               velocity=tuple(wall.velocity or (0.0, 0.0, 0.0)),
