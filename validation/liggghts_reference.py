@@ -21,7 +21,10 @@ atom; fragdem per material) and is one LIGGGHTS atom type, in the order given; r
 friction are given for every pair of materials. A plane wall is a LIGGGHTS `xplane`, `yplane`
 or `zplane` primitive; in fragdem it is a one-sided plane whose normal points to the side where
 the particles are (`side`: +1 or -1); a `velocity` in its own plane along one axis is LIGGGHTS'
-`shear`. A wall with `vertices` and `triangles` is a triangle mesh (an ASCII STL file for
+`shear`. A wall with `cylinder` ("x", "y" or "z"), `radius` and `centre` (the other two coordinates of
+its axis in cyclic order: y z, z x, x y) is a LIGGGHTS `xcylinder`/`ycylinder`/`zcylinder` primitive, optionally with `shear`
+(dim, vshear), and a fragdem CylinderWall touched from both sides. A wall with `vertices` and
+`triangles` is a triangle mesh (an ASCII STL file for
 LIGGGHTS), optionally turned at constant speed (`rotation`: point, axis, period; LIGGGHTS
 `fix move/mesh ... rotate`, fragdem `Rotation` with 2 pi / period). `periodic` (three booleans,
 default none) makes axes of the box periodic.
@@ -557,6 +560,71 @@ SUB_MODEL_CASES["epsd2_sjkr_box"] = {
 }
 CASES.update(SUB_MODEL_CASES)
 
+
+def _cylinder(axis, radius, centre, shear=None):
+    """A LIGGGHTS `xcylinder`/`ycylinder`/`zcylinder` primitive of steel: `centre` = the two
+    other coordinates of its axis (in x, y, z order), `shear` = (dim, vshear) or None."""
+    wall = {"cylinder": axis, "radius": radius, "centre": list(centre), "material": "steel"}
+    if shear is not None:
+        wall["shear"] = list(shear)
+    return wall
+
+
+# the cylinder walls (LIGGGHTS fix wall/gran primitive, touched from inside and outside)
+CYLINDER_CASES = {
+    "cylinder_inside_and_outside_impacts": {
+        "description": "a zcylinder (off the origin) struck obliquely with spin from inside by "
+                       "a glass and an ore sphere and from outside by a third; no gravity",
+        "timestep": 1e-6, "steps": 6000, "dump_every": 200, "gravity": [0.0, 0.0, 0.0],
+        "skin": 5e-4, "box": [[-0.03, -0.03, -0.01], [0.03, 0.03, 0.01]],
+        **DEFAULT_OPTIONS, "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
+        "walls": [_cylinder("z", 0.01, (0.001, -0.0005))],
+        "particles": [
+            _sphere(1, "glass", 0.002, (0.0075, 0.002, 0.0), (0.5, 0.3, 0.05),
+                    (20.0, -30.0, 80.0)),
+            _sphere(2, "ore", 0.003, (-0.004, -0.004, 0.001), (-0.4, -0.45, 0.0),
+                    (0.0, 40.0, -60.0)),
+            _sphere(3, "glass", 0.002, (0.001, 0.0118, -0.001), (0.1, -0.4, 0.0),
+                    (50.0, 0.0, 10.0))],
+    },
+    "cylinder_rolling_inside_epsd2": {
+        "description": "rolling_friction epsd2: under gravity across a zcylinder's axis, two "
+                       "spheres set down inside it sliding and spinning roll to and fro at "
+                       "the bottom and come to rest",
+        "contact": {"rolling_friction": "epsd2"},
+        "timestep": 2e-6, "steps": 25000, "dump_every": 500, "gravity": [0.0, -9.81, 0.0],
+        "skin": 5e-4, "box": [[-0.015, -0.015, -0.01], [0.015, 0.015, 0.01]],
+        **DEFAULT_OPTIONS, "materials": [GLASS, ORE, STEEL], "interactions": ROLLING,
+        "walls": [_cylinder("z", 0.01, (0.0, 0.0))],
+        "particles": [
+            _sphere(1, "glass", 0.002, (0.0, -0.0089999, 0.002), (0.15, 0.0, 0.02),
+                    (0.0, 0.0, 30.0)),
+            _sphere(2, "ore", 0.003, (-0.006, -0.006, -0.003), (0.0, 0.0, 0.0),
+                    (10.0, 0.0, -40.0))],
+    },
+    "cylinders_x_y_z_sliding": {
+        "description": "under gravity, a zcylinder whose surface slides along its axis at 0.2 "
+                       "m/s (LIGGGHTS shear z 0.2) drags two spheres set down inside it; a "
+                       "ycylinder at rest is struck from outside by a third sphere, an "
+                       "xcylinder from inside by a fourth",
+        "timestep": 2e-6, "steps": 20000, "dump_every": 500, "gravity": [0.0, -9.81, 0.0],
+        "skin": 5e-4, "box": [[-0.05, -0.05, -0.05], [0.05, 0.05, 0.05]],
+        **DEFAULT_OPTIONS, "materials": [GLASS, ORE, STEEL], "interactions": WITH_STEEL,
+        "walls": [_cylinder("z", 0.012, (0.0, 0.0), ("z", 0.2)),
+                  _cylinder("y", 0.004, (0.0, 0.03)),
+                  _cylinder("x", 0.008, (-0.03, 0.03))],
+        "particles": [
+            _sphere(1, "glass", 0.002, (0.0, -0.0109999, 0.0)),
+            _sphere(2, "ore", 0.003, (0.003, -0.01, 0.004), (0.0, 0.0, 0.0),
+                    (0.0, 0.0, -20.0)),
+            _sphere(3, "glass", 0.002, (0.0365, 0.01, 0.0005), (-0.3, 0.0, 0.0),
+                    (0.0, 10.0, 0.0)),
+            _sphere(4, "ore", 0.003, (0.0, -0.0325, 0.0305), (0.1, -0.2, 0.05),
+                    (0.0, 0.0, 0.0))],
+    },
+}
+CASES.update(CYLINDER_CASES)
+
 # the per-pair coefficients of the sub-models: the key of a case's interaction (and of
 # fragdem's set_interaction) and the LIGGGHTS property/global (peratomtypepair)
 INTERACTION_KEYS = {"rolling_friction": "coefficientRollingFriction",
@@ -620,6 +688,10 @@ def build_simulation(case, normal=None, skin=None):
             sim.add_mesh_wall((np.asarray(wall["vertices"]), np.asarray(wall["triangles"])),
                               material=wall["material"], motion=motion)
             continue
+        if "cylinder" in wall:
+            sim.add_cylinder_wall(cylinder_point(wall), wall["cylinder"], wall["radius"],
+                                  wall["material"], **cylinder_surface_motion(wall))
+            continue
         # a LIGGGHTS xplane/yplane/zplane primitive; fragdem planes are one-sided, with the
         # normal towards the particles
         axis = "xyz".index(wall["axis"])
@@ -634,6 +706,35 @@ def build_simulation(case, normal=None, skin=None):
                           particle["material"], velocities=[particle["velocity"]],
                           angular_velocities=[particle["angular_velocity"]])
     return sim
+
+
+# the axes of a cylinder's `centre` (LIGGGHTS' c1 c2): the other two in cyclic order, which
+# puts a ycylinder's c1 on z and c2 on x (measured with LIGGGHTS 3.8)
+CENTRE_AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
+
+
+def cylinder_point(wall):
+    """The point of a case's cylinder on its axis (`centre`: LIGGGHTS' c1 c2)."""
+    point = [0.0, 0.0, 0.0]
+    for axis, coordinate in zip(CENTRE_AXES[wall["cylinder"]], wall["centre"]):
+        point[axis] = float(coordinate)
+    return tuple(point)
+
+
+def cylinder_surface_motion(wall):
+    """fragdem's surface motion of a case's cylinder from LIGGGHTS' `shear dim vshear`: along
+    the axis it slides the surface (axial_velocity = vshear, matched step for step). Across
+    the axis LIGGGHTS 3.8 turns an x- or zcylinder at vshear rad/s about +axis (measured, not
+    the surface speed its documentation says) with the wall velocity taken at the particle's
+    centre, and a ycylinder otherwise; fragdem takes the velocity of the surface at the contact
+    point, so the reference cases do not turn cylinders (docs/physics.md)."""
+    if "shear" not in wall:
+        return {}
+    dim, speed = wall["shear"]
+    if dim != wall["cylinder"]:
+        raise ValueError(f"shear {dim} on an {wall['cylinder']}cylinder: a turning cylinder "
+                         "differs from LIGGGHTS by design (docs/physics.md)")
+    return {"axial_velocity": float(speed)}
 
 
 def state_by_id(sim, ids):
@@ -787,6 +888,14 @@ def liggghts_files(case):
                                + " ".join(repr(float(c)) for c in rotation["point"]) + " axis "
                                + " ".join(repr(float(c)) for c in rotation["axis"])
                                + f" period {rotation['period']!r}")
+            continue
+        if "cylinder" in wall:
+            shear = (f" shear {wall['shear'][0]} {float(wall['shear'][1])!r}"
+                     if "shear" in wall else "")
+            deck.append(f"fix wall{index} all wall/gran {model} primitive "
+                        f"type {types[wall['material']]} {wall['cylinder']}cylinder "
+                        f"{float(wall['radius'])!r} "
+                        + " ".join(repr(float(c)) for c in wall["centre"]) + f"{shear} {options}")
             continue
         deck.append(f"fix wall{index} all wall/gran {model} primitive "
                     f"type {types[wall['material']]} {wall['axis']}plane "

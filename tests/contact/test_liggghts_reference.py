@@ -57,7 +57,8 @@ def test_the_reference_cases_are_there():
     assert {path.stem for path in REFERENCES} >= {
         "pair_oblique", "pair_limit_force", "planes_sliding_rolling", "mesh_floor_and_wall",
         "pyramid_rolling_apart", "pyramid_reopening", "box_of_spheres", "conveyor_belt",
-        "turntable_mesh", "periodic_crossing"} | set(generator.SUB_MODEL_CASES)
+        "turntable_mesh", "periodic_crossing"} | set(generator.SUB_MODEL_CASES) \
+        | set(generator.CYLINDER_CASES)
 
 
 def test_every_sub_model_has_pair_plane_and_mesh_cases():
@@ -71,7 +72,8 @@ def test_every_sub_model_has_pair_plane_and_mesh_cases():
         kinds = set()
         if len(case["particles"]) > 1:
             kinds.add("pair")
-        kinds |= {"mesh" if "vertices" in wall else "plane" for wall in case["walls"]}
+        kinds |= {"mesh" if "vertices" in wall else "cylinder" if "cylinder" in wall
+                  else "plane" for wall in case["walls"]}
         for slot, model in contact.items():
             if slot != "characteristic_velocity":
                 seen.setdefault((slot, model), set()).update(kinds)
