@@ -304,7 +304,7 @@ def set_value(document, path, value):
      "simulation.on_leave = 'remov' is not allowed: choose one of ['remove', 'error'] "
      "(did you mean 'remove'?)"),
     (("walls", 0, "type"), "bx", "walls[0].type = 'bx' is not allowed: choose one of "
-                                 "['plane', 'box']"),
+                                 "['plane', 'box', 'cylinder']"),
     (("simulation", "gravity"), [0.0, -9.81],
      "simulation.gravity = [0.0, -9.81] has 2 items: must have exactly 3"),
     (("walls", 1, "normal"), [0.0, 0.0, 0.0], "walls[1].normal = [0.0, 0.0, 0.0] must be a "
