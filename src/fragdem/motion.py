@@ -20,6 +20,11 @@ torque on a rotating wall is reported (the origin for walls that do not rotate).
   ``move/mesh vibrate`` shifted so that the wall is at its given position at t = 0 for every
   phase); phase 0 starts with the largest velocity, phase -pi/2 at rest at the lowest point.
 
+Every motion takes ``start_time`` and ``end_time`` [s] (defaults 0 and never): before
+``start_time`` the wall rests at its given position, from there on it moves as if its clock
+started then (x(t) uses t - start_time), and from ``end_time`` on it rests where the motion
+left it (LIGGGHTS ``fix move/mesh`` given after a ``run`` and removed with ``unfix``).
+
 Specs: :meth:`Motion.to_spec` gives a plain mapping (``{"type": "rotation", "point": [...],
 ...}``, JSON/TOML-ready) and :func:`motion_from_spec` builds the motion of such a mapping; case
 files (``motion = {type = ...}`` tables) and checkpoints both go through these two, and
@@ -59,12 +64,51 @@ def rotation_matrix(axis, angle: float) -> np.ndarray:
 
 
 class Motion:
-    """Base class of prescribed rigid wall motions."""
+    """Base class of prescribed rigid wall motions.
+
+    The motions of this module move between ``start_time`` and ``end_time`` (see the module
+    docstring); a subclass written elsewhere may override :meth:`transform` and
+    :meth:`velocity_field` directly, or implement ``_transform(elapsed)`` and
+    ``_velocity_field(elapsed)`` of the time since its start and inherit the time window."""
 
     #: True for motions with an angular velocity (refused for infinite planes)
     rotates = False
     #: the ``type`` of the motion's spec (:func:`motion_from_spec`)
     spec_type = ""
+    #: the motion starts at this time [s] from where the wall is then, and stops at end_time
+    start_time = 0.0
+    end_time = math.inf
+
+    def _set_window(self, start_time, end_time):
+        self.start_time = validation.non_negative("motion start_time", start_time)
+        if end_time is None:
+            end_time = math.inf
+        if isinstance(end_time, bool) or not (isinstance(end_time, (int, float, np.floating))
+                                              and float(end_time) > self.start_time):
+            raise ValidationError(f"motion end_time = {end_time!r} is out of range: must be a "
+                                  f"number > start_time = {self.start_time!r} [s]")
+        self.end_time = float(end_time)
+
+    def _window_spec(self) -> dict:
+        """The spec keys of the time window (only those that differ from the defaults, so that
+        a spec of a motion without a window is as before)."""
+        spec = {}
+        if self.start_time != 0.0:
+            spec["start_time"] = self.start_time
+        if self.end_time != math.inf:
+            spec["end_time"] = self.end_time
+        return spec
+
+    def _window_text(self) -> str:
+        return "".join(f", {key}={value!r}" for key, value in self._window_spec().items())
+
+    def _elapsed(self, time: float) -> float:
+        """Time the motion has run by ``time`` (0 before its start; frozen after its end)."""
+        return min(float(time), self.end_time) - self.start_time
+
+    def moving_at(self, time: float) -> bool:
+        """Whether the motion runs at ``time`` (start_time <= time < end_time)."""
+        return self.start_time <= time < self.end_time
 
     def to_spec(self) -> dict:
         """Plain mapping of this motion (``type`` plus its parameters as floats and lists of
@@ -73,10 +117,22 @@ class Motion:
 
     def transform(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (3, 3), translation (3,)) with x(t) = rotation @ x0 + translation."""
-        raise NotImplementedError
+        elapsed = self._elapsed(time)
+        if elapsed <= 0.0:
+            return _IDENTITY, _ZERO.copy()
+        return self._transform(elapsed)
 
     def velocity_field(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(linear (3,), omega (3,), point (3,)): v(x) = linear + omega x (x - point)."""
+        if not self.moving_at(time):
+            linear, omega, point = self._velocity_field(0.0)
+            return _ZERO.copy(), _ZERO.copy(), point
+        return self._velocity_field(self._elapsed(time))
+
+    def _transform(self, elapsed: float):
+        raise NotImplementedError
+
+    def _velocity_field(self, elapsed: float):
         raise NotImplementedError
 
     def positions(self, reference_points, time: float) -> np.ndarray:
@@ -99,20 +155,22 @@ class ConstantVelocity(Motion):
 
     spec_type = "constant_velocity"
 
-    def __init__(self, velocity):
+    def __init__(self, velocity, *, start_time: float = 0.0, end_time: float = math.inf):
         self.velocity = validation.vector3("motion velocity", velocity)
+        self._set_window(start_time, end_time)
 
     def to_spec(self):
-        return {"type": self.spec_type, "velocity": self.velocity.tolist()}
+        return {"type": self.spec_type, "velocity": self.velocity.tolist(),
+                **self._window_spec()}
 
-    def transform(self, time):
-        return _IDENTITY, self.velocity * time
+    def _transform(self, elapsed):
+        return _IDENTITY, self.velocity * elapsed
 
-    def velocity_field(self, time):
+    def _velocity_field(self, elapsed):
         return self.velocity.copy(), _ZERO.copy(), _ZERO.copy()
 
     def __repr__(self):
-        return f"ConstantVelocity(velocity={tuple(self.velocity.tolist())})"
+        return f"ConstantVelocity(velocity={tuple(self.velocity.tolist())}{self._window_text()})"
 
 
 class Rotation(Motion):
@@ -122,7 +180,9 @@ class Rotation(Motion):
     rotates = True
     spec_type = "rotation"
 
-    def __init__(self, point, axis, angular_velocity: float):
+    def __init__(self, point, axis, angular_velocity: float, *, start_time: float = 0.0,
+                 end_time: float = math.inf):
+        self._set_window(start_time, end_time)
         self.point = validation.vector3("rotation point", point)
         axis = validation.vector3("rotation axis", axis)
         length = float(np.linalg.norm(axis))
@@ -153,18 +213,18 @@ class Rotation(Motion):
 
     def to_spec(self):
         return {"type": self.spec_type, "point": self.point.tolist(), "axis": self.axis.tolist(),
-                "angular_velocity": self.angular_velocity}
+                "angular_velocity": self.angular_velocity, **self._window_spec()}
 
-    def transform(self, time):
-        rotation = rotation_matrix(self.axis, self.angular_velocity * time)
+    def _transform(self, elapsed):
+        rotation = rotation_matrix(self.axis, self.angular_velocity * elapsed)
         return rotation, self.point - rotation @ self.point
 
-    def velocity_field(self, time):
+    def _velocity_field(self, elapsed):
         return _ZERO.copy(), self.omega, self.point.copy()
 
     def __repr__(self):
         return (f"Rotation(point={tuple(self.point.tolist())}, axis={tuple(self.axis.tolist())}, "
-                f"angular_velocity={self.angular_velocity!r})")
+                f"angular_velocity={self.angular_velocity!r}{self._window_text()})")
 
 
 class Vibration(Motion):
@@ -175,27 +235,29 @@ class Vibration(Motion):
 
     spec_type = "vibration"
 
-    def __init__(self, amplitude, frequency: float, phase: float = 0.0):
+    def __init__(self, amplitude, frequency: float, phase: float = 0.0, *,
+                 start_time: float = 0.0, end_time: float = math.inf):
         self.amplitude = validation.vector3("vibration amplitude", amplitude)
         self.frequency = validation.positive("vibration frequency", frequency)
         self.phase = validation.in_range("vibration phase", phase, -PHASE_LIMIT, PHASE_LIMIT)
+        self._set_window(start_time, end_time)
 
     def to_spec(self):
         return {"type": self.spec_type, "amplitude": self.amplitude.tolist(),
-                "frequency": self.frequency, "phase": self.phase}
+                "frequency": self.frequency, "phase": self.phase, **self._window_spec()}
 
-    def transform(self, time):
-        angle = 2.0 * math.pi * self.frequency * time + self.phase
+    def _transform(self, elapsed):
+        angle = 2.0 * math.pi * self.frequency * elapsed + self.phase
         return _IDENTITY, self.amplitude * (math.sin(angle) - math.sin(self.phase))
 
-    def velocity_field(self, time):
+    def _velocity_field(self, elapsed):
         circular = 2.0 * math.pi * self.frequency
-        angle = circular * time + self.phase
+        angle = circular * elapsed + self.phase
         return self.amplitude * (circular * math.cos(angle)), _ZERO.copy(), _ZERO.copy()
 
     def __repr__(self):
         return (f"Vibration(amplitude={tuple(self.amplitude.tolist())}, "
-                f"frequency={self.frequency!r}, phase={self.phase!r})")
+                f"frequency={self.frequency!r}, phase={self.phase!r}{self._window_text()})")
 
 
 def check_motion(name: str, motion, allow_rotation: bool = True):
@@ -216,9 +278,9 @@ def check_motion(name: str, motion, allow_rotation: bool = True):
 # -- specs -----------------------------------------------------------------------------------------
 #: keys of each motion type's spec (``type`` first, then the required keys, then optional ones)
 MOTION_KEYS = {
-    "constant_velocity": ("type", "velocity"),
-    "rotation": ("type", "point", "axis", "angular_velocity", "rpm"),
-    "vibration": ("type", "amplitude", "frequency", "phase"),
+    "constant_velocity": ("type", "velocity", "start_time", "end_time"),
+    "rotation": ("type", "point", "axis", "angular_velocity", "rpm", "start_time", "end_time"),
+    "vibration": ("type", "amplitude", "frequency", "phase", "start_time", "end_time"),
 }
 _REQUIRED = {"constant_velocity": ("velocity",), "rotation": ("point", "axis"),
              "vibration": ("amplitude", "frequency")}
@@ -244,7 +306,8 @@ def motion_from_spec(spec, where: str = "motion") -> Motion | None:
     * ``{type = "rotation", point = [..], axis = [..], angular_velocity = w}`` [rad/s, right-hand
       rule about ``axis``] or ``rpm = n`` instead of ``angular_velocity`` (exactly one of them;
       w = n 2 pi / 60);
-    * ``{type = "vibration", amplitude = [..], frequency = f, phase = 0}`` [m, Hz, rad].
+    * ``{type = "vibration", amplitude = [..], frequency = f, phase = 0}`` [m, Hz, rad];
+    * each also takes ``start_time`` and ``end_time`` [s] (the motion runs between them).
     """
     if spec is None:
         return None
@@ -266,8 +329,19 @@ def motion_from_spec(spec, where: str = "motion") -> Motion | None:
     for key in _REQUIRED[kind]:
         if spec.get(key) is None:
             raise ValidationError(f"{where}.{key} is required for type = {kind!r}")
+    window = {}
+    for key in ("start_time", "end_time"):
+        if spec.get(key) is not None:
+            window[key] = _number(f"{where}.{key}", spec[key])
+    start = window.get("start_time", 0.0)
+    if not start >= 0.0:
+        raise ValidationError(f"{where}.start_time = {spec['start_time']!r} is out of range: "
+                              "must be >= 0 [s]")
+    if "end_time" in window and not window["end_time"] > start:
+        raise ValidationError(f"{where}.end_time = {spec['end_time']!r} is out of range: must "
+                              f"be > start_time = {start!r} [s]")
     if kind == "constant_velocity":
-        return ConstantVelocity(_vector(f"{where}.velocity", spec["velocity"]))
+        return ConstantVelocity(_vector(f"{where}.velocity", spec["velocity"]), **window)
     if kind == "rotation":
         point = _vector(f"{where}.point", spec["point"])
         axis = _vector(f"{where}.axis", spec["axis"])
@@ -283,7 +357,7 @@ def motion_from_spec(spec, where: str = "motion") -> Motion | None:
             omega = _number(f"{where}.rpm", given["rpm"]) * RPM
         else:
             omega = _number(f"{where}.angular_velocity", given["angular_velocity"])
-        return Rotation(point, axis, omega)
+        return Rotation(point, axis, omega, **window)
     amplitude = _vector(f"{where}.amplitude", spec["amplitude"])
     frequency = _number(f"{where}.frequency", spec["frequency"])
     if not frequency > 0.0:
@@ -293,4 +367,4 @@ def motion_from_spec(spec, where: str = "motion") -> Motion | None:
     if not abs(phase) <= PHASE_LIMIT:
         raise ValidationError(f"{where}.phase = {spec['phase']!r} is out of range: must be in "
                               f"[{-PHASE_LIMIT:g}, {PHASE_LIMIT:g}] [rad]")
-    return Vibration(amplitude, frequency, phase)
+    return Vibration(amplitude, frequency, phase, **window)
