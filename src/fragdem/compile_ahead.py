@@ -139,7 +139,7 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("contact.mesh_kernels.mesh_wall_forces", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         int64[:], int64[:], float64[:,:], int64[:,:], float64[:,:], int64[:], int32[:], int64[:],
-        float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], {model_codes},
+        float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], {model_codes},
         {model_constants}, float64[:], float64, float64,
         float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,

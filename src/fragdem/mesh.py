@@ -38,7 +38,7 @@ from .state import PARTICLE_FIELDS
 from .walls import HeldWall
 from .walls import motion_spec as _motion_spec
 
-__all__ = ["MeshWall", "MeshWallSet", "WallLoad", "wall_loads", "wall_load_thermo",
+__all__ = ["MeshWall", "MeshWallSet", "apply_transforms", "belt_velocities", "WallLoad", "wall_loads", "wall_load_thermo",
            "wall_load_columns", "track_wall_loads", "MAX_GRID_CELLS"]
 
 #: Upper bound of the number of grid cells of one mesh (the cell grows for larger meshes).
@@ -63,6 +63,19 @@ class MeshWall(HeldWall):
     ``merge_cosine``: contacts whose normals have a larger cosine are one contact.
     Triangles of zero area (collinear vertices) are removed (``removed_triangles`` says how many).
 
+    ``transforms`` places the geometry at load, after ``scale``: a list of steps applied in
+    its order (as LIGGGHTS ``fix mesh/surface`` applies its ``move``, ``rotate`` and ``scale``
+    keywords in the order written), each a mapping with one key: ``{"move": [dx, dy, dz]}``
+    [m], ``{"rotate": {"axis": [ax, ay, az], "angle_degrees": a}}`` (about the axis through the
+    origin, right-hand rule) or ``{"scale": f}`` (:func:`apply_transforms`).
+
+    ``surface_velocity`` [m/s] makes the mesh a conveyor belt: its surface moves, its geometry
+    stays (LIGGGHTS ``surface_vel``). Each triangle moves along its own plane with the
+    magnitude of ``surface_velocity``, in the direction of its projection onto the plane (so a
+    curved belt works too; a triangle normal to it does not move). With a motion, the belt
+    velocity turns with the mesh. The velocity adds to the motion's velocity in the contacts;
+    the ``_power`` column of the wall loads is that of the motion alone.
+
     ``material``, ``motion`` and ``merge_cosine`` may be edited between runs or from a stage:
     the new value is checked as at construction, and every simulation that holds the mesh uses
     it from its next force evaluation on. ``max_contacts`` fixes the history slots and cannot
@@ -71,7 +84,8 @@ class MeshWall(HeldWall):
 
     def __init__(self, vertices, triangles, material: str, *, name: str = "",
                  motion: Motion | None = None, scale: float = 1.0, max_contacts: int = 4,
-                 merge_cosine: float = DEFAULT_MERGE_COSINE):
+                 merge_cosine: float = DEFAULT_MERGE_COSINE, transforms=(),
+                 surface_velocity=(0.0, 0.0, 0.0)):
         where = f"mesh wall {name!r}" if name else "mesh wall"
         material = _checked_edit(where, "material", material)
         if not isinstance(name, str):
@@ -100,7 +114,7 @@ class MeshWall(HeldWall):
             raise ValidationError(f"{where}: triangles index vertices outside [0, "
                                   f"{points.shape[0]})")
         with np.errstate(over="ignore"):
-            points = points * scale
+            points = apply_transforms(points * scale, transforms, f"{where}: ")
         # squared lengths and cross products of coordinates must stay finite in float64
         if not np.all(np.abs(points) <= MAX_COORDINATE):
             raise ValidationError(f"{where}: scale = {scale!r} makes the vertices overflow: the "
@@ -132,6 +146,8 @@ class MeshWall(HeldWall):
             raise ValidationError(f"{where}: max_contacts = {max_contacts} is out of range: must "
                                   "be at most 32")
         self.merge_cosine = _checked_edit(where, "merge_cosine", merge_cosine)
+        self.transforms = _transforms_record(transforms)   # (already applied to the vertices)
+        self.surface_velocity = _checked_edit(where, "surface_velocity", surface_velocity)
         self._owners = []   # the mesh wall sets that hold this mesh (HeldWall)
         self._built = True
 
@@ -250,10 +266,11 @@ class MeshWall(HeldWall):
     # -- state ----------------------------------------------------------------------------------
     STATE_ATTRIBUTES = frozenset({"_vertices", "_triangles", "_normals", "material", "name",
                                   "scale", "source", "motion", "max_contacts", "merge_cosine",
-                                  "removed_triangles"})
+                                  "removed_triangles", "surface_velocity"})
     # (_owners: the mesh sets holding it, which hold it again when it is added; _built: set
-    # at the end of the constructor)
-    NOT_IN_STATE = frozenset({"_owners", "_built"})
+    # at the end of the constructor; transforms: a record of how the stored vertices were
+    # placed, already applied to them)
+    NOT_IN_STATE = frozenset({"_owners", "_built", "transforms"})
 
     def state_dict(self) -> dict:
         """Exactly the arrays the kernels use (``vertices`` scaled, unused vertices and
@@ -267,7 +284,8 @@ class MeshWall(HeldWall):
                 "max_contacts": int(self.max_contacts), "merge_cosine": float(self.merge_cosine),
                 "removed_triangles": int(self.removed_triangles),
                 "motion": _motion_spec(self.motion, f"mesh wall {self.name or repr(self)}"),
-                "source": None if self.source is None else str(self.source)}
+                "source": None if self.source is None else str(self.source),
+                "surface_velocity": np.array(self.surface_velocity, dtype=np.float64)}
 
     @classmethod
     def from_state_dict(cls, state) -> "MeshWall":
@@ -300,6 +318,10 @@ class MeshWall(HeldWall):
         material = state.value("material", "str")
         scale = state.value("scale", "float")
         removed = state.value("removed_triangles", "int", optional=True)
+        # (absent in states written before belts existed: no belt)
+        belt = state.array("surface_velocity", np.float64, (3,), optional=True)
+        if belt is not None:
+            options["surface_velocity"] = belt
         source = state.value("source", "str", optional=True)
         try:
             # the stored vertices are already scaled: scale 1 keeps them bit for bit
@@ -324,7 +346,95 @@ class MeshWall(HeldWall):
         return mesh
 
 
-_MESH_EDITABLE = frozenset({"material", "motion", "merge_cosine", "max_contacts"})
+_MESH_EDITABLE = frozenset({"material", "motion", "merge_cosine", "max_contacts",
+                            "surface_velocity"})
+
+
+TRANSFORM_KEYS = ("move", "rotate", "scale")
+
+
+def _transform_steps(transforms, prefix: str) -> list[tuple[str, object]]:
+    """The (kind, value) steps of a ``transforms`` list, checked; messages start with
+    ``prefix`` (``"meshes[0]."`` or ``"mesh wall 'drum': "``)."""
+    if isinstance(transforms, (str, bytes)) or not hasattr(transforms, "__iter__"):
+        raise ValidationError(f"{prefix}transforms = {transforms!r} must be a list of steps, "
+                              f"each a mapping with one key of {list(TRANSFORM_KEYS)}")
+    steps = []
+    for index, step in enumerate(transforms):
+        at = f"{prefix}transforms[{index}]"
+        if not hasattr(step, "keys") or len(step) != 1:
+            raise ValidationError(f"{at} = {step!r} must be a mapping with exactly one key of "
+                                  f"{list(TRANSFORM_KEYS)}")
+        (kind, value), = step.items()
+        if kind not in TRANSFORM_KEYS:
+            raise ValidationError(f"{at}.{kind} is not a transform: choose one of "
+                                  f"{list(TRANSFORM_KEYS)}"
+                                  + validation.suggestion(str(kind), TRANSFORM_KEYS))
+        if kind == "move":
+            steps.append((kind, validation.vector3(f"{at}.move", value)))
+        elif kind == "scale":
+            steps.append((kind, validation.positive(f"{at}.scale", value)))
+        else:
+            if not hasattr(value, "keys") or set(value) != {"axis", "angle_degrees"}:
+                raise ValidationError(f"{at}.rotate = {value!r} must be a mapping with the keys "
+                                      "axis ([x, y, z]) and angle_degrees")
+            axis = validation.vector3(f"{at}.rotate.axis", value["axis"])
+            length = float(np.linalg.norm(axis))
+            if not length > 0.0:
+                raise ValidationError(f"{at}.rotate.axis = {axis.tolist()} must be a non-zero "
+                                      "vector")
+            angle = validation.finite(f"{at}.rotate.angle_degrees", value["angle_degrees"])
+            steps.append((kind, (axis / length, angle)))
+    return steps
+
+
+def apply_transforms(points, transforms, prefix: str = "") -> np.ndarray:
+    """``points`` (n, 3) moved, rotated and scaled by the steps of ``transforms`` in their order
+    (see :class:`MeshWall`): ``move`` adds the vector, ``rotate`` turns about the axis through
+    the origin by ``angle_degrees`` (right-hand rule), ``scale`` multiplies the coordinates."""
+    from .motion import rotation_matrix
+    points = np.array(points, dtype=np.float64)
+    for kind, value in _transform_steps(transforms, prefix):
+        if kind == "move":
+            points = points + value
+        elif kind == "scale":
+            points = points * value
+        else:
+            axis, angle = value
+            turn = rotation_matrix(axis, np.deg2rad(angle))
+            points = np.einsum("ij,kj->ik", points, turn)   # x R^T, not BLAS (fragdem._threads)
+    return points
+
+
+def _transforms_record(transforms) -> list[dict]:
+    """A plain copy of a (checked) ``transforms`` list, for reports and case files."""
+    record = []
+    for step in transforms:
+        (kind, value), = step.items()
+        if kind == "rotate":
+            value = {"axis": [float(c) for c in value["axis"]],
+                     "angle_degrees": float(value["angle_degrees"])}
+        elif kind == "move":
+            value = [float(c) for c in value]
+        else:
+            value = float(value)
+        record.append({kind: value})
+    return record
+
+
+def belt_velocities(surface_velocity, normals) -> np.ndarray:
+    """The velocity of each triangle of a belt (LIGGGHTS fix mesh/surface surface_vel, as its
+    FixMeshSurface::setVel computes it): the projection of ``surface_velocity`` onto the
+    triangle's plane, v - (v . n) n, scaled to the magnitude of v; zero for a triangle normal
+    to v."""
+    velocity = np.asarray(surface_velocity, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    along = velocity[None, :] - np.einsum("ij,j->i", normals, velocity)[:, None] * normals
+    length = np.linalg.norm(along, axis=1)
+    result = np.zeros_like(normals)
+    moving = length > 0.0
+    result[moving] = along[moving] * (float(np.linalg.norm(velocity)) / length[moving])[:, None]
+    return result
 
 
 def _checked_edit(where: str, name: str, value):
@@ -336,6 +446,8 @@ def _checked_edit(where: str, name: str, value):
         return value
     if name == "motion":
         return check_motion(where, value)
+    if name == "surface_velocity":
+        return validation.vector3(f"{where}: surface_velocity", value)
     assert name == "merge_cosine", name
     return validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0, low_open=True,
                                high_open=True)
@@ -468,6 +580,9 @@ class MeshWallSet:
                 triangle_mesh=triangle_mesh,
                 material=np.array([material_index(m.material) for m in self.meshes], np.int32),
                 merge_cosine=np.array([m.merge_cosine for m in self.meshes]),
+                # the belt velocity of each triangle at time 0 (zero for meshes without one)
+                body_belt=np.ascontiguousarray(np.concatenate(
+                    [belt_velocities(m.surface_velocity, m._normals) for m in self.meshes])),
                 static=all(m.motion is None for m in self.meshes))
         return self._arrays
 
@@ -484,10 +599,11 @@ class MeshWallSet:
         point = np.zeros((count, 3))
         if arrays["static"]:
             self._static_state = (arrays["body_vertices"], arrays["body_normals"], rotation,
-                                  translation, linear, omega, point)
+                                  translation, linear, omega, point, arrays["body_belt"])
             return self._static_state
         vertices = arrays["body_vertices"].copy()
         normals = arrays["body_normals"].copy()
+        belt = arrays["body_belt"].copy()
         vertex_start = arrays["vertex_start"]
         triangle_start = arrays["triangle_start"]
         for m, mesh in enumerate(self.meshes):
@@ -502,11 +618,12 @@ class MeshWallSet:
                 rotation[m] = turn
                 # x R^T by einsum, not BLAS (see fragdem._threads)
                 vertices[rows] = np.einsum("ij,kj->ik", mesh._vertices, rotation[m]) + shift
-                normals[triangle_start[m]:triangle_start[m + 1]] = np.einsum(
-                    "ij,kj->ik", mesh._normals, rotation[m])
+                faces = slice(triangle_start[m], triangle_start[m + 1])
+                normals[faces] = np.einsum("ij,kj->ik", mesh._normals, rotation[m])
+                belt[faces] = np.einsum("ij,kj->ik", arrays["body_belt"][faces], rotation[m])
             else:
                 vertices[rows] = mesh._vertices + shift
-        return vertices, normals, rotation, translation, linear, omega, point
+        return vertices, normals, rotation, translation, linear, omega, point, belt
 
     # -- neighbour search ---------------------------------------------------------------------
     def _build_grid(self, arrays, largest_radius, skin):
@@ -613,7 +730,7 @@ class MeshWallSet:
         if particles.count == 0:
             return
         arrays = self._static_arrays(sim.materials.index)
-        vertices, normals, rotation, translation, linear, omega, point = \
+        vertices, normals, rotation, translation, linear, omega, point, belt = \
             self._moving_arrays(arrays, time)
         skin = float(sim.skin)
         if self._grid is None:
@@ -627,7 +744,7 @@ class MeshWallSet:
             particles.angular_velocities, particles.radii, particles.masses, particles.material,
             lists["offsets"], lists["candidates"], vertices, arrays["triangles"], normals,
             arrays["triangle_mesh"], arrays["material"], self.slot_start(), linear, omega, point,
-            sim.pair_table(), *model.kernel_arguments, arrays["merge_cosine"],
+            belt, sim.pair_table(), *model.kernel_arguments, arrays["merge_cosine"],
             MATCH_COSINE, CONTAINMENT, lists["point"], lists["normal"], lists["distance"],
             lists["feature"], lists["state"], lists["slot"], particles.wall_shear,
             particles.wall_rolling_history, particles.wall_impact_energy, particles.wall_impact_state,

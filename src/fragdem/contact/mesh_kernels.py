@@ -349,8 +349,8 @@ def _reset_slot(a, column, shear, rolling_history, impact_energy, impact_state,
 def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
                      candidate_offsets, candidates, vertices, triangles, face_normals,
                      triangle_mesh, mesh_material, mesh_slot_start, mesh_linear_velocity,
-                     mesh_angular_velocity, mesh_point, pair_table, model_codes, model_constants,
-                     mesh_merge_cosine, match_cosine,
+                     mesh_angular_velocity, mesh_point, triangle_surface_velocity, pair_table,
+                     model_codes, model_constants, mesh_merge_cosine, match_cosine,
                      containment, scratch_point, scratch_normal, scratch_distance,
                      scratch_feature, scratch_state, scratch_slot, shear, rolling_history,
                      impact_energy,
@@ -363,7 +363,9 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
     ascending global triangle indices (so grouped by mesh); mesh m owns the wall columns
-    mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``overflow[a]`` counts contacts beyond the
+    mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``triangle_surface_velocity`` (one row per
+    triangle) is the velocity of a belt surface, added to the mesh's rigid velocity at the
+    contact (the geometry does not move). ``overflow[a]`` counts contacts beyond the
     slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
@@ -562,6 +564,11 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                                                         - mesh_angular_velocity[m, 0] * rz)
                 wall_vz = mesh_linear_velocity[m, 2] + (mesh_angular_velocity[m, 0] * ry
                                                         - mesh_angular_velocity[m, 1] * rx)
+                # plus the belt velocity of the contact's triangle (LIGGGHTS surface_vel)
+                belt = candidates[k]
+                wall_vx += triangle_surface_velocity[belt, 0]
+                wall_vy += triangle_surface_velocity[belt, 1]
+                wall_vz += triangle_surface_velocity[belt, 2]
                 lever = radius - 0.5 * overlap
                 type_a = material[a]
                 type_w = mesh_material[m]
