@@ -187,6 +187,11 @@ class VTKWriter(Operation):
         self.write_moving_walls(simulation)
 
 
+#: thermo columns added in later versions (a resumed table from before keeps its header)
+LATER_COLUMNS = ("deep_contacts", "inserted_mass", "inserted_count", "removed_mass",
+                 "removed_count")
+
+
 class ThermoWriter(Operation):
     """One row of :meth:`Simulation.thermo` every ``every`` steps (CSV, flushed each row).
 
@@ -213,11 +218,12 @@ class ThermoWriter(Operation):
                                   if name not in extra)
         columns = DEFAULT_COLUMNS
         if self.resume and self.path.exists():
-            # a table written before the deep_contacts column existed goes on without it
+            # a table written before the deep_contacts or the inserted/removed columns existed
+            # goes on without them
             with open(self.path, encoding="utf-8") as existing:
                 header = existing.readline().rstrip("\n").split(",")
-            if "deep_contacts" not in header:
-                columns = tuple(name for name in DEFAULT_COLUMNS if name != "deep_contacts")
+            columns = tuple(name for name in DEFAULT_COLUMNS
+                            if name in header or name not in LATER_COLUMNS)
         self.table = ThermoTable(self.path, columns, extra,
                                  resume=self.resume,
                                  resume_step=simulation.step if self.resume else None)

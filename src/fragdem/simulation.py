@@ -665,11 +665,23 @@ class Simulation:
                "kinetic_energy_rotational": rotational,
                "max_overlap_ratio": self.max_overlap_ratio(),
                "deep_contacts": self._stability.deep_contact_count(self),
+               **self.inserted_and_removed(),
                "wall_time": self.wall_time}
         # wall loads (<wall>_fx ... _power), only when walls move or mesh walls exist
         from .mesh import wall_load_thermo
         row.update(wall_load_thermo(self))
         return row
+
+    def inserted_and_removed(self) -> dict:
+        """Cumulative mass [kg] and count of the particles the operations inserted during the
+        runs (the feeds: their ``inserted_mass`` and ``inserted_count``) and of those removed
+        on leaving the domain (``lost_mass``, ``lost_count``), as the thermo columns
+        ``inserted_mass``, ``inserted_count``, ``removed_mass``, ``removed_count``."""
+        feeds = [operation for operation in self.operations
+                 if hasattr(operation, "inserted_mass") and hasattr(operation, "inserted_count")]
+        return {"inserted_mass": float(sum(feed.inserted_mass for feed in feeds)),
+                "inserted_count": int(sum(feed.inserted_count for feed in feeds)),
+                "removed_mass": float(self.lost_mass), "removed_count": int(self.lost_count)}
 
     @property
     def breakage_events(self) -> list[dict]:
@@ -699,19 +711,26 @@ class Simulation:
         two of the smallest spheres at ``impact_speed`` (default: max particle speed, at least
         1 m/s)."""
         particles = self.particles
-        if particles.count == 0:
-            raise ValidationError("timestep_report needs particles")
+        smallest = list(self._smallest_radius_per_material(particles.radii)) \
+            if particles.count else self._smallest_fed_radius_per_material()
+        if not smallest:
+            raise ValidationError("timestep_report needs particles, or feeds that insert them")
         rayleigh = math.inf
         contact = math.inf
         overlap = 0.0
         basis = ""
         if impact_speed is None:
-            speed = float(np.max(np.linalg.norm(particles.velocities, axis=1)))
+            if particles.count:
+                speed = float(np.max(np.linalg.norm(particles.velocities, axis=1)))
+                basis = "twice the largest particle speed now"
+            else:
+                speed = max(float(np.linalg.norm(feed.velocity)) for feed in self._feeds())
+                basis = "twice the largest feed velocity"
             impact_speed = max(1.0, 2.0 * speed)
-            basis = ("twice the largest particle speed now" if impact_speed > 1.0
-                     else "at least 1 m/s")
+            if impact_speed == 1.0:
+                basis = "at least 1 m/s"
         table = self.pair_table()
-        for index, material, radius in self._smallest_radius_per_material(particles.radii):
+        for index, material, radius in smallest:
             rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
                                                    material.youngs_modulus,
                                                    material.poissons_ratio))
@@ -722,6 +741,24 @@ class Simulation:
             overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
                                                      impact_speed))
         return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis)
+
+    def _feeds(self):
+        """The operations that insert particles during the run (a size distribution, a
+        material and a velocity: fragdem.Feed and the like)."""
+        return [operation for operation in self.operations
+                if all(hasattr(operation, name) for name in ("distribution", "material",
+                                                              "velocity"))]
+
+    def _smallest_fed_radius_per_material(self):
+        """(material index, Material, smallest radius the feeds of the material insert), for a
+        simulation whose particles all come from feeds."""
+        smallest: dict[int, float] = {}
+        for feed in self._feeds():
+            index = self.materials.index(feed.material)
+            radius = 0.5 * float(feed.distribution.min_diameter())
+            smallest[index] = min(radius, smallest.get(index, math.inf))
+        return [(index, self.materials.materials[index], radius)
+                for index, radius in sorted(smallest.items())]
 
     def _smallest_radius_per_material(self, radii):
         """(material index, Material, smallest of ``radii``) for every material present."""

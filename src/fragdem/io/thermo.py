@@ -2,9 +2,9 @@
 
 Layout (plain CSV, ``,`` separated, ``\\n`` line ends, UTF-8)::
 
-    step,time,particles,contacts,kinetic_energy_translational,kinetic_energy_rotational,max_overlap_ratio,deep_contacts,wall_time
-    0,0.0,1000,0,0.0,0.0,0.0,0,0.0123
-    100,1e-05,1000,2450,0.0123456789012345,1.2e-07,0.0031,0,1.52
+    step,time,particles,contacts,kinetic_energy_translational,kinetic_energy_rotational,max_overlap_ratio,deep_contacts,inserted_mass,inserted_count,removed_mass,removed_count,wall_time
+    0,0.0,1000,0,0.0,0.0,0.0,0,0.0,0,0.0,0,0.0123
+    100,1e-05,1000,2450,0.0123456789012345,1.2e-07,0.0031,0,0.0,0,0.0,0,1.52
 
 * the first line is the header: the columns given at construction (default
   :data:`DEFAULT_COLUMNS`) followed by any ``extra_columns``;
@@ -34,8 +34,11 @@ __all__ = ["DEFAULT_COLUMNS", "ThermoTable", "read_thermo", "format_value"]
 #: Columns of a thermo table unless others are given.
 DEFAULT_COLUMNS: tuple[str, ...] = (
     "step", "time", "particles", "contacts", "kinetic_energy_translational",
-    "kinetic_energy_rotational", "max_overlap_ratio", "deep_contacts", "wall_time",
+    "kinetic_energy_rotational", "max_overlap_ratio", "deep_contacts", "inserted_mass",
+    "inserted_count", "removed_mass", "removed_count", "wall_time",
 )
+# inserted_mass [kg] / inserted_count: particles the feeds inserted since the start (cumulative);
+# removed_mass [kg] / removed_count: particles removed on leaving the domain (cumulative)
 
 _FORBIDDEN_IN_NAMES = set(',"\'\r\n\t')
 
