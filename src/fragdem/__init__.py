@@ -19,4 +19,20 @@ __version__ = "0.1.0"
 __all__ = ["ConstantVelocity", "ContactModel", "Feed", "Material", "MeshWall", "Operation",
            "PlaneWall", "Rotation", "Simulation", "SimulationError", "SimulationInterrupted",
            "TimestepWarning", "OverlapWarning", "ValidationError", "Vibration", "box_walls",
-           "__version__"]
+           "build_simulation", "load_case", "parse_case", "__version__"]
+
+# Case files from Python: fragdem.load_case("case.toml") -> Case, fragdem.build_simulation(case)
+# -> (Simulation, steps). Imported when first used, so that `import fragdem` does not load the
+# case reader (pydantic) for scripts that do not read case files.
+_CASE_FUNCTIONS = ("build_simulation", "load_case", "parse_case")
+
+
+def __getattr__(name):
+    if name in _CASE_FUNCTIONS:
+        from .io import case
+        return getattr(case, name)
+    raise AttributeError(f"module 'fragdem' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_CASE_FUNCTIONS))

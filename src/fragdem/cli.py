@@ -153,12 +153,21 @@ OVERDISPERSED = 0.01
 
 
 def _timestep_line(simulation) -> str:
-    """The time-step report, or why there is none yet (a case whose feeds insert every
-    particle: each new particle's Rayleigh time is checked as it comes)."""
+    """The time-step report (for a case whose feeds insert every particle: of the sizes the
+    feeds insert)."""
+    report = str(simulation.timestep_report())
     if simulation.particles.count == 0:
-        return (f"time step {simulation.timestep:.4g} s; no particles yet: the feeds insert "
-                "them, and the time step is checked against each as it comes")
-    return str(simulation.timestep_report())
+        report += " (no particles yet: of the smallest sizes the feeds insert)"
+    return report
+
+
+def _wall_count(simulation) -> str:
+    """"3 planes, 1 mesh": the plane and mesh walls of a simulation."""
+    from .mesh import mesh_walls
+    meshes = mesh_walls(simulation)
+    planes, count = len(simulation.walls), 0 if meshes is None else len(meshes.meshes)
+    return (f"{planes} plane{'' if planes == 1 else 's'}, {count} "
+            f"mesh{'' if count == 1 else 'es'}")
 
 
 def _count_by_material(simulation) -> str:
@@ -218,7 +227,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
         click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
-                   f"walls: {len(simulation.walls)}; materials: "
+                   f"walls: {_wall_count(simulation)}; materials: "
                    f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
         click.echo(_timestep_line(simulation))
         click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
@@ -297,7 +306,7 @@ def info(case):
          f"{simulation.threads}, on_leave {section.on_leave}")
     if model.domain is not None:
         echo(f"domain: lower {list(model.domain.lower)}, upper {list(model.domain.upper)}, "
-             f"periodic {[_format_value(flag) for flag in model.domain.periodic]}")
+             f"periodic [{', '.join(_format_value(flag) for flag in model.domain.periodic)}]")
     echo(_timestep_line(simulation))
     radii = simulation.particles.radii
     if simulation.particles.count:

@@ -122,7 +122,19 @@ def choice(name: str, value, allowed: Iterable[str]) -> str:
                           + suggestion(str(value), allowed))
 
 
+#: a candidate is suggested when its similarity to the word (difflib's ratio, ignoring case)
+#: is at least this: a typo ("densty", "scael") is, another key ("move" for "name",
+#: "rolling_friction" for "unresolved_fragmentation", about 0.5) is not
+SUGGESTION_CUTOFF = 0.75
+
+
 def suggestion(word: str, candidates: Iterable[str]) -> str:
-    """' (did you mean 'x'?)' for the closest candidate, or an empty string."""
-    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.5)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    """' (did you mean 'x'?)' for a close candidate (a typo, or the start of the candidate), or
+    an empty string: the callers list every candidate in their messages anyway."""
+    candidates = list(candidates)
+    lowered = {candidate.lower(): candidate for candidate in reversed(candidates)}
+    key = word.lower()
+    close = difflib.get_close_matches(key, list(lowered), n=1, cutoff=SUGGESTION_CUTOFF)
+    if not close and len(key) >= 3:
+        close = [candidate for candidate in lowered if candidate.startswith(key)][:1]
+    return f" (did you mean {lowered[close[0]]!r}?)" if close else ""

@@ -235,6 +235,9 @@ class ConstantVelocityMotion(_Section):
 
     type: Literal["constant_velocity"]
     velocity: Vector3
+    # the motion runs from start_time [s] (from where the wall is then) until end_time [s]
+    start_time: NonNegative | None = None
+    end_time: Positive | None = None
 
 
 class RotationMotion(_Section):
@@ -246,6 +249,9 @@ class RotationMotion(_Section):
     axis: Vector3
     angular_velocity: Float | None = None
     rpm: Float | None = None
+    # the motion runs from start_time [s] (from where the wall is then) until end_time [s]
+    start_time: NonNegative | None = None
+    end_time: Positive | None = None
 
 
 class VibrationMotion(_Section):
@@ -256,6 +262,9 @@ class VibrationMotion(_Section):
     frequency: Positive
     phase: Annotated[Float, annotated_types.Ge(-PHASE_LIMIT), annotated_types.Le(PHASE_LIMIT)] \
         = 0.0
+    # the motion runs from start_time [s] (from where the wall is then) until end_time [s]
+    start_time: NonNegative | None = None
+    end_time: Positive | None = None
 
 
 # the `type` key picks the table (errors then name the keys of that motion type)
@@ -310,6 +319,11 @@ class MeshSection(_Section):
     merge_cosine: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(1)] = \
         DEFAULT_MERGE_COSINE
     motion: MotionTable | None = None
+    # placement at load, after scale, in the order given ({move = [..]}, {scale = f},
+    # {rotate = {axis = [..], angle_degrees = a}}; fragdem.mesh.apply_transforms)
+    transforms: list[dict[str, Any]] = []
+    # a conveyor belt: the surface moves at this velocity [m/s], the geometry stays
+    surface_velocity: Vector3 = [0.0, 0.0, 0.0]
 
 
 REGION_KEYS = {"box": ("type", "lower", "upper"),
@@ -885,6 +899,8 @@ def _cross_check(case: Case):
         path = f"meshes[{index}]"
         _check_name(f"{path}.material", mesh.material, names)
         _motion(f"{path}.motion", mesh.motion)
+        from ..mesh import _transform_steps
+        _transform_steps(mesh.transforms, f"{path}.")
         used.append(mesh.material)
 
     for index, group in enumerate(model.particles):
@@ -1135,7 +1151,9 @@ def _build(case: Case, compile_early: bool = False):
         with _context(f"{path}.file = {mesh.file!r}"):
             wall = MeshWall.from_file(case.resolve(mesh.file), mesh.material, scale=mesh.scale,
                                       motion=motion, max_contacts=mesh.max_contacts,
-                                      merge_cosine=mesh.merge_cosine, **options)
+                                      merge_cosine=mesh.merge_cosine,
+                                      transforms=mesh.transforms,
+                                      surface_velocity=mesh.surface_velocity, **options)
         with _context(path):
             simulation.add_mesh_wall(wall)
 
