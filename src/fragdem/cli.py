@@ -4,6 +4,7 @@
     fragdem run --resume OUTDIR
     fragdem validate [CASE.toml]
     fragdem info [CASE.toml]
+    fragdem convert DECK -o DIR
     fragdem plot thermo|psd|events|power OUTDIR
     fragdem calibrate DATA.csv [--density RHO] [--method closed_form|simulation] [--plot PNG]
                       [--basis absolute|mass_specific] [--predict OTHER.csv] [--json FILE]
@@ -170,6 +171,24 @@ def _wall_count(simulation) -> str:
             f"mesh{'' if count == 1 else 'es'}")
 
 
+def conversion_lines(case) -> list[str]:
+    """What a case converted from a LIGGGHTS deck says about its conversion: the deck, and the
+    commands that were not translated or were translated with a difference (with their line
+    numbers in the deck)."""
+    section = case.model.conversion
+    if section is None:
+        return []
+    shown = [note for note in section.notes if note.kind != "ignored"]
+    missing = sum(note.kind == "untranslated" for note in section.notes)
+    differ = sum(note.kind == "approximated" for note in section.notes)
+    lines = [f"converted from the LIGGGHTS deck {section.source}: {missing} command"
+             f"{'' if missing == 1 else 's'} not translated, {differ} translated with a "
+             f"difference{':' if shown else ''}"]
+    lines += [f"  line {note.line} ({note.kind}): {note.command}\n    {note.effect}"
+              for note in shown]
+    return lines
+
+
 def _count_by_material(simulation) -> str:
     names = simulation.materials.names
     indices, counts = np.unique(simulation.particles.material, return_counts=True)
@@ -226,6 +245,8 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         out = output_directory(loaded, output_dir)
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
+        for line in conversion_lines(loaded):
+            click.echo(line)
         click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
                    f"walls: {_wall_count(simulation)}; materials: "
                    f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
@@ -342,6 +363,33 @@ def info(case):
     output = model.output
     echo(f"output: {output.directory} (vtk every {output.vtk_every or 'never'}, thermo every "
          f"{output.thermo_every or 'never'})")
+
+
+@main.command()
+@click.argument("deck", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "output_dir", required=True,
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for case.toml and the files it uses.")
+@_reporting
+def convert(deck, output_dir):
+    """Convert the LIGGGHTS input deck DECK into OUTPUT/case.toml (meshes and particle tables
+    copied beside it), list what was not translated, and check that the case reads."""
+    from .convert import convert_deck
+    from .io.case import load_case
+    result = convert_deck(deck, output_dir)
+    case = result.case
+    counts = ", ".join(f"{len(case.get(key, []))} {key}" for key in
+                       ("materials", "walls", "meshes", "particles", "feeds"))
+    click.echo(f"{result.case_path}: {counts}; {case['simulation']['steps']} steps of "
+               f"{case['simulation']['timestep']:g} s")
+    loaded = load_case(result.case_path)
+    for line in conversion_lines(loaded):
+        click.echo(line)
+    ignored = sum(note.kind == "ignored" for note in result.notes)
+    if ignored:
+        click.echo(f"{ignored} command{'' if ignored == 1 else 's'} without effect in fragdem "
+                   "(MPI, output layout, computes) are listed in [conversion] only")
+    click.echo(f"next: fragdem validate {result.case_path}")
 
 
 @main.group()

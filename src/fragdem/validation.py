@@ -123,9 +123,9 @@ def choice(name: str, value, allowed: Iterable[str]) -> str:
 
 
 #: a candidate is suggested when its similarity to the word (difflib's ratio, ignoring case)
-#: is at least this: a typo ("densty", "scael") is, another key ("move" for "name",
+#: is at least this: a typo ("densty", "scael", "rotate") is, another key ("move" for "name",
 #: "rolling_friction" for "unresolved_fragmentation", about 0.5) is not
-SUGGESTION_CUTOFF = 0.75
+SUGGESTION_CUTOFF = 0.7
 
 
 def suggestion(word: str, candidates: Iterable[str]) -> str:

@@ -285,10 +285,10 @@ DELETE = object()
      "meshes[0].motion.axis = [0.0, 1.0] has 2 items: must have exactly 3"),
     (("meshes", 0, "motion", "rpmm"), 1.0,
      "meshes[0].motion.rpmm is not a known key in meshes[0].motion: allowed keys are ['type', "
-     "'point', 'axis', 'angular_velocity', 'rpm'] (did you mean 'rpm'?)"),
+     "'point', 'axis', 'angular_velocity', 'rpm', 'start_time', 'end_time'] (did you mean 'rpm'?)"),
     (("walls", 0, "motion", "velocity"), [0.0, 0.0, 1.0],
      "walls[0].motion.velocity is not a known key in walls[0].motion: allowed keys are ['type', "
-     "'amplitude', 'frequency', 'phase']"),
+     "'amplitude', 'frequency', 'phase', 'start_time', 'end_time']"),
     (("walls", 0, "motion", "frequency"), 0.0,
      "walls[0].motion.frequency = 0.0 is out of range: must be > 0"),
     (("walls", 0, "motion", "phase"), 1e7,
@@ -314,7 +314,8 @@ DELETE = object()
      "'steel'] (did you mean 'steel'?)"),
     (("meshes", 0, "scael"), 2.0,
      "meshes[0].scael is not a known key in meshes[0]: allowed keys are ['file', 'material', "
-     "'name', 'scale', 'max_contacts', 'merge_cosine', 'motion'] (did you mean 'scale'?)"),
+     "'name', 'scale', 'max_contacts', 'merge_cosine', 'motion', 'transforms', "
+     "'surface_velocity'] (did you mean 'scale'?)"),
     (("meshes",), {"file": "drum.stl"}, "meshes = {'file': 'drum.stl'} must be a list of tables"),
     # [output] wall_loads
     (("output", "wall_loads"), "yes", "output.wall_loads = 'yes' must be true, false or \"auto\""),

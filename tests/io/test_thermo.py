@@ -13,7 +13,9 @@ def row(step: int, **extra) -> dict:
         "step": step, "time": step * 1e-6 / 3.0, "particles": 1000 - step // 10,
         "contacts": np.int64(2 * step), "kinetic_energy_translational": 0.1 + 0.2 + step,
         "kinetic_energy_rotational": np.float64(1.0 / 3.0) * 1e-300,
-        "max_overlap_ratio": np.float32(0.0031), "deep_contacts": 0, "wall_time": 1.5 * step,
+        "max_overlap_ratio": np.float32(0.0031), "deep_contacts": 0, "inserted_mass": 0.25 * step,
+        "inserted_count": step // 4, "removed_mass": 0.0, "removed_count": 0,
+        "wall_time": 1.5 * step,
     }
     values.update(extra)
     return values

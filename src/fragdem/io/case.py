@@ -404,6 +404,24 @@ class OutputSection(_Section):
     progress: Bool | None = None
 
 
+class ConversionNoteSection(_Section):
+    """One command of a converted deck that was not translated, or was translated with a
+    difference (fragdem.convert): its line, its text, its kind and what it would have done."""
+
+    line: Annotated[Int, annotated_types.Ge(0)]
+    command: Annotated[str, Strict()]
+    kind: Literal["untranslated", "approximated", "ignored"]
+    effect: Annotated[str, Strict()]
+
+
+class ConversionSection(_Section):
+    """Where a case converted by ``fragdem convert`` came from, and its notes (printed by
+    ``fragdem run`` at the start; they change nothing in the run)."""
+
+    source: Name
+    notes: list[ConversionNoteSection] = []
+
+
 class CaseModel(_Section):
     simulation: SimulationSection
     domain: DomainSection | None = None
@@ -416,6 +434,7 @@ class CaseModel(_Section):
     particles: list[ParticleGroupSection] = []
     feeds: list[FeedSection] = []
     output: OutputSection = OutputSection()
+    conversion: ConversionSection | None = None
 
 
 # -- the validated case -----------------------------------------------------------------------

@@ -1,0 +1,4 @@
+"""``python -m fragdem``: the command line (fragdem.cli)."""
+from .cli import main
+
+main()

@@ -1,0 +1,617 @@
+"""From what the translators collected (:class:`fragdem.convert.state.Conversion`) to the
+mapping of a case file.
+
+Atom type T becomes the material ``typeT``; each pair of types in use gets an
+``[[interactions]]`` entry with the pair properties the chosen sub-models read. Primitive planes
+get the normal that points into the box (LIGGGHTS planes touch from both sides, fragdem planes
+from one). A particle distribution whose templates have several atom types becomes one
+particle group or feed per type, with the type's share of the count, volume or rate.
+"""
+from __future__ import annotations
+
+import math
+import typing
+
+import numpy as np
+
+from ..contact.submodels import registry
+from .deck import DeckError
+from .state import Conversion, Fix
+
+#: density given to an atom type that only walls use (a wall's density enters nothing)
+WALL_ONLY_DENSITY = 1000.0
+
+
+def supported(feature: str) -> bool:
+    """Whether this installation's case reader has a feature the translation can use:
+    ``"cylinder"`` walls, ``"stream"`` feeds, feed caps (``"feed_caps"``)."""
+    from ..io import case
+    if feature == "cylinder":
+        return "cylinder" in typing.get_args(case.WallSection.model_fields["type"].annotation)
+    if feature == "stream":
+        return "mode" in case.FeedSection.model_fields
+    if feature == "feed_caps":
+        return "max_count" in case.FeedSection.model_fields
+    raise KeyError(feature)
+
+
+def material_name(material_type: int) -> str:
+    return f"type{material_type}"
+
+
+class Assembler:
+    def __init__(self, conversion: Conversion, features: dict[str, bool] | None = None):
+        self.conversion = conversion
+        self.features = features or {}
+        self.used_types: list[int] = []
+        self.case: dict = {}
+
+    def has(self, feature: str) -> bool:
+        return self.features[feature] if feature in self.features else supported(feature)
+
+    def note(self, fix: Fix, effect: str, kind: str = "untranslated"):
+        self.conversion.note(fix.command, effect, kind)
+
+    def use(self, material_type: int, where) -> str:
+        count = self.conversion.type_count
+        if count is not None and not 1 <= material_type <= count:
+            raise DeckError(f"{where.command.where}: atom type {material_type} is not in "
+                            f"1..{count} (create_box)")
+        if material_type not in self.used_types:
+            self.used_types.append(material_type)
+        return material_name(material_type)
+
+    @property
+    def dt(self) -> float:
+        return self.conversion.timestep
+
+    # -- the whole case ---------------------------------------------------------------------
+    def build(self) -> dict:
+        conversion = self.conversion
+        missing = []
+        if conversion.timestep is None:
+            missing.append("a timestep command")
+        if conversion.step == 0:
+            missing.append("a run command with steps")
+        if missing:
+            raise DeckError(f"{conversion.deck.name}: the deck cannot be converted: it has no "
+                            + " and no ".join(missing))
+        walls = self.walls()
+        particles = self.particle_groups()
+        feeds = self.feeds()
+        meshes = self.meshes()     # (after the feeds, which mark their insertion faces)
+        if not particles and not feeds:
+            raise DeckError(f"{conversion.deck.name}: the deck cannot be converted: no "
+                            "particles come from it (no read_data, insert/pack, insert/stream "
+                            "or insert/rate/region that fragdem can translate; see the notes)")
+        case = {"simulation": self.simulation(), "contact_model": self.contact_model()}
+        if conversion.domain is not None:
+            case["domain"] = {"lower": conversion.domain["lower"],
+                              "upper": conversion.domain["upper"],
+                              "periodic": [word == "p" for word in conversion.boundary]}
+        case["materials"] = self.materials()
+        case["interactions"] = self.interactions(case["contact_model"])
+        for key, value in (("walls", walls), ("meshes", meshes), ("particles", particles),
+                           ("feeds", feeds)):
+            if value:
+                case[key] = value
+        output = {}
+        if conversion.thermo_every is not None:
+            output["thermo_every"] = conversion.thermo_every
+        output["vtk_every"] = conversion.vtk_every or 0
+        if conversion.checkpoint_every is not None:
+            output["checkpoint_every"] = conversion.checkpoint_every
+        case["output"] = output
+        return case
+
+    def simulation(self) -> dict:
+        conversion = self.conversion
+        section = {"timestep": conversion.timestep, "steps": conversion.step}
+        if conversion.gravity is not None:
+            section["gravity"] = conversion.gravity
+        if conversion.skin is not None:
+            section["skin"] = conversion.skin
+        if conversion.sort_every is not None:
+            section["sort_every"] = conversion.sort_every
+        return section
+
+    def contact_model(self) -> dict:
+        chosen = dict(self.conversion.pair_model or registry.SLOTS)
+        if self.conversion.pair_model is None:
+            raise DeckError(f"{self.conversion.deck.name}: the deck has no pair_style gran: "
+                            "the contact model is not known")
+        read = read_parameters(chosen)
+        for name, (scope, value, line) in self.conversion.properties.items():
+            if scope == "global" and name in read:
+                chosen[name] = value
+        return chosen
+
+    def _property(self, name: str, what: str):
+        found = self.conversion.properties.get(name)
+        if found is None:
+            parameter = registry.parameters()[name]
+            raise DeckError(f"{self.conversion.deck.name}: fix property/global "
+                            f"{parameter.liggghts_name} is required ({what})")
+        return found[1]
+
+    def materials(self) -> list[dict]:
+        conversion = self.conversion
+        youngs = self._property("youngs_modulus", "the Young's modulus of each atom type")
+        poisson = self._property("poissons_ratio", "the Poisson's ratio of each atom type")
+        entries = []
+        for material_type in sorted(self.used_types):
+            if material_type > len(youngs) or material_type > len(poisson):
+                raise DeckError(f"{conversion.deck.name}: youngsModulus and poissonsRatio have "
+                                f"{len(youngs)} values: atom type {material_type} has none")
+            densities = sorted(conversion.type_densities.get(material_type, ()))
+            density = densities[0] if densities else WALL_ONLY_DENSITY
+            if len(densities) > 1:
+                conversion.notes.append(_density_note(material_type, densities))
+            entries.append({"name": material_name(material_type), "density": density,
+                            "youngs_modulus": youngs[material_type - 1],
+                            "poissons_ratio": poisson[material_type - 1]})
+        return entries
+
+    def interactions(self, contact_model: dict) -> list[dict]:
+        read = read_parameters(contact_model)
+        pair_names = [name for name in registry.parameters("pair") if name in read]
+        for name, (scope, value, line) in self.conversion.properties.items():
+            if scope in ("pair", "global") and name not in read:
+                parameter = registry.parameters()[name]
+                self.conversion.notes.append(_unread_note(line, parameter.liggghts_name))
+        entries = []
+        types = sorted(self.used_types)
+        for position, type_a in enumerate(types):
+            for type_b in types[position:]:
+                entry = {"materials": [material_name(type_a), material_name(type_b)]}
+                for name in pair_names:
+                    matrix = self._property(name, f"a pair parameter that {read[name]} reads")
+                    if max(type_a, type_b) > len(matrix):
+                        raise DeckError(f"{self.conversion.deck.name}: "
+                                        f"{registry.parameters()[name].liggghts_name} has "
+                                        f"{len(matrix)} types: atom type "
+                                        f"{max(type_a, type_b)} has none")
+                    entry[name] = matrix[type_a - 1][type_b - 1]
+                entries.append(entry)
+        return entries
+
+    # -- walls ------------------------------------------------------------------------------
+    def walls(self) -> list[dict]:
+        entries = []
+        for fix in self.conversion.active("wall/gran"):
+            kind = fix.data.get("kind")
+            if kind == "meshes":
+                continue
+            if fix.start_step > 0:
+                self.note(fix, f"the wall appears at step {fix.start_step}: in the case it is "
+                          "there from the start", "approximated")
+            material = self.use(fix.data["type"], fix)
+            shear = fix.data.get("shear")
+            if kind == "plane":
+                entries.append(self._plane(fix, material, shear))
+            elif not self.has("cylinder"):
+                self.note(fix, "a primitive cylinder wall: this fragdem has no cylinder walls; "
+                          "the case has none")
+            else:
+                entry = self._cylinder(fix, material, shear)
+                if entry is not None:
+                    entries.append(entry)
+        return entries
+
+    def _plane(self, fix: Fix, material: str, shear) -> dict:
+        axis, offset = fix.data["axis"], fix.data["offset"]
+        normal = [0.0, 0.0, 0.0]
+        domain = self.conversion.domain
+        if domain is None:
+            normal[axis] = 1.0
+            self.note(fix, "a primitive plane without a box: its normal is taken along +"
+                      f"{'xyz'[axis]}", "approximated")
+        else:
+            middle = 0.5 * (domain["lower"][axis] + domain["upper"][axis])
+            # towards the inside of the box (LIGGGHTS planes touch from both sides)
+            normal[axis] = 1.0 if offset <= middle else -1.0
+        point = [0.0, 0.0, 0.0]
+        point[axis] = offset
+        entry = {"type": "plane", "material": material, "point": point, "normal": normal,
+                 "name": fix.id}
+        if shear is not None:
+            direction, speed = shear
+            if direction not in "xyz" or len(direction) != 1:
+                self.note(fix, f"shear {direction}: not a direction x, y or z")
+            else:
+                velocity = [0.0, 0.0, 0.0]
+                velocity[("xyz").index(direction)] = speed
+                entry["velocity"] = velocity
+        return entry
+
+    def _cylinder(self, fix: Fix, material: str, shear) -> dict | None:
+        axis = fix.data["axis"]
+        c1, c2 = fix.data["centre"]
+        point = {"x": [0.0, c1, c2], "y": [c1, 0.0, c2], "z": [c1, c2, 0.0]}[axis]
+        entry = {"type": "cylinder", "material": material, "axis": axis,
+                 "radius": fix.data["radius"], "point": point, "name": fix.id}
+        if shear is not None:
+            direction, speed = shear
+            if direction == axis:
+                entry["axial_velocity"] = speed
+            else:
+                self.note(fix, f"shear {direction} {speed:g} across the axis of a {axis} "
+                          "cylinder is not translated; the cylinder does not move")
+        return entry
+
+    def meshes(self) -> list[dict]:
+        conversion = self.conversion
+        motions: dict[str, list[Fix]] = {}
+        for fix in conversion.active("move/mesh"):
+            motions.setdefault(fix.data["mesh"], []).append(fix)
+        entries = []
+        for fix in conversion.active("mesh/surface", "mesh/surface/planar", "mesh/surface/stress"):
+            if not fix.data.get("used"):
+                if not fix.data.get("face"):
+                    self.note(fix, "a mesh that no wall/gran uses: not in the case", "ignored")
+                continue
+            if fix.data.get("wall_step", 0) > 0:
+                self.note(fix, f"the mesh becomes a wall at step {fix.data['wall_step']}: in "
+                          "the case it is a wall from the start", "approximated")
+            entry = {"file": self.copy(fix.data["file"], fix), "material":
+                     self.use(fix.data["type"], fix), "name": fix.id}
+            transforms = fix.data["transforms"]
+            if len(transforms) == 1 and "scale" in transforms[0]:
+                entry["scale"] = transforms[0]["scale"]
+            elif transforms:
+                entry["transforms"] = transforms
+            if fix.data.get("surface_velocity") is not None:
+                entry["surface_velocity"] = fix.data["surface_velocity"]
+            for position, motion in enumerate(motions.get(fix.id, [])):
+                if position == 0:
+                    entry["motion"] = self.motion(motion)
+                else:
+                    self.note(motion, f"a further motion of mesh {fix.id} (from step "
+                              f"{motion.start_step}): a fragdem mesh has one motion; the "
+                              "case keeps the first")
+            entries.append(entry)
+        return entries
+
+    def motion(self, fix: Fix) -> dict:
+        spec = dict(fix.data["spec"])
+        if fix.start_step > 0:
+            spec["start_time"] = fix.start_step * self.dt
+        if fix.end_step is not None:
+            spec["end_time"] = fix.end_step * self.dt
+        return spec
+
+    def copy(self, relative: str, fix: Fix) -> str:
+        """The name of a file of the deck in the case folder (meshes/NAME), to be copied."""
+        source = (self.conversion.deck.parent / relative).resolve()
+        if not source.is_file():
+            raise DeckError(f"{fix.command.where}: file {relative!r} does not exist "
+                            f"({source})")
+        for existing, path in self.conversion.files.items():
+            if path == source:
+                return existing
+        name = f"meshes/{source.name}"
+        counter = 1
+        while name in self.conversion.files:
+            counter += 1
+            name = f"meshes/{source.stem}_{counter}{source.suffix}"
+        self.conversion.files[name] = source
+        return name
+
+    # -- particles --------------------------------------------------------------------------
+    def particle_groups(self) -> list[dict]:
+        groups = []
+        for table in self.conversion.particle_tables:
+            for row in table["rows"]:
+                self.use_type_quietly(row["type"])
+            groups.append({"file": f"{table['name']}.csv"})
+        for fix in self.conversion.active("insert/pack"):
+            groups.extend(self.pack(fix))
+        return groups
+
+    def use_type_quietly(self, material_type: int):
+        if material_type not in self.used_types:
+            self.used_types.append(material_type)
+
+    def shares(self, fix: Fix) -> list[dict]:
+        """One entry per atom type of the fix's distribution: its material, its size
+        distribution, and its shares of the number, volume and mass."""
+        distribution = fix.data["distribution"]
+        templates = distribution["templates"]
+        weights = np.array([weight for _, weight in templates], dtype=float)
+        if not weights.sum() > 0.0:
+            raise DeckError(f"{fix.command.where}: the distribution's weights sum to zero")
+        weights = weights / weights.sum()
+        diameters = np.array([2.0 * data["radius"] for data, _ in templates])
+        densities = np.array([data["density"] for data, _ in templates])
+        volumes = math.pi / 6.0 * diameters ** 3
+        masses = densities * volumes
+        if distribution["basis"] == "mass":
+            number = weights / masses
+        else:
+            number = weights.copy()
+        number = number / number.sum()
+        volume = number * volumes / float(np.sum(number * volumes))
+        mass = number * masses / float(np.sum(number * masses))
+        result = []
+        for material_type in dict.fromkeys(data["type"] for data, _ in templates):
+            mine = np.array([data["type"] == material_type for data, _ in templates])
+            if mine.sum() == 1:
+                size = {"kind": "monodisperse", "diameter": float(diameters[mine][0])}
+            else:
+                size = {"kind": "discrete", "diameters": diameters[mine].tolist(),
+                        "fractions": (weights[mine] / weights[mine].sum()).tolist(),
+                        "basis": distribution["basis"]}
+            result.append({"material": self.use(material_type, fix), "distribution": size,
+                           "number": float(number[mine].sum()),
+                           "volume": float(volume[mine].sum()), "mass": float(mass[mine].sum()),
+                           "mean_mass": float(np.sum(number[mine] * masses[mine])
+                                              / number[mine].sum())})
+        return result
+
+    def region(self, fix: Fix, region_id: str) -> dict | None:
+        found = self.conversion.regions.get(region_id)
+        if found is None:
+            raise DeckError(f"{fix.command.where}: region {region_id!r} is not defined")
+        if "unsupported" in found:
+            self.note(fix, f"region {region_id} is a {found['unsupported']} region: fragdem "
+                      "inserts into block and cylinder regions only; nothing is inserted")
+            return None
+        return dict(found)
+
+    def velocity(self, fix: Fix) -> list[float]:
+        return fix.data.get("vel", [0.0, 0.0, 0.0])
+
+    def seed(self, fix: Fix) -> int:
+        return int(float(fix.data.get("seed", 0))) % (2 ** 63)
+
+    def pack(self, fix: Fix) -> list[dict]:
+        data = fix.data
+        region = self.region(fix, data.get("region", ""))
+        if region is None:
+            return []
+        every = data.get("insert_every", "once")
+        if every != "once":
+            self.note(fix, f"insert_every {every}: LIGGGHTS refills the region every {every} "
+                      "steps; the case fills it once at the start", "approximated")
+        if fix.start_step > 0:
+            self.note(fix, f"LIGGGHTS inserts these particles at step {fix.start_step}; the "
+                      "case inserts them at the start", "approximated")
+        if data.get("all_in", "no") != "yes":
+            self.note(fix, "all_in no: LIGGGHTS keeps only the centres inside the region; "
+                      "fragdem keeps whole spheres inside", "approximated")
+        shares = self.shares(fix)
+        counts = None
+        if "particles_in_region" in data:
+            total = int(float(data["particles_in_region"]))
+            counts = _split(total, [share["number"] for share in shares])
+        elif "mass_in_region" in data:
+            mass = float(data["mass_in_region"])
+            counts = [int(round(mass * share["mass"] / share["mean_mass"])) for share in shares]
+            self.note(fix, f"mass_in_region {mass:g} kg: the case inserts the number of "
+                      "particles of the mean mass that holds it", "approximated")
+        elif "volumefraction_region" not in data:
+            self.note(fix, "insert/pack without particles_in_region, mass_in_region or "
+                      "volumefraction_region: nothing is inserted")
+            return []
+        groups = []
+        for position, share in enumerate(shares):
+            insert = {"region": region, "distribution": share["distribution"],
+                      "seed": self.seed(fix) + position}
+            if counts is not None:
+                insert["count"] = counts[position]
+            else:
+                insert["volume_fraction"] = float(data["volumefraction_region"]) \
+                    * share["volume"]
+            if "maxattempt" in data:
+                insert["max_attempts"] = int(float(data["maxattempt"]))
+            groups.append({"material": share["material"], "velocity": self.velocity(fix),
+                           "insert": insert})
+        return groups
+
+    # -- feeds ------------------------------------------------------------------------------
+    def feeds(self) -> list[dict]:
+        feeds = []
+        for fix in self.conversion.active("insert/rate/region", "insert/stream"):
+            feeds.extend(self.feed(fix))
+        return feeds
+
+    def window(self, fix: Fix) -> dict:
+        start = fix.start_step
+        if "start" in fix.data:
+            start = max(start, int(float(fix.data["start"])))
+        window = {}
+        if start > 0:
+            window["start_time"] = start * self.dt
+        if fix.end_step is not None:
+            if fix.end_step <= start:
+                return {"never": True}
+            window["end_time"] = fix.end_step * self.dt
+        return window
+
+    def feed(self, fix: Fix) -> list[dict]:
+        data = fix.data
+        rates = [key for key in ("massrate", "particlerate") if key in data]
+        if len(rates) != 1:
+            self.note(fix, f"{fix.style} needs one of massrate or particlerate: nothing is "
+                      "inserted")
+            return []
+        window = self.window(fix)
+        if window.pop("never", False):
+            self.note(fix, "removed before it inserts anything", "ignored")
+            return []
+        if "duration" in data:
+            self.note(fix, f"duration {data['duration']}: pulsed insertion is not translated; "
+                      "the case inserts continuously")
+        stream = fix.style == "insert/stream"
+        if stream:
+            base = self.stream_geometry(fix)
+            if base is None:
+                return []
+        else:
+            region = self.region(fix, data.get("region", ""))
+            if region is None:
+                return []
+            base = {"region": region, "every": int(float(data.get("insert_every", 100)))}
+            if "insert_every" not in data:
+                self.note(fix, "insert/rate/region without insert_every: every 100 steps",
+                          "approximated")
+        rate = float(data[rates[0]])
+        caps = {key: data[key] for key in ("nparticles", "mass")
+                if key in data and data[key] != "INF"}
+        feeds = []
+        for position, share in enumerate(self.shares(fix)):
+            entry = {"material": share["material"], **base,
+                     "distribution": share["distribution"], "velocity": self.velocity(fix),
+                     "seed": self.seed(fix) + position, **window}
+            if rates[0] == "massrate":
+                entry["mass_rate"] = rate * share["mass"]
+            else:
+                entry["particle_rate"] = rate * share["number"]
+            if "maxattempt" in data:
+                entry["max_attempts"] = int(float(data["maxattempt"]))
+            if stream and data.get("all_in") == "yes":
+                entry["all_in"] = True
+            self.cap(fix, entry, caps, share, rate, rates[0])
+            feeds.append(entry)
+        return feeds
+
+    def cap(self, fix: Fix, entry: dict, caps: dict, share: dict, rate: float, kind: str):
+        """nparticles / mass: a cap of the feed (max_count, max_mass where the reader has
+        them), else the end time at which the rate reaches the cap."""
+        if not caps:
+            return
+        if self.has("feed_caps") or entry.get("mode") == "stream":
+            if "nparticles" in caps:
+                entry["max_count"] = max(1, int(round(float(caps["nparticles"])
+                                                      * share["number"])))
+            if "mass" in caps:
+                entry["max_mass"] = float(caps["mass"]) * share["mass"]
+            return
+        # (feeds at a constant rate: the cap is reached after cap / rate, for this share)
+        if "mass_rate" in entry:
+            mass_per_second = entry["mass_rate"]
+            count_per_second = entry["mass_rate"] / share["mean_mass"]
+        else:
+            count_per_second = entry["particle_rate"]
+            mass_per_second = entry["particle_rate"] * share["mean_mass"]
+        durations = []
+        if "nparticles" in caps:
+            durations.append(float(caps["nparticles"]) * share["number"] / count_per_second)
+        if "mass" in caps:
+            durations.append(float(caps["mass"]) * share["mass"] / mass_per_second)
+        start = entry.get("start_time", 0.0)
+        end = start + min(durations)
+        if "end_time" not in entry or end < entry["end_time"]:
+            entry["end_time"] = end
+        self.note(fix, f"the cap {' and '.join(f'{k} {v}' for k, v in caps.items())}: the feed "
+                  f"ends at t = {end:.6g} s, when its rate reaches the cap", "approximated")
+
+    def stream_geometry(self, fix: Fix) -> dict | None:
+        """The keys of an insert/stream feed: a stream feed where the reader has them, else a
+        feed into the box that holds the extruded face."""
+        data = fix.data
+        face_id = data.get("insertion_face")
+        if face_id is None:
+            self.note(fix, "insert/stream without insertion_face: nothing is inserted")
+            return None
+        face = self.conversion.fixes.get(face_id) or next(
+            (removed for removed in self.conversion.removed_fixes if removed.id == face_id),
+            None)
+        if face is None or "file" not in face.data:
+            raise DeckError(f"{fix.command.where}: insertion_face {face_id!r} is not a mesh "
+                            "read from a file")
+        face.data["face"] = True
+        if self.has("stream"):
+            entry = {"mode": "stream"}
+            transforms = face.data["transforms"]
+            if not transforms or (len(transforms) == 1 and "scale" in transforms[0]):
+                entry["face"] = {"file": self.copy(face.data["file"], face)}
+                if transforms:
+                    entry["face"]["scale"] = transforms[0]["scale"]
+            else:
+                vertices, triangles = self.face_geometry(face)
+                entry["face"] = {"vertices": vertices.tolist(), "triangles": triangles.tolist()}
+            if "extrude_length" in data:
+                entry["extrude_length"] = float(data["extrude_length"])
+            elif "insert_every" in data:
+                entry["every"] = int(float(data["insert_every"]))
+            return entry
+        vertices, triangles = self.face_geometry(face)
+        a, b, c = (vertices[triangles[:, k]] for k in range(3))
+        cross = np.cross(b - a, c - a)
+        normal = cross.sum(axis=0)
+        normal = normal / np.linalg.norm(normal)
+        velocity = np.array(self.velocity(fix), dtype=float)
+        normal_speed = float(velocity @ normal)
+        if normal_speed == 0.0:
+            raise DeckError(f"{fix.command.where}: insert/stream velocity {velocity.tolist()} "
+                            "is parallel to the insertion face")
+        if "extrude_length" in data:
+            length = float(data["extrude_length"])
+            every = max(1, int(round(length / abs(normal_speed) / self.dt)))
+        else:
+            every = int(float(data.get("insert_every", 1)))
+            length = abs(normal_speed) * every * self.dt
+        # the volume the particles come from: the face moved against the velocity's normal part
+        upstream = vertices - np.sign(normal_speed) * normal * length
+        points = np.concatenate([vertices, upstream])
+        lower, upper = points.min(axis=0), points.max(axis=0)
+        self.note(fix, "insert/stream: this fragdem has no stream feeds; the case feeds the "
+                  f"box {np.round(lower, 6).tolist()} to {np.round(upper, 6).tolist()} that "
+                  f"holds the face extruded by {length:g} m every {every} steps, and the "
+                  "particles fall freely from there (LIGGGHTS moves them at the given velocity "
+                  "until they cross the face)", "approximated")
+        return {"region": {"type": "box", "lower": lower.tolist(), "upper": upper.tolist()},
+                "every": every}
+
+    def face_geometry(self, face: Fix):
+        import trimesh
+        from ..mesh import apply_transforms
+        path = (self.conversion.deck.parent / face.data["file"]).resolve()
+        loaded = trimesh.load(str(path), force="mesh", process=True)
+        vertices = apply_transforms(np.asarray(loaded.vertices, dtype=float),
+                                    face.data["transforms"])
+        return vertices, np.asarray(loaded.faces, dtype=np.int64)
+
+
+def read_parameters(chosen: dict) -> dict[str, str]:
+    """{parameter: "slot = 'model'"} of the parameters the chosen sub-models read (their
+    declarations)."""
+    read = {}
+    for slot in registry.SLOTS:
+        sub_model = registry.model(slot, chosen[slot])
+        for parameter in sub_model.parameters:
+            read.setdefault(parameter.name, f"{slot} = {sub_model.name!r}")
+    return read
+
+
+def _split(total: int, shares: list[float]) -> list[int]:
+    """``total`` split by ``shares`` into integers that add up to it (largest remainders)."""
+    raw = [total * share for share in shares]
+    counts = [int(math.floor(value)) for value in raw]
+    order = sorted(range(len(raw)), key=lambda k: raw[k] - counts[k], reverse=True)
+    for k in order[:total - sum(counts)]:
+        counts[k] += 1
+    return counts
+
+
+def _density_note(material_type, densities):
+    from .state import Note
+    return Note(0, f"particle templates of atom type {material_type}",
+                f"densities {densities}: a fragdem material has one density; the case uses "
+                f"{densities[0]:g} kg/m^3 for all of them", "approximated")
+
+
+def _unread_note(line, liggghts_name):
+    from .state import Note
+    return Note(line, f"fix property/global {liggghts_name}",
+                f"{liggghts_name} is read by no chosen sub-model (in LIGGGHTS neither): not "
+                "in the case", "ignored")
+
+
+def assemble(conversion: Conversion, features: dict[str, bool] | None = None) -> dict:
+    """The case mapping of a read deck (``features`` overrides :func:`supported`)."""
+    return Assembler(conversion, features).build()
+
+
+__all__ = ["assemble", "supported", "material_name", "WALL_ONLY_DENSITY"]
