@@ -85,9 +85,9 @@ class ConversionResult:
 def _translate(conversion: Conversion, command: Command):
     name = command.name
     if name == "variable":
-        message = conversion.variables.define(command)
-        if message:
-            conversion.note(command, message)
+        note = conversion.variables.define(command)
+        if note:
+            conversion.note(command, *note)
         return
     if name == "fix":
         if len(command.words) < 4:

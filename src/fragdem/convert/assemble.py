@@ -44,7 +44,7 @@ class Assembler:
         self.conversion = conversion
         self.features = features or {}
         self.used_types: list[int] = []
-        self.case: dict = {}
+        self.pack_feeds: list[dict] = []     # insert/pack that refills: feeds
 
     def has(self, feature: str) -> bool:
         return self.features[feature] if feature in self.features else supported(feature)
@@ -370,6 +370,8 @@ class Assembler:
         if region is None:
             return []
         every = data.get("insert_every", "once")
+        if every != "once" and fix.end_step is not None and "particles_in_region" in data:
+            return self.refill(fix, region, int(float(every)))
         if every != "once":
             self.note(fix, f"insert_every {every}: LIGGGHTS refills the region every {every} "
                       "steps; the case fills it once at the start", "approximated")
@@ -408,9 +410,29 @@ class Assembler:
                            "insert": insert})
         return groups
 
+    def refill(self, fix: Fix, region: dict, every: int) -> list[dict]:
+        """insert/pack insert_every N until its unfix: a feed into the region at the rate that
+        brings particles_in_region in by the unfix, every N steps."""
+        data = fix.data
+        start, end = fix.start_step * self.dt, fix.end_step * self.dt
+        total = int(float(data["particles_in_region"]))
+        self.note(fix, f"insert_every {every} refills the region up to {total} particles until "
+                  f"step {fix.end_step}: the case feeds {total} particles into the region at "
+                  f"a constant rate from t = {start:g} s to {end:g} s, every {every} steps",
+                  "approximated")
+        for position, share in enumerate(self.shares(fix)):
+            entry = {"material": share["material"], "region": region,
+                     "distribution": share["distribution"], "velocity": self.velocity(fix),
+                     "particle_rate": total * share["number"] / (end - start),
+                     "every": every, "seed": self.seed(fix) + position, "end_time": end}
+            if start > 0.0:
+                entry["start_time"] = start
+            self.pack_feeds.append(entry)
+        return []
+
     # -- feeds ------------------------------------------------------------------------------
     def feeds(self) -> list[dict]:
-        feeds = []
+        feeds = list(self.pack_feeds)
         for fix in self.conversion.active("insert/rate/region", "insert/stream"):
             feeds.extend(self.feed(fix))
         return feeds

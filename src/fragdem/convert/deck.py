@@ -135,8 +135,9 @@ class Variables:
         self.defined: dict[str, Variable] = {}
         self.thermo = thermo     # step, dt, time, elapsed: kept current by the converter
 
-    def define(self, command: Command) -> str | None:
-        """Handle ``variable NAME STYLE ...``; returns a note when it cannot be evaluated."""
+    def define(self, command: Command) -> tuple[str, str] | None:
+        """Handle ``variable NAME STYLE ...``; returns a note (its text and kind) when it
+        cannot be evaluated or only its first value is used."""
         words = command.words
         if len(words) < 3:
             raise DeckError(f"{command.where}: variable needs a name and a style: "
@@ -160,11 +161,12 @@ class Variables:
             return None   # LAMMPS: an index-style variable that exists is not redefined
         self.defined[name] = Variable(name, style, value, command.line)
         if style not in ("equal", "string", "internal") + LIST_STYLES:
-            return f"variable style {style!r} is not evaluated (only equal, string and the " \
-                   "first value of index/loop/world/universe)"
+            return (f"variable style {style!r} is not evaluated (only equal, string and the "
+                    "first value of index/loop/world/universe)", "untranslated")
         if style in LIST_STYLES and len(values) > 1:
-            return f"variable {name} {style} has {len(values)} values: the first, " \
-                   f"{values[0]!r}, is used (next/jump loops are not followed)"
+            return (f"variable {name} {style} has {len(values)} values: the first, "
+                    f"{values[0]!r}, is used (next/jump loops are not followed)",
+                    "approximated")
         return None
 
     def value(self, name: str, where: str) -> str:
