@@ -321,6 +321,8 @@ def info(case):
     section = model.simulation
     echo = click.echo
     echo(f"case: {_case_label(case)}")
+    for line in conversion_lines(loaded):
+        echo(line)
     echo(f"simulation: timestep {section.timestep:.4g} s, {steps} steps "
          f"({steps * section.timestep:.4g} s), gravity {list(section.gravity)} m/s^2, skin "
          f"{simulation.skin if simulation.skin is not None else 'auto'}, threads "

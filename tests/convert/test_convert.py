@@ -94,9 +94,11 @@ def test_cylinder_walls_and_stream_feeds_follow_the_contract(tmp_path):
 def test_a_stream_without_stream_feeds_fills_the_box_above_its_face(tmp_path):
     result = convert_deck(DECKS / "every_command.deck", tmp_path, features=PLAIN)
     feed = result.case["feeds"][1]
-    # the face at z = 0.08, the velocity down: the particles come from 1 cm above it
-    assert feed["region"] == {"type": "box", "lower": [0.02, 0.02, 0.08],
-                              "upper": [0.08, 0.08, 0.09]}
+    # the face at z = 0.08, the velocity down: the particles come from 1 cm above it; all_in
+    # no keeps the centres there, so the box grows by the largest radius (3 mm)
+    region = feed["region"]
+    np.testing.assert_allclose(region["lower"], [0.017, 0.017, 0.077], rtol=1e-12)
+    np.testing.assert_allclose(region["upper"], [0.083, 0.083, 0.093], rtol=1e-12)
     # a packet of 1 cm at 1 m/s every 1e-2 / 1 / 1e-5 steps
     assert feed["every"] == 1000
     # nparticles 300 at 0.02 kg/s: the end time at which the mass rate brought 300 particles

@@ -411,22 +411,27 @@ class Assembler:
         return groups
 
     def refill(self, fix: Fix, region: dict, every: int) -> list[dict]:
-        """insert/pack insert_every N until its unfix: a feed into the region at the rate that
-        brings particles_in_region in by the unfix, every N steps."""
+        """insert/pack insert_every N until its unfix: LIGGGHTS tops the region up to
+        particles_in_region every N steps. The case: a feed into the region that has that many
+        particles due every N steps (what does not fit is carried over, so each packet fills
+        the room there is), until the unfix."""
         data = fix.data
         start, end = fix.start_step * self.dt, fix.end_step * self.dt
         total = int(float(data["particles_in_region"]))
-        self.note(fix, f"insert_every {every} refills the region up to {total} particles until "
-                  f"step {fix.end_step}: the case feeds {total} particles into the region at "
-                  f"a constant rate from t = {start:g} s to {end:g} s, every {every} steps",
+        self.note(fix, f"insert_every {every} tops the region up to {total} particles every "
+                  f"{every} steps until step {fix.end_step}: the case feeds up to {total} "
+                  f"particles every {every} steps into it (as many as there is room for), the "
+                  f"first at step {fix.start_step + every} rather than {fix.start_step}",
                   "approximated")
         for position, share in enumerate(self.shares(fix)):
             entry = {"material": share["material"], "region": region,
                      "distribution": share["distribution"], "velocity": self.velocity(fix),
-                     "particle_rate": total * share["number"] / (end - start),
+                     "particle_rate": total * share["number"] / (every * self.dt),
                      "every": every, "seed": self.seed(fix) + position, "end_time": end}
             if start > 0.0:
                 entry["start_time"] = start
+            if "maxattempt" in data:
+                entry["max_attempts"] = int(float(data["maxattempt"]))
             self.pack_feeds.append(entry)
         return []
 
@@ -578,9 +583,17 @@ class Assembler:
         upstream = vertices - np.sign(normal_speed) * normal * length
         points = np.concatenate([vertices, upstream])
         lower, upper = points.min(axis=0), points.max(axis=0)
+        if data.get("all_in", "no") != "yes":
+            # all_in no: LIGGGHTS keeps the centres in the volume; fragdem's feed keeps whole
+            # spheres in its box, so the box grows by the largest radius
+            largest = 0.5 * max(share["distribution"].get("diameter", 0.0) or
+                                max(share["distribution"].get("diameters", [0.0]))
+                                for share in self.shares(fix))
+            lower, upper = lower - largest, upper + largest
         self.note(fix, "insert/stream: this fragdem has no stream feeds; the case feeds the "
                   f"box {np.round(lower, 6).tolist()} to {np.round(upper, 6).tolist()} that "
-                  f"holds the face extruded by {length:g} m every {every} steps, and the "
+                  f"holds the face extruded by {length:g} m every {every} steps (grown by the "
+                  "largest radius where LIGGGHTS keeps only the centres inside), and the "
                   "particles fall freely from there (LIGGGHTS moves them at the given velocity "
                   "until they cross the face)", "approximated")
         return {"region": {"type": "box", "lower": lower.tolist(), "upper": upper.tolist()},
