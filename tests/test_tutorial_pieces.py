@@ -273,3 +273,13 @@ def test_case_files_and_python_together(tmp_path):
     assert "load_case" in fragdem.__all__ and "load_case" in dir(fragdem)
     with pytest.raises(AttributeError, match="no attribute 'load_cases'"):
         fragdem.load_cases
+
+
+def test_a_belt_is_kept_in_checkpoints():
+    vertices, triangles = grid_plane(2)
+    mesh = MeshWall(vertices, triangles, "glass", surface_velocity=(0.5, 0.0, 0.0))
+    state = mesh.state_dict()
+    np.testing.assert_array_equal(MeshWall.from_state_dict(state).surface_velocity,
+                                  [0.5, 0.0, 0.0])
+    del state["surface_velocity"]          # a state written before belts: no belt
+    np.testing.assert_array_equal(MeshWall.from_state_dict(state).surface_velocity, 0.0)
