@@ -277,7 +277,8 @@ class MeshWall(HeldWall):
         triangles of zero area removed; ``triangles``; ``normals``), so that a mesh made from
         them has them bit for bit; ``material``, ``name``, ``scale`` (already applied, for the
         record), ``max_contacts``, ``merge_cosine``, ``removed_triangles``, ``motion`` (its
-        spec, None for none) and ``source`` (the file it was read from, or None)."""
+        spec, None for none), ``source`` (the file it was read from, or None) and, for a belt,
+        ``surface_velocity``."""
         return {"vertices": self._vertices, "triangles": self._triangles,
                 "normals": self._normals, "material": str(self.material),
                 "name": str(self.name), "scale": float(self.scale),
@@ -285,7 +286,9 @@ class MeshWall(HeldWall):
                 "removed_triangles": int(self.removed_triangles),
                 "motion": _motion_spec(self.motion, f"mesh wall {self.name or repr(self)}"),
                 "source": None if self.source is None else str(self.source),
-                "surface_velocity": np.array(self.surface_velocity, dtype=np.float64)}
+                # (only for a belt, so that the state of a mesh without one is as before)
+                **({"surface_velocity": np.array(self.surface_velocity, dtype=np.float64)}
+                   if np.any(self.surface_velocity) else {})}
 
     @classmethod
     def from_state_dict(cls, state) -> "MeshWall":

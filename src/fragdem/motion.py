@@ -115,8 +115,16 @@ class Motion:
         floats); :func:`motion_from_spec` turns it back into an identical motion."""
         raise NotImplementedError
 
+    @property
+    def windowed(self) -> bool:
+        """Whether a start_time or end_time is set (without, the motion is the plain formula
+        of t at every time, t < 0 included)."""
+        return self.start_time != 0.0 or self.end_time != math.inf
+
     def transform(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (3, 3), translation (3,)) with x(t) = rotation @ x0 + translation."""
+        if not self.windowed:
+            return self._transform(float(time))
         elapsed = self._elapsed(time)
         if elapsed <= 0.0:
             return _IDENTITY, _ZERO.copy()
@@ -124,6 +132,8 @@ class Motion:
 
     def velocity_field(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(linear (3,), omega (3,), point (3,)): v(x) = linear + omega x (x - point)."""
+        if not self.windowed:
+            return self._velocity_field(float(time))
         if not self.moving_at(time):
             linear, omega, point = self._velocity_field(0.0)
             return _ZERO.copy(), _ZERO.copy(), point

@@ -68,7 +68,8 @@ def test_plot_thermo(tmp_path):
                           "contacts": step, "kinetic_energy_translational": np.exp(-step / 5),
                           "kinetic_energy_rotational": 0.1 * np.exp(-step / 7),
                           "max_overlap_ratio": 0.001, "deep_contacts": 0,
-                          "wall_time": 0.1 * step})
+                          "inserted_mass": 0.0, "inserted_count": 0, "removed_mass": 0.0,
+                          "removed_count": 0, "wall_time": 0.1 * step})
     assert_png(plot_thermo(csv_path, tmp_path / "thermo.png"))
     ThermoTable(tmp_path / "empty.csv").close()
     assert_png(plot_thermo(tmp_path / "empty.csv", tmp_path / "empty.png"))
@@ -130,7 +131,9 @@ def _thermo_with_power(path, rows=60):
             table.append({"step": step * 100, "time": step * 1e-3, "particles": 50,
                           "contacts": 80, "kinetic_energy_translational": 1e-3,
                           "kinetic_energy_rotational": 1e-4, "max_overlap_ratio": 0.01,
-                          "deep_contacts": 0, "wall_time": 0.01 * step, "mesh_drum_tx": 0.0, "mesh_drum_ty": torque,
+                          "deep_contacts": 0, "inserted_mass": 0.0, "inserted_count": 0,
+                          "removed_mass": 0.0, "removed_count": 0,
+                          "wall_time": 0.01 * step, "mesh_drum_tx": 0.0, "mesh_drum_ty": torque,
                           "mesh_drum_tz": 0.0, "mesh_drum_power": -torque * 6.0,
                           "wall_floor_power": 0.0})
 
@@ -150,7 +153,9 @@ def test_plot_power_writes_png_and_refuses_tables_without_power(tmp_path):
     with ThermoTable(plain) as table:
         table.append({"step": 0, "time": 0.0, "particles": 1, "contacts": 0,
                       "kinetic_energy_translational": 0.0, "kinetic_energy_rotational": 0.0,
-                      "max_overlap_ratio": 0.0, "deep_contacts": 0, "wall_time": 0.0})
+                      "max_overlap_ratio": 0.0, "deep_contacts": 0, "inserted_mass": 0.0,
+                      "inserted_count": 0, "removed_mass": 0.0, "removed_count": 0,
+                      "wall_time": 0.0})
     with pytest.raises(ValidationError, match=r"no wall power column.*_power.*wall_loads=True"):
         plot_power(plain, tmp_path / "plain_power.png")
     assert not (tmp_path / "plain_power.png").exists()
