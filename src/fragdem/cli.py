@@ -4,6 +4,7 @@
     fragdem run --resume OUTDIR
     fragdem validate [CASE.toml]
     fragdem info [CASE.toml]
+    fragdem convert DECK -o DIR
     fragdem plot thermo|psd|events|power OUTDIR
     fragdem calibrate DATA.csv [--density RHO] [--method closed_form|simulation] [--plot PNG]
                       [--basis absolute|mass_specific] [--predict OTHER.csv] [--json FILE]
@@ -153,12 +154,39 @@ OVERDISPERSED = 0.01
 
 
 def _timestep_line(simulation) -> str:
-    """The time-step report, or why there is none yet (a case whose feeds insert every
-    particle: each new particle's Rayleigh time is checked as it comes)."""
+    """The time-step report (for a case whose feeds insert every particle: of the sizes the
+    feeds insert)."""
+    report = str(simulation.timestep_report())
     if simulation.particles.count == 0:
-        return (f"time step {simulation.timestep:.4g} s; no particles yet: the feeds insert "
-                "them, and the time step is checked against each as it comes")
-    return str(simulation.timestep_report())
+        report += " (no particles yet: of the smallest sizes the feeds insert)"
+    return report
+
+
+def _wall_count(simulation) -> str:
+    """"3 planes, 1 mesh": the plane and mesh walls of a simulation."""
+    from .mesh import mesh_walls
+    meshes = mesh_walls(simulation)
+    planes, count = len(simulation.walls), 0 if meshes is None else len(meshes.meshes)
+    return (f"{planes} plane{'' if planes == 1 else 's'}, {count} "
+            f"mesh{'' if count == 1 else 'es'}")
+
+
+def conversion_lines(case) -> list[str]:
+    """What a case converted from a LIGGGHTS deck says about its conversion: the deck, and the
+    commands that were not translated or were translated with a difference (with their line
+    numbers in the deck)."""
+    section = case.model.conversion
+    if section is None:
+        return []
+    shown = [note for note in section.notes if note.kind != "ignored"]
+    missing = sum(note.kind == "untranslated" for note in section.notes)
+    differ = sum(note.kind == "approximated" for note in section.notes)
+    lines = [f"converted from the LIGGGHTS deck {section.source}: {missing} command"
+             f"{'' if missing == 1 else 's'} not translated, {differ} translated with a "
+             f"difference{':' if shown else ''}"]
+    lines += [f"  line {note.line} ({note.kind}): {note.command}\n    {note.effect}"
+              for note in shown]
+    return lines
 
 
 def _count_by_material(simulation) -> str:
@@ -217,8 +245,10 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         out = output_directory(loaded, output_dir)
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
+        for line in conversion_lines(loaded):
+            click.echo(line)
         click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
-                   f"walls: {len(simulation.walls)}; materials: "
+                   f"walls: {_wall_count(simulation)}; materials: "
                    f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
         click.echo(_timestep_line(simulation))
         click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
@@ -291,13 +321,15 @@ def info(case):
     section = model.simulation
     echo = click.echo
     echo(f"case: {_case_label(case)}")
+    for line in conversion_lines(loaded):
+        echo(line)
     echo(f"simulation: timestep {section.timestep:.4g} s, {steps} steps "
          f"({steps * section.timestep:.4g} s), gravity {list(section.gravity)} m/s^2, skin "
          f"{simulation.skin if simulation.skin is not None else 'auto'}, threads "
          f"{simulation.threads}, on_leave {section.on_leave}")
     if model.domain is not None:
         echo(f"domain: lower {list(model.domain.lower)}, upper {list(model.domain.upper)}, "
-             f"periodic {[_format_value(flag) for flag in model.domain.periodic]}")
+             f"periodic [{', '.join(_format_value(flag) for flag in model.domain.periodic)}]")
     echo(_timestep_line(simulation))
     radii = simulation.particles.radii
     if simulation.particles.count:
@@ -333,6 +365,33 @@ def info(case):
     output = model.output
     echo(f"output: {output.directory} (vtk every {output.vtk_every or 'never'}, thermo every "
          f"{output.thermo_every or 'never'})")
+
+
+@main.command()
+@click.argument("deck", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "output_dir", required=True,
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for case.toml and the files it uses.")
+@_reporting
+def convert(deck, output_dir):
+    """Convert the LIGGGHTS input deck DECK into OUTPUT/case.toml (meshes and particle tables
+    copied beside it), list what was not translated, and check that the case reads."""
+    from .convert import convert_deck
+    from .io.case import load_case
+    result = convert_deck(deck, output_dir)
+    case = result.case
+    counts = ", ".join(f"{len(case.get(key, []))} {key}" for key in
+                       ("materials", "walls", "meshes", "particles", "feeds"))
+    click.echo(f"{result.case_path}: {counts}; {case['simulation']['steps']} steps of "
+               f"{case['simulation']['timestep']:g} s")
+    loaded = load_case(result.case_path)
+    for line in conversion_lines(loaded):
+        click.echo(line)
+    ignored = sum(note.kind == "ignored" for note in result.notes)
+    if ignored:
+        click.echo(f"{ignored} command{'' if ignored == 1 else 's'} without effect in fragdem "
+                   "(MPI, output layout, computes) are listed in [conversion] only")
+    click.echo(f"next: fragdem validate {result.case_path}")
 
 
 @main.group()
