@@ -35,6 +35,29 @@ class HeldWall:
             else:
                 wall_set.changed()
 
+    # set by each wall class: its public fields, whose edits are checked, and an attribute
+    # that exists once its construction is complete
+    _EDITABLE_FIELDS: frozenset = frozenset()
+    _BUILT_MARK = "_owners"
+
+    def __setattr__(self, name, value):
+        if name not in self._EDITABLE_FIELDS or self._BUILT_MARK not in self.__dict__:
+            object.__setattr__(self, name, value)   # construction, or a derived field
+            return
+        # An edit: before, a static wall's kernel arrays were made once per run, and an edited
+        # point was silently not used. Now it is checked like a new value (and refused with the
+        # old value kept), and the wall sets that hold the wall rebuild their arrays and
+        # candidates.
+        previous = self.__dict__[name]
+        object.__setattr__(self, name, value)
+        try:
+            self._check()
+        except Exception:
+            object.__setattr__(self, name, previous)
+            self._check()
+            raise
+        self._tell_owners()
+
     def __getstate__(self):
         state = dict(self.__dict__)
         state["_owners"] = []
@@ -96,23 +119,6 @@ class PlaneWall(HeldWall):
         object.__setattr__(self, "_normal", normal / length)
         object.__setattr__(self, "velocity", velocity)
         object.__setattr__(self, "motion", motion)
-
-    def __setattr__(self, name, value):
-        if name not in _PLANE_FIELDS or "_normal" not in self.__dict__:
-            object.__setattr__(self, name, value)   # construction, or a derived field
-            return
-        # An edit: before, a static wall's kernel arrays were made once per run, and an edited
-        # point was silently not used. Now it is checked like a new value, and the wall sets
-        # that hold the wall rebuild their arrays and plane candidates.
-        previous = self.__dict__[name]
-        object.__setattr__(self, name, value)
-        try:
-            self._check()
-        except Exception:
-            object.__setattr__(self, name, previous)
-            self._check()
-            raise
-        self._tell_owners()
 
     @property
     def moves(self) -> bool:
@@ -186,7 +192,9 @@ class PlaneWall(HeldWall):
         return wall
 
 
-_PLANE_FIELDS = frozenset(f.name for f in fields(PlaneWall) if not f.name.startswith("_"))
+PlaneWall._EDITABLE_FIELDS = frozenset(f.name for f in fields(PlaneWall)
+                                       if not f.name.startswith("_"))
+PlaneWall._BUILT_MARK = "_normal"
 
 CYLINDER_SIDES = {"both": SIDE_BOTH, "inside": SIDE_INSIDE, "outside": SIDE_OUTSIDE}
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -259,20 +267,6 @@ class CylinderWall(HeldWall):
         object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "angular_velocity", angular)
         object.__setattr__(self, "axial_velocity", axial)
-
-    def __setattr__(self, name, value):
-        if name not in _CYLINDER_FIELDS or "_axis" not in self.__dict__:
-            object.__setattr__(self, name, value)
-            return
-        previous = self.__dict__[name]
-        object.__setattr__(self, name, value)
-        try:
-            self._check()
-        except Exception:
-            object.__setattr__(self, name, previous)
-            self._check()
-            raise
-        self._tell_owners()
 
     @property
     def moves(self) -> bool:
@@ -353,7 +347,9 @@ class CylinderWall(HeldWall):
         return wall
 
 
-_CYLINDER_FIELDS = frozenset(f.name for f in fields(CylinderWall) if not f.name.startswith("_"))
+CylinderWall._EDITABLE_FIELDS = frozenset(f.name for f in fields(CylinderWall)
+                                          if not f.name.startswith("_"))
+CylinderWall._BUILT_MARK = "_axis"
 
 
 def motion_spec(motion, where: str) -> dict | None:
