@@ -126,9 +126,10 @@ def run_child(code, **environment):
 
 def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
     fills = [{"partner_pairs": row, "wall_rows": walls, "wall_masks": walls,
-              "model_codes": codes, "model_constants": constants}
+              "model_codes": codes, "model_constants": constants, "release_time": held}
              for codes, constants in (("none", "none"), ("int64[:]", "float64[:]"))
-             for row in ("none", "int64[:]") for walls in ("none", "int64[:]")]
+             for row in ("none", "int64[:]") for walls in ("none", "int64[:]")
+             for held in ("none", "float64[:]")]
     for name, kernel in compile_ahead.KERNELS.items():
         function = compile_ahead.dispatcher(name)
         assert hasattr(function, "signatures"), f"{name} is not a numba kernel"

@@ -13,10 +13,11 @@ from .walls import CylinderWall, PlaneWall, box_walls
 from .mesh import MeshWall
 from .motion import ConstantVelocity, Rotation, Vibration
 from .feed import Feed
+from .stream import InsertionFace, StreamFeed
 
 __version__ = "0.1.0"
 
-__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "Material", "MeshWall",
+__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "InsertionFace", "Material", "MeshWall",
            "Operation", "PlaneWall", "Rotation", "Simulation", "SimulationError",
-           "SimulationInterrupted", "TimestepWarning", "OverlapWarning", "ValidationError", "Vibration", "box_walls",
+           "SimulationInterrupted", "StreamFeed", "TimestepWarning", "OverlapWarning", "ValidationError", "Vibration", "box_walls",
            "__version__"]

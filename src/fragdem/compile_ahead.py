@@ -76,7 +76,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:], float64[:,:],
         int8[:,:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
-        bool[:]""", 15.0),
+        bool[:], {release_time}, float64""", 15.0),
     _kernel("contact.kernels.reset_pairs_open_at_build", """
         int64[:], int64[:], float64[:], float64[:,:], float64[:,:], float64[:], int8[:],
         float64[:], float64[:], float64[:], float64[:], bool""", 1.2),
@@ -144,7 +144,8 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,
         float64[:,:], float64[:,:], float64[:,:,:], float64[:,:,:], float64[:,:,:],
-        float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:]""", 8.0),
+        float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:], {release_time},
+        float64""", 8.0),
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:],
@@ -179,6 +180,11 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
         int64[:,:]""",
             6.7),
+    # a stream feed's packets (fragdem.stream.StreamFeed), in the time loop
+    _kernel("stream._stream_sequential_addition", """
+        float64[:,:,:], float64[:], float64[:], float64, bool, float64[:,:,:], float64[:],
+        float64[:,:], float64[:], float64[:], float64, int64[:], int64, generator, float64[:,:],
+        float64[:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], int64[:,:]""", 3.0),
 )}
 
 _EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement",
@@ -210,7 +216,9 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             "model_codes": "none" if plain else "int64[:]",
             "model_constants": "none" if plain else "float64[:]",
             "wall_rows": "int64[:]" if planes else "none",
-            "wall_masks": "int64[:]" if planes else "none"}
+            "wall_masks": "int64[:]" if planes else "none",
+            # particles held in a stream (fragdem.stream): the release times
+            "release_time": "float64[:]" if simulation._holds_particles else "none"}
     if planes:
         names.append("plane_wall_candidates")
         if plane_loads_tracked(simulation):
@@ -219,10 +227,14 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     if meshes is not None and len(meshes):
         names.extend(_MESH)
     from .feed import Feed
+    from .stream import StreamFeed
     model = simulation.contact_model
     resolved = model.fragmentation and not model.unresolved_fragmentation
-    if resolved or any(isinstance(operation, Feed) for operation in simulation.operations):
+    if resolved or any(isinstance(operation, (Feed, StreamFeed))
+                       for operation in simulation.operations):
         names.append("initial_integrate")   # the step after the particle set changed
+    if any(isinstance(operation, StreamFeed) for operation in simulation.operations):
+        names.append("_stream_sequential_addition")
     if model.fragmentation:
         names.append("damage_of_flagged_particles")
         if model.unresolved_fragmentation:

@@ -638,7 +638,7 @@ class MeshWallSet:
             particles.wall_contact_point,
             particles.forces, particles.torques, lists["overflow"],
             particles.field("impact_completed") if "impact_completed" in PARTICLE_FIELDS
-            else lists["impact_completed"])
+            else lists["impact_completed"], *sim._release_arguments(update_history))
         lost = int(lists["overflow"].sum())
         if lost:
             self.overflow_count += lost

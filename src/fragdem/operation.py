@@ -19,6 +19,11 @@ class Operation:
     every: int = 1
     order: int = 0
 
+    def due(self, simulation: "Simulation") -> bool:
+        """Whether it runs after the step just done (``simulation.step``): every ``every``
+        steps; an operation with its own schedule (a stream feed) says so here."""
+        return simulation.step % self.every == 0
+
     def attach(self, simulation: "Simulation"):
         """Called once when the operation is added."""
 

@@ -179,6 +179,9 @@ class Simulation:
         self._fragmentation_stage = None
         self._initial_output_done = False
         self._running = False
+        # whether the contact kernels test the particles' release times (a stream feed is
+        # attached or a particle is held): one kernel version for the whole run
+        self._holds_particles = False
 
     # -- set-up ---------------------------------------------------------------------------------
     @property
@@ -340,8 +343,12 @@ class Simulation:
             self.neighbors.invalidate()
 
     def add_particles(self, positions, radii, material: str, velocities=None,
-                      angular_velocities=None) -> np.ndarray:
-        """Add spheres of one material; returns their ids. Masses follow from the density."""
+                      angular_velocities=None, release_times=None) -> np.ndarray:
+        """Add spheres of one material; returns their ids. Masses follow from the density.
+
+        ``release_times`` [s] (a number or one per particle; stream feeds, fragdem.stream):
+        until then a particle moves at its velocity and no force (gravity included) and no
+        contact acts on it or sees it."""
         positions = np.array(positions, dtype=np.float64, ndmin=2)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise ValidationError(f"positions has shape {positions.shape}: must be (n, 3)")
@@ -377,6 +384,13 @@ class Simulation:
                     raise ValidationError(f"{name} has shape {values.shape}: must be ({count}, 3)"
                                           " finite numbers")
                 columns[name] = values
+        if release_times is not None:
+            release_times = np.broadcast_to(np.asarray(release_times, dtype=np.float64),
+                                            (count,)).copy()
+            if np.any(np.isnan(release_times)):
+                raise ValidationError("release_times must be numbers (-inf: not held) [s]")
+            columns["release_time"] = release_times
+            self._holds_particles = True
         ids = np.arange(self.next_id, self.next_id + count, dtype=np.int64)
         columns["ids"] = ids
         self.next_id += count
@@ -443,6 +457,7 @@ class Simulation:
         "_moved",           # displacements since the build, rewritten every step (inf: unknown)
         "_unloading_scaled",   # whether the kernels read the unloading scales: set by _prepare
         "_stability",       # the instability guard: its in-run warnings (once a run)
+        "_holds_particles",  # set by stream feeds and at load from the particles' release times
     })
 
     def state_dict(self) -> dict:
@@ -596,6 +611,7 @@ class Simulation:
         sim._initial_output_done = state.value("initial_output_done", "bool")
         sim._checked_count = state.value("checked_count", "int")
         sim._last_sort_step = state.value("last_sort_step", "int", optional=True) or 0
+        sim._holds_particles = bool(np.any(sim.particles.release_time > sim.time))
         return sim
 
     # -- derived quantities ----------------------------------------------------------------------
@@ -948,6 +964,12 @@ class Simulation:
             self._moved = np.full(self.particles.count, math.inf)
         return self._moved
 
+    def _release_arguments(self, update_history: bool) -> tuple:
+        """(release times or None, time of the evaluation) for the contact kernels: the
+        particles' release times once a stream feed was attached or a particle was held."""
+        time = self._force_time(update_history)
+        return (self.particles.release_time if self._holds_particles else None), time
+
     def _compute_forces(self, update_history: bool):
         self.force_compute.compute(self, update_history)
 
@@ -999,7 +1021,7 @@ class Simulation:
         for stage in self.stages:
             stage(self)
         for operation in self.operations:
-            if self.step % operation.every == 0:
+            if operation.due(self):
                 operation(self)
 
     def _final_kick(self):
@@ -1023,7 +1045,7 @@ class Simulation:
         stage = self._fragmentation_stage
         if stage is not None and stage.may_change_particles(self):
             return False
-        return not any(self.step % operation.every == 0 for operation in self.operations)
+        return not any(operation.due(self) for operation in self.operations)
 
     def check_stability(self):
         """Stop with a clear message on a real instability (see :mod:`fragdem.stability`);
@@ -1063,7 +1085,7 @@ class Simulation:
                 # outputs see the initial state once (step 0, or the step a run starts at)
                 self._initial_output_done = True
                 for operation in self.operations:
-                    if self.step % operation.every == 0:
+                    if operation.due(self):
                         operation(self)
             for done in range(steps):
                 if received:

@@ -41,6 +41,9 @@ PARTICLE_FIELDS = {
     # declares them (fragdem.fragmentation.registry)
     **BRUCHMUELLER.particle_fields,
     "impact_completed": (np.bool_, (), False),   # an impact of this particle completed this step
+    # a particle of a stream feed (fragdem.stream) moves at its velocity, untouched by any force
+    # or contact, while the force evaluations see a time before this one [s]; -inf: never held
+    "release_time": (np.float64, (), -np.inf),
     # per-(particle, wall) contact history; the impact fields ("I") only while impacts are tracked
     "wall_shear": (np.float64, ("W", 3), 0.0),
     "wall_rolling_history": (np.float64, ("W", "R"), 0.0),
@@ -265,7 +268,7 @@ class ParticleArrays:
     STATE_ATTRIBUTES = frozenset({"_count", "_dims", "_buffers", "_loads", "_impacts"})
     NOT_IN_STATE = frozenset(PARTICLE_FIELDS)
     # fields a state may lack (states written before they existed): zeros
-    OPTIONAL_FIELDS = ("wall_rolling_history", "wall_torque")
+    OPTIONAL_FIELDS = ("wall_rolling_history", "wall_torque", "release_time")
 
     def state_dict(self) -> dict:
         """``count`` and the dimensions ``W``, ``K``, ``L``, ``I``, ``R`` (see

@@ -81,7 +81,8 @@ class ForceCompute:
                 history.partner_rows_for(shared_rows), partner_early, late_partners,
                 self._partner_sums, self._partner_completed,
                 *self._plane_wall_arguments(sim, update_history), particles.forces,
-                particles.torques, particles.impact_completed)
+                particles.torques, particles.impact_completed,
+                *sim._release_arguments(update_history))
 
     def _plane_wall_arguments(self, sim, update_history: bool) -> tuple:
         """The plane-wall arguments of the pair kernel: the particles that may touch a plane

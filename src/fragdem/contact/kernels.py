@@ -233,9 +233,16 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
                 wall_shear, wall_rolling_history, wall_impact_energy, wall_impact_state, wall_previous_force,
                 wall_unloading_scale, wall_overlap, wall_completed_energy, forces, torques,
-                impact_completed):
+                impact_completed, release_time, force_time):
     """Forces and torques of all candidate pairs, each contact evaluated once by its owner,
     and of the plane walls.
+
+    ``release_time`` (None: no particle is held; numba then compiles a version without the
+    tests) holds back the particles of a stream feed (fragdem.stream, LIGGGHTS fix
+    insert/stream): while ``release_time[i] > force_time`` (the time of the positions this
+    evaluation sees) particle i gets no force at all, not even m g, and its pairs and walls are
+    skipped as pairs that cannot touch (no force on either side, history untouched): it moves
+    at its velocity and no contact sees it until it crosses the insertion face.
 
     The owners are cut into chunks of consecutive rows (``chunk_start``, from
     :meth:`fragdem.neighbor.NeighborList.partner_split`); one thread takes a chunk and walks
@@ -301,9 +308,11 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     pair_end = owned_start[count]
     for chunk in prange(chunk_start.shape[0] - 1):
         for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
-            force_x = masses[i] * gravity[0]
-            force_y = masses[i] * gravity[1]
-            force_z = masses[i] * gravity[2]
+            held = release_time is not None and release_time[i] > force_time
+            weight = 0.0 if held else masses[i]
+            force_x = weight * gravity[0]
+            force_y = weight * gravity[1]
+            force_z = weight * gravity[2]
             torque_x = 0.0
             torque_y = 0.0
             torque_z = 0.0
@@ -338,8 +347,10 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                         while partner_pairs[np.uint64(slot_of_k)] != pair_row:
                             slot_of_k += 1
                         row = first_row + slot_of_k - first_slot
-                if pair_row >= first_open and build_gap[k] > own_moved + moved[j]:
-                    # cannot touch yet: no force, clean history, a zero row if shared
+                if (pair_row >= first_open and build_gap[k] > own_moved + moved[j]) or (
+                        release_time is not None and (held or release_time[j] > force_time)):
+                    # cannot touch yet (or one of the two is held in a stream): no force,
+                    # clean history, a zero row if shared
                     if row >= 0:
                         slot = np.uint64(row)
                         for c in range(shared_rows.shape[1]):
@@ -460,6 +471,8 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
         last_plane = np.uint64(max(wall_count - 1, 0))
         for near in prange(near_count):
             a = np.uint64(wall_rows[near])
+            if release_time is not None and release_time[a] > force_time:
+                continue   # held in a stream: no wall sees it
             mask = wall_masks[near]
             if near + PLANE_PREFETCH_AHEAD < near_count:
                 # The rows of the particles near a plane are scattered, and the hardware

@@ -360,13 +360,15 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                      tangential_damping, track_impacts, update_history, wall_overlap,
                      completed_energy, contact_normal, wall_force, wall_torque, contact_point,
                      forces,
-                     torques, overflow, impact_completed):
+                     torques, overflow, impact_completed, release_time, force_time):
     """Add the forces of all mesh walls to ``forces``/``torques`` (see the module docstring).
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
     ascending global triangle indices (so grouped by mesh); mesh m owns the wall columns
     mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``overflow[a]`` counts contacts beyond the
-    slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed."""
+    slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed. A particle
+held in a stream (``release_time[a] > force_time``, see
+:func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
     model = kernel_model(model_codes, model_constants)
@@ -374,6 +376,9 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     rolling_spring = rolling_history.shape[2] > 0
     options = (limit_force, tangential_damping)
     for a in prange(count):
+        if release_time is not None and release_time[a] > force_time:
+            overflow[a] = 0
+            continue
         px = positions[a, 0]
         py = positions[a, 1]
         pz = positions[a, 2]
