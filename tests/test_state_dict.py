@@ -328,13 +328,15 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     state dicts (make_format2.py, the case above with max_fragments 3, 303 steps). It loads,
     and saving it again gives the same file with only what came after it added (the attribute
     /pair_history track_impacts, the rolling torques on mesh walls /particles/wall_torque,
-    each material's breakage_energy_basis), so nothing was lost or changed on the way."""
+    each material's breakage_energy_basis, the release times of stream feeds
+    /particles/release_time), so nothing was lost or changed on the way."""
     original = DATA / "format2_breakage_mesh.h5"
     sim = load_checkpoint(original)
     assert sim.step == 303 and sim.mesh_walls.meshes[0].name == "lid"
     path = save_checkpoint(sim, tmp_path / "again.h5")
     before, after = _file_content(original), _file_content(path)
     assert set(after) - set(before) == {"pair_history@track_impacts", "particles/wall_torque",
+                                        "particles/release_time",
                                         "materials/0@breakage_energy_basis",
                                         "materials/1@breakage_energy_basis"}
     assert set(before) - set(after) == set()

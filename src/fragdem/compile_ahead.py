@@ -182,7 +182,8 @@ KERNELS = {kernel.function: kernel for kernel in (
             6.7),
     # a stream feed's packets (fragdem.stream.StreamFeed), in the time loop
     _kernel("stream._stream_sequential_addition", """
-        float64[:,:,:], float64[:], float64[:], float64, bool, float64[:,:,:], float64[:],
+        float64[:,:,:], float64[:], float64[:], float64, float64, bool, float64[:,:,:],
+        float64[:],
         float64[:,:], float64[:], float64[:], float64, int64[:], int64, generator, float64[:,:],
         float64[:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], int64[:,:]""", 3.0),
 )}

@@ -29,12 +29,15 @@ class FeedRateWarning(UserWarning):
 
 class Feed(Operation):
     """Insert spheres of ``material`` into ``region`` at ``mass_rate`` [kg/s] or
-    ``particle_rate`` [1/s] between ``start_time`` and ``end_time``."""
+    ``particle_rate`` [1/s] between ``start_time`` and ``end_time``; ``max_count`` /
+    ``max_mass`` [kg] cap the total (LIGGGHTS nparticles / mass): the feed ends at the first
+    sphere that would exceed them."""
 
     def __init__(self, region: Region, distribution, material: str, *, mass_rate=None,
                  particle_rate=None, velocity=(0.0, 0.0, 0.0), every: int = 100, seed: int = 0,
                  start_time: float = 0.0, end_time: float = math.inf,
-                 max_attempts_per_particle: int = 200, name: str = "feed"):
+                 max_attempts_per_particle: int = 200, max_count=None, max_mass=None,
+                 name: str = "feed"):
         if not isinstance(region, Region):
             raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
                                   "CylinderRegion")
@@ -60,6 +63,10 @@ class Feed(Operation):
                                   f"{start_time!r}")
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_particle",
                                                         max_attempts_per_particle, 1)
+        self.max_count = None if max_count is None else validation.integer_at_least(
+            "feed max_count", max_count, 1)
+        self.max_mass = None if max_mass is None else validation.positive("feed max_mass",
+                                                                          max_mass)
         self.name = str(name)
         # shortfall: particles due and not yet inserted (the backlog of the last insertion);
         # ended: the insertion at or after end_time has run
@@ -119,6 +126,8 @@ class Feed(Operation):
         if last:
             self._counters["ended"] = True
         count = self.due_count(simulation.time)
+        if self.max_count is not None:
+            count = min(count, self.max_count - self.inserted_count)
         if count == 0:
             self._counters["shortfall"] = 0   # nothing due, so no backlog either
             return
@@ -149,6 +158,19 @@ class Feed(Operation):
             warnings.warn(f"feed into {self.region!r}: at step {simulation.step} only "
                           f"{placed} of {count} due particles fit; the rest is carried "
                           "over (see Feed.shortfall)", FeedRateWarning, stacklevel=2)
+        if self.max_mass is not None and placed:
+            # the cap: the spheres (largest first) up to the first that would take the total
+            # above max_mass; the feed ends there
+            masses = self._density * 4.0 / 3.0 * math.pi * radii ** 3
+            keep = int(np.searchsorted(np.cumsum(masses),
+                                       self.max_mass - self.inserted_mass, side="right"))
+            if keep < placed:
+                self._counters["ended"] = True
+                self._counters["shortfall"] = 0
+                placed, positions, radii = keep, positions[:keep], radii[:keep]
+        if self.max_count is not None and self.inserted_count + placed >= self.max_count:
+            self._counters["ended"] = True
+            self._counters["shortfall"] = 0
         if placed == 0:
             return
         simulation.add_particles(positions, radii, self.material,

@@ -3,7 +3,7 @@
 :class:`StreamFeed` is an operation with its own schedule: every ``every`` steps it places a
 packet of spheres at random in the volume that the insertion face sweeps when it is extruded
 upstream by ``extrude_length`` = v_n ``every`` dt (v_n: the velocity's component along the face
-normal), without overlapping the particles there (held ones included) or the walls. Each sphere
+normal), starting one largest radius behind the face as in LIGGGHTS (measured), without overlapping the particles there (held ones included) or the walls. Each sphere
 then moves at exactly ``velocity``, with no force on it (gravity, contacts, walls) and no
 contact seeing it, until its centre reaches the face; from then on it is a normal particle.
 This is LIGGGHTS' documented behaviour ("Until the time these particles reach the insertion
@@ -131,14 +131,14 @@ def _distance_to_segment(point, start, end):
 
 
 @njit(cache=True)
-def _stream_sequential_addition(corners, cumulative_areas, upstream, extrude_length, all_in,
-                                boundary, radii, existing_positions, existing_radii, grid_origin,
+def _stream_sequential_addition(corners, cumulative_areas, upstream, depth_offset,
+                                extrude_length, all_in, boundary, radii, existing_positions, existing_radii, grid_origin,
                                 cell_size, grid_dims, max_attempts, rng, positions, depths,
                                 plane_points, plane_normals, plane_shapes, mesh_vertices,
                                 mesh_triangles):
     """Place spheres of ``radii`` in order in the volume swept by the face (triangles
     ``corners`` (T, 3, 3)) extruded along the unit vector ``upstream`` by ``extrude_length``,
-    off each other, the ``existing`` spheres and the walls; a centre is uniform in that volume
+    from ``depth_offset`` behind the face on, off each other, the ``existing`` spheres and the walls; a centre is uniform in that volume
     (triangle by area, a uniform point in it, a uniform depth). With ``all_in`` the whole
     sphere lies inside: depth in [r, L - r] and the centre's projection at least r from the
     face's ``boundary`` edges (E, 2, 3). Writes the centres to ``positions`` and their depths
@@ -165,9 +165,9 @@ def _stream_sequential_addition(corners, cumulative_areas, upstream, extrude_len
                 u = 1.0 - u
                 v = 1.0 - v
             if all_in:
-                depth = radius + rng.random() * (extrude_length - 2.0 * radius)
+                depth = depth_offset + radius + rng.random() * (extrude_length - 2.0 * radius)
             else:
-                depth = rng.random() * extrude_length
+                depth = depth_offset + rng.random() * extrude_length
             for axis in range(3):
                 a = corners[triangle, 0, axis]
                 on_face[axis] = (a + u * (corners[triangle, 1, axis] - a)
@@ -332,6 +332,10 @@ class StreamFeed(Operation):
                                               / (self.normal_speed * timestep))))
             self._length = self.extrude_length
         largest = float(self.distribution.max_diameter())
+        # the volume starts one largest radius behind the face, so that no sphere pokes
+        # through it at insertion (measured with LIGGGHTS 3.8: the centres of a packet lie
+        # between r and extrude_length + r behind the face, for r = 0.5 and 1 mm)
+        self._offset = 0.5 * largest
         if self.all_in and self._length < largest:
             raise ValidationError(f"{where}: the extruded length v_n every dt = "
                                   f"{self._length:g} m is out of range: with all_in it must be "
@@ -345,7 +349,8 @@ class StreamFeed(Operation):
 
     def _volume_box(self):
         corners = self.face.corners.reshape(-1, 3)
-        swept = np.concatenate([corners, corners + self._length * self.upstream])
+        swept = np.concatenate([corners + self._offset * self.upstream,
+                                corners + (self._offset + self._length) * self.upstream])
         return swept.min(axis=0), swept.max(axis=0)
 
     def _check_in_domain(self, simulation, where):
@@ -442,7 +447,8 @@ class StreamFeed(Operation):
                                                        2.0 * largest, count)
         walls = wall_obstacles(simulation).near(lower, upper, largest)
         placed = _stream_sequential_addition(
-            self.face.corners, self.face._cumulative_areas, self.upstream, self._length,
+            self.face.corners, self.face._cumulative_areas, self.upstream, self._offset,
+            self._length,
             self.all_in, self.face.boundary, radii, existing_positions, existing_radii,
             grid_origin, cell_size, grid_dims, self.max_attempts, rng, positions, depths,
             walls.plane_points, walls.plane_normals, walls.plane_shapes, walls.vertices,

@@ -346,17 +346,42 @@ class InsertSection(_Section):
     max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
 
 
-class FeedSection(_Section):
-    """Continuous insertion during the run (fragdem.feed.Feed): exactly one of mass_rate
-    [kg/s] or particle_rate [1/s]."""
+class FaceSection(_Section):
+    """The insertion face of a stream feed (LIGGGHTS insertion_face): a planar triangle mesh
+    from ``file`` (relative to the case file's folder, ``scale`` as for [[meshes]]) or given
+    by ``vertices`` [m] and ``triangles`` (vertex indices)."""
 
+    file: Name | None = None
+    scale: Positive | None = None
+    vertices: list[Vector3] | None = None
+    triangles: list[Annotated[list[Int], annotated_types.Len(3, 3)]] | None = None
+
+
+FEED_MODES = ("region", "stream")
+# keys of one mode only (the others are common to both)
+FEED_MODE_KEYS = {"region": ("region",),
+                  "stream": ("face", "extrude_length", "all_in")}
+
+
+class FeedSection(_Section):
+    """Continuous insertion during the run: ``mode = "region"`` (default) inserts into
+    ``region`` every ``every`` steps (fragdem.feed.Feed); ``mode = "stream"`` is a stream
+    through ``face`` as LIGGGHTS fix insert/stream (fragdem.stream.StreamFeed). At mass_rate
+    [kg/s] or particle_rate [1/s]; max_mass [kg] / max_count cap the total."""
+
+    mode: Literal["region", "stream"] = "region"
     material: Name
-    region: RegionSection
+    region: RegionSection | None = None
+    face: FaceSection | None = None
     distribution: dict[str, Any]
     mass_rate: Positive | None = None
     particle_rate: Positive | None = None
     velocity: Vector3 = (0.0, 0.0, 0.0)
-    every: Annotated[Int, annotated_types.Ge(1)] = 100
+    every: Annotated[Int, annotated_types.Ge(1)] | None = None   # region mode: 100
+    extrude_length: Positive | None = None
+    max_mass: Positive | None = None
+    max_count: Annotated[Int, annotated_types.Ge(1)] | None = None
+    all_in: Bool = False
     seed: Annotated[Int, annotated_types.Ge(0)] = 0
     start_time: Annotated[Float, annotated_types.Ge(0)] = 0.0
     end_time: Positive | None = None
@@ -909,8 +934,7 @@ def _cross_check(case: Case):
             raise ValidationError(f"{path}: give exactly one of mass_rate (kg/s) or "
                                   f"particle_rate (1/s) (got mass_rate = {feed.mass_rate!r}, "
                                   f"particle_rate = {feed.particle_rate!r})")
-        _check_keys(f"{path}.region", _given(feed.region), REGION_KEYS[feed.region.type],
-                    REGION_KEYS[feed.region.type], f"type = {feed.region.type!r}")
+        _check_feed_mode(path, feed)
         _distribution(f"{path}.distribution", feed.distribution)
         used.append(feed.material)
 
@@ -1185,20 +1209,73 @@ def _build(case: Case, compile_early: bool = False):
                               "give a [[particles]] entry, or a feed that inserts them")
     for index, feed in enumerate(model.feeds):
         with _context(f"feeds[{index}]"):
-            from ..feed import Feed
-            simulation.add_operation(Feed(
-                _region(feed.region, BoxRegion, CylinderRegion),
-                _distribution(f"feeds[{index}].distribution", feed.distribution), feed.material,
-                mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
-                velocity=feed.velocity, every=feed.every, seed=feed.seed,
-                start_time=feed.start_time,
-                end_time=math.inf if feed.end_time is None else feed.end_time,
-                max_attempts_per_particle=feed.max_attempts, name=f"feeds[{index}]"))
+            simulation.add_operation(_feed(case, feed, f"feeds[{index}]"))
     with _context("initial state"):
         # Checks the set-up exactly as the first run() would (missing interactions, periodic box
         # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
         simulation._prepare()
     return simulation
+
+
+def _check_feed_mode(path: str, feed: FeedSection):
+    """The keys of the feed's mode: region mode needs ``region``, stream mode ``face``,
+    ``velocity`` and one of ``extrude_length`` / ``every``; the keys of the other mode are
+    refused."""
+    given = feed.model_fields_set
+    for mode, keys in FEED_MODE_KEYS.items():
+        if mode == feed.mode:
+            continue
+        for key in keys:
+            if key in given:
+                raise ValidationError(f"{path}.{key} is not allowed for mode = {feed.mode!r}: "
+                                      f"it belongs to mode = {mode!r}")
+    if feed.mode == "region":
+        if feed.region is None:
+            raise ValidationError(f"{path}.region is required for mode = 'region'")
+        _check_keys(f"{path}.region", _given(feed.region), REGION_KEYS[feed.region.type],
+                    REGION_KEYS[feed.region.type], f"type = {feed.region.type!r}")
+        return
+    if feed.face is None:
+        raise ValidationError(f"{path}.face is required for mode = 'stream': a planar mesh "
+                              "{ file = \"face.stl\" } or { vertices = [...], triangles = [...] }")
+    face = _given(feed.face)
+    if ("file" in face) == ("vertices" in face or "triangles" in face):
+        raise ValidationError(f"{path}.face: give either file (and scale) or vertices and "
+                              f"triangles (got keys {sorted(face)})")
+    if "file" not in face and not ("vertices" in face and "triangles" in face):
+        raise ValidationError(f"{path}.face: vertices and triangles are given together")
+    if "scale" in face and "file" not in face:
+        raise ValidationError(f"{path}.face.scale is allowed only with face.file")
+    if "velocity" not in given:
+        raise ValidationError(f"{path}.velocity is required for mode = 'stream' [m/s]; its "
+                              "component along the face normal must be non-zero")
+    if ("extrude_length" in given) == (feed.every is not None):
+        raise ValidationError(f"{path}: give exactly one of extrude_length (m) or every "
+                              f"(steps) for mode = 'stream' (got extrude_length = "
+                              f"{feed.extrude_length!r}, every = {feed.every!r})")
+
+
+def _feed(case: Case, feed: FeedSection, name: str):
+    """The feed operation of a [[feeds]] entry."""
+    distribution = _distribution(f"{name}.distribution", feed.distribution)
+    common = dict(mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
+                  velocity=feed.velocity, seed=feed.seed, start_time=feed.start_time,
+                  end_time=math.inf if feed.end_time is None else feed.end_time,
+                  max_count=feed.max_count, max_mass=feed.max_mass,
+                  max_attempts_per_particle=feed.max_attempts, name=name)
+    if feed.mode == "region":
+        from ..feed import Feed
+        return Feed(_region(feed.region, BoxRegion, CylinderRegion), distribution,
+                    feed.material, every=100 if feed.every is None else feed.every, **common)
+    from ..stream import InsertionFace, StreamFeed
+    if feed.face.file is not None:
+        with _context(f"{name}.face.file = {feed.face.file!r}"):
+            face = InsertionFace.from_file(case.resolve(feed.face.file),
+                                           scale=feed.face.scale or 1.0)
+    else:
+        face = InsertionFace(feed.face.vertices, feed.face.triangles, name=f"{name}.face")
+    return StreamFeed(face, distribution, feed.material, extrude_length=feed.extrude_length,
+                      every=feed.every, all_in=feed.all_in, **common)
 
 
 def _start_compiling(simulation, inserting: bool):
