@@ -1226,7 +1226,7 @@ def _check_feed_mode(path: str, feed: FeedSection):
         if mode == feed.mode:
             continue
         for key in keys:
-            if key in given:
+            if key in given and getattr(feed, key) is not None:
                 raise ValidationError(f"{path}.{key} is not allowed for mode = {feed.mode!r}: "
                                       f"it belongs to mode = {mode!r}")
     if feed.mode == "region":
