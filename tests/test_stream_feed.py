@@ -104,15 +104,21 @@ def test_held_particles_are_not_seen_by_contacts():
 
 
 def test_no_overlaps_at_insertion():
-    sim, feed = stream_case(mass_rate=0.5, every=200, extrude_length=None)
+    """Each new packet keeps off every sphere present: the packets before it (dense: the
+    stream is one diameter deep) and a sphere at rest in the extruded volume."""
+    sim, feed = stream_case(gravity=(0, 0, 0), mass_rate=0.5, every=200, extrude_length=None)
+    sim.add_particles([[0.02, 0.02, FACE_Z + 0.002]], 0.004, "glass")
+    sim.run(0, progress=False)
     for _ in range(4):
-        sim.run(200, progress=False)
-        positions, radii = sim.particles.positions, sim.particles.radii
-        gaps = np.linalg.norm(positions[:, None] - positions[None], axis=2) - \
-            (radii[:, None] + radii[None])
-        np.fill_diagonal(gaps, np.inf)
-        assert gaps.min() >= -1e-12
-    assert feed.inserted_count > 400 and feed.shortfall == 0
+        before = int(sim.particles.ids.max())
+        sim.run(200, progress=False)    # a packet at the end of the last step
+        positions, radii, ids = sim.particles.positions, sim.particles.radii, sim.particles.ids
+        new = ids > before
+        gaps = np.linalg.norm(positions[new][:, None] - positions[None], axis=2) - \
+            (radii[new][:, None] + radii[None])
+        gaps[np.arange(new.sum()), np.flatnonzero(new)] = np.inf
+        assert new.sum() > 80 and gaps.min() >= -1e-12
+    assert feed.shortfall == 0
 
 
 @pytest.mark.parametrize("cap", ["max_count", "max_mass"])
