@@ -1226,7 +1226,9 @@ def _check_feed_mode(path: str, feed: FeedSection):
         if mode == feed.mode:
             continue
         for key in keys:
-            if key in given and getattr(feed, key) is not None:
+            # (a value equal to the default is not refused: a case written back by
+            # model_dump, as `fragdem run` does, gives every key)
+            if key in given and getattr(feed, key) != FeedSection.model_fields[key].default:
                 raise ValidationError(f"{path}.{key} is not allowed for mode = {feed.mode!r}: "
                                       f"it belongs to mode = {mode!r}")
     if feed.mode == "region":
@@ -1249,7 +1251,7 @@ def _check_feed_mode(path: str, feed: FeedSection):
     if "velocity" not in given:
         raise ValidationError(f"{path}.velocity is required for mode = 'stream' [m/s]; its "
                               "component along the face normal must be non-zero")
-    if ("extrude_length" in given) == (feed.every is not None):
+    if (feed.extrude_length is not None) == (feed.every is not None):
         raise ValidationError(f"{path}: give exactly one of extrude_length (m) or every "
                               f"(steps) for mode = 'stream' (got extrude_length = "
                               f"{feed.extrude_length!r}, every = {feed.every!r})")
@@ -1265,6 +1267,7 @@ def _feed(case: Case, feed: FeedSection, name: str):
                   max_attempts_per_particle=feed.max_attempts, name=name)
     if feed.mode == "region":
         from ..feed import Feed
+        from ..insertion import BoxRegion, CylinderRegion
         return Feed(_region(feed.region, BoxRegion, CylinderRegion), distribution,
                     feed.material, every=100 if feed.every is None else feed.every, **common)
     from ..stream import InsertionFace, StreamFeed
