@@ -351,8 +351,8 @@ def _reset_slot(a, column, shear, rolling_history, impact_energy, impact_state,
 def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
                      candidate_offsets, candidates, vertices, triangles, face_normals,
                      triangle_mesh, mesh_material, mesh_slot_start, mesh_linear_velocity,
-                     mesh_angular_velocity, mesh_point, pair_table, model_codes, model_constants,
-                     mesh_merge_cosine, match_cosine,
+                     mesh_angular_velocity, mesh_point, triangle_surface_velocity, pair_table,
+                     model_codes, model_constants, mesh_merge_cosine, match_cosine,
                      containment, scratch_point, scratch_normal, scratch_distance,
                      scratch_feature, scratch_state, scratch_slot, shear, rolling_history,
                      impact_energy,
@@ -365,10 +365,12 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
     ascending global triangle indices (so grouped by mesh); mesh m owns the wall columns
-    mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``overflow[a]`` counts contacts beyond the
+    mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``triangle_surface_velocity`` (one row per
+    triangle) is the velocity of a belt surface, added to the mesh's rigid velocity at the
+    contact (the geometry does not move). ``overflow[a]`` counts contacts beyond the
     slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed. A particle
-held in a stream (``release_time[a] > force_time``, see
-:func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh."""
+    held in a stream (``release_time[a] > force_time``, see
+    :func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
     model = kernel_model(model_codes, model_constants)
@@ -569,6 +571,11 @@ held in a stream (``release_time[a] > force_time``, see
                                                         - mesh_angular_velocity[m, 0] * rz)
                 wall_vz = mesh_linear_velocity[m, 2] + (mesh_angular_velocity[m, 0] * ry
                                                         - mesh_angular_velocity[m, 1] * rx)
+                # plus the belt velocity of the contact's triangle (LIGGGHTS surface_vel)
+                belt = candidates[k]
+                wall_vx += triangle_surface_velocity[belt, 0]
+                wall_vy += triangle_surface_velocity[belt, 1]
+                wall_vz += triangle_surface_velocity[belt, 2]
                 lever = radius - 0.5 * overlap
                 type_a = material[a]
                 type_w = mesh_material[m]
@@ -640,8 +647,8 @@ held in a stream (``release_time[a] > force_time``, see
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
                      wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
-                     pair_table,
-                     model_codes, model_constants, load_shear, unloading_scale, timestep, limit_force, tangential_damping,
+                     pair_table, model_codes, model_constants, load_shear, unloading_scale,
+                     timestep, limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
                      contact_point):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
@@ -651,6 +658,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
     The contact point is the point of the plane closest to the centre, x - n (R - delta); for
     a cylinder (``wall_shapes``) the normal and the surface velocity are those of
     :func:`fragdem.contact.primitives.cylinder_contact`, as in the pair kernel."""
+    model = kernel_model(model_codes, model_constants)
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
     for a in prange(count):
@@ -683,8 +691,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                         wall_shapes[w, SHAPE_AXIAL_SPEED])
                 # (the rolling torque does not enter the force: its spring is not needed)
                 result = contact_law(
-                    kernel_model(model_codes, model_constants), pair_table, type_a, type_w,
-                    (normal_x, normal_y, normal_z), overlap,
+                    model, pair_table, type_a, type_w, (normal_x, normal_y, normal_z), overlap,
                     radii[a] - overlap, radii[a], 0.0, masses[a], 0.0, True,
                     (velocities[a, 0] - surface_vx,
                      velocities[a, 1] - surface_vy,
