@@ -2,7 +2,6 @@
 files written by hand (tests/data/decks)."""
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 
@@ -12,12 +11,9 @@ from click.testing import CliRunner
 
 from fragdem.cli import main
 from fragdem.convert import DeckError, convert_deck
-from fragdem.convert.assemble import supported
 from fragdem.io.case import load_case, parse_case
 
 DECKS = Path(__file__).resolve().parents[1] / "data" / "decks"
-#: the case features this branch's reader may lack, switched off for comparisons
-PLAIN = {"cylinder": False, "stream": False, "feed_caps": False}
 
 
 def model_of(case):
@@ -45,71 +41,137 @@ def notes_by_line(result):
 
 
 def test_every_command_equals_the_hand_written_case(tmp_path):
-    result = convert_deck(DECKS / "every_command.deck", tmp_path, features=PLAIN)
+    result = convert_deck(DECKS / "every_command.deck", tmp_path)
     converted = load_case(result.case_path)
     by_hand = load_case(DECKS / "every_command.toml")
-    mine = model_of(converted)
-    stream = mine["feeds"].pop(1)     # (the stream in a plain feed: its own test below)
-    assert stream["mass_rate"] == 0.02
-    assert_same(mine, model_of(by_hand))
-    # the mesh is copied beside the case, with a relative path
+    assert_same(model_of(converted), model_of(by_hand))
+    # the meshes (a wall and the stream's face) are copied beside the case, with relative paths
     assert converted.model.meshes[0].file == "meshes/plate.stl"
-    assert (tmp_path / "meshes" / "plate.stl").read_bytes() == \
-        (DECKS / "meshes" / "plate.stl").read_bytes()
-    # what it could not express is said, with the deck's line numbers
+    assert converted.model.feeds[1].face.file == "meshes/face.stl"
+    for name in ("plate.stl", "face.stl"):
+        assert (tmp_path / "meshes" / name).read_bytes() == \
+            (DECKS / "meshes" / name).read_bytes()
+    # what it could not express exactly is said, with the deck's line numbers
     notes = notes_by_line(result)
     assert notes[10].kind == "approximated" and "first" in notes[10].effect   # index 400 800
-    assert notes[38].kind == "untranslated" and "cylinder" in notes[38].effect
-    assert any(note.line == 55 and note.kind == "approximated" and "stream" in note.effect
-               for note in result.notes)
+    assert 38 not in notes and 40 not in notes     # a cylinder, a sliding ycylinder: exact
+    assert notes[39].kind == "approximated" and "rad/s" in notes[39].effect   # turning drum
+    assert notes[57].kind == "approximated" and "held" in notes[57].effect    # the stream
+    assert not any("has no" in note.effect for note in result.notes)
 
 
 def test_the_converted_case_records_its_notes(tmp_path):
-    result = convert_deck(DECKS / "every_command.deck", tmp_path, features=PLAIN)
+    result = convert_deck(DECKS / "every_command.deck", tmp_path)
     case = load_case(result.case_path)
     assert case.model.conversion.source == "every_command.deck"
     recorded = [(note.line, note.kind) for note in case.model.conversion.notes]
     assert recorded == [(note.line, note.kind) for note in result.notes]
     text = result.case_path.read_text()
-    assert "# line 38 (untranslated): fix tube all wall/gran" in text
+    assert "# line 39 (approximated): fix drum all wall/gran" in text
 
 
-def test_cylinder_walls_and_stream_feeds_follow_the_contract(tmp_path):
-    """Where the case reader has cylinder walls and stream feeds, the translation uses them
-    (checked on the TOML text: this reader may not have them)."""
-    result = convert_deck(DECKS / "every_command.deck", tmp_path,
-                          features={"cylinder": True, "stream": True, "feed_caps": True})
+def test_cylinder_walls_and_stream_feeds_in_the_toml_text(tmp_path):
+    """The case file's text (not only what the reader makes of it) holds the cylinder and the
+    stream feed with the keys of the case-file schema."""
+    result = convert_deck(DECKS / "every_command.deck", tmp_path)
     document = tomllib.loads(result.case_path.read_text())
-    cylinder = document["walls"][2]
-    assert cylinder == {"type": "cylinder", "material": "type2", "axis": "z", "radius": 0.05,
-                        "point": [0.05, 0.05, 0.0], "name": "tube"}
+    assert document["walls"][2] == {"type": "cylinder", "material": "type2", "axis": "z",
+                                    "radius": 0.05, "point": [0.05, 0.05, 0.0], "name": "tube"}
     stream = document["feeds"][1]
     assert stream["mode"] == "stream" and stream["face"] == {"file": "meshes/face.stl"}
     assert stream["extrude_length"] == 0.01 and stream["velocity"] == [0.0, 0.0, -1.0]
     assert stream["mass_rate"] == 0.02 and stream["max_count"] == 300
-    assert "region" not in stream and "every" not in stream
-    assert (tmp_path / "meshes" / "face.stl").is_file()
+    assert "region" not in stream and "every" not in stream and "end_time" not in stream
+    assert document["feeds"][0]["max_mass"] == 0.05
 
 
-def test_a_stream_without_stream_feeds_fills_the_box_above_its_face(tmp_path):
-    result = convert_deck(DECKS / "every_command.deck", tmp_path, features=PLAIN)
-    feed = result.case["feeds"][1]
-    # the face at z = 0.08, the velocity down: the particles come from 1 cm above it; all_in
-    # no keeps the centres there, so the box grows by the largest radius (3 mm)
-    region = feed["region"]
-    np.testing.assert_allclose(region["lower"], [0.017, 0.017, 0.077], rtol=1e-12)
-    np.testing.assert_allclose(region["upper"], [0.083, 0.083, 0.093], rtol=1e-12)
-    # a packet of 1 cm at 1 m/s every 1e-2 / 1 / 1e-5 steps
-    assert feed["every"] == 1000
-    # nparticles 300 at 0.02 kg/s: the end time at which the mass rate brought 300 particles
-    masses = 2500 * math.pi / 6 * np.array([0.004, 0.006]) ** 3
-    number = np.array([0.4, 0.6]) / masses
-    mean_mass = float(np.sum(number * masses) / number.sum())
-    assert feed["end_time"] == pytest.approx(300 * mean_mass / 0.02, rel=1e-12)
+STREAM = ("fix face all mesh/surface file {face} type 1{transforms}\n"
+          "fix ins all insert/stream seed 7 distributiontemplate pdd nparticles {count} "
+          "massrate 0.5 overlapcheck yes vel constant 0 0 -2.0 insertion_face face {depth}\n")
+
+
+def stream_deck(tmp_path, transforms="", depth="extrude_length 0.004", count="6", extra=""):
+    """drop.deck with its insert/pack replaced by a stream through a face at z = 0.08."""
+    text = (DECKS / "drop.deck").read_text()
+    pack = text[text.index("fix ins"):text.index("thermo")]
+    face = (DECKS / "meshes" / "face.stl").as_posix()
+    text = text.replace(pack, STREAM.format(face=face, transforms=transforms, depth=depth,
+                                            count=count) + extra)
+    text = text.replace("block -0.02 0.02 -0.02 0.02 0 0.08", "block 0 0.1 0 0.1 0 0.2")
+    deck = tmp_path / "stream.deck"
+    deck.write_text(text)
+    return deck
+
+
+def test_a_stream_face_with_transforms_is_written_out(tmp_path):
+    """A face that is moved or rotated (not only scaled) is written as its vertices: the
+    square 0.02..0.08 at z = 0.08, scaled by 0.5 and moved up by 0.01."""
+    feed = convert_deck(stream_deck(tmp_path, " scale 0.5 move 0 0 0.01", "insert_every 200")
+                        ).case["feeds"][0]
+    assert feed["every"] == 200 and "extrude_length" not in feed
+    vertices = np.array(feed["face"]["vertices"])
+    expected = {(0.01, 0.01, 0.05), (0.04, 0.01, 0.05), (0.04, 0.04, 0.05), (0.01, 0.04, 0.05)}
+    assert {tuple(np.round(vertex, 12)) for vertex in vertices} == expected
+    assert len(feed["face"]["triangles"]) == 2
+    # a scale alone keeps the file
+    feed = convert_deck(stream_deck(tmp_path, " scale 0.5")).case["feeds"][0]
+    assert feed["face"] == {"file": "meshes/face.stl", "scale": 0.5}
+
+
+@pytest.mark.parametrize("depth, message", [
+    ("", "needs exactly one of extrude_length and insert_every .* gives neither"),
+    ("extrude_length 0.004 insert_every 200",
+     "needs exactly one of extrude_length and insert_every .* gives extrude_length and "
+     "insert_every"),
+])
+def test_a_stream_needs_one_packet_depth(tmp_path, depth, message):
+    with pytest.raises(DeckError, match=message):
+        convert_deck(stream_deck(tmp_path, depth=depth))
+
+
+def test_a_stream_needs_a_velocity(tmp_path):
+    deck = stream_deck(tmp_path)
+    deck.write_text(deck.read_text().replace("vel constant 0 0 -2.0 ", ""))
+    with pytest.raises(DeckError, match="stream.deck:.*insert/stream needs 'vel constant"):
+        convert_deck(deck)
+
+
+def test_a_converted_stream_holds_its_particles_until_the_face(tmp_path):
+    """The stream runs: its particles move at exactly the stream velocity (no gravity) until
+    they cross the face at z = 0.08, and the cap of 6 particles holds (0.5 kg/s brings 12
+    spheres of 4 mm in the first packet of 4 mm / 2 m/s = 200 steps)."""
+    from fragdem import build_simulation
+    result = convert_deck(stream_deck(tmp_path), tmp_path / "case")
+    simulation, steps = build_simulation(load_case(result.case_path), tmp_path / "out")
+    simulation.run(100, progress=False)     # 1 ms at 2 m/s: 2 mm, none across yet
+    particles = simulation.particles
+    assert particles.count == 6
+    np.testing.assert_allclose(particles.velocities, [[0.0, 0.0, -2.0]] * 6, rtol=0, atol=1e-15)
+    # centres between r and L + r behind the face (LIGGGHTS 3.8's extruded volume), 2 mm on
+    heights = particles.positions[:, 2]
+    assert np.all(heights >= 0.08 + 0.002 - 0.002 - 1e-12)
+    assert np.all(heights <= 0.08 + 0.002 + 0.004 - 0.002 + 1e-12)
+    simulation.run(1900, progress=False)
+    assert particles.count == 6          # nparticles 6: no more
+    assert np.all(simulation.particles.positions[:, 2] < 0.08)
+    assert np.all(simulation.particles.velocities[:, 2] < -2.0)   # falling freely since
+
+
+def test_cylinder_shear_across_a_ycylinder_is_listed(tmp_path):
+    deck = tmp_path / "drum.deck"
+    text = (DECKS / "drop.deck").read_text()
+    deck.write_text(text.replace("thermo", "fix drum all wall/gran model hertz tangential "
+                                 "history primitive type 1 ycylinder 0.05 0.0 0.0 shear x 3.0"
+                                 "\nthermo"))
+    result = convert_deck(deck)
+    wall = result.case["walls"][1]
+    assert wall["point"] == [0.0, 0.0, 0.0] and "angular_velocity" not in wall
+    [note] = [note for note in result.notes if note.command.startswith("fix drum")]
+    assert note.kind == "untranslated" and "ycylinder" in note.effect
 
 
 def test_variables_are_evaluated(tmp_path):
-    result = convert_deck(DECKS / "every_command.deck", features=PLAIN)
+    result = convert_deck(DECKS / "every_command.deck")
     case = result.case
     assert case["domain"]["upper"] == [0.1, 0.1, 0.2]       # ${side}, $(2*v_side)
     assert case["walls"][0]["name"] == "floor"
@@ -209,16 +271,10 @@ def test_multi_type_distributions_split_into_groups(tmp_path):
                         "constant 5000 radius constant 0.002\n"
                         "fix pdd all particledistribution/discrete 15485867 2 pts 0.5 pts2 0.5")
     deck.write_text(text)
-    groups = convert_deck(deck, features=PLAIN).case["particles"]
+    groups = convert_deck(deck).case["particles"]
     # equal masses of two densities: twice the number of the lighter spheres
     assert [group["insert"]["count"] for group in groups] == [13, 7]
     assert [group["material"] for group in groups] == ["type1", "type2"]
-
-
-def test_this_branch_reports_its_features():
-    assert supported("cylinder") in (True, False)
-    with pytest.raises(KeyError):
-        supported("teleport")
 
 
 def test_did_you_mean_only_for_close_names():
@@ -232,6 +288,6 @@ def test_did_you_mean_only_for_close_names():
 
 def test_parse_case_of_the_converted_text_without_files():
     """The case text parses on its own (parse_case: no files needed)."""
-    result = convert_deck(DECKS / "every_command.deck", features=PLAIN)
+    result = convert_deck(DECKS / "every_command.deck")
     case = parse_case(result.text(), base_dir=DECKS)
     assert case.model.meshes[0].surface_velocity == [0.5, 0.0, 0.0]

@@ -144,14 +144,12 @@ def read_deck(path: str | os.PathLike) -> Conversion:
     return conversion
 
 
-def convert_deck(path: str | os.PathLike, output_dir: str | os.PathLike | None = None, *,
-                 features: dict[str, bool] | None = None) -> ConversionResult:
+def convert_deck(path: str | os.PathLike,
+                 output_dir: str | os.PathLike | None = None) -> ConversionResult:
     """Convert the LIGGGHTS deck ``path``; with ``output_dir``, write ``case.toml`` (and the
-    meshes and particle tables it uses) there. ``features`` overrides which optional case
-    features (``"cylinder"``, ``"stream"``, ``"feed_caps"``) the translation may use
-    (default: those this installation's case reader has)."""
+    meshes and particle tables it uses) there."""
     conversion = read_deck(path)
-    case = assemble(conversion, features)
+    case = assemble(conversion)
     notes = unique_notes(conversion.notes)
     case_path = None
     if output_dir is not None:

@@ -10,7 +10,6 @@ particle group or feed per type, with the type's share of the count, volume or r
 from __future__ import annotations
 
 import math
-import typing
 
 import numpy as np
 
@@ -22,32 +21,15 @@ from .state import Conversion, Fix
 WALL_ONLY_DENSITY = 1000.0
 
 
-def supported(feature: str) -> bool:
-    """Whether this installation's case reader has a feature the translation can use:
-    ``"cylinder"`` walls, ``"stream"`` feeds, feed caps (``"feed_caps"``)."""
-    from ..io import case
-    if feature == "cylinder":
-        return "cylinder" in typing.get_args(case.WallSection.model_fields["type"].annotation)
-    if feature == "stream":
-        return "mode" in case.FeedSection.model_fields
-    if feature == "feed_caps":
-        return "max_count" in case.FeedSection.model_fields
-    raise KeyError(feature)
-
-
 def material_name(material_type: int) -> str:
     return f"type{material_type}"
 
 
 class Assembler:
-    def __init__(self, conversion: Conversion, features: dict[str, bool] | None = None):
+    def __init__(self, conversion: Conversion):
         self.conversion = conversion
-        self.features = features or {}
         self.used_types: list[int] = []
         self.pack_feeds: list[dict] = []     # insert/pack that refills: feeds
-
-    def has(self, feature: str) -> bool:
-        return self.features[feature] if feature in self.features else supported(feature)
 
     def note(self, fix: Fix, effect: str, kind: str = "untranslated"):
         self.conversion.note(fix.command, effect, kind)
@@ -189,13 +171,8 @@ class Assembler:
             shear = fix.data.get("shear")
             if kind == "plane":
                 entries.append(self._plane(fix, material, shear))
-            elif not self.has("cylinder"):
-                self.note(fix, "a primitive cylinder wall: this fragdem has no cylinder walls; "
-                          "the case has none")
             else:
-                entry = self._cylinder(fix, material, shear)
-                if entry is not None:
-                    entries.append(entry)
+                entries.append(self._cylinder(fix, material, shear))
         return entries
 
     def _plane(self, fix: Fix, material: str, shear) -> dict:
@@ -224,19 +201,36 @@ class Assembler:
                 entry["velocity"] = velocity
         return entry
 
-    def _cylinder(self, fix: Fix, material: str, shear) -> dict | None:
+    def _cylinder(self, fix: Fix, material: str, shear) -> dict:
+        """A primitive x/y/zcylinder: LIGGGHTS' c1 c2 are the other two axes in cyclic order
+        (xcylinder: y z, ycylinder: z x, zcylinder: x y; measured with LIGGGHTS 3.8)."""
         axis = fix.data["axis"]
         c1, c2 = fix.data["centre"]
-        point = {"x": [0.0, c1, c2], "y": [c1, 0.0, c2], "z": [c1, c2, 0.0]}[axis]
+        point = {"x": [0.0, c1, c2], "y": [c2, 0.0, c1], "z": [c1, c2, 0.0]}[axis]
         entry = {"type": "cylinder", "material": material, "axis": axis,
                  "radius": fix.data["radius"], "point": point, "name": fix.id}
-        if shear is not None:
-            direction, speed = shear
-            if direction == axis:
-                entry["axial_velocity"] = speed
-            else:
-                self.note(fix, f"shear {direction} {speed:g} across the axis of a {axis} "
-                          "cylinder is not translated; the cylinder does not move")
+        if shear is None:
+            return entry
+        direction, speed = shear
+        if direction not in ("x", "y", "z"):
+            self.note(fix, f"shear {direction}: not a direction x, y or z; the cylinder does "
+                      "not move")
+        elif direction == axis:
+            entry["axial_velocity"] = speed
+        elif axis == "y":
+            # (LIGGGHTS 3.8 gives the contacts of a ycylinder sheared across its axis a
+            # velocity along the normal, measured: nothing in fragdem does that)
+            self.note(fix, f"shear {direction} {speed:g} across the axis of a ycylinder: "
+                      "LIGGGHTS gives its contacts a velocity along the normal, which fragdem "
+                      "does not have; the cylinder does not move")
+        else:
+            # LIGGGHTS 3.8 turns an x- or zcylinder sheared across its axis at vshear rad/s
+            # about +axis (measured), with the wall velocity taken at the particle's centre
+            entry["angular_velocity"] = speed
+            self.note(fix, f"shear {direction} {speed:g}: the cylinder turns at {speed:g} "
+                      f"rad/s about +{axis} (angular_velocity, as LIGGGHTS 3.8 does); LIGGGHTS "
+                      "takes the wall velocity at the particle's centre (omega r), fragdem at "
+                      "the contact point (omega R)", "approximated")
         return entry
 
     def meshes(self) -> list[dict]:
@@ -469,6 +463,12 @@ class Assembler:
         if "duration" in data:
             self.note(fix, f"duration {data['duration']}: pulsed insertion is not translated; "
                       "the case inserts continuously")
+        if data.get("overlapcheck") == "no":
+            self.note(fix, "overlapcheck no: the case places the particles off the others and "
+                      "the walls (as overlapcheck yes)", "approximated")
+        if "random_distribute" in data:
+            self.note(fix, f"random_distribute {data['random_distribute']} is not translated "
+                      "(fragdem draws the sizes of each packet its own way)")
         stream = fix.style == "insert/stream"
         if stream:
             base = self.stream_geometry(fix)
@@ -498,44 +498,19 @@ class Assembler:
                 entry["max_attempts"] = int(float(data["maxattempt"]))
             if stream and data.get("all_in") == "yes":
                 entry["all_in"] = True
-            self.cap(fix, entry, caps, share, rate, rates[0])
+            self.cap(entry, caps, share)
             feeds.append(entry)
         return feeds
 
-    def cap(self, fix: Fix, entry: dict, caps: dict, share: dict, rate: float, kind: str):
-        """nparticles / mass: a cap of the feed (max_count, max_mass where the reader has
-        them), else the end time at which the rate reaches the cap."""
-        if not caps:
-            return
-        if self.has("feed_caps") or entry.get("mode") == "stream":
-            if "nparticles" in caps:
-                entry["max_count"] = max(1, int(round(float(caps["nparticles"])
-                                                      * share["number"])))
-            if "mass" in caps:
-                entry["max_mass"] = float(caps["mass"]) * share["mass"]
-            return
-        # (feeds at a constant rate: the cap is reached after cap / rate, for this share)
-        if "mass_rate" in entry:
-            mass_per_second = entry["mass_rate"]
-            count_per_second = entry["mass_rate"] / share["mean_mass"]
-        else:
-            count_per_second = entry["particle_rate"]
-            mass_per_second = entry["particle_rate"] * share["mean_mass"]
-        durations = []
+    def cap(self, entry: dict, caps: dict, share: dict):
+        """nparticles / mass: the feed's max_count / max_mass (this share of them)."""
         if "nparticles" in caps:
-            durations.append(float(caps["nparticles"]) * share["number"] / count_per_second)
+            entry["max_count"] = max(1, int(round(float(caps["nparticles"]) * share["number"])))
         if "mass" in caps:
-            durations.append(float(caps["mass"]) * share["mass"] / mass_per_second)
-        start = entry.get("start_time", 0.0)
-        end = start + min(durations)
-        if "end_time" not in entry or end < entry["end_time"]:
-            entry["end_time"] = end
-        self.note(fix, f"the cap {' and '.join(f'{k} {v}' for k, v in caps.items())}: the feed "
-                  f"ends at t = {end:.6g} s, when its rate reaches the cap", "approximated")
+            entry["max_mass"] = float(caps["mass"]) * share["mass"]
 
     def stream_geometry(self, fix: Fix) -> dict | None:
-        """The keys of an insert/stream feed: a stream feed where the reader has them, else a
-        feed into the box that holds the extruded face."""
+        """The keys of an insert/stream feed of its own: mode, face, extrude_length or every."""
         data = fix.data
         face_id = data.get("insertion_face")
         if face_id is None:
@@ -547,57 +522,35 @@ class Assembler:
         if face is None or "file" not in face.data:
             raise DeckError(f"{fix.command.where}: insertion_face {face_id!r} is not a mesh "
                             "read from a file")
+        if "vel" not in data:
+            raise DeckError(f"{fix.command.where}: insert/stream needs 'vel constant vx vy vz' "
+                            "(the velocity the particles cross the face with); the deck gives "
+                            "none")
         face.data["face"] = True
-        if self.has("stream"):
-            entry = {"mode": "stream"}
-            transforms = face.data["transforms"]
-            if not transforms or (len(transforms) == 1 and "scale" in transforms[0]):
-                entry["face"] = {"file": self.copy(face.data["file"], face)}
-                if transforms:
-                    entry["face"]["scale"] = transforms[0]["scale"]
-            else:
-                vertices, triangles = self.face_geometry(face)
-                entry["face"] = {"vertices": vertices.tolist(), "triangles": triangles.tolist()}
-            if "extrude_length" in data:
-                entry["extrude_length"] = float(data["extrude_length"])
-            elif "insert_every" in data:
-                entry["every"] = int(float(data["insert_every"]))
-            return entry
-        vertices, triangles = self.face_geometry(face)
-        a, b, c = (vertices[triangles[:, k]] for k in range(3))
-        cross = np.cross(b - a, c - a)
-        normal = cross.sum(axis=0)
-        normal = normal / np.linalg.norm(normal)
-        velocity = np.array(self.velocity(fix), dtype=float)
-        normal_speed = float(velocity @ normal)
-        if normal_speed == 0.0:
-            raise DeckError(f"{fix.command.where}: insert/stream velocity {velocity.tolist()} "
-                            "is parallel to the insertion face")
-        if "extrude_length" in data:
-            length = float(data["extrude_length"])
-            every = max(1, int(round(length / abs(normal_speed) / self.dt)))
+        entry = {"mode": "stream"}
+        transforms = face.data["transforms"]
+        if not transforms or (len(transforms) == 1 and "scale" in transforms[0]):
+            entry["face"] = {"file": self.copy(face.data["file"], face)}
+            if transforms:
+                entry["face"]["scale"] = transforms[0]["scale"]
         else:
-            every = int(float(data.get("insert_every", 1)))
-            length = abs(normal_speed) * every * self.dt
-        # the volume the particles come from: the face moved against the velocity's normal part
-        upstream = vertices - np.sign(normal_speed) * normal * length
-        points = np.concatenate([vertices, upstream])
-        lower, upper = points.min(axis=0), points.max(axis=0)
-        if data.get("all_in", "no") != "yes":
-            # all_in no: LIGGGHTS keeps the centres in the volume; fragdem's feed keeps whole
-            # spheres in its box, so the box grows by the largest radius
-            largest = 0.5 * max(share["distribution"].get("diameter", 0.0) or
-                                max(share["distribution"].get("diameters", [0.0]))
-                                for share in self.shares(fix))
-            lower, upper = lower - largest, upper + largest
-        self.note(fix, "insert/stream: this fragdem has no stream feeds; the case feeds the "
-                  f"box {np.round(lower, 6).tolist()} to {np.round(upper, 6).tolist()} that "
-                  f"holds the face extruded by {length:g} m every {every} steps (grown by the "
-                  "largest radius where LIGGGHTS keeps only the centres inside), and the "
-                  "particles fall freely from there (LIGGGHTS moves them at the given velocity "
-                  "until they cross the face)", "approximated")
-        return {"region": {"type": "box", "lower": lower.tolist(), "upper": upper.tolist()},
-                "every": every}
+            vertices, triangles = self.face_geometry(face)
+            entry["face"] = {"vertices": vertices.tolist(), "triangles": triangles.tolist()}
+        # (exactly one of the two, as LIGGGHTS 3.8 demands)
+        given = [key for key in ("extrude_length", "insert_every") if key in data]
+        if len(given) != 1:
+            raise DeckError(f"{fix.command.where}: insert/stream needs exactly one of "
+                            "extrude_length and insert_every (the depth of a packet); the deck "
+                            f"gives {' and '.join(given) or 'neither'}")
+        if given == ["extrude_length"]:
+            entry["extrude_length"] = float(data["extrude_length"])
+        else:
+            entry["every"] = int(float(data["insert_every"]))
+        self.note(fix, "insert/stream: the particles move at the given velocity until they "
+                  "cross the face, as in LIGGGHTS, but while held LIGGGHTS' particles push "
+                  "those they overlap and fragdem's are unseen by every contact; fragdem's "
+                  "packets come one step earlier (step 0, LIGGGHTS' step 1)", "approximated")
+        return entry
 
     def face_geometry(self, face: Fix):
         import trimesh
@@ -644,9 +597,9 @@ def _unread_note(line, liggghts_name):
                 "in the case", "ignored")
 
 
-def assemble(conversion: Conversion, features: dict[str, bool] | None = None) -> dict:
-    """The case mapping of a read deck (``features`` overrides :func:`supported`)."""
-    return Assembler(conversion, features).build()
+def assemble(conversion: Conversion) -> dict:
+    """The case mapping of a read deck."""
+    return Assembler(conversion).build()
 
 
-__all__ = ["assemble", "supported", "material_name", "WALL_ONLY_DENSITY"]
+__all__ = ["assemble", "material_name", "WALL_ONLY_DENSITY"]
