@@ -13,14 +13,15 @@ from .walls import CylinderWall, PlaneWall, box_walls
 from .mesh import MeshWall
 from .motion import ConstantVelocity, Rotation, Vibration
 from .feed import Feed
+from .stream import InsertionFace, StreamFeed
 
 __version__ = "0.1.0"
 
-__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "Material", "MeshWall",
-           "Operation", "PlaneWall", "Rotation", "Simulation", "SimulationError",
-           "SimulationInterrupted", "TimestepWarning", "OverlapWarning", "ValidationError",
-           "Vibration", "box_walls", "build_simulation", "load_case", "parse_case",
-           "__version__"]
+__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "InsertionFace",
+           "Material", "MeshWall", "Operation", "PlaneWall", "Rotation", "Simulation",
+           "SimulationError", "SimulationInterrupted", "StreamFeed", "TimestepWarning",
+           "OverlapWarning", "ValidationError", "Vibration", "box_walls", "build_simulation",
+           "load_case", "parse_case", "__version__"]
 
 # Case files from Python: fragdem.load_case("case.toml") -> Case, fragdem.build_simulation(case)
 # -> (Simulation, steps). Imported when first used, so that `import fragdem` does not load the
