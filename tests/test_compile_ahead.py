@@ -126,8 +126,8 @@ def run_child(code, **environment):
 
 def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
     fills = [{"partner_pairs": row, "wall_rows": walls, "wall_masks": walls,
-              "model_codes": compile_ahead.codes_text(codes), "release_time": held}
-             for codes in ((0, 0, 0, 0), (1, 1, 3, 2)) for row in ("none", "int64[:]")
+              "model_codes": codes, "release_time": held}
+             for codes in ("none", "int64[:]") for row in ("none", "int64[:]")
              for walls in ("none", "int64[:]") for held in ("none", "float64[:]")]
     for name, kernel in compile_ahead.KERNELS.items():
         function = compile_ahead.dispatcher(name)

@@ -38,7 +38,6 @@ import numba
 from numba.core import types
 from numba.core.compiler_lock import global_compiler_lock
 
-from .contact.law import code_tuples
 from .errors import ValidationError
 
 log = logging.getLogger(__name__)
@@ -210,10 +209,11 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
-    # (the contact kernels compile one version per combination of models, whose codes are in
-    # the argument types: fragdem.contact.law.code_tuples)
+    # (model hertz + tangential history alone: the kernels' own version, with None for the
+    # model codes; see fragdem.contact.law.kernel_model)
     fill = {"partner_pairs": "none" if numba.get_num_threads() == 1 else "int64[:]",
-            "model_codes": codes_text(simulation.contact_model.kernel_codes),
+            "model_codes": ("none" if simulation.contact_model.kernel_arguments[0] is None
+                            else "int64[:]"),
             "wall_rows": "int64[:]" if planes else "none",
             "wall_masks": "int64[:]" if planes else "none",
             # particles held in a stream (fragdem.stream): the release times
@@ -248,32 +248,12 @@ _SCALARS = {"int64": types.int64, "int32": types.int32, "int8": types.int8,
             "uint64": types.uint64, "float64": types.float64, "bool": types.boolean}
 
 
-def codes_text(codes) -> str:
-    """The text of the model-codes argument of the contact kernels
-    (fragdem.contact.law.code_tuples), e.g. ``model_codes[0,0,3,1]``."""
-    return f"model_codes[{','.join(str(int(code)) for code in codes)}]"
-
-
-_CODES = re.compile(r"model_codes\[([\d,]*)\]")
-
-
-def _is_code_tuples(numba_type: types.Type) -> bool:
-    return (isinstance(numba_type, types.BaseTuple) and len(numba_type) > 0
-            and all(isinstance(element, types.BaseTuple)
-                    and all(item == types.int64 for item in element)
-                    for element in numba_type))
-
-
 def argument_type(text: str) -> types.Type:
-    """numba type of one argument: a scalar (``float64``), the model codes of the contact
-    kernels (``model_codes[0,0,3,1]``), ``none``, ``generator`` (a NumPy random Generator) or
-    a C-contiguous array (``float64[:,:]``, ``readonly float64[:]``)."""
+    """numba type of one argument: a scalar (``float64``), ``none``, ``generator`` (a NumPy
+    random Generator) or a C-contiguous array (``float64[:,:]``, ``readonly float64[:]``)."""
     text = text.strip()
     if text == "none":
         return types.none
-    codes = _CODES.fullmatch(text)
-    if codes:
-        return numba.typeof(code_tuples(int(code) for code in codes.group(1).split(",")))
     if text == "generator":   # numpy.random.Generator
         return _GENERATOR
     readonly = text.startswith("readonly ")
@@ -289,8 +269,6 @@ def argument_text(numba_type: types.Type) -> str:
     """The inverse of :func:`argument_type` (what the test prints for a kernel to list)."""
     if numba_type == types.none:
         return "none"
-    if _is_code_tuples(numba_type):
-        return codes_text(len(element) for element in numba_type)
     if numba_type == _GENERATOR:
         return "generator"
     if isinstance(numba_type, types.Array):

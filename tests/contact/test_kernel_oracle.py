@@ -9,7 +9,9 @@ from fragdem.materials import Material, MaterialTable
 
 # the kernel key and global constants of model hertz + tangential history (no rolling
 # friction, no cohesion): fragdem.ContactModel().kernel_arguments
-HERTZ_MODEL = ((), (), (), ()), np.full(1, np.nan)
+HERTZ_MODEL = (None, np.full(1, np.nan))
+# the stream arguments of the pair kernel when no particle is held (release_time, force_time)
+NO_STREAM = (None, 0.0)
 
 
 def no_planes(count):
@@ -76,7 +78,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             shear_history, np.zeros((1, 1, 0)), np.zeros((1, 1)), np.zeros((1, 1), np.int8),
             np.zeros((1, 1)),
             np.ones((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), forces, torques,
-            np.zeros(1, np.bool_))
+            np.zeros(1, np.bool_), *NO_STREAM)
         np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-14 *
                                    np.abs(reference[0]).max())
         np.testing.assert_allclose(torques[0], reference[1], rtol=1e-9,
@@ -104,7 +106,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         np.array([0, 0, 1]), None, np.zeros(3, np.int64), np.zeros((0, 8)),
                         np.array([False, True]), np.zeros(0, np.int64), np.zeros((2, 6)),
                         np.zeros(2, np.bool_), *no_planes(2), forces, torques,
-                        np.zeros(2, np.bool_))
+                        np.zeros(2, np.bool_), *NO_STREAM)
     scale = np.abs(reference[0]).max()
     np.testing.assert_allclose(forces[0], reference[0], rtol=1e-10, atol=1e-13 * scale)
     np.testing.assert_allclose(forces[1], -reference[0], rtol=1e-10, atol=1e-13 * scale)
@@ -202,7 +204,7 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             neighbors.partner_offsets, neighbors.partner_pairs if shared else None, shared_start,
             np.full((shared, 8), np.nan), partner_early, late_partners,
             partner_sums, partner_completed,
-            *no_planes(count), forces, torques, flags)
+            *no_planes(count), forces, torques, flags, *NO_STREAM)
         # the partner scratch is left cleared, as the next call needs it
         assert not partner_sums.any() and not partner_completed.any()
         results.append((forces, torques, shear, state, energy, previous, overlap, completed,

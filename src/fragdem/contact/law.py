@@ -46,25 +46,20 @@ CODE_ROLLING = 2
 CODE_COHESION = 3
 
 
-def code_tuples(codes) -> tuple:
-    """The model codes (in the order CODE_NORMAL..CODE_COHESION) as the kernels take them: the
-    code of each slot as the length of a tuple, ``(0, 0, 3, 1)`` -> ``((), (), (0, 0, 0),
-    (0,))``. numba types a tuple by its length, so the codes are part of the argument types:
-    each kernel compiles one version per combination of models, in which the codes are
-    constants (see :func:`kernel_model`)."""
-    return tuple((0,) * int(code) for code in codes)
-
-
 @njit(cache=True, inline="always")
 def kernel_model(model_codes, model_constants):
     """The ``model`` tuple of :func:`contact_law` from the kernels' arguments: the codes of
-    :func:`code_tuples` (ContactModel.kernel_arguments) and the characteristic velocity of the
-    global constants. A tuple's length is a constant of its type, so the codes fold to
-    constants and the branches of the models not chosen fold away: each combination of models
-    compiles as lean as a kernel written for it alone."""
-    return (len(model_codes[CODE_NORMAL]), len(model_codes[CODE_TANGENTIAL]),
-            len(model_codes[CODE_ROLLING]), len(model_codes[CODE_COHESION]),
-            model_constants[GLOBAL_CHARACTERISTIC_VELOCITY])
+    ContactModel.kernel_codes and the characteristic velocity of the global constants
+    (ContactModel.kernel_arguments). For model hertz + tangential history without rolling
+    friction and cohesion the codes are None: numba compiles a kernel for that case apart (None
+    is a type of its own), in which every code is the constant 0 and the other models'
+    branches fold away. Every other combination shares one compiled kernel that branches on
+    the codes at run time (a kernel per combination was tried: it multiplied the compile
+    time of the test suite about fourfold, for a few per cent; docs/architecture.md)."""
+    if model_codes is None:
+        return (NORMAL_HERTZ, TANGENTIAL_HISTORY, ROLLING_OFF, COHESION_OFF, 0.0)
+    return (model_codes[CODE_NORMAL], model_codes[CODE_TANGENTIAL], model_codes[CODE_ROLLING],
+            model_codes[CODE_COHESION], model_constants[GLOBAL_CHARACTERISTIC_VELOCITY])
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)

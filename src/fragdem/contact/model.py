@@ -20,7 +20,6 @@ import numpy as np
 
 from .. import validation
 from ..errors import ValidationError
-from .law import code_tuples
 from .submodels import registry
 from .submodels.base import SubModel
 
@@ -146,13 +145,6 @@ class ContactModel:
         return np.array([model.code for model in self.sub_models().values()], np.int64)
 
     @functools.cached_property
-    def kernel_code_tuples(self) -> tuple:
-        """The codes as the kernels take them (fragdem.contact.law.code_tuples): the kernels
-        compile one version per combination of models, with the chosen models' branches
-        alone."""
-        return code_tuples(self.kernel_codes)
-
-    @functools.cached_property
     def kernel_constants(self) -> np.ndarray:
         """The global parameters, in the order the kernels read them (NaN where not used).
         Made once."""
@@ -161,9 +153,12 @@ class ContactModel:
 
     @property
     def kernel_arguments(self) -> tuple:
-        """(kernel_code_tuples, kernel_constants): the model arguments of the contact
-        kernels."""
-        return self.kernel_code_tuples, self.kernel_constants
+        """(kernel_codes, kernel_constants), the model arguments of the contact kernels, with
+        None for the codes of hertz + tangential history without rolling friction and
+        cohesion: the kernels have a compiled version of their own for that
+        (fragdem.contact.law.kernel_model)."""
+        return (None if not self.kernel_codes.any() else self.kernel_codes,
+                self.kernel_constants)
 
     @property
     def rolling_history_size(self) -> int:
