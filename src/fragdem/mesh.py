@@ -734,16 +734,25 @@ class MeshWallSet:
         if particles.count == 0:
             return
         arrays = self._static_arrays(sim.materials.index)
-        vertices, normals, rotation, translation, linear, omega, point, belt = \
-            self._moving_arrays(arrays, time)
+        moving = self._moving_arrays(arrays, time)
+        rotation, translation = moving[2], moving[3]
         skin = float(sim.skin)
         if self._grid is None:
             self._build_grid(arrays, float(particles.radii.max()), skin)
         if not update_history or self._needs_rebuild(particles, rotation, translation, skin):
             self._build_candidates(particles, arrays, rotation, translation, skin)
+        mesh_kernels.mesh_wall_forces(*self._force_arguments(sim, arrays, moving,
+                                                             update_history))
+        self.count_overflow(sim)
+
+    def _force_arguments(self, sim, arrays, moving, update_history: bool) -> tuple:
+        """The arguments of :func:`fragdem.contact.mesh_kernels.mesh_wall_forces` (the
+        candidate lists built)."""
+        particles = sim.particles
+        vertices, normals, rotation, translation, linear, omega, point, belt = moving
         lists = self._candidates
         model = sim.contact_model
-        mesh_kernels.mesh_wall_forces(
+        return (
             particles.count, particles.positions, particles.velocities,
             particles.angular_velocities, particles.radii, particles.masses, particles.material,
             lists["offsets"], lists["candidates"], vertices, arrays["triangles"], normals,
@@ -751,7 +760,8 @@ class MeshWallSet:
             belt, sim.pair_table(), *model.kernel_arguments, arrays["merge_cosine"],
             MATCH_COSINE, CONTAINMENT, lists["point"], lists["normal"], lists["distance"],
             lists["feature"], lists["state"], lists["slot"], particles.wall_shear,
-            particles.wall_rolling_history, particles.wall_impact_energy, particles.wall_impact_state,
+            particles.wall_rolling_history, particles.wall_impact_energy,
+            particles.wall_impact_state,
             particles.wall_previous_force, particles.wall_unloading_scale, sim.timestep,
             model.limit_force, model.tangential_damping, model.fragmentation, update_history,
             particles.wall_overlap, particles.wall_completed_energy,
@@ -760,7 +770,30 @@ class MeshWallSet:
             particles.forces, particles.torques, lists["overflow"],
             particles.field("impact_completed") if "impact_completed" in PARTICLE_FIELDS
             else lists["impact_completed"])
-        lost = int(lists["overflow"].sum())
+
+    def quiet_step_arguments(self, sim):
+        """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments) of a step of the
+        compiled loop (fragdem.multistep), with the state of the last force evaluation; None
+        where the loop cannot take the meshes: one moves, or the candidate lists or the
+        column layout are not those of these particles and walls."""
+        particles = sim.particles
+        lists = self._candidates
+        arrays = self._arrays
+        if (arrays is None or not arrays["static"] or self._static_state is None
+                or self._grid is None or lists is None or particles.count == 0
+                or lists["reference_ids"].shape[0] != particles.count
+                or self.plane_count != len(sim.walls)
+                or particles.wall_count != len(sim.walls) + self.slot_count):
+            return None
+        moving = self._static_state
+        drift = (particles.count, particles.positions, particles.radii, particles.ids,
+                 moving[2], moving[3], lists["reference_body"], lists["reference_radii"],
+                 lists["reference_ids"], lists["drift"])
+        return drift, 0.5 * float(sim.skin), self._force_arguments(sim, arrays, moving, True)
+
+    def count_overflow(self, sim):
+        """Count the mesh contacts the last evaluation dropped (slots full), warn once."""
+        lost = int(self._candidates["overflow"].sum())
         if lost:
             self.overflow_count += lost
             if not self._warned_overflow:
@@ -768,7 +801,7 @@ class MeshWallSet:
                 warnings.warn(f"step {sim.step}: {lost} mesh contacts were dropped because a "
                               "sphere touched more separate parts of one mesh than its "
                               "max_contacts; raise max_contacts of the mesh wall",
-                              RuntimeWarning, stacklevel=4)
+                              RuntimeWarning, stacklevel=5)
 
     def check_initial_state(self, sim, tolerance: float = 0.01):
         """Refuse initial overlaps with a mesh above ``tolerance`` x radius."""
@@ -816,20 +849,26 @@ def track_wall_loads(sim):
 
 
 def _plane_loads(sim, update_history: bool, load_shear):
+    sim.particles.enable_wall_loads()
+    mesh_kernels.plane_wall_loads(*plane_load_arguments(sim, update_history, load_shear))
+
+
+def plane_load_arguments(sim, update_history: bool, load_shear) -> tuple:
+    """The arguments of :func:`fragdem.contact.mesh_kernels.plane_wall_loads` (the wall-load
+    arrays enabled)."""
     particles = sim.particles
-    particles.enable_wall_loads()
     points, normals, velocities, materials = sim.walls.arrays(sim.materials.index,
                                                              sim._force_time(update_history))
     model = sim.contact_model
-    mesh_kernels.plane_wall_loads(
-        particles.count, particles.positions, particles.velocities,
-        particles.angular_velocities, particles.radii, particles.masses, particles.material,
-        points, normals, velocities, sim.walls.shapes(), materials, sim.pair_table(),
-        *model.kernel_arguments,
-        load_shear,
-        particles.wall_unloading_scale, sim.timestep, model.limit_force,
-        model.tangential_damping, model.fragmentation, update_history, particles.wall_overlap,
-        particles.wall_shear, particles.wall_force, particles.wall_contact_point)
+    return (particles.count, particles.positions, particles.velocities,
+            particles.angular_velocities, particles.radii, particles.masses, particles.material,
+            points, normals, velocities, sim.walls.shapes(), materials, sim.pair_table(),
+            *model.kernel_arguments,
+            load_shear,
+            particles.wall_unloading_scale, sim.timestep, model.limit_force,
+            model.tangential_damping, model.fragmentation, update_history,
+            particles.wall_overlap, particles.wall_shear, particles.wall_force,
+            particles.wall_contact_point)
 
 
 def after_plane_walls(sim, update_history: bool):

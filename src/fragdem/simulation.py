@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import compile_ahead, diagnostics, validation
+from . import compile_ahead, diagnostics, multistep, validation
 from ._threads import configure_threads
 from .contact.forces import ForceCompute
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
@@ -49,6 +49,10 @@ _UNIT_BOX = np.ones(3)   # box lengths without a domain (never written)
 
 #: Spatial sorting pays only when the particle data exceed the CPU caches.
 SORT_MIN_PARTICLES = 5000
+
+#: The most steps of one call of the compiled loop (fragdem.multistep): a signal (SIGINT,
+#: SIGTERM) is answered after at most this many steps.
+QUIET_STEPS_MAX = 1000
 
 
 class TimestepWarning(UserWarning):
@@ -146,6 +150,9 @@ class Simulation:
         # whether any unloading scale may differ from 1 (set at every run's start, _prepare)
         self._unloading_scaled = True
         self._kick_pending = False   # True only inside run(), between two steps (see _advance)
+        # runs of steps with nothing due in between go through one compiled loop
+        # (fragdem.multistep; the same results); False: every step from Python
+        self.use_compiled_steps = True
         # (settings checked whenever they are set: see the _Setting attributes of the class)
         self.on_leave = on_leave
         self.max_overlap_fraction = max_overlap_fraction
@@ -436,6 +443,7 @@ class Simulation:
         "last_checkpoint",  # set to the file on save and on load
         "_running",         # True only inside run(); a loaded simulation is not running
         "_kick_pending",    # True only inside run(), between two steps
+        "use_compiled_steps",   # how steps are run, not what they give (the same bits)
         "checkpoint_path",  # set again by the CheckpointWriter that the caller re-attaches
         # the force computation: the kernels' scratch (zero between calls) and the planes each
         # particle may touch, derived from the neighbour list's reference positions
@@ -1009,24 +1017,34 @@ class Simulation:
                 neighbors.reference_positions, neighbors.reference_radii, pending,
                 self._moved_since_build())
             rebuild = moved > 0.5 * neighbors.skin
-            if rebuild:
-                # A state that diverges (a time step too large) moves particles by more than
-                # skin/2 at every step: catch it here, with the guard's message, before it
-                # reaches the next check_every step (the guard reads the overlaps of the last
-                # force evaluation; the particle set is the same)
-                self.check_stability()
         else:
             if pending:
                 self._final_kick()
             initial_integrate(particles.count, particles.positions, particles.velocities,
                               particles.angular_velocities, particles.forces, particles.torques,
                               particles.masses, particles.radii, self.timestep)
-            rebuild = True
+            rebuild = None
+        self._finish_step(rebuild, last)
+
+    def _finish_step(self, rebuild, last: bool):
+        """The rest of a step after its drift: the neighbour build (``rebuild``: True after a
+        displacement test that asks for it, None without a test), the forces, the time, the
+        closing half kick (or left pending) and what runs after the step."""
         if rebuild:
+            # A state that diverges (a time step too large) moves particles by more than
+            # skin/2 at every step: catch it here, with the guard's message, before it
+            # reaches the next check_every step (the guard reads the overlaps of the last
+            # force evaluation; the particle set is the same)
+            self.check_stability()
+        if rebuild or rebuild is None:
             self._rebuild_neighbors()
         self._compute_forces(update_history=True)
         self.step += 1
         self.time = self._time_at(self.step)
+        self._after_step(last)
+
+    def _after_step(self, last: bool):
+        """The end of a step whose forces are evaluated and counted in ``self.step``."""
         if not last and self._nothing_looks_before_next_step():
             self._kick_pending = True
         else:
@@ -1038,6 +1056,65 @@ class Simulation:
         for operation in self.operations:
             if self.step % operation.every == 0:
                 operation(self)
+
+    def _quiet_step_count(self, remaining: int) -> int:
+        """How many of the next steps the compiled loop (:mod:`fragdem.multistep`) may take:
+        up to the first after which something looks at the particles (an operation due, a
+        guard check) or the ``remaining`` steps of the run; 0 where it cannot take them (a
+        fragmentation or user stage, no valid neighbour list, no particles)."""
+        if (self.stages or self._fragmentation_stage is not None or not self.particles.count
+                or not self.neighbors.valid
+                or self.neighbors.reference_positions.shape[0] != self.particles.count
+                or self._moved.shape[0] != self.particles.count):
+            return 0
+        step = self.step
+        count = min(remaining, QUIET_STEPS_MAX, self.check_every - step % self.check_every)
+        for operation in self.operations:
+            count = min(count, operation.every - step % operation.every)
+        return count
+
+    def _advance_quiet(self, count: int, last: bool) -> int | None:
+        """Up to ``count`` steps in the compiled loop, none of them followed by anything due
+        but the last (``last``: the last of the run); returns the steps done (the last of
+        them complete, as after :meth:`_advance`), or None where the loop cannot take the
+        walls (nothing done)."""
+        walls = self.force_compute.quiet_step_arguments(self)
+        if walls is None:
+            return None
+        plane_loads, drift, mesh_half_skin, mesh_arguments = walls
+        particles = self.particles
+        neighbors = self.neighbors
+        done, code = multistep.advance_quiet_steps(
+            count, particles.count, particles.positions, particles.velocities,
+            particles.angular_velocities, particles.forces, particles.torques,
+            particles.masses, particles.radii, self.timestep, neighbors.reference_positions,
+            neighbors.reference_radii, self._kick_pending, self._moved,
+            0.5 * neighbors.skin, self.force_compute.pair_force_arguments(self, True),
+            plane_loads, drift, mesh_half_skin, mesh_arguments)
+        done = int(done)
+        self._kick_pending = False   # (the loop's own flag: set again below)
+        meshes = self.__dict__.get("mesh_walls")
+        if code in (multistep.STOPPED_FOR_NEIGHBOR_BUILD, multistep.STOPPED_FOR_MESH_CANDIDATES):
+            # in step done + 1, after its drift (the pending kick done): Python goes on
+            self.step += done
+            self.time = self._time_at(self.step)
+            self._kick_pending = False
+            self._finish_step(code == multistep.STOPPED_FOR_NEIGHBOR_BUILD,
+                              last and done + 1 == count)
+            return done + 1
+        # `done` steps complete but for the closing kick of the last one
+        self.step += done
+        self.time = self._time_at(self.step)
+        if meshes is not None:
+            meshes.force_time = self.time   # (as the mesh kernel's call from Python sets it)
+            if code == multistep.STOPPED_FOR_MESH_OVERFLOW:
+                meshes.count_overflow(self)
+        if done < count:
+            # (a step in the middle, stopped for the overflow: nothing looks before the next)
+            self._kick_pending = True
+        else:
+            self._after_step(last)
+        return done
 
     def _final_kick(self):
         particles = self.particles
@@ -1102,15 +1179,23 @@ class Simulation:
                 for operation in self.operations:
                     if self.step % operation.every == 0:
                         operation(self)
-            for done in range(steps):
+            done = 0
+            while done < steps:
                 if received:
                     self._interrupt_checkpoint(received[0])
-                self._advance(last=done + 1 == steps or bool(received))
+                # several steps in the compiled loop while nothing is due between them, else
+                # one step from Python (the same kernels in the same order: the same bits)
+                quiet = self._quiet_step_count(steps - done) if self.use_compiled_steps else 0
+                taken = self._advance_quiet(quiet, done + quiet == steps) if quiet else None
+                if taken is None:
+                    self._advance(last=done + 1 == steps or bool(received))
+                    taken = 1
+                before, done = done, done + taken
                 self.wall_time = wall_at_start + wallclock.perf_counter() - started
                 if self.step % self.check_every == 0:
                     self.check_stability()
-                if (done + 1) % 100 == 0 or done + 1 == steps:
-                    bar.update(done + 1, self.particles.count)
+                if done // 100 != before // 100 or done == steps:
+                    bar.update(done, self.particles.count)
             if received:
                 self._interrupt_checkpoint(received[0])
         finally:

@@ -450,6 +450,10 @@ class WallSet:
         self.arrays_time = time   # the time of the last arrays (wall loads use their velocities)
         return self._cache
 
+    def static_arrays(self) -> bool:
+        """Whether the last :meth:`arrays` are those of every time (no wall moves)."""
+        return self._cache is not None and self._static
+
     def any_moving(self) -> bool:
         """Whether a wall moves (asked at every force evaluation: remembered per version)."""
         if self._any_moving[0] != self.version:

@@ -34,6 +34,33 @@ class ForceCompute:
             from ..mesh import after_plane_walls
             after_plane_walls(sim, update_history)
 
+    def quiet_step_arguments(self, sim):
+        """The argument groups of :func:`fragdem.multistep.advance_quiet_steps` after
+        the pair kernel's: (plane loads, mesh drift, mesh skin / 2, mesh walls), each None
+        where that kernel is not called; None where the compiled loop cannot take the walls
+        (a plane or mesh wall moves, or the mesh lists are not those of these particles)."""
+        walls = sim.walls
+        loads = drift = meshes_arguments = None
+        half_skin = 0.0
+        if len(walls):
+            if walls.any_moving():
+                return None
+            walls.arrays(sim.materials.index, sim._force_time(True))
+            if not walls.static_arrays():
+                return None
+        from ..mesh import mesh_walls, plane_load_arguments, plane_loads_tracked
+        meshes = mesh_walls(sim)
+        if meshes is not None and meshes.meshes:
+            mesh_arguments = meshes.quiet_step_arguments(sim)
+            if mesh_arguments is None:
+                return None
+            drift, half_skin, meshes_arguments = mesh_arguments
+        if plane_loads_tracked(sim):
+            if not getattr(walls, "loads_tracked", False):
+                return None   # (first tracked at the next evaluation: done in Python)
+            loads = plane_load_arguments(sim, True, sim.particles.wall_load_shear)
+        return loads, drift, half_skin, meshes_arguments
+
     def reset_pairs_open_at_build(self, sim):
         """After a neighbour build: clean the history of the pairs apart at the build."""
         neighbors = sim.neighbors

@@ -1,0 +1,82 @@
+"""Several time steps in one compiled loop, while nothing on the Python side is due.
+
+A step of :meth:`fragdem.Simulation._advance` called its kernels one by one from Python: for a
+few hundred spheres the calls (the dispatcher types each of the pair kernel's 59 arguments at
+every call, and a parallel launch) and the building of their arguments cost as much as the
+kernels' work. :func:`advance_quiet_steps` runs the same kernels, with the same arguments, in
+the same order, for up to ``steps`` steps, so a run of them is bit-identical to the steps done
+one by one from Python (tested): per step the pending closing half kick of the step before,
+the half kick and drift with the neighbour-list displacement test
+(:func:`fragdem.integrate.initial_integrate_and_displacement`), the test of the mesh walls'
+candidate lists (:func:`fragdem.contact.mesh_kernels.candidate_drift`), the pair and plane
+kernel (:func:`fragdem.contact.kernels.pair_forces`), the loads on the plane walls
+(:func:`fragdem.contact.mesh_kernels.plane_wall_loads`) and the mesh walls
+(:func:`fragdem.contact.mesh_kernels.mesh_wall_forces`); the closing half kick of each step is
+left pending to the next, as ``_advance`` does when nothing looks at the particles in between.
+
+The simulation chooses ``steps`` so that nothing is due before the last of them (no output, no
+operation, no guard check, no end of the run) and calls this only where nothing changes
+between the steps but the particles' motion and contact history: no fragmentation stage, no
+user stage, no moving plane or mesh wall. What this loop does not do, it leaves to Python by
+stopping (see the ``STOPPED_*`` codes): in the middle of a step when the neighbour list or a
+mesh's candidate lists must be rebuilt, after a step whose mesh contacts overflowed their slots.
+
+The kernels stay flat (arrays in, arrays out); this is only their loop. The argument groups are
+tuples, the exact arguments of the kernel they are for (None: that kernel is not called).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from .contact.kernels import pair_forces
+from .contact.mesh_kernels import candidate_drift, mesh_wall_forces, plane_wall_loads
+from .integrate import initial_integrate_and_displacement
+
+#: all ``steps`` steps done; the last one's closing half kick is pending
+COMPLETED = 0
+#: stopped in step ``done`` after its drift: its neighbour list must be rebuilt (Python goes on
+#: from there; the half kick that was pending is done)
+STOPPED_FOR_NEIGHBOR_BUILD = 1
+#: stopped in step ``done`` after its drift: a mesh's candidate lists must be rebuilt
+STOPPED_FOR_MESH_CANDIDATES = 2
+#: stopped after step ``done`` (counted in it) whose mesh contacts overflowed their slots: its
+#: closing half kick is pending, Python counts and warns
+STOPPED_FOR_MESH_OVERFLOW = 3
+
+
+@njit(cache=True)
+def advance_quiet_steps(steps, count, positions, velocities, angular_velocities, forces,
+                        torques, masses, radii, timestep, reference_positions, reference_radii,
+                        kick_pending, moved, neighbor_half_skin, pair_arguments,
+                        plane_load_arguments, drift_arguments, mesh_half_skin,
+                        mesh_arguments):
+    """Up to ``steps`` time steps (see the module docstring); returns (done, code): the steps
+    completed and why it returned (``COMPLETED`` or a ``STOPPED_*`` code).
+
+    ``kick_pending``: the closing half kick of the step before is still to do. The arrays of
+    the argument tuples are the ones named here (positions, forces, ...), so every kernel sees
+    what the one before it wrote. ``drift_arguments`` and ``mesh_arguments`` are both None or
+    both given (their drift array, the 10th argument, is the one tested against
+    ``mesh_half_skin``; the overflow counts are the 51st argument of ``mesh_arguments``)."""
+    pending = kick_pending
+    for done in range(steps):
+        largest = initial_integrate_and_displacement(
+            count, positions, velocities, angular_velocities, forces, torques, masses, radii,
+            timestep, reference_positions, reference_radii, pending, moved)
+        # from now on the kick of the step before is pending (a bool that is no constant, so
+        # that the kernel is the version Python calls)
+        pending = steps > 0
+        if largest > neighbor_half_skin:
+            return done, STOPPED_FOR_NEIGHBOR_BUILD
+        if drift_arguments is not None:
+            candidate_drift(*drift_arguments)
+            if count and drift_arguments[9].max() > mesh_half_skin:
+                return done, STOPPED_FOR_MESH_CANDIDATES
+        pair_forces(*pair_arguments)
+        if plane_load_arguments is not None:
+            plane_wall_loads(*plane_load_arguments)
+        if mesh_arguments is not None:
+            mesh_wall_forces(*mesh_arguments)
+            if mesh_arguments[50].sum() > 0:
+                return done + 1, STOPPED_FOR_MESH_OVERFLOW
+    return steps, COMPLETED
