@@ -112,6 +112,9 @@ requested = compile_ahead.requests_for(sim)
 used = [[name, ", ".join(compile_ahead.argument_text(t) for t in version)]
         for name in compile_ahead.KERNELS
         for version in compile_ahead.dispatcher(name).signatures]
+# (and the versions that those call from compiled code, e.g. the loop of quiet steps)
+used += [list(call) for name, arguments in used
+         for call in compile_ahead.called_inside(name, arguments)]
 import json
 print(json.dumps({{"requested": requested, "used": used, "builds": sim.neighbors.builds}}))
 """
@@ -129,6 +132,9 @@ def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
               "model_codes": compile_ahead.codes_text(codes)}
              for codes in ((0, 0, 0, 0), (1, 1, 3, 2)) for row in ("none", "int64[:]")
              for walls in ("none", "int64[:]")]
+    # (the compiled loop of quiet steps takes the arguments of the kernels it calls)
+    fills = [{**fill, **compile_ahead.quiet_fill(fill, loads, meshes)} for fill in fills
+             for loads in (False, True) for meshes in (False, True)]
     for name, kernel in compile_ahead.KERNELS.items():
         function = compile_ahead.dispatcher(name)
         assert hasattr(function, "signatures"), f"{name} is not a numba kernel"

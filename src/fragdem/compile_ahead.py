@@ -81,6 +81,13 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("contact.kernels.reset_pairs_open_at_build", """
         int64[:], int64[:], float64[:], float64[:,:], float64[:,:], float64[:], int8[:],
         float64[:], float64[:], float64[:], float64[:], bool""", 1.2),
+    # the compiled loop of quiet steps (fragdem.multistep): its argument groups are the
+    # arguments of the kernels it calls ({pair_forces} etc.: see requests_for)
+    _kernel("multistep.advance_quiet_steps", """
+        int64, int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
+        float64[:], float64[:], float64, float64[:,:], float64[:], bool, float64[:], float64,
+        ({pair_forces}), {plane_wall_loads}, {candidate_drift}, float64, {mesh_wall_forces}""",
+            2.0),
     _kernel("integrate.initial_integrate", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:],
         float64[:], float64""", 1.2),
@@ -209,9 +216,10 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             "model_codes": codes_text(simulation.contact_model.kernel_codes),
             "wall_rows": "int64[:]" if planes else "none",
             "wall_masks": "int64[:]" if planes else "none"}
+    loads = planes and plane_loads_tracked(simulation)
     if planes:
         names.append("plane_wall_candidates")
-        if plane_loads_tracked(simulation):
+        if loads:
             names.append("plane_wall_loads")
     meshes = mesh_walls(simulation)
     if meshes is not None and len(meshes):
@@ -227,7 +235,58 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             names.extend(("refine_rows", "scale_unloading"))
         else:
             names.extend(_RESOLVED)
+    if quiet_steps_called(simulation):
+        names.append("advance_quiet_steps")
+        meshed = meshes is not None and len(meshes) > 0
+        fill.update(quiet_fill(fill, loads, meshed))
     return [(name, KERNELS[name].arguments.format(**fill)) for name in names]
+
+
+def quiet_fill(fill: dict, plane_loads: bool, meshes: bool) -> dict:
+    """The argument groups of advance_quiet_steps: the arguments of the kernels it calls
+    (``pair_forces`` always, the others with plane loads and mesh walls), or none."""
+    def group(name, called=True):
+        return f"({KERNELS[name].arguments.format(**fill)})" if called else "none"
+    return {"pair_forces": group("pair_forces")[1:-1],
+            "plane_wall_loads": group("plane_wall_loads", plane_loads),
+            "candidate_drift": group("candidate_drift", meshes),
+            "mesh_wall_forces": group("mesh_wall_forces", meshes)}
+
+
+#: the kernels advance_quiet_steps calls from compiled code: the argument group of each (its
+#: index in the loop's arguments), None for one whose arguments are the loop's own
+QUIET_STEP_CALLS = (("initial_integrate_and_displacement", None), ("pair_forces", 15),
+                    ("plane_wall_loads", 16), ("candidate_drift", 17),
+                    ("mesh_wall_forces", 19))
+
+
+def called_inside(name: str, arguments: str) -> list[tuple[str, str]]:
+    """The kernel versions that the version ``arguments`` of kernel ``name`` calls from
+    compiled code (a version loaded from numba's cache does not show them among the callees'
+    own versions)."""
+    if name != "advance_quiet_steps":
+        return []
+    groups = signature(arguments)
+    calls = []
+    for callee, index in QUIET_STEP_CALLS:
+        if index is None:
+            calls.append((callee, KERNELS[callee].arguments))
+        elif groups[index] != types.none:
+            calls.append((callee, argument_text(groups[index])[1:-1]))
+    return calls
+
+
+def quiet_steps_called(simulation) -> bool:
+    """Whether runs of ``simulation`` may call the compiled loop of quiet steps
+    (Simulation._quiet_step_count and ForceCompute.quiet_step_arguments): no fragmentation,
+    no moving wall (plane or mesh)."""
+    from .mesh import mesh_walls
+    if simulation.contact_model.fragmentation or not simulation.use_compiled_steps:
+        return False
+    if simulation.walls.any_moving():
+        return False
+    meshes = mesh_walls(simulation)
+    return meshes is None or all(mesh.motion is None for mesh in meshes.meshes)
 
 
 _GENERATOR = types.NumPyRandomGeneratorType("NumPyRandomGeneratorType")
@@ -253,11 +312,14 @@ def _is_code_tuples(numba_type: types.Type) -> bool:
 
 def argument_type(text: str) -> types.Type:
     """numba type of one argument: a scalar (``float64``), the model codes of the contact
-    kernels (``model_codes[0,0,3,1]``), ``none``, ``generator`` (a NumPy random Generator) or
-    a C-contiguous array (``float64[:,:]``, ``readonly float64[:]``)."""
+    kernels (``model_codes[0,0,3,1]``), ``none``, ``generator`` (a NumPy random Generator), a
+    C-contiguous array (``float64[:,:]``, ``readonly float64[:]``) or a tuple of these
+    (``(int64, float64[:])``: the arguments of a kernel that another kernel calls)."""
     text = text.strip()
     if text == "none":
         return types.none
+    if text.startswith("(") and text.endswith(")"):
+        return types.Tuple(signature(text[1:-1]))
     codes = _CODES.fullmatch(text)
     if codes:
         return numba.typeof(code_tuples(int(code) for code in codes.group(1).split(",")))
@@ -280,6 +342,8 @@ def argument_text(numba_type: types.Type) -> str:
         return codes_text(len(element) for element in numba_type)
     if numba_type == _GENERATOR:
         return "generator"
+    if isinstance(numba_type, types.BaseTuple):
+        return f"({', '.join(argument_text(element) for element in numba_type)})"
     if isinstance(numba_type, types.Array):
         prefix = "" if numba_type.mutable else "readonly "
         if numba_type.layout != "C":
@@ -289,8 +353,19 @@ def argument_text(numba_type: types.Type) -> str:
 
 
 def signature(arguments: str) -> tuple:
-    """numba argument types of a comma-separated list (commas inside [] belong to an array)."""
-    return tuple(argument_type(part) for part in re.split(r",(?![^\[]*\])", arguments))
+    """numba argument types of a comma-separated list (commas inside [] belong to an array,
+    inside () to a tuple)."""
+    parts, depth, start = [], 0, 0
+    for index, character in enumerate(arguments):
+        if character in "[(":
+            depth += 1
+        elif character in "])":
+            depth -= 1
+        elif character == "," and depth == 0:
+            parts.append(arguments[start:index])
+            start = index + 1
+    parts.append(arguments[start:])
+    return tuple(argument_type(part) for part in parts)
 
 
 def dispatcher(name: str):
