@@ -1,0 +1,143 @@
+"""Several steps in one compiled loop (fragdem.multistep) give the bits of the same steps run one
+at a time from Python (``use_compiled_steps = False``), through neighbour builds, mesh candidate
+rebuilds, outputs, guard checks, feeds and runs split at any step."""
+import numpy as np
+import pytest
+
+import fragdem
+from fragdem import multistep
+from fragdem.insertion import BoxRegion, Monodisperse, fill_region
+from fragdem.outputs import ThermoWriter
+
+
+@pytest.fixture
+def stops(monkeypatch):
+    """The codes the compiled loop returned, call by call."""
+    codes = []
+    loop = multistep.advance_quiet_steps
+
+    def recording(*arguments):
+        done, code = loop(*arguments)
+        codes.append(int(code))
+        return done, code
+    monkeypatch.setattr(multistep, "advance_quiet_steps", recording)
+    return codes
+
+
+def falling_spheres(floor, compiled, tmp_path, name, count=40, check_every=50,
+                    thermo=True):
+    sim = fragdem.Simulation(timestep=2e-6, gravity=(0.0, 0.0, -9.81), check_every=check_every)
+    sim.use_compiled_steps = compiled
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.6, friction=0.4)
+    sim.add_box((0, 0, 0), (0.01, 0.01, 0.01), "glass", open_top=True)
+    if floor == "mesh":
+        # a raised mesh floor (a shallow V, so a sphere in its fold touches both triangles)
+        vertices = np.array([[0, 0, 2e-3], [0.005, 0, 1.6e-3], [0.005, 0.01, 1.6e-3],
+                             [0, 0.01, 2e-3], [0.01, 0, 2e-3], [0.01, 0.01, 2e-3]])
+        triangles = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]])
+        sim.add_mesh_wall((vertices, triangles), "glass", max_contacts=1)
+        # one sphere falls into the fold: two contacts, one slot (an overflow)
+        sim.add_particles([[0.005, 0.005, 2.5e-3]], 0.8e-3, "glass", velocities=[[0, 0, -0.5]])
+    positions, radii = fill_region(BoxRegion((0, 0, 0.0035), (0.01, 0.01, 0.01)),
+                                   Monodisperse(1.6e-3), count=count, seed=5)
+    rng = np.random.default_rng(9)
+    sim.add_particles(positions, radii, "glass", velocities=rng.normal(0.0, 0.5, (count, 3)),
+                      angular_velocities=rng.normal(0.0, 50.0, (count, 3)))
+    if thermo:
+        sim.add_operation(ThermoWriter(tmp_path / f"{name}.csv", every=37))
+    return sim
+
+
+def assert_same_bits(one, other):
+    assert one.step == other.step and one.time == other.time
+    for name, values in one.particles.snapshot().items():
+        assert np.array_equal(values, other.particles.field(name)), name
+    assert np.array_equal(one.pair_history.shear, other.pair_history.shear)
+    assert np.array_equal(one.pair_history.overlap, other.pair_history.overlap)
+
+
+@pytest.mark.parametrize("floor", ["planes", "mesh"])
+def test_the_compiled_loop_gives_the_bits_of_steps_from_python(tmp_path, stops, floor):
+    compiled = falling_spheres(floor, True, tmp_path, "compiled")
+    compiled.run(1500, progress=False)
+    assert multistep.COMPLETED in stops
+    assert multistep.STOPPED_FOR_NEIGHBOR_BUILD in stops
+    if floor == "mesh":
+        assert compiled.mesh_walls.candidate_builds > 2
+        assert multistep.STOPPED_FOR_MESH_OVERFLOW in stops   # (max_contacts 1 in the fold)
+    stops.clear()
+    plain = falling_spheres(floor, False, tmp_path, "plain")
+    with pytest.warns(RuntimeWarning) if floor == "mesh" else _nothing():
+        plain.run(1500, progress=False)
+    assert stops == []
+    assert compiled.neighbors.builds == plain.neighbors.builds > 2
+    assert_same_bits(compiled, plain)
+    if floor == "mesh":
+        assert compiled.mesh_walls.overflow_count == plain.mesh_walls.overflow_count
+        assert compiled.mesh_walls.candidate_builds == plain.mesh_walls.candidate_builds
+        assert compiled.mesh_walls.force_time == plain.mesh_walls.force_time
+    assert (tmp_path / "compiled.csv").read_text().splitlines()[1:] != []
+    thermo = [line.split(",")[:-1] for line in (tmp_path / "compiled.csv").read_text()
+              .splitlines()]
+    plain_thermo = [line.split(",")[:-1] for line in (tmp_path / "plain.csv").read_text()
+                    .splitlines()]
+    wall_time = thermo[0].index("wall_time") if "wall_time" in thermo[0] else None
+    for row, plain_row in zip(thermo, plain_thermo):
+        if wall_time is not None:
+            row, plain_row = row[:wall_time], plain_row[:wall_time]
+        assert row == plain_row
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exception):
+        return False
+
+
+def test_runs_split_at_any_step_equal_one_run(tmp_path, stops):
+    whole = falling_spheres("planes", True, tmp_path, "whole", check_every=30)
+    whole.run(700, progress=False)
+    pieces = falling_spheres("planes", True, tmp_path, "pieces", check_every=30)
+    for length in (1, 2, 3, 61, 7, 100, 1, 250, 13, 262):
+        pieces.run(length, progress=False)
+        assert not pieces._kick_pending
+    assert pieces.step == 700
+    assert_same_bits(whole, pieces)
+
+
+def test_a_feed_between_quiet_steps(tmp_path, stops):
+    def fed(compiled):
+        sim = fragdem.Simulation(timestep=5e-6, gravity=(0.0, 0.0, -9.81))
+        sim.use_compiled_steps = compiled
+        sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+        sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+        sim.add_box((0, 0, 0), (0.02, 0.02, 0.03), "glass", open_top=True)
+        sim.add_particles([[0.01, 0.01, 1e-3]], 1e-3, "glass")
+        sim.add_operation(fragdem.Feed(BoxRegion((0.002, 0.002, 0.02), (0.018, 0.018, 0.028)),
+                                       Monodisperse(2e-3), "glass", particle_rate=2000.0,
+                                       every=25, start_time=2e-3))
+        sim.run(2000, progress=False)
+        return sim
+    compiled = fed(True)
+    assert multistep.COMPLETED in stops
+    plain = fed(False)
+    assert compiled.particles.count == plain.particles.count > 10
+    assert_same_bits(compiled, plain)
+
+
+def test_a_resumed_run_through_the_compiled_loop_equals_the_uninterrupted_one(tmp_path, stops):
+    """After a restart the mesh candidate lists are built at another step than the neighbour
+    list: the loop then stops for them alone."""
+    whole = falling_spheres("mesh", True, tmp_path, "whole", thermo=False)
+    whole.run(1500, progress=False)
+    first = falling_spheres("mesh", True, tmp_path, "first", thermo=False)
+    first.run(430, progress=False)
+    first.save_checkpoint(tmp_path / "at430.h5")
+    stops.clear()
+    resumed = fragdem.Simulation.from_checkpoint(tmp_path / "at430.h5")
+    resumed.run(1070, progress=False)
+    assert multistep.STOPPED_FOR_MESH_CANDIDATES in stops
+    assert_same_bits(whole, resumed)
