@@ -1065,7 +1065,8 @@ class Simulation:
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
-                or self._moved.shape[0] != self.particles.count):
+                or self._moved.shape[0] != self.particles.count
+                or not self.force_compute.quiet_steps_possible(self)):
             return 0
         step = self.step
         count = min(remaining, QUIET_STEPS_MAX, self.check_every - step % self.check_every)

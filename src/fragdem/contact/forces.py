@@ -34,6 +34,18 @@ class ForceCompute:
             from ..mesh import after_plane_walls
             after_plane_walls(sim, update_history)
 
+    @staticmethod
+    def quiet_steps_possible(sim) -> bool:
+        """A quick test, at every step, before :meth:`quiet_step_arguments`: no plane wall and
+        no mesh wall moves (a mesh's arrays made once)."""
+        if len(sim.walls) and sim.walls.any_moving():
+            return False
+        meshes = sim.__dict__.get("mesh_walls")
+        if meshes is None or not meshes.meshes:
+            return True
+        arrays = meshes._arrays
+        return arrays is not None and arrays["static"]
+
     def quiet_step_arguments(self, sim):
         """The argument groups of :func:`fragdem.multistep.advance_quiet_steps` after
         the pair kernel's: (plane loads, mesh drift, mesh skin / 2, mesh walls), each None
