@@ -141,3 +141,25 @@ def test_a_resumed_run_through_the_compiled_loop_equals_the_uninterrupted_one(tm
     resumed.run(1070, progress=False)
     assert multistep.STOPPED_FOR_MESH_CANDIDATES in stops
     assert_same_bits(whole, resumed)
+
+
+def test_the_loop_cache_is_dropped_when_a_kernel_it_calls_changes(tmp_path, monkeypatch):
+    """numba checks only multistep.py for the loop's cache; the loop holds the code of the
+    integration and contact kernels, so their sources are in its stamp."""
+    from pathlib import Path
+
+    from fragdem import integrate
+    digest = multistep.loop_sources_digest()
+    assert Path(integrate.__file__) in multistep.LOOP_SOURCES
+    edited = tmp_path / "integrate.py"
+    edited.write_bytes(Path(integrate.__file__).read_bytes() + b"# edited\n")
+    monkeypatch.setattr(multistep, "LOOP_SOURCES", (edited,) + multistep.LOOP_SOURCES[1:])
+    assert multistep.loop_sources_digest() != digest
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    (folder / "multistep.advance_quiet_steps-47.py311.1.nbc").write_bytes(b"old")
+    (folder / "multistep.kernel-sources.sha256").write_text(digest)
+    monkeypatch.setattr(multistep.advance_quiet_steps._cache, "_cache_path", str(folder))
+    multistep.drop_stale_loop()
+    assert not (folder / "multistep.advance_quiet_steps-47.py311.1.nbc").exists()
+    assert (folder / "multistep.kernel-sources.sha256").read_text() != digest

@@ -26,8 +26,13 @@ tuples, the exact arguments of the kernel they are for (None: that kernel is not
 """
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 from numba import njit
 
+from . import integrate, neighbor
+from .contact import kernel_cache
 from .contact.kernels import pair_forces
 from .contact.mesh_kernels import candidate_drift, mesh_wall_forces, plane_wall_loads
 from .integrate import initial_integrate_and_displacement
@@ -80,3 +85,45 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
             if mesh_arguments[50].sum() > 0:
                 return done + 1, STOPPED_FOR_MESH_OVERFLOW
     return steps, COMPLETED
+
+
+#: the files of the kernels the loop compiles in, beside the contact package (whose files
+#: fragdem.contact.kernel_cache covers)
+LOOP_SOURCES = (Path(integrate.__file__), Path(neighbor.__file__))
+
+
+def loop_sources_digest() -> str:
+    """SHA-256 of every source the compiled loop is made of but this file: the contact package
+    and :data:`LOOP_SOURCES`."""
+    digest = hashlib.sha256(kernel_cache.sources_digest().encode())
+    for path in LOOP_SOURCES:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def drop_stale_loop() -> None:
+    """numba checks only this file for the loop's cache, but the loop holds the code of the
+    kernels it calls (compiled in with it): remove its cache files when they were made from
+    other sources of those kernels (as fragdem.contact.kernel_cache does for the contact
+    kernels)."""
+    folder = Path(getattr(getattr(advance_quiet_steps, "_cache", None), "_cache_path", "")
+                  or "")
+    if not folder.is_dir():
+        return
+    stamp = folder / "multistep.kernel-sources.sha256"
+    digest = loop_sources_digest()
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for stale in folder.glob("multistep.*.nb[ic]"):
+            stale.unlink(missing_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        pass   # a read-only cache: numba itself then does not write there either
+
+
+drop_stale_loop()
