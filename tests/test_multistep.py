@@ -16,11 +16,18 @@ def stops(monkeypatch):
     codes = []
     loop = multistep.advance_quiet_steps
 
-    def recording(*arguments):
-        done, code = loop(*arguments)
-        codes.append(int(code))
-        return done, code
-    monkeypatch.setattr(multistep, "advance_quiet_steps", recording)
+    class Recording:
+        """The loop, recording its codes; the rest of the dispatcher (its versions and cache,
+        which compile_ahead reads before a run) is the loop's own."""
+
+        def __call__(self, *arguments):
+            done, code = loop(*arguments)
+            codes.append(int(code))
+            return done, code
+
+        def __getattr__(self, name):
+            return getattr(loop, name)
+    monkeypatch.setattr(multistep, "advance_quiet_steps", Recording())
     return codes
 
 
