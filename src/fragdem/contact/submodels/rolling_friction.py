@@ -72,12 +72,17 @@ def spring_torque(relative_wx, relative_wy, relative_wz, torque_x, torque_y, tor
     torque_y -= rolling_stiffness * relative_wy * timestep
     torque_z -= rolling_stiffness * relative_wz * timestep
     squared = torque_x * torque_x + torque_y * torque_y + torque_z * torque_z
-    if squared > limit * limit:
-        ratio = limit / math.sqrt(squared)
-        torque_x *= ratio
-        torque_y *= ratio
-        torque_z *= ratio
-        return torque_x, torque_y, torque_z, torque_x, torque_y, torque_z
-    return (torque_x - damping_coefficient * relative_wx,
-            torque_y - damping_coefficient * relative_wy,
-            torque_z - damping_coefficient * relative_wz, torque_x, torque_y, torque_z)
+    # The cap, without a branch: in a bed at rest about half of the springs sit at the cap, in
+    # an order no branch predictor learns (the branch cost the settled bed's pair kernel with
+    # epsd2 about 6 %; docs/performance.md). The ratio is computed for every contact and the
+    # test reads it, so that the compiler cannot sink the root and the division back into a
+    # branch; a zero spring gives inf (or nan with a zero cap): no cap.
+    cap_ratio = limit / math.sqrt(squared)
+    capped = cap_ratio < 1.0
+    ratio = cap_ratio if capped else 1.0
+    damping = 0.0 if capped else damping_coefficient
+    torque_x *= ratio
+    torque_y *= ratio
+    torque_z *= ratio
+    return (torque_x - damping * relative_wx, torque_y - damping * relative_wy,
+            torque_z - damping * relative_wz, torque_x, torque_y, torque_z)
