@@ -414,3 +414,44 @@ def test_a_region_behind_a_wall_is_named_with_the_wall():
     inside = BoxRegion((0.01, 0.01, 0.01), (0.07, 0.07, 0.05))
     positions, _ = fill_region(inside, Monodisperse(4e-3), count=10, walls=wall_obstacles(sim))
     assert positions.shape == (10, 3)
+
+
+def _liggghts_first_packets():
+    import json
+    from pathlib import Path
+    path = Path(__file__).parent / "data" / "liggghts" / "insertion.json"
+    return json.loads(path.read_text())["first_packet"]
+
+
+def _placed(region, diameter, *, pooled_attempts, seed, **amount):
+    from fragdem.insertion import InsertionError
+    try:
+        return fill_region(region, Monodisperse(diameter), seed=seed,
+                           max_attempts_per_particle=50, pooled_attempts=pooled_attempts,
+                           **amount)[0].shape[0]
+    except InsertionError as error:
+        assert error.positions.shape == (error.placed_count, 3)
+        return error.placed_count
+
+
+def test_pooled_attempts_place_as_many_as_liggghts_insert_pack():
+    """One insert/pack packet of LIGGGHTS 3.8 (maxattempt 50, all_in yes; three seeds,
+    tests/data/liggghts/insertion.json): 1500 spheres of 0.08 m asked for in movingMeshGran's
+    box, 756-764 placed; 890 of 0.008 m at volume fraction 0.25 in heatTransfer_1's cylinder,
+    889-891 placed. Pooled tries (count x 50 in all) place as many; 50 tries for each sphere,
+    stopping at the first that fails, place about a fifth and a tenth fewer."""
+    reference = _liggghts_first_packets()
+    box = BoxRegion((-0.9, -0.4, -0.5), (0.9, 0.4, 0.0))
+    liggghts_box = np.mean(reference["movingMeshGran"]["counts"])
+    pooled = np.mean([_placed(box, 0.08, pooled_attempts=True, seed=seed, count=1500)
+                      for seed in (1, 2, 3)])
+    assert abs(pooled - liggghts_box) < 0.02 * liggghts_box
+    cylinder = CylinderRegion((0.0, 0.0, 0.0), "z", 0.045, 0.15)
+    low, high = min(reference["heatTransfer_1"]["counts"]), max(
+        reference["heatTransfer_1"]["counts"])
+    for seed in (1, 2, 3):
+        assert low <= _placed(cylinder, 0.008, pooled_attempts=True, seed=seed,
+                              volume_fraction=0.25) <= high
+    # each sphere on its own 50 tries falls short
+    assert _placed(box, 0.08, pooled_attempts=False, seed=1, count=1500) < 0.9 * liggghts_box
+    assert _placed(cylinder, 0.008, pooled_attempts=False, seed=1, volume_fraction=0.25) < low

@@ -183,7 +183,8 @@ KERNELS = {kernel.function: kernel for kernel in (
     # filling a region (fragdem.insertion.fill_region), before a run: see start_early()
     _kernel("insertion._random_sequential_addition", """
         int64, float64[:], float64[:], float64[:,:], float64[:], float64[:], float64, int64[:],
-        int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
+        int64, int64, generator, float64[:,:], float64[:,:], float64[:,:], float64[:,:],
+        float64[:,:],
         int64[:,:]""",
             6.7),
     # a stream feed's packets (fragdem.stream.StreamFeed), in the time loop

@@ -612,17 +612,24 @@ class CylinderRegion(Region):
 class InsertionError(ValidationError):
     """fill_region could not place every requested sphere."""
 
-    def __init__(self, message: str, *, placed_count: int = 0, requested_count: int = 0):
+    def __init__(self, message: str, *, placed_count: int = 0, requested_count: int = 0,
+                 positions=None, radii=None):
         super().__init__(message)
         self.placed_count = placed_count
         self.requested_count = requested_count
+        # the spheres that were placed (largest first), as fill_region would have returned them
+        self.positions = np.empty((0, 3)) if positions is None else positions
+        self.radii = np.empty(0) if radii is None else radii
 
     def __reduce__(self):
-        return (_rebuild_insertion_error, (str(self), self.placed_count, self.requested_count))
+        return (_rebuild_insertion_error, (str(self), self.placed_count, self.requested_count,
+                                           self.positions, self.radii))
 
 
-def _rebuild_insertion_error(message, placed_count, requested_count):
-    return InsertionError(message, placed_count=placed_count, requested_count=requested_count)
+def _rebuild_insertion_error(message, placed_count, requested_count, positions=None,
+                             radii=None):
+    return InsertionError(message, placed_count=placed_count, requested_count=requested_count,
+                          positions=positions, radii=radii)
 
 
 @njit(cache=True)
@@ -752,14 +759,17 @@ def _touches_walls(candidate, radius, plane_points, plane_normals, plane_shapes,
 
 @njit(cache=True)
 def _random_sequential_addition(kind, parameters, radii, existing_positions, existing_radii,
-                                grid_origin, cell_size, grid_dims, max_attempts, rng, positions,
-                                plane_points, plane_normals, plane_shapes, mesh_vertices,
-                                mesh_triangles):
+                                grid_origin, cell_size, grid_dims, max_attempts, pooled_attempts,
+                                rng, positions, plane_points, plane_normals, plane_shapes,
+                                mesh_vertices, mesh_triangles):
     """Place spheres of ``radii`` in order, writing their centres to ``positions``, off the
     other spheres and the walls (planes, triangles).
 
-    Returns how many were placed (stops at the first one that fails ``max_attempts`` tries).
+    Each sphere has ``max_attempts`` tries, or, where ``pooled_attempts`` > 0, the spheres
+    share that many tries (a sphere may use all that the ones before it left). Returns how many
+    were placed (stops at the first sphere that runs out of tries).
     """
+    remaining = pooled_attempts
     existing_start, existing_members = _bin_existing(existing_positions, existing_radii,
                                                      grid_origin, cell_size, grid_dims)
     cell_head = np.full(grid_dims[0] * grid_dims[1] * grid_dims[2], -1, dtype=np.int64)
@@ -768,7 +778,10 @@ def _random_sequential_addition(kind, parameters, radii, existing_positions, exi
     for index in range(radii.shape[0]):
         radius = radii[index]
         placed = False
-        for _attempt in range(max_attempts):
+        limit = remaining if pooled_attempts > 0 else max_attempts
+        used = 0
+        for _attempt in range(limit):
+            used += 1
             _sample_point(kind, parameters, radius, rng, candidate)
             if not _overlaps_any(candidate, radius, positions, radii, cell_head, next_in_cell,
                                  existing_positions, existing_radii, existing_start,
@@ -782,6 +795,7 @@ def _random_sequential_addition(kind, parameters, radii, existing_positions, exi
                 cell_head[cell] = index
                 placed = True
                 break
+        remaining -= used
         if not placed:
             return index
     return radii.shape[0]
@@ -949,7 +963,7 @@ def _check_existing_binning(positions, radii, grid_origin, cell_size, grid_dims)
 def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                 count: int | None = None, volume_fraction: float | None = None, seed: int = 0,
                 existing_positions=None, existing_radii=None,
-                max_attempts_per_particle: int = 200,
+                max_attempts_per_particle: int = 200, pooled_attempts: bool = False,
                 walls=None) -> tuple[np.ndarray, np.ndarray]:
     """Fill ``region`` with non-overlapping spheres drawn from ``distribution``.
 
@@ -967,8 +981,15 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
     ``distribution`` is a :class:`SizeDistribution` or a mapping for
     :func:`size_distribution_from_dict`.  The result is deterministic for a given ``seed``.
 
+    ``pooled_attempts``: the spheres share n x ``max_attempts_per_particle`` tries in all, so a
+    sphere may take the tries that the ones before it did not need (LIGGGHTS' ``maxattempt``:
+    "the command will make up to a total of M tries to insert the new particles ..., where
+    M = # of inserted particles * ma", fix insert/pack documentation); otherwise each sphere has
+    ``max_attempts_per_particle`` tries.
+
     Returns ``(positions (n, 3), radii (n,))`` [m], largest sphere first.  Raises
-    :class:`InsertionError` if a sphere cannot be placed in ``max_attempts_per_particle`` tries.
+    :class:`InsertionError` if a sphere cannot be placed in its tries; the error holds the
+    spheres placed before it (``positions``, ``radii``).
     """
     if not isinstance(region, Region):
         raise ValidationError(f"region = {region!r} must be a BoxRegion or a CylinderRegion")
@@ -1021,21 +1042,28 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
     elif not isinstance(walls, WallObstacles):
         raise ValidationError(f"walls = {walls!r} must be a fragdem.insertion.WallObstacles")
     _check_region_in_front_of_planes(region, walls, largest_radius, requested)
+    pooled = requested * max_attempts if pooled_attempts else 0
     walls = walls.near(bounding_lower, bounding_upper, largest_radius)
     placed = _random_sequential_addition(region._kind, region._parameters,
                                          np.ascontiguousarray(new_radii), old_positions,
                                          old_radii, grid_origin, cell_size, grid_dims,
-                                         max_attempts, rng, positions, walls.plane_points,
+                                         max_attempts, pooled, rng, positions,
+                                         walls.plane_points,
                                          walls.plane_normals, walls.plane_shapes,
                                          walls.vertices, walls.triangles)
     if placed < requested:
         achieved = float(_sphere_volume(2.0 * new_radii[:placed]).sum()) / region.volume()
+        tries = (f"the {pooled} tries of {requested} x max_attempts_per_particle = "
+                 f"{max_attempts} (pooled)" if pooled_attempts else
+                 f"max_attempts_per_particle = {max_attempts} tries")
         raise InsertionError(f"fill_region placed {placed} of {requested} requested spheres "
                              f"(solid fraction {achieved:.3f}): sphere {placed + 1} (diameter "
                              f"{2.0 * new_radii[placed]:.6g} m) found no free spot in "
-                             f"max_attempts_per_particle = {max_attempts} tries; use a larger "
+                             f"{tries}; use a larger "
                              "region, a lower volume_fraction or count, or more attempts "
                              "(random sequential addition of equal spheres reaches about 0.23 "
                              "with 200 attempts and jams near 0.38)",
-                             placed_count=placed, requested_count=requested)
+                             placed_count=placed, requested_count=requested,
+                             positions=positions[:placed].copy(),
+                             radii=new_radii[:placed].copy())
     return positions, new_radii.copy()
