@@ -1,12 +1,15 @@
 """Continuous insertion: particle and mass rates are met, nothing overlaps, shortfalls are
 reported and carried over."""
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fragdem.feed import Feed, FeedRateWarning
 from fragdem.insertion import BoxRegion, Monodisperse, Uniform
+from fragdem.operation import Operation
 from helpers import DENSITY, make_simulation
 
 RADIUS = 1e-3
@@ -23,8 +26,10 @@ def test_particle_rate_is_met_without_overlaps():
     feed = sim.add_operation(Feed(BoxRegion((0.002, 0.002, 0.15), (0.038, 0.038, 0.19)),
                                   Monodisperse(2 * RADIUS), "glass", particle_rate=20000.0,
                                   velocity=(0, 0, -1.0), every=50, seed=3))
-    sim.run(2000)          # 0.04 s -> 800 particles due
-    assert feed.inserted_count == sim.particles.count == 800
+    sim.run(2000)
+    # packets at steps 0, 50, ..., 2000, each with what is due by the end of its interval
+    # (as LIGGGHTS, the first at the start): 0.041 s x 20000 /s
+    assert feed.inserted_count == sim.particles.count == 820
     assert feed.shortfall == 0
     positions = sim.particles.positions
     # no overlap beyond the contacts that formed after insertion
@@ -42,7 +47,8 @@ def test_mass_rate_is_met_on_average():
     mean_mass = DENSITY * math.pi / 6 * np.mean(np.random.default_rng(0).uniform(
         1.6e-3, 2.4e-3, 100000) ** 3)
     assert feed.inserted_mass == pytest.approx(sim.particles.masses.sum())
-    assert abs(feed.inserted_mass - mass_rate * sim.time) < 3 * mean_mass
+    # the packet at step 2500 holds what is due by the end of its interval, step 2600
+    assert abs(feed.inserted_mass - mass_rate * (sim.time + 100 * sim.timestep)) < 3 * mean_mass
 
 
 def overfull_feed(sim):
@@ -79,7 +85,7 @@ def test_feed_counters_survive_a_checkpoint(tmp_path):
     feed = resumed.add_operation(Feed(BoxRegion((0.002, 0.002, 0.15), (0.038, 0.038, 0.19)),
                                       Monodisperse(2 * RADIUS), "glass", particle_rate=20000.0,
                                       every=50, seed=3))
-    assert feed.inserted_count == 160
+    assert feed.inserted_count == 180     # packets at steps 0, 50, ..., 400 of 20 each
     resumed.run(600)
     for name, values in reference.particles.snapshot().items():
         assert np.array_equal(values, resumed.particles.field(name)), name
@@ -113,7 +119,7 @@ def test_shortfall_is_the_backlog_of_particles_due_and_not_inserted():
     feed = overfull_feed(sim)
     with pytest.warns(FeedRateWarning):
         sim.run(40)
-    due = math.floor(1e6 * sim.time + 1e-9)
+    due = math.floor(1e6 * (sim.time + 10 * sim.timestep) + 1e-9)   # by the next packet
     assert feed.shortfall == due - feed.inserted_count > 0
 
 
@@ -135,3 +141,51 @@ def test_nothing_is_inserted_after_end_time():
         later.append(sim.particles.count - at_end)
         assert feed.inserted_count == sim.particles.count
     assert later == [0] * 5
+
+
+LIGGGHTS_INSERTION = json.loads((Path(__file__).parent / "data" / "liggghts" / "insertion.json")
+                                .read_text())
+
+
+class _CountRecorder(Operation):
+    """Records (step, particle count) after every step and at the start of the run."""
+
+    def __init__(self):
+        self.rows = []
+
+    def __call__(self, simulation):
+        self.rows.append((simulation.step, simulation.particles.count))
+
+
+def _packets(rows):
+    """[(step, count)] of the steps after which particles were added."""
+    packets, before = [], 0
+    for step, count in rows:
+        if count > before:
+            packets.append((step, count - before))
+        before = count
+    return packets
+
+
+@pytest.mark.parametrize("style", ["insert/rate/region", "insert/pack"])
+def test_packets_come_when_liggghts_inserts_them(style):
+    """As LIGGGHTS 3.8 (tests/data/liggghts/insertion.json, validation/liggghts_insertion.py):
+    a fix given at step s inserts its first packet at once, at step s + 1, and then every N
+    steps, each packet the count of its interval (insert/rate/region) or what tops the region
+    up (insert/pack). fragdem inserts after step s, before step s + 1 (one step earlier, as
+    its stream feeds)."""
+    sim = make_simulation(1e-5)
+    region = BoxRegion((0.01, 0.01, 0.01), (0.09, 0.09, 0.09))
+    amounts = ([{"particle_rate": 10000.0}, {"particle_rate": 10000.0}]
+               if style == "insert/rate/region" else
+               [{"top_up_count": 400}, {"top_up_count": 800}])
+    for position, (window, amount) in enumerate(zip(
+            [{"end_time": 300 * 1e-5}, {"start_time": 300 * 1e-5}], amounts)):
+        sim.add_operation(Feed(region, Monodisperse(0.004), "glass", every=100, seed=position,
+                               max_attempts_per_particle=50, pooled_attempts=True,
+                               name=f"ins{position}", **window, **amount))
+    recorder = sim.add_operation(_CountRecorder())
+    sim.run(599)     # (to the packets before LIGGGHTS' step 600, the last it runs)
+    expected = [(row["step"] - 1, row["count"])
+                for row in LIGGGHTS_INSERTION["timing"][style]["insertions"]]
+    assert _packets(recorder.rows) == expected

@@ -1,13 +1,20 @@
 """Continuous insertion during a run: a feed of spheres into a region at a mass or particle rate.
 
-:class:`Feed` is an operation (it runs every ``every`` steps): it inserts the particles that are
-due by then, with sizes from a size distribution and an initial velocity, without overlapping the
-particles already there or the walls (planes and meshes, where they are at that time). When the
-region is too full to take what is due, the shortfall is carried over to the next insertion,
-``shortfall`` says how many particles are due and not yet inserted, and a
-:class:`FeedRateWarning` reports it once; nothing is silently dropped. The first insertion at or
-after ``end_time`` inserts what is due up to ``end_time`` and is the feed's last (what still
-does not fit then is reported with a warning).
+:class:`Feed` is an operation: from ``start_time`` on, every ``every`` steps, it inserts a
+packet of spheres with sizes from a size distribution and an initial velocity, without
+overlapping the particles already there or the walls (planes and meshes, where they are at that
+time). As LIGGGHTS' ``fix insert/rate/region`` (measured with LIGGGHTS 3.8: a fix given at step
+s inserts at steps s + 1, s + 1 + N, ...), the first packet comes at the start and each packet
+holds what is due by the end of the interval it opens, so the mass inserted by time t follows
+the rate from the start. With ``top_up_count`` instead of a rate, each packet tops the region
+up to that many particles of the feed's material (centres inside), as ``fix insert/pack
+insert_every N particles_in_region n``.
+
+When the region is too full to take what is due, the shortfall is carried over to the next
+insertion, ``shortfall`` says how many particles are due and not yet inserted, and a
+:class:`FeedRateWarning` naming the feed and the counts reports it once; nothing is silently
+dropped. The packet whose interval reaches ``end_time`` holds what is due up to ``end_time``
+and is the feed's last (what still does not fit then is reported with a warning).
 """
 from __future__ import annotations
 
@@ -29,23 +36,32 @@ class FeedRateWarning(UserWarning):
 
 class Feed(Operation):
     """Insert spheres of ``material`` into ``region`` at ``mass_rate`` [kg/s] or
-    ``particle_rate`` [1/s] between ``start_time`` and ``end_time``; ``max_count`` /
-    ``max_mass`` [kg] cap the total (LIGGGHTS nparticles / mass): the feed ends at the first
-    sphere that would exceed them."""
+    ``particle_rate`` [1/s], or up to ``top_up_count`` particles in the region at each packet,
+    every ``every`` steps from ``start_time`` (the first packet at once) to ``end_time``;
+    ``max_count`` / ``max_mass`` [kg] cap the total (LIGGGHTS nparticles / mass): the feed
+    ends at the first sphere that would exceed them. ``pooled_attempts``: the spheres of a
+    packet share its count x ``max_attempts_per_particle`` tries (LIGGGHTS' maxattempt, see
+    :func:`fragdem.insertion.fill_region`)."""
 
     def __init__(self, region: Region, distribution, material: str, *, mass_rate=None,
-                 particle_rate=None, velocity=(0.0, 0.0, 0.0), every: int = 100, seed: int = 0,
-                 start_time: float = 0.0, end_time: float = math.inf,
-                 max_attempts_per_particle: int = 200, max_count=None, max_mass=None,
+                 particle_rate=None, top_up_count=None, velocity=(0.0, 0.0, 0.0),
+                 every: int = 100, seed: int = 0, start_time: float = 0.0,
+                 end_time: float = math.inf, max_attempts_per_particle: int = 200,
+                 pooled_attempts: bool = False, max_count=None, max_mass=None,
                  name: str = "feed"):
         if not isinstance(region, Region):
             raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
                                   "CylinderRegion")
         if not isinstance(distribution, SizeDistribution):
             distribution = size_distribution_from_dict(distribution)
-        if (mass_rate is None) == (particle_rate is None):
+        given = [value is not None for value in (mass_rate, particle_rate, top_up_count)]
+        if sum(given) != 1:
             raise ValidationError(f"feed mass_rate = {mass_rate!r}, particle_rate = "
-                                  f"{particle_rate!r}: give exactly one of them")
+                                  f"{particle_rate!r}, top_up_count = {top_up_count!r}: give "
+                                  "exactly one of them")
+        self.top_up_count = None if top_up_count is None else validation.integer_at_least(
+            "feed top_up_count", top_up_count, 1)
+        self.pooled_attempts = bool(pooled_attempts)
         self.region = region
         self.distribution = distribution
         self.material = material
@@ -69,9 +85,10 @@ class Feed(Operation):
                                                                           max_mass)
         self.name = str(name)
         # shortfall: particles due and not yet inserted (the backlog of the last insertion);
-        # ended: the insertion at or after end_time has run
+        # ended: the packet that reaches end_time has been inserted; next_step: the step of
+        # the next packet (None: not scheduled yet)
         self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0,
-                          "ended": False}
+                          "ended": False, "next_step": None}
         self._warned = False
         self._mean_mass = None
 
@@ -99,6 +116,25 @@ class Feed(Operation):
         # mean particle mass of the distribution (by number), to turn a mass rate into counts
         self._mean_mass = float(np.mean(density * math.pi / 6.0 * sample ** 3))
         self._density = density
+        if "next_step" not in self._counters:
+            # a checkpoint of a version that inserted at the multiples of every: go on so
+            self._counters["next_step"] = simulation.step + self.every - \
+                simulation.step % self.every
+        if self._counters["next_step"] is None:
+            # the first step at or after start_time (the present step when it has come)
+            ahead = (self.start_time - simulation.time) / simulation.timestep
+            self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
+
+    def due(self, simulation) -> bool:
+        next_step = self._counters["next_step"]
+        return (not self._counters["ended"] and next_step is not None
+                and simulation.step >= next_step)
+
+    def steps_to_due(self, step: int) -> int:
+        next_step = self._counters["next_step"]
+        if self._counters["ended"] or next_step is None:
+            return self.every
+        return max(1, next_step - step)
 
     def due_count(self, time: float) -> int:
         """Particles due by ``time`` that have not been inserted yet."""
@@ -119,13 +155,33 @@ class Feed(Operation):
                       & (particles.positions < np.asarray(upper) + reach), axis=1)
         return particles.positions[near], particles.radii[near]
 
+    def _count_in_region(self, simulation) -> int:
+        """Particles of the feed's material whose centre is inside the region (the count
+        LIGGGHTS' insert/pack tops up)."""
+        particles = simulation.particles
+        mine = particles.material == simulation.materials.index(self.material)
+        if not mine.any():
+            return 0
+        return int(np.count_nonzero(self.region.contains(particles.positions[mine])))
+
     def __call__(self, simulation):
         if self._counters.get("ended", False):
             return
-        last = simulation.time >= self.end_time
+        timestep = simulation.timestep
+        self._counters["next_step"] = simulation.step + self.every
+        # (times within half a step of end_time count as reaching it: rounding of step x dt)
+        if simulation.time >= self.end_time - 0.5 * timestep:
+            self._counters["ended"] = True   # (LIGGGHTS' unfix at this step: no packet)
+            return
+        # the packet holds what is due by the end of the interval it opens
+        horizon = simulation.time + self.every * timestep
+        last = horizon >= self.end_time - 0.5 * timestep
         if last:
             self._counters["ended"] = True
-        count = self.due_count(simulation.time)
+        if self.top_up_count is not None:
+            count = max(0, self.top_up_count - self._count_in_region(simulation))
+        else:
+            count = self.due_count(horizon)
         if self.max_count is not None:
             count = min(count, self.max_count - self.inserted_count)
         if count == 0:
@@ -134,30 +190,32 @@ class Feed(Operation):
         existing_positions, existing_radii = self._nearby(simulation)
         walls = wall_obstacles(simulation)   # new particles keep off the walls too
         seed = int(np.random.SeedSequence([self.seed, simulation.step]).generate_state(1)[0])
-        placed = count
-        while placed > 0:
-            try:
-                positions, radii = fill_region(self.region, self.distribution, count=placed,
-                                               seed=seed, existing_positions=existing_positions,
-                                               existing_radii=existing_radii,
-                                               max_attempts_per_particle=self.max_attempts,
-                                               walls=walls)
-                break
-            except InsertionError as error:
-                placed = error.placed_count
+        try:
+            positions, radii = fill_region(self.region, self.distribution, count=count,
+                                           seed=seed, existing_positions=existing_positions,
+                                           existing_radii=existing_radii,
+                                           max_attempts_per_particle=self.max_attempts,
+                                           pooled_attempts=self.pooled_attempts, walls=walls)
+        except InsertionError as error:     # the spheres placed before the first that failed
+            positions, radii = error.positions, error.radii
+        placed = radii.shape[0]
         # (count already holds the backlog of earlier insertions: the shortfall is set, not
         # added to)
         self._counters["shortfall"] = count - placed
+        what = ("the particles to top the region up to " f"{self.top_up_count}"
+                if self.top_up_count is not None else "due particles")
         if placed < count and last:
-            warnings.warn(f"feed into {self.region!r}: it ended (end_time = {self.end_time:g} s)"
-                          f" at step {simulation.step} with {count - placed} of its due "
-                          "particles not inserted: the region had no room for them",
+            warnings.warn(f"feed {self.name!r} into {self.region!r}: it ended (end_time = "
+                          f"{self.end_time:g} s) at step {simulation.step} with {count - placed}"
+                          f" of {count} {what} not inserted: the region had no room for them",
                           FeedRateWarning, stacklevel=2)
         elif placed < count and not self._warned:
             self._warned = True
-            warnings.warn(f"feed into {self.region!r}: at step {simulation.step} only "
-                          f"{placed} of {count} due particles fit; the rest is carried "
-                          "over (see Feed.shortfall)", FeedRateWarning, stacklevel=2)
+            carried = ("the next packet tops up again" if self.top_up_count is not None
+                       else "the rest is carried over (see Feed.shortfall)")
+            warnings.warn(f"feed {self.name!r} into {self.region!r}: at step {simulation.step} "
+                          f"only {placed} of {count} {what} fit; {carried}",
+                          FeedRateWarning, stacklevel=2)
         if self.max_mass is not None and placed:
             # the cap: the spheres (largest first) up to the first that would take the total
             # above max_mass; the feed ends there

@@ -24,6 +24,11 @@ class Operation:
         steps; an operation with its own schedule (a stream feed) says so here."""
         return simulation.step % self.every == 0
 
+    def steps_to_due(self, step: int) -> int:
+        """How many steps after ``step`` it is next due (at least 1), for the compiled loop of
+        quiet steps; an operation with its own schedule overrides it with :meth:`due`."""
+        return self.every - step % self.every
+
     def attach(self, simulation: "Simulation"):
         """Called once when the operation is added."""
 

@@ -288,8 +288,8 @@ def set_value(document, path, value):
     (("simulation", "steps"), -1, "simulation.steps = -1 is out of range: must be >= 0"),
     (("materials", 0, "youngs_modulus"), -1e7,
      "materials[0].youngs_modulus = -10000000.0 is out of range: must be > 0"),
-    (("materials", 1, "poissons_ratio"), 0.5,
-     "materials[1].poissons_ratio = 0.5 is out of range: must be in (-1, 0.5)"),
+    (("materials", 1, "poissons_ratio"), 0.55,
+     "materials[1].poissons_ratio = 0.55 is out of range: must be in (-1, 0.5]"),
     (("interactions", 1, "restitution"), 1.5,
      "interactions[1].restitution = 1.5 is out of range: must be in (0, 1]"),
     (("interactions", 0, "friction"), -0.1,
@@ -643,7 +643,8 @@ diameter = 2e-3
     feeds = [op for op in simulation.operations if isinstance(op, Feed)]
     assert len(feeds) == 1
     simulation.run(steps)
-    assert simulation.particles.count == 1 + feeds[0].inserted_count == 1 + 100
+    # packets of 5 at steps 0, 50, ..., 1000 (the first at the start, as LIGGGHTS)
+    assert simulation.particles.count == 1 + feeds[0].inserted_count == 1 + 105
     with pytest.raises(fragdem.ValidationError, match="feeds\\[0\\]"):
         parse_case(text.replace("particle_rate = 10000.0", "particle_rate = 1.0\nmass_rate = 1.0"))
     with pytest.raises(fragdem.ValidationError, match="feeds\\[0\\].material"):
@@ -686,3 +687,46 @@ def test_keys_the_model_does_not_use_are_warned_about(contact, material, expecte
     unused = [str(w.message) for w in caught
               if issubclass(w.category, case_module.UnusedSettingWarning)]
     assert [message.split(" has no effect")[0] for message in unused] == expected
+
+
+SHORTFALL_CASE = """
+[simulation]
+timestep = 1e-5
+steps = 0
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e7
+poissons_ratio = 0.3
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+[[particles]]
+material = "glass"
+[particles.insert]
+count = 400
+seed = 3
+region = {type = "box", lower = [0.0, 0.0, 0.0], upper = [0.02, 0.02, 0.02]}
+distribution = {kind = "monodisperse", diameter = 0.004}
+"""
+
+
+def test_an_insert_that_does_not_fit_is_refused_or_warned_about_with_its_counts():
+    """400 spheres of 4 mm cannot fit a 2 cm cube (a solid fraction of 1.7): by default the
+    case is refused; with on_shortfall = "warn" what fits is inserted, as LIGGGHTS does, and a
+    warning names the group and both counts."""
+    from fragdem.io.case import InsertionShortfallWarning
+    with pytest.raises(fragdem.ValidationError, match=r"particles\[0\].insert: fill_region "
+                       r"placed \d+ of 400 requested spheres"):
+        build_simulation(parse_case(SHORTFALL_CASE), with_outputs=False)
+    text = SHORTFALL_CASE.replace("seed = 3\n", 'seed = 3\non_shortfall = "warn"\n'
+                                  "pooled_attempts = true\nmax_attempts = 50\n")
+    with pytest.warns(InsertionShortfallWarning) as caught:
+        simulation, _ = build_simulation(parse_case(text), with_outputs=False)
+    placed = simulation.particles.count
+    assert 0 < placed < 400
+    assert str(caught[0].message).startswith(
+        f"particles[0].insert: {placed} of the 400 requested spheres fit in the region and "
+        "are inserted")
+    assert simulation.max_overlap_ratio() == 0.0

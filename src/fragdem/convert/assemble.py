@@ -398,34 +398,46 @@ class Assembler:
             else:
                 insert["volume_fraction"] = float(data["volumefraction_region"]) \
                     * share["volume"]
-            if "maxattempt" in data:
-                insert["max_attempts"] = int(float(data["maxattempt"]))
+            insert.update(self.attempts(fix))
+            # LIGGGHTS inserts what fits and warns: so does the case, naming the counts
+            insert["on_shortfall"] = "warn"
             groups.append({"material": share["material"], "velocity": self.velocity(fix),
                            "insert": insert})
         return groups
 
+    def attempts(self, fix: Fix) -> dict:
+        """LIGGGHTS' tries: maxattempt (default 50) per particle, pooled over a packet (fix
+        insert/pack and insert/rate/region documentation: "a total of M tries ..., where
+        M = # of inserted particles * ma")."""
+        return {"max_attempts": int(float(fix.data.get("maxattempt", 50))),
+                "pooled_attempts": True}
+
     def refill(self, fix: Fix, region: dict, every: int) -> list[dict]:
         """insert/pack insert_every N until its unfix: LIGGGHTS tops the region up to
-        particles_in_region every N steps. The case: a feed into the region that has that many
-        particles due every N steps (what does not fit is carried over, so each packet fills
-        the room there is), until the unfix."""
+        particles_in_region every N steps, the first time at once. The case: a feed into the
+        region that tops it up to that many particles (centres inside) every N steps, until
+        the unfix."""
         data = fix.data
         start, end = fix.start_step * self.dt, fix.end_step * self.dt
         total = int(float(data["particles_in_region"]))
+        shares = self.shares(fix)
+        counts = _split(total, [share["number"] for share in shares])
+        if len(shares) > 1:
+            self.note(fix, f"particles_in_region {total} of {len(shares)} atom types: each "
+                      "type's feed tops the region up to its share of the count, "
+                      f"{', '.join(str(count) for count in counts)}, counting its own type "
+                      "(LIGGGHTS counts them all together)", "approximated")
         self.note(fix, f"insert_every {every} tops the region up to {total} particles every "
-                  f"{every} steps until step {fix.end_step}: the case feeds up to {total} "
-                  f"particles every {every} steps into it (as many as there is room for), the "
-                  f"first at step {fix.start_step + every} rather than {fix.start_step}",
-                  "approximated")
-        for position, share in enumerate(self.shares(fix)):
+                  f"{every} steps until step {fix.end_step}: a feed with top_up_count; its "
+                  f"packets come one step earlier (step {fix.start_step}, LIGGGHTS' "
+                  f"{fix.start_step + 1}, and so on)", "approximated")
+        for position, share in enumerate(shares):
             entry = {"material": share["material"], "region": region,
                      "distribution": share["distribution"], "velocity": self.velocity(fix),
-                     "particle_rate": total * share["number"] / (every * self.dt),
-                     "every": every, "seed": self.seed(fix) + position, "end_time": end}
+                     "top_up_count": counts[position], "every": every,
+                     "seed": self.seed(fix) + position, "end_time": end, **self.attempts(fix)}
             if start > 0.0:
                 entry["start_time"] = start
-            if "maxattempt" in data:
-                entry["max_attempts"] = int(float(data["maxattempt"]))
             self.pack_feeds.append(entry)
         return []
 
@@ -494,8 +506,11 @@ class Assembler:
                 entry["mass_rate"] = rate * share["mass"]
             else:
                 entry["particle_rate"] = rate * share["number"]
-            if "maxattempt" in data:
-                entry["max_attempts"] = int(float(data["maxattempt"]))
+            if stream:
+                if "maxattempt" in data:
+                    entry["max_attempts"] = int(float(data["maxattempt"]))
+            else:
+                entry.update(self.attempts(fix))
             if stream and data.get("all_in") == "yes":
                 entry["all_in"] = True
             self.cap(entry, caps, share)

@@ -358,6 +358,11 @@ class InsertSection(_Section):
     volume_fraction: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(0.6)] | None = None
     seed: Annotated[Int, annotated_types.Ge(0)] = 0
     max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
+    # the spheres share count x max_attempts tries (LIGGGHTS maxattempt; fill_region)
+    pooled_attempts: Bool = False
+    # where the region cannot take them all: "error" (refuse the case) or "warn" (insert what
+    # fits and say how many, as LIGGGHTS does)
+    on_shortfall: Literal["error", "warn"] = "error"
 
 
 class FaceSection(_Section):
@@ -373,7 +378,7 @@ class FaceSection(_Section):
 
 FEED_MODES = ("region", "stream")
 # keys of one mode only (the others are common to both)
-FEED_MODE_KEYS = {"region": ("region",),
+FEED_MODE_KEYS = {"region": ("region", "top_up_count", "pooled_attempts"),
                   "stream": ("face", "extrude_length", "all_in")}
 
 
@@ -381,7 +386,8 @@ class FeedSection(_Section):
     """Continuous insertion during the run: ``mode = "region"`` (default) inserts into
     ``region`` every ``every`` steps (fragdem.feed.Feed); ``mode = "stream"`` is a stream
     through ``face`` as LIGGGHTS fix insert/stream (fragdem.stream.StreamFeed). At mass_rate
-    [kg/s] or particle_rate [1/s]; max_mass [kg] / max_count cap the total."""
+    [kg/s] or particle_rate [1/s], or (region mode) topping the region up to top_up_count
+    particles at each packet; max_mass [kg] / max_count cap the total."""
 
     mode: Literal["region", "stream"] = "region"
     material: Name
@@ -390,6 +396,9 @@ class FeedSection(_Section):
     distribution: dict[str, Any]
     mass_rate: Positive | None = None
     particle_rate: Positive | None = None
+    top_up_count: Annotated[Int, annotated_types.Ge(1),
+                            annotated_types.Le(MAX_PARTICLES)] | None = None
+    pooled_attempts: Bool = False
     velocity: Vector3 = (0.0, 0.0, 0.0)
     every: Annotated[Int, annotated_types.Ge(1)] | None = None   # region mode: 100
     extrude_length: Positive | None = None
@@ -965,10 +974,13 @@ def _cross_check(case: Case):
     for index, feed in enumerate(model.feeds):
         path = f"feeds[{index}]"
         _check_name(f"{path}.material", feed.material, names)
-        if (feed.mass_rate is None) == (feed.particle_rate is None):
-            raise ValidationError(f"{path}: give exactly one of mass_rate (kg/s) or "
-                                  f"particle_rate (1/s) (got mass_rate = {feed.mass_rate!r}, "
-                                  f"particle_rate = {feed.particle_rate!r})")
+        rates = [feed.mass_rate, feed.particle_rate, feed.top_up_count]
+        if sum(rate is not None for rate in rates) != 1:
+            raise ValidationError(f"{path}: give exactly one of mass_rate (kg/s), "
+                                  "particle_rate (1/s) or top_up_count (region mode) (got "
+                                  f"mass_rate = {feed.mass_rate!r}, particle_rate = "
+                                  f"{feed.particle_rate!r}, top_up_count = "
+                                  f"{feed.top_up_count!r})")
         _check_feed_mode(path, feed)
         _distribution(f"{path}.distribution", feed.distribution)
         used.append(feed.material)
@@ -982,6 +994,10 @@ def _cross_check(case: Case):
                     f"interactions]] materials = [{json.dumps(name_a)}, {json.dumps(name_b)}], "
                     "restitution = ..., friction = ... (every pair of materials that can touch "
                     "needs one)")
+
+
+class InsertionShortfallWarning(UserWarning):
+    """A [[particles]] insert with on_shortfall = "warn" inserted fewer spheres than asked."""
 
 
 class UnusedSettingWarning(UserWarning):
@@ -1306,7 +1322,9 @@ def _feed(case: Case, feed: FeedSection, name: str):
         from ..feed import Feed
         from ..insertion import BoxRegion, CylinderRegion
         return Feed(_region(feed.region, BoxRegion, CylinderRegion), distribution,
-                    feed.material, every=100 if feed.every is None else feed.every, **common)
+                    feed.material, every=100 if feed.every is None else feed.every,
+                    top_up_count=feed.top_up_count, pooled_attempts=feed.pooled_attempts,
+                    **common)
     from ..stream import InsertionFace, StreamFeed
     if feed.face.file is not None:
         with _context(f"{name}.face.file = {feed.face.file!r}"):
@@ -1378,13 +1396,24 @@ def _group_particles(case, path, group, placed_positions, placed_radii, BoxRegio
                 raise ValidationError(f"{path}.insert.volume_fraction = {insert.volume_fraction!r}"
                                       f" would need about {estimate:.3g} particles: at most "
                                       f"{MAX_PARTICLES} are allowed")
+    from ..insertion import InsertionError
     with _context(f"{path}.insert"):
-        positions, radii = fill_region(region, distribution, count=insert.count,
-                                       volume_fraction=insert.volume_fraction, seed=insert.seed,
-                                       existing_positions=np.concatenate(placed_positions),
-                                       existing_radii=np.concatenate(placed_radii),
-                                       max_attempts_per_particle=insert.max_attempts,
-                                       walls=walls)
+        try:
+            positions, radii = fill_region(
+                region, distribution, count=insert.count,
+                volume_fraction=insert.volume_fraction, seed=insert.seed,
+                existing_positions=np.concatenate(placed_positions),
+                existing_radii=np.concatenate(placed_radii),
+                max_attempts_per_particle=insert.max_attempts,
+                pooled_attempts=insert.pooled_attempts, walls=walls)
+        except InsertionError as error:
+            if insert.on_shortfall == "error" or error.placed_count == 0:
+                raise
+            positions, radii = error.positions, error.radii
+            warnings.warn(f"{path}.insert: {error.placed_count} of the {error.requested_count} "
+                          f"requested spheres fit in the region and are inserted "
+                          f"(on_shortfall = 'warn'): {error}", InsertionShortfallWarning,
+                          stacklevel=2)
     return [(group.material, positions, radii, velocity, None)]
 
 
