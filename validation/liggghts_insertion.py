@@ -91,7 +91,9 @@ def insertions(deck: str) -> list[dict]:
 
 
 def main():
-    version = subprocess.run(["liggghts", "-h"], capture_output=True, text=True).stdout
+    with tempfile.TemporaryDirectory() as work:     # (liggghts -h writes log.liggghts)
+        version = subprocess.run(["liggghts", "-h"], capture_output=True, text=True,
+                                 cwd=work).stdout
     data = {"liggghts": next((line.strip() for line in version.splitlines()
                               if "LIGGGHTS" in line and "Version" in line), ""),
             "timing": {style: {"deck": TIMING.format(style=style, **amount),
