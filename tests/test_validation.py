@@ -15,8 +15,8 @@ RADIUS = 1e-3
 @pytest.mark.parametrize("keyword, value, words", [
     ("density", 0.0, ["density", "0.0", "> 0"]),
     ("youngs_modulus", -1e7, ["youngs_modulus", "-1", "> 0"]),
-    ("poissons_ratio", 0.5, ["poissons_ratio", "0.5", "(-1, 0.5)"]),
-    ("poissons_ratio", -1.0, ["poissons_ratio", "(-1, 0.5)"]),
+    ("poissons_ratio", 0.5000001, ["poissons_ratio", "0.5000001", "(-1, 0.5]"]),
+    ("poissons_ratio", -1.0, ["poissons_ratio", "(-1, 0.5]"]),
     ("youngs_modulus", float("nan"), ["youngs_modulus", "finite"]),
 ])
 def test_material_properties(keyword, value, words):
@@ -213,3 +213,28 @@ def test_as_written_shows_a_numpy_scalar_as_its_python_number(number):
     assert validation.as_written(numpy_value) == repr(number)
     assert validation.as_written(np.array([numpy_value])) == f"[{number!r}]"
     assert validation.as_written("steel") == "'steel'"
+
+
+def test_poissons_ratio_one_half_is_allowed_and_every_use_is_finite():
+    """nu = 0.5 (an incompressible solid, as LIGGGHTS accepts it): the effective moduli
+    Y* = 1 / (2 (1 - nu^2) / Y) = Y / 1.5 and G* = 1 / (2 x 2 (2 - nu) (1 + nu) / Y) = Y / 9
+    (two spheres of one material), the Rayleigh time pi R sqrt(rho / G) / (0.1631 nu + 0.8766)
+    with G = Y / 3, and a head-on impact stays finite."""
+    import math
+    from fragdem.materials import PAIR_SHEAR_EFFECTIVE, PAIR_YOUNGS_EFFECTIVE
+    youngs, density = 1e6, 1000.0
+    sim = fragdem.Simulation(timestep=1e-6)
+    sim.add_material("glass", density=density, youngs_modulus=youngs, poissons_ratio=0.5)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    table = sim.pair_table()
+    assert table[0, 0, PAIR_YOUNGS_EFFECTIVE] == pytest.approx(youngs / 1.5, rel=1e-14)
+    assert table[0, 0, PAIR_SHEAR_EFFECTIVE] == pytest.approx(youngs / 9.0, rel=1e-14)
+    sim.add_particles([[0.0, 0.0, 0.0], [2.1 * RADIUS, 0.0, 0.0]], RADIUS, "glass",
+                      velocities=[[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]])
+    report = sim.timestep_report()
+    assert report.rayleigh_time == pytest.approx(
+        math.pi * RADIUS * math.sqrt(density / (youngs / 3.0)) / (0.1631 * 0.5 + 0.8766),
+        rel=1e-14)
+    sim.run(400)
+    assert np.all(np.isfinite(sim.particles.velocities))
+    assert sim.particles.velocities[0, 0] < 0.0 < sim.particles.velocities[1, 0]   # rebounded

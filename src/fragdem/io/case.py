@@ -198,8 +198,8 @@ class MaterialSection(_Section):
     density: Positive
     youngs_modulus: Positive = Field(validation_alias=AliasChoices("youngs_modulus",
                                                                    "youngsModulus"))
-    # Poisson's ratio of an isotropic elastic solid: -1 < nu < 0.5.
-    poissons_ratio: Annotated[Float, annotated_types.Gt(-1), annotated_types.Lt(0.5)] = Field(
+    # Poisson's ratio of an isotropic elastic solid: -1 < nu <= 0.5 (0.5: incompressible).
+    poissons_ratio: Annotated[Float, annotated_types.Gt(-1), annotated_types.Le(0.5)] = Field(
         validation_alias=AliasChoices("poissons_ratio", "poissonsRatio"))
     breakage_e0_times_d: NonNegative | None = Field(
         None, validation_alias=AliasChoices("breakage_e0_times_d", "breakageE0timesD"))

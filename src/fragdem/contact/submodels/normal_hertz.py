@@ -21,7 +21,10 @@ YOUNGS_MODULUS = Parameter("youngs_modulus", "Pa", "material", "youngsModulus",
                            "Young's modulus Y of the material", low=0.0, low_open=True)
 POISSONS_RATIO = Parameter("poissons_ratio", "-", "material", "poissonsRatio",
                            "Poisson's ratio nu (isotropic elastic solid)", low=-1.0, high=0.5,
-                           low_open=True, high_open=True)
+                           low_open=True, high_open=False)
+# (nu = 0.5, an incompressible solid, is allowed: every use is finite there, E / (1 - nu^2) and
+# 2 (2 - nu) (1 + nu) / E of the effective moduli, G = E / (2 (1 + nu)) of the Rayleigh time;
+# none divides by 1 - 2 nu)
 # e = 0 would make ln(e) infinite in the damping coefficient; e > 1 creates energy
 RESTITUTION = Parameter("restitution", "-", "pair", "coefficientRestitution",
                         "coefficient of restitution e", low=0.0, high=1.0, low_open=True)
