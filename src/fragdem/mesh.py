@@ -895,7 +895,7 @@ def after_plane_walls(sim, update_history: bool):
         sim.materials.check_complete(used, sim.contact_model.required_pair_parameters())
     meshes.add_forces(sim, update_history)
     if not update_history and sim._checked_count != particles.count:
-        meshes.check_initial_state(sim)
+        meshes.check_initial_state(sim, sim.initial_overlap_tolerance)
 
 
 # -- wall loads ------------------------------------------------------------------------------------

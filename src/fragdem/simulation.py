@@ -121,6 +121,13 @@ class Simulation:
         "Instability guard: an overlap above this fraction of the smaller radius stops the run "
         "where the time step does not resolve the contact, else is warned about and counted "
         "(fragdem.stability).")
+    initial_overlap_tolerance = _Setting(
+        lambda name, value: validation.in_range(name, value, 0.0, 1.0, low_open=True,
+                                                high_open=True),
+        "Particles that are about to take their first step (the initial ones, and those added "
+        "between runs) may overlap each other and the walls by up to this fraction of the "
+        "smaller radius; more is refused with the pairs named (0.01 by default; LIGGGHTS "
+        "starts from any overlap).")
     check_every = _Setting(lambda name, value: validation.integer_at_least(name, value, 1),
                            "Steps between two checks of the instability guard.")
     sort_every = _Setting(
@@ -156,6 +163,7 @@ class Simulation:
         # (settings checked whenever they are set: see the _Setting attributes of the class)
         self.on_leave = on_leave
         self.max_overlap_fraction = max_overlap_fraction
+        self.initial_overlap_tolerance = 0.01
         self.check_every = check_every
         self.sort_every = sort_every
         self._last_sort_step = 0
@@ -445,6 +453,7 @@ class Simulation:
         "lost_mass", "lost_count", "wall_time", "domain_lower", "domain_upper", "periodic",
         "_forces_current", "_initial_output_done", "_checked_count", "_max_overlap_fraction",
         "_check_every", "_sort_every", "_last_sort_step", "operation_state",
+        "_initial_overlap_tolerance",
         # the state dicts of the parts
         "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
         "_fragmentation_stage", "mesh_walls",
@@ -494,6 +503,7 @@ class Simulation:
             "initial_output_done": bool(self._initial_output_done),
             "checked_count": int(self._checked_count),
             "max_overlap_fraction": float(self.max_overlap_fraction),
+            "initial_overlap_tolerance": float(self.initial_overlap_tolerance),
             "check_every": int(self.check_every), "sort_every": int(self.sort_every),
             "last_sort_step": int(self._last_sort_step),
             "materials": self.materials.state_dict(), "walls": self.walls.state_dict(),
@@ -524,6 +534,9 @@ class Simulation:
                   skin=state.value("skin", "float", optional=True), threads=threads,
                   on_leave=state.value("on_leave", "str"),
                   **{name: value for name, value in options.items() if value is not None})
+        tolerance = state.value("initial_overlap_tolerance", "float", optional=True)
+        if tolerance is not None:
+            sim.initial_overlap_tolerance = tolerance
         sim.materials = MaterialTable.from_state_dict(state.group("materials"))
         sim.contact_model = ContactModel.from_state_dict(state.group("contact_model"))
         walls = state.group("walls")
@@ -861,7 +874,7 @@ class Simulation:
         if not self._forces_current:
             self._rebuild_neighbors()
             if self._checked_count != self.particles.count:
-                self._check_initial_state()
+                self._check_initial_state(self.initial_overlap_tolerance)
             self._compute_forces(update_history=False)
             self._forces_current = True
         self._checked_count = self.particles.count

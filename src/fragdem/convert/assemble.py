@@ -95,6 +95,10 @@ class Assembler:
             section["skin"] = conversion.skin
         if conversion.sort_every is not None:
             section["sort_every"] = conversion.sort_every
+        if conversion.initial_overlap > 0.0:
+            # (the next percent above the data file's largest overlap)
+            section["initial_overlap_tolerance"] = min(
+                0.99, math.ceil(100.0 * conversion.initial_overlap + 1e-9) / 100.0)
         return section
 
     def contact_model(self) -> dict:

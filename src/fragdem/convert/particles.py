@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .deck import Command, DeckError
 from .state import Conversion, Fix, number
 
@@ -158,3 +160,34 @@ def read_data(conversion: Conversion, command: Command):
         conversion.type_densities.setdefault(int(kind), set()).add(density)
     conversion.particle_tables.append({"name": Path(path).stem, "rows": rows,
                                        "line": command.line})
+    overlap = _largest_overlap(rows)
+    if overlap > INITIAL_OVERLAP_TOLERANCE:
+        # LIGGGHTS starts from the file's positions as they are, whatever they overlap
+        conversion.initial_overlap = max(conversion.initial_overlap, overlap)
+        conversion.note(command, f"the atoms of the data file overlap by up to "
+                        f"{100 * overlap:.3g} % of the smaller radius, more than the "
+                        f"{100 * INITIAL_OVERLAP_TOLERANCE:g} % fragdem allows by default; "
+                        "LIGGGHTS starts from them as they are, and so does the case "
+                        "([simulation] initial_overlap_tolerance)", "approximated")
+
+
+#: the largest initial overlap fragdem allows by default (fragdem.Simulation
+#: initial_overlap_tolerance), as a fraction of the smaller radius
+INITIAL_OVERLAP_TOLERANCE = 0.01
+
+
+def _largest_overlap(rows: list[dict]) -> float:
+    """The largest overlap of two atoms of a data file, as a fraction of the smaller radius."""
+    from scipy.spatial import cKDTree
+    if len(rows) < 2:
+        return 0.0
+    positions = np.array([[row["x"], row["y"], row["z"]] for row in rows])
+    radii = 0.5 * np.array([row["diameter"] for row in rows])
+    pairs = cKDTree(positions).query_pairs(2.0 * float(radii.max()), output_type="ndarray")
+    if pairs.shape[0] == 0:
+        return 0.0
+    first, second = pairs[:, 0], pairs[:, 1]
+    distance = np.linalg.norm(positions[first] - positions[second], axis=1)
+    overlap = (radii[first] + radii[second] - distance) / np.minimum(radii[first],
+                                                                     radii[second])
+    return float(max(0.0, overlap.max()))

@@ -71,6 +71,7 @@ class Conversion:
     vtk_every: int | None = None
     checkpoint_every: int | None = None
     particle_tables: list[dict] = field(default_factory=list)   # read_data
+    initial_overlap: float = 0.0    # the largest overlap of their atoms (fraction of a radius)
     type_densities: dict[int, set] = field(default_factory=dict)
     notes: list[Note] = field(default_factory=list)
     runs: int = 0

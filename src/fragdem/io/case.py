@@ -149,6 +149,9 @@ class SimulationSection(_Section):
     on_leave: Literal["remove", "error"] = "remove"
     # spatial sort of the particle rows every N steps (0: never); see fragdem.Simulation
     sort_every: Annotated[Int, annotated_types.Ge(0)] = 1000
+    # the largest initial overlap allowed, as a fraction of the smaller radius
+    initial_overlap_tolerance: Annotated[Float, annotated_types.Gt(0),
+                                         annotated_types.Lt(1)] = 0.01
 
 
 class DomainSection(_Section):
@@ -1187,6 +1190,7 @@ def _build(case: Case, compile_early: bool = False):
         simulation = Simulation(timestep=section.timestep, gravity=section.gravity,
                                 skin=section.skin, threads=section.threads,
                                 on_leave=section.on_leave, sort_every=section.sort_every)
+        simulation.initial_overlap_tolerance = section.initial_overlap_tolerance
     if model.domain is not None:
         with _context("domain"):
             simulation.set_domain(model.domain.lower, model.domain.upper, model.domain.periodic)

@@ -13,7 +13,7 @@ wall motions and mesh walls, load as before)::
                            lost_mass, lost_count, wall_time, domain_lower/domain_upper (absent:
                            no domain), periodic, forces_current, initial_output_done,
                            checked_count, max_overlap_fraction, check_every, sort_every,
-                           last_sort_step, time_origin_step/time_origin (the step and time
+                           initial_overlap_tolerance (optional: absent, 0.01), last_sort_step, time_origin_step/time_origin (the step and time
                            from which the present time step counts; absent: 0, 0.0),
                            operation_state (JSON object of the operations' counters)
     /materials             attribute count
