@@ -2,6 +2,7 @@
 files written by hand (tests/data/decks)."""
 from __future__ import annotations
 
+import shutil
 import tomllib
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import fragdem
 from fragdem.cli import main
 from fragdem.convert import DeckError, convert_deck
 from fragdem.io.case import load_case, parse_case
@@ -250,6 +252,19 @@ def test_read_data_becomes_a_particle_table(tmp_path):
      "region 'nowhere' is not defined"),
     (("fix m1 all property/global youngsModulus peratomtype 1e7\n", ""),
      "youngsModulus is required"),
+    # the syntax of LAMMPS and LIGGGHTS 1.x (contactModels/in.oldModels of the tutorials),
+    # which LIGGGHTS 3.8 refuses with these errors (measured)
+    (("pair_style  gran model hertz tangential history",
+      "pair_style  gran/hertz/history 266000.0 NULL 500.0 NULL 0.5 1"),
+     "pair_style gran/hertz/history is the syntax of LAMMPS and LIGGGHTS 1.x, not LIGGGHTS "
+     "3.x: LIGGGHTS 3.8 refuses it as well \\('Invalid pair style'\\)"),
+    (("model hertz tangential history primitive type 1 zplane 0.0",
+      "266000.0 NULL 500.0 NULL 0.5 1 zplane 0.0 0.15"),
+     "fix wall/gran with positional coefficients is the syntax of LAMMPS"),
+    (("fix ins all insert/pack seed 7 distributiontemplate pdd insert_every once overlapcheck "
+      "yes &\n    all_in yes region box particles_in_region 20",
+      "fix ins all pour 20 1 1 vol 0.3 100 diam 0.004 0.004 dens 2500 2500 region box"),
+     "fix pour is the syntax of LAMMPS and LIGGGHTS 1.x, not LIGGGHTS 3.x"),
 ])
 def test_decks_that_cannot_be_converted_say_why(tmp_path, replace, message):
     deck = tmp_path / "bad.deck"
@@ -291,3 +306,26 @@ def test_parse_case_of_the_converted_text_without_files():
     result = convert_deck(DECKS / "every_command.deck")
     case = parse_case(result.text(), base_dir=DECKS)
     assert case.model.meshes[0].surface_velocity == [0.5, 0.0, 0.0]
+
+
+def test_overlapping_atoms_of_a_data_file_start_as_in_liggghts(tmp_path):
+    """Atoms 1 and 2 of the data file overlap by 0.15 mm, 7.5 % of their radius 2 mm
+    (hydrogel_multicontact's file: 5.5 %); LIGGGHTS starts from them as they are. The case
+    allows the next percent above (8 %), says so, and runs; by default the 1 % limit refuses
+    it, naming the pair."""
+    shutil.copy(DECKS / "read_data.deck", tmp_path / "read_data.deck")
+    data = (DECKS / "particles.data").read_text()
+    (tmp_path / "particles.data").write_text(
+        data.replace("2 1 0.004 2500 0.01 0.0 0.01", "2 1 0.004 2500 0.00385 0.0 0.01"))
+    result = convert_deck(tmp_path / "read_data.deck", tmp_path / "case")
+    assert result.case["simulation"]["initial_overlap_tolerance"] == 0.08
+    assert "overlap by up to 7.5 % of the smaller radius" in notes_by_line(result)[5].effect
+    simulation, steps = fragdem.build_simulation(load_case(result.case_path),
+                                                 with_outputs=False)
+    simulation.run(steps)
+    assert np.all(np.isfinite(simulation.particles.positions))
+    text = result.case_path.read_text().replace("initial_overlap_tolerance = 0.08\n", "")
+    result.case_path.write_text(text)
+    with pytest.raises(fragdem.ValidationError, match=r"1 pairs of initial particles overlap "
+                       r"by more than 1 % of the smaller radius \(ids \[\(1, 2\)\]"):
+        fragdem.build_simulation(load_case(result.case_path), with_outputs=False)

@@ -93,6 +93,8 @@ def _translate(conversion: Conversion, command: Command):
         if len(command.words) < 4:
             raise DeckError(f"{command.where}: fix needs ID group style: {command.text!r}")
         handler = FIXES.get(command.style())
+        if command.style() == "pour":
+            raise contact.not_liggghts_3(command, "fix pour", 'Invalid fix style: "pour"')
         if handler is None:
             conversion.note(command, f"fix {command.style()} has no counterpart in fragdem: "
                             "its effect is missing from the case")

@@ -19,9 +19,19 @@ MODEL_KEYWORDS = {"model": "normal", "tangential": "tangential",
                   "rolling_friction": "rolling_friction", "cohesion": "cohesion"}
 #: pair_style settings of LIGGGHTS and the contact model keys they set
 SETTINGS = {"limitForce": "limit_force", "tangential_damping": "tangential_damping"}
-#: the pair styles of LIGGGHTS 2.x, as the models they stand for
-OLD_STYLES = {"gran/hertz/history": ("hertz", "history"),
-              "gran/hooke/history": ("hooke", "history"), "gran/hooke": ("hooke", "no_history")}
+#: the granular pair styles of LAMMPS and LIGGGHTS 1.x (positional coefficients kn kt gamman
+#: gammat xmu dampflag): LIGGGHTS 3.8 refuses them ("ERROR: Invalid pair style", measured)
+OLD_STYLES = ("gran/hertz/history", "gran/hooke/history", "gran/hooke")
+
+
+def not_liggghts_3(command: Command, what: str, liggghts_error: str) -> DeckError:
+    """The error of a command that LIGGGHTS 3.x does not have: the deck is of an older
+    syntax, and LIGGGHTS 3.8 refuses it too."""
+    return DeckError(f"{command.where}: {what} is the syntax of LAMMPS and LIGGGHTS 1.x, not "
+                     f"LIGGGHTS 3.x: LIGGGHTS 3.8 refuses it as well ({liggghts_error!r}). "
+                     "fragdem convert reads LIGGGHTS 3.x decks; rewrite the command in its 3.x "
+                     "form (pair_style gran model ... tangential ..., fix wall/gran model ... "
+                     "primitive type ..., fix insert/pack or insert/rate/region for fix pour)")
 
 
 def by_liggghts_name() -> dict:
@@ -67,13 +77,10 @@ def pair_style(conversion: Conversion, command: Command):
     chosen = dict(registry.SLOTS)
     settings = {}
     if style in OLD_STYLES:
-        chosen["normal"], chosen["tangential"] = OLD_STYLES[style]
-        if words:
-            conversion.note(command, f"arguments {' '.join(words)} of {style} are not "
-                            "translated (the material properties come from property/global)")
-    elif style != "gran":
-        raise DeckError(f"{command.where}: pair_style {style}: only pair_style gran (and the "
-                        f"old {sorted(OLD_STYLES)}) is converted")
+        raise not_liggghts_3(command, f"pair_style {style}", "Invalid pair style")
+    if style != "gran":
+        raise DeckError(f"{command.where}: pair_style {style}: only pair_style gran is "
+                        "converted")
     else:
         while words:
             key = words.pop(0)
@@ -96,6 +103,11 @@ def pair_style(conversion: Conversion, command: Command):
                 settings[SETTINGS[key]] = value == "on"
             elif key == "surface" and value == "default":
                 continue
+            elif key == "surface" and value == "multicontact":
+                conversion.note(command, "surface multicontact (LIGGGHTS' correction of the "
+                                "contacts of a sphere pressed by several neighbours at once, "
+                                "with fix multicontact/halfspace) is not a fragdem model: the "
+                                "case computes each contact on its own, as surface default")
             else:
                 conversion.note(command, f"pair_style gran option {key} {value}: no "
                                 "counterpart in fragdem's contact model")

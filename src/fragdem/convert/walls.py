@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .contact import wall_model
+from .contact import not_liggghts_3, wall_model
 from .deck import Command, DeckError
 from .state import Conversion, Fix, number
 
@@ -75,6 +75,11 @@ def mesh_surface(conversion: Conversion, command: Command):
 
 
 def wall_gran(conversion: Conversion, command: Command):
+    first = command.words[4] if len(command.words) > 4 else ""
+    if first not in ("model", "primitive", "mesh") and _is_number(first):
+        # fix wall/gran kn kt gamman gammat xmu dampflag zplane lo hi (LAMMPS)
+        raise not_liggghts_3(command, "fix wall/gran with positional coefficients",
+                             "Fix wall/gran: Invalid model specified")
     words = wall_model(conversion, command, list(command.words[4:]))
     if "primitive" in words:
         _primitive(conversion, command, words[words.index("primitive") + 1:])
@@ -179,3 +184,11 @@ def move_mesh(conversion: Conversion, command: Command):
 
 def surface_velocity_of(fix: Fix):
     return fix.data.get("surface_velocity")
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
