@@ -135,6 +135,49 @@ def test_a_feed_between_quiet_steps(tmp_path, stops):
     assert_same_bits(compiled, plain)
 
 
+def test_a_feed_starting_between_multiples_of_every_split_resumed_and_compiled(tmp_path):
+    """A feed given at step 413 inserts at 413, 438, ... (its own schedule, as LIGGGHTS
+    inserts at once and every N steps from there); the compiled loop stops for each packet,
+    and runs split into pieces or resumed from a checkpoint give the same bits."""
+    def fed(compiled=True):
+        sim = fragdem.Simulation(timestep=5e-6, gravity=(0.0, 0.0, -9.81))
+        sim.use_compiled_steps = compiled
+        sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+        sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+        sim.add_box((0, 0, 0), (0.02, 0.02, 0.03), "glass", open_top=True)
+        sim.add_particles([[0.01, 0.01, 1e-3]], 1e-3, "glass")
+        feed = fragdem.Feed(BoxRegion((0.002, 0.002, 0.02), (0.018, 0.018, 0.028)),
+                            Monodisperse(2e-3), "glass", particle_rate=40000.0, every=25,
+                            start_time=413 * 5e-6)
+        sim.add_operation(feed)
+        return sim, feed
+    plain, feed = fed(False)
+    counts = []
+    for _ in range(480):
+        plain.run(1, progress=False)
+        counts.append(plain.particles.count)
+    plain.run(1520, progress=False)
+    # packets of 40000 /s x 25 x 5 us = 5 after steps 413 and 438 (before them, 1 particle)
+    assert (counts[411], counts[412], counts[436], counts[437]) == (1, 6, 6, 11)
+    compiled, _ = fed(True)
+    compiled.run(2000, progress=False)
+    assert_same_bits(compiled, plain)
+    pieces, _ = fed(True)
+    for length in (413, 1, 24, 1, 600, 961):
+        pieces.run(length, progress=False)
+    assert_same_bits(pieces, plain)
+    first, _ = fed(True)
+    first.run(427, progress=False)
+    first.save_checkpoint(tmp_path / "fed.h5")
+    resumed = fragdem.Simulation.from_checkpoint(tmp_path / "fed.h5")
+    again = fragdem.Feed(feed.region, feed.distribution, "glass", particle_rate=40000.0,
+                         every=25, start_time=413 * 5e-6)
+    resumed.add_operation(again)
+    resumed.run(1573, progress=False)
+    assert_same_bits(resumed, plain)
+    assert again.inserted_count == feed.inserted_count > 100
+
+
 def test_a_resumed_run_through_the_compiled_loop_equals_the_uninterrupted_one(tmp_path, stops):
     """After a restart the mesh candidate lists are built at another step than the neighbour
     list: the loop then stops for them alone."""

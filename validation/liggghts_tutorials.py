@@ -1,12 +1,16 @@
 """LIGGGHTS tutorials converted by ``fragdem convert`` and run side by side with LIGGGHTS 3.8.
 
     python validation/liggghts_tutorials.py TUTORIALS_FOLDER [NAME ...]
+    python validation/liggghts_tutorials.py TUTORIALS_FOLDER --status
 
 TUTORIALS_FOLDER holds the LIGGGHTS-PUBLIC folders ``examples/LIGGGHTS/Tutorials_public/*``
-(packing, meshGran, movingMeshGran, ...). Each deck is converted and run by fragdem, and run
-by ``liggghts`` (on the PATH) up to the same step with a thermo line of the particle count,
-mass and centre-of-mass height added, each with three insertion seeds. Printed: one line per
-code and seed, and the mean and the spread (max - min) over the seeds.
+(packing, meshGran, movingMeshGran, ...). Each deck of TUTORIALS is converted and run by
+fragdem, and run by ``liggghts`` (on the PATH) up to the same step with a thermo line of the
+particle count, mass and centre-of-mass height added, each with three insertion seeds.
+Printed: the mean and the spread (max - min) over the seeds of each code.
+
+``--status``: every sphere tutorial (SPHERE_TUTORIALS), whether it converts, and whether the
+case builds and runs STATUS_STEPS steps, with the reason where not.
 """
 from __future__ import annotations
 
@@ -26,7 +30,24 @@ from fragdem.io.case import parse_case
 
 #: deck, the step the outcomes are read at
 TUTORIALS = {"packing": ("in.packing", 1), "meshGran": ("in.meshGran", 10000),
-             "movingMeshGran": ("in.movingMeshGran", 8000)}
+             "movingMeshGran": ("in.movingMeshGran", 8000),
+             "heatTransfer_1": ("in.heatGran", 20000)}
+#: the decks of the public tutorials whose particles are spheres
+SPHERE_TUTORIALS = (
+    "packing/in.packing", "contactModels/in.newModels", "contactModels/in.oldModels",
+    "cohesion/in.cohesion", "cohesion/in.noCohesion", "hysteresis/in.hysteresis",
+    "hysteresis/in.noHysteresis", "meshGran/in.meshGran", "movingMeshGran/in.movingMeshGran",
+    "conveyor/in.conveyor", "insert_stream/in.insert_stream",
+    "insert_stream/in.insert_stream_reset_timestep", "chute_wear/in.chute_wear",
+    "heatTransfer_1/in.heatGran", "heatTransfer_2/in.heatGran",
+    "hydrogel_multicontact/in.hydrogel_default",
+    "hydrogel_multicontact/in.hydrogel_multicontact", "mesh_tet/in.mesh_tet",
+    "ParScale/heatTransferBed_paScal/in.liggghts",
+    "ParScale/fluidizedBedTempParScale/in.liggghts_init",
+    "ParScale/fluidizedBedTempParScale/in.liggghts_run",
+    "ParScale/fluidizedBedTempParScale/in.DEM")
+#: steps each converted sphere tutorial runs for --status
+STATUS_STEPS = 300
 #: insertion seeds of LIGGGHTS (primes, and none of them used by another fix of the decks)
 LIGGGHTS_SEEDS = (49979687, 86028121, 104395301)
 
@@ -73,6 +94,31 @@ def fragdem_outcome(case_path: Path, steps: int, seed: int) -> tuple[int, float,
     return particles.count, mass, height
 
 
+def status(root: Path):
+    """Whether each sphere tutorial converts, builds and runs STATUS_STEPS steps."""
+    import warnings
+    from fragdem.convert import DeckError
+    for deck in SPHERE_TUTORIALS:
+        with tempfile.TemporaryDirectory() as out:
+            try:
+                result = convert_deck(root / deck, out)
+            except (DeckError, OSError) as error:
+                print(f"{deck}: converts no: {error}")
+                continue
+            untranslated = len(result.untranslated)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    simulation, _ = fragdem.build_simulation(fragdem.load_case(result.case_path),
+                                                             with_outputs=False)
+                    simulation.run(STATUS_STEPS, progress=False)
+            except fragdem.ValidationError as error:
+                print(f"{deck}: converts yes ({untranslated} untranslated), runs no: {error}")
+                continue
+            print(f"{deck}: converts yes ({untranslated} untranslated), runs yes "
+                  f"({simulation.particles.count} particles at step {simulation.step})")
+
+
 def main(root: Path, names: list[str]):
     for name in names or list(TUTORIALS):
         deck, steps = TUTORIALS[name]
@@ -91,4 +137,7 @@ def main(root: Path, names: list[str]):
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]), sys.argv[2:])
+    if sys.argv[2:] == ["--status"]:
+        status(Path(sys.argv[1]))
+    else:
+        main(Path(sys.argv[1]), sys.argv[2:])
