@@ -2,6 +2,7 @@
 reported and carried over."""
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +62,14 @@ def overfull_feed(sim):
 def test_full_region_reports_shortfall():
     sim = hopper()
     feed = overfull_feed(sim)
-    with pytest.warns(FeedRateWarning):
+    with pytest.warns(FeedRateWarning) as caught:
         sim.run(20)
     assert feed.shortfall > 0
     assert feed.inserted_count == sim.particles.count > 0
+    # the warning names the feed, what went in and what was due (the first packet: 10 steps of
+    # 1e6 /s)
+    assert re.match(r"feed 'feed' into BoxRegion\(.*\): at step 0 only \d+ of the 200 "
+                    r"particles due fit; the rest is carried over", str(caught[0].message))
     assert sim.max_overlap_ratio() < 0.1
 
 

@@ -202,19 +202,20 @@ class Feed(Operation):
         # (count already holds the backlog of earlier insertions: the shortfall is set, not
         # added to)
         self._counters["shortfall"] = count - placed
-        what = ("the particles to top the region up to " f"{self.top_up_count}"
-                if self.top_up_count is not None else "due particles")
+        what = (f"particles that top the region up to {self.top_up_count}"
+                if self.top_up_count is not None else "particles due")
         if placed < count and last:
             warnings.warn(f"feed {self.name!r} into {self.region!r}: it ended (end_time = "
                           f"{self.end_time:g} s) at step {simulation.step} with {count - placed}"
-                          f" of {count} {what} not inserted: the region had no room for them",
+                          f" of the {count} {what} not inserted: the region had no room for "
+                          "them",
                           FeedRateWarning, stacklevel=2)
         elif placed < count and not self._warned:
             self._warned = True
             carried = ("the next packet tops up again" if self.top_up_count is not None
                        else "the rest is carried over (see Feed.shortfall)")
             warnings.warn(f"feed {self.name!r} into {self.region!r}: at step {simulation.step} "
-                          f"only {placed} of {count} {what} fit; {carried}",
+                          f"only {placed} of the {count} {what} fit; {carried}",
                           FeedRateWarning, stacklevel=2)
         if self.max_mass is not None and placed:
             # the cap: the spheres (largest first) up to the first that would take the total
