@@ -244,8 +244,8 @@ def test_read_data_becomes_a_particle_table(tmp_path):
 
 @pytest.mark.parametrize("replace, message", [
     (("units       si", "units       lj"), "fragdem works in SI units"),
-    (("timestep    1e-5", ""), "no a timestep command"),
-    (("run         200", ""), "a run command"),
+    (("timestep    1e-5", ""), "it has no timestep command"),
+    (("run         200", ""), "it has no run command with steps"),
     (("model hertz tangential history\n", "model jkr tangential history\n"),
      "fragdem has the normal models"),
     (("particles_in_region 20", "particles_in_region 20 region nowhere"),

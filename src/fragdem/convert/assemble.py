@@ -52,9 +52,9 @@ class Assembler:
         conversion = self.conversion
         missing = []
         if conversion.timestep is None:
-            missing.append("a timestep command")
+            missing.append("timestep command")
         if conversion.step == 0:
-            missing.append("a run command with steps")
+            missing.append("run command with steps")
         if missing:
             raise DeckError(f"{conversion.deck.name}: the deck cannot be converted: it has no "
                             + " and no ".join(missing))
