@@ -148,7 +148,7 @@ def test_nothing_is_inserted_after_end_time():
     assert later == [0] * 5
 
 
-LIGGGHTS_INSERTION = json.loads((Path(__file__).parent / "data" / "liggghts" / "insertion.json")
+LIGGGHTS_INSERTION = json.loads((Path(__file__).parent / "data" / "liggghts_insertion.json")
                                 .read_text())
 
 
@@ -174,7 +174,7 @@ def _packets(rows):
 
 @pytest.mark.parametrize("style", ["insert/rate/region", "insert/pack"])
 def test_packets_come_when_liggghts_inserts_them(style):
-    """As LIGGGHTS 3.8 (tests/data/liggghts/insertion.json, validation/liggghts_insertion.py):
+    """As LIGGGHTS 3.8 (tests/data/liggghts_insertion.json, validation/liggghts_insertion.py):
     a fix given at step s inserts its first packet at once, at step s + 1, and then every N
     steps, each packet the count of its interval (insert/rate/region) or what tops the region
     up (insert/pack). fragdem inserts after step s, before step s + 1 (one step earlier, as

@@ -419,7 +419,7 @@ def test_a_region_behind_a_wall_is_named_with_the_wall():
 def _liggghts_first_packets():
     import json
     from pathlib import Path
-    path = Path(__file__).parent / "data" / "liggghts" / "insertion.json"
+    path = Path(__file__).parent / "data" / "liggghts_insertion.json"
     return json.loads(path.read_text())["first_packet"]
 
 
@@ -436,7 +436,7 @@ def _placed(region, diameter, *, pooled_attempts, seed, **amount):
 
 def test_pooled_attempts_place_as_many_as_liggghts_insert_pack():
     """One insert/pack packet of LIGGGHTS 3.8 (maxattempt 50, all_in yes; three seeds,
-    tests/data/liggghts/insertion.json): 1500 spheres of 0.08 m asked for in movingMeshGran's
+    tests/data/liggghts_insertion.json): 1500 spheres of 0.08 m asked for in movingMeshGran's
     box, 756-764 placed; 890 of 0.008 m at volume fraction 0.25 in heatTransfer_1's cylinder,
     889-891 placed. Pooled tries (count x 50 in all) place as many; 50 tries for each sphere,
     stopping at the first that fails, place about a fifth and a tenth fewer."""

@@ -1,7 +1,7 @@
 """What LIGGGHTS 3.8 inserts, and when: the reference data of tests/test_feed.py and
 tests/test_insertion.py.
 
-    python validation/liggghts_insertion.py > tests/data/liggghts/insertion.json
+    python validation/liggghts_insertion.py > tests/data/liggghts_insertion.json
 
 Runs ``liggghts`` (on the PATH) on small decks and records:
 
