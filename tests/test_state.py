@@ -25,8 +25,8 @@ def test_views_follow_appends_removals_and_new_dimensions():
     assert particles.wall_force.shape == (3, 4, 3)
     particles.set_impact_tracking(True)
     assert particles.wall_impact_energy.shape == (3, 4)
-    particles.set_rolling_history(3)
-    assert particles.wall_rolling_history.shape == (3, 4, 3)
+    particles.set_contact_history(3)
+    assert particles.wall_contact_history.shape == (3, 4, 3)
     for name in PARTICLE_FIELDS:
         assert np.shares_memory(getattr(particles, name), particles._buffers[name]), name
     assert all(getattr(particles, name).size for name in PARTICLE_FIELDS)
@@ -57,7 +57,7 @@ def test_copies_keep_views_of_their_own_buffers():
     original = filled()
     original.enable_wall_loads()   # (so that no field is empty: empty arrays share no memory)
     original.set_impact_tracking(True)
-    original.set_rolling_history(3)
+    original.set_contact_history(3)
     for duplicate in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
         for name in PARTICLE_FIELDS:
             view = getattr(duplicate, name)

@@ -71,7 +71,7 @@ def running():
     sim.run(53, progress=False)
     assert sim.state_dict()["time_origin_step"] == 150
     assert sim._fragmentation_stage.events and sim._fragmentation_stage.growing
-    assert sim.neighbors.pair_count and np.any(sim.pair_history.rolling_history != 0.0)
+    assert sim.neighbors.pair_count and np.any(sim.pair_history.contact_history != 0.0)
     assert np.any(sim.particles.wall_overlap[:, sim.mesh_walls.columns(0)] > 0.0)
     return sim
 
@@ -231,8 +231,8 @@ def _damaged(state, path, edit):
     ("particles", ("I",), lambda v: 1, "I = 1"),
     ("particles", ("colour",), lambda v: np.zeros(3), "unknown particle fields ['colour']"),
     ("pair history", ("overlap",), lambda a: a[:-1], "pair history arrays have lengths"),
-    ("pair history", ("rolling_history",), lambda a: np.zeros((a.shape[0], 2)),
-     "state['rolling_history'] has 2 columns"),
+    ("pair history", ("contact_history",), lambda a: np.zeros((a.shape[0], 5)),
+     "state['contact_history'] has 5 columns"),
     ("neighbors", ("pair_j",), lambda a: a + 10 ** 6, "state['pair_j'] has entries outside"),
     ("neighbors", ("owned_start",), lambda a: a[::-1].copy(),
      "state['owned_start'] is not a valid offset array"),
@@ -329,12 +329,18 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     and saving it again gives the same file with only what came after it added (the attribute
     /pair_history track_impacts, the rolling torques on mesh walls /particles/wall_torque,
     each material's breakage_energy_basis, the release times of stream feeds
-    /particles/release_time), so nothing was lost or changed on the way."""
+    /particles/release_time) and the rolling spring under the names of the generic contact
+    history, so nothing was lost or changed on
+    the way."""
     original = DATA / "format2_breakage_mesh.h5"
     sim = load_checkpoint(original)
     assert sim.step == 303 and sim.mesh_walls.meshes[0].name == "lid"
     path = save_checkpoint(sim, tmp_path / "again.h5")
-    before, after = _file_content(original), _file_content(path)
+    renamed = {"particles@R": "particles@H",
+               "particles/wall_rolling_history": "particles/wall_contact_history",
+               "pair_history/rolling_history": "pair_history/contact_history"}
+    before = {renamed.get(key, key): value for key, value in _file_content(original).items()}
+    after = _file_content(path)
     assert set(after) - set(before) == {"pair_history@track_impacts", "particles/wall_torque",
                                         "particles/release_time",
                                         "materials/0@breakage_energy_basis",
@@ -365,11 +371,11 @@ def test_a_checkpoint_written_before_rolling_friction_and_cohesion_loads(tmp_pat
     original = load_checkpoint(DATA / "format2_breakage_mesh.h5")
     sim = load_checkpoint(path)
     assert sim.contact_model.rolling_friction == "off"
-    assert sim.particles.wall_rolling_history.shape == (67, 8, 0)
-    assert sim.pair_history.rolling_history.shape == (sim.neighbors.pair_count, 0)
+    assert sim.particles.wall_contact_history.shape == (67, 8, 0)
+    assert sim.pair_history.contact_history.shape == (sim.neighbors.pair_count, 0)
     for name in ("positions", "velocities", "wall_shear", "damage"):
         assert np.array_equal(sim.particles.field(name), original.particles.field(name)), name
-    assert_same(sim.pair_history.state_dict() | {"rolling_history": 0},
-                original.pair_history.state_dict() | {"rolling_history": 0})
+    assert_same(sim.pair_history.state_dict() | {"contact_history": 0},
+                original.pair_history.state_dict() | {"contact_history": 0})
     sim.run(5, progress=False)
     assert np.all(np.isfinite(sim.particles.positions))

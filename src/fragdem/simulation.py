@@ -232,7 +232,13 @@ class Simulation:
     def contact_model(self, model: ContactModel):
         if not isinstance(model, ContactModel):
             raise ValidationError(f"contact_model = {model!r} must be a fragdem.ContactModel")
+        previous = self._contact_model
         self._contact_model = model
+        if previous.contact_history_columns != model.contact_history_columns:
+            # other columns: the contacts' history beyond the tangential spring starts afresh
+            # (a model never reads the columns of another)
+            self.particles.set_contact_history(0)
+            self.pair_history.set_contact_history(())
         self.size_history_for_model()
         self._fragmentation_stage = None
         self._forces_current = False
@@ -243,15 +249,17 @@ class Simulation:
 
     def size_history_for_model(self):
         """Give the contact history the columns the contact model reads: the impact energy
-        (per pair and per particle and wall) when the model has fragmentation, the rolling
-        spring when its rolling-friction model keeps one; none otherwise (fresh values where
+        (per pair and per particle and wall) when the model has fragmentation, and the
+        history columns its normal and rolling-friction models declare
+        (ContactModel.contact_history_columns: the largest overlap of hooke/hysteresis, the
+        spring torque of epsd and epsd2); none otherwise (fresh values where
         it had none; a model never reads the columns of another)."""
         tracked = self._contact_model.fragmentation
         self.particles.set_impact_tracking(tracked)
         self.pair_history.set_impact_tracking(tracked)
-        rolling = self._contact_model.rolling_history_size
-        self.particles.set_rolling_history(rolling)
-        self.pair_history.set_rolling_history(rolling)
+        reverses = self._contact_model.contact_history_reverses
+        self.particles.set_contact_history(reverses.shape[0])
+        self.pair_history.set_contact_history(reverses)
 
     def add_material(self, name: str, density: float, youngs_modulus: float,
                      poissons_ratio: float, **breakage) -> Material:

@@ -21,8 +21,10 @@ from .fragmentation.registry import BRUCHMUELLER
 # "I" is the number of impact columns: W while the contact model tracks impacts (fragmentation,
 # see ParticleArrays.set_impact_tracking), else 0, so a plain Hertz run does not carry the
 # 33 bytes per particle and wall of the impact-energy bookkeeping that it never reads.
-# "R" is the number of rolling-spring columns of a contact: 3 while the rolling-friction model
-# keeps a spring torque (epsd, epsd2; see ParticleArrays.set_rolling_history), else 0.
+# "H" is the number of history columns a contact keeps beyond the tangential spring: those the
+# contact model's normal and rolling-friction models declare (ContactModel.
+# contact_history_columns: 1 for hooke/hysteresis, 3 for the spring torque of epsd and epsd2;
+# see ParticleArrays.set_contact_history), 0 for the other models.
 # The W columns are: one per plane wall (in the order of Simulation.walls), then the contact slots
 # of the mesh walls (max_contacts per mesh, in the order the meshes were added; see
 # fragdem.mesh), so the fragmentation stage, the overlap guard and the contact count see mesh
@@ -46,7 +48,7 @@ PARTICLE_FIELDS = {
     "release_time": (np.float64, (), -np.inf),
     # per-(particle, wall) contact history; the impact fields ("I") only while impacts are tracked
     "wall_shear": (np.float64, ("W", 3), 0.0),
-    "wall_rolling_history": (np.float64, ("W", "R"), 0.0),
+    "wall_contact_history": (np.float64, ("W", "H"), 0.0),
     "wall_impact_energy": (np.float64, ("I",), 0.0),
     "wall_impact_state": (np.int8, ("I",), 0),
     "wall_previous_force": (np.float64, ("I",), 0.0),
@@ -73,7 +75,7 @@ class ParticleArrays:
 
     def __init__(self, capacity: int = 16, wall_count: int = 0, size_classes: int = 1):
         self._count = 0
-        self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0, "I": 0, "R": 0}
+        self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0, "I": 0, "H": 0}
         self._buffers = {name: self._allocate(name, max(int(capacity), 1))
                          for name in PARTICLE_FIELDS}
         self._refresh_views()
@@ -151,13 +153,13 @@ class ParticleArrays:
         self.set_dimension("I", self._dims["W"] if tracked else 0)
 
     @property
-    def rolling_history_size(self) -> int:
-        return self._dims["R"]
+    def contact_history_size(self) -> int:
+        return self._dims["H"]
 
-    def set_rolling_history(self, size: int):
-        """Give each wall contact ``size`` columns of rolling-spring history (0 or 3; fresh
-        values where it had none)."""
-        self.set_dimension("R", size)
+    def set_contact_history(self, size: int):
+        """Give each wall contact ``size`` columns of history beyond the tangential spring
+        (ContactModel.contact_history_columns; fresh values where it had none)."""
+        self.set_dimension("H", size)
 
     def set_dimension(self, dimension: str, size: int):
         """Change the number of walls ("W"), size classes ("K"), wall-load columns ("L") or
@@ -268,10 +270,13 @@ class ParticleArrays:
     STATE_ATTRIBUTES = frozenset({"_count", "_dims", "_buffers", "_loads", "_impacts"})
     NOT_IN_STATE = frozenset(PARTICLE_FIELDS)
     # fields a state may lack (states written before they existed): zeros
-    OPTIONAL_FIELDS = ("wall_rolling_history", "wall_torque", "release_time")
+    OPTIONAL_FIELDS = ("wall_contact_history", "wall_torque", "release_time")
+    # names of states written before the history was generic: the rolling spring's columns,
+    # "R" and wall_rolling_history, are the whole contact history of those models ("H")
+    LEGACY_NAMES = {"R": "H", "wall_rolling_history": "wall_contact_history"}
 
     def state_dict(self) -> dict:
-        """``count`` and the dimensions ``W``, ``K``, ``L``, ``I``, ``R`` (see
+        """``count`` and the dimensions ``W``, ``K``, ``L``, ``I``, ``H`` (see
         PARTICLE_FIELDS), and the live rows of every field (the arrays themselves)."""
         state = {"count": self._count, **{name: int(size) for name, size in self._dims.items()}}
         state.update((name, self.field(name)) for name in PARTICLE_FIELDS)
@@ -279,9 +284,12 @@ class ParticleArrays:
 
     def load_state_dict(self, state):
         """Replace the particles by those of a :meth:`state_dict`. ``L`` and ``I`` are 0 or W
-        (absent: W, states written before they existed), ``R`` 0 or 3 (absent: 0)."""
+        (absent: W, states written before they existed), ``H`` from 0 to
+        MAX_CONTACT_HISTORY (absent: 0; states written before it have ``R`` and
+        ``wall_rolling_history`` instead, which load as ``H`` and ``wall_contact_history``)."""
+        from .contact.submodels.registry import MAX_CONTACT_HISTORY
         from .state_dict import StateError, StateReader
-        state = StateReader.of(state)
+        state = StateReader.of(_renamed(state, self.LEGACY_NAMES))
         count = state.value("count", "int")
         walls = state.value("W", "int")
         classes = state.value("K", "int")
@@ -297,9 +305,10 @@ class ParticleArrays:
                 raise StateError(f"particle arrays with {name} = {columns} {kind} columns; "
                                  f"allowed: 0 or W = {walls}")
             dims[name] = columns
-        dims["R"] = state.value("R", "int", optional=True) or 0
-        if dims["R"] not in (0, 3):
-            raise StateError(f"particle attribute R = {dims['R']} must be 0 or 3")
+        dims["H"] = state.value("H", "int", optional=True) or 0
+        if not 0 <= dims["H"] <= MAX_CONTACT_HISTORY:
+            raise StateError(f"particle attribute H = {dims['H']} is out of range: contact "
+                             f"history columns from 0 to {MAX_CONTACT_HISTORY}")
         state.refuse_unknown(set(PARTICLE_FIELDS) | {"count", *dims}, "particle fields")
         columns = {}
         for name, (dtype, trailing, fill) in PARTICLE_FIELDS.items():
@@ -313,10 +322,23 @@ class ParticleArrays:
         self.set_dimension("K", classes)
         self.set_dimension("I", dims["I"])   # (a simulation then sets it as its model needs)
         self._impacts = bool(dims["I"]) or self.impacts_tracked
-        self.set_rolling_history(dims["R"])
+        self.set_contact_history(dims["H"])
         if dims["L"]:
             self.enable_wall_loads()
         self.append(**columns)
+
+
+def _renamed(state, names: dict[str, str]):
+    """A reader of ``state`` (a dict or a StateReader) in which the keys of ``names`` that it
+    has, and not their new names, are read under their new names (states of earlier
+    versions)."""
+    from .state_dict import StateReader
+    reader = StateReader.of(state)
+    found = {old: new for old, new in names.items() if old in reader and new not in reader}
+    if not found:
+        return reader
+    renamed = {found.get(key, key): reader.state[key] for key in reader.state}
+    return StateReader(renamed, reader.path, reader.describe)
 
 
 # force on the owner (3), n x F_t (3), R_j - delta/2 (0 when not touching), impact completed
@@ -335,10 +357,14 @@ class PairHistory:
     IMPACT_FIELDS = ("impact_energy", "impact_state", "previous_force", "unloading_scale",
                      "completed_energy")
 
-    def __init__(self, track_impacts: bool = False, rolling_history_size: int = 0):
+    def __init__(self, track_impacts: bool = False, contact_history_size: int = 0):
         self.track_impacts = bool(track_impacts)
-        # columns of the rolling spring (3 with rolling friction epsd/epsd2, else 0)
-        self.rolling_history_size = int(rolling_history_size)
+        # columns of history beyond the tangential spring (ContactModel.
+        # contact_history_columns), and whether each changes sign with the pair's orientation
+        # (all do until set_contact_history says otherwise: the rolling spring, the only
+        # history of states written before the columns were generic)
+        self.contact_history_size = int(contact_history_size)
+        self.contact_history_reverses = np.ones(self.contact_history_size, np.bool_)
         self.resize(0)
 
     def resize(self, pairs: int, initialised: bool = True):
@@ -346,7 +372,7 @@ class PairHistory:
         writes every row (``initialised`` false)."""
         make = np.zeros if initialised else np.empty
         self.shear = make((pairs, 3))
-        self.rolling_history = make((pairs, self.rolling_history_size))
+        self.contact_history = make((pairs, self.contact_history_size))
         self.overlap = make(pairs)
         self._fresh_impact_fields(pairs if self.track_impacts else 0, initialised)
         # scratch of the pair kernel with several threads, allocated when first needed
@@ -368,27 +394,35 @@ class PairHistory:
         if self.impact_energy.shape[0] != rows:
             self._fresh_impact_fields(rows)
 
-    def set_rolling_history(self, size: int):
-        """Give each pair ``size`` columns of rolling-spring history (fresh values where it had
-        none)."""
-        size = int(size)
-        if size != self.rolling_history_size:
-            self.rolling_history_size = size
+    def set_contact_history(self, reverses):
+        """Give each pair a column of history beyond the tangential spring per entry of
+        ``reverses`` (ContactModel.contact_history_reverses: whether the column changes sign
+        with the pair's orientation); fresh values where it had none."""
+        reverses = np.asarray(reverses, np.bool_).reshape(-1)
+        size = reverses.shape[0]
+        self.contact_history_reverses = reverses.copy()
+        if size != self.contact_history_size:
+            self.contact_history_size = size
             fresh = np.zeros((self.shear.shape[0], size))
-            keep = min(size, self.rolling_history.shape[1])
-            fresh[:, :keep] = self.rolling_history[:, :keep]
-            self.rolling_history = fresh
+            keep = min(size, self.contact_history.shape[1])
+            fresh[:, :keep] = self.contact_history[:, :keep]
+            self.contact_history = fresh
 
     # -- state ----------------------------------------------------------------------------------
     # the history of every candidate pair, row by row in the neighbour list's order
     HISTORY_FIELDS = ("shear", "impact_energy", "impact_state", "previous_force",
-                      "unloading_scale", "completed_energy", "overlap", "rolling_history")
+                      "unloading_scale", "completed_energy", "overlap", "contact_history")
     # fields a state may lack (states written before rolling friction): no columns
-    OPTIONAL_FIELDS = ("rolling_history",)
+    OPTIONAL_FIELDS = ("contact_history",)
+    # states written before the history was generic hold the rolling spring, then the whole
+    # contact history of their models, as rolling_history
+    LEGACY_NAMES = {"rolling_history": "contact_history"}
     STATE_ATTRIBUTES = frozenset(HISTORY_FIELDS) | {"track_impacts"}
-    # rolling_history_size: the columns of rolling_history; partner_rows: scratch rows of the
-    # pair kernel, written and read within one force evaluation
-    NOT_IN_STATE = frozenset({"rolling_history_size", "partner_rows"})
+    # contact_history_size / _reverses: the columns of contact_history, set by the contact
+    # model (Simulation.size_history_for_model); partner_rows: scratch rows of the pair
+    # kernel, written and read within one force evaluation
+    NOT_IN_STATE = frozenset({"contact_history_size", "contact_history_reverses",
+                              "partner_rows"})
 
     def state_dict(self) -> dict:
         """Every history array (the arrays themselves; the impact fields have a row per pair
@@ -400,11 +434,13 @@ class PairHistory:
     @classmethod
     def from_state_dict(cls, state, pairs: int | None = None) -> "PairHistory":
         """The history of a :meth:`state_dict`: ``pairs`` rows (any number when None, the same
-        for every field; the impact fields may have none), ``rolling_history`` 0 or 3 columns
-        (absent: 0). ``track_impacts`` absent (states written before it was stored): whether
-        the impact fields have the rows of the others."""
-        from .state_dict import StateError, StateReader
-        state = StateReader.of(state)
+        for every field; the impact fields may have none), ``contact_history`` 0 to
+        MAX_CONTACT_HISTORY columns (absent: 0; ``rolling_history`` in states written before
+        it). ``track_impacts`` absent (states written before it was stored): whether the
+        impact fields have the rows of the others."""
+        from .contact.submodels.registry import MAX_CONTACT_HISTORY
+        from .state_dict import StateError
+        state = _renamed(state, cls.LEGACY_NAMES)
         template = cls(track_impacts=True)
         values = {}
         for name in cls.HISTORY_FIELDS:
@@ -417,9 +453,10 @@ class PairHistory:
                 if name not in state:
                     continue
                 values[name] = state.array(name, like.dtype, (rows, None))
-                if values[name].shape[1] not in (0, 3):
+                if values[name].shape[1] > MAX_CONTACT_HISTORY:
                     raise StateError(f"{state.name(name, 'array')} has "
-                                     f"{values[name].shape[1]} columns, expected 0 or 3")
+                                     f"{values[name].shape[1]} columns, expected 0 to "
+                                     f"{MAX_CONTACT_HISTORY}")
                 continue
             values[name] = state.array(name, like.dtype, (rows,) + like.shape[1:])
         lengths = {values[name].shape[0] for name in values if name not in cls.IMPACT_FIELDS}
@@ -430,12 +467,12 @@ class PairHistory:
                              f"{sorted(lengths | impact_lengths)}, expected {expected} (or 0 "
                              "for the impact fields)")
         rows = lengths.pop()
-        values.setdefault("rolling_history", np.zeros((rows, 0)))
+        values.setdefault("contact_history", np.zeros((rows, 0)))
         tracked = state.value("track_impacts", "bool", optional=True)
         if tracked is None:
             tracked = rows > 0 and impact_lengths == {rows}
         history = cls(track_impacts=tracked,
-                      rolling_history_size=values["rolling_history"].shape[1])
+                      contact_history_size=values["contact_history"].shape[1])
         for name, array in values.items():
             setattr(history, name, array)
         return history
@@ -452,8 +489,9 @@ class PairHistory:
     def remap(self, source_rows: np.ndarray, flipped: np.ndarray | None = None):
         """New rows take the history of ``source_rows`` of the old table (-1: fresh contact).
         Where ``flipped``, the pair's orientation (owner, partner) changed: the tangential
-        spring, the displacement of the owner relative to the partner, changes sign."""
-        old = (self.shear, self.rolling_history, self.impact_energy, self.impact_state,
+        spring, the displacement of the owner relative to the partner, changes sign, and so
+        do the contact history columns that say so (``contact_history_reverses``)."""
+        old = (self.shear, self.contact_history, self.impact_energy, self.impact_state,
                self.unloading_scale, self.overlap, self.previous_force)
         pairs = source_rows.shape[0]
         # uninitialised: every row is written below, taken over or fresh (np.zeros would map
@@ -462,27 +500,30 @@ class PairHistory:
         self.resize(pairs, initialised=False)
         if flipped is None:
             flipped = np.zeros(pairs, np.bool_)
-        _take_history_rows(source_rows, flipped, self.track_impacts, *old, self.shear,
-                           self.rolling_history, self.impact_energy, self.impact_state,
+        _take_history_rows(source_rows, flipped, self.contact_history_reverses,
+                           self.track_impacts, *old, self.shear,
+                           self.contact_history, self.impact_energy, self.impact_state,
                            self.unloading_scale, self.overlap, self.previous_force,
                            self.completed_energy)
 
 
 @njit(cache=True)
-def _take_history_rows(source_rows, flipped, track_impacts, old_shear, old_rolling, old_energy,
-                       old_state, old_scale, old_overlap, old_previous, shear, rolling, energy,
-                       state, scale, overlap, previous, completed):
+def _take_history_rows(source_rows, flipped, history_reverses, track_impacts, old_shear,
+                       old_history, old_energy, old_state, old_scale, old_overlap, old_previous,
+                       shear, history, energy, state, scale, overlap, previous, completed):
     """Row k of the new history: row source_rows[k] of the old one (the springs negated where
     ``flipped``: the tangential displacement and the rolling torque are those of the owner
-    relative to the partner), or the fresh history of a new contact where it is -1 (the values
-    of :meth:`PairHistory.resize`). The completed impact energy is fresh in every row (it is
+    relative to the partner; so is every contact history column that ``history_reverses``),
+    or the fresh history of a new contact where it is -1 (the values of
+    :meth:`PairHistory.resize`). The completed impact energy is fresh in every row (it is
     published and read within one step)."""
-    rolling_columns = rolling.shape[1]
+    history_columns = history.shape[1]
     for k in range(source_rows.shape[0]):
         row = source_rows[k]
-        for column in range(rolling_columns):
-            rolling[k, column] = 0.0 if row < 0 else (
-                -old_rolling[row, column] if flipped[k] else old_rolling[row, column])
+        for column in range(history_columns):
+            history[k, column] = 0.0 if row < 0 else (
+                -old_history[row, column] if flipped[k] and history_reverses[column]
+                else old_history[row, column])
         if row < 0:
             shear[k, 0] = 0.0
             shear[k, 1] = 0.0

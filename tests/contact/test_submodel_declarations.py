@@ -48,7 +48,7 @@ def test_hooke_needs_a_positive_characteristic_velocity():
         fragdem.ContactModel(normal="hooke", characteristic_velocity=-1.0)
     model = fragdem.ContactModel(normal="hooke", characteristic_velocity=2.0)
     assert model.kernel_constants[registry.GLOBAL_CHARACTERISTIC_VELOCITY] == 2.0
-    assert model.kernel_codes.tolist() == [1, 0, 0, 0]
+    assert model.kernel_codes.tolist() == [1, 0, 0, 0, 0]
 
 
 @pytest.mark.parametrize("key, value, allowed", [

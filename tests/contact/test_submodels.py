@@ -280,7 +280,7 @@ def test_sub_model_results_identical_with_one_and_two_threads():
     one = settling_with_sub_models(1)
     two = settling_with_sub_models(2)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    assert np.any(one.pair_history.rolling_history != 0.0)
+    assert np.any(one.pair_history.contact_history != 0.0)
     for name, values in one.particles.snapshot().items():
         assert np.array_equal(values, two.particles.field(name)), name
-    assert np.array_equal(one.pair_history.rolling_history, two.pair_history.rolling_history)
+    assert np.array_equal(one.pair_history.contact_history, two.pair_history.contact_history)

@@ -136,8 +136,8 @@ def test_resume_is_bit_identical(tmp_path, kind, first, second, third):
             assert sim.step % 5 != 0  # between two replacement steps
     if kind == "rolling":
         # rolling springs of pair and of floor/lid contacts are in the file (assert_same_state)
-        assert np.any(sim.pair_history.rolling_history != 0.0)
-        assert np.any(sim.particles.wall_rolling_history != 0.0)
+        assert np.any(sim.pair_history.contact_history != 0.0)
+        assert np.any(sim.particles.wall_contact_history != 0.0)
     path = tmp_path / "run.h5"
     save_checkpoint(sim, path)
     assert sim.last_checkpoint == str(path)

@@ -83,7 +83,7 @@ class ForceCompute:
         history = sim.pair_history
         kernels.reset_pairs_open_at_build(
             neighbors.owned_start, neighbors.touching_end, neighbors.build_gap, history.shear,
-            history.rolling_history, history.impact_energy, history.impact_state,
+            history.contact_history, history.impact_energy, history.impact_state,
             history.previous_force, history.unloading_scale, history.overlap,
             history.completed_energy, sim.contact_model.fragmentation)
 
@@ -115,7 +115,7 @@ class ForceCompute:
                 particles.positions, particles.velocities, particles.angular_velocities,
                 particles.radii, particles.masses, particles.material, sim.pair_table(),
                 *model.kernel_arguments, sim.gravity, sim._box_length(),
-                sim.periodic, history.shear, history.rolling_history, history.impact_energy,
+                sim.periodic, history.shear, history.contact_history, history.impact_energy,
                 history.impact_state, history.previous_force, history.unloading_scale,
                 sim.timestep, model.limit_force, model.tangential_damping, model.fragmentation,
                 sim._unloading_scaled, update_history, history.overlap,
@@ -144,7 +144,7 @@ class ForceCompute:
             rows = masks = None
         return (rows, masks, points, normals, velocities, shapes, materials,
                 particles.wall_shear,
-                particles.wall_rolling_history, particles.wall_impact_energy,
+                particles.wall_contact_history, particles.wall_impact_energy,
                 particles.wall_impact_state, particles.wall_previous_force,
                 particles.wall_unloading_scale, particles.wall_overlap,
                 particles.wall_completed_energy)
@@ -165,7 +165,7 @@ class ForceCompute:
             kernels.plane_wall_candidates(
                 neighbors.reference_positions, neighbors.reference_radii, points, normals,
                 shapes, sim.walls.moving(), neighbors.skin, particles.wall_shear,
-                particles.wall_rolling_history, particles.wall_impact_energy,
+                particles.wall_contact_history, particles.wall_impact_energy,
                 particles.wall_impact_state, particles.wall_previous_force,
                 particles.wall_unloading_scale, particles.wall_overlap,
                 particles.wall_completed_energy, sim.contact_model.fragmentation, masks)

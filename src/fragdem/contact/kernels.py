@@ -27,7 +27,8 @@ from numba import njit, prange
 from ..neighbor import minimum_image_factors
 from .fastmath import CONTACT_FASTMATH
 from .kernel_cache import drop_stale
-from .law import CODE_ROLLING, ROLLING_OFF, contact_law, kernel_model
+from .law import (CODE_ROLLING, ROLLING_OFF, clear_history, contact_law, kernel_model,
+                  load_history, store_history)
 from .prefetch import prefetch
 from .primitives import SHAPE_AXIAL_SPEED, SHAPE_RADIUS, SHAPE_SIDE, SHAPE_SURFACE_SPEED, \
     cylinder_contact
@@ -70,17 +71,14 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
 
 
 @njit(cache=True, inline="always")
-def _reset_pair_contact(k, shear, rolling_history, impact_energy, impact_state, previous_force,
+def _reset_pair_contact(k, shear, contact_history, impact_energy, impact_state, previous_force,
                         unloading_scale, pair_overlap, completed_energy, track_impacts):
     """Clean history for pair row k, whose contact opened (the impact fields have rows only
-    with ``track_impacts``, the rolling spring only with a rolling model that keeps one)."""
+    with ``track_impacts``, the contact history the columns its models declare)."""
     shear[k, 0] = 0.0
     shear[k, 1] = 0.0
     shear[k, 2] = 0.0
-    if rolling_history.shape[1]:
-        rolling_history[k, 0] = 0.0
-        rolling_history[k, 1] = 0.0
-        rolling_history[k, 2] = 0.0
+    clear_history(contact_history[k])
     pair_overlap[k] = 0.0
     if track_impacts:
         impact_state[k] = IMPACT_NONE
@@ -93,7 +91,7 @@ def _reset_pair_contact(k, shear, rolling_history, impact_energy, impact_state, 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, masses, material,
                   pair_table, model, box_length, image_inverse, any_periodic, shear,
-                  rolling_history, impact_energy, impact_state, previous_force,
+                  contact_history, impact_energy, impact_state, previous_force,
                   unloading_scale, timestep, spring_timestep, options, track_impacts,
                   unloading_scaled, update_history, pair_overlap, completed_energy):
     """Contact of candidate pair k = (i, j): writes the pair's history rows, returns the force
@@ -114,7 +112,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         # that was touching at the last evaluation is reset (the spring is zeroed when a contact
         # opens, also at set-up).
         if pair_overlap[k] != 0.0:
-            _reset_pair_contact(k, shear, rolling_history, impact_energy, impact_state,
+            _reset_pair_contact(k, shear, contact_history, impact_energy, impact_state,
                                 previous_force, unloading_scale, pair_overlap,
                                 completed_energy, track_impacts)
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
@@ -131,15 +129,6 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
     # (the impact fields, the unloading scale among them, have rows only with track_impacts;
     # every scale is 1 unless ``unloading_scaled``, and is then not read)
     scale = unloading_scale[k] if track_impacts and unloading_scaled else 1.0
-    # (the rolling spring has columns only with a rolling model that keeps one)
-    rolling_x = 0.0
-    rolling_y = 0.0
-    rolling_z = 0.0
-    rolling = rolling_history.shape[1] > 0
-    if rolling:
-        rolling_x = rolling_history[k, 0]
-        rolling_y = rolling_history[k, 1]
-        rolling_z = rolling_history[k, 2]
     result = contact_law(
         model, pair_table, type_i, type_j, (normal_x, normal_y, normal_z), overlap, distance,
         radii[i], radii[j], masses[i], masses[j], False,
@@ -152,7 +141,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
          angular_velocities[i, 1] - angular_velocities[j, 1],
          angular_velocities[i, 2] - angular_velocities[j, 2]),
         radii[i] * radii[j] / radius_sum, masses[i] * masses[j] / (masses[i] + masses[j]),
-        (shear[k, 0], shear[k, 1], shear[k, 2]), (rolling_x, rolling_y, rolling_z),
+        (shear[k, 0], shear[k, 1], shear[k, 2]), load_history(contact_history[k], model),
         spring_timestep, timestep, options, (scale * scale, scale))
     pair_overlap[k] = overlap
     completed = 0.0
@@ -160,10 +149,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         shear[k, 0] = result[9]
         shear[k, 1] = result[10]
         shear[k, 2] = result[11]
-        if rolling:
-            rolling_history[k, 0] = result[12]
-            rolling_history[k, 1] = result[13]
-            rolling_history[k, 2] = result[14]
+        store_history(contact_history[k], model, result)
         if track_impacts and impact_state[k] != IMPACT_DONE:
             # (a finished impact stays finished while the contact lasts, and its energy and
             # force are read no more: a settled bed's contacts skip these rows. The energy
@@ -181,27 +167,21 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 
 
 @njit(cache=True, inline="always")
-def wall_rolling_spring(rolling_history, a, column, present):
-    """The rolling spring of particle a's wall contact ``column`` (zeros where the rolling
-    model keeps none: the array then has no columns)."""
-    if present:
-        return (rolling_history[a, column, 0], rolling_history[a, column, 1],
-                rolling_history[a, column, 2])
-    return 0.0, 0.0, 0.0
+def wall_history(contact_history, a, column, model):
+    """The history beyond the tangential spring of particle a's wall contact ``column`` for
+    :func:`fragdem.contact.law.contact_law` (zeros where the models keep none)."""
+    return load_history(contact_history[a, column], model)
 
 
 @njit(cache=True, inline="always")
-def store_wall_springs(shear, rolling_history, a, column, rolling_present, law):
-    """Write the new tangential spring and, where the rolling model keeps one, the new
-    rolling spring that :func:`fragdem.contact.law.contact_law` returned (``law``) into
-    particle a's wall contact ``column``."""
+def store_wall_springs(shear, contact_history, a, column, model, law):
+    """Write the new tangential spring and the other history that
+    :func:`fragdem.contact.law.contact_law` returned (``law``) into particle a's wall contact
+    ``column``."""
     shear[a, column, 0] = law[9]
     shear[a, column, 1] = law[10]
     shear[a, column, 2] = law[11]
-    if rolling_present:
-        rolling_history[a, column, 0] = law[12]
-        rolling_history[a, column, 1] = law[13]
-        rolling_history[a, column, 2] = law[14]
+    store_history(contact_history[a, column], model, law)
 
 
 @njit(cache=True, inline="always")
@@ -225,13 +205,13 @@ def _take_partner_sum(j, partner_sums, partner_completed):
 def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved, pair_j,
                 positions, velocities, angular_velocities, radii, masses, material, pair_table,
                 model_codes, model_constants, gravity, box_length, periodic, shear,
-                rolling_history, impact_energy, impact_state,
+                contact_history, impact_energy, impact_state,
                 previous_force, unloading_scale, timestep, limit_force, tangential_damping,
                 track_impacts, unloading_scaled, update_history, pair_overlap, completed_energy,
                 partner_offsets, partner_pairs, shared_start, shared_rows, partner_early,
                 late_partners, partner_sums, partner_completed, wall_rows, wall_masks,
                 wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
-                wall_shear, wall_rolling_history, wall_impact_energy, wall_impact_state, wall_previous_force,
+                wall_shear, wall_contact_history, wall_impact_energy, wall_impact_state, wall_previous_force,
                 wall_unloading_scale, wall_overlap, wall_completed_energy, forces, torques,
                 impact_completed, release_time, force_time):
     """Forces and torques of all candidate pairs, each contact evaluated once by its owner,
@@ -303,7 +283,6 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     # on the model, not on the history's columns)
     model = kernel_model(model_codes, model_constants)
     rolling = model[CODE_ROLLING] != ROLLING_OFF
-    wall_rolling = wall_rolling_history.shape[2] > 0
     options = (limit_force, tangential_damping)
     pair_end = owned_start[count]
     for chunk in prange(chunk_start.shape[0] - 1):
@@ -359,7 +338,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 fx, fy, fz, ax, ay, az, rx, ry, rz, overlap, completed = _pair_contact(
                     k, np.uint64(i), j, positions, velocities, angular_velocities, radii,
                     masses, material, pair_table, model, box_length, image_inverse,
-                    any_periodic, shear, rolling_history, impact_energy, impact_state,
+                    any_periodic, shear, contact_history, impact_energy, impact_state,
                     previous_force, unloading_scale, timestep, spring_timestep, options,
                     track_impacts, unloading_scaled, update_history, pair_overlap,
                     completed_energy)
@@ -532,7 +511,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 if wall_gap_overlap <= 0.0:
                     # not touching; as for pairs, only a contact that just opened is reset
                     if wall_overlap[a, w] != 0.0:
-                        _reset_wall_contact(a, w, wall_shear, wall_rolling_history,
+                        _reset_wall_contact(a, w, wall_shear, wall_contact_history,
                                             wall_impact_energy,
                                             wall_impact_state, wall_previous_force,
                                             wall_unloading_scale, wall_overlap,
@@ -543,7 +522,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 type_a = np.uint64(material[a])
                 wall_scale = (wall_unloading_scale[a, w] if track_impacts and unloading_scaled
                               else 1.0)
-                wall_spring = wall_rolling_spring(wall_rolling_history, a, w, wall_rolling)
+                wall_held = wall_history(wall_contact_history, a, w, model)
                 law = contact_law(
                     model, pair_table, type_a, type_w,
                     (contact_nx, contact_ny, contact_nz),
@@ -557,7 +536,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                     (angular_velocities[a, 0], angular_velocities[a, 1],
                      angular_velocities[a, 2]), radii[a], masses[a],
                     (wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2]),
-                    wall_spring, spring_timestep, timestep, options,
+                    wall_held, spring_timestep, timestep, options,
                     (wall_scale * wall_scale, wall_scale))
                 force_x += law[0]
                 force_y += law[1]
@@ -572,7 +551,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 wall_overlap[a, w] = wall_gap_overlap
                 if not update_history:
                     continue
-                store_wall_springs(wall_shear, wall_rolling_history, a, w, wall_rolling, law)
+                store_wall_springs(wall_shear, wall_contact_history, a, w, model, law)
                 if track_impacts and wall_impact_state[a, w] != IMPACT_DONE:
                     # (as for pairs: state 3 -> 2 clears the energy published at the last step)
                     wall_state, wall_energy, wall_force, wall_completed = _impact_update(
@@ -595,7 +574,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
 
 
 @njit(parallel=True, cache=True)
-def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, rolling_history,
+def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, contact_history,
                               impact_energy, impact_state, previous_force, unloading_scale,
                               pair_overlap, completed_energy, track_impacts):
     """Clean the history of every pair that does not touch at a neighbour build but touched at
@@ -605,25 +584,22 @@ def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, rolli
         for pair_row in range(touching_end[i], owned_start[i + 1]):
             k = np.uint64(pair_row)
             if build_gap[k] > 0.0 and pair_overlap[k] != 0.0:
-                _reset_pair_contact(k, shear, rolling_history, impact_energy, impact_state,
+                _reset_pair_contact(k, shear, contact_history, impact_energy, impact_state,
                                     previous_force, unloading_scale, pair_overlap,
                                     completed_energy, track_impacts)
 
 
 @njit(cache=True, inline="always")
-def _reset_wall_contact(a, w, shear, rolling_history, impact_energy, impact_state,
+def _reset_wall_contact(a, w, shear, contact_history, impact_energy, impact_state,
                         previous_force, unloading_scale, wall_overlap, completed_energy,
                         track_impacts):
     """Clean history for the (particle, plane) contact that opened (the impact fields have
-    columns only with ``track_impacts``, the rolling spring only with a rolling model that
-    keeps one)."""
+    columns only with ``track_impacts``, the contact history the columns its models
+    declare)."""
     shear[a, w, 0] = 0.0
     shear[a, w, 1] = 0.0
     shear[a, w, 2] = 0.0
-    if rolling_history.shape[2]:
-        rolling_history[a, w, 0] = 0.0
-        rolling_history[a, w, 1] = 0.0
-        rolling_history[a, w, 2] = 0.0
+    clear_history(contact_history[a, w])
     wall_overlap[a, w] = 0.0
     if track_impacts:
         impact_state[a, w] = IMPACT_NONE
@@ -645,7 +621,7 @@ ALL_WALLS = -1
 
 @njit(parallel=True, cache=True)
 def plane_wall_candidates(reference_positions, reference_radii, wall_points, wall_normals,
-                          wall_shapes, wall_moves, skin, shear, rolling_history, impact_energy, impact_state,
+                          wall_shapes, wall_moves, skin, shear, contact_history, impact_energy, impact_state,
                           previous_force, unloading_scale, wall_overlap, completed_energy,
                           track_impacts, masks):
     """Which planes each particle may touch until the next neighbour build (a bit per plane
@@ -676,7 +652,7 @@ def plane_wall_candidates(reference_positions, reference_radii, wall_points, wal
             if wall_moves[w] or signed_distance - reference_radii[a] < skin:
                 mask |= 1 << w
             elif wall_overlap[a, w] != 0.0:
-                _reset_wall_contact(a, w, shear, rolling_history, impact_energy, impact_state,
+                _reset_wall_contact(a, w, shear, contact_history, impact_energy, impact_state,
                                     previous_force, unloading_scale, wall_overlap,
                                     completed_energy, track_impacts)
         masks[a] = mask

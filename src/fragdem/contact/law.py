@@ -7,6 +7,12 @@ cohesion, the tangential force (``history`` or ``no_history``), the rolling torq
 branches on its model's code (:mod:`fragdem.contact.submodels.registry`); a model reads its
 parameters from the per-pair table row (type_i, type_j) and the global constants, so the
 kernels' arguments do not change when a sub-model is added.
+
+A contact's history beyond the tangential spring is one row of ``contact_history`` (a pair's
+row, or a particle's row for one wall): the columns of the normal model from column 0, then
+those of the rolling-friction model from the column in ``model`` (ContactModel.kernel_codes).
+:func:`load_history` reads them for the law, :func:`store_history` writes what it returns,
+:func:`clear_history` cleans them when the contact opens.
 """
 from __future__ import annotations
 
@@ -44,6 +50,11 @@ CODE_NORMAL = 0
 CODE_TANGENTIAL = 1
 CODE_ROLLING = 2
 CODE_COHESION = 3
+# the column of the contact history at which the rolling-friction model's columns start
+CODE_ROLLING_HISTORY = 4
+# its position in the ``model`` tuple of kernel_model (after the characteristic velocity; the
+# codes have the positions CODE_* there too)
+MODEL_ROLLING_HISTORY = 5
 
 
 @njit(cache=True, inline="always")
@@ -57,25 +68,71 @@ def kernel_model(model_codes, model_constants):
     the codes at run time (a kernel per combination was tried: it multiplied the compile
     time of the test suite about fourfold, for a few per cent; docs/architecture.md)."""
     if model_codes is None:
-        return (NORMAL_HERTZ, TANGENTIAL_HISTORY, ROLLING_OFF, COHESION_OFF, 0.0)
+        return (NORMAL_HERTZ, TANGENTIAL_HISTORY, ROLLING_OFF, COHESION_OFF, 0.0, 0)
     return (model_codes[CODE_NORMAL], model_codes[CODE_TANGENTIAL], model_codes[CODE_ROLLING],
-            model_codes[CODE_COHESION], model_constants[GLOBAL_CHARACTERISTIC_VELOCITY])
+            model_codes[CODE_COHESION], model_constants[GLOBAL_CHARACTERISTIC_VELOCITY],
+            model_codes[CODE_ROLLING_HISTORY])
+
+
+@njit(cache=True, inline="always")
+def load_history(row, model):
+    """(the normal model's history, the rolling spring (3)) of one contact from its row of the
+    contact history (zeros where the models keep none: the row then has no such columns).
+    ``model`` is the tuple of :func:`kernel_model`."""
+    normal_history = 0.0   # (no normal model keeps history yet)
+    rolling_x = 0.0
+    rolling_y = 0.0
+    rolling_z = 0.0
+    if model[CODE_ROLLING] == ROLLING_EPSD or model[CODE_ROLLING] == ROLLING_EPSD2:
+        first = model[MODEL_ROLLING_HISTORY]
+        rolling_x = row[first]
+        rolling_y = row[first + 1]
+        rolling_z = row[first + 2]
+    return (normal_history, rolling_x, rolling_y, rolling_z)
+
+
+@njit(cache=True, inline="always")
+def store_history(row, model, law):
+    """Write the history that :func:`contact_law` returned (``law``) into the contact's row."""
+    if model[CODE_ROLLING] == ROLLING_EPSD or model[CODE_ROLLING] == ROLLING_EPSD2:
+        first = model[MODEL_ROLLING_HISTORY]
+        row[first] = law[12]
+        row[first + 1] = law[13]
+        row[first + 2] = law[14]
+
+
+@njit(cache=True, inline="always")
+def clear_history(row):
+    """Zero a contact's row of the contact history where it is not zero yet (at most
+    MAX_CONTACT_HISTORY columns, written out: numba does not inline a function with a loop
+    into a parallel loop)."""
+    columns = row.shape[0]
+    if columns > 0 and row[0] != 0.0:
+        row[0] = 0.0
+    if columns > 1 and row[1] != 0.0:
+        row[1] = 0.0
+    if columns > 2 and row[2] != 0.0:
+        row[2] = 0.0
+    if columns > 3 and row[3] != 0.0:
+        row[3] = 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
 def contact_law(model, pair_table, type_i, type_j, normal, overlap, distance, radius_i,
                 radius_j, mass_i, mass_j, wall, relative_velocity, rotation, relative_spin,
-                effective_radius, effective_mass, shear, rolling, timestep, rolling_timestep,
+                effective_radius, effective_mass, shear, history, timestep, rolling_timestep,
                 options, scales):
     """One touching contact of the composed model.
 
     ``model`` = (the codes of the normal, tangential, rolling-friction and cohesion models, the
-    characteristic velocity), from :func:`kernel_model`; 3-vectors are tuples: ``normal`` (unit, from the partner to i),
+    characteristic velocity, the rolling model's first history column), from
+    :func:`kernel_model`; 3-vectors are tuples: ``normal`` (unit, from the partner to i),
     ``relative_velocity`` = v_i - v_j, ``rotation`` = lever_i * omega_i + lever_j * omega_j
     (for the sliding velocity), ``relative_spin`` = omega_i - omega_j (a wall: omega_i, for the
     rolling torque); ``distance`` is the centre distance (a wall: the distance to the wall).
-    ``shear`` and ``rolling`` are the contact's history (tangential spring, rolling spring
-    torque); ``timestep`` is that of the tangential spring, 0 when the history must not
+    ``shear`` and ``history`` are the contact's history (tangential spring; the normal model's
+    history and the rolling spring torque, from :func:`load_history`); ``timestep`` is that
+    of the tangential spring, 0 when the history must not
     advance (a force evaluation at set-up); ``rolling_timestep`` that of the rolling spring,
     the time step also at set-up (LIGGGHTS 3.8's set-up torque has one increment of the
     rolling spring, which it does not keep; the caller stores the returned spring only when
@@ -83,15 +140,17 @@ def contact_law(model, pair_table, type_i, type_j, normal, overlap, distance, ra
     scales of the normal force (1, 1 except while an impact of unresolved fragmentation
     unloads with energy dissipation).
     Returns (force on i (3), n x F_t (3), rolling torque on i (3), new shear (3), new rolling
-    spring (3), F_n of the normal model (for the impact energy), v_n).
+    spring (3), F_n of the normal model (for the impact energy), v_n, the normal model's new
+    history).
     """
-    normal_code, tangential_code, rolling_code, cohesion_code, characteristic_velocity = model
+    normal_code, tangential_code, rolling_code, cohesion_code, characteristic_velocity = \
+        model[0], model[1], model[2], model[3], model[4]
     normal_x, normal_y, normal_z = normal
     relative_vx, relative_vy, relative_vz = relative_velocity
     rotation_x, rotation_y, rotation_z = rotation
     relative_wx, relative_wy, relative_wz = relative_spin
     shear_x, shear_y, shear_z = shear
-    rolling_x, rolling_y, rolling_z = rolling
+    normal_history, rolling_x, rolling_y, rolling_z = history
     limit_force, tangential_damping = options
     elastic_scale, damping_scale = scales
     normal_speed = relative_vx * normal_x + relative_vy * normal_y + relative_vz * normal_z
@@ -204,4 +263,4 @@ def contact_law(model, pair_table, type_i, type_j, normal, overlap, distance, ra
     axis_z = normal_x * force_ty - normal_y * force_tx
     return (force_x, force_y, force_z, axis_x, axis_y, axis_z, rolling_tx, rolling_ty,
             rolling_tz, shear_x, shear_y, shear_z, rolling_x, rolling_y, rolling_z,
-            normal_force, normal_speed)
+            normal_force, normal_speed, normal_history)

@@ -37,9 +37,8 @@ from numba import njit, prange
 
 from .fastmath import CONTACT_FASTMATH
 from .kernel_cache import drop_stale
-from .kernels import (IMPACT_DONE, IMPACT_NONE, _impact_update, store_wall_springs,
-                      wall_rolling_spring)
-from .law import CODE_ROLLING, ROLLING_OFF, contact_law, kernel_model
+from .kernels import IMPACT_DONE, IMPACT_NONE, _impact_update, store_wall_springs, wall_history
+from .law import CODE_ROLLING, ROLLING_OFF, clear_history, contact_law, kernel_model
 from .primitives import SHAPE_AXIAL_SPEED, SHAPE_RADIUS, SHAPE_SIDE, SHAPE_SURFACE_SPEED, \
     cylinder_contact
 
@@ -312,22 +311,17 @@ def _preferred(k, j, feature, distance):
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
-def _reset_slot(a, column, shear, rolling_history, impact_energy, impact_state,
+def _reset_slot(a, column, shear, contact_history, impact_energy, impact_state,
                 unloading_scale, wall_overlap, completed_energy, contact_normal, wall_force,
                 wall_torque, contact_point, track_impacts):
     """Free a slot whose contact ended (written only where not reset yet; the impact fields
-    have columns only with ``track_impacts``, the rolling spring only with a rolling model
-    that keeps one)."""
+    have columns only with ``track_impacts``, the contact history the columns its models
+    declare)."""
     if shear[a, column, 0] != 0.0 or shear[a, column, 1] != 0.0 or shear[a, column, 2] != 0.0:
         shear[a, column, 0] = 0.0
         shear[a, column, 1] = 0.0
         shear[a, column, 2] = 0.0
-    if rolling_history.shape[2] and (rolling_history[a, column, 0] != 0.0
-                                     or rolling_history[a, column, 1] != 0.0
-                                     or rolling_history[a, column, 2] != 0.0):
-        rolling_history[a, column, 0] = 0.0
-        rolling_history[a, column, 1] = 0.0
-        rolling_history[a, column, 2] = 0.0
+    clear_history(contact_history[a, column])
     if track_impacts and (impact_state[a, column] != IMPACT_NONE
                           or unloading_scale[a, column] != 1.0
                           or impact_energy[a, column] != 0.0):
@@ -354,7 +348,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                      mesh_angular_velocity, mesh_point, triangle_surface_velocity, pair_table,
                      model_codes, model_constants, mesh_merge_cosine, match_cosine,
                      containment, scratch_point, scratch_normal, scratch_distance,
-                     scratch_feature, scratch_state, scratch_slot, shear, rolling_history,
+                     scratch_feature, scratch_state, scratch_slot, shear, contact_history,
                      impact_energy,
                      impact_state, previous_force, unloading_scale, timestep, limit_force,
                      tangential_damping, track_impacts, update_history, wall_overlap,
@@ -375,7 +369,6 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     mesh_count = mesh_slot_start.shape[0] - 1
     model = kernel_model(model_codes, model_constants)
     rolling = model[CODE_ROLLING] != ROLLING_OFF
-    rolling_spring = rolling_history.shape[2] > 0
     options = (limit_force, tangential_damping)
     for a in prange(count):
         if release_time is not None and release_time[a] > force_time:
@@ -531,7 +524,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
             # slots without a contact are freed
             for s in range(slots):
                 if not (matched >> s) & 1:
-                    _reset_slot(a, slot_first + s, shear, rolling_history, impact_energy,
+                    _reset_slot(a, slot_first + s, shear, contact_history, impact_energy,
                                 impact_state,
                                 unloading_scale, wall_overlap, completed_energy, contact_normal,
                                 wall_force, wall_torque, contact_point, track_impacts)
@@ -580,8 +573,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 type_a = material[a]
                 type_w = mesh_material[m]
                 scale = unloading_scale[a, column] if track_impacts else 1.0
-                rolling_spring_now = wall_rolling_spring(rolling_history, a, column,
-                                                         rolling_spring)
+                history_now = wall_history(contact_history, a, column, model)
                 result = contact_law(
                     model, pair_table, type_a, type_w, (nx, ny, nz), overlap, distance,
                     radius, 0.0, masses[a], 0.0, True,
@@ -592,7 +584,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                     (angular_velocities[a, 0], angular_velocities[a, 1],
                      angular_velocities[a, 2]), radius, masses[a],
                     (shear[a, column, 0], shear[a, column, 1], shear[a, column, 2]),
-                    rolling_spring_now, spring_timestep, timestep, options,
+                    history_now, spring_timestep, timestep, options,
                     (scale * scale, scale))
                 force_x += result[0]
                 force_y += result[1]
@@ -621,7 +613,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                     wall_torque[a, column, 2] = -result[8]
                 if not update_history:
                     continue
-                store_wall_springs(shear, rolling_history, a, column, rolling_spring, result)
+                store_wall_springs(shear, contact_history, a, column, model, result)
                 if track_impacts and impact_state[a, column] != IMPACT_DONE:
                     # (as for pairs: a finished impact's rows are not touched, and state 3 -> 2
                     # clears the energy published at the last step)
@@ -647,13 +639,17 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
                      wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
-                     pair_table, model_codes, model_constants, load_shear, unloading_scale,
+                     pair_table, model_codes, model_constants, load_shear, contact_history,
+                     unloading_scale,
                      timestep, limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
                      contact_point):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
     that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
     spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
+    ``contact_history`` is the other history as pair_forces left it: the normal model's
+    (the largest overlap of hooke/hysteresis) gives the same force again at the same overlap,
+    to the rounding of the adhesive branch, where pair_forces lowered it.
 
     The contact point is the point of the plane closest to the centre, x - n (R - delta); for
     a cylinder (``wall_shapes``) the normal and the surface velocity are those of
@@ -689,7 +685,8 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                         wall_normals[w, 1], wall_normals[w, 2], wall_shapes[w, SHAPE_RADIUS],
                         wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
                         wall_shapes[w, SHAPE_AXIAL_SPEED])
-                # (the rolling torque does not enter the force: its spring is not needed)
+                # (the rolling torque does not enter the force: that the rolling spring is the
+                # new one does not matter)
                 result = contact_law(
                     model, pair_table, type_a, type_w, (normal_x, normal_y, normal_z), overlap,
                     radii[a] - overlap, radii[a], 0.0, masses[a], 0.0, True,
@@ -701,7 +698,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                     (angular_velocities[a, 0], angular_velocities[a, 1],
                      angular_velocities[a, 2]), radii[a], masses[a],
                     (load_shear[a, w, 0], load_shear[a, w, 1], load_shear[a, w, 2]),
-                    (0.0, 0.0, 0.0), spring_timestep, timestep, (limit_force, tangential_damping),
+                    wall_history(contact_history, a, w, model), spring_timestep, timestep, (limit_force, tangential_damping),
                     (scale * scale, scale))
                 distance = radii[a] - overlap
                 wall_force[a, w, 0] = -result[0]

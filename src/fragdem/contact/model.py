@@ -141,8 +141,12 @@ class ContactModel:
     @functools.cached_property
     def kernel_codes(self) -> np.ndarray:
         """The code of each slot's model, in the order the kernels read them
-        (fragdem.contact.law.CODE_*). Made once."""
-        return np.array([model.code for model in self.sub_models().values()], np.int64)
+        (fragdem.contact.law.CODE_*), then the column at which the rolling-friction model's
+        history starts in the contact history (after the normal model's; law.CODE_*). Made
+        once."""
+        models = self.sub_models()
+        return np.array([model.code for model in models.values()]
+                        + [models["normal"].history_size], np.int64)
 
     @functools.cached_property
     def kernel_constants(self) -> np.ndarray:
@@ -161,9 +165,21 @@ class ContactModel:
                 self.kernel_constants)
 
     @property
-    def rolling_history_size(self) -> int:
-        """Columns of per-contact history of the rolling-friction model (0 or 3)."""
-        return registry.model("rolling_friction", self.rolling_friction).history_size
+    def contact_history_columns(self) -> tuple[str, ...]:
+        """The names of the per-contact history columns beyond the tangential spring: those the
+        normal model declares, then those of the rolling-friction model
+        (registry.HISTORY_SLOTS), e.g. the three components of the rolling spring torque of
+        epsd."""
+        models = self.sub_models()
+        return tuple(column for slot in registry.HISTORY_SLOTS for column in models[slot].history)
+
+    @property
+    def contact_history_reverses(self) -> np.ndarray:
+        """For each of :attr:`contact_history_columns`: whether it changes sign when the pair's
+        orientation (owner, partner) changes."""
+        models = self.sub_models()
+        return np.array([reverses for slot in registry.HISTORY_SLOTS
+                         for reverses in models[slot].history_reverses], np.bool_)
 
     @classmethod
     def field_names(cls) -> list[str]:

@@ -68,7 +68,12 @@ class SubModel:
 
     ``code`` is the integer the numba kernels branch on (unique within the slot);
     ``history`` names the per-contact history columns the model keeps (each a float per
-    contact, stored with the contact and carried across neighbour rebuilds);
+    contact, stored with the contact and carried across neighbour rebuilds, reordering and
+    checkpoints; a contact's columns beyond the tangential spring are those of its normal
+    model, then those of its rolling-friction model, :attr:`fragdem.ContactModel.
+    contact_history_columns`); ``history_reverses`` says for each column whether it changes
+    sign when the contact's pair changes orientation (owner and partner swap at a neighbour
+    rebuild: a vector of the owner relative to the partner does, a scalar does not);
     ``fragmentation`` names the fragmentation stage a normal model brings (registry of
     :mod:`fragdem.fragmentation.stage`), None for none."""
 
@@ -80,7 +85,11 @@ class SubModel:
     source: str
     parameters: tuple[Parameter, ...] = ()
     history: tuple[str, ...] = ()
+    history_reverses: tuple[bool, ...] = ()
     fragmentation: str | None = None
+
+    def __post_init__(self):
+        assert len(self.history_reverses) == len(self.history), self.name
 
     @property
     def history_size(self) -> int:

@@ -77,6 +77,19 @@ GLOBAL_PARAMETER_INDEX: dict[str, int] = {
 GLOBAL_CHARACTERISTIC_VELOCITY = GLOBAL_PARAMETER_INDEX["characteristic_velocity"]
 
 
+# -- the per-contact history beyond the tangential spring ------------------------------------
+# A contact keeps the columns of its normal model, then those of its rolling-friction model
+# (ContactModel.contact_history_columns); the kernels read them at these offsets, the rolling
+# model's at the normal model's column count (ContactModel.kernel_codes). The kernels write a
+# contact's columns out one by one, up to this many.
+HISTORY_SLOTS = ("normal", "rolling_friction")
+MAX_CONTACT_HISTORY = 4
+assert sum(max(model.history_size for model in MODELS[slot])
+           for slot in HISTORY_SLOTS) <= MAX_CONTACT_HISTORY
+# (the tangential spring has arrays of its own, ``shear``; cohesion keeps no history)
+assert all(not model.history for model in MODELS["cohesion"])
+
+
 def parameter_table_markdown() -> str:
     """The docs table of every sub-model and its parameters (docs/physics.md holds a copy that
     a test compares with this)."""

@@ -31,6 +31,8 @@ ROLLING_VISCOUS_DAMPING = Parameter(
     "rolling viscous damping ratio eta_r of epsd", low=0.0)
 
 _SPRING_HISTORY = ("rolling_torque_x", "rolling_torque_y", "rolling_torque_z")
+# (the spring torque is that of the owner relative to the partner)
+_SPRING_REVERSES = (True, True, True)
 
 CDT = SubModel(
     slot="rolling_friction", name="cdt", liggghts_name="cdt", code=1,
@@ -42,12 +44,14 @@ EPSD = SubModel(
     description="elastic-plastic spring-dashpot torque, k_r = 2.25 k_n mu_r^2 R*^2, "
                 "capped at mu_r R* |F_n|",
     source="LIGGGHTS documentation, rolling_friction epsd; Ai et al. 2011 (model C)",
-    parameters=(ROLLING_FRICTION, ROLLING_VISCOUS_DAMPING), history=_SPRING_HISTORY)
+    parameters=(ROLLING_FRICTION, ROLLING_VISCOUS_DAMPING), history=_SPRING_HISTORY,
+    history_reverses=_SPRING_REVERSES)
 EPSD2 = SubModel(
     slot="rolling_friction", name="epsd2", liggghts_name="epsd2", code=3,
     description="elastic-plastic spring torque, k_r = k_t R*^2, capped at mu_r R* |F_n|",
     source="LIGGGHTS documentation, rolling_friction epsd2; Wensrich & Katterfeld 2012",
-    parameters=(ROLLING_FRICTION,), history=_SPRING_HISTORY)
+    parameters=(ROLLING_FRICTION,), history=_SPRING_HISTORY,
+    history_reverses=_SPRING_REVERSES)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)

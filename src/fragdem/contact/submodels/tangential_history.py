@@ -19,7 +19,8 @@ HISTORY = SubModel(
     slot="tangential", name="history", liggghts_name="history", code=0,
     description="spring-dashpot of the accumulated tangential displacement, Coulomb limit",
     source="LIGGGHTS documentation, pair gran tangential history",
-    parameters=(FRICTION,), history=("shear_x", "shear_y", "shear_z"))
+    parameters=(FRICTION,), history=("shear_x", "shear_y", "shear_z"),
+    history_reverses=(True, True, True))
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
