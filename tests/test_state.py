@@ -4,7 +4,7 @@ import pickle
 
 import numpy as np
 
-from fragdem.state import PARTICLE_FIELDS, ParticleArrays
+from fragdem.state import PARTICLE_FIELDS, PairHistory, ParticleArrays
 
 
 def filled(count=5):
@@ -84,3 +84,20 @@ def test_replace_puts_new_particles_into_rows_and_appends_the_rest():
     assert particles.marked.tolist() == [1, 0, 1, 0, 1, 0]
     assert np.all(particles.wall_overlap[[1, 3, 5]] == 0.0)
     assert np.all(particles.wall_overlap[[0, 2, 4]] == 7.0)
+
+
+def test_a_rebuild_flips_the_contact_history_columns_that_reverse_with_the_pair():
+    """Where a pair's owner and partner swap, the tangential spring and the columns declared
+    to reverse (the rolling spring) change sign; the largest overlap of hooke/hysteresis does
+    not. A fresh row (-1) is zero."""
+    history = PairHistory()
+    history.resize(3)
+    history.set_contact_history([False, True, True, True])
+    history.shear[:] = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]]
+    history.contact_history[:] = [[1e-5, 0.1, 0.2, 0.3], [2e-5, 0.4, 0.5, 0.6],
+                                  [3e-5, 0.7, 0.8, 0.9]]
+    history.overlap[:] = [1e-5, 2e-5, 3e-5]
+    history.remap(np.array([2, 0, -1]), flipped=np.array([True, False, False]))
+    assert history.shear.tolist() == [[-7.0, -8.0, -9.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]
+    assert history.contact_history.tolist() == [[3e-5, -0.7, -0.8, -0.9],
+                                                [1e-5, 0.1, 0.2, 0.3], [0.0, 0.0, 0.0, 0.0]]

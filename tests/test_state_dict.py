@@ -25,6 +25,9 @@ from fragdem.walls import PlaneWall, WallSet
 # (the breakage case makes fragments whose Rayleigh time is under five time steps: it warns)
 pytestmark = pytest.mark.filterwarnings("ignore::fragdem.simulation.TimestepWarning")
 DATA = Path(__file__).parent / "data" / "checkpoints"
+# the pair parameters of the sub-models added after the stored checkpoint was written
+HYSTERESIS_DATASETS = ("interactions/max_elastic_stiffness_ratio",
+                       "interactions/adhesion_stiffness_ratio", "interactions/plasticity_depth")
 BOX = 0.012
 
 
@@ -329,8 +332,8 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     and saving it again gives the same file with only what came after it added (the attribute
     /pair_history track_impacts, the rolling torques on mesh walls /particles/wall_torque,
     each material's breakage_energy_basis, the release times of stream feeds
-    /particles/release_time) and the rolling spring under the names of the generic contact
-    history, so nothing was lost or changed on
+    /particles/release_time, the pair parameters of model hooke/hysteresis) and the rolling
+    spring under the names of the generic contact history, so nothing was lost or changed on
     the way."""
     original = DATA / "format2_breakage_mesh.h5"
     sim = load_checkpoint(original)
@@ -344,7 +347,8 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     assert set(after) - set(before) == {"pair_history@track_impacts", "particles/wall_torque",
                                         "particles/release_time",
                                         "materials/0@breakage_energy_basis",
-                                        "materials/1@breakage_energy_basis"}
+                                        "materials/1@breakage_energy_basis",
+                                        *HYSTERESIS_DATASETS}
     assert set(before) - set(after) == set()
     for key in before:
         assert before[key] == after[key], key

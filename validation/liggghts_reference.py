@@ -3,8 +3,9 @@
 fragdem claims the Hertz normal force, tangential history friction, the walls and the
 integration of LIGGGHTS 3.8 (`pair_style gran model hertz tangential history`, `fix wall/gran`
 on primitives and on `fix mesh/surface` meshes, `fix nve/sphere`), with its options
-`limitForce` and `tangential_damping`, and its other sub-models: model hooke, tangential
-no_history, rolling_friction cdt, epsd and epsd2, cohesion sjkr and sjkr2. This
+`limitForce` and `tangential_damping`, and its other sub-models: model hooke and
+hooke/hysteresis, tangential no_history, rolling_friction cdt, epsd and epsd2, cohesion sjkr and
+sjkr2. This
 script runs LIGGGHTS (the Debian package: `apt-get install -y liggghts`) on small cases and
 writes what it computed, every few steps, to `tests/data/liggghts/CASE.json`, together with the
 case itself. `tests/contact/test_liggghts_reference.py` builds each case in fragdem from the
@@ -30,15 +31,18 @@ LIGGGHTS), optionally turned at constant speed (`rotation`: point, axis, period;
 default none) makes axes of the box periodic.
 
 A case may choose other contact sub-models in `contact` (the defaults are those of the cases
-without it): `normal` ("hertz" or "hooke", with its `characteristic_velocity` in m/s, LIGGGHTS
-characteristicVelocity), `tangential` ("history", "no_history"), `rolling_friction` ("off",
+without it): `normal` ("hertz", "hooke" or "hooke/hysteresis", the last two with their
+`characteristic_velocity` in m/s, LIGGGHTS characteristicVelocity), `tangential` ("history", "no_history"), `rolling_friction` ("off",
 "cdt", "epsd", "epsd2") and `cohesion` ("off", "sjkr", "sjkr2"): LIGGGHTS `pair_style gran` and
 `fix wall/gran` with `model ... tangential ... cohesion ... rolling_friction ...`, fragdem
 `ContactModel(normal=..., tangential=..., rolling_friction=..., cohesion=...)`. Their per-pair
 coefficients are keys of the interactions, given for every pair or for none:
 `rolling_friction` (coefficientRollingFriction), `rolling_viscous_damping`
-(coefficientRollingViscousDamping, epsd) and `cohesion_energy_density` (cohesionEnergyDensity,
-J/m^3), passed to fragdem's `set_interaction` under the same names.
+(coefficientRollingViscousDamping, epsd), `cohesion_energy_density` (cohesionEnergyDensity,
+J/m^3), and of hooke/hysteresis `max_elastic_stiffness_ratio`
+(coefficientMaxElasticStiffness), `adhesion_stiffness_ratio` (coefficientAdhesionStiffness)
+and `plasticity_depth` (coefficientPlasticityDepth), passed to fragdem's `set_interaction`
+under the same names.
 """
 from __future__ import annotations
 
@@ -558,6 +562,75 @@ SUB_MODEL_CASES["epsd2_sjkr_box"] = {
     "particles": _lattice_spheres(8, (0.0, 0.0, 0.0), 0.0022, 2,
                                   [("glass", 0.002), ("ore", 0.0016)], seed=11),
 }
+
+# model hooke/hysteresis: the per-pair coefficients (coefficientMaxElasticStiffness,
+# coefficientAdhesionStiffness, coefficientPlasticityDepth) for the steel-wall pairs
+# (glass-glass, glass-ore, glass-steel, ore-ore, ore-steel, steel-steel): glass-glass and
+# glass-steel strongly damped, plastic and adhesive (such contacts stick), glass-ore plastic
+# beyond delta*_max at 0.5 m/s (then elastic), ore-ore and ore-steel livelier
+HYSTERESIS = _with_pair_values(
+    _interactions([("glass", "glass", 0.2, 0.3), ("glass", "ore", 0.7, 0.3),
+                   ("glass", "steel", 0.3, 0.4), ("ore", "ore", 0.9, 0.4),
+                   ("ore", "steel", 0.6, 0.35), ("steel", "steel", 0.9, 0.2)]),
+    max_elastic_stiffness_ratio=[4.0, 3.0, 5.0, 2.0, 2.5, 2.0],
+    adhesion_stiffness_ratio=[1.5, 0.3, 1.0, 0.2, 0.5, 0.1],
+    plasticity_depth=[0.02, 0.02, 0.005, 0.05, 0.03, 0.05])
+HYSTERESIS_CONTACT = {"normal": "hooke/hysteresis", "characteristic_velocity": 1.0}
+SUB_MODEL_CASES["hysteresis_pair_impacts"] = {
+    "description": "model hooke/hysteresis (characteristicVelocity 1 m/s): an ore pair "
+                   "head-on at 0.3 m/s loads along k1, unloads along the stiffer k2 and leaves "
+                   "through the adhesive branch; a glass-ore pair at 0.5 m/s, oblique with "
+                   "spins, overlaps beyond delta*_max (elastic there) and slides",
+    "contact": HYSTERESIS_CONTACT,
+    "timestep": 1e-6, "steps": 1500, "dump_every": 50, **ZERO_GRAVITY_PAIRS, **DEFAULT_OPTIONS,
+    "materials": [GLASS, ORE, STEEL], "interactions": HYSTERESIS,
+    "particles": _approaching_pair(1, (0.0, 0.0, 0.0), "ore", 0.0025, "ore", 0.0025, 0.3, 1e-6,
+                                   0.0)
+    + _approaching_pair(3, (0.0, 0.006, 0.0), "glass", 0.002, "ore", 0.003, 0.5, 1e-6, 0.0006,
+                        spins=((0.0, 40.0, -20.0), (10.0, 0.0, 30.0))),
+}
+SUB_MODEL_CASES["hysteresis_adhesive_pair"] = {
+    "description": "model hooke/hysteresis: a glass pair meeting at 0.1 m/s sticks (the "
+                   "adhesive branch pulls it back, lowering the largest overlap, and it "
+                   "settles on an unloading line); a second one at 0.05 m/s, slightly oblique "
+                   "with spin, deforms less and escapes the adhesion",
+    "contact": HYSTERESIS_CONTACT,
+    "timestep": 1e-6, "steps": 4000, "dump_every": 100, **ZERO_GRAVITY_PAIRS, **DEFAULT_OPTIONS,
+    "materials": [GLASS, ORE, STEEL], "interactions": HYSTERESIS,
+    "particles": _approaching_pair(1, (0.0, 0.0, 0.0), "glass", 0.002, "glass", 0.002, 0.1,
+                                   1e-6, 0.0)
+    + _approaching_pair(3, (0.0, 0.006, 0.0), "glass", 0.002, "glass", 0.002, 0.05, 1e-6,
+                        0.0002, spins=((0.0, 0.0, 20.0), (0.0, 0.0, 0.0))),
+}
+SUB_MODEL_CASES["hysteresis_plane_walls"] = {
+    "description": "model hooke/hysteresis under gravity, limitForce on (which LIGGGHTS 3.8 "
+                   "does not apply to this model): a glass sphere dropped on a plane floor "
+                   "stays on it (plastic and adhesive) and rolls; an ore sphere thrown with "
+                   "spin against a plane side wall bounces off it and falls to the floor",
+    "contact": HYSTERESIS_CONTACT,
+    "timestep": 1e-6, "steps": 20000, "dump_every": 500, **ON_THE_FLOOR,
+    "limit_force": True, "tangential_damping": True,
+    "materials": [GLASS, ORE, STEEL], "interactions": HYSTERESIS,
+    "walls": [{"axis": "z", "coordinate": 0.0, "side": 1, "material": "steel"},
+              {"axis": "x", "coordinate": 0.03, "side": -1, "material": "steel"}],
+    "particles": [_sphere(1, "glass", 0.002, (0.004, 0.0, 0.0010001), (0.05, 0.0, -0.3),
+                          (0.0, 20.0, 0.0)),
+                  _sphere(2, "ore", 0.003, (0.0283, 0.004, 0.004), (0.4, -0.1, -0.1),
+                          (50.0, 100.0, 0.0))],
+}
+SUB_MODEL_CASES["hysteresis_mesh_floor_and_wall"] = {
+    "description": "model hooke/hysteresis on a triangle mesh: a glass sphere dropped on the "
+                   "floor near its diagonal edge stays on it and rolls; an ore sphere thrown "
+                   "at the foot of the wall bounces off the floor, then off the wall",
+    "contact": HYSTERESIS_CONTACT,
+    "timestep": 1e-6, "steps": 20000, "dump_every": 500, **ON_THE_FLOOR, **DEFAULT_OPTIONS,
+    "materials": [GLASS, ORE, STEEL], "interactions": HYSTERESIS,
+    "walls": [_floor_and_wall_mesh(0.03, 0.01, 0.01)],
+    "particles": [_sphere(1, "glass", 0.002, (0.010, -0.003, 0.0010001), (0.02, 0.0, -0.3),
+                          (0.0, 10.0, 5.0)),
+                  _sphere(2, "ore", 0.003, (0.0265, -0.004, 0.0018), (0.3, 0.05, -0.2),
+                          (0.0, 50.0, 20.0))],
+}
 CASES.update(SUB_MODEL_CASES)
 
 
@@ -629,7 +702,12 @@ CASES.update(CYLINDER_CASES)
 # fragdem's set_interaction) and the LIGGGHTS property/global (peratomtypepair)
 INTERACTION_KEYS = {"rolling_friction": "coefficientRollingFriction",
                     "rolling_viscous_damping": "coefficientRollingViscousDamping",
-                    "cohesion_energy_density": "cohesionEnergyDensity"}
+                    "cohesion_energy_density": "cohesionEnergyDensity",
+                    "max_elastic_stiffness_ratio": "coefficientMaxElasticStiffness",
+                    "adhesion_stiffness_ratio": "coefficientAdhesionStiffness",
+                    "plasticity_depth": "coefficientPlasticityDepth"}
+# the normal models with a characteristic velocity (LIGGGHTS characteristicVelocity)
+WITH_CHARACTERISTIC_VELOCITY = ("hooke", "hooke/hysteresis")
 # a case's `contact` settings and their defaults (the model of the cases without them)
 CONTACT_DEFAULTS = {"normal": "hertz", "tangential": "history", "rolling_friction": "off",
                     "cohesion": "off"}
@@ -637,10 +715,13 @@ CONTACT_DEFAULTS = {"normal": "hertz", "tangential": "history", "rolling_frictio
 
 def contact_settings(case):
     """The contact sub-models of a case (`contact`, defaults for what it leaves out); a hooke
-    case must give its `characteristic_velocity` (m/s, LIGGGHTS characteristicVelocity)."""
+    or hooke/hysteresis case must give its `characteristic_velocity` (m/s, LIGGGHTS
+    characteristicVelocity)."""
     contact = {**CONTACT_DEFAULTS, **case.get("contact", {})}
-    if contact["normal"] == "hooke" and "characteristic_velocity" not in contact:
-        raise ValueError("a case with normal model hooke needs contact.characteristic_velocity")
+    if (contact["normal"] in WITH_CHARACTERISTIC_VELOCITY
+            and "characteristic_velocity" not in contact):
+        raise ValueError(f"a case with normal model {contact['normal']} needs "
+                         "contact.characteristic_velocity")
     return contact
 
 
@@ -665,7 +746,7 @@ def build_simulation(case, normal=None, skin=None):
                             friction=entry["friction"], **extra)
     contact = contact_settings(case)
     options = {}
-    if contact["normal"] == "hooke":
+    if contact["normal"] in WITH_CHARACTERISTIC_VELOCITY:
         options["characteristic_velocity"] = contact["characteristic_velocity"]
     for kind in ("rolling_friction", "cohesion"):
         if contact[kind] != "off":
@@ -845,7 +926,7 @@ def liggghts_files(case):
             f"peratomtypepair {len(names)} "
             + " ".join(repr(pair_values[(a, b)][key]) for a, b in itertools.product(names, names)))
     contact = contact_settings(case)
-    if contact["normal"] == "hooke":
+    if contact["normal"] in WITH_CHARACTERISTIC_VELOCITY:
         pair_properties.append("fix characteristic_velocity all property/global "
                                f"characteristicVelocity scalar "
                                f"{contact['characteristic_velocity']!r}")

@@ -64,7 +64,8 @@ def test_the_reference_cases_are_there():
 def test_every_sub_model_has_pair_plane_and_mesh_cases():
     """Each normal, tangential, rolling-friction and cohesion model other than the defaults is
     checked against LIGGGHTS in particle-particle and plane-wall contacts, and the rolling and
-    cohesion models also on a triangle mesh."""
+    cohesion models and hooke/hysteresis (whose history the mesh slots carry) also on a
+    triangle mesh."""
     seen = {}
     for path in REFERENCES:
         case = json.loads(path.read_text())["case"]
@@ -77,12 +78,12 @@ def test_every_sub_model_has_pair_plane_and_mesh_cases():
         for slot, model in contact.items():
             if slot != "characteristic_velocity":
                 seen.setdefault((slot, model), set()).update(kinds)
-    for slot, models in {"normal": ["hooke"], "tangential": ["no_history"],
+    for slot, models in {"normal": ["hooke", "hooke/hysteresis"], "tangential": ["no_history"],
                          "rolling_friction": ["cdt", "epsd", "epsd2"],
                          "cohesion": ["sjkr", "sjkr2"]}.items():
         for model in models:
             wanted = {"pair", "plane"} | ({"mesh"} if slot in ("rolling_friction", "cohesion")
-                                          else set())
+                                          or model == "hooke/hysteresis" else set())
             assert wanted <= seen.get((slot, model), set()), (slot, model)
 
 

@@ -54,7 +54,10 @@ def test_hooke_needs_a_positive_characteristic_velocity():
 @pytest.mark.parametrize("key, value, allowed", [
     ("rolling_friction", -0.1, "must be >= 0"), ("rolling_viscous_damping", -1.0, "must be >= 0"),
     ("cohesion_energy_density", float("nan"), "must be a finite number"),
-    ("restitution", 0.0, r"must be in \(0, 1\]"), ("friction", True, "is not a number")])
+    ("restitution", 0.0, r"must be in \(0, 1\]"), ("friction", True, "is not a number"),
+    ("max_elastic_stiffness_ratio", 1.0, r"must be in \(1, inf\)"),
+    ("adhesion_stiffness_ratio", -0.2, "must be >= 0"),
+    ("plasticity_depth", 0.0, "must be > 0")])
 def test_pair_parameters_are_checked_against_their_declared_range(key, value, allowed):
     sim = two_glass_spheres()
     parameters = dict(restitution=0.5, friction=0.5)
@@ -62,6 +65,22 @@ def test_pair_parameters_are_checked_against_their_declared_range(key, value, al
     with pytest.raises(ValidationError, match=rf"interaction \('glass', 'steel'\): {key} = "
                                               rf".*{allowed}"):
         sim.set_interaction("glass", "steel", **parameters)
+
+
+def test_hooke_hysteresis_keeps_its_largest_overlap_before_the_rolling_spring():
+    model = fragdem.ContactModel(normal="hooke/hysteresis", characteristic_velocity=2.0)
+    assert model.contact_history_columns == ("max_overlap",)
+    assert model.contact_history_reverses.tolist() == [False]
+    assert model.kernel_codes.tolist() == [3, 0, 0, 0, 1]
+    assert fragdem.ContactModel(rolling_friction="epsd").contact_history_columns == (
+        "rolling_torque_x", "rolling_torque_y", "rolling_torque_z")
+    with pytest.raises(ValidationError, match=r"contact_model\.characteristic_velocity is "
+                                              r"missing: 'hooke/hysteresis' needs it"):
+        fragdem.ContactModel(normal="hooke/hysteresis")
+    with pytest.raises(ValidationError, match=r"contact_model\.rolling_friction = 'epsd2' with "
+                                              r"normal = 'hooke/hysteresis' is not supported"):
+        fragdem.ContactModel(normal="hooke/hysteresis", characteristic_velocity=2.0,
+                     rolling_friction="epsd2")
 
 
 def test_an_unknown_pair_parameter_suggests_the_close_name():
@@ -75,11 +94,13 @@ def test_an_unknown_pair_parameter_suggests_the_close_name():
 @pytest.mark.parametrize("model, missing", [
     (dict(rolling_friction="epsd2"), "rolling_friction"),
     (dict(rolling_friction="epsd"), "rolling_viscous_damping"),
-    (dict(cohesion="sjkr2"), "cohesion_energy_density")])
+    (dict(cohesion="sjkr2"), "cohesion_energy_density"),
+    (dict(normal="hooke/hysteresis", characteristic_velocity=1.0), "adhesion_stiffness_ratio")])
 def test_a_run_refuses_a_pair_without_a_parameter_its_models_read(model, missing):
     sim = two_glass_spheres(**model)
     given = {"rolling_friction": 0.1, "rolling_viscous_damping": 0.2,
-             "cohesion_energy_density": 1e4}
+             "cohesion_energy_density": 1e4, "max_elastic_stiffness_ratio": 2.0,
+             "adhesion_stiffness_ratio": 0.2, "plasticity_depth": 0.05}
     given.pop(missing)
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5, **given)
     with pytest.raises(ValidationError, match=rf"interaction \('glass', 'glass'\) lacks "
@@ -92,7 +113,7 @@ def test_the_pair_table_has_a_column_per_declared_pair_parameter():
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.4, rolling_friction=0.07,
                         cohesion_energy_density=3e4)
     table = sim.pair_table()
-    assert table.shape[2] == registry.PAIR_COLUMNS == 7
+    assert table.shape[2] == registry.PAIR_COLUMNS == 10
     glass = sim.materials.index("glass")
     assert table[glass, glass, registry.PAIR_FRICTION] == 0.4
     assert table[glass, glass, registry.PAIR_ROLLING_FRICTION] == 0.07

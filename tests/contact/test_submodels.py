@@ -3,6 +3,8 @@ LIGGGHTS 3.8 step for step is tests/contact/test_liggghts_reference.py).
 
 - hooke: a linear spring-dashpot, so restitution and contact time do not depend on the impact
   speed and follow from k_n and gamma_n in closed form;
+- hooke/hysteresis: the restitution of its loading and unloading stiffnesses (Walton & Braun),
+  and an adhesive pair at rest where its unloading force vanishes;
 - sjkr, sjkr2: the overlap at which cohesion and the Hertz force balance;
 - cdt, epsd, epsd2: a sphere rolling on a floor slows down at 5/7 mu_r g;
 - every combination: the forces and torques of an isolated pair sum to zero (linear and
@@ -73,6 +75,85 @@ def test_hooke_restitution_and_contact_time_do_not_depend_on_speed(speed):
     assert separation_speed / speed == pytest.approx(restitution, rel=2e-3)
     assert restitution == pytest.approx(0.5, rel=1e-12)   # the formula gives e itself
     assert touching_steps * timestep == pytest.approx(contact_time, rel=2e-3)
+
+
+# -- hooke/hysteresis --------------------------------------------------------------------------
+def hysteresis_restitution(speed, max_ratio, plasticity_depth):
+    """(restitution, largest overlap) of an undamped (e = 1) head-on pair of model
+    hooke/hysteresis without adhesion, in closed form (Walton & Braun 1986): it loads along k1
+    to delta_max = v sqrt(m*/k1) and unloads along k2(delta_max), so e = sqrt(k1 / k2).
+    Beyond delta*_max it loads and unloads elastically along k2^ around
+    delta_0* = (1 - k1/k2^) delta*_max: the energy lost is the triangle
+    1/2 k1 delta*^2 (1 - k1/k2^), so e^2 = 1 - k1 delta*^2 (1 - k1/k2^) / (m* v^2)."""
+    effective_mass, effective_radius = 0.5 * MASS, 0.5 * RADIUS
+    loading = (16.0 / 15.0 * math.sqrt(effective_radius) * YOUNGS_EFFECTIVE_PAIR
+               * (15.0 * effective_mass / (16.0 * math.sqrt(effective_radius)
+                                           * YOUNGS_EFFECTIVE_PAIR)) ** 0.2)   # V = 1 m/s
+    largest = max_ratio * loading
+    plastic_limit = largest / (largest - loading) * plasticity_depth * 2.0 * effective_radius
+    kinetic = 0.5 * effective_mass * speed ** 2
+    max_overlap = speed * math.sqrt(effective_mass / loading)
+    if max_overlap < plastic_limit:
+        unloading = loading + (largest - loading) * max_overlap / plastic_limit
+        return math.sqrt(loading / unloading), max_overlap
+    plastic_overlap = (1.0 - loading / largest) * plastic_limit
+    max_overlap = plastic_overlap + math.sqrt(
+        (2.0 * kinetic - loading * plastic_limit ** 2) / largest
+        + (plastic_limit - plastic_overlap) ** 2)
+    lost = 0.5 * loading * plastic_limit ** 2 * (1.0 - loading / largest)
+    return math.sqrt(1.0 - lost / kinetic), max_overlap
+
+
+@pytest.mark.parametrize("speed, max_ratio, plasticity_depth", [
+    (0.1, 3.0, 0.05), (0.5, 2.0, 0.05), (1.0, 5.0, 0.05), (1.0, 3.0, 0.03)])
+def test_hysteresis_restitution_is_that_of_the_loading_and_unloading_stiffnesses(
+        speed, max_ratio, plasticity_depth):
+    expected, max_overlap = hysteresis_restitution(speed, max_ratio, plasticity_depth)
+    assert 0.3 < expected < 0.95
+    timestep = 2e-7   # (k1 does not depend on the speed: the contact lasts about 1000 steps)
+    sim = simulation(timestep, restitution=1.0, friction=0.0, normal="hooke/hysteresis",
+                     characteristic_velocity=1.0,
+                     interaction=dict(max_elastic_stiffness_ratio=max_ratio,
+                                      adhesion_stiffness_ratio=0.0,
+                                      plasticity_depth=plasticity_depth))
+    gap = 0.5 * speed * 10 * timestep
+    sim.add_particles([[-RADIUS - gap, 0, 0], [RADIUS + gap, 0, 0]], RADIUS, "glass",
+                      velocities=[[0.5 * speed, 0, 0], [-0.5 * speed, 0, 0]])
+    largest = 0.0
+    while sim.step < 20 or sim.contact_count():
+        sim.run(20, progress=False)
+        largest = max(largest, float(sim.pair_history.contact_history.max(initial=0.0)))
+        assert sim.step < 10 ** 5
+    separation_speed = sim.particles.velocities[1, 0] - sim.particles.velocities[0, 0]
+    assert separation_speed / speed == pytest.approx(expected, rel=2e-3)
+    # the history column is the largest overlap
+    assert largest == pytest.approx(max_overlap, rel=2e-3)
+
+
+def hysteresis_plastic_limit(max_ratio, plasticity_depth):
+    """delta*_max = k2^ / (k2^ - k1) phi_f 2 R* of a pair of the test spheres."""
+    return max_ratio / (max_ratio - 1.0) * plasticity_depth * RADIUS
+
+
+def test_an_adhesive_hysteresis_pair_sticks_at_rest_on_its_unloading_line():
+    """A slow, damped glass pair with adhesion comes to rest touching: at rest the force
+    k2 (delta - delta_0) is zero, so the overlap is delta_0 = (1 - k1/k2) delta_max of the
+    largest overlap the contact keeps (lowered on the adhesive branch)."""
+    sim = simulation(1e-7, restitution=0.2, friction=0.3, normal="hooke/hysteresis",
+                     characteristic_velocity=1.0,
+                     interaction=dict(max_elastic_stiffness_ratio=4.0,
+                                      adhesion_stiffness_ratio=1.5, plasticity_depth=0.02))
+    sim.add_particles([[-RADIUS - 1e-7, 0, 0], [RADIUS + 1e-7, 0, 0]], RADIUS, "glass",
+                      velocities=[[0.05, 0, 0], [-0.05, 0, 0]])
+    sim.run(40000, progress=False)
+    assert sim.contact_count() == 1
+    assert np.abs(sim.particles.velocities).max() < 1e-6
+    overlap = 2.0 * RADIUS - (sim.particles.positions[1, 0] - sim.particles.positions[0, 0])
+    max_overlap = float(sim.pair_history.contact_history[0, 0])
+    plastic_limit = hysteresis_plastic_limit(4.0, 0.02)
+    assert max_overlap < plastic_limit
+    unloading_ratio = 1.0 + 3.0 * max_overlap / plastic_limit   # k2 / k1
+    assert overlap == pytest.approx((1.0 - 1.0 / unloading_ratio) * max_overlap, rel=1e-6)
 
 
 # -- cohesion ----------------------------------------------------------------------------------
@@ -271,16 +352,40 @@ def settling_with_sub_models(threads):
     return sim
 
 
-def test_sub_model_results_identical_with_one_and_two_threads():
+def settling_with_hysteresis(threads):
+    """Spheres of model hooke/hysteresis with adhesion thrown into a box: they stick to each
+    other and to the walls (every contact keeps its largest overlap)."""
+    from fragdem.insertion import BoxRegion, Monodisperse, fill_region
+    sim = fragdem.Simulation(timestep=2e-6, gravity=(0, 0, -GRAVITY), threads=threads)
+    sim.add_material("glass", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5,
+                        max_elastic_stiffness_ratio=3.0, adhesion_stiffness_ratio=0.5,
+                        plasticity_depth=0.02)
+    sim.contact_model = fragdem.ContactModel(normal="hooke/hysteresis",
+                                             characteristic_velocity=1.0)
+    sim.add_box((0, 0, 0), (0.02, 0.02, 0.05), "glass", open_top=True)
+    positions, radii = fill_region(BoxRegion((0, 0, 0), (0.02, 0.02, 0.04)),
+                                   Monodisperse(2 * RADIUS), count=500, seed=11)
+    rng = np.random.default_rng(11)
+    sim.add_particles(positions, radii, "glass", velocities=rng.normal(0.0, 0.5, (500, 3)),
+                      angular_velocities=rng.normal(0.0, 100.0, (500, 3)))
+    sim.run(1500, progress=False)
+    return sim
+
+
+@pytest.mark.parametrize("build", [settling_with_sub_models, settling_with_hysteresis],
+                         ids=["epsd+sjkr", "hooke/hysteresis"])
+def test_sub_model_results_identical_with_one_and_two_threads(build):
     """Two threads cut the pairs into two chunks; the particles both chunks touch get their
     shares, rolling torques included, through rows summed in pair order."""
     import numba
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
-    one = settling_with_sub_models(1)
-    two = settling_with_sub_models(2)
+    one = build(1)
+    two = build(2)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert np.any(one.pair_history.contact_history != 0.0)
+    assert np.any(one.particles.wall_contact_history != 0.0)
     for name, values in one.particles.snapshot().items():
         assert np.array_equal(values, two.particles.field(name)), name
     assert np.array_equal(one.pair_history.contact_history, two.pair_history.contact_history)

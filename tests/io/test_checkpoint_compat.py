@@ -16,7 +16,9 @@ from fragdem.io.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
 ADDED_DATASETS = ("pair_history/contact_history", "particles/wall_contact_history",
                   "particles/wall_torque",
                   "interactions/rolling_friction", "interactions/rolling_viscous_damping",
-                  "interactions/cohesion_energy_density")
+                  "interactions/cohesion_energy_density",
+                  "interactions/max_elastic_stiffness_ratio",
+                  "interactions/adhesion_stiffness_ratio", "interactions/plasticity_depth")
 
 
 def test_a_checkpoint_without_the_sub_model_data_resumes_exactly(tmp_path):

@@ -1,8 +1,9 @@
 """The contact law composed of its sub-models, evaluated for one contact (inlined into the pair,
 plane-wall and mesh-wall kernels, which all call it the same way).
 
-Order of a contact, as LIGGGHTS 3.8 evaluates its surface models: the normal force (``hertz``
-or ``hooke``, which also give the tangential stiffness and damping), ``limitForce``, the
+Order of a contact, as LIGGGHTS 3.8 evaluates its surface models: the normal force (``hertz``,
+``hooke`` or ``hooke/hysteresis``, which also give the tangential stiffness and damping),
+``limitForce``, the
 cohesion, the tangential force (``history`` or ``no_history``), the rolling torque. Each slot
 branches on its model's code (:mod:`fragdem.contact.submodels.registry`); a model reads its
 parameters from the per-pair table row (type_i, type_j) and the global constants, so the
@@ -24,8 +25,10 @@ from .fastmath import CONTACT_FASTMATH
 from .submodels.cohesion_sjkr import sjkr2_area, sjkr_area
 from .submodels.normal_hertz import hertz_normal
 from .submodels.normal_hooke import hooke_normal
-from .submodels.registry import (GLOBAL_CHARACTERISTIC_VELOCITY, PAIR_BETA,
-                                 PAIR_COHESION_ENERGY_DENSITY, PAIR_FRICTION,
+from .submodels.normal_hooke_hysteresis import hooke_hysteresis_normal
+from .submodels.registry import (GLOBAL_CHARACTERISTIC_VELOCITY, PAIR_ADHESION_STIFFNESS_RATIO,
+                                 PAIR_BETA, PAIR_COHESION_ENERGY_DENSITY, PAIR_FRICTION,
+                                 PAIR_MAX_ELASTIC_STIFFNESS_RATIO, PAIR_PLASTICITY_DEPTH,
                                  PAIR_ROLLING_FRICTION, PAIR_ROLLING_VISCOUS_DAMPING,
                                  PAIR_SHEAR_EFFECTIVE, PAIR_YOUNGS_EFFECTIVE)
 from .submodels.rolling_friction import cdt_torque, spring_torque
@@ -35,6 +38,7 @@ from .submodels.tangential_no_history import no_history_tangential
 # model codes (the `code` of each declaration in fragdem.contact.submodels)
 NORMAL_HERTZ = 0
 NORMAL_HOOKE = 1
+NORMAL_HOOKE_HYSTERESIS = 3
 TANGENTIAL_HISTORY = 0
 TANGENTIAL_NO_HISTORY = 1
 ROLLING_OFF = 0
@@ -79,7 +83,9 @@ def load_history(row, model):
     """(the normal model's history, the rolling spring (3)) of one contact from its row of the
     contact history (zeros where the models keep none: the row then has no such columns).
     ``model`` is the tuple of :func:`kernel_model`."""
-    normal_history = 0.0   # (no normal model keeps history yet)
+    normal_history = 0.0
+    if model[CODE_NORMAL] == NORMAL_HOOKE_HYSTERESIS:
+        normal_history = row[0]   # the largest overlap
     rolling_x = 0.0
     rolling_y = 0.0
     rolling_z = 0.0
@@ -94,6 +100,8 @@ def load_history(row, model):
 @njit(cache=True, inline="always")
 def store_history(row, model, law):
     """Write the history that :func:`contact_law` returned (``law``) into the contact's row."""
+    if model[CODE_NORMAL] == NORMAL_HOOKE_HYSTERESIS:
+        row[0] = law[17]
     if model[CODE_ROLLING] == ROLLING_EPSD or model[CODE_ROLLING] == ROLLING_EPSD2:
         first = model[MODEL_ROLLING_HISTORY]
         row[first] = law[12]
@@ -164,10 +172,21 @@ def contact_law(model, pair_table, type_i, type_j, normal, overlap, distance, ra
 
     youngs_effective = pair_table[type_i, type_j, PAIR_YOUNGS_EFFECTIVE]
     beta = pair_table[type_i, type_j, PAIR_BETA]
+    hysteresis_force = 0.0
     if normal_code == NORMAL_HOOKE:
         normal_spring, normal_damping, tangential_spring, tangential_damping_coefficient = \
             hooke_normal(effective_radius, effective_mass, youngs_effective, beta,
                          characteristic_velocity, tangential_damping)
+    elif normal_code == NORMAL_HOOKE_HYSTERESIS:
+        (hysteresis_force, normal_damping, tangential_spring, tangential_damping_coefficient,
+         normal_history) = hooke_hysteresis_normal(
+            overlap, normal_history, effective_radius, effective_mass, youngs_effective, beta,
+            characteristic_velocity, pair_table[type_i, type_j, PAIR_MAX_ELASTIC_STIFFNESS_RATIO],
+            pair_table[type_i, type_j, PAIR_ADHESION_STIFFNESS_RATIO],
+            pair_table[type_i, type_j, PAIR_PLASTICITY_DEPTH], tangential_damping)
+        # the secant stiffness f / delta (only the rolling models read k_n; ContactModel
+        # refuses them with this model, which they were not measured with)
+        normal_spring = hysteresis_force / overlap
     else:
         normal_spring, normal_damping, tangential_spring, tangential_damping_coefficient = \
             hertz_normal(overlap, effective_radius, effective_mass, youngs_effective,
@@ -175,10 +194,15 @@ def contact_law(model, pair_table, type_i, type_j, normal, overlap, distance, ra
                          tangential_damping)
     # F_n = k_n delta - gamma_n v_n; ``scales`` multiply the elastic and damping parts (1 except
     # during the unloading of an impact with energy dissipation in unresolved fragmentation)
-    normal_force = (elastic_scale * normal_spring * overlap
-                    - damping_scale * normal_damping * normal_speed)
-    if limit_force and normal_force < 0.0:
-        normal_force = 0.0
+    if normal_code == NORMAL_HOOKE_HYSTERESIS:
+        # F_n = f - gamma_n v_n; LIGGGHTS 3.8 does not limit it (measured; docs/physics.md)
+        normal_force = (elastic_scale * hysteresis_force
+                        - damping_scale * normal_damping * normal_speed)
+    else:
+        normal_force = (elastic_scale * normal_spring * overlap
+                        - damping_scale * normal_damping * normal_speed)
+        if limit_force and normal_force < 0.0:
+            normal_force = 0.0
 
     # cohesion: an attraction k A along -n (simplified JKR)
     total_normal_force = normal_force

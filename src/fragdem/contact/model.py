@@ -3,8 +3,10 @@
 One sub-model per slot (:mod:`fragdem.contact.submodels`, where each declares its parameters
 and history):
 ``normal``: ``"hertz"`` (LIGGGHTS ``model hertz``), ``"hooke"`` (``model hooke``, with
-``characteristic_velocity``) or ``"hertz/fragmentation/bruchmueller"`` (the Hertz force plus the
-Bruchmueller fragmentation stage, seed document);
+``characteristic_velocity``), ``"hooke/hysteresis"`` (``model hooke/hysteresis``: hooke with
+plastic hysteresis and adhesion, also with ``characteristic_velocity``) or
+``"hertz/fragmentation/bruchmueller"`` (the Hertz force plus the Bruchmueller fragmentation
+stage, seed document);
 ``tangential``: ``"history"`` or ``"no_history"``;
 ``rolling_friction``: ``"off"``, ``"cdt"``, ``"epsd"`` or ``"epsd2"``;
 ``cohesion``: ``"off"``, ``"sjkr"`` or ``"sjkr2"``.
@@ -84,6 +86,13 @@ class ContactModel:
                         f"{parameter.liggghts_name})")
                 continue
             object.__setattr__(self, name, parameter.check("contact_model.", value))
+        if self.normal == "hooke/hysteresis" and self.rolling_friction != "off":
+            # (which normal stiffness and force LIGGGHTS' rolling models read from this model
+            # is not measured yet)
+            raise ValidationError(
+                f"contact_model.rolling_friction = {self.rolling_friction!r} with normal = "
+                "'hooke/hysteresis' is not supported: rolling friction is not checked against "
+                "LIGGGHTS with this normal model; allowed: rolling_friction = 'off'")
         for name in ("limit_force", "tangential_damping", "unresolved_fragmentation"):
             if not isinstance(getattr(self, name), bool):
                 raise ValidationError(f"contact_model.{name} = {getattr(self, name)!r} must be "
@@ -168,8 +177,8 @@ class ContactModel:
     def contact_history_columns(self) -> tuple[str, ...]:
         """The names of the per-contact history columns beyond the tangential spring: those the
         normal model declares, then those of the rolling-friction model
-        (registry.HISTORY_SLOTS), e.g. the three components of the rolling spring torque of
-        epsd."""
+        (registry.HISTORY_SLOTS), e.g. ("max_overlap",) for hooke/hysteresis or the three
+        components of the rolling spring torque of epsd."""
         models = self.sub_models()
         return tuple(column for slot in registry.HISTORY_SLOTS for column in models[slot].history)
 

@@ -45,9 +45,10 @@ class Parameter:
         if self.high is None:
             if self.low_open:
                 return validation.positive(name, value) if self.low == 0.0 else \
-                    validation.in_range(name, value, self.low, float("inf"), low_open=True)
+                    validation.in_range(name, value, self.low, float("inf"), low_open=True,
+                                        high_open=True)
             return validation.non_negative(name, value) if self.low == 0.0 else \
-                validation.in_range(name, value, self.low, float("inf"))
+                validation.in_range(name, value, self.low, float("inf"), high_open=True)
         return validation.in_range(name, value, self.low, self.high, low_open=self.low_open,
                                    high_open=self.high_open)
 

@@ -11,6 +11,7 @@ from .base import Parameter, SubModel
 from .cohesion_sjkr import SJKR, SJKR2
 from .normal_hertz import HERTZ, HERTZ_BRUCHMUELLER
 from .normal_hooke import HOOKE
+from .normal_hooke_hysteresis import HOOKE_HYSTERESIS
 from .rolling_friction import CDT, EPSD, EPSD2
 from .tangential_history import HISTORY
 from .tangential_no_history import NO_HISTORY
@@ -26,7 +27,7 @@ OFF_COHESION = SubModel(slot="cohesion", name="off", liggghts_name="off", code=0
 
 #: Every sub-model, by slot, in the order of their codes.
 MODELS: dict[str, tuple[SubModel, ...]] = {
-    "normal": (HERTZ, HOOKE, HERTZ_BRUCHMUELLER),
+    "normal": (HERTZ, HOOKE, HERTZ_BRUCHMUELLER, HOOKE_HYSTERESIS),
     "tangential": (HISTORY, NO_HISTORY),
     "rolling_friction": (OFF_ROLLING, CDT, EPSD, EPSD2),
     "cohesion": (OFF_COHESION, SJKR, SJKR2),
@@ -70,6 +71,9 @@ PAIR_FRICTION = PAIR_PARAMETER_COLUMNS["friction"]
 PAIR_ROLLING_FRICTION = PAIR_PARAMETER_COLUMNS["rolling_friction"]
 PAIR_ROLLING_VISCOUS_DAMPING = PAIR_PARAMETER_COLUMNS["rolling_viscous_damping"]
 PAIR_COHESION_ENERGY_DENSITY = PAIR_PARAMETER_COLUMNS["cohesion_energy_density"]
+PAIR_MAX_ELASTIC_STIFFNESS_RATIO = PAIR_PARAMETER_COLUMNS["max_elastic_stiffness_ratio"]
+PAIR_ADHESION_STIFFNESS_RATIO = PAIR_PARAMETER_COLUMNS["adhesion_stiffness_ratio"]
+PAIR_PLASTICITY_DEPTH = PAIR_PARAMETER_COLUMNS["plasticity_depth"]
 
 # -- the global constants of the kernels --------------------------------------------------------
 GLOBAL_PARAMETER_INDEX: dict[str, int] = {
