@@ -19,6 +19,7 @@ from .io.atomic import atomic_write
 from .io.plots import PSDTable
 from .io.thermo import DEFAULT_COLUMNS, ThermoTable
 from .io.vtk import VTKSeries, write_walls_vtu
+from .walls import CylinderWall
 from .operation import Operation
 
 CORE_FIELDS = {
@@ -100,7 +101,13 @@ class VTKWriter(Operation):
         for w, wall in enumerate(planes):
             if wall.moves != moving:
                 continue
-            if moving:
+            if isinstance(wall, CylinderWall):
+                # a cylinder: its surface as triangles (it has no unit normal), its velocity
+                # the turning and sliding of the surface
+                items.append(_cylinder_surface(wall, bounds, self._wall_half))
+                velocities.append((wall.velocity_at(time), wall.angular_velocity_vector(),
+                                   wall.origin) if moving else None)
+            elif moving:
                 point = wall.position_at(time)
                 items.append((point, wall.unit_normal, bounds, self._wall_half)
                              if bounds is not None else (point, wall.unit_normal,
@@ -397,3 +404,35 @@ class CheckpointWriter(Operation):
 
     def __call__(self, simulation):
         simulation.save_checkpoint(self.path)
+
+
+# segments around a cylinder wall's circumference in the wall VTK output
+CYLINDER_SEGMENTS = 48
+
+
+def _cylinder_surface(wall, bounds, half_length: float):
+    """(vertices, triangles) of a cylinder wall's surface for write_walls_vtu: along its axis
+    over the domain's extent (its corners projected onto the axis) or, without a domain,
+    half_length either side of its point; CYLINDER_SEGMENTS segments around."""
+    point, axis = wall.origin, wall.unit_axis
+    if bounds is not None:
+        corners = np.array([[x, y, z] for x in (bounds[0][0], bounds[1][0])
+                            for y in (bounds[0][1], bounds[1][1])
+                            for z in (bounds[0][2], bounds[1][2])])
+        along = (corners - point) @ axis
+        low, high = float(along.min()), float(along.max())
+    else:
+        low, high = -half_length, half_length
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    first = np.cross(axis, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(axis, first)
+    angles = 2.0 * np.pi * np.arange(CYLINDER_SEGMENTS) / CYLINDER_SEGMENTS
+    ring = wall.radius * (np.cos(angles)[:, None] * first + np.sin(angles)[:, None] * second)
+    vertices = np.concatenate([point + low * axis + ring, point + high * axis + ring])
+    here = np.arange(CYLINDER_SEGMENTS)
+    after = (here + 1) % CYLINDER_SEGMENTS
+    top = here + CYLINDER_SEGMENTS
+    triangles = np.concatenate([np.stack([here, after, after + CYLINDER_SEGMENTS], axis=1),
+                                np.stack([here, after + CYLINDER_SEGMENTS, top], axis=1)])
+    return vertices, triangles

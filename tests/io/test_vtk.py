@@ -446,3 +446,31 @@ def test_writer_resume_truncates_the_wall_series(tmp_path):
     assert pvd_entries(tmp_path / "particles.pvd")[-1] == (0.15, "particles_000002.vtu")
     with pytest.raises(Error, match="wall_prefix"):
         VTKWriter(tmp_path / "other", prefix="walls").attach(sim)
+
+
+def test_writer_draws_cylinder_walls_as_their_surface(tmp_path):
+    """A cylinder wall (no unit normal) is written as triangles on its surface, over the
+    domain's extent along its axis; a turning one per frame with its surface velocity."""
+    import fragdem
+    from fragdem.outputs import CYLINDER_SEGMENTS, VTKWriter
+    from fragdem.walls import CylinderWall
+
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e9, poissons_ratio=0.25)
+    sim.set_domain((-0.1, -0.1, 0.0), (0.1, 0.1, 0.3))
+    sim.add_wall(CylinderWall((0.01, 0.0, 0.0), "z", 0.05, "glass", name="pipe"))
+    sim.add_wall(CylinderWall((0.0, 0.0, 0.0), "z", 0.08, "glass", name="drum",
+                              angular_velocity=2.0))
+    writer = sim.add_operation(VTKWriter(tmp_path, every=1))
+    sim.time = 0.0
+    writer(sim)
+    static = meshio.read(tmp_path / "walls.vtu")
+    [(connectivity, velocity)] = cells_of(static, 0).values()
+    assert len(connectivity) == 2 * CYLINDER_SEGMENTS
+    points = static.points[np.unique(connectivity)]
+    np.testing.assert_allclose(np.hypot(points[:, 0] - 0.01, points[:, 1]), 0.05)
+    np.testing.assert_allclose(sorted(set(np.round(points[:, 2], 12))), [0.0, 0.3])
+    moving = meshio.read(tmp_path / "walls_000000.vtu")
+    [(connectivity, velocity)] = cells_of(moving, 1).values()
+    centres = moving.points[connectivity].mean(axis=1)
+    np.testing.assert_allclose(velocity, np.cross([0.0, 0.0, 2.0], centres), atol=1e-12)
