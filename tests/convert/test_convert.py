@@ -291,3 +291,33 @@ def test_parse_case_of_the_converted_text_without_files():
     result = convert_deck(DECKS / "every_command.deck")
     case = parse_case(result.text(), base_dir=DECKS)
     assert case.model.meshes[0].surface_velocity == [0.5, 0.0, 0.0]
+
+
+def test_model_hooke_hysteresis_and_its_coefficients_convert_and_run(tmp_path):
+    """drop.deck with the contact model of the LIGGGHTS tutorial hysteresis/in.hysteresis:
+    model hooke/hysteresis, characteristicVelocity and its three per-pair coefficients become
+    the case's contact model and interaction; the walls of model hooke are listed (fragdem has
+    one model for pairs and walls); the case runs."""
+    from fragdem import build_simulation
+    text = (DECKS / "drop.deck").read_text().replace(
+        "pair_style  gran model hertz tangential history",
+        "fix m5 all property/global characteristicVelocity scalar 2.\n"
+        "fix m6 all property/global coefficientMaxElasticStiffness peratomtypepair 1 2.\n"
+        "fix m7 all property/global coefficientAdhesionStiffness peratomtypepair 1 0.2\n"
+        "fix m8 all property/global coefficientPlasticityDepth peratomtypepair 1 0.05\n"
+        "pair_style gran model hooke/hysteresis tangential history")
+    text = text.replace("wall/gran model hertz", "wall/gran model hooke")
+    deck = tmp_path / "hysteresis.deck"
+    deck.write_text(text)
+    result = convert_deck(deck, tmp_path / "case")
+    model = result.case["contact_model"]
+    assert model["normal"] == "hooke/hysteresis" and model["characteristic_velocity"] == 2.0
+    [interaction] = result.case["interactions"]
+    assert (interaction["max_elastic_stiffness_ratio"], interaction["adhesion_stiffness_ratio"],
+            interaction["plasticity_depth"]) == (2.0, 0.2, 0.05)
+    [note] = [note for note in result.notes if note.command.startswith("fix floor")]
+    assert note.kind == "approximated" and "normal hooke" in note.effect
+    simulation, steps = build_simulation(load_case(result.case_path), tmp_path / "out")
+    assert simulation.contact_model.normal == "hooke/hysteresis"
+    simulation.run(steps, progress=False)
+    assert simulation.step == 200
