@@ -4,7 +4,7 @@ import pickle
 
 import numpy as np
 
-from fragdem.state import PARTICLE_FIELDS, ParticleArrays
+from fragdem.state import PARTICLE_FIELDS, PairHistory, ParticleArrays
 
 
 def filled(count=5):
@@ -25,8 +25,8 @@ def test_views_follow_appends_removals_and_new_dimensions():
     assert particles.wall_force.shape == (3, 4, 3)
     particles.set_impact_tracking(True)
     assert particles.wall_impact_energy.shape == (3, 4)
-    particles.set_rolling_history(3)
-    assert particles.wall_rolling_history.shape == (3, 4, 3)
+    particles.set_contact_history(3)
+    assert particles.wall_contact_history.shape == (3, 4, 3)
     for name in PARTICLE_FIELDS:
         assert np.shares_memory(getattr(particles, name), particles._buffers[name]), name
     assert all(getattr(particles, name).size for name in PARTICLE_FIELDS)
@@ -57,7 +57,7 @@ def test_copies_keep_views_of_their_own_buffers():
     original = filled()
     original.enable_wall_loads()   # (so that no field is empty: empty arrays share no memory)
     original.set_impact_tracking(True)
-    original.set_rolling_history(3)
+    original.set_contact_history(3)
     for duplicate in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
         for name in PARTICLE_FIELDS:
             view = getattr(duplicate, name)
@@ -84,3 +84,20 @@ def test_replace_puts_new_particles_into_rows_and_appends_the_rest():
     assert particles.marked.tolist() == [1, 0, 1, 0, 1, 0]
     assert np.all(particles.wall_overlap[[1, 3, 5]] == 0.0)
     assert np.all(particles.wall_overlap[[0, 2, 4]] == 7.0)
+
+
+def test_a_rebuild_flips_the_contact_history_columns_that_reverse_with_the_pair():
+    """Where a pair's owner and partner swap, the tangential spring and the columns declared
+    to reverse (the rolling spring) change sign; the largest overlap of hooke/hysteresis does
+    not. A fresh row (-1) is zero."""
+    history = PairHistory()
+    history.resize(3)
+    history.set_contact_history([False, True, True, True])
+    history.shear[:] = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]]
+    history.contact_history[:] = [[1e-5, 0.1, 0.2, 0.3], [2e-5, 0.4, 0.5, 0.6],
+                                  [3e-5, 0.7, 0.8, 0.9]]
+    history.overlap[:] = [1e-5, 2e-5, 3e-5]
+    history.remap(np.array([2, 0, -1]), flipped=np.array([True, False, False]))
+    assert history.shear.tolist() == [[-7.0, -8.0, -9.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]
+    assert history.contact_history.tolist() == [[3e-5, -0.7, -0.8, -0.9],
+                                                [1e-5, 0.1, 0.2, 0.3], [0.0, 0.0, 0.0, 0.0]]

@@ -11,6 +11,7 @@ from .base import Parameter, SubModel
 from .cohesion_sjkr import SJKR, SJKR2
 from .normal_hertz import HERTZ, HERTZ_BRUCHMUELLER
 from .normal_hooke import HOOKE
+from .normal_hooke_hysteresis import HOOKE_HYSTERESIS
 from .rolling_friction import CDT, EPSD, EPSD2
 from .tangential_history import HISTORY
 from .tangential_no_history import NO_HISTORY
@@ -26,7 +27,7 @@ OFF_COHESION = SubModel(slot="cohesion", name="off", liggghts_name="off", code=0
 
 #: Every sub-model, by slot, in the order of their codes.
 MODELS: dict[str, tuple[SubModel, ...]] = {
-    "normal": (HERTZ, HOOKE, HERTZ_BRUCHMUELLER),
+    "normal": (HERTZ, HOOKE, HERTZ_BRUCHMUELLER, HOOKE_HYSTERESIS),
     "tangential": (HISTORY, NO_HISTORY),
     "rolling_friction": (OFF_ROLLING, CDT, EPSD, EPSD2),
     "cohesion": (OFF_COHESION, SJKR, SJKR2),
@@ -70,11 +71,27 @@ PAIR_FRICTION = PAIR_PARAMETER_COLUMNS["friction"]
 PAIR_ROLLING_FRICTION = PAIR_PARAMETER_COLUMNS["rolling_friction"]
 PAIR_ROLLING_VISCOUS_DAMPING = PAIR_PARAMETER_COLUMNS["rolling_viscous_damping"]
 PAIR_COHESION_ENERGY_DENSITY = PAIR_PARAMETER_COLUMNS["cohesion_energy_density"]
+PAIR_MAX_ELASTIC_STIFFNESS_RATIO = PAIR_PARAMETER_COLUMNS["max_elastic_stiffness_ratio"]
+PAIR_ADHESION_STIFFNESS_RATIO = PAIR_PARAMETER_COLUMNS["adhesion_stiffness_ratio"]
+PAIR_PLASTICITY_DEPTH = PAIR_PARAMETER_COLUMNS["plasticity_depth"]
 
 # -- the global constants of the kernels --------------------------------------------------------
 GLOBAL_PARAMETER_INDEX: dict[str, int] = {
     name: position for position, name in enumerate(parameters("global"))}
 GLOBAL_CHARACTERISTIC_VELOCITY = GLOBAL_PARAMETER_INDEX["characteristic_velocity"]
+
+
+# -- the per-contact history beyond the tangential spring ------------------------------------
+# A contact keeps the columns of its normal model, then those of its rolling-friction model
+# (ContactModel.contact_history_columns); the kernels read them at these offsets, the rolling
+# model's at the normal model's column count (ContactModel.kernel_codes). The kernels write a
+# contact's columns out one by one, up to this many.
+HISTORY_SLOTS = ("normal", "rolling_friction")
+MAX_CONTACT_HISTORY = 4
+assert sum(max(model.history_size for model in MODELS[slot])
+           for slot in HISTORY_SLOTS) <= MAX_CONTACT_HISTORY
+# (the tangential spring has arrays of its own, ``shear``; cohesion keeps no history)
+assert all(not model.history for model in MODELS["cohesion"])
 
 
 def parameter_table_markdown() -> str:
