@@ -37,6 +37,87 @@ def test_motion_velocity_is_the_time_derivative_of_the_positions(motion):
                                atol=1e-15)
 
 
+COMPILED_MOTIONS = [
+    ConstantVelocity((0.1, -0.2, 0.3)),
+    ConstantVelocity((0.0, 0.0, -0.7), start_time=0.01, end_time=0.3),
+    Rotation((0.01, 0.02, -0.01), (1.0, 1.0, 0.5), 7.0),
+    Rotation((0.0, 0.5, 0.0), (0.0, 0.0, 1.0), -3.0, start_time=0.02),
+    Vibration((1e-3, 0.0, 2e-3), 30.0, phase=0.4),
+    Vibration((0.0, 2e-4, 0.0), 55.0, phase=-math.pi / 2, start_time=0.005, end_time=0.25),
+]
+
+
+def bits(array):
+    return np.ascontiguousarray(array, dtype=np.float64).view(np.int64)
+
+
+@pytest.mark.parametrize("motion", COMPILED_MOTIONS)
+def test_the_compiled_motions_give_the_bits_of_the_methods(motion):
+    """fragdem.motion's kernels (the walls' placement in the time loop) against the motions'
+    own methods: the same bits at times before, inside and after a time window."""
+    from fragdem.motion import motion_row, motion_transform, motion_velocity
+    row = motion_row(motion)
+    rotation, translation = np.empty((3, 3)), np.empty(3)
+    linear, omega, point = np.empty(3), np.empty(3), np.empty(3)
+    for time in (0.0, 1e-9, 0.004, 0.01, 0.0137, 0.02, 0.2, 0.3, 0.31, 4.0, -0.5):
+        motion_transform(row, time, rotation, translation)
+        expected_rotation, expected_translation = motion.transform(time)
+        assert np.array_equal(bits(rotation), bits(expected_rotation)), time
+        assert np.array_equal(bits(translation), bits(expected_translation)), time
+        motion_velocity(row, time, linear, omega, point)
+        for value, expected in zip((linear, omega, point), motion.velocity_field(time)):
+            assert np.array_equal(bits(value), bits(expected)), time
+
+
+def test_a_mesh_is_placed_by_the_compiled_motions_as_by_the_motions_methods():
+    """The world arrays of moving meshes (compiled) against Motion.positions and the normals
+    turned by the motion's rotation, mesh by mesh; a motion of another class is placed by its
+    own methods."""
+    from fragdem.mesh import MeshWallSet
+    from fragdem.motion import rotate_rows
+    vertices, triangles = grid_plane(3, size=0.3)
+    meshes = MeshWallSet()
+    for motion in (COMPILED_MOTIONS[2], None, COMPILED_MOTIONS[5], COMPILED_MOTIONS[3]):
+        meshes.add(fragdem.mesh.MeshWall(vertices + 0.1, triangles, "glass", motion=motion))
+    arrays = meshes._static_arrays(lambda name: 0)
+    assert arrays["motion_rows"] is not None
+    for time in (0.0, 0.03, 0.2, 1.7):
+        world, normals, rotation, translation, linear, omega, point, _ = \
+            meshes._moving_arrays(arrays, time)
+        for m, mesh in enumerate(meshes.meshes):
+            rows = slice(arrays["vertex_start"][m], arrays["vertex_start"][m + 1])
+            faces = slice(arrays["triangle_start"][m], arrays["triangle_start"][m + 1])
+            assert np.array_equal(bits(world[rows]), bits(mesh.vertices_at(time)))
+            turn, shift = mesh.transform(time)
+            expected = rotate_rows(mesh.normals, turn) if mesh.motion is not None \
+                and mesh.motion.rotates else mesh.normals
+            assert np.array_equal(bits(normals[faces]), bits(expected))
+            assert np.array_equal(bits(rotation[m]), bits(turn))
+            assert np.array_equal(bits(translation[m]), bits(shift))
+            for value, field in zip((linear[m], omega[m], point[m]), mesh.velocity_field(time)):
+                assert np.array_equal(bits(value), bits(field))
+
+    class Turning(Rotation):
+        """A motion of another class (not compiled)."""
+    meshes.meshes[1].motion = Turning((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 2.0)
+    arrays = meshes._static_arrays(lambda name: 0)
+    assert arrays["motion_rows"] is None
+    world = meshes._moving_arrays(arrays, 0.4)[0]
+    rows = slice(arrays["vertex_start"][1], arrays["vertex_start"][2])
+    assert np.array_equal(bits(world[rows]), bits(meshes.meshes[1].vertices_at(0.4)))
+
+
+def test_rotated_positions_are_those_of_a_matrix_product_to_rounding():
+    """Motion.positions sums x R^T in a fixed order (machine-independent): to rounding the
+    matrix product."""
+    rng = np.random.default_rng(4)
+    points = rng.normal(size=(200, 3))
+    for angle in (1e-7, 0.3, 2.0, 100.0):
+        turn = rotation_matrix((0.6, 0.0, 0.8), angle)
+        np.testing.assert_allclose(fragdem.motion.rotate_rows(points, turn),
+                                   np.einsum("ij,kj->ik", points, turn), rtol=0, atol=1e-15)
+
+
 def test_rotation_is_exact_and_about_the_axis():
     motion = Rotation((1.0, 2.0, 0.0), (0.0, 0.0, 2.0), math.pi / 2)
     np.testing.assert_allclose(motion.positions([(2.0, 2.0, 5.0)], 1.0), [(1.0, 3.0, 5.0)],

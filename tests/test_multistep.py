@@ -170,3 +170,80 @@ def test_the_loop_cache_is_dropped_when_a_kernel_it_calls_changes(tmp_path, monk
     multistep.drop_stale_loop()
     assert not (folder / "multistep.advance_quiet_steps-47.py311.1.nbc").exists()
     assert (folder / "multistep.kernel-sources.sha256").read_text() != digest
+
+
+def moving_walls_case(compiled, mesh_motion, plane_motion, tmp_path, name):
+    """falling_spheres on the V-shaped mesh floor, the mesh and the floor plane (under it)
+    moving; thermo rows with the wall loads every 37 steps."""
+    sim = falling_spheres("mesh", compiled, tmp_path, name, thermo=False)
+    sim.mesh_walls.meshes[0].motion = mesh_motion
+    sim.walls.walls[0].motion = plane_motion
+    sim.add_operation(ThermoWriter(tmp_path / f"{name}.csv", every=37, wall_loads=True))
+    return sim
+
+
+@pytest.mark.parametrize("mesh_motion, plane_motion", [
+    (fragdem.Rotation((0.005, 0.005, 0.0), (0.0, 0.0, 1.0), 30.0), None),
+    (fragdem.Rotation((0.005, 0.005, 0.0), (0.2, 0.1, 1.0), 30.0, start_time=7e-4,
+                      end_time=2.1e-3), fragdem.ConstantVelocity((0.0, 0.0, 0.02))),
+    (fragdem.Vibration((0.0, 1e-5, 2e-4), 300.0, phase=0.4),
+     fragdem.Vibration((0.0, 0.0, 1e-4), 250.0, phase=-0.3, start_time=1e-3)),
+    (fragdem.ConstantVelocity((0.0, 0.0, 0.05), start_time=5e-4, end_time=2e-3), None),
+])
+def test_moving_walls_in_the_compiled_loop(tmp_path, stops, mesh_motion, plane_motion):
+    """Meshes and planes that follow fragdem.motion's motions are placed at each step inside
+    the loop, with the bits of their placement from Python at every step."""
+    compiled = moving_walls_case(True, mesh_motion, plane_motion, tmp_path, "compiled")
+    with pytest.warns(RuntimeWarning):   # (the overflow in the fold)
+        compiled.run(1500, progress=False)
+    assert multistep.COMPLETED in stops
+    stops.clear()
+    plain = moving_walls_case(False, mesh_motion, plane_motion, tmp_path, "plain")
+    with pytest.warns(RuntimeWarning):
+        plain.run(1500, progress=False)
+    assert stops == []
+    assert_same_bits(compiled, plain)
+    assert compiled.mesh_walls.candidate_builds == plain.mesh_walls.candidate_builds
+    assert compiled.mesh_walls.force_time == plain.mesh_walls.force_time
+    assert compiled.walls.arrays_time == plain.walls.arrays_time
+    rows = [line.split(",") for line in (tmp_path / "compiled.csv").read_text().splitlines()]
+    plain_rows = [line.split(",") for line in (tmp_path / "plain.csv").read_text().splitlines()]
+    assert len(rows) == len(plain_rows) > 30 and "mesh_0_power" in rows[0][-8:] + rows[0]
+    wall_time = rows[0].index("wall_time")
+    for row, plain_row in zip(rows, plain_rows):
+        # (all but the wall time: the wall loads' forces, torques and powers included)
+        assert row[:wall_time] + row[wall_time + 1:] \
+            == plain_row[:wall_time] + plain_row[wall_time + 1:]
+
+
+def test_a_stream_feed_that_released_its_particles_lets_the_loop_run(tmp_path, stops):
+    """While a stream feed holds particles the loop is off (their release is tested against
+    each evaluation's time); once the last one crossed the face it runs, and from the next
+    run the kernels no longer test the release times."""
+    from fragdem.stream import StreamFeed
+
+    def fed(compiled):
+        sim = fragdem.Simulation(timestep=1e-5, gravity=(0.0, 0.0, -9.81), threads=1)
+        sim.use_compiled_steps = compiled
+        sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+        sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+        sim.add_wall(fragdem.PlaneWall((0, 0, 0), (0, 0, 1), "glass"))
+        face = ([[0, 0, 0.02], [0.02, 0, 0.02], [0.02, 0.02, 0.02], [0, 0.02, 0.02]],
+                [[0, 1, 2], [0, 2, 3]])
+        sim.add_operation(StreamFeed(face, {"kind": "monodisperse", "diameter": 2e-3}, "glass",
+                                     velocity=(0, 0, -1.0), mass_rate=0.1,
+                                     extrude_length=0.004, end_time=1e-3, seed=3))
+        sim.run(2500, progress=False)
+        return sim
+    compiled = fed(True)
+    # (released by about step 500: the loop took the rest of the run)
+    assert sum(code == multistep.COMPLETED for code in stops) > 10
+    assert compiled._holds_particles
+    stops.clear()
+    plain = fed(False)
+    assert plain.particles.count == compiled.particles.count > 5
+    assert_same_bits(compiled, plain)
+    for sim in (compiled, plain):
+        sim.run(300, progress=False)
+        assert not sim._holds_particles
+    assert_same_bits(compiled, plain)

@@ -85,8 +85,17 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("multistep.advance_quiet_steps", """
         int64, int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
         float64[:], float64[:], float64, float64[:,:], float64[:], bool, float64[:], float64,
-        ({pair_forces}), {plane_wall_loads}, {candidate_drift}, float64, {mesh_wall_forces}""",
+        ({pair_forces}), {plane_wall_loads}, {candidate_drift}, float64, {mesh_wall_forces},
+        int64, int64, float64, {mesh_motion_arrays}, {plane_motion_arrays}""",
             2.0),
+    # moving walls (fragdem.motion's compiled motions): meshes at every step from Python, and
+    # meshes and planes inside the loop of quiet steps
+    _kernel("motion.mesh_motion_arrays", """
+        float64[:,:], float64, float64[:,:], float64[:,:], float64[:,:], int64[:], int64[:],
+        float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], float64[:,:], float64[:,:],
+        float64[:,:], float64[:,:]""", 0.5),
+    _kernel("motion.plane_motion_arrays", """
+        float64[:,:], float64, float64[:,:], float64[:,:], float64[:,:], float64[:,:]""", 0.3),
     _kernel("integrate.initial_integrate", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:],
         float64[:], float64""", 1.2),
@@ -231,8 +240,11 @@ def requests_for(simulation) -> list[tuple[str, str]]:
         if loads:
             names.append("plane_wall_loads")
     meshes = mesh_walls(simulation)
+    mesh_motion = meshes is not None and any(mesh.motion is not None for mesh in meshes.meshes)
     if meshes is not None and len(meshes):
         names.extend(_MESH)
+        if mesh_motion:
+            names.append("mesh_motion_arrays")
     from .feed import Feed
     from .stream import StreamFeed
     model = simulation.contact_model
@@ -251,28 +263,43 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     if quiet_steps_called(simulation):
         names.append("advance_quiet_steps")
         meshed = meshes is not None and len(meshes) > 0
-        # (the loop runs only while no particle is held in a stream: ForceCompute.
-        # quiet_steps_possible)
-        fill.update(quiet_fill({**fill, "release_time": "none"}, loads, meshed))
+        # (the loop runs while no particle is held in a stream, with the kernels' version of
+        # the run: ForceCompute.quiet_steps_possible)
+        fill.update(quiet_fill(fill, loads, meshed, mesh_motion,
+                               planes and simulation.walls.any_moving()))
     return [(name, KERNELS[name].arguments.format(**fill)) for name in names]
 
 
-def quiet_fill(fill: dict, plane_loads: bool, meshes: bool) -> dict:
+def quiet_fill(fill: dict, plane_loads: bool, meshes: bool, mesh_motion: bool = False,
+               plane_motion: bool = False) -> dict:
     """The argument groups of advance_quiet_steps: the arguments of the kernels it calls
-    (``pair_forces`` always, the others with plane loads and mesh walls), or none."""
+    (``pair_forces`` always, the others with plane loads, mesh walls and moving walls), or
+    none (a motion's group lacks the time, which the loop adds)."""
     def group(name, called=True):
         return f"({KERNELS[name].arguments.format(**fill)})" if called else "none"
+
+    def without_time(name, called):
+        if not called:
+            return "none"
+        first, time, rest = KERNELS[name].arguments.split(", ", 2)
+        assert time == "float64", name
+        return f"({first}, {rest})"
     return {"pair_forces": group("pair_forces")[1:-1],
             "plane_wall_loads": group("plane_wall_loads", plane_loads),
             "candidate_drift": group("candidate_drift", meshes),
-            "mesh_wall_forces": group("mesh_wall_forces", meshes)}
+            "mesh_wall_forces": group("mesh_wall_forces", meshes),
+            "mesh_motion_arrays": without_time("mesh_motion_arrays", mesh_motion),
+            "plane_motion_arrays": without_time("plane_motion_arrays", plane_motion)}
 
 
 #: the kernels advance_quiet_steps calls from compiled code: the argument group of each (its
 #: index in the loop's arguments), None for one whose arguments are the loop's own
 QUIET_STEP_CALLS = (("initial_integrate_and_displacement", None), ("pair_forces", 15),
                     ("plane_wall_loads", 16), ("candidate_drift", 17),
-                    ("mesh_wall_forces", 19))
+                    ("mesh_wall_forces", 19), ("mesh_motion_arrays", 23),
+                    ("plane_motion_arrays", 24))
+#: the callees whose group lacks their second argument, the time (the loop computes it)
+_TIMED_CALLS = ("mesh_motion_arrays", "plane_motion_arrays")
 
 
 def called_inside(name: str, arguments: str) -> list[tuple[str, str]]:
@@ -287,21 +314,26 @@ def called_inside(name: str, arguments: str) -> list[tuple[str, str]]:
         if index is None:
             calls.append((callee, KERNELS[callee].arguments))
         elif groups[index] != types.none:
-            calls.append((callee, argument_text(groups[index])[1:-1]))
+            text = argument_text(groups[index])[1:-1]
+            if callee in _TIMED_CALLS:
+                first, rest = text.split(", ", 1)
+                text = f"{first}, float64, {rest}"
+            calls.append((callee, text))
     return calls
 
 
 def quiet_steps_called(simulation) -> bool:
     """Whether runs of ``simulation`` may call the compiled loop of quiet steps
     (Simulation._quiet_step_count and ForceCompute.quiet_step_arguments): no fragmentation,
-    no moving wall (plane or mesh)."""
+    and every moving wall (plane or mesh) follows one of fragdem.motion's motions."""
     from .mesh import mesh_walls
+    from .motion import motion_row
     if simulation.contact_model.fragmentation or not simulation.use_compiled_steps:
         return False
-    if simulation.walls.any_moving():
+    if simulation.walls.any_moving() and simulation.walls.motion_arguments() is None:
         return False
     meshes = mesh_walls(simulation)
-    return meshes is None or all(mesh.motion is None for mesh in meshes.meshes)
+    return meshes is None or all(motion_row(mesh.motion) is not None for mesh in meshes.meshes)
 
 
 _GENERATOR = types.NumPyRandomGeneratorType("NumPyRandomGeneratorType")

@@ -33,7 +33,7 @@ import numpy as np
 from . import validation
 from .contact import mesh_kernels
 from .errors import ValidationError
-from .motion import Motion, check_motion
+from .motion import Motion, check_motion, mesh_motion_arrays, motion_row, rotate_rows
 from .state import PARTICLE_FIELDS
 from .walls import CylinderWall, HeldWall
 from .walls import motion_spec as _motion_spec
@@ -588,6 +588,11 @@ class MeshWallSet:
                 body_belt=np.ascontiguousarray(np.concatenate(
                     [belt_velocities(m.surface_velocity, m._normals) for m in self.meshes])),
                 static=all(m.motion is None for m in self.meshes))
+            rows = [motion_row(m.motion) for m in self.meshes]
+            # the motions as rows of fragdem.motion's compiled motions (None: one of them is
+            # of another class, and is placed by its own methods)
+            self._arrays["motion_rows"] = (None if any(row is None for row in rows)
+                                           else np.ascontiguousarray(np.array(rows)))
         return self._arrays
 
     def _moving_arrays(self, arrays, time):
@@ -605,11 +610,25 @@ class MeshWallSet:
             self._static_state = (arrays["body_vertices"], arrays["body_normals"], rotation,
                                   translation, linear, omega, point, arrays["body_belt"])
             return self._static_state
+        vertex_start = arrays["vertex_start"]
+        triangle_start = arrays["triangle_start"]
+        if arrays["motion_rows"] is not None:
+            # compiled (the same operations as the motions' methods): in place, in arrays
+            # made once, which the loop of quiet steps also places at each of its steps
+            world = arrays.get("world")
+            if world is None:
+                world = (arrays["body_vertices"].copy(), arrays["body_normals"].copy(),
+                         rotation, translation, linear, omega, point,
+                         arrays["body_belt"].copy())
+                arrays["world"] = world
+            mesh_motion_arrays(arrays["motion_rows"], float(time), arrays["body_vertices"],
+                               arrays["body_normals"], arrays["body_belt"], vertex_start,
+                               triangle_start, world[0], world[1], world[7], world[2],
+                               world[3], world[4], world[5], world[6])
+            return world
         vertices = arrays["body_vertices"].copy()
         normals = arrays["body_normals"].copy()
         belt = arrays["body_belt"].copy()
-        vertex_start = arrays["vertex_start"]
-        triangle_start = arrays["triangle_start"]
         for m, mesh in enumerate(self.meshes):
             motion = mesh.motion
             if motion is None:
@@ -620,14 +639,27 @@ class MeshWallSet:
             rows = slice(vertex_start[m], vertex_start[m + 1])
             if motion.rotates:
                 rotation[m] = turn
-                # x R^T by einsum, not BLAS (see fragdem._threads)
-                vertices[rows] = np.einsum("ij,kj->ik", mesh._vertices, rotation[m]) + shift
+                # x R^T in the order of the compiled motions (not BLAS: fragdem._threads)
+                vertices[rows] = rotate_rows(mesh._vertices, rotation[m]) + shift
                 faces = slice(triangle_start[m], triangle_start[m + 1])
-                normals[faces] = np.einsum("ij,kj->ik", mesh._normals, rotation[m])
-                belt[faces] = np.einsum("ij,kj->ik", arrays["body_belt"][faces], rotation[m])
+                normals[faces] = rotate_rows(mesh._normals, rotation[m])
+                belt[faces] = rotate_rows(arrays["body_belt"][faces], rotation[m])
             else:
                 vertices[rows] = mesh._vertices + shift
         return vertices, normals, rotation, translation, linear, omega, point, belt
+
+    def motion_arguments(self):
+        """The arguments of :func:`fragdem.motion.mesh_motion_arrays` after the time, for the
+        loop of quiet steps to place the meshes at each of its steps (in the arrays that its
+        mesh kernels are given); None where no mesh moves or a motion is not compiled."""
+        arrays = self._arrays
+        if arrays is None or arrays["static"] or arrays["motion_rows"] is None \
+                or "world" not in arrays:
+            return None
+        world = arrays["world"]
+        return (arrays["motion_rows"], arrays["body_vertices"], arrays["body_normals"],
+                arrays["body_belt"], arrays["vertex_start"], arrays["triangle_start"], world[0],
+                world[1], world[7], world[2], world[3], world[4], world[5], world[6])
 
     # -- neighbour search ---------------------------------------------------------------------
     def _build_grid(self, arrays, largest_radius, skin):
@@ -772,24 +804,33 @@ class MeshWallSet:
             else lists["impact_completed"], *sim._release_arguments(update_history))
 
     def quiet_step_arguments(self, sim):
-        """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments) of a step of the
-        compiled loop (fragdem.multistep), with the state of the last force evaluation; None
-        where the loop cannot take the meshes: one moves, or the candidate lists or the
-        column layout are not those of these particles and walls."""
+        """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments, mesh motion
+        arguments) of a step of the compiled loop (fragdem.multistep), with the state of the
+        last force evaluation; the motion arguments (:meth:`motion_arguments`) are None where
+        no mesh moves. None where the loop cannot take the meshes: a motion is not compiled,
+        or the candidate lists or the column layout are not those of these particles and
+        walls."""
         particles = sim.particles
         lists = self._candidates
         arrays = self._arrays
-        if (arrays is None or not arrays["static"] or self._static_state is None
-                or self._grid is None or lists is None or particles.count == 0
+        if arrays is None:
+            return None
+        motion = None
+        if arrays["static"]:
+            moving = self._static_state
+        else:
+            motion = self.motion_arguments()
+            moving = None if motion is None else arrays["world"]
+        if (moving is None or self._grid is None or lists is None or particles.count == 0
                 or lists["reference_ids"].shape[0] != particles.count
                 or self.plane_count != len(sim.walls)
                 or particles.wall_count != len(sim.walls) + self.slot_count):
             return None
-        moving = self._static_state
         drift = (particles.count, particles.positions, particles.radii, particles.ids,
                  moving[2], moving[3], lists["reference_body"], lists["reference_radii"],
                  lists["reference_ids"], lists["drift"])
-        return drift, 0.5 * float(sim.skin), self._force_arguments(sim, arrays, moving, True)
+        return (drift, 0.5 * float(sim.skin), self._force_arguments(sim, arrays, moving, True),
+                motion)
 
     def count_overflow(self, sim):
         """Count the mesh contacts the last evaluation dropped (slots full), warn once."""

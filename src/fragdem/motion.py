@@ -36,6 +36,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+from numba import njit
 
 from . import validation
 from .errors import ValidationError
@@ -61,6 +62,17 @@ def rotation_matrix(axis, angle: float) -> np.ndarray:
     return np.array([[c + x * x * t, x * y * t - z * s, x * z * t + y * s],
                      [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
                      [z * x * t - y * s, z * y * t + x * s, c + z * z * t]])
+
+
+def rotate_rows(points, rotation) -> np.ndarray:
+    """x R^T for points x (..., 3): (x_0 R_k0 + x_1 R_k1) + x_2 R_k2 per component k, in this
+    order, as the compiled motions (:func:`mesh_motion_arrays`) compute it. (Not BLAS nor
+    einsum: their sums depend on the CPU's vector kernels, one of them fuses the multiply and
+    add, so the loop of quiet steps could not give their bits.)"""
+    points = np.asarray(points, dtype=np.float64)
+    rotation = np.asarray(rotation, dtype=np.float64)
+    return ((points[..., 0:1] * rotation[:, 0] + points[..., 1:2] * rotation[:, 1])
+            + points[..., 2:3] * rotation[:, 2])
 
 
 class Motion:
@@ -151,7 +163,7 @@ class Motion:
         points = np.asarray(reference_points, dtype=np.float64)
         if rotation is _IDENTITY:
             return points + translation
-        return np.einsum("...j,kj->...k", points, rotation) + translation   # not BLAS: _threads
+        return rotate_rows(points, rotation) + translation
 
     def velocity_at(self, points, time: float) -> np.ndarray:
         """Wall velocity at the (current) ``points`` at ``time``."""
@@ -227,7 +239,9 @@ class Rotation(Motion):
 
     def _transform(self, elapsed):
         rotation = rotation_matrix(self.axis, self.angular_velocity * elapsed)
-        return rotation, self.point - rotation @ self.point
+        # point - R point, summed in the order of the compiled motions (rotate_rows), not by
+        # BLAS (whose sums depend on the CPU's kernel)
+        return rotation, self.point - rotate_rows(self.point[None, :], rotation)[0]
 
     def _velocity_field(self, elapsed):
         return _ZERO.copy(), self.omega, self.point.copy()
@@ -378,3 +392,189 @@ def motion_from_spec(spec, where: str = "motion") -> Motion | None:
         raise ValidationError(f"{where}.phase = {spec['phase']!r} is out of range: must be in "
                               f"[{-PHASE_LIMIT:g}, {PHASE_LIMIT:g}] [rad]")
     return Vibration(amplitude, frequency, phase, **window)
+
+
+# -- compiled motions --------------------------------------------------------------------------
+# The motions of this module as rows of numbers, evaluated by numba kernels with exactly the
+# operations of their methods above (the same bits: tests/test_moving_walls.py), so that the
+# mesh and plane walls can be placed at every step inside the loop of quiet steps
+# (fragdem.multistep) and without Python work per step elsewhere. A row:
+# [kind, start_time, end_time, windowed, a0, a1, a2, b0, b1, b2, c0, c1] with
+#   constant velocity: a = velocity;
+#   rotation: a = point, b = unit axis, c0 = angular velocity;
+#   vibration: a = amplitude, c0 = frequency, c1 = phase.
+MOTION_NONE = 0
+MOTION_CONSTANT_VELOCITY = 1
+MOTION_ROTATION = 2
+MOTION_VIBRATION = 3
+MOTION_COLUMNS = 12
+
+
+def motion_row(motion) -> np.ndarray | None:
+    """The compiled row of ``motion`` (kind MOTION_NONE for None), or None for a motion of
+    another class (a subclass may compute its positions otherwise: it stays in Python)."""
+    row = np.zeros(MOTION_COLUMNS)
+    if motion is None:
+        return row
+    kind = type(motion)
+    if kind is ConstantVelocity:
+        row[0] = MOTION_CONSTANT_VELOCITY
+        row[4:7] = motion.velocity
+    elif kind is Rotation:
+        row[0] = MOTION_ROTATION
+        row[4:7] = motion.point
+        row[7:10] = motion.axis
+        row[10] = motion.angular_velocity
+    elif kind is Vibration:
+        row[0] = MOTION_VIBRATION
+        row[4:7] = motion.amplitude
+        row[10] = motion.frequency
+        row[11] = motion.phase
+    else:
+        return None
+    row[1] = motion.start_time
+    row[2] = motion.end_time
+    row[3] = 1.0 if motion.windowed else 0.0
+    return row
+
+
+@njit(cache=True)
+def motion_transform(row, time, rotation, translation):
+    """:meth:`Motion.transform` of the motion of ``row`` at ``time`` into ``rotation`` (3, 3)
+    and ``translation`` (3,); returns whether the rotation may differ from the identity."""
+    kind = row[0]
+    for i in range(3):
+        translation[i] = 0.0
+        for j in range(3):
+            rotation[i, j] = 1.0 if i == j else 0.0
+    if kind == MOTION_NONE:
+        return False
+    elapsed = time
+    if row[3] != 0.0:
+        # the time window (Motion._elapsed): at rest before the start, frozen after the end
+        elapsed = min(time, row[2]) - row[1]
+        if elapsed <= 0.0:
+            return False
+    if kind == MOTION_CONSTANT_VELOCITY:
+        for i in range(3):
+            translation[i] = row[4 + i] * elapsed
+        return False
+    if kind == MOTION_VIBRATION:
+        # amplitude (sin(2 pi f t + phase) - sin(phase)), as Vibration._transform
+        angle = 2.0 * math.pi * row[10] * elapsed + row[11]
+        lift = math.sin(angle) - math.sin(row[11])
+        for i in range(3):
+            translation[i] = row[4 + i] * lift
+        return False
+    # rotation about the axis through the point: Rodrigues' formula (rotation_matrix), and the
+    # translation point - R point in the order of rotate_rows
+    x = row[7]
+    y = row[8]
+    z = row[9]
+    angle = row[10] * elapsed
+    c = math.cos(angle)
+    s = math.sin(angle)
+    t = 1.0 - c
+    rotation[0, 0] = c + x * x * t
+    rotation[0, 1] = x * y * t - z * s
+    rotation[0, 2] = x * z * t + y * s
+    rotation[1, 0] = y * x * t + z * s
+    rotation[1, 1] = c + y * y * t
+    rotation[1, 2] = y * z * t - x * s
+    rotation[2, 0] = z * x * t - y * s
+    rotation[2, 1] = z * y * t + x * s
+    rotation[2, 2] = c + z * z * t
+    for k in range(3):
+        turned = ((row[4] * rotation[k, 0] + row[5] * rotation[k, 1])
+                  + row[6] * rotation[k, 2])
+        translation[k] = row[4 + k] - turned
+    return True
+
+
+@njit(cache=True)
+def motion_velocity(row, time, linear, omega, point):
+    """:meth:`Motion.velocity_field` of the motion of ``row`` at ``time`` into ``linear``,
+    ``omega`` and ``point`` (3,) each (zeros without a motion)."""
+    kind = row[0]
+    for i in range(3):
+        linear[i] = 0.0
+        omega[i] = 0.0
+        point[i] = 0.0
+    if kind == MOTION_NONE:
+        return
+    if kind == MOTION_ROTATION:
+        for i in range(3):
+            point[i] = row[4 + i]   # (also at rest, outside the window)
+    elapsed = time
+    if row[3] != 0.0:
+        if not (row[1] <= time < row[2]):
+            return
+        elapsed = min(time, row[2]) - row[1]
+    if kind == MOTION_CONSTANT_VELOCITY:
+        for i in range(3):
+            linear[i] = row[4 + i]
+    elif kind == MOTION_ROTATION:
+        for i in range(3):
+            omega[i] = row[10] * row[7 + i]
+    else:
+        circular = 2.0 * math.pi * row[10]
+        angle = circular * elapsed + row[11]
+        rate = circular * math.cos(angle)
+        for i in range(3):
+            linear[i] = row[4 + i] * rate
+
+
+@njit(cache=True)
+def mesh_motion_arrays(rows, time, body_vertices, body_normals, body_belt, vertex_start,
+                       triangle_start, vertices, normals, belt, rotation, translation, linear,
+                       omega, point):
+    """The world arrays of mesh walls at ``time`` (MeshWallSet._moving_arrays), in place:
+    per mesh m with a motion (``rows[m]``, kind not MOTION_NONE) its rotation and translation
+    (x = R x0 + d), velocity field, vertices R x0 + d (in the order of rotate_rows), and for a
+    rotating one its normals and belt velocities R n0, R b0; the rows of meshes without a
+    motion are left as they are (the body arrays)."""
+    for m in range(rows.shape[0]):
+        if rows[m, 0] == MOTION_NONE:
+            continue
+        turns = motion_transform(rows[m], time, rotation[m], translation[m])
+        motion_velocity(rows[m], time, linear[m], omega[m], point[m])
+        turns = turns or rows[m, 0] == MOTION_ROTATION
+        for v in range(vertex_start[m], vertex_start[m + 1]):
+            for k in range(3):
+                if turns:
+                    vertices[v, k] = ((body_vertices[v, 0] * rotation[m, k, 0]
+                                       + body_vertices[v, 1] * rotation[m, k, 1])
+                                      + body_vertices[v, 2] * rotation[m, k, 2]) \
+                        + translation[m, k]
+                else:
+                    vertices[v, k] = body_vertices[v, k] + translation[m, k]
+        if turns:
+            for t in range(triangle_start[m], triangle_start[m + 1]):
+                for k in range(3):
+                    normals[t, k] = ((body_normals[t, 0] * rotation[m, k, 0]
+                                      + body_normals[t, 1] * rotation[m, k, 1])
+                                     + body_normals[t, 2] * rotation[m, k, 2])
+                    belt[t, k] = ((body_belt[t, 0] * rotation[m, k, 0]
+                                   + body_belt[t, 1] * rotation[m, k, 1])
+                                  + body_belt[t, 2] * rotation[m, k, 2])
+
+
+@njit(cache=True)
+def plane_motion_arrays(rows, time, origins, constant_velocities, points, velocities):
+    """The points and velocities of plane and cylinder walls at ``time`` (WallSet.arrays), in
+    place: a wall with a motion (``rows[w]``) at origin + its translation (PlaneWall.position_at)
+    with the motion's linear velocity, one without at origin + v t with its constant velocity."""
+    rotation = np.empty((3, 3))
+    translation = np.empty(3)
+    omega = np.empty(3)
+    point = np.empty(3)
+    for w in range(rows.shape[0]):
+        if rows[w, 0] == MOTION_NONE:
+            for k in range(3):
+                velocities[w, k] = constant_velocities[w, k]
+                points[w, k] = origins[w, k] + velocities[w, k] * time
+        else:
+            motion_transform(rows[w], time, rotation, translation)
+            motion_velocity(rows[w], time, velocities[w], omega, point)
+            for k in range(3):
+                points[w, k] = origins[w, k] + translation[k]

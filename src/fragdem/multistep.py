@@ -16,8 +16,9 @@ left pending to the next, as ``_advance`` does when nothing looks at the particl
 
 The simulation chooses ``steps`` so that nothing is due before the last of them (no output, no
 operation, no guard check, no end of the run) and calls this only where nothing changes
-between the steps but the particles' motion and contact history: no fragmentation stage, no
-user stage, no moving plane or mesh wall. What this loop does not do, it leaves to Python by
+between the steps but the particles' motion, their contact history and the walls' prescribed
+motions (fragdem.motion's, evaluated here at each step as in Python): no fragmentation stage,
+no user stage, no particle held in a stream. What this loop does not do, it leaves to Python by
 stopping (see the ``STOPPED_*`` codes): in the middle of a step when the neighbour list or a
 mesh's candidate lists must be rebuilt, after a step whose mesh contacts overflowed their slots.
 
@@ -31,11 +32,12 @@ from pathlib import Path
 
 from numba import njit
 
-from . import integrate, neighbor
+from . import integrate, motion, neighbor
 from .contact import kernel_cache
 from .contact.kernels import pair_forces
 from .contact.mesh_kernels import candidate_drift, mesh_wall_forces, plane_wall_loads
 from .integrate import initial_integrate_and_displacement
+from .motion import mesh_motion_arrays, plane_motion_arrays
 
 #: all ``steps`` steps done; the last one's closing half kick is pending
 COMPLETED = 0
@@ -54,7 +56,8 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
                         torques, masses, radii, timestep, reference_positions, reference_radii,
                         kick_pending, moved, neighbor_half_skin, pair_arguments,
                         plane_load_arguments, drift_arguments, mesh_half_skin,
-                        mesh_arguments):
+                        mesh_arguments, first_step, origin_step, origin_time,
+                        mesh_motion_arguments, plane_motion_arguments):
     """Up to ``steps`` time steps (see the module docstring); returns (done, code): the steps
     completed and why it returned (``COMPLETED`` or a ``STOPPED_*`` code).
 
@@ -62,7 +65,14 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
     the argument tuples are the ones named here (positions, forces, ...), so every kernel sees
     what the one before it wrote. ``drift_arguments`` and ``mesh_arguments`` are both None or
     both given (their drift array, the 10th argument, is the one tested against
-    ``mesh_half_skin``; the overflow counts are the 51st argument of ``mesh_arguments``)."""
+    ``mesh_half_skin``; the overflow counts are the 51st argument of ``mesh_arguments``).
+
+    Moving walls (``mesh_motion_arguments``, ``plane_motion_arguments``: the arguments of
+    :func:`fragdem.motion.mesh_motion_arrays` and :func:`fragdem.motion.plane_motion_arrays`
+    after the time, None where none moves) are placed at the time of each step's force
+    evaluation, t(first_step + done + 1) = origin_time + (step - origin_step) dt as
+    ``Simulation._time_at`` computes it, after the neighbour test, in the arrays the kernels'
+    tuples hold."""
     pending = kick_pending
     for done in range(steps):
         largest = initial_integrate_and_displacement(
@@ -73,6 +83,20 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
         pending = steps > 0
         if largest > neighbor_half_skin:
             return done, STOPPED_FOR_NEIGHBOR_BUILD
+        if mesh_motion_arguments is not None or plane_motion_arguments is not None:
+            time = origin_time + (first_step + done + 1 - origin_step) * timestep
+            if mesh_motion_arguments is not None:
+                (rows, body_vertices, body_normals, body_belt, vertex_start, triangle_start,
+                 vertices, normals, belt, rotation, translation, linear, omega,
+                 point) = mesh_motion_arguments
+                mesh_motion_arrays(rows, time, body_vertices, body_normals, body_belt,
+                                   vertex_start, triangle_start, vertices, normals, belt,
+                                   rotation, translation, linear, omega, point)
+            if plane_motion_arguments is not None:
+                (rows, origins, constant_velocities, points,
+                 plane_velocities) = plane_motion_arguments
+                plane_motion_arrays(rows, time, origins, constant_velocities, points,
+                                    plane_velocities)
         if drift_arguments is not None:
             candidate_drift(*drift_arguments)
             if count and drift_arguments[9].max() > mesh_half_skin:
@@ -89,7 +113,7 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
 
 #: the files of the kernels the loop compiles in, beside the contact package (whose files
 #: fragdem.contact.kernel_cache covers)
-LOOP_SOURCES = (Path(integrate.__file__), Path(neighbor.__file__))
+LOOP_SOURCES = (Path(integrate.__file__), Path(neighbor.__file__), Path(motion.__file__))
 
 
 def loop_sources_digest() -> str:

@@ -189,6 +189,9 @@ class Simulation:
         # whether the contact kernels test the particles' release times (a stream feed is
         # attached or a particle is held): one kernel version for the whole run
         self._holds_particles = False
+        # the latest release time of a particle (None: to be looked up), for the loop of quiet
+        # steps, which runs only while no particle is held
+        self._release_horizon = None
 
     # -- set-up ---------------------------------------------------------------------------------
     @property
@@ -398,6 +401,7 @@ class Simulation:
                 raise ValidationError("release_times must be numbers (-inf: not held) [s]")
             columns["release_time"] = release_times
             self._holds_particles = True
+            self._release_horizon = None
         ids = np.arange(self.next_id, self.next_id + count, dtype=np.int64)
         columns["ids"] = ids
         self.next_id += count
@@ -466,6 +470,7 @@ class Simulation:
         "_unloading_scaled",   # whether the kernels read the unloading scales: set by _prepare
         "_stability",       # the instability guard: its in-run warnings (once a run)
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
+        "_release_horizon",  # the latest release time, derived from the particles
     })
 
     def state_dict(self) -> dict:
@@ -823,9 +828,31 @@ class Simulation:
             return _UNIT_BOX
         return self.domain_upper - self.domain_lower
 
+    def _particles_held_after(self, time: float) -> bool:
+        """Whether a particle is held in a stream at an evaluation after ``time`` (its release
+        time is later; the time of a step's evaluation only grows)."""
+        if self._release_horizon is None:
+            release = self.particles.release_time
+            self._release_horizon = float(release.max()) if release.shape[0] else -math.inf
+        return self._release_horizon > time
+
+    def _release_held_flag(self):
+        """At the start of a run: once no particle is held and no stream feed inserts any
+        more, the kernels stop testing the release times (the same results without the test;
+        within a run the kernels keep the version they started with, so that none compiles
+        in the middle of a run)."""
+        from .stream import StreamFeed
+        self._release_horizon = None
+        if (self._holds_particles and not self._particles_held_after(self.time)
+                and not any(isinstance(operation, StreamFeed)
+                            and not operation.state_dict()["ended"]
+                            for operation in self.operations)):
+            self._holds_particles = False
+
     def _prepare(self):
         """Validate the set-up and compute F(t) before the first half kick (LAMMPS setup())."""
         self.size_history_for_model()   # (idempotent; the kernels index by it)
+        self._release_held_flag()
         used = sorted({self.materials.names[m] for m in np.unique(self.particles.material)}
                       | {wall.material for wall in self.walls.walls})
         self.materials.check_complete(used, self._contact_model.required_pair_parameters())
@@ -983,6 +1010,7 @@ class Simulation:
     def particle_set_changed(self):
         """Call after particles were added or removed inside a run (fragmentation, insertion)."""
         self.neighbors.invalidate()
+        self._release_horizon = None
 
     def particles_edited(self):
         """Call after changing particle arrays in place between runs (``sim.particles.positions``,
@@ -1104,19 +1132,25 @@ class Simulation:
         walls = self.force_compute.quiet_step_arguments(self)
         if walls is None:
             return None
-        plane_loads, drift, mesh_half_skin, mesh_arguments = walls
+        plane_loads, drift, mesh_half_skin, mesh_arguments, mesh_motion, plane_motion = walls
         particles = self.particles
         neighbors = self.neighbors
+        origin_step, origin_time = self._time_origin
         done, code = multistep.advance_quiet_steps(
             count, particles.count, particles.positions, particles.velocities,
             particles.angular_velocities, particles.forces, particles.torques,
             particles.masses, particles.radii, self.timestep, neighbors.reference_positions,
             neighbors.reference_radii, self._kick_pending, self._moved,
             0.5 * neighbors.skin, self.force_compute.pair_force_arguments(self, True),
-            plane_loads, drift, mesh_half_skin, mesh_arguments)
+            plane_loads, drift, mesh_half_skin, mesh_arguments, self.step, origin_step,
+            float(origin_time), mesh_motion, plane_motion)
         done = int(done)
         self._kick_pending = False   # (the loop's own flag: set again below)
         meshes = self.__dict__.get("mesh_walls")
+        if plane_motion is not None:
+            # the loop placed the moving planes in the arrays of the walls' last evaluation:
+            # made anew at the next one in Python
+            self.walls.changed_time()
         if code in (multistep.STOPPED_FOR_NEIGHBOR_BUILD, multistep.STOPPED_FOR_MESH_CANDIDATES):
             # in step done + 1, after its drift (the pending kick done): Python goes on
             self.step += done
@@ -1128,6 +1162,8 @@ class Simulation:
         # `done` steps complete but for the closing kick of the last one
         self.step += done
         self.time = self._time_at(self.step)
+        if plane_motion is not None:
+            self.walls.arrays_time = self.time   # (as WallSet.arrays at an evaluation sets it)
         if meshes is not None:
             meshes.force_time = self.time   # (as the mesh kernel's call from Python sets it)
             if code == multistep.STOPPED_FOR_MESH_OVERFLOW:

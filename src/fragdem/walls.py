@@ -422,7 +422,9 @@ class WallSet:
 
         Static walls are converted once and the arrays reused (call ``changed()`` after
         editing a wall)."""
-        if self._cache is not None and self._static:
+        if self._cache is not None and (self._static or self.arrays_time == time):
+            # (moving walls: the arrays of this time already made, e.g. for the pair kernel
+            # and then the wall loads of one evaluation)
             return self._cache
         count = len(self.walls)
         points = np.zeros((count, 3))
@@ -445,6 +447,32 @@ class WallSet:
         self._cache = (points, normals, velocities, materials)
         self.arrays_time = time   # the time of the last arrays (wall loads use their velocities)
         return self._cache
+
+    def motion_arguments(self):
+        """(motion rows, points at time 0, velocities of the walls without a motion) for
+        :func:`fragdem.motion.plane_motion_arrays`, with which the loop of quiet steps places
+        the planes at each of its steps (the same numbers as :meth:`arrays`); None where a
+        motion is not one of fragdem.motion's (it is placed by its own methods)."""
+        from .motion import motion_row
+        cached = getattr(self, "_motion_arguments", None)
+        if cached is None or cached[0] != self.version:
+            rows = [motion_row(wall.motion) for wall in self.walls]
+            arguments = None
+            if not any(row is None for row in rows):
+                arguments = (np.ascontiguousarray(np.array(rows).reshape(-1, 12)),
+                             np.array([wall.origin for wall in self.walls]).reshape(-1, 3),
+                             np.array([np.zeros(3) if wall.motion is not None
+                                       else np.asarray(wall.velocity, dtype=np.float64)
+                                       for wall in self.walls]).reshape(-1, 3))
+            cached = (self.version, arguments)
+            self._motion_arguments = cached
+        return cached[1]
+
+    def changed_time(self):
+        """The arrays of moving walls were placed at another time than ``arrays_time`` (by
+        the loop of quiet steps): :meth:`arrays` makes them anew at its next call."""
+        if not self._static:
+            self._cache = None
 
     def static_arrays(self) -> bool:
         """Whether the last :meth:`arrays` are those of every time (no wall moves)."""
@@ -487,7 +515,8 @@ class WallSet:
     # the walls and the wall-load bookkeeping (track_loads, loads_tracked: fragdem.mesh;
     # arrays_time: the time of the last arrays) are state; the rest is derived from the walls
     STATE_ATTRIBUTES = frozenset({"walls", "track_loads", "loads_tracked", "arrays_time"})
-    NOT_IN_STATE = frozenset({"_cache", "_static", "version", "_any_moving", "_shapes"})
+    NOT_IN_STATE = frozenset({"_cache", "_static", "version", "_any_moving", "_shapes",
+                              "_motion_arguments"})
     WALL_COLUMNS = ("point", "normal", "unit_normal", "velocity", "material", "name", "motion")
     # the columns added when a cylinder is among the walls (a plane's row: kind "plane")
     CYLINDER_COLUMNS = ("kind", "axis_name", "radius", "side", "angular_velocity",

@@ -36,46 +36,52 @@ class ForceCompute:
 
     @staticmethod
     def quiet_steps_possible(sim) -> bool:
-        """A quick test, at every step, before :meth:`quiet_step_arguments`: no plane wall and
-        no mesh wall moves (a mesh's arrays made once), and no particle is held in a stream
-        (their release is tested against the time of each force evaluation, which the loop
-        does not advance in the arguments it is given)."""
-        if sim._holds_particles:
+        """A quick test, at every step, before :meth:`quiet_step_arguments`: every moving plane
+        or mesh wall follows a motion of fragdem.motion (which the loop places at each of its
+        steps; a mesh's arrays made once), and no particle is held in a stream at the next
+        evaluation (their release is tested against the time of each force evaluation,
+        which the loop does not advance in the arguments it is given: once none is held, none
+        is at any later time)."""
+        if sim._holds_particles and sim._particles_held_after(sim.time):
             return False
-        if len(sim.walls) and sim.walls.any_moving():
+        if len(sim.walls) and sim.walls.any_moving() and sim.walls.motion_arguments() is None:
             return False
         meshes = sim.__dict__.get("mesh_walls")
         if meshes is None or not meshes.meshes:
             return True
         arrays = meshes._arrays
-        return arrays is not None and arrays["static"]
+        return arrays is not None and (arrays["static"] or arrays["motion_rows"] is not None)
 
     def quiet_step_arguments(self, sim):
         """The argument groups of :func:`fragdem.multistep.advance_quiet_steps` after
-        the pair kernel's: (plane loads, mesh drift, mesh skin / 2, mesh walls), each None
-        where that kernel is not called; None where the compiled loop cannot take the walls
-        (a plane or mesh wall moves, or the mesh lists are not those of these particles)."""
+        the pair kernel's: (plane loads, mesh drift, mesh skin / 2, mesh walls, mesh motion,
+        plane motion), each None where that kernel is not called; None where the compiled
+        loop cannot take the walls (a motion that is not compiled, or the mesh lists are not
+        those of these particles)."""
         walls = sim.walls
-        loads = drift = meshes_arguments = None
+        loads = drift = meshes_arguments = mesh_motion = plane_motion = None
         half_skin = 0.0
         if len(walls):
-            if walls.any_moving():
-                return None
-            walls.arrays(sim.materials.index, sim._force_time(True))
+            time = sim._force_time(True)
+            points, _, velocities, _ = walls.arrays(sim.materials.index, time)
             if not walls.static_arrays():
-                return None
+                motion = walls.motion_arguments()
+                if motion is None:
+                    return None
+                # (the arrays of this time, which the pair and load kernels are given too)
+                plane_motion = (*motion, points, velocities)
         from ..mesh import mesh_walls, plane_load_arguments, plane_loads_tracked
         meshes = mesh_walls(sim)
         if meshes is not None and meshes.meshes:
             mesh_arguments = meshes.quiet_step_arguments(sim)
             if mesh_arguments is None:
                 return None
-            drift, half_skin, meshes_arguments = mesh_arguments
+            drift, half_skin, meshes_arguments, mesh_motion = mesh_arguments
         if plane_loads_tracked(sim):
             if not getattr(walls, "loads_tracked", False):
                 return None   # (first tracked at the next evaluation: done in Python)
             loads = plane_load_arguments(sim, True, sim.particles.wall_load_shear)
-        return loads, drift, half_skin, meshes_arguments
+        return loads, drift, half_skin, meshes_arguments, mesh_motion, plane_motion
 
     def reset_pairs_open_at_build(self, sim):
         """After a neighbour build: clean the history of the pairs apart at the build."""
