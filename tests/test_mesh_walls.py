@@ -509,3 +509,31 @@ def test_potential_energy_counts_the_elastic_energy_of_mesh_contacts():
     gravitational = mass * 9.81 * (radius - delta)
     elastic = 8.0 / 15.0 * effective_youngs * math.sqrt(radius) * delta ** 2.5
     assert sim.potential_energy() - gravitational == pytest.approx(elastic, rel=1e-9)
+
+
+def test_contacts_end_when_spheres_are_moved_off_the_walls_between_runs():
+    """Spheres resting on a plane floor and on a mesh, moved high above both between runs
+    (particles_edited): at the next run neither wall has a contact, a load or a spring left
+    of them (their wall contacts are no candidates any more: the kernels that skip such
+    contacts clean them at the first evaluation after the candidates are made)."""
+    sim = make_simulation(2e-6, gravity=GRAVITY, threads=1)
+    sim.add_wall(fragdem.PlaneWall((0, 0, 0), (0, 0, 1), "glass"))
+    vertices, triangles = grid_plane(4, size=2e-3, z=1e-3, centre=(0.02, 0.0))
+    sim.add_mesh_wall((vertices, triangles), "glass")
+    sim.add_particles([[0.0, 0.0, RADIUS], [0.02, 0.0, 1e-3 + RADIUS]], RADIUS, "glass")
+    sim.run(400, progress=False)
+    loads = fragdem.mesh.wall_loads(sim)
+    assert [load.contacts for load in loads] == [1, 1]
+    assert loads[0].force[2] < 0 and loads[1].force[2] < 0
+    sim.particles.positions[:, 2] += 0.01
+    sim.particles.velocities[:] = 0.0
+    sim.particles_edited()
+    sim.run(50, progress=False)
+    loads = fragdem.mesh.wall_loads(sim)
+    assert [load.contacts for load in loads] == [0, 0]
+    for load in loads:
+        assert np.all(load.force == 0.0) and np.all(load.torque == 0.0)
+    particles = sim.particles
+    for name in ("wall_overlap", "wall_shear", "wall_force", "wall_contact_point",
+                 "wall_contact_normal", "wall_load_shear"):
+        assert not np.any(particles.field(name)), name

@@ -161,13 +161,13 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,
         float64[:,:], float64[:,:], float64[:,:,:], float64[:,:,:], float64[:,:,:],
         float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:], {release_time},
-        float64""", 8.0),
+        float64, bool""", 8.0),
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:],
         {model_codes}, float64[:], float64[:,:,:],
         float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
-        float64[:,:,:], float64[:,:,:]""", 2.0),
+        float64[:,:,:], float64[:,:,:], int64[:], int64[:], bool""", 2.0),
     # fragmentation (model hertz/fragmentation/bruchmueller)
     _kernel("fragmentation.criterion.damage_of_flagged_particles", """
         bool[:], float64[:], int32[:], float64[:], bool[:], float64, bool[:], float64[:],

@@ -740,7 +740,7 @@ class MeshWallSet:
             impact_completed=np.zeros(count, np.bool_),
             point=np.zeros((total, 3)), normal=np.zeros((total, 3)), distance=np.zeros(total),
             feature=np.zeros(total, np.int8), state=np.zeros(total, np.int8),
-            slot=np.zeros(total, np.int64))
+            slot=np.zeros(total, np.int64), free_slots_pending=True)
         self.candidate_builds += 1
 
     def _needs_rebuild(self, particles, rotation, translation, skin) -> bool:
@@ -775,6 +775,7 @@ class MeshWallSet:
             self._build_candidates(particles, arrays, rotation, translation, skin)
         mesh_kernels.mesh_wall_forces(*self._force_arguments(sim, arrays, moving,
                                                              update_history))
+        self._candidates["free_slots_pending"] = False
         self.count_overflow(sim)
 
     def _force_arguments(self, sim, arrays, moving, update_history: bool) -> tuple:
@@ -801,7 +802,10 @@ class MeshWallSet:
             particles.wall_contact_point,
             particles.forces, particles.torques, lists["overflow"],
             particles.field("impact_completed") if "impact_completed" in PARTICLE_FIELDS
-            else lists["impact_completed"], *sim._release_arguments(update_history))
+            else lists["impact_completed"], *sim._release_arguments(update_history),
+            # (the first evaluation of these lists frees the slots of the particles without
+            # candidates, the others skip them)
+            lists["free_slots_pending"] or not update_history)
 
     def quiet_step_arguments(self, sim):
         """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments, mesh motion
@@ -909,7 +913,7 @@ def plane_load_arguments(sim, update_history: bool, load_shear) -> tuple:
             particles.wall_unloading_scale, sim.timestep, model.limit_force,
             model.tangential_damping, model.fragmentation, update_history,
             particles.wall_overlap, particles.wall_shear, particles.wall_force,
-            particles.wall_contact_point)
+            particles.wall_contact_point, *sim.force_compute.plane_load_rows(sim, update_history))
 
 
 def after_plane_walls(sim, update_history: bool):

@@ -25,6 +25,8 @@ class ForceCompute:
         # (rows, plane bit masks) of the particles near a plane, and the build they belong to
         self._wall_candidates = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self._wall_candidates_key = None
+        # the plane candidates after which the wall-load kernel made its pass over every row
+        self._loads_every_row_key = None
 
     def compute(self, sim, update_history: bool):
         """Forces and torques of every contact into ``sim.particles.forces/torques`` (m g
@@ -154,6 +156,20 @@ class ForceCompute:
                 particles.wall_impact_state, particles.wall_previous_force,
                 particles.wall_unloading_scale, particles.wall_overlap,
                 particles.wall_completed_energy)
+
+    def plane_load_rows(self, sim, update_history: bool) -> tuple:
+        """(rows, masks, every row) for :func:`fragdem.contact.mesh_kernels.plane_wall_loads`:
+        the plane candidates of the pair kernel's last evaluation, and whether to pass over
+        every row instead: at the first tracked evaluation after they were made (and at a
+        set-up evaluation, and where loads were not tracked at the last one), so that the
+        contacts that are no candidates are clean there and need no pass until the next."""
+        key = self._wall_candidates_key
+        every_row = (not update_history or key is None or key != self._loads_every_row_key
+                     or not getattr(sim.walls, "loads_tracked", False))
+        if update_history:
+            self._loads_every_row_key = key
+        rows, masks = self._wall_candidates
+        return rows, masks, every_row
 
     def plane_wall_candidates(self, sim, points, normals, shapes):
         """(rows, plane bit masks) of the particles that may touch a plane before the next

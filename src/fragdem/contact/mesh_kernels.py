@@ -37,8 +37,8 @@ from numba import njit, prange
 
 from .fastmath import CONTACT_FASTMATH
 from .kernel_cache import drop_stale
-from .kernels import (IMPACT_DONE, IMPACT_NONE, _impact_update, store_wall_springs,
-                      wall_rolling_spring)
+from .kernels import (ALL_WALLS, IMPACT_DONE, IMPACT_NONE, _impact_update,
+                      store_wall_springs, wall_rolling_spring)
 from .law import CODE_ROLLING, ROLLING_OFF, contact_law, kernel_model
 from .primitives import SHAPE_AXIAL_SPEED, SHAPE_RADIUS, SHAPE_SIDE, SHAPE_SURFACE_SPEED, \
     cylinder_contact
@@ -360,7 +360,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                      tangential_damping, track_impacts, update_history, wall_overlap,
                      completed_energy, contact_normal, wall_force, wall_torque, contact_point,
                      forces,
-                     torques, overflow, impact_completed, release_time, force_time):
+                     torques, overflow, impact_completed, release_time, force_time,
+                     reset_free_slots):
     """Add the forces of all mesh walls to ``forces``/``torques`` (see the module docstring).
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
@@ -370,7 +371,14 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     contact (the geometry does not move). ``overflow[a]`` counts contacts beyond the
     slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed. A particle
     held in a stream (``release_time[a] > force_time``, see
-    :func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh."""
+    :func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh.
+
+    ``reset_free_slots``: also free the slots of the (particle, mesh) pairs without
+    candidates, as at the first evaluation after the candidate lists were built. Until the
+    next build nothing writes those slots again (a sphere without candidate triangles touches
+    none), so the later evaluations skip them: the same results, without the 4 tests per slot
+    of every particle far from the meshes (most of a bed; 2/3 of this kernel's time on the
+    settled bed of 500 spheres on a mesh floor)."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
     model = kernel_model(model_codes, model_constants)
@@ -399,6 +407,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
             while entry < end and triangle_mesh[candidates[entry]] == m:
                 entry += 1
             last = entry
+            if first == last and not reset_free_slots:
+                continue   # no candidate: its slots were freed after the build
             slot_first = mesh_slot_start[m]
             slots = mesh_slot_start[m + 1] - slot_first
             # 1. closest points of the candidate triangles
@@ -650,19 +660,32 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                      pair_table, model_codes, model_constants, load_shear, unloading_scale,
                      timestep, limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
-                     contact_point):
+                     contact_point, wall_rows, wall_masks, every_row):
     """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
     that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
     spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
 
     The contact point is the point of the plane closest to the centre, x - n (R - delta); for
     a cylinder (``wall_shapes``) the normal and the surface velocity are those of
-    :func:`fragdem.contact.primitives.cylinder_contact`, as in the pair kernel."""
+    :func:`fragdem.contact.primitives.cylinder_contact`, as in the pair kernel.
+
+    ``every_row``: every particle and plane, as at the first evaluation after the pair
+    kernel's plane candidates (``wall_rows``, ``wall_masks``:
+    :func:`fragdem.contact.kernels.plane_wall_candidates`) were made; else only those. A
+    contact that is no candidate has a clean history at the build and the pair kernel does not
+    touch it until the next, so after that first pass its force, point and spring copy are
+    those of a clean contact and stay so: the same results (measured: this kernel 2-3x
+    faster on a settled bed of 500 spheres in a box)."""
     model = kernel_model(model_codes, model_constants)
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
-    for a in prange(count):
+    rows = count if every_row else wall_rows.shape[0]
+    for near in prange(rows):
+        a = np.int64(near) if every_row else np.int64(wall_rows[near])
+        mask = np.int64(ALL_WALLS) if every_row else np.int64(wall_masks[near])
         for w in range(wall_count):
+            if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                continue
             overlap = wall_overlap[a, w]
             if overlap <= 0.0:
                 if wall_force[a, w, 0] != 0.0 or wall_force[a, w, 1] != 0.0 \
