@@ -24,6 +24,12 @@ class Operation:
         steps; an operation with its own schedule (a stream feed) says so here."""
         return simulation.step % self.every == 0
 
+    def steps_until_due(self, simulation: "Simulation") -> int:
+        """The number n >= 1 of steps after which it may next be due (after step
+        ``simulation.step + n``; it is not due after the steps before): the loop of quiet
+        steps (fragdem.multistep) stops there. Must agree with :meth:`due`."""
+        return self.every - simulation.step % self.every
+
     def attach(self, simulation: "Simulation"):
         """Called once when the operation is added."""
 

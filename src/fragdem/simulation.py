@@ -1121,7 +1121,7 @@ class Simulation:
         step = self.step
         count = min(remaining, QUIET_STEPS_MAX, self.check_every - step % self.check_every)
         for operation in self.operations:
-            count = min(count, operation.every - step % operation.every)
+            count = min(count, operation.steps_until_due(self))
         return count
 
     def _advance_quiet(self, count: int, last: bool) -> int | None:

@@ -372,6 +372,13 @@ class StreamFeed(Operation):
         return (not self._counters["ended"] and next_step is not None
                 and simulation.step >= next_step)
 
+    def steps_until_due(self, simulation) -> int:
+        # (the next insertion step; none once the feed ended)
+        next_step = self._counters["next_step"]
+        if self._counters["ended"] or next_step is None:
+            return 1 << 62
+        return max(1, next_step - simulation.step)
+
     def _due_count(self, horizon: float) -> int:
         elapsed = min(horizon, self.end_time) - self.start_time
         if elapsed <= 0.0:
