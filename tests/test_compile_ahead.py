@@ -70,6 +70,16 @@ vertices = np.array([[-0.02, -0.02, 0], [0.02, -0.02, 0], [0.02, 0.02, 0], [-0.0
 sim.add_mesh_wall((vertices, np.array([[0, 1, 2], [0, 2, 3]])), "rock")
 lattice(sim, 27, 2.1e-3, 1.1e-3, speed=0.5)
 """, "sim.run(400, progress=False)"),
+    "moving walls": (1, """
+sim = fragdem.Simulation(timestep=2e-6, threads=1, check_every=50)
+rock(sim)
+vertices = np.array([[-0.02, -0.02, 0], [0.02, -0.02, 0], [0.02, 0.02, 0], [-0.02, 0.02, 0]])
+sim.add_mesh_wall((vertices, np.array([[0, 1, 2], [0, 2, 3]])), "rock",
+                  motion=fragdem.Rotation((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 5.0))
+sim.add_wall(fragdem.PlaneWall((0.03, 0, 0), (-1, 0, 0), "rock",
+                               motion=fragdem.Vibration((0.0, 1e-4, 0.0), 50.0)))
+lattice(sim, 27, 2.1e-3, 1.1e-3, speed=0.5)
+""", "sim.run(400, progress=False)"),
     "resolved breakage": (1, """
 sim = fragdem.Simulation(timestep=2e-7, threads=1)
 rock(sim)
@@ -133,8 +143,9 @@ def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
              for codes in ("none", "int64[:]") for row in ("none", "int64[:]")
              for walls in ("none", "int64[:]") for held in ("none", "float64[:]")]
     # (the compiled loop of quiet steps takes the arguments of the kernels it calls)
-    fills = [{**fill, **compile_ahead.quiet_fill(fill, loads, meshes)} for fill in fills
-             for loads in (False, True) for meshes in (False, True)]
+    fills = [{**fill, **compile_ahead.quiet_fill(fill, loads, meshes, moving, moving)}
+             for fill in fills for loads in (False, True) for meshes in (False, True)
+             for moving in (False, True)]
     for name, kernel in compile_ahead.KERNELS.items():
         function = compile_ahead.dispatcher(name)
         assert hasattr(function, "signatures"), f"{name} is not a numba kernel"

@@ -262,6 +262,8 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             names.extend(_RESOLVED)
     if quiet_steps_called(simulation):
         names.append("advance_quiet_steps")
+        if planes and simulation.walls.any_moving():
+            names.append("plane_motion_arrays")   # (called by the loop alone)
         meshed = meshes is not None and len(meshes) > 0
         # (the loop runs while no particle is held in a stream, with the kernels' version of
         # the run: ForceCompute.quiet_steps_possible)
