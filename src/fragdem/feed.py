@@ -130,11 +130,11 @@ class Feed(Operation):
         return (not self._counters["ended"] and next_step is not None
                 and simulation.step >= next_step)
 
-    def steps_to_due(self, step: int) -> int:
+    def steps_until_due(self, simulation) -> int:
         next_step = self._counters["next_step"]
         if self._counters["ended"] or next_step is None:
             return self.every
-        return max(1, next_step - step)
+        return max(1, next_step - simulation.step)
 
     def due_count(self, time: float) -> int:
         """Particles due by ``time`` that have not been inserted yet."""
