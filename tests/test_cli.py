@@ -274,7 +274,8 @@ def test_a_case_whose_feeds_insert_every_particle_runs(runner, tmp_path):
     result = runner.invoke(main, ["run", str(path), "-o", str(out), "-q"])
     assert result.exit_code == 0, result.output
     particles = read_thermo(out / "thermo.csv")["particles"]
-    assert particles[0] == 0 and particles[-1] > 0
+    # the first packet at step 0, as LIGGGHTS inserts at once: 2000 /s x 100 steps x 1e-5 s
+    assert particles[0] == 2 and particles[-1] > 2
     without_feed = TINY_CASE[:TINY_CASE.index("[[particles]]")]
     path.write_text(without_feed)
     refused = runner.invoke(main, ["validate", str(path)])

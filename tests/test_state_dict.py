@@ -329,7 +329,8 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     and saving it again gives the same file with only what came after it added (the attribute
     /pair_history track_impacts, the rolling torques on mesh walls /particles/wall_torque,
     each material's breakage_energy_basis, the release times of stream feeds
-    /particles/release_time), so nothing was lost or changed on the way."""
+    /particles/release_time, the root's initial_overlap_tolerance), so nothing was lost or
+    changed on the way."""
     original = DATA / "format2_breakage_mesh.h5"
     sim = load_checkpoint(original)
     assert sim.step == 303 and sim.mesh_walls.meshes[0].name == "lid"
@@ -338,7 +339,8 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     assert set(after) - set(before) == {"pair_history@track_impacts", "particles/wall_torque",
                                         "particles/release_time",
                                         "materials/0@breakage_energy_basis",
-                                        "materials/1@breakage_energy_basis"}
+                                        "materials/1@breakage_energy_basis",
+                                        "/@initial_overlap_tolerance"}
     assert set(before) - set(after) == set()
     for key in before:
         assert before[key] == after[key], key
