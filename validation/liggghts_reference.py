@@ -567,7 +567,7 @@ SUB_MODEL_CASES["epsd2_sjkr_box"] = {
 # coefficientAdhesionStiffness, coefficientPlasticityDepth) for the steel-wall pairs
 # (glass-glass, glass-ore, glass-steel, ore-ore, ore-steel, steel-steel): glass-glass and
 # glass-steel strongly damped, plastic and adhesive (such contacts stick), glass-ore plastic
-# beyond delta*_max at 0.5 m/s (then elastic), ore-ore and ore-steel livelier
+# beyond delta*_max at 0.8 m/s (then elastic), ore-ore and ore-steel livelier
 HYSTERESIS = _with_pair_values(
     _interactions([("glass", "glass", 0.2, 0.3), ("glass", "ore", 0.7, 0.3),
                    ("glass", "steel", 0.3, 0.4), ("ore", "ore", 0.9, 0.4),
@@ -579,14 +579,14 @@ HYSTERESIS_CONTACT = {"normal": "hooke/hysteresis", "characteristic_velocity": 1
 SUB_MODEL_CASES["hysteresis_pair_impacts"] = {
     "description": "model hooke/hysteresis (characteristicVelocity 1 m/s): an ore pair "
                    "head-on at 0.3 m/s loads along k1, unloads along the stiffer k2 and leaves "
-                   "through the adhesive branch; a glass-ore pair at 0.5 m/s, oblique with "
+                   "through the adhesive branch; a glass-ore pair at 0.8 m/s, oblique with "
                    "spins, overlaps beyond delta*_max (elastic there) and slides",
     "contact": HYSTERESIS_CONTACT,
     "timestep": 1e-6, "steps": 1500, "dump_every": 50, **ZERO_GRAVITY_PAIRS, **DEFAULT_OPTIONS,
     "materials": [GLASS, ORE, STEEL], "interactions": HYSTERESIS,
     "particles": _approaching_pair(1, (0.0, 0.0, 0.0), "ore", 0.0025, "ore", 0.0025, 0.3, 1e-6,
                                    0.0)
-    + _approaching_pair(3, (0.0, 0.006, 0.0), "glass", 0.002, "ore", 0.003, 0.5, 1e-6, 0.0006,
+    + _approaching_pair(3, (0.0, 0.006, 0.0), "glass", 0.002, "ore", 0.003, 0.8, 1e-6, 0.0006,
                         spins=((0.0, 40.0, -20.0), (10.0, 0.0, 30.0))),
 }
 SUB_MODEL_CASES["hysteresis_adhesive_pair"] = {
