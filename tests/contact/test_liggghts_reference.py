@@ -22,6 +22,12 @@ no_history case, coefficientRollingFriction, coefficientRollingViscousDamping,
 cohesionEnergyDensity), each moved by 1.5e-3 to 0.2 of the largest value, and with its rolling
 or cohesion model switched off by 0.15 to 3.6.
 
+The four cases of model hooke/hysteresis were checked by breaking fragdem's model on purpose:
+without the lowering of the largest overlap on the adhesive branch, or with Luding's formula
+for it (k2 held fixed), hysteresis_adhesive_pair fails; with delta*_max from R* instead of 2 R*
+all four fail; without the elastic regime beyond delta*_max, hysteresis_pair_impacts fails;
+with limitForce applied to the model, hysteresis_plane_walls (limitForce on) fails.
+
 The model hertz/fragmentation/bruchmueller with materials that cannot break must give the same
 numbers: its force law is that of model hertz (seed document); so the hertz cases also run with
 it, the hooke cases with hooke only.
