@@ -120,7 +120,7 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("neighbor.transfer_rows_mapped",
             "int64[:], int64[:], int64[:], int64[:], int64[:]", 1.25),
     _kernel("state._take_history_rows", """
-        int64[:], bool[:], bool, float64[:,:], float64[:,:], float64[:], int8[:], float64[:],
+        int64[:], bool[:], bool[:], bool, float64[:,:], float64[:,:], float64[:], int8[:], float64[:],
         float64[:], float64[:], float64[:,:], float64[:,:], float64[:], int8[:], float64[:],
         float64[:], float64[:], float64[:]""", 0.4),
     _kernel("diagnostics.max_overlap_ratio",
