@@ -4,6 +4,8 @@ from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
 from fragdem.contact.hertz import contact_force_reference
+from fragdem.contact.submodels.registry import (PAIR_BETA, PAIR_FRICTION, PAIR_SHEAR_EFFECTIVE,
+                                                PAIR_YOUNGS_EFFECTIVE)
 from fragdem.materials import Material, MaterialTable
 
 
@@ -22,6 +24,12 @@ def no_planes(count):
             np.zeros((count, 0), np.int8),
             np.zeros((count, 0)), np.ones((count, 0)), np.zeros((count, 0)),
             np.zeros((count, 0)))
+
+
+def pair_row(table):
+    """(E*, G*, beta, mu) of the pair (a, b), read by the registry's column names."""
+    return (table[0, 1, PAIR_YOUNGS_EFFECTIVE], table[0, 1, PAIR_SHEAR_EFFECTIVE],
+            table[0, 1, PAIR_BETA], table[0, 1, PAIR_FRICTION])
 
 
 def pair_table(restitution, friction):
@@ -57,7 +65,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
         closest = np.zeros(3)
         reference = contact_force_reference(
             positions[0], closest, velocities[0], np.zeros(3), omegas[0], np.zeros(3), radii[0],
-            0.0, masses[0], 0.0, table[0, 1, 0], table[0, 1, 1], table[0, 1, 2], table[0, 1, 3],
+            0.0, masses[0], 0.0, *pair_row(table),
             shear, timestep, limit_force, damping, wall=True)
         forces = np.zeros((1, 3))
         torques = np.zeros((1, 3))
@@ -89,8 +97,8 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
     positions[1] = -direction * (radii.sum() - overlap)
     reference = contact_force_reference(
         positions[0], positions[1], velocities[0], velocities[1], omegas[0], omegas[1], radii[0],
-        radii[1], masses[0], masses[1], table[0, 1, 0], table[0, 1, 1], table[0, 1, 2],
-        table[0, 1, 3], shear, timestep, limit_force, damping)
+        radii[1], masses[0], masses[1], *pair_row(table), shear, timestep, limit_force,
+        damping)
     pair_overlap = np.zeros(1)
     shear_history = shear.reshape(1, 3).copy()
     forces = np.zeros((2, 3))
