@@ -131,23 +131,8 @@ def drop_stale_loop() -> None:
     kernels it calls (compiled in with it): remove its cache files when they were made from
     other sources of those kernels (as fragdem.contact.kernel_cache does for the contact
     kernels)."""
-    folder = Path(getattr(getattr(advance_quiet_steps, "_cache", None), "_cache_path", "")
-                  or "")
-    if not folder.is_dir():
-        return
-    stamp = folder / "multistep.kernel-sources.sha256"
-    digest = loop_sources_digest()
-    try:
-        if stamp.read_text() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        for stale in folder.glob("multistep.*.nb[ic]"):
-            stale.unlink(missing_ok=True)
-        stamp.write_text(digest)
-    except OSError:
-        pass   # a read-only cache: numba itself then does not write there either
+    kernel_cache.drop_cache_unless(advance_quiet_steps, "multistep",
+                                   "multistep.kernel-sources.sha256", loop_sources_digest())
 
 
 drop_stale_loop()

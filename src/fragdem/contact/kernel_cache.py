@@ -28,12 +28,19 @@ def sources_digest() -> str:
 def drop_stale(module_name: str, kernel) -> None:
     """Remove the cache files of ``module_name`` (e.g. "kernels") next to ``kernel``'s cache
     when they were made from other contact sources than the present ones."""
+    drop_cache_unless(kernel, module_name, f"{module_name}.contact-sources.sha256",
+                      sources_digest())
+
+
+def drop_cache_unless(kernel, module_name: str, stamp_name: str, digest: str) -> None:
+    """Remove the cache files ``module_name.*.nbi/nbc`` next to ``kernel``'s cache unless the
+    stamp file ``stamp_name`` there holds ``digest``; then write it. (Also used for the compiled
+    loop of quiet steps, fragdem.multistep, with a digest of every source it holds.)"""
     cache = getattr(kernel, "_cache", None)
     folder = Path(getattr(cache, "_cache_path", "") or "")
     if not folder.is_dir():
         return
-    stamp = folder / f"{module_name}.contact-sources.sha256"
-    digest = sources_digest()
+    stamp = folder / stamp_name
     try:
         if stamp.read_text() == digest:
             return
