@@ -185,7 +185,8 @@ def test_variables_are_evaluated(tmp_path):
 def test_unsupported_commands_are_listed_and_the_rest_converted(tmp_path):
     result = convert_deck(DECKS / "unsupported.deck", tmp_path)
     listed = {(note.line, note.kind) for note in result.notes if note.kind != "ignored"}
-    assert listed == {(11, "untranslated"),     # thermalConductivity
+    assert listed == {(0, "approximated"),      # no fix nve/sphere: LIGGGHTS moves nothing
+                      (11, "untranslated"),     # thermalConductivity
                       (12, "untranslated"),     # rolling_friction epsd3
                       (19, "untranslated"),     # variable atom
                       (20, "untranslated"),     # fix adapt

@@ -67,8 +67,11 @@ def test_variables_and_their_substitution():
     variables.define(_command("variable n index 30"))     # an index variable is kept
     variables.define(_command("variable name string belt"))
     variables.define(_command("variable x equal 3"))
-    text = variables.substitute("radius ${d} n $n ${name} $(v_d*1000) $x 'quoted $x'", "here")
-    assert text == "radius 0.004 n 10 belt 4 3 'quoted $x'"
+    text = variables.substitute("radius ${d} n $n ${name} $(v_d*1000) $x 'quoted $x' "
+                                '"${undefined} later"', "here")
+    # (quoted text is left for the command to evaluate, as fix print does: LIGGGHTS 3.8
+    # substitutes nothing inside single or double quotes, measured)
+    assert text == "radius 0.004 n 10 belt 4 3 'quoted $x' \"${undefined} later\""
     variables.define(_command("variable r delete"))
     with pytest.raises(DeckError, match="variable 'r' is not defined"):
         variables.substitute("${d}", "in.test:9")

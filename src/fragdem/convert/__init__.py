@@ -26,7 +26,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import contact, control, domain, particles, walls
+from . import contact, control, domain, lattice, particles, walls
 from .assemble import assemble
 from .deck import Command, DeckError, Variables, logical_lines, split_words
 from .state import Conversion, Fix, Note
@@ -41,7 +41,9 @@ COMMANDS = {
     "region": domain.region, "create_box": domain.create_box, "timestep": domain.timestep,
     "neighbor": domain.neighbor, "atom_modify": domain.atom_modify,
     "pair_style": contact.pair_style, "pair_coeff": contact.pair_coeff,
-    "read_data": particles.read_data, "run": control.run, "unfix": control.unfix,
+    "read_data": particles.read_data, "lattice": lattice.lattice,
+    "create_atoms": lattice.create_atoms, "set": lattice.set_, "group": lattice.group,
+    "run": control.run, "unfix": control.unfix,
     "thermo": control.thermo, "dump": control.dump, "restart": control.restart,
     **{name: control.ignored for name in control.NO_EFFECT if name != "variable"},
 }
@@ -55,7 +57,7 @@ FIXES = {
     "particledistribution/discrete/massbased": particles.distribution,
     "particledistribution/discrete/numberbased": particles.distribution,
     "insert/pack": particles.insert, "insert/stream": particles.insert,
-    "insert/rate/region": particles.insert,
+    "insert/rate/region": particles.insert, "nve/sphere": control.integrate,
     **{style: control.ignored_fix for style in control.NO_EFFECT_FIXES},
 }
 #: commands of the input language that fragdem convert does not follow

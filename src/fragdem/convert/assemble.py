@@ -14,8 +14,9 @@ import math
 import numpy as np
 
 from ..contact.submodels import registry
+from . import lattice
 from .deck import DeckError
-from .state import Conversion, Fix
+from .state import Conversion, Fix, Note
 
 #: density given to an atom type that only walls use (a wall's density enters nothing)
 WALL_ONLY_DENSITY = 1000.0
@@ -298,13 +299,58 @@ class Assembler:
     # -- particles --------------------------------------------------------------------------
     def particle_groups(self) -> list[dict]:
         groups = []
+        self.split_held_tables()
         for table in self.conversion.particle_tables:
             for row in table["rows"]:
                 self.use_type_quietly(row["type"])
-            groups.append({"file": f"{table['name']}.csv"})
+                # (create_atoms' densities are known only after the deck's set commands)
+                self.conversion.type_densities.setdefault(row["type"], set()).add(
+                    row["density"])
+            group = {"file": f"{table['name']}.csv"}
+            if table.get("held"):
+                group["held"] = True
+            groups.append(group)
         for fix in self.conversion.active("insert/pack"):
             groups.extend(self.pack(fix))
         return groups
+
+    def split_held_tables(self):
+        """The atoms of the tables that no fix nve/sphere integrates go to tables of their own
+        whose particles are held: they never move, as in LIGGGHTS; unlike LIGGGHTS, no other
+        particle touches them (said in a note where other particles exist)."""
+        conversion = self.conversion
+        moving = lattice.integrated_rows(conversion)
+        if not conversion.integration_groups:
+            conversion.notes.append(Note(
+                0, "(no fix nve/sphere)", "the deck has no fix nve/sphere: LIGGGHTS moves no "
+                "particle; the case moves them all, as fragdem always integrates",
+                "approximated"))
+        if moving is None:
+            return
+        tables = []
+        held_count = 0
+        for index, table in enumerate(conversion.particle_tables):
+            rows = table["rows"]
+            kept = [row for number, row in enumerate(rows) if (index, number) in moving]
+            held = [row for number, row in enumerate(rows) if (index, number) not in moving]
+            if kept:
+                tables.append({**table, "rows": kept})
+            if held:
+                tables.append({**table, "name": f"{table['name']}_held", "rows": held,
+                               "held": True})
+                held_count += len(held)
+        conversion.particle_tables = tables
+        if held_count:
+            others = (len(tables) > sum(1 for table in tables if table.get("held"))
+                      or conversion.active("insert/pack", "insert/stream", "insert/rate/region"))
+            command = conversion.active("nve/sphere")[0].command
+            effect = (f"{held_count} atoms are in no group that a fix nve/sphere integrates: "
+                      "LIGGGHTS never moves them, and the case holds them where they are "
+                      "([[particles]] held = true)")
+            if others:
+                effect += ("; unlike LIGGGHTS' atoms, held particles are not touched by the "
+                           "others, which pass through them")
+            conversion.note(command, effect, "approximated" if others else "ignored")
 
     def use_type_quietly(self, material_type: int):
         if material_type not in self.used_types:
@@ -350,9 +396,10 @@ class Assembler:
         found = self.conversion.regions.get(region_id)
         if found is None:
             raise DeckError(f"{fix.command.where}: region {region_id!r} is not defined")
-        if "unsupported" in found:
-            self.note(fix, f"region {region_id} is a {found['unsupported']} region: fragdem "
-                      "inserts into block and cylinder regions only; nothing is inserted")
+        kind = found.get("unsupported") or ("mesh/tet" if found["type"] == "tet_mesh" else None)
+        if kind is not None:
+            self.note(fix, f"region {region_id} is a {kind} region: fragdem inserts into "
+                      "block and cylinder regions only; nothing is inserted")
             return None
         return dict(found)
 

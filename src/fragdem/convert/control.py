@@ -8,7 +8,7 @@ the case can say it (a feed's or a motion's start and end time) and listed where
 from __future__ import annotations
 
 from .deck import Command, DeckError
-from .state import Conversion, number
+from .state import Conversion, Fix, number
 
 #: commands that set up LIGGGHTS itself (MPI, memory, messages, computes for its output):
 #: they change nothing in what fragdem computes
@@ -19,14 +19,12 @@ NO_EFFECT = {
     "log": "the log file", "print": "a message", "neigh_modify": "fragdem checks the neighbour"
     " list every step", "compute": "a compute for LIGGGHTS output",
     "thermo_style": "the columns of LIGGGHTS' thermo output (thermo.csv has fixed columns)",
-    "thermo_modify": "LIGGGHTS' thermo output", "group": "a group: every fragdem fix acts on "
-    "all particles", "soft_particles": "a memory setting", "hard_particles": "a check of "
+    "thermo_modify": "LIGGGHTS' thermo output", "soft_particles": "a memory setting", "hard_particles": "a check of "
     "particle stiffness", "undump": "a dump", "dump_modify": "a dump", "label": "a label",
     "clear": "", "uncompute": "a compute", "variable": "",
 }
 #: fixes that fragdem does anyway or that change nothing it computes
 NO_EFFECT_FIXES = {
-    "nve/sphere": "velocity Verlet integration, as fragdem always does",
     "check/timestep/gran": "a time-step check (fragdem checks the Rayleigh time itself)",
     "ave/time": "LIGGGHTS output", "print": "LIGGGHTS output", "ave/atom": "LIGGGHTS output",
 }
@@ -100,6 +98,19 @@ def restart(conversion: Conversion, command: Command):
         conversion.checkpoint_every = every
         conversion.note(command, "restart files: fragdem writes checkpoint.h5 every N steps "
                         "(fragdem run --resume)", "approximated")
+
+
+def integrate(conversion: Conversion, command: Command):
+    """``fix ID GROUP nve/sphere``: velocity Verlet, as fragdem always does; its group says
+    which atoms of the particle tables move (:func:`fragdem.convert.lattice.integrated_rows`)."""
+    group = command.words[2]
+    if group != "all" and group not in conversion.groups:
+        conversion.groups.setdefault(group, set())   # (made before any atom: empty)
+    conversion.integration_groups.append(group)
+    conversion.fixes[command.words[1]] = Fix(command.words[1], command.style(), command,
+                                             conversion.step)
+    conversion.note(command, "velocity Verlet integration, as fragdem always does: no effect "
+                    "in fragdem", "ignored")
 
 
 def ignored(conversion: Conversion, command: Command):

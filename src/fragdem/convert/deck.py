@@ -3,8 +3,8 @@
 As the LIGGGHTS (LAMMPS) input parser does: ``#`` starts a comment outside quotes; a line whose
 last character (comments removed) is ``&`` continues on the next line; ``include FILE`` reads
 another deck in place. When a command is read, ``${name}`` and ``$x`` (a one-letter name) are
-replaced by the variable's value and ``$(formula)`` by the formula's value; words in single or
-double quotes are one word. ``variable NAME STYLE ...`` defines a variable: ``equal`` (a
+replaced by the variable's value and ``$(formula)`` by the formula's value, except inside single
+or double quotes; words in single or double quotes are one word. ``variable NAME STYLE ...`` defines a variable: ``equal`` (a
 formula, evaluated when used: :mod:`fragdem.convert.expressions`), ``index``, ``loop``,
 ``world``, ``universe``, ``uloop`` (the first value; ``next`` and ``jump`` loops are not
 followed), ``string``, ``format``-free ``internal``; ``delete`` removes one. ``atom`` style and
@@ -220,8 +220,10 @@ class Variables:
             if match.group("formula") is not None:
                 return _number_text(self.formula(match.group("formula"), where))
             return self.value(match.group("braced") or match.group("letter"), where)
-        parts = re.split(r"('[^']*')", text)
-        return "".join(part if part.startswith("'") else _REFERENCE.sub(replace, part)
+        # not inside single or double quotes: LIGGGHTS 3.8 leaves `variable s string
+        # "${undefined}"` alone (measured), so that fix print can evaluate its text later
+        parts = re.split(r"""('[^']*'|"[^"]*")""", text)
+        return "".join(part if part[:1] in ("'", '"') else _REFERENCE.sub(replace, part)
                        for part in parts)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from . import lattice
 from .deck import Command, DeckError
 from .state import Conversion, number
 
@@ -43,6 +44,9 @@ def region(conversion: Conversion, command: Command):
     region_id, style = words[1], words[2]
     values, options = words[3:], {}
     known = {"block": 6, "cylinder": 6}
+    if style == "mesh/tet":
+        lattice.tet_mesh_region(conversion, command, region_id, values)
+        return
     if style not in known:
         conversion.regions[region_id] = {"unsupported": style, "line": command.line}
         return

@@ -70,7 +70,10 @@ class Conversion:
     thermo_every: int | None = None
     vtk_every: int | None = None
     checkpoint_every: int | None = None
-    particle_tables: list[dict] = field(default_factory=list)   # read_data
+    particle_tables: list[dict] = field(default_factory=list)   # read_data, create_atoms
+    lattice: dict | None = None              # the last lattice command (create_atoms)
+    groups: dict[str, set] = field(default_factory=dict)   # name -> (table, row) indices
+    integration_groups: list[str] = field(default_factory=list)   # groups of fix nve/sphere
     initial_overlap: float = 0.0    # the largest overlap of their atoms (fraction of a radius)
     type_densities: dict[int, set] = field(default_factory=dict)
     notes: list[Note] = field(default_factory=list)

@@ -28,7 +28,9 @@ Particle groups (``[[particles]]``) are one of: ``file`` (a particle table,
 its velocity columns are used unless the group gives ``velocity``, a ``mass`` column must agree
 with the density), ``positions`` with ``radius`` or ``radii``, or ``insert`` (``region``,
 ``distribution`` for :func:`fragdem.insertion.size_distribution_from_dict`, ``count`` or
-``volume_fraction``, ``seed``, ``max_attempts``).
+``volume_fraction``, ``seed``, ``max_attempts``). ``held = true`` holds a group for the whole
+run: no force acts on its particles and no contact sees them (LIGGGHTS atoms that no fix
+nve/sphere integrates, when no other particle reaches them).
 
 Walls: ``[[walls]]`` are planes (``type = "plane"``), boxes of planes (``type = "box"``) or
 infinite cylinders (``type = "cylinder"``, :class:`WallSection`);
@@ -428,6 +430,11 @@ class ParticleGroupSection(_Section):
     radii: list[Positive] | None = None
     insert: InsertSection | None = None
     velocity: Vector3 | None = None
+    # held: no force acts on the group's particles and no contact sees them for the whole run;
+    # they keep their velocity (none given: they stay where they are). These are
+    # fragdem.stream's held particles with a release time never reached; fragdem convert
+    # writes it for the atoms that no fix nve/sphere of the deck integrates
+    held: Bool = False
 
 
 def _true_false_or_auto(value):
@@ -1258,7 +1265,8 @@ def _build(case: Case, compile_early: bool = False):
                     continue
                 _check_inside_domain(path, model.domain, positions)
                 simulation.add_particles(positions, radii, material, velocities=velocities,
-                                         angular_velocities=spins)
+                                         angular_velocities=spins,
+                                         release_times=math.inf if group.held else None)
                 placed_positions.append(positions)
                 placed_radii.append(radii)
     if simulation.particles.count == 0 and not model.feeds:
