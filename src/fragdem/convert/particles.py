@@ -41,7 +41,8 @@ def template(conversion: Conversion, command: Command):
             style = words.pop(0) if words else ""
             if style != "constant":
                 raise DeckError(f"{command.where}: {key} {style}: LIGGGHTS 3.8 templates have "
-                                "the style constant only")
+                                "the style constant only (LIGGGHTS 3.8 refuses the others as "
+                                "well: 'invalid radius random style', measured)")
             data[key] = number(conversion, words.pop(0), command, key)
         elif key == "volume_limit":
             words.pop(0)
