@@ -296,3 +296,14 @@ def test_version_is_written_in_one_place():
     assert "version" not in project["project"]
     assert project["project"]["dynamic"] == ["version"]
     assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "fragdem.__version__"}
+
+
+def test_the_run_banner_counts_planes_cylinders_and_meshes_apart():
+    import fragdem
+    from fragdem.cli import _wall_count
+    sim = fragdem.Simulation(timestep=1e-5)
+    sim.add_material("steel", density=7800.0, youngs_modulus=2e11, poissons_ratio=0.3)
+    assert _wall_count(sim) == "0 planes, 0 meshes"
+    sim.add_box([0, 0, 0], [1, 1, 1], "steel")
+    sim.add_cylinder_wall([0.5, 0.5, 0.0], [0.0, 0.0, 1.0], 0.4, "steel")
+    assert _wall_count(sim) == "6 planes, 1 cylinder, 0 meshes"

@@ -163,12 +163,18 @@ def _timestep_line(simulation) -> str:
 
 
 def _wall_count(simulation) -> str:
-    """"3 planes, 1 mesh": the plane and mesh walls of a simulation."""
+    """"3 planes, 1 cylinder, 1 mesh": the plane, cylinder and mesh walls of a simulation
+    (cylinders only where there are any)."""
     from .mesh import mesh_walls
+    from .walls import CylinderWall
     meshes = mesh_walls(simulation)
-    planes, count = len(simulation.walls), 0 if meshes is None else len(meshes.meshes)
-    return (f"{planes} plane{'' if planes == 1 else 's'}, {count} "
-            f"mesh{'' if count == 1 else 'es'}")
+    cylinders = sum(isinstance(wall, CylinderWall) for wall in simulation.walls.walls)
+    planes = len(simulation.walls) - cylinders
+    count = 0 if meshes is None else len(meshes.meshes)
+    text = f"{planes} plane{'' if planes == 1 else 's'}, "
+    if cylinders:
+        text += f"{cylinders} cylinder{'' if cylinders == 1 else 's'}, "
+    return text + f"{count} mesh{'' if count == 1 else 'es'}"
 
 
 def conversion_lines(case) -> list[str]:
