@@ -238,3 +238,30 @@ def test_poissons_ratio_one_half_is_allowed_and_every_use_is_finite():
     sim.run(400)
     assert np.all(np.isfinite(sim.particles.velocities))
     assert sim.particles.velocities[0, 0] < 0.0 < sim.particles.velocities[1, 0]   # rebounded
+
+
+@pytest.mark.parametrize("normal", ["hertz", "hooke"])
+def test_the_time_step_report_gives_the_contact_time_that_an_impact_takes(normal):
+    """Two spheres meet head-on at 1 m/s each (2 m/s apart, the report's impact speed: twice
+    the largest particle speed) with restitution 0.99: the steps they touch match the report's
+    contact time of its law (Hertz, or half a period of model hooke's linear spring at the
+    characteristic velocity) to 2 %, and so does the largest overlap."""
+    radius = 1e-3
+    sim = fragdem.Simulation(timestep=2e-8)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e8, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.99, friction=0.0)
+    sim.contact_model = fragdem.ContactModel(
+        normal=normal, characteristic_velocity=0.5 if normal == "hooke" else None)
+    sim.add_particles([[0.0, 0.0, 0.0], [2.0 * radius + 1e-9, 0.0, 0.0]], radius, "glass",
+                      velocities=[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    report = sim.timestep_report()
+    assert report.impact_speed == 2.0
+    assert report.contact_law == ("Hertz" if normal == "hertz" else "linear spring (model hooke)")
+    touching, deepest = 0, 0.0
+    for _ in range(int(2 * report.contact_time / sim.timestep)):   # (about 900 in contact)
+        sim.run(1, progress=False)
+        gap = sim.particles.positions[1, 0] - sim.particles.positions[0, 0] - 2.0 * radius
+        touching += gap < 0.0
+        deepest = max(deepest, -gap)
+    assert touching * sim.timestep == pytest.approx(report.contact_time, rel=0.02)
+    assert deepest == pytest.approx(report.max_overlap_at_speed, rel=0.02)

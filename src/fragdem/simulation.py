@@ -33,7 +33,8 @@ import numpy as np
 from . import compile_ahead, diagnostics, multistep, validation
 from ._threads import configure_threads
 from .contact.forces import ForceCompute
-from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
+from .contact.hertz import hertz_contact_time, hertz_max_overlap, hooke_contact_time, \
+    hooke_max_overlap, hooke_spring, rayleigh_time
 from .contact.model import ContactModel
 from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .integrate import final_integrate, initial_integrate, initial_integrate_and_displacement
@@ -63,11 +64,14 @@ class TimestepWarning(UserWarning):
 class TimestepReport:
     timestep: float
     rayleigh_time: float
-    hertz_contact_time: float
+    contact_time: float
     impact_speed: float
     max_overlap_at_speed: float
     # how impact_speed was chosen, for the message ("" when the caller gave it)
     speed_basis: str = ""
+    # the normal law of contact_time and max_overlap_at_speed: "Hertz", or "linear spring" (of
+    # model hooke at its characteristic velocity)
+    contact_law: str = "Hertz"
 
     @property
     def fraction_of_rayleigh(self) -> float:
@@ -75,14 +79,14 @@ class TimestepReport:
 
     @property
     def steps_per_contact(self) -> float:
-        return self.hertz_contact_time / self.timestep
+        return self.contact_time / self.timestep
 
     def __str__(self):
         return (f"time step {self.timestep:.4g} s = {100 * self.fraction_of_rayleigh:.1f} % of the "
-                f"Rayleigh time {self.rayleigh_time:.4g} s; Hertz contact time of two of the "
-                f"smallest spheres meeting at {self.impact_speed:.3g} m/s"
+                f"Rayleigh time {self.rayleigh_time:.4g} s; {self.contact_law} contact time of "
+                f"two of the smallest spheres meeting at {self.impact_speed:.3g} m/s"
                 f"{f' ({self.speed_basis})' if self.speed_basis else ''}: "
-                f"{self.hertz_contact_time:.4g} s "
+                f"{self.contact_time:.4g} s "
                 f"({self.steps_per_contact:.0f} steps), max overlap "
                 f"{self.max_overlap_at_speed:.3g} m")
 
@@ -770,9 +774,10 @@ class Simulation:
         return self._pair_table
 
     def timestep_report(self, impact_speed: float | None = None) -> TimestepReport:
-        """Rayleigh time of the smallest sphere of each material and the Hertz contact time of
-        two of the smallest spheres at ``impact_speed`` (default: max particle speed, at least
-        1 m/s)."""
+        """Rayleigh time of the smallest sphere of each material and the contact time of two of
+        the smallest spheres at ``impact_speed`` (default: twice the largest particle speed, at
+        least 1 m/s): a Hertz impact, or for ``hooke`` and ``hooke/hysteresis`` half a period of
+        model hooke's linear spring at the characteristic velocity."""
         particles = self.particles
         smallest = list(self._smallest_radius_per_material(particles.radii)) \
             if particles.count else self._smallest_fed_radius_per_material()
@@ -793,17 +798,27 @@ class Simulation:
             if impact_speed == 1.0:
                 basis = "at least 1 m/s"
         table = self.pair_table()
+        # hooke and hooke/hysteresis load on the linear spring of model hooke
+        model = self.contact_model
+        linear = model.normal in ("hooke", "hooke/hysteresis")
         for index, material, radius in smallest:
             rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
                                                    material.youngs_modulus,
                                                    material.poissons_ratio))
             mass = material.density * 4.0 / 3.0 * math.pi * radius ** 3
             youngs = table[index, index, 0]
-            contact = min(contact, hertz_contact_time(0.5 * mass, 0.5 * radius, youngs,
-                                                      impact_speed))
-            overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
-                                                     impact_speed))
-        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis)
+            if linear:
+                spring = hooke_spring(0.5 * mass, 0.5 * radius, youngs,
+                                      model.characteristic_velocity)
+                contact = min(contact, hooke_contact_time(0.5 * mass, spring))
+                overlap = max(overlap, hooke_max_overlap(0.5 * mass, spring, impact_speed))
+            else:
+                contact = min(contact, hertz_contact_time(0.5 * mass, 0.5 * radius, youngs,
+                                                          impact_speed))
+                overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
+                                                         impact_speed))
+        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis,
+                              "linear spring (model hooke)" if linear else "Hertz")
 
     def _feeds(self):
         """The operations that insert particles during the run (a size distribution, a

@@ -100,6 +100,27 @@ def hertz_max_overlap(effective_mass, effective_radius, youngs_effective, impact
             / (16.0 * youngs_effective * math.sqrt(effective_radius))) ** 0.4
 
 
+def hooke_spring(effective_mass, effective_radius, youngs_effective, characteristic_velocity):
+    """k_n of LIGGGHTS model hooke: 16/15 sqrt(R*) Y* (15 m* V^2 / (16 sqrt(R*) Y*))^(1/5)
+    (LIGGGHTS documentation of pair gran, normal_model_hooke; the kernels' formula is
+    fragdem.contact.submodels.normal_hooke)."""
+    root_radius = math.sqrt(effective_radius)
+    return (16.0 / 15.0 * root_radius * youngs_effective
+            * (15.0 * effective_mass * characteristic_velocity ** 2
+               / (16.0 * root_radius * youngs_effective)) ** 0.2)
+
+
+def hooke_contact_time(effective_mass, normal_spring):
+    """Duration of an elastic impact on a linear spring k_n: half a period, pi sqrt(m*/k_n),
+    whatever the impact speed."""
+    return math.pi * math.sqrt(effective_mass / normal_spring)
+
+
+def hooke_max_overlap(effective_mass, normal_spring, impact_speed):
+    """Maximum overlap of an elastic impact on a linear spring: v sqrt(m*/k_n)."""
+    return impact_speed * math.sqrt(effective_mass / normal_spring)
+
+
 def rayleigh_time(radius, density, youngs_modulus, poissons_ratio):
     """Rayleigh wave time pi R sqrt(rho/G) / (0.1631 nu + 0.8766) (Ning & Thornton; LIGGGHTS
     and EDEM time-step guidance), with G = Y / (2 (1 + nu))."""
