@@ -34,7 +34,53 @@ class FeedRateWarning(UserWarning):
     """The feed could not insert all the particles that were due."""
 
 
-class Feed(Operation):
+class PacketSchedule(Operation):
+    """What the feeds (:class:`Feed`, :class:`fragdem.stream.StreamFeed`) share: their counters
+    (in ``simulation.operation_state``, so checkpoints carry them: inserted_count,
+    inserted_mass, shortfall, ended, next_step), their schedule (due at ``next_step`` until
+    ended) and the particles a rate makes due. A subclass sets ``_counters``, ``start_time``,
+    ``end_time``, ``particle_rate`` or ``mass_rate`` and ``_mean_mass``."""
+
+    @property
+    def inserted_count(self) -> int:
+        """Particles inserted so far (held ones included, as LIGGGHTS' f_ins[1])."""
+        return self._counters["inserted_count"]
+
+    @property
+    def inserted_mass(self) -> float:
+        """Mass inserted so far [kg] (held ones included, as LIGGGHTS' f_ins[2])."""
+        return self._counters["inserted_mass"]
+
+    @property
+    def shortfall(self) -> int:
+        """Particles due at the last packet that did not fit."""
+        return self._counters["shortfall"]
+
+    def due(self, simulation) -> bool:
+        next_step = self._counters["next_step"]
+        return (not self._counters["ended"] and next_step is not None
+                and simulation.step >= next_step)
+
+    def steps_until_due(self, simulation) -> int:
+        # (the next insertion step; never once the feed ended)
+        next_step = self._counters["next_step"]
+        if self._counters["ended"] or next_step is None:
+            return 1 << 62
+        return max(1, next_step - simulation.step)
+
+    def due_count(self, time: float) -> int:
+        """Particles due by ``time`` that have not been inserted yet: rate x (time - start),
+        a mass rate in particles of the distribution's mean mass."""
+        elapsed = min(time, self.end_time) - self.start_time
+        if elapsed <= 0.0:
+            return 0
+        if self.particle_rate is not None:
+            return max(0, math.floor(self.particle_rate * elapsed + 1e-9) - self.inserted_count)
+        due_mass = self.mass_rate * elapsed - self.inserted_mass
+        return max(0, int(round(due_mass / self._mean_mass)))
+
+
+class Feed(PacketSchedule):
     """Insert spheres of ``material`` into ``region`` at ``mass_rate`` [kg/s] or
     ``particle_rate`` [1/s], or up to ``top_up_count`` particles in the region at each packet,
     every ``every`` steps from ``start_time`` (the first packet at once) to ``end_time``;
@@ -93,18 +139,6 @@ class Feed(Operation):
         self._mean_mass = None
 
     # the counters live in simulation.operation_state, so checkpoints carry them
-    @property
-    def inserted_count(self) -> int:
-        return self._counters["inserted_count"]
-
-    @property
-    def inserted_mass(self) -> float:
-        return self._counters["inserted_mass"]
-
-    @property
-    def shortfall(self) -> int:
-        return self._counters["shortfall"]
-
     def attach(self, simulation):
         key = f"feed:{self.name}"
         if key in simulation.operation_state:      # resumed from a checkpoint
@@ -124,27 +158,6 @@ class Feed(Operation):
             # the first step at or after start_time (the present step when it has come)
             ahead = (self.start_time - simulation.time) / simulation.timestep
             self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
-
-    def due(self, simulation) -> bool:
-        next_step = self._counters["next_step"]
-        return (not self._counters["ended"] and next_step is not None
-                and simulation.step >= next_step)
-
-    def steps_until_due(self, simulation) -> int:
-        next_step = self._counters["next_step"]
-        if self._counters["ended"] or next_step is None:
-            return self.every
-        return max(1, next_step - simulation.step)
-
-    def due_count(self, time: float) -> int:
-        """Particles due by ``time`` that have not been inserted yet."""
-        elapsed = min(time, self.end_time) - self.start_time
-        if elapsed <= 0.0:
-            return 0
-        if self.particle_rate is not None:
-            return max(0, math.floor(self.particle_rate * elapsed + 1e-9) - self.inserted_count)
-        due_mass = self.mass_rate * elapsed - self.inserted_mass
-        return max(0, int(round(due_mass / self._mean_mass)))
 
     def _nearby(self, simulation):
         particles = simulation.particles

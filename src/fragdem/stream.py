@@ -31,10 +31,9 @@ from numba import njit
 
 from . import validation
 from .errors import ValidationError
-from .feed import FeedRateWarning
+from .feed import FeedRateWarning, PacketSchedule
 from .insertion import SizeDistribution, _bin_existing, _cell_of, _hash_grid, _overlaps_any, \
     _touches_walls, size_distribution_from_dict, wall_obstacles
-from .operation import Operation
 
 
 class InsertionFace:
@@ -199,7 +198,7 @@ def _stream_sequential_addition(corners, cumulative_areas, upstream, depth_offse
     return radii.shape[0]
 
 
-class StreamFeed(Operation):
+class StreamFeed(PacketSchedule):
     """A stream of spheres of ``material`` through ``face`` (:class:`InsertionFace`, or
     ``(vertices, triangles)``) at ``velocity`` [m/s], at ``mass_rate`` [kg/s] or
     ``particle_rate`` [1/s] (LIGGGHTS fix insert/stream); see the module docstring.
@@ -281,21 +280,6 @@ class StreamFeed(Operation):
                           "ended": False, "next_step": None}
         self._warned = False
 
-    # the counters live in simulation.operation_state, so checkpoints carry them
-    @property
-    def inserted_count(self) -> int:
-        """Particles inserted so far (held ones included, as LIGGGHTS' f_ins[1])."""
-        return self._counters["inserted_count"]
-
-    @property
-    def inserted_mass(self) -> float:
-        """Mass inserted so far [kg] (held ones included, as LIGGGHTS' f_ins[2])."""
-        return self._counters["inserted_mass"]
-
-    @property
-    def shortfall(self) -> int:
-        return self._counters["shortfall"]
-
     def state_dict(self) -> dict:
         """The feed's counters (a copy): inserted_count, inserted_mass, shortfall, ended,
         next_step (the step of the next insertion)."""
@@ -367,34 +351,13 @@ class StreamFeed(Operation):
                 f"{''.join('xyz'[a] for a in np.flatnonzero(~inside))}: move the face or "
                 "shorten extrude_length / every")
 
-    def due(self, simulation) -> bool:
-        next_step = self._counters["next_step"]
-        return (not self._counters["ended"] and next_step is not None
-                and simulation.step >= next_step)
-
-    def steps_until_due(self, simulation) -> int:
-        # (the next insertion step; none once the feed ended)
-        next_step = self._counters["next_step"]
-        if self._counters["ended"] or next_step is None:
-            return 1 << 62
-        return max(1, next_step - simulation.step)
-
-    def _due_count(self, horizon: float) -> int:
-        elapsed = min(horizon, self.end_time) - self.start_time
-        if elapsed <= 0.0:
-            return 0
-        if self.particle_rate is not None:
-            return max(0, math.floor(self.particle_rate * elapsed + 1e-9) - self.inserted_count)
-        due_mass = self.mass_rate * elapsed - self.inserted_mass
-        return max(0, int(round(due_mass / self._mean_mass)))
-
     def __call__(self, simulation):
         counters = self._counters
         step = simulation.step
         counters["next_step"] = step + self._interval
         horizon = simulation.time + self._interval * simulation.timestep
         last = horizon >= self.end_time
-        count = self._due_count(horizon)
+        count = self.due_count(horizon)
         if self.max_count is not None:
             count = min(count, self.max_count - self.inserted_count)
         seed = int(np.random.SeedSequence([self.seed, step]).generate_state(1)[0])
