@@ -768,9 +768,15 @@ class NeighborList:
         self._found_scratch = scratch
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 
-    def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
+    def build(self, positions, radii, ids, domain_lower, domain_upper, periodic, extent=None):
         """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1:
-        new pair) and whether its orientation changed (:func:`transfer_rows`)."""
+        new pair) and whether its orientation changed (:func:`transfer_rows`).
+
+        ``extent``: None (these particles are all there are), or, on one MPI rank of several,
+        the reductions over all ranks (:class:`fragdem.parallel.domain.GlobalExtent`) from
+        which the grids are those of the whole system (corner, cell size, cell counts, size
+        classes, crowding), so that the pairs of the rank's own particles, their owners and
+        their order are those of a serial build."""
         count = positions.shape[0]
         periodic = np.asarray(periodic, dtype=np.bool_)
         box_length = np.asarray(domain_upper, float) - np.asarray(domain_lower, float)
@@ -778,10 +784,17 @@ class NeighborList:
             raise ValidationError(f"particle id = {int(ids.max())} is out of range: ids must be "
                                   f"<= {MAX_ID}")
         grid = self._grids(positions, radii, periodic, box_length, domain_lower,
-                           MAX_LEVELS if self.multilevel else 1)
+                           MAX_LEVELS if self.multilevel else 1, extent)
         binned = _bin_particles(positions, *grid, periodic)
-        if self.multilevel is None and count and _crowding(binned[1], count) > CROWDED:
-            grid = self._grids(positions, radii, periodic, box_length, domain_lower, MAX_LEVELS)
+        crowded = False
+        if self.multilevel is None:
+            if extent is None:
+                crowded = bool(count) and _crowding(binned[1], count) > CROWDED
+            else:
+                crowded = extent.crowding(binned[0], grid[4][-1]) > CROWDED
+        if crowded:
+            grid = self._grids(positions, radii, periodic, box_length, domain_lower, MAX_LEVELS,
+                               extent)
             if grid[3].shape[0] > 1:
                 binned = _bin_particles(positions, *grid, periodic)
         # half stencil unless a periodic axis has fewer than 3 cells (a neighbour cell would
@@ -789,7 +802,7 @@ class NeighborList:
         half = not np.any(periodic & (grid[3] < 3))
         if not half and grid[3].shape[0] > 1:
             # a grid of few cells on a periodic axis: one grid, which may have enough
-            grid = self._grids(positions, radii, periodic, box_length, domain_lower, 1)
+            grid = self._grids(positions, radii, periodic, box_length, domain_lower, 1, extent)
             binned = _bin_particles(positions, *grid, periodic)
             half = not np.any(periodic & (grid[3] < 3))
         cell_of, cell_start, sorted_particles, slot_of = binned
@@ -841,7 +854,8 @@ class NeighborList:
         self.valid = True
         return source, flip
 
-    def _grids(self, positions, radii, periodic, box_length, domain_lower, max_levels):
+    def _grids(self, positions, radii, periodic, box_length, domain_lower, max_levels,
+               extent=None):
         """The hierarchy of cell grids of a build: (level_of, level_lower, level_size,
         level_cells, level_offset). The coarsest grid has cells of at least the largest reach
         2 R_max + skin, each finer one cells of half the size, down to the reach of the
@@ -849,23 +863,37 @@ class NeighborList:
         grid whose cells are at least its own reach 2 R + skin; grids that no particle goes to
         are left out. A pair is then within one cell of the grid of its larger particle
         (multi-level grids for polydisperse particles: Ogarko & Luding, Comput. Phys.
-        Commun. 183, 931-936, 2012)."""
+        Commun. 183, 931-936, 2012). ``extent``: see :meth:`build` (the largest and smallest
+        radius, the bounding box and the particles per grid of all ranks)."""
         count = positions.shape[0]
         skin = self.skin
-        reach = (2.0 * radii.max() + skin) if count else skin
-        smallest = (2.0 * radii.min() + skin) if count else skin
+        if extent is None:
+            total = count
+            largest = radii.max() if count else 0.0
+            least = radii.min() if count else 0.0
+            # the particles' bounding box, for the axes that are not periodic (column by
+            # column: a reduction over axis 0 of the (N, 3) array is several times slower)
+            low_corner = np.array([positions[:, axis].min() if count else 0.0
+                                   for axis in range(3)])
+            high_corner = np.array([positions[:, axis].max() if count else 0.0
+                                    for axis in range(3)])
+        else:
+            total, largest, least, low_corner, high_corner = extent.bounds(positions, radii)
+        reach = (2.0 * largest + skin) if total else skin
+        smallest = (2.0 * least + skin) if total else skin
         levels = 1 + min(max_levels - 1, int(math.floor(math.log2(reach / smallest))))
         level_reach = reach * 0.5 ** np.arange(levels - 1, -1, -1)
         # the finest level whose cells hold the particle's reach (checked, not trusted to
         # the logarithm's rounding)
         if levels == 1:
             level_of = np.zeros(count, np.int64)
-            members = np.array([count])
+            members = np.array([total])
         else:
             level_of = np.searchsorted(level_reach, 2.0 * radii + skin, side="left").astype(
                 np.int64)
             np.minimum(level_of, levels - 1, out=level_of)
-            members = np.bincount(level_of, minlength=levels)
+            members = np.bincount(level_of, minlength=levels) if extent is None \
+                else extent.members(level_of, levels)
             if not members.all():
                 # only the grids that hold particles: an empty one adds no candidate, but
                 # every particle of a finer grid would visit its cells (sizes 10 apart: two
@@ -877,10 +905,6 @@ class NeighborList:
         level_lower = np.empty((levels, 3))
         level_size = np.empty((levels, 3))
         level_cells = np.ones((levels, 3), np.int64)
-        # the particles' bounding box, for the axes that are not periodic (column by column:
-        # a reduction over axis 0 of the (N, 3) array is several times slower)
-        low_corner = np.array([positions[:, axis].min() if count else 0.0 for axis in range(3)])
-        high_corner = np.array([positions[:, axis].max() if count else 0.0 for axis in range(3)])
         for level in range(levels):   # once per grid, at most MAX_LEVELS
             lower, size, cells = level_lower[level], level_size[level], level_cells[level]
             for axis in range(3):

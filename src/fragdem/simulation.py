@@ -139,7 +139,10 @@ class Simulation:
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
                  threads: int | None = None, on_leave: str = "remove",
                  max_overlap_fraction: float = 0.5, check_every: int = 100,
-                 sort_every: int = 1000):
+                 sort_every: int = 1000, comm=None):
+        """``comm``: the MPI communicator whose ranks share the run (mpi4py's
+        ``MPI.COMM_WORLD``); None: the world communicator when the process was started
+        under MPI (``mpirun``), else one rank (:mod:`fragdem.parallel`)."""
         # t = t_0 + (step - step_0) dt: (step_0, t_0) moves to the present step and time when
         # the time step is changed, so that time goes on (moving walls, outputs) and does not
         # jump to step x new dt
@@ -149,6 +152,11 @@ class Simulation:
         self.neighbors: NeighborList | None = None
         self.skin = skin
         self.threads = configure_threads(threads)
+        from .parallel import world
+        self.comm = world() if comm is None else comm
+        # on several ranks: which rows this rank owns, the ghosts (fragdem.parallel.domain);
+        # made at the first run
+        self._decomposition = None
         # the contact force computation: the kernels, their arguments and scratch
         self.force_compute = ForceCompute()
         # displacement + radius growth of each particle since the last neighbour build (the
@@ -375,6 +383,10 @@ class Simulation:
         ``release_times`` [s] (a number or one per particle; stream feeds, fragdem.stream):
         until then a particle moves at its velocity and no force (gravity included) and no
         contact acts on it or sees it."""
+        if self._decomposition is not None:
+            raise ValidationError(f"add_particles after the first run on {self.comm.Get_size()}"
+                                  " MPI ranks: not supported on several ranks yet (add every "
+                                  "particle before the first run)")
         positions = np.array(positions, dtype=np.float64, ndmin=2)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise ValidationError(f"positions has shape {positions.shape}: must be (n, 3)")
@@ -447,6 +459,9 @@ class Simulation:
     # -- checkpoints -------------------------------------------------------------------------------
     def save_checkpoint(self, path):
         """Write everything the next step depends on to an HDF5 file (atomically)."""
+        if self.comm.Get_size() > 1:
+            raise ValidationError(f"checkpoints of a run on {self.comm.Get_size()} MPI ranks: "
+                                  "not supported on several ranks yet")
         from .io.checkpoint import save_checkpoint
         return save_checkpoint(self, path)
 
@@ -488,6 +503,8 @@ class Simulation:
         "_stability",       # the instability guard: its in-run warnings (once a run)
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
+        "comm",             # the MPI communicator of this process's run
+        "_decomposition",   # a rank's share of a run on several ranks (no checkpoints yet)
     })
 
     def state_dict(self) -> dict:
@@ -650,7 +667,9 @@ class Simulation:
 
     # -- derived quantities ----------------------------------------------------------------------
     def kinetic_energy(self) -> tuple[float, float]:
-        """(translational, rotational) kinetic energy [J]."""
+        """(translational, rotational) kinetic energy [J] (of every rank's particles)."""
+        if self._decomposition is not None:
+            return self._decomposition.kinetic_energy(self)
         particles = self.particles
         translational = 0.5 * float(np.sum(particles.masses
                                            * np.einsum("ij,ij->i", particles.velocities,
@@ -721,6 +740,8 @@ class Simulation:
                                                    settled_only))
 
     def thermo(self) -> dict:
+        if self._decomposition is not None:
+            return self._decomposition.thermo(self)   # (reduced over the ranks)
         translational, rotational = self.kinetic_energy()
         row = {"step": self.step, "time": self.time, "particles": self.particles.count,
                "contacts": self.contact_count(),
@@ -890,6 +911,12 @@ class Simulation:
                         f"domain length along axis {'xyz'[axis]} = {self._box_length()[axis]:g} m "
                         f"is out of range: a periodic axis must be longer than 2 x (largest "
                         f"diameter + skin) = {2 * reach:g} m")
+        if self.comm.Get_size() > 1:
+            # several MPI ranks: refuse what they do not support yet; at the first run each
+            # rank keeps the particles of its sub-domain (after the skin is chosen: from all
+            # particles)
+            from .parallel.domain import prepare
+            self._decomposition = prepare(self, self._decomposition)
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
         # the first run after install: the kernels compile in parallel processes
@@ -965,8 +992,10 @@ class Simulation:
                 f"{1.0 - tolerance:g} radius on the side the wall's normal points to")
 
     def _handle_leavers(self):
+        """Remove (or refuse) the particles outside a non-periodic domain; returns the mask
+        of the rows removed (None: none)."""
         if self.domain_lower is None or self.particles.count == 0:
-            return
+            return None
         positions = self.particles.positions
         outside = np.zeros(self.particles.count, dtype=bool)
         for axis in range(3):
@@ -981,6 +1010,8 @@ class Simulation:
             self.lost_mass += float(self.particles.masses[outside].sum())
             self.lost_count += int(outside.sum())
             self.particles.remove(outside)
+            return outside
+        return None
 
     def _wrap_periodic(self):
         if not self.periodic.any():
@@ -994,17 +1025,27 @@ class Simulation:
     def _rebuild_neighbors(self):
         if not np.all(np.isfinite(self.particles.positions)):
             self.check_stability()   # raises with the step, the particles and the cause
+        decomposed = self._decomposition   # (several MPI ranks: fragdem.parallel.domain)
+        if decomposed is not None:
+            decomposed.drop_ghosts(self)
         self._wrap_periodic()
-        self._handle_leavers()
+        removed = self._handle_leavers()
         particles = self.particles
         lower = self.domain_lower if self.domain_lower is not None else np.zeros(3)
         upper = self.domain_upper if self.domain_upper is not None else np.ones(3)
-        if (self.sort_every and particles.count >= SORT_MIN_PARTICLES
-                and self.step - self._last_sort_step >= self.sort_every):
+        sort_due = bool(self.sort_every) and self.step - self._last_sort_step >= self.sort_every
+        if decomposed is not None:
+            # the serial run's sort (in the serial order it keeps), migration and ghosts
+            if decomposed.redistribute(self, removed, sort_due):
+                self._last_sort_step = self.step
+        elif sort_due and particles.count >= SORT_MIN_PARTICLES:
             self._sort_particles()
         neighbors = self.neighbors
         transfer = neighbors.build(particles.positions, particles.radii, particles.ids, lower,
-                                   upper, self.periodic)
+                                   upper, self.periodic,
+                                   None if decomposed is None else decomposed.extent())
+        if decomposed is not None:
+            transfer = decomposed.history_sources(self)
         history = self.pair_history
         history.remap(*transfer)   # (source rows, orientation changed)
         # pairs apart at the build may be skipped from now on: their history must be clean
@@ -1088,6 +1129,9 @@ class Simulation:
                 neighbors.reference_positions, neighbors.reference_radii, pending,
                 self._moved_since_build())
             rebuild = moved > 0.5 * neighbors.skin
+            if self._decomposition is not None:
+                # several ranks: a build on all of them, or the ghosts' new state
+                rebuild = self._decomposition.after_drift(self)
         else:
             if pending:
                 self._final_kick()
@@ -1134,6 +1178,7 @@ class Simulation:
         guard check) or the ``remaining`` steps of the run; 0 where it cannot take them (a
         fragmentation or user stage, no valid neighbour list, no particles)."""
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
+                or self._decomposition is not None   # (ghosts are exchanged after each drift)
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
                 or self._moved.shape[0] != self.particles.count

@@ -1,0 +1,17 @@
+"""One simulation on several MPI ranks: spatial domain decomposition with ghost particles.
+
+One job per module:
+
+* :mod:`.communicator`: the world communicator when the process was started under MPI
+  (``mpirun``), a serial stand-in otherwise, so that nothing needs mpi4py installed;
+* :mod:`.decomposition`: the sub-domains (recursive coordinate bisection by particle count),
+  the owner of a position and the ranks a particle is a ghost on (NumPy functions);
+* :mod:`.exchange`: packing of particles (every field of ``fragdem.state.PARTICLE_FIELDS``, by
+  name) and of contact-history rows, and their exchange between ranks;
+* :mod:`.domain`: the per-rank state of a decomposed run (which rows are owned, each
+  particle's place in the serial order, the ghosts) and the steps it adds to a time step;
+* :mod:`.support`: what a run on several ranks does not support yet (refused with an error).
+"""
+from .communicator import SerialCommunicator, started_under_mpi, world
+
+__all__ = ["SerialCommunicator", "started_under_mpi", "world"]

@@ -1,0 +1,92 @@
+"""Sub-domains of a decomposed run: recursive coordinate bisection by particle count, the owner
+of a position, and the ranks on which a particle is a ghost. NumPy functions of positions and
+boxes, testable without MPI.
+
+A decomposition is an array ``boxes`` of shape (P, 2, 3): rank r owns the points x with
+``boxes[r, 0] <= x < boxes[r, 1]`` on every axis. The boxes tile all of space (the outer faces
+are at -inf and +inf), so every position has exactly one owner, also a particle that has left
+the region the cuts were made in.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def bisection_boxes(positions: np.ndarray, ranks: int) -> np.ndarray:
+    """Recursive coordinate bisection (Berger & Bokhari, IEEE Trans. Comput. 36, 570-580,
+    1987): the set of points is cut normal to its longest extent so that the two halves hold
+    particles in the ratio of the ranks given to each (floor(P/2) : ceil(P/2)), and each half
+    is cut again until one box per rank is left. Returns ``boxes`` (P, 2, 3), outer faces at
+    +-inf. ``ranks`` >= 1; the cut of a set without points (or of one coordinate only) is at
+    its middle, so that every rank gets a box."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    ranks = int(ranks)
+    if ranks < 1:
+        raise ValueError(f"ranks = {ranks} is out of range: must be >= 1")
+    boxes = np.empty((ranks, 2, 3))
+    whole = np.array([np.full(3, -np.inf), np.full(3, np.inf)])
+    _bisect(positions, whole, 0, ranks, boxes)
+    return boxes
+
+
+def _bisect(points, box, first, ranks, boxes):
+    """Cut ``box`` (with ``points`` inside) for the ``ranks`` ranks from ``first`` on."""
+    if ranks == 1:
+        boxes[first] = box
+        return
+    low_ranks = ranks // 2
+    if points.shape[0]:
+        extent = points.max(axis=0) - points.min(axis=0)
+        axis = int(np.argmax(extent))
+        coordinates = np.sort(points[:, axis], kind="stable")
+        # the first particle of the upper part: low_ranks / ranks of the points lie below
+        split = (points.shape[0] * low_ranks) // ranks
+        if split == 0:
+            cut = np.nextafter(coordinates[0], -np.inf)
+        else:
+            # halfway between the last point below and the first above (equal coordinates
+            # go to the upper part, so the counts differ from the ratio only where points
+            # share the coordinate of the cut)
+            cut = 0.5 * (coordinates[split - 1] + coordinates[min(split, coordinates.size - 1)])
+    else:
+        finite = np.where(np.isfinite(box), box, 0.0)
+        axis = 0
+        cut = 0.5 * (finite[0, 0] + finite[1, 0])
+    lower, upper = box.copy(), box.copy()
+    lower[1, axis] = cut
+    upper[0, axis] = cut
+    below = points[:, axis] < cut
+    _bisect(points[below], lower, first, low_ranks, boxes)
+    _bisect(points[~below], upper, first + low_ranks, ranks - low_ranks, boxes)
+
+
+def owner_of(positions: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """The rank whose box holds each position (int64; every position has one: the boxes tile
+    space). A position that is not finite has no box: -1."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    owner = np.full(positions.shape[0], -1, np.int64)
+    for rank in range(boxes.shape[0]):
+        inside = np.all((positions >= boxes[rank, 0]) & (positions < boxes[rank, 1]), axis=1)
+        owner[inside] = rank
+    return owner
+
+
+def distance_to_box(positions: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Euclidean distance of each position to the box (0 inside)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    below = np.maximum(box[0] - positions, 0.0)
+    above = np.maximum(positions - box[1], 0.0)
+    gap = np.maximum(below, above)   # (one of the two is zero on each axis)
+    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
+
+
+def ghost_ranks(positions: np.ndarray, owners: np.ndarray, boxes: np.ndarray,
+                cutoff: float) -> np.ndarray:
+    """(N, P) booleans: particle n is a ghost on rank r when r does not own it and it lies
+    closer than ``cutoff`` to r's box. With ``cutoff`` the largest pair reach of the
+    neighbour list (2 R_max + skin), every partner of a rank's own particles is there."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    ghosts = np.zeros((positions.shape[0], boxes.shape[0]), np.bool_)
+    for rank in range(boxes.shape[0]):
+        ghosts[:, rank] = (distance_to_box(positions, boxes[rank]) < cutoff) & (owners != rank)
+    return ghosts

@@ -1,0 +1,395 @@
+"""The per-rank state of a run on several MPI ranks, and the steps it adds to a time step.
+
+Each rank holds the particles of its sub-domain (:mod:`.decomposition`; *owned*) and, as
+*ghosts*, every particle of the other ranks within the largest pair reach (2 R_max + skin) of
+its box. Its rows are kept in the particles' order of the serial run (``order_key``: the row a
+particle would have in one process; the rows of a serial run are the order particles were
+added in, re-ordered by the spatial sort, which is repeated here with reductions over the
+ranks). The neighbour list is built on the rank's rows with the cell grids of the whole
+system (:class:`GlobalExtent`), so an owned particle has the pairs of the serial run, owned by
+the same particle, in the same order: the pair kernel then forms its force and torque sums
+with the same operands in the same order, and the results are those of the serial run bit
+for bit, for any number of ranks and threads (forces on ghosts are computed too, and not used).
+
+Between two neighbour builds the rows do not change: after each drift the owners send their
+ghosts' positions, velocities, angular velocities and displacements since the build
+(:meth:`DecomposedRun.after_drift`). At a build (all ranks together, when any particle moved
+more than skin / 2) the ghosts are dropped, the particles that left the box move to the
+rank whose box holds them with all their fields and the history rows of their contacts, and
+the ghosts are sent again (:meth:`DecomposedRun.redistribute`).
+
+History of a contact: the row of a pair that has an owned particle on a rank is that of the
+serial run (its two particles are exact at every step, and it was exact at the build). At a
+build the history rows a rank keeps are those, with the rows that migrating particles bring
+from their old rank; the new pairs take theirs by id key (:meth:`DecomposedRun.
+history_sources`).
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..neighbor import transfer_rows
+from ..state import PairHistory
+from .communicator import allreduce_array
+from .decomposition import bisection_boxes, ghost_ranks, owner_of
+from .exchange import (append_packed, concatenate_packed, exchange, pack_history,
+                       pack_particles, packed_count)
+from .support import refuse_unsupported
+
+
+class GlobalExtent:
+    """The reductions over all ranks that a neighbour build needs for the grids of the whole
+    system (:meth:`fragdem.neighbor.NeighborList.build`): each particle counted once, on the
+    rank that owns it (``counted``: the owned rows)."""
+
+    def __init__(self, comm, counted: np.ndarray):
+        self.comm = comm
+        self.counted = counted
+
+    def bounds(self, positions, radii):
+        """(particles in all, largest radius, smallest radius, lower corner, upper corner of
+        the bounding box of all particles)."""
+        local = np.full(8, -np.inf)
+        if positions.shape[0]:
+            local[0] = radii.max()
+            local[1] = -radii.min()
+            local[2:5] = [positions[:, axis].max() for axis in range(3)]
+            local[5:8] = [-positions[:, axis].min() for axis in range(3)]
+        largest = allreduce_array(self.comm, local, "max")
+        total = int(self.comm.allreduce(int(np.count_nonzero(self.counted))))
+        if not total:
+            return 0, 0.0, 0.0, np.zeros(3), np.zeros(3)
+        return total, largest[0], -largest[1], -largest[5:8], largest[2:5]
+
+    def members(self, level_of, levels) -> np.ndarray:
+        """Particles of all ranks on each grid level."""
+        return allreduce_array(self.comm, np.bincount(level_of[self.counted],
+                                                      minlength=levels).astype(np.int64), "sum")
+
+    def crowding(self, cell_of, cells) -> float:
+        """sum n_c**2 / N over the cells of the grid, n_c counted over all ranks (as
+        fragdem.neighbor._crowding; the cell counts of every rank are summed, an array of one
+        integer per cell)."""
+        occupancy = allreduce_array(self.comm, np.bincount(cell_of[self.counted],
+                                                           minlength=int(cells)), "sum")
+        total = int(occupancy.sum())
+        return float(np.sum(occupancy * occupancy)) / total if total else 0.0
+
+
+def prepare(sim, decomposed):
+    """At the start of every run on several ranks: refuse what is not supported yet, and at
+    the first one distribute the particles (every rank built the same simulation; each
+    keeps those of its box). Returns the DecomposedRun."""
+    refuse_unsupported(sim)
+    if decomposed is None:
+        decomposed = DecomposedRun(sim)
+    return decomposed
+
+
+class DecomposedRun:
+    """Which rows of ``sim.particles`` this rank owns, each row's place in the serial order,
+    the sub-domains and the ghost exchange of the present neighbour list."""
+
+    def __init__(self, sim):
+        comm = sim.comm
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.size = comm.Get_size()
+        particles = sim.particles
+        if sim.neighbors is not None and sim.neighbors.builds:
+            raise ValidationError(
+                "a simulation that has run before (or was loaded from a checkpoint) cannot go "
+                f"on on {self.size} MPI ranks: not supported on several ranks yet; start it on "
+                "several ranks from its initial state")
+        # every rank must have built the same simulation
+        signature = (particles.count, int(particles.ids.sum()) if particles.count else 0,
+                     float(particles.positions.sum()) if particles.count else 0.0)
+        signatures = comm.allgather(signature)
+        if any(other != signature for other in signatures):
+            raise ValidationError(
+                f"the {self.size} MPI ranks built different simulations (particles, sum of ids, "
+                f"sum of positions: {signatures}); every rank must add the same particles")
+        self.boxes = bisection_boxes(particles.positions, self.size)
+        owners = owner_of(particles.positions, self.boxes)
+        mine = owners == self.rank
+        # the serial order: the rows of the simulation every rank built
+        self.order_key = np.flatnonzero(mine).astype(np.int64)
+        particles.remove(~mine)
+        self.owned = np.ones(particles.count, np.bool_)
+        self.send_rows: dict[int, np.ndarray] = {}
+        self.receive_rows: dict[int, np.ndarray] = {}
+        self._old_history = None
+        self._received_history: list[dict] = []
+        # counts of this rank: builds, particles that migrated here, history rows they
+        # brought, ghosts received at the last build
+        self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0}
+        if sim.neighbors is not None:
+            sim.neighbors.invalidate()
+        self._install_abort_hook()
+
+    def _install_abort_hook(self):
+        """An exception that ends one rank's script ends every rank (MPI_Abort), instead of
+        leaving the others waiting in a collective forever."""
+        previous = sys.excepthook
+        comm = self.comm
+
+        def abort_all(kind, value, traceback):
+            previous(kind, value, traceback)
+            sys.stderr.flush()
+            comm.Abort(1)
+
+        if getattr(sys.excepthook, "__name__", "") != "abort_all":
+            sys.excepthook = abort_all
+
+    # -- reductions ---------------------------------------------------------------------------
+    def total(self, value):
+        """The sum of a number over the ranks."""
+        return self.comm.allreduce(value)
+
+    def maximum(self, value: float) -> float:
+        return float(allreduce_array(self.comm, np.array([value], np.float64), "max")[0])
+
+    def owned_count(self) -> int:
+        return int(self.total(int(np.count_nonzero(self.owned))))
+
+    # -- a time step ----------------------------------------------------------------------------
+    def after_drift(self, sim) -> bool:
+        """After the drift of a step: whether any rank's particle moved more than skin / 2
+        since the build (then every rank rebuilds); else the ghosts' new positions,
+        velocities, angular velocities and displacements come from their owners."""
+        moved = sim._moved_since_build()
+        own = float(moved[self.owned].max(initial=0.0))
+        rebuild = self.maximum(own) > 0.5 * sim.neighbors.skin
+        if not rebuild:
+            self.refresh_ghosts(sim)
+        return rebuild
+
+    def refresh_ghosts(self, sim):
+        particles = sim.particles
+        moved = sim._moved_since_build()
+        outgoing = [None] * self.size
+        for rank, rows in self.send_rows.items():
+            outgoing[rank] = (particles.positions[rows], particles.velocities[rows],
+                              particles.angular_velocities[rows], moved[rows])
+        for rank, item in enumerate(exchange(self.comm, outgoing)):
+            if item is None:
+                continue
+            rows = self.receive_rows[rank]
+            particles.positions[rows] = item[0]
+            particles.velocities[rows] = item[1]
+            particles.angular_velocities[rows] = item[2]
+            moved[rows] = item[3]
+
+    # -- a neighbour build ------------------------------------------------------------------------
+    def drop_ghosts(self, sim):
+        """First part of a build: keep the history rows of the pairs that have an owned
+        particle (by key), then drop the ghost rows."""
+        particles = sim.particles
+        neighbors = sim.neighbors
+        history = sim.pair_history
+        rows = np.zeros(0, np.int64)
+        keys = np.zeros(0, np.int64)
+        if (neighbors is not None and neighbors.pair_count
+                and history.shear.shape[0] == neighbors.pair_count
+                and neighbors.owned_start.shape[0] - 1 == particles.count):
+            keys = neighbors.keys
+            rows = np.flatnonzero(self.owned[neighbors.pair_i] | self.owned[neighbors.pair_j])
+        self._old_history = pack_history(history, keys, rows)
+        particles.remove(~self.owned)
+        self.order_key = self.order_key[self.owned]
+        self.owned = np.ones(particles.count, np.bool_)
+
+    def redistribute(self, sim, removed, sort_due: bool) -> bool:
+        """The rest of a build before the search: the particles removed on leaving the domain
+        (``removed``, a mask of the rows, or None) leave the serial order too; the spatial sort
+        of the serial run (``sort_due`` and enough particles in all); migration; ghosts; the
+        rows in the serial order. Returns whether the sort was done."""
+        particles = sim.particles
+        if removed is not None:
+            self.order_key = self.order_key[~removed]
+        from ..simulation import SORT_MIN_PARTICLES
+        sorted_now = bool(sort_due) and self.owned_count() >= SORT_MIN_PARTICLES
+        if sorted_now:
+            self._sort_keys(sim)
+        self._migrate(sim)
+        self._send_ghosts(sim)
+        order = np.argsort(self.order_key, kind="stable")
+        particles.reorder(order)
+        self.order_key = self.order_key[order]
+        self.owned = self.owned[order]
+        row_of = np.empty(order.shape[0], np.int64)
+        row_of[order] = np.arange(order.shape[0])
+        self.send_rows = {rank: row_of[rows] for rank, rows in self.send_rows.items()}
+        self.receive_rows = {rank: row_of[rows] for rank, rows in self.receive_rows.items()}
+        return sorted_now
+
+    def extent(self) -> GlobalExtent:
+        return GlobalExtent(self.comm, self.owned)
+
+    def history_sources(self, sim):
+        """After the search: the history the new pairs take (the rows kept at
+        :meth:`drop_ghosts` and those the migrated particles brought), made the old table of
+        ``sim.pair_history``; returns (source rows, orientation changed) for its remap."""
+        history = sim.pair_history
+        pieces = [self._old_history] + self._received_history
+        old = concatenate_packed(pieces) if len(pieces) > 1 else pieces[0]
+        for name in PairHistory.HISTORY_FIELDS:
+            setattr(history, name, old[name])
+        self._old_history = None
+        self._received_history = []
+        return transfer_rows(old["keys"], sim.neighbors.keys)
+
+    def _sort_keys(self, sim):
+        """The serial run's spatial sort (Simulation._sort_particles) of the particles of all
+        ranks, as new places in the serial order: the cell of each particle in a grid of the
+        largest reach from the lowest corner of all particles, the axis with the most cells
+        slowest, ties in the old order."""
+        particles = sim.particles
+        positions = particles.positions
+        reach = 2.0 * self.maximum(float(particles.radii.max(initial=-np.inf))) \
+            + sim.neighbors.skin
+        local_low = np.array([positions[:, axis].min(initial=np.inf) for axis in range(3)])
+        low = allreduce_array(self.comm, local_low, "min")
+        cells = np.floor((positions - low) / reach).astype(np.int64)
+        local_counts = cells.max(axis=0) + 1 if particles.count else np.zeros(3, np.int64)
+        counts = allreduce_array(self.comm, local_counts, "max")
+        flat = np.zeros(particles.count, np.int64)
+        for axis in np.argsort(-counts, kind="stable"):   # most cells first (slowest)
+            flat = flat * counts[axis] + cells[:, axis]
+        bound = int(self.maximum(float(self.order_key.max(initial=0)))) + 1
+        if float(counts.prod()) * bound >= 2.0 ** 62:
+            raise ValidationError(f"the spatial sort of {bound} particles in {counts.tolist()} "
+                                  "cells on several ranks is out of range: set sort_every = 0")
+        combined = flat * bound + self.order_key
+        everyone = np.sort(np.concatenate(self.comm.allgather(combined)))
+        self.order_key = np.searchsorted(everyone, combined).astype(np.int64)
+
+    def _migrate(self, sim):
+        """Owned particles whose position lies in another rank's box go there, with every
+        field, their place in the serial order and the history rows of their pairs."""
+        particles = sim.particles
+        owners = owner_of(particles.positions, self.boxes)
+        owners[owners < 0] = self.rank   # (not finite: the stability guard stops the run)
+        leaving = owners != self.rank
+        self._received_history = []
+        outgoing = [None] * self.size
+        old = self._old_history
+        if leaving.any():
+            history_owner = old["keys"] >> 32
+            history_partner = old["keys"] & 0xFFFFFFFF
+            for rank in np.unique(owners[leaving]):
+                rows = np.flatnonzero(owners == rank)
+                ids = particles.ids[rows]
+                pairs = np.flatnonzero(np.isin(history_owner, ids)
+                                       | np.isin(history_partner, ids))
+                outgoing[int(rank)] = (
+                    pack_particles(particles, rows, {"order_key": self.order_key}),
+                    {name: values[pairs] if values.shape[0] == old["keys"].shape[0]
+                     else values for name, values in old.items()})
+        incoming = exchange(self.comm, outgoing)
+        particles.remove(leaving)
+        keys = [self.order_key[~leaving]]
+        for item in incoming:
+            if item is None:
+                continue
+            packed, history_rows = item
+            append_packed(particles, packed)
+            keys.append(packed["order_key"])
+            self._received_history.append(history_rows)
+            self.statistics["migrated_in"] += packed_count(packed)
+            self.statistics["history_rows_in"] += int(history_rows["keys"].shape[0])
+        self.order_key = np.concatenate(keys)
+        self.owned = np.ones(particles.count, np.bool_)
+
+    def _send_ghosts(self, sim):
+        """Every particle within the largest pair reach (2 R_max + skin) of another rank's box
+        is sent there whole, as a ghost."""
+        particles = sim.particles
+        largest = self.maximum(float(particles.radii.max(initial=0.0)))
+        cutoff = 2.0 * largest + sim.neighbors.skin
+        ghosts = ghost_ranks(particles.positions, np.full(particles.count, self.rank),
+                             self.boxes, cutoff)
+        outgoing = [None] * self.size
+        self.send_rows = {}
+        for rank in range(self.size):
+            if rank == self.rank:
+                continue
+            rows = np.flatnonzero(ghosts[:, rank])
+            self.send_rows[rank] = rows
+            outgoing[rank] = pack_particles(particles, rows, {"order_key": self.order_key})
+        owned_count = particles.count
+        keys = [self.order_key]
+        self.receive_rows = {}
+        for rank, packed in enumerate(exchange(self.comm, outgoing)):
+            if packed is None:
+                continue
+            appended = append_packed(particles, packed)
+            self.receive_rows[rank] = np.arange(appended.start, appended.stop)
+            keys.append(packed["order_key"])
+        self.order_key = np.concatenate(keys)
+        self.owned = np.zeros(particles.count, np.bool_)
+        self.owned[:owned_count] = True
+        self.statistics["builds"] += 1
+        self.statistics["ghosts"] = particles.count - owned_count
+        if packed_count(outgoing[self.rank] or {"ids": np.zeros(0)}):
+            raise AssertionError("a rank sent ghosts to itself")
+
+    # -- what is measured -------------------------------------------------------------------------
+    def kinetic_energy(self, sim) -> tuple[float, float]:
+        """(translational, rotational) kinetic energy [J] of all ranks' owned particles."""
+        particles = sim.particles
+        rows = self.owned
+        masses = particles.masses[rows]
+        velocities = particles.velocities[rows]
+        spins = particles.angular_velocities[rows]
+        translational = 0.5 * float(np.sum(masses * np.einsum("ij,ij->i", velocities,
+                                                             velocities)))
+        inertia = 0.4 * masses * particles.radii[rows] ** 2
+        rotational = 0.5 * float(np.sum(inertia * np.einsum("ij,ij->i", spins, spins)))
+        totals = allreduce_array(self.comm, np.array([translational, rotational]), "sum")
+        return float(totals[0]), float(totals[1])
+
+    def thermo(self, sim) -> dict:
+        """The thermo row of all ranks: sums over the owned particles (kinetic energy,
+        particles, contacts: a pair counted on the rank of its owner), the largest overlap
+        ratio and wall time, and the deep contacts each rank sees, summed (a deep contact at
+        a sub-domain face is seen, and counted, on both ranks)."""
+        translational, rotational = self.kinetic_energy(sim)
+        particles = sim.particles
+        history = sim.pair_history
+        neighbors = sim.neighbors
+        contacts = int(np.count_nonzero(particles.wall_overlap[self.owned] > 0.0))
+        if neighbors is not None and history.overlap.shape[0] == neighbors.pair_count:
+            contacts += int(np.count_nonzero((history.overlap > 0.0)
+                                             & self.owned[neighbors.pair_i]))
+        local = np.array([float(np.count_nonzero(self.owned)), float(contacts),
+                          float(sim.lost_mass), float(sim.lost_count)])
+        totals = allreduce_array(self.comm, local, "sum")
+        largest = allreduce_array(self.comm, np.array([sim.max_overlap_ratio(),
+                                                       sim.wall_time]), "max")
+        removed = sim.inserted_and_removed()
+        removed.update(removed_mass=float(totals[2]), removed_count=int(totals[3]))
+        return {"step": sim.step, "time": sim.time, "particles": int(totals[0]),
+                "contacts": int(totals[1]),
+                "kinetic_energy_translational": translational,
+                "kinetic_energy_rotational": rotational,
+                "max_overlap_ratio": float(largest[0]),
+                "deep_contacts": int(self.total(sim._stability.deep_contact_count(sim))),
+                **removed, "wall_time": float(largest[1])}
+
+    def gather(self, sim, fields=("ids", "positions", "velocities", "angular_velocities"),
+               root: int = 0):
+        """The owned particles of all ranks on rank ``root`` (None on the others): a dict of
+        the ``fields``, in ascending id."""
+        particles = sim.particles
+        mine = {name: particles.field(name)[self.owned] for name in fields}
+        mine.setdefault("ids", particles.ids[self.owned])
+        pieces = self.comm.gather(mine, root=root)
+        if pieces is None:
+            return None
+        joined = concatenate_packed(pieces)
+        order = np.argsort(joined["ids"], kind="stable")
+        return {name: values[order] for name, values in joined.items()}

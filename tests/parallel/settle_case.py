@@ -1,0 +1,77 @@
+"""A small settling bed (jittered lattice in a box with five plane walls, gravity), run for some
+steps and written as one .npz of every particle, in ascending id (rank 0 on several ranks).
+
+    [mpirun -n P] python settle_case.py OUT.npz [--steps N] [--nx 6 --ny 6 --nz 8]
+        [--sort-every K] [--threads T]
+
+Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+
+def build(nx, ny, nz, sort_every, threads, multilevel=None):
+    import fragdem
+    diameter = 2e-3
+    spacing = 1.15 * diameter
+    rng = np.random.default_rng(12345)
+    grid = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"),
+                    axis=-1).reshape(-1, 3)
+    positions = (grid + 0.5) * spacing + rng.uniform(-0.02, 0.02, grid.shape) * diameter
+    positions[:, 2] += 0.2 * diameter
+    radii = 0.5 * diameter * rng.uniform(0.9, 1.1, grid.shape[0])
+    lower = np.zeros(3)
+    upper = np.array([nx * spacing, ny * spacing, (nz + 4) * spacing])
+    sim = fragdem.Simulation(timestep=1e-5, gravity=(0, 0, -9.81), skin=2e-4, threads=threads,
+                             sort_every=sort_every)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
+    sim.add_box(lower, upper, "glass", open_top=True)
+    sim.add_particles(positions, radii, "glass",
+                      velocities=rng.uniform(-0.5, 0.5, positions.shape))
+    if multilevel is not None:
+        from fragdem.neighbor import NeighborList
+        sim.neighbors = NeighborList(sim.skin, multilevel=multilevel)
+    return sim
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser()
+    parser.add_argument("out")
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--nx", type=int, default=6)
+    parser.add_argument("--ny", type=int, default=6)
+    parser.add_argument("--nz", type=int, default=8)
+    parser.add_argument("--sort-every", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--multilevel", choices=("auto", "on", "off"), default="auto")
+    args = parser.parse_args(argv)
+    import fragdem.simulation
+    if args.sort_every:
+        # the spatial sort of a large bed, on a small one (the serial run and the ranks alike)
+        fragdem.simulation.SORT_MIN_PARTICLES = 0
+    sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
+                {"auto": None, "on": True, "off": False}[args.multilevel])
+    sim.run(args.steps, progress=False)
+    thermo = sim.thermo()
+    statistics = np.zeros(4, np.int64)   # builds, migrated, history rows brought, ghosts
+    if sim.comm.Get_size() > 1:
+        mine = np.array(list(sim._decomposition.statistics.values()), np.int64)
+        statistics = sim.comm.allreduce(mine)
+        state = sim._decomposition.gather(sim)
+    else:
+        order = np.argsort(sim.particles.ids)
+        state = {name: sim.particles.field(name)[order]
+                 for name in ("ids", "positions", "velocities", "angular_velocities")}
+    if state is not None:
+        np.savez(args.out, ranks=sim.comm.Get_size(),
+                 kinetic=np.array([thermo["kinetic_energy_translational"],
+                                   thermo["kinetic_energy_rotational"]]),
+                 contacts=thermo["contacts"], statistics=statistics, **state)
+
+
+if __name__ == "__main__":
+    main()
