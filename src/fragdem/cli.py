@@ -62,11 +62,32 @@ def _reporting(command):
             return command(*args, **kwargs)
         except ValidationError as error:
             click.echo(f"error: {error}", err=True)
+            _end_every_rank(EXIT_INVALID)
             sys.exit(EXIT_INVALID)
         except SimulationError as error:
             click.echo(f"error: {error}", err=True)
+            _end_every_rank(EXIT_SIMULATION)
             sys.exit(EXIT_SIMULATION)
     return wrapper
+
+
+def _world_size_and_rank() -> tuple[int, int]:
+    """(ranks, this rank) of the MPI world when started under mpirun with mpi4py imported
+    (a run on several ranks imports it), else (1, 0)."""
+    from .parallel.communicator import started_under_mpi
+    if not started_under_mpi() or "mpi4py.MPI" not in sys.modules:
+        return 1, 0
+    world = sys.modules["mpi4py.MPI"].COMM_WORLD
+    return world.Get_size(), world.Get_rank()
+
+
+def _end_every_rank(status: int):
+    """On several MPI ranks an error on one of them ends them all (MPI_Abort), so that none
+    waits for it forever."""
+    size, _ = _world_size_and_rank()
+    if size > 1:
+        sys.stderr.flush()
+        sys.modules["mpi4py.MPI"].COMM_WORLD.Abort(status)
 
 
 def _build(case, output_dir=None, with_outputs=True, compile_early=False, warned=None):
@@ -243,17 +264,23 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
                        "replaces it (use --resume to continue that run instead)", err=True)
         simulation, steps = _build(loaded, output_dir, compile_early=True)
         out = output_directory(loaded, output_dir)
+    ranks = simulation.comm.Get_size()
+    # (on several ranks: all of them, a reduction)
+    start_count = simulation.thermo()["particles"] if ranks > 1 else simulation.particles.count
+    if simulation.comm.Get_rank() != 0:
+        quiet = True   # several MPI ranks: rank 0 reports
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
         for line in conversion_lines(loaded):
             click.echo(line)
-        click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
+        click.echo(f"particles: {start_count}"
+                   + ("" if ranks > 1 else f" ({_count_by_material(simulation)})") + "; "
                    f"walls: {_wall_count(simulation)}; materials: "
-                   f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
+                   f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}"
+                   + (f" on each of {ranks} MPI ranks" if ranks > 1 else ""))
         click.echo(_timestep_line(simulation))
         click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
     progress = False if quiet else loaded.model.output.progress
-    start_count = simulation.particles.count
     start_wall = simulation.wall_time
     try:
         simulation.run(steps, progress=progress)
@@ -265,12 +292,21 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         sys.exit(EXIT_INTERRUPTED)
     _checkpoint_at_the_end(simulation)
     wall = simulation.wall_time - start_wall
-    mean_count = 0.5 * (start_count + simulation.particles.count)
-    rate = mean_count * steps / wall if wall > 0.0 else math.inf
+    end_count = simulation.particles.count
+    row = None
+    if ranks > 1:
+        # every rank's share (the reductions are collective: every rank takes part)
+        row = simulation.thermo()
+        end_count, wall = row["particles"], row["wall_time"] - start_wall
     translational, rotational = simulation.kinetic_energy()
-    lost = f", {simulation.lost_count} left the domain" if simulation.lost_count else ""
+    if simulation.comm.Get_rank() != 0:
+        return
+    mean_count = 0.5 * (start_count + end_count)
+    rate = mean_count * steps / wall if wall > 0.0 else math.inf
+    lost_count = row["removed_count"] if ranks > 1 else simulation.lost_count
+    lost = f", {lost_count} left the domain" if lost_count else ""
     click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
-               f"{rate:.3g} particle-steps/s; {simulation.particles.count} particles{lost}")
+               f"{rate:.3g} particle-steps/s; {end_count} particles{lost}")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
     stage = simulation._fragmentation_stage

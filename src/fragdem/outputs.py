@@ -223,6 +223,8 @@ class ThermoWriter(Operation):
             track_wall_loads(simulation)
             extra = extra + tuple(name for name in wall_load_columns(simulation)
                                   if name not in extra)
+        if simulation.comm.Get_rank() != 0:
+            return   # several MPI ranks: every rank computes the reduced row, rank 0 writes it
         columns = DEFAULT_COLUMNS
         if self.resume and self.path.exists():
             # a table written before the deep_contacts or the inserted/removed columns existed
@@ -247,6 +249,9 @@ class ThermoWriter(Operation):
         return {name: row[name] for name in self.table.columns}
 
     def __call__(self, simulation):
+        if self.table is None:   # (a rank other than 0: the reductions only)
+            simulation.thermo()
+            return
         self.table.append(self.row(simulation))
 
     def close(self, simulation):

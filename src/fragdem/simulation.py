@@ -151,9 +151,11 @@ class Simulation:
         self.gravity = gravity
         self.neighbors: NeighborList | None = None
         self.skin = skin
-        self.threads = configure_threads(threads)
         from .parallel import world
+        from .parallel.communicator import threads_per_rank
         self.comm = world() if comm is None else comm
+        self.threads = configure_threads(threads_per_rank(self.comm) if threads is None
+                                         else threads)
         # on several ranks: which rows this rank owns, the ghosts (fragdem.parallel.domain);
         # made at the first run
         self._decomposition = None

@@ -84,3 +84,16 @@ def allreduce_array(comm, values, operation: str):
     result = np.empty_like(values)
     comm.Allreduce(values, result, op={"sum": MPI.SUM, "max": MPI.MAX, "min": MPI.MIN}[operation])
     return result
+
+
+def threads_per_rank(comm) -> int | None:
+    """The numba threads a rank takes when none are asked for: the CPU cores shared among the
+    ranks on this machine (MPI_LOCALNRANKS or OMPI_COMM_WORLD_LOCAL_SIZE, else all ranks), at
+    least 1; None on one rank (numba's own default). More threads than cores makes the ranks
+    wait for each other at every exchange."""
+    size = comm.Get_size()
+    if size == 1:
+        return None
+    local = os.environ.get("MPI_LOCALNRANKS") or os.environ.get("OMPI_COMM_WORLD_LOCAL_SIZE")
+    local = int(local) if local and local.isdigit() else size
+    return max(1, (os.cpu_count() or 1) // max(local, 1))

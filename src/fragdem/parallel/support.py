@@ -26,7 +26,8 @@ def unsupported(sim) -> list[str]:
         if not isinstance(operation, ThermoWriter):
             found.append(f"the operation {type(operation).__name__} (only ThermoWriter "
                          "runs on several ranks: VTK, checkpoints, events, PSD and feeds do "
-                         "not yet)")
+                         "not yet; in a case file set output.vtk_every = 0 and "
+                         "output.checkpoint_every = 0)")
         elif operation.wall_loads:
             found.append("wall loads in thermo.csv")
     return found
