@@ -49,9 +49,17 @@ def _bisect(points, box, first, ranks, boxes):
             # share the coordinate of the cut)
             cut = 0.5 * (coordinates[split - 1] + coordinates[min(split, coordinates.size - 1)])
     else:
-        finite = np.where(np.isfinite(box), box, 0.0)
+        # no points: a cut inside the box along x (its middle, or 1 from its one finite face)
         axis = 0
-        cut = 0.5 * (finite[0, 0] + finite[1, 0])
+        low, high = box[0, 0], box[1, 0]
+        if np.isfinite(low) and np.isfinite(high):
+            cut = 0.5 * (low + high)
+        elif np.isfinite(low):
+            cut = low + 1.0
+        elif np.isfinite(high):
+            cut = high - 1.0
+        else:
+            cut = 0.0
     lower, upper = box.copy(), box.copy()
     lower[1, axis] = cut
     upper[0, axis] = cut

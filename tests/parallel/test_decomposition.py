@@ -1,0 +1,63 @@
+"""Sub-domains, owners and ghosts (fragdem.parallel.decomposition): plain NumPy, no MPI."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from fragdem.parallel.decomposition import (bisection_boxes, distance_to_box, ghost_ranks,
+                                            owner_of)
+
+coordinates = st.floats(-1.0, 1.0, allow_nan=False, width=64)
+point_sets = arrays(np.float64, st.tuples(st.integers(0, 60), st.just(3)), elements=coordinates)
+
+
+@given(points=point_sets, ranks=st.integers(1, 7), probes=point_sets)
+@settings(max_examples=150, deadline=None)
+def test_boxes_tile_space(points, ranks, probes):
+    """Every position, the cut points and any other, has exactly one owner."""
+    boxes = bisection_boxes(points, ranks)
+    assert boxes.shape == (ranks, 2, 3)
+    for sample in (points, probes):
+        inside = np.stack([np.all((sample >= box[0]) & (sample < box[1]), axis=1)
+                           for box in boxes], axis=1)
+        assert np.all(inside.sum(axis=1) == 1)
+        assert np.array_equal(owner_of(sample, boxes), np.argmax(inside, axis=1))
+
+
+def test_bisection_balances_the_counts():
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0.0, 1.0, (1000, 3)) * [4.0, 1.0, 1.0]   # x the longest
+    for ranks in (2, 3, 4, 5):
+        owners = owner_of(points, bisection_boxes(points, ranks))
+        counts = np.bincount(owners, minlength=ranks)
+        assert counts.max() - counts.min() <= 1, counts
+    boxes = bisection_boxes(points, 2)
+    assert np.isfinite(boxes[0, 1, 0]) and np.all(np.isinf(boxes[:, :, 1:]))   # cut normal to x
+
+
+def test_distance_to_box_is_the_euclidean_distance():
+    box = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
+    points = np.array([[0.5, 1.0, 1.0], [2.0, 1.0, 1.0], [2.0, 3.0, 4.0], [-1.0, -2.0, 1.0]])
+    assert distance_to_box(points, box) == pytest.approx([0.0, 1.0, np.sqrt(3.0),
+                                                          np.sqrt(5.0)])
+
+
+@given(points=arrays(np.float64, st.tuples(st.integers(2, 60), st.just(3)),
+                     elements=st.floats(0.0, 1.0, allow_nan=False, width=64)),
+       ranks=st.integers(2, 6), cutoff=st.floats(0.01, 0.5))
+@settings(max_examples=150, deadline=None)
+def test_migration_then_ghosts_loses_and_duplicates_nothing(points, ranks, cutoff):
+    """Owners from the boxes (migration), then ghosts: each particle is owned by one rank, is
+    nowhere a ghost and owned at once, and every pair closer than the cutoff that has a
+    particle owned by rank r has its other particle on r (owned or ghost)."""
+    boxes = bisection_boxes(points[: points.shape[0] // 2 + 1], ranks)   # cuts of the past
+    owners = owner_of(points, boxes)
+    assert np.all((owners >= 0) & (owners < ranks))
+    ghosts = ghost_ranks(points, owners, boxes, cutoff)
+    assert not np.any(ghosts[np.arange(points.shape[0]), owners])
+    present = ghosts.copy()
+    present[np.arange(points.shape[0]), owners] = True
+    distance = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    a, b = np.nonzero(distance < cutoff)
+    assert np.all(present[b, owners[a]])

@@ -1,0 +1,74 @@
+"""A run on 2 MPI ranks gives the serial run's positions and velocities bit for bit: a small
+settling bed (288 spheres, 1000 steps, spatial sort every 100 steps, particles crossing the
+cut between the ranks with their contacts' history), launched with mpirun -n 2 in a
+subprocess; skipped, saying why, only where MPI cannot start here."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent
+CASE = HERE / "settle_case.py"
+HELLO = "from mpi4py import MPI; print(MPI.COMM_WORLD.Get_size())"
+
+
+def launcher() -> list[str]:
+    """The MPI launcher of this Python (the mpich wheel puts mpiexec beside it), else one on
+    PATH, with the options Open MPI needs as root and on few cores; skips the test where none
+    starts 2 ranks of this Python with mpi4py."""
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        pytest.skip("mpi4py is not installed (pip install \"fragdem[mpi]\")")
+    beside = Path(sys.executable).parent / "mpiexec"
+    found = str(beside) if beside.exists() else (shutil.which("mpiexec")
+                                                 or shutil.which("mpirun"))
+    if found is None:
+        pytest.skip("no MPI launcher (mpiexec, mpirun) found")
+    command = [found, "-n", "2"]
+    version = subprocess.run([found, "--version"], capture_output=True, text=True, timeout=30)
+    if "Open MPI" in version.stdout + version.stderr:
+        command += ["--oversubscribe"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
+    try:
+        probe = subprocess.run(command + [sys.executable, "-c", HELLO], capture_output=True,
+                               text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.skip(f"MPI cannot start here: {' '.join(command)} did not answer in 120 s")
+    if probe.returncode != 0 or probe.stdout.split() != ["2", "2"]:
+        pytest.skip(f"MPI cannot start 2 ranks here ({' '.join(command)}): "
+                    f"{(probe.stdout + probe.stderr).strip()[-300:]}")
+    return command
+
+
+def environment():
+    source = str(Path(__file__).parents[2] / "src")
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [source] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+
+
+def test_two_ranks_give_the_serial_bits(tmp_path):
+    command = launcher()
+    options = ["--steps", "1000", "--sort-every", "100"]
+    subprocess.run([sys.executable, str(CASE), str(tmp_path / "serial.npz"), *options],
+                   check=True, env=environment(), timeout=300)
+    ranks = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / "ranks.npz"),
+                                      *options, "--threads", "1"],
+                           capture_output=True, text=True, env=environment(), timeout=300)
+    assert ranks.returncode == 0, ranks.stdout + ranks.stderr
+    serial = np.load(tmp_path / "serial.npz")
+    parallel = np.load(tmp_path / "ranks.npz")
+    assert int(parallel["ranks"]) == 2
+    builds, migrated, history_rows, ghosts = parallel["statistics"]
+    # the run exercises what it checks: builds, particles that change rank with contact
+    # history, ghosts on both sides of the cut
+    assert builds > 20 and migrated > 0 and history_rows > 0 and ghosts > 0
+    assert np.array_equal(serial["ids"], parallel["ids"])
+    for name in ("positions", "velocities", "angular_velocities"):
+        assert np.array_equal(serial[name], parallel[name]), name
+    assert int(serial["contacts"]) == int(parallel["contacts"]) > 0
+    # thermo reduced over the ranks: the same energies up to the order of the sum
+    assert parallel["kinetic"] == pytest.approx(serial["kinetic"], rel=1e-12)
