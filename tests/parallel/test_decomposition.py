@@ -61,3 +61,11 @@ def test_migration_then_ghosts_loses_and_duplicates_nothing(points, ranks, cutof
     distance = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
     a, b = np.nonzero(distance < cutoff)
     assert np.all(present[b, owners[a]])
+
+
+def test_a_point_on_a_cut_belongs_to_the_upper_box():
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    boxes = bisection_boxes(points, 2)
+    assert boxes[0, 1, 0] == boxes[1, 0, 0] == 0.5
+    assert owner_of(np.array([[0.5, 0.0, 0.0], [np.nextafter(0.5, 0.0), 7.0, -7.0]]),
+                    boxes).tolist() == [1, 0]
