@@ -173,6 +173,11 @@ class StabilityGuard:
         """Stop when the mechanical energy grows, while deep contacts last and nothing
         supplies energy, by more than the kinetic and elastic energy it had at the first such
         check, at ENERGY_GROWTH_CHECKS checks in a row."""
+        if simulation.comm.Get_size() > 1:
+            # several MPI ranks: each sees its own deep contacts, and the energies are sums
+            # over all ranks; the test of energy growth is not made there yet
+            self._energy = None
+            return
         particles = simulation.particles
         stage = simulation._fragmentation_stage
         gravity = np.asarray(simulation.gravity)

@@ -2,7 +2,7 @@
 steps and written as one .npz of every particle, in ascending id (rank 0 on several ranks).
 
     [mpirun -n P] python settle_case.py OUT.npz [--steps N] [--nx 6 --ny 6 --nz 8]
-        [--sort-every K] [--threads T]
+        [--sort-every K] [--threads T] [--multilevel auto|on|off] [--periodic]
 
 Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
 """
@@ -13,7 +13,7 @@ import argparse
 import numpy as np
 
 
-def build(nx, ny, nz, sort_every, threads, multilevel=None):
+def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False):
     import fragdem
     diameter = 2e-3
     spacing = 1.15 * diameter
@@ -29,7 +29,13 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None):
                              sort_every=sort_every)
     sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
-    sim.add_box(lower, upper, "glass", open_top=True)
+    if periodic:
+        # periodic along x and y, a floor at z = 0
+        sim.set_domain(lower - [0.0, 0.0, spacing], upper, (True, True, False))
+        sim.add_wall(fragdem.PlaneWall(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
+                                       material="glass"))
+    else:
+        sim.add_box(lower, upper, "glass", open_top=True)
     sim.add_particles(positions, radii, "glass",
                       velocities=rng.uniform(-0.5, 0.5, positions.shape))
     if multilevel is not None:
@@ -48,13 +54,14 @@ def main(argv=None):
     parser.add_argument("--sort-every", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--multilevel", choices=("auto", "on", "off"), default="auto")
+    parser.add_argument("--periodic", action="store_true", help="periodic along x and y")
     args = parser.parse_args(argv)
     import fragdem.simulation
     if args.sort_every:
         # the spatial sort of a large bed, on a small one (the serial run and the ranks alike)
         fragdem.simulation.SORT_MIN_PARTICLES = 0
     sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
-                {"auto": None, "on": True, "off": False}[args.multilevel])
+                {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic)
     sim.run(args.steps, progress=False)
     thermo = sim.thermo()
     statistics = np.zeros(4, np.int64)   # builds, migrated, history rows brought, ghosts

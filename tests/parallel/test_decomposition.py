@@ -69,3 +69,23 @@ def test_a_point_on_a_cut_belongs_to_the_upper_box():
     assert boxes[0, 1, 0] == boxes[1, 0, 0] == 0.5
     assert owner_of(np.array([[0.5, 0.0, 0.0], [np.nextafter(0.5, 0.0), 7.0, -7.0]]),
                     boxes).tolist() == [1, 0]
+
+
+@given(points=arrays(np.float64, st.tuples(st.integers(2, 50), st.just(3)),
+                     elements=st.floats(0.0, 0.999, allow_nan=False, width=64)),
+       ranks=st.integers(2, 5), cutoff=st.floats(0.01, 0.3),
+       periodic=st.tuples(st.booleans(), st.booleans(), st.booleans()))
+@settings(max_examples=150, deadline=None)
+def test_ghosts_across_periodic_faces(points, ranks, cutoff, periodic):
+    """In a periodic unit box, every pair closer than the cutoff in the minimum image that
+    has a particle owned by rank r has its other particle on r."""
+    length = np.ones(3)
+    boxes = bisection_boxes(points, ranks)
+    owners = owner_of(points, boxes)
+    ghosts = ghost_ranks(points, owners, boxes, cutoff, periodic, length)
+    present = ghosts.copy()
+    present[np.arange(points.shape[0]), owners] = True
+    delta = points[:, None, :] - points[None, :, :]
+    delta -= np.asarray(periodic) * length * np.rint(delta / length)
+    a, b = np.nonzero(np.linalg.norm(delta, axis=2) < cutoff)
+    assert np.all(present[b, owners[a]])

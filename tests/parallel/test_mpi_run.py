@@ -1,7 +1,8 @@
 """A run on 2 MPI ranks gives the serial run's positions and velocities bit for bit: a small
-settling bed (288 spheres, 1000 steps, spatial sort every 100 steps, particles crossing the
-cut between the ranks with their contacts' history), launched with mpirun -n 2 in a
-subprocess; skipped, saying why, only where MPI cannot start here."""
+settling bed (144 or 288 spheres, 1000 steps, spatial sort every 100 steps, particles
+crossing the cut between the ranks with their contacts' history; in a box, and periodic
+along x and y with a floor), launched with mpirun -n 2 in a subprocess; skipped, saying why,
+only where MPI cannot start here."""
 import os
 import shutil
 import subprocess
@@ -13,7 +14,7 @@ import pytest
 
 HERE = Path(__file__).parent
 CASE = HERE / "settle_case.py"
-HELLO = "from mpi4py import MPI; print(MPI.COMM_WORLD.Get_size())"
+HELLO = "from mpi4py import MPI; print(f'size={MPI.COMM_WORLD.Get_size()};')"
 
 
 def launcher() -> list[str]:
@@ -38,7 +39,8 @@ def launcher() -> list[str]:
                                text=True, timeout=120)
     except subprocess.TimeoutExpired:
         pytest.skip(f"MPI cannot start here: {' '.join(command)} did not answer in 120 s")
-    if probe.returncode != 0 or probe.stdout.split() != ["2", "2"]:
+    # (the two ranks' lines may interleave)
+    if probe.returncode != 0 or probe.stdout.count("size=2;") != 2:
         pytest.skip(f"MPI cannot start 2 ranks here ({' '.join(command)}): "
                     f"{(probe.stdout + probe.stderr).strip()[-300:]}")
     return command
@@ -50,9 +52,13 @@ def environment():
         [source] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
 
 
-def test_two_ranks_give_the_serial_bits(tmp_path):
+@pytest.mark.parametrize("case", [
+    [],                                                      # box walls, cut along z
+    ["--periodic", "--nx", "12", "--ny", "3", "--nz", "4"],  # periodic x (the cut) and y
+])
+def test_two_ranks_give_the_serial_bits(case, tmp_path):
     command = launcher()
-    options = ["--steps", "1000", "--sort-every", "100"]
+    options = ["--steps", "1000", "--sort-every", "100", *case]
     subprocess.run([sys.executable, str(CASE), str(tmp_path / "serial.npz"), *options],
                    check=True, env=environment(), timeout=300)
     ranks = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / "ranks.npz"),

@@ -88,13 +88,28 @@ def distance_to_box(positions: np.ndarray, box: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", gap, gap))
 
 
+def periodic_shifts(periodic, box_length) -> np.ndarray:
+    """The shifts (-L, 0 or +L along each periodic axis, 0 along the others) of the periodic
+    images of a position next to the box, (0, 0, 0) first."""
+    choices = [(0.0, -length, length) if flag else (0.0,)
+               for flag, length in zip(np.asarray(periodic, bool), np.asarray(box_length, float))]
+    return np.array([(x, y, z) for x in choices[0] for y in choices[1] for z in choices[2]])
+
+
 def ghost_ranks(positions: np.ndarray, owners: np.ndarray, boxes: np.ndarray,
-                cutoff: float) -> np.ndarray:
-    """(N, P) booleans: particle n is a ghost on rank r when r does not own it and it lies
+                cutoff: float, periodic=(False, False, False),
+                box_length=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """(N, P) booleans: particle n is a ghost on rank r when r does not own it and it, or
+    one of its periodic images (``periodic`` axes of the domain lengths ``box_length``), lies
     closer than ``cutoff`` to r's box. With ``cutoff`` the largest pair reach of the
-    neighbour list (2 R_max + skin), every partner of a rank's own particles is there."""
+    neighbour list (2 R_max + skin), every partner of a rank's own particles is there (a
+    ghost is sent once, at its own position: the contact kernels take the minimum image)."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     ghosts = np.zeros((positions.shape[0], boxes.shape[0]), np.bool_)
+    shifts = periodic_shifts(periodic, box_length)
     for rank in range(boxes.shape[0]):
-        ghosts[:, rank] = (distance_to_box(positions, boxes[rank]) < cutoff) & (owners != rank)
+        near = np.zeros(positions.shape[0], np.bool_)
+        for shift in shifts:
+            near |= distance_to_box(positions + shift, boxes[rank]) < cutoff
+        ghosts[:, rank] = near & (owners != rank)
     return ghosts

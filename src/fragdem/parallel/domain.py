@@ -306,12 +306,12 @@ class DecomposedRun:
 
     def _send_ghosts(self, sim):
         """Every particle within the largest pair reach (2 R_max + skin) of another rank's box
-        is sent there whole, as a ghost."""
+        (or with a periodic image within it) is sent there whole, as a ghost."""
         particles = sim.particles
         largest = self.maximum(float(particles.radii.max(initial=0.0)))
         cutoff = 2.0 * largest + sim.neighbors.skin
         ghosts = ghost_ranks(particles.positions, np.full(particles.count, self.rank),
-                             self.boxes, cutoff)
+                             self.boxes, cutoff, sim.periodic, sim._box_length())
         outgoing = [None] * self.size
         self.send_rows = {}
         for rank in range(self.size):

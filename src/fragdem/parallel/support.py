@@ -15,8 +15,6 @@ def unsupported(sim) -> list[str]:
         found.append("mesh walls")
     if len(sim.walls) and sim.walls.any_moving():
         found.append("moving walls (their loads are not reduced over the ranks)")
-    if sim.periodic.any():
-        found.append("periodic axes")
     if sim.stages:
         found.append("user stages (they would see one rank's particles)")
     if sim._holds_particles:
