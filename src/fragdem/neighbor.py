@@ -979,6 +979,32 @@ class NeighborList:
     def invalidate(self):
         self.valid = False
 
+    def restricted_to(self, rows: np.ndarray) -> tuple["NeighborList", np.ndarray]:
+        """The list of the pairs of which both particles are among ``rows`` (ascending), on
+        the particles renumbered 0.. in that order, and the rows of those pairs here: each
+        block and the pair order as here (as a build on those particles alone, with the grids
+        of all of them, would give). Used to share a loaded list among MPI ranks. The gaps at
+        the build are forgotten (nothing skipped until the next build: the same results)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        count = self.owned_start.shape[0] - 1
+        new_row = np.full(count, -1, np.int64)
+        new_row[rows] = np.arange(rows.shape[0])
+        kept = np.flatnonzero((new_row[self.pair_i] >= 0) & (new_row[self.pair_j] >= 0))
+        part = NeighborList(self.skin, multilevel=self.multilevel)
+        part.pair_i = new_row[self.pair_i[kept]]
+        part.pair_j = new_row[self.pair_j[kept]]
+        part.keys = self.keys[kept]
+        part.owned_start = np.zeros(rows.shape[0] + 1, np.int64)
+        np.cumsum(np.bincount(part.pair_i, minlength=rows.shape[0]), out=part.owned_start[1:])
+        part.partner_offsets, part.partner_pairs = _partner_lists(rows.shape[0], part.pair_j)
+        part.reference_positions = self.reference_positions[rows]
+        part.reference_radii = self.reference_radii[rows]
+        part.reference_ids = None if self.reference_ids is None else self.reference_ids[rows]
+        part.builds = self.builds
+        part.valid = self.valid
+        part.forget_build_gaps()
+        return part, kept
+
     # -- state ----------------------------------------------------------------------------------
     STATE_ARRAYS = ("pair_i", "pair_j", "keys", "owned_start", "partner_offsets",
                     "partner_pairs", "reference_positions", "reference_radii")

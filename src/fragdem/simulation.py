@@ -460,10 +460,9 @@ class Simulation:
 
     # -- checkpoints -------------------------------------------------------------------------------
     def save_checkpoint(self, path):
-        """Write everything the next step depends on to an HDF5 file (atomically)."""
-        if self.comm.Get_size() > 1:
-            raise ValidationError(f"checkpoints of a run on {self.comm.Get_size()} MPI ranks: "
-                                  "not supported on several ranks yet")
+        """Write everything the next step depends on to an HDF5 file (atomically). On several
+        MPI ranks every rank calls it, and rank 0 writes the state of all of them, as a serial
+        run's: it resumes on any number of ranks."""
         from .io.checkpoint import save_checkpoint
         return save_checkpoint(self, path)
 
@@ -517,7 +516,7 @@ class Simulation:
         ``mesh_walls`` and ``fragmentation``: None when there is none)."""
         meshes = self.__dict__.get("mesh_walls")
         stage = self._fragmentation_stage
-        return {
+        state = {
             "step": int(self.step), "time": float(self.time), "timestep": float(self.timestep),
             "time_origin_step": int(self._time_origin[0]),
             "time_origin": float(self._time_origin[1]),
@@ -546,6 +545,10 @@ class Simulation:
             "neighbors": None if self.neighbors is None else self.neighbors.state_dict(),
             "fragmentation": None if stage is None else stage.state_dict(),
         }
+        if self._decomposition is not None:
+            # several MPI ranks: the serial run's state on rank 0, None on the others
+            state = self._decomposition.gathered_state(self, state)
+        return state
 
     @classmethod
     def from_state_dict(cls, state, threads: int | None = None) -> "Simulation":
@@ -919,6 +922,13 @@ class Simulation:
             # particles)
             from .parallel.domain import prepare
             self._decomposition = prepare(self, self._decomposition)
+            if self._moved.shape[0] != self.particles.count:
+                # (a loaded state shared among the ranks) the ranks decide a build on the
+                # largest displacement each has recorded: from here on, which asks for a build
+                # at the step a serial run does (its test is on the present displacement since
+                # the last build, which no particle exceeded before); no pair is skipped before
+                # the next build anyway (the gaps at the last build are not stored)
+                self._moved = np.zeros(self.particles.count)
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
         # the first run after install: the kernels compile in parallel processes
@@ -1280,6 +1290,15 @@ class Simulation:
             f"{signal_name} received: stopped after step {self.step} (t = {self.time:.6g} s); "
             f"checkpoint written to {path}", checkpoint=str(path), signal_name=signal_name)
 
+    def _signal_received(self, received: list) -> str | None:
+        """The name of the first signal received (None: none); on several MPI ranks, of any
+        rank (the same answer on all, so that all of them stop after the same step and write
+        the checkpoint together)."""
+        name = received[0] if received else None
+        if self._decomposition is not None:
+            name = self._decomposition.first_signal(name)
+        return name
+
     def run(self, steps: int, progress: bool | None = None):
         """Advance ``steps`` time steps.
 
@@ -1308,8 +1327,9 @@ class Simulation:
                         operation(self)
             done = 0
             while done < steps:
-                if received:
-                    self._interrupt_checkpoint(received[0])
+                signal_name = self._signal_received(received)
+                if signal_name:
+                    self._interrupt_checkpoint(signal_name)
                 # several steps in the compiled loop while nothing is due between them, else
                 # one step from Python (the same kernels in the same order: the same bits)
                 quiet = self._quiet_step_count(steps - done) if self.use_compiled_steps else 0
@@ -1323,8 +1343,9 @@ class Simulation:
                     self.check_stability()
                 if done // 100 != before // 100 or done == steps:
                     bar.update(done, self.particles.count)
-            if received:
-                self._interrupt_checkpoint(received[0])
+            signal_name = self._signal_received(received)
+            if signal_name:
+                self._interrupt_checkpoint(signal_name)
         finally:
             self._complete_step()   # (after an exception inside a step)
             for number, handler in previous_handlers.items():

@@ -477,6 +477,16 @@ class PairHistory:
             setattr(history, name, array)
         return history
 
+    def take_rows(self, rows: np.ndarray):
+        """Keep only the history ``rows``, in that order (the pairs of a part of the neighbour
+        list, :meth:`fragdem.neighbor.NeighborList.restricted_to`)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        pairs = self.shear.shape[0]
+        for name in self.HISTORY_FIELDS:
+            values = getattr(self, name)
+            if values.shape[0] == pairs:   # (the impact fields have no rows when untracked)
+                setattr(self, name, values[rows])
+
     def partner_rows_for(self, rows: int) -> np.ndarray:
         """``rows`` rows for the partner shares of the particles that two threads' chunks
         share (:func:`fragdem.neighbor._partner_split`), written and read within one force

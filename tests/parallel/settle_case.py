@@ -3,6 +3,7 @@ steps and written as one .npz of every particle, in ascending id (rank 0 on seve
 
     [mpirun -n P] python settle_case.py OUT.npz [--steps N] [--nx 6 --ny 6 --nz 8]
         [--sort-every K] [--threads T] [--multilevel auto|on|off] [--periodic]
+        [--save-at K --checkpoint FILE.h5] [--resume FILE.h5]
 
 Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
 """
@@ -55,14 +56,26 @@ def main(argv=None):
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--multilevel", choices=("auto", "on", "off"), default="auto")
     parser.add_argument("--periodic", action="store_true", help="periodic along x and y")
+    parser.add_argument("--save-at", type=int, default=0,
+                        help="write a checkpoint (--checkpoint) after this many steps")
+    parser.add_argument("--checkpoint", default="checkpoint.h5")
+    parser.add_argument("--resume", help="go on from this checkpoint to --steps")
     args = parser.parse_args(argv)
+    import fragdem
     import fragdem.simulation
     if args.sort_every:
         # the spatial sort of a large bed, on a small one (the serial run and the ranks alike)
         fragdem.simulation.SORT_MIN_PARTICLES = 0
-    sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
-                {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic)
-    sim.run(args.steps, progress=False)
+    if args.resume:
+        sim = fragdem.Simulation.from_checkpoint(args.resume, threads=args.threads)
+        sim.run(args.steps - sim.step, progress=False)
+    else:
+        sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
+                    {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic)
+        if args.save_at:
+            sim.run(args.save_at, progress=False)
+            sim.save_checkpoint(args.checkpoint)
+        sim.run(args.steps - sim.step, progress=False)
     thermo = sim.thermo()
     statistics = np.zeros(4, np.int64)   # builds, migrated, history rows brought, ghosts
     if sim.comm.Get_size() > 1:

@@ -78,3 +78,43 @@ def test_two_ranks_give_the_serial_bits(case, tmp_path):
     assert int(serial["contacts"]) == int(parallel["contacts"]) > 0
     # thermo reduced over the ranks: the same energies up to the order of the sum
     assert parallel["kinetic"] == pytest.approx(serial["kinetic"], rel=1e-12)
+
+
+def test_checkpoints_resume_on_any_rank_count(tmp_path):
+    """A checkpoint written on 2 ranks (gathered by rank 0) resumes serially, and a serial one
+    on 2 ranks, each giving the bits of the serial run without a stop."""
+    command = launcher()
+    options = ["--steps", "1000", "--sort-every", "100"]
+
+    def serial(out, *extra):
+        subprocess.run([sys.executable, str(CASE), str(tmp_path / out), *options, *extra],
+                       check=True, env=environment(), timeout=300)
+
+    def ranks(out, *extra):
+        done = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / out),
+                                         *options, "--threads", "1", *extra],
+                              capture_output=True, text=True, env=environment(), timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+
+    serial("whole.npz")
+    ranks("ranks_saved.npz", "--save-at", "500", "--checkpoint", str(tmp_path / "ranks.h5"))
+    serial("serial_saved.npz", "--save-at", "500", "--checkpoint", str(tmp_path / "serial.h5"))
+    serial("from_ranks.npz", "--resume", str(tmp_path / "ranks.h5"))
+    ranks("from_serial.npz", "--resume", str(tmp_path / "serial.h5"))
+    # the gathered checkpoint is the serial run's: particles in its row order, its neighbour
+    # list (pairs, owners, order in each block) and the history of every pair
+    import fragdem
+    gathered = fragdem.Simulation.from_checkpoint(tmp_path / "ranks.h5").state_dict()
+    alone = fragdem.Simulation.from_checkpoint(tmp_path / "serial.h5").state_dict()
+    for part, names in (("particles", None), ("neighbors", ("pair_i", "pair_j", "keys",
+                         "owned_start", "partner_offsets", "partner_pairs",
+                         "reference_positions", "reference_radii")), ("pair_history", None)):
+        for name in names or alone[part]:
+            assert np.array_equal(np.asarray(gathered[part][name]),
+                                  np.asarray(alone[part][name])), (part, name)
+    assert gathered["neighbors"]["valid"] and gathered["neighbors"]["pair_i"].size
+    whole = np.load(tmp_path / "whole.npz")
+    for out in ("ranks_saved.npz", "serial_saved.npz", "from_ranks.npz", "from_serial.npz"):
+        other = np.load(tmp_path / out)
+        for name in ("ids", "positions", "velocities", "angular_velocities"):
+            assert np.array_equal(whole[name], other[name]), (out, name)

@@ -33,8 +33,6 @@ def small_simulation(**options):
     (lambda sim: sim.stages.append(lambda s: None), "user stages"),
     (lambda sim: sim.add_operation(fragdem.outputs.VTKWriter("unused_vtk", every=10)),
      "VTKWriter"),
-    (lambda sim: sim.add_operation(fragdem.outputs.CheckpointWriter("unused.h5", every=10)),
-     "CheckpointWriter"),
 ])
 def test_refused_naming_what(setup, named, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -43,12 +41,6 @@ def test_refused_naming_what(setup, named, tmp_path, monkeypatch):
     with pytest.raises(ValidationError, match="not supported on several MPI ranks yet") as error:
         sim.run(1, progress=False)
     assert named in str(error.value)
-
-
-def test_checkpoints_refused():
-    sim = small_simulation()
-    with pytest.raises(ValidationError, match="not supported on several ranks yet"):
-        sim.save_checkpoint("unused.h5")
 
 
 def test_one_rank_is_the_serial_run():

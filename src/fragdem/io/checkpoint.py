@@ -156,9 +156,12 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
     """
     target = Path(path)
     state = sim.state_dict()   # (before the file: a motion that cannot be stored is refused)
-    with atomic_path(target) as temporary:
-        with h5py.File(temporary, "w", libver="v110") as file:
-            _write(file, state)
+    if state is not None:   # (None: a rank other than 0 of several, which gathered its part)
+        with atomic_path(target) as temporary:
+            with h5py.File(temporary, "w", libver="v110") as file:
+                _write(file, state)
+    if sim.comm.Get_size() > 1:
+        sim.comm.Barrier()   # (every rank returns once the file is in place)
     sim.last_checkpoint = str(target)
     return target
 

@@ -99,11 +99,14 @@ class DecomposedRun:
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
         particles = sim.particles
-        if sim.neighbors is not None and sim.neighbors.builds:
+        loaded = sim.neighbors is not None and sim.neighbors.builds > 0
+        if loaded and not (sim.neighbors.valid
+                           and sim.neighbors.owned_start.shape[0] - 1 == particles.count
+                           and sim.pair_history.shear.shape[0] == sim.neighbors.pair_count):
             raise ValidationError(
-                "a simulation that has run before (or was loaded from a checkpoint) cannot go "
-                f"on on {self.size} MPI ranks: not supported on several ranks yet; start it on "
-                "several ranks from its initial state")
+                "a simulation whose neighbour list was invalidated since it last ran (particles "
+                f"added or edited) cannot go on on {self.size} MPI ranks: not supported on "
+                "several ranks yet")
         # every rank must have built the same simulation
         signature = (particles.count, int(particles.ids.sum()) if particles.count else 0,
                      float(particles.positions.sum()) if particles.count else 0.0)
@@ -114,11 +117,6 @@ class DecomposedRun:
                 f"sum of positions: {signatures}); every rank must add the same particles")
         self.boxes = bisection_boxes(particles.positions, self.size)
         owners = owner_of(particles.positions, self.boxes)
-        mine = owners == self.rank
-        # the serial order: the rows of the simulation every rank built
-        self.order_key = np.flatnonzero(mine).astype(np.int64)
-        particles.remove(~mine)
-        self.owned = np.ones(particles.count, np.bool_)
         self.send_rows: dict[int, np.ndarray] = {}
         self.receive_rows: dict[int, np.ndarray] = {}
         self._old_history = None
@@ -126,9 +124,45 @@ class DecomposedRun:
         # counts of this rank: builds, particles that migrated here, history rows they
         # brought, ghosts received at the last build
         self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0}
-        if sim.neighbors is not None:
-            sim.neighbors.invalidate()
+        if loaded:
+            self._share_loaded_list(sim, owners)
+        else:
+            mine = owners == self.rank
+            # the serial order: the rows of the simulation every rank built
+            self.order_key = np.flatnonzero(mine).astype(np.int64)
+            particles.remove(~mine)
+            self.owned = np.ones(particles.count, np.bool_)
+            if sim.neighbors is not None:
+                sim.neighbors.invalidate()
         self._install_abort_hook()
+
+    def _share_loaded_list(self, sim, owners):
+        """A simulation that ran before (loaded from a checkpoint, of any number of ranks):
+        its neighbour list and history go on, so that the next steps sum in the order of its
+        list. Each rank keeps its particles, as ghosts those of the others within 2 R_max + 2
+        skin of its box (each particle moved less than skin / 2 since the build: every pair
+        of the list with a particle of the box is there), and the pairs among these, in the
+        list's order, with their history."""
+        particles = sim.particles
+        skin = sim.neighbors.skin
+        cutoff = 2.0 * float(particles.radii.max(initial=0.0)) + 2.0 * skin
+        ghosts = ghost_ranks(particles.positions, owners, self.boxes, cutoff, sim.periodic,
+                             sim._box_length())
+        local = (owners == self.rank) | ghosts[:, self.rank]
+        rows = np.flatnonzero(local)
+        part, kept = sim.neighbors.restricted_to(rows)
+        sim.pair_history.take_rows(kept)
+        sim.neighbors = part
+        particles.remove(~local)
+        self.order_key = rows.astype(np.int64)
+        local_owners = owners[rows]
+        self.owned = local_owners == self.rank
+        for rank in range(self.size):
+            if rank == self.rank:
+                continue
+            self.receive_rows[rank] = np.flatnonzero(local_owners == rank)
+            self.send_rows[rank] = np.flatnonzero(self.owned & ghosts[rows, rank])
+        self.statistics["ghosts"] = int(np.count_nonzero(~self.owned))
 
     def _install_abort_hook(self):
         """An exception that ends one rank's script ends every rank (MPI_Abort), instead of
@@ -154,6 +188,11 @@ class DecomposedRun:
 
     def owned_count(self) -> int:
         return int(self.total(int(np.count_nonzero(self.owned))))
+
+    def first_signal(self, name: str | None) -> str | None:
+        """The signal that the lowest rank that received one received (None: none)."""
+        names = self.comm.allgather(name)
+        return next((other for other in names if other is not None), None)
 
     # -- a time step ----------------------------------------------------------------------------
     def after_drift(self, sim) -> bool:
@@ -336,6 +375,75 @@ class DecomposedRun:
         self.statistics["ghosts"] = particles.count - owned_count
         if packed_count(outgoing[self.rank] or {"ids": np.zeros(0)}):
             raise AssertionError("a rank sent ghosts to itself")
+
+    # -- checkpoints --------------------------------------------------------------------------------
+    def gathered_state(self, sim, state: dict):
+        """The state dict of the serial run (``Simulation.state_dict``) on rank 0, None on the
+        others (collective): ``state`` (this rank's) with the particles of all ranks in the
+        serial order, and the neighbour list and contact history of the serial run, made
+        of each rank's pairs that have an owned owner (their blocks are complete there), in
+        the serial order of their owners and their order in the block. It loads on any
+        number of ranks, one included, and goes on bit for bit."""
+        from ..neighbor import _partner_lists, pair_keys
+        particles = sim.particles
+        neighbors = sim.neighbors
+        history = sim.pair_history
+        everyone = np.sort(np.concatenate(self.comm.allgather(self.order_key[self.owned])))
+        serial_row = np.searchsorted(everyone, self.order_key)   # (ghosts: their owners')
+        rows = np.flatnonzero(self.owned)
+        piece = {"row": serial_row[rows],
+                 "particles": pack_particles(particles, rows), "pairs": None}
+        if neighbors is not None:
+            if not (neighbors.valid and neighbors.owned_start.shape[0] - 1 == particles.count
+                    and history.shear.shape[0] == neighbors.pair_count):
+                raise ValidationError("a checkpoint of a run on several MPI ranks whose "
+                                      "neighbour list is invalid (particles edited since the "
+                                      "last step): not supported on several ranks yet")
+            pairs = np.flatnonzero(self.owned[neighbors.pair_i])
+            piece["pairs"] = {
+                "owner": serial_row[neighbors.pair_i[pairs]],
+                "partner": serial_row[neighbors.pair_j[pairs]],
+                "place": pairs - neighbors.owned_start[neighbors.pair_i[pairs]],
+                "history": pack_history(history, neighbors.keys, pairs)}
+            piece["reference"] = (neighbors.reference_positions[rows],
+                                  neighbors.reference_radii[rows])
+        sums = allreduce_array(self.comm, np.array([sim.lost_mass, sim.lost_count]), "sum")
+        wall_time = self.maximum(sim.wall_time)
+        pieces = self.comm.gather(piece, root=0)
+        if pieces is None:
+            return None
+        order = np.argsort(np.concatenate([item["row"] for item in pieces]), kind="stable")
+        joined = concatenate_packed([item["particles"] for item in pieces])
+        count = order.shape[0]
+        state = dict(state)
+        state["particles"] = {**state["particles"], "count": count,
+                              **{name: values[order] for name, values in joined.items()}}
+        state.update(lost_mass=float(sums[0]), lost_count=int(sums[1]), wall_time=wall_time,
+                     checked_count=count)
+        if state.get("neighbors") is not None:
+            owner = np.concatenate([item["pairs"]["owner"] for item in pieces])
+            partner = np.concatenate([item["pairs"]["partner"] for item in pieces])
+            place = np.concatenate([item["pairs"]["place"] for item in pieces])
+            rows_history = concatenate_packed([item["pairs"]["history"] for item in pieces])
+            pair_order = np.lexsort((place, owner))
+            pair_i, pair_j = owner[pair_order], partner[pair_order]
+            ids = state["particles"]["ids"]
+            owned_start = np.zeros(count + 1, np.int64)
+            np.cumsum(np.bincount(pair_i, minlength=count), out=owned_start[1:])
+            partner_offsets, partner_pairs = _partner_lists(count, pair_j)
+            reference = [np.concatenate([item["reference"][k] for item in pieces])[order]
+                         for k in (0, 1)]
+            state["neighbors"] = {
+                **state["neighbors"], "pair_i": pair_i, "pair_j": pair_j,
+                "keys": pair_keys(pair_i, pair_j, ids), "owned_start": owned_start,
+                "partner_offsets": partner_offsets, "partner_pairs": partner_pairs,
+                "reference_positions": reference[0], "reference_radii": reference[1],
+                "reference_ids": ids.copy()}
+            state["pair_history"] = {
+                **state["pair_history"],
+                **{name: values[pair_order] if values.shape[0] == pair_order.shape[0]
+                   else values for name, values in rows_history.items() if name != "keys"}}
+        return state
 
     # -- what is measured -------------------------------------------------------------------------
     def kinetic_energy(self, sim) -> tuple[float, float]:
