@@ -118,3 +118,66 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
         other = np.load(tmp_path / out)
         for name in ("ids", "positions", "velocities", "angular_velocities"):
             assert np.array_equal(whole[name], other[name]), (out, name)
+
+
+def test_command_line_on_two_ranks(tmp_path):
+    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
+    over the ranks in another order: to 1e-12), and --resume on 2 ranks goes on from its
+    checkpoint."""
+    command = launcher()
+    rng = np.random.default_rng(7)
+    grid = np.stack(np.meshgrid(np.arange(6), np.arange(4), np.arange(5), indexing="ij"),
+                    axis=-1).reshape(-1, 3)
+    positions = (grid + 0.5) * 2.3e-3 + rng.uniform(-4e-5, 4e-5, grid.shape)
+    rows = ", ".join(f"[{x!r}, {y!r}, {z!r}]" for x, y, z in positions.tolist())
+    case = f"""
+[simulation]
+timestep = 1e-5
+gravity = [0.0, 0.0, -9.81]
+skin = 2e-4
+steps = 600
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e7
+poissons_ratio = 0.3
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+[[walls]]
+type = "box"
+lower = [0.0, 0.0, 0.0]
+upper = [0.0138, 0.0092, 0.03]
+material = "glass"
+open_top = true
+[[particles]]
+material = "glass"
+radius = 1e-3
+velocity = [0.3, 0.0, -0.2]
+positions = [{rows}]
+[output]
+vtk_every = 0
+thermo_every = 100
+checkpoint_every = 300
+"""
+    (tmp_path / "case.toml").write_text(case, encoding="utf-8")
+    fragdem_command = [sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"),
+                       "-q"]
+    subprocess.run(fragdem_command + ["-o", str(tmp_path / "serial")], check=True,
+                   env=environment(), timeout=300)
+    for arguments in (["-o", str(tmp_path / "ranks"), "--steps", "300"],
+                      ["--resume", str(tmp_path / "ranks"), "--steps", "300"]):
+        call = command + (fragdem_command if arguments[0] == "-o" else
+                          [sys.executable, "-m", "fragdem", "run", "-q"]) + arguments
+        done = subprocess.run(call, capture_output=True, text=True, env=environment(),
+                              timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+    tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
+              for folder in ("serial", "ranks")]
+    assert tables[0].shape == tables[1].shape == (7,)
+    for name in ("step", "particles", "contacts"):
+        assert np.array_equal(tables[0][name], tables[1][name]), name
+    assert tables[0]["contacts"][-1] > 0
+    for name in ("kinetic_energy_translational", "kinetic_energy_rotational"):
+        assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-300), name

@@ -25,7 +25,7 @@ def unsupported(sim) -> list[str]:
             found.append(f"the operation {type(operation).__name__} (only ThermoWriter and "
                          "CheckpointWriter run on several ranks: VTK, events, PSD and feeds "
                          "do not yet; in a case file set output.vtk_every = 0)")
-        elif operation.wall_loads:
+        elif isinstance(operation, ThermoWriter) and operation.wall_loads:
             found.append("wall loads in thermo.csv")
     return found
 
