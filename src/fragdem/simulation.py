@@ -505,7 +505,8 @@ class Simulation:
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
         "comm",             # the MPI communicator of this process's run
-        "_decomposition",   # a rank's share of a run on several ranks (no checkpoints yet)
+        "_decomposition",   # a rank's share of a run on several ranks (its checkpoints hold
+                            # the serial state gathered from all ranks)
     })
 
     def state_dict(self) -> dict:
