@@ -77,6 +77,8 @@ class VTKWriter(Operation):
         self._wall_half = 1.0
 
     def attach(self, simulation):
+        if simulation.comm.Get_rank() != 0:
+            return   # several MPI ranks: rank 0 writes the particles of all (Simulation.gathered)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.series = VTKSeries(self.directory, self.prefix, resume=self.resume)
         if self.resume:
@@ -185,12 +187,17 @@ class VTKWriter(Operation):
         return data
 
     def __call__(self, simulation):
+        # (on several MPI ranks: the rows of all in the serial order on rank 0, None elsewhere)
+        frame = simulation.gathered({"positions": simulation.particles.positions,
+                                     **self.point_data(simulation)})
+        if self.series is None:   # (a rank other than 0)
+            return
         planes, meshes = self._wall_objects(simulation)
         if (len(planes), len(meshes)) != self._wall_layout:
             self.write_walls(simulation)
         if self.series.last_time is None or simulation.time > self.series.last_time:
-            self.series.add_frame(simulation.time, simulation.particles.positions.copy(),
-                                  self.point_data(simulation))
+            positions = frame.pop("positions")
+            self.series.add_frame(simulation.time, positions.copy(), frame)
         self.write_moving_walls(simulation)
 
 

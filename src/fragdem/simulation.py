@@ -723,6 +723,14 @@ class Simulation:
             columns += [index(mesh.material)] * mesh.max_contacts
         return columns
 
+    def gathered(self, arrays: dict) -> dict | None:
+        """Per-particle ``arrays`` (rows of ``self.particles``) of every rank's own particles,
+        in the serial run's order, on rank 0 (None on the others; every rank must call it);
+        on one rank the arrays themselves. Used by the VTK writer."""
+        if self._decomposition is None:
+            return dict(arrays)
+        return self._decomposition.gather_rows(arrays)
+
     def contact_count(self) -> int:
         pairs = int(np.count_nonzero(self.pair_history.overlap > 0.0))
         return pairs + int(np.count_nonzero(self.particles.wall_overlap > 0.0))

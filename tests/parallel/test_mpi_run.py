@@ -122,8 +122,8 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
 
 def test_command_line_on_two_ranks(tmp_path):
     """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
-    over the ranks in another order: to 1e-12), and --resume on 2 ranks goes on from its
-    checkpoint."""
+    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
+    serial order), and --resume on 2 ranks goes on from its checkpoint."""
     command = launcher()
     rng = np.random.default_rng(7)
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(4), np.arange(5), indexing="ij"),
@@ -157,7 +157,7 @@ radius = 1e-3
 velocity = [0.3, 0.0, -0.2]
 positions = [{rows}]
 [output]
-vtk_every = 0
+vtk_every = 200
 thermo_every = 100
 checkpoint_every = 300
 """
@@ -181,3 +181,12 @@ checkpoint_every = 300
     assert tables[0]["contacts"][-1] > 0
     for name in ("kinetic_energy_translational", "kinetic_energy_rotational"):
         assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-300), name
+    import meshio
+    frames = [sorted((tmp_path / folder / "vtk").glob("particles_*.vtu"))
+              for folder in ("serial", "ranks")]
+    assert len(frames[0]) == len(frames[1]) == 4   # steps 0, 200, 400, 600
+    for serial_frame, ranks_frame in zip(*frames):
+        serial_mesh, ranks_mesh = meshio.read(serial_frame), meshio.read(ranks_frame)
+        assert np.array_equal(serial_mesh.points, ranks_mesh.points), ranks_frame.name
+        for name, values in serial_mesh.point_data.items():
+            assert np.array_equal(values, ranks_mesh.point_data[name]), (ranks_frame.name, name)

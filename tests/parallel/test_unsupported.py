@@ -31,8 +31,9 @@ def small_simulation(**options):
     (lambda sim: sim.add_particles([[0.015, 0.015, 0.005]], 1e-3, "glass",
                                    release_times=1.0), "stream"),
     (lambda sim: sim.stages.append(lambda s: None), "user stages"),
-    (lambda sim: sim.add_operation(fragdem.outputs.VTKWriter("unused_vtk", every=10)),
-     "VTKWriter"),
+    (lambda sim: sim.add_operation(fragdem.Feed(
+        fragdem.insertion.BoxRegion((0.0, 0.0, 0.01), (0.02, 0.02, 0.02)),
+        fragdem.insertion.Monodisperse(1e-3), "glass", mass_rate=1e-3)), "Feed"),
 ])
 def test_refused_naming_what(setup, named, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

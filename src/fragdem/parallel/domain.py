@@ -488,6 +488,17 @@ class DecomposedRun:
                 "deep_contacts": int(self.total(sim._stability.deep_contact_count(sim))),
                 **removed, "wall_time": float(largest[1])}
 
+    def gather_rows(self, arrays: dict, root: int = 0):
+        """Per-row ``arrays`` of the owned rows of all ranks on ``root``, in the serial order
+        (None on the other ranks)."""
+        mine = {name: np.asarray(values)[self.owned] for name, values in arrays.items()}
+        pieces = self.comm.gather((self.order_key[self.owned], mine), root=root)
+        if pieces is None:
+            return None
+        order = np.argsort(np.concatenate([keys for keys, _ in pieces]), kind="stable")
+        joined = concatenate_packed([rows for _, rows in pieces])
+        return {name: values[order] for name, values in joined.items()}
+
     def gather(self, sim, fields=("ids", "positions", "velocities", "angular_velocities"),
                root: int = 0):
         """The owned particles of all ranks on rank ``root`` (None on the others): a dict of

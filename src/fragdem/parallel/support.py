@@ -19,12 +19,12 @@ def unsupported(sim) -> list[str]:
         found.append("user stages (they would see one rank's particles)")
     if sim._holds_particles:
         found.append("particles held in a stream (release_times, stream feeds)")
-    from ..outputs import CheckpointWriter, ThermoWriter
+    from ..outputs import CheckpointWriter, ThermoWriter, VTKWriter
     for operation in sim.operations:
-        if not isinstance(operation, (ThermoWriter, CheckpointWriter)):
-            found.append(f"the operation {type(operation).__name__} (only ThermoWriter and "
-                         "CheckpointWriter run on several ranks: VTK, events, PSD and feeds "
-                         "do not yet; in a case file set output.vtk_every = 0)")
+        if type(operation) not in (ThermoWriter, CheckpointWriter, VTKWriter):
+            found.append(f"the operation {type(operation).__name__} (only ThermoWriter, "
+                         "VTKWriter and CheckpointWriter run on several ranks: events, PSD and "
+                         "feeds do not yet)")
         elif isinstance(operation, ThermoWriter) and operation.wall_loads:
             found.append("wall loads in thermo.csv")
     return found
