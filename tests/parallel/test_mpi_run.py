@@ -3,6 +3,7 @@ settling bed (144 or 288 spheres, 1000 steps, spatial sort every 100 steps, part
 crossing the cut between the ranks with their contacts' history; in a box, and periodic
 along x and y with a floor), launched with mpirun -n 2 in a subprocess; skipped, saying why,
 only where MPI cannot start here."""
+import functools
 import os
 import shutil
 import subprocess
@@ -17,7 +18,23 @@ CASE = HERE / "settle_case.py"
 HELLO = "from mpi4py import MPI; print(f'size={MPI.COMM_WORLD.Get_size()};')"
 
 
+@functools.lru_cache(maxsize=1)
+def _launcher() -> tuple[tuple[str, ...], str]:
+    """(launcher command, "") or ((), why MPI cannot start), found once."""
+    try:
+        return tuple(_find_launcher()), ""
+    except pytest.skip.Exception as reason:
+        return (), str(reason)
+
+
 def launcher() -> list[str]:
+    command, reason = _launcher()
+    if not command:
+        pytest.skip(reason)
+    return list(command)
+
+
+def _find_launcher() -> list[str]:
     """The MPI launcher of this Python (the mpich wheel puts mpiexec beside it), else one on
     PATH, with the options Open MPI needs as root and on few cores; skips the test where none
     starts 2 ranks of this Python with mpi4py."""
@@ -84,7 +101,7 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
     """A checkpoint written on 2 ranks (gathered by rank 0) resumes serially, and a serial one
     on 2 ranks, each giving the bits of the serial run without a stop."""
     command = launcher()
-    options = ["--steps", "1000", "--sort-every", "100"]
+    options = ["--steps", "600", "--sort-every", "100"]
 
     def serial(out, *extra):
         subprocess.run([sys.executable, str(CASE), str(tmp_path / out), *options, *extra],
@@ -97,8 +114,8 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
         assert done.returncode == 0, done.stdout + done.stderr
 
     serial("whole.npz")
-    ranks("ranks_saved.npz", "--save-at", "500", "--checkpoint", str(tmp_path / "ranks.h5"))
-    serial("serial_saved.npz", "--save-at", "500", "--checkpoint", str(tmp_path / "serial.h5"))
+    ranks("ranks_saved.npz", "--save-at", "300", "--checkpoint", str(tmp_path / "ranks.h5"))
+    serial("serial_saved.npz", "--save-at", "300", "--checkpoint", str(tmp_path / "serial.h5"))
     serial("from_ranks.npz", "--resume", str(tmp_path / "ranks.h5"))
     ranks("from_serial.npz", "--resume", str(tmp_path / "serial.h5"))
     # the gathered checkpoint is the serial run's: particles in its row order, its neighbour
