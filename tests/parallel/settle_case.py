@@ -27,7 +27,7 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False):
     lower = np.zeros(3)
     upper = np.array([nx * spacing, ny * spacing, (nz + 4) * spacing])
     sim = fragdem.Simulation(timestep=1e-5, gravity=(0, 0, -9.81), skin=2e-4, threads=threads,
-                             sort_every=sort_every)
+                             sort_every=sort_every or 1000)
     sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
     if periodic:
@@ -52,7 +52,9 @@ def main(argv=None):
     parser.add_argument("--nx", type=int, default=6)
     parser.add_argument("--ny", type=int, default=6)
     parser.add_argument("--nz", type=int, default=8)
-    parser.add_argument("--sort-every", type=int, default=0)
+    parser.add_argument("--sort-every", type=int, default=0,
+                        help="sort every K steps, also below SORT_MIN_PARTICLES (0: the "
+                        "default, every 1000 steps from SORT_MIN_PARTICLES particles on)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--multilevel", choices=("auto", "on", "off"), default="auto")
     parser.add_argument("--periodic", action="store_true", help="periodic along x and y")
