@@ -54,6 +54,10 @@ SORT_MIN_PARTICLES = 5000
 #: SIGTERM) is answered after at most this many steps.
 QUIET_STEPS_MAX = 1000
 
+#: On several MPI ranks, the steps between two exchanges of "a signal was received" (each is a
+#: wait for every rank).
+SIGNAL_STEPS_ON_RANKS = 100
+
 
 class TimestepWarning(UserWarning):
     """The time step is large compared with the Rayleigh time."""
@@ -1299,12 +1303,16 @@ class Simulation:
             f"{signal_name} received: stopped after step {self.step} (t = {self.time:.6g} s); "
             f"checkpoint written to {path}", checkpoint=str(path), signal_name=signal_name)
 
-    def _signal_received(self, received: list) -> str | None:
+    def _signal_received(self, received: list, at_end: bool = False) -> str | None:
         """The name of the first signal received (None: none); on several MPI ranks, of any
-        rank (the same answer on all, so that all of them stop after the same step and write
-        the checkpoint together)."""
+        rank, asked every SIGNAL_STEPS_ON_RANKS steps and at the end of the run (``at_end``):
+        the same answer on all, so that all of them stop after the same step and write the
+        checkpoint together (a signal is answered within that many steps, as the compiled
+        loop of a serial run answers within QUIET_STEPS_MAX)."""
         name = received[0] if received else None
         if self._decomposition is not None:
+            if not (at_end or self.step % SIGNAL_STEPS_ON_RANKS == 0):
+                return None
             name = self._decomposition.first_signal(name)
         return name
 
@@ -1352,7 +1360,7 @@ class Simulation:
                     self.check_stability()
                 if done // 100 != before // 100 or done == steps:
                     bar.update(done, self.particles.count)
-            signal_name = self._signal_received(received)
+            signal_name = self._signal_received(received, at_end=True)
             if signal_name:
                 self._interrupt_checkpoint(signal_name)
         finally:
