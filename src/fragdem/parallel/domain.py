@@ -197,30 +197,35 @@ class DecomposedRun:
     # -- a time step ----------------------------------------------------------------------------
     def after_drift(self, sim) -> bool:
         """After the drift of a step: whether any rank's particle moved more than skin / 2
-        since the build (then every rank rebuilds); else the ghosts' new positions,
-        velocities, angular velocities and displacements come from their owners."""
-        moved = sim._moved_since_build()
-        own = float(moved[self.owned].max(initial=0.0))
-        rebuild = self.maximum(own) > 0.5 * sim.neighbors.skin
-        if not rebuild:
-            self.refresh_ghosts(sim)
-        return rebuild
-
-    def refresh_ghosts(self, sim):
+        since the build (then every rank rebuilds); else the ghosts take the new positions,
+        velocities, angular velocities and displacements since the build of their owners.
+        One exchange does both: each rank sends every other its largest displacement with
+        the ghosts' new state (which a build then drops)."""
         particles = sim.particles
         moved = sim._moved_since_build()
+        largest = float(moved[self.owned].max(initial=0.0))
         outgoing = [None] * self.size
-        for rank, rows in self.send_rows.items():
-            outgoing[rank] = (particles.positions[rows], particles.velocities[rows],
-                              particles.angular_velocities[rows], moved[rows])
-        for rank, item in enumerate(exchange(self.comm, outgoing)):
-            if item is None:
+        for rank in range(self.size):
+            if rank == self.rank:
                 continue
-            rows = self.receive_rows[rank]
-            particles.positions[rows] = item[0]
-            particles.velocities[rows] = item[1]
-            particles.angular_velocities[rows] = item[2]
-            moved[rows] = item[3]
+            rows = self.send_rows.get(rank, np.zeros(0, np.int64))
+            outgoing[rank] = (largest, particles.positions[rows], particles.velocities[rows],
+                              particles.angular_velocities[rows], moved[rows])
+        incoming = exchange(self.comm, outgoing)
+        for item in incoming:
+            if item is not None:
+                largest = max(largest, item[0])
+        if largest > 0.5 * sim.neighbors.skin:
+            return True
+        for rank, item in enumerate(incoming):
+            rows = self.receive_rows.get(rank)
+            if item is None or rows is None:
+                continue
+            particles.positions[rows] = item[1]
+            particles.velocities[rows] = item[2]
+            particles.angular_velocities[rows] = item[3]
+            moved[rows] = item[4]
+        return False
 
     # -- a neighbour build ------------------------------------------------------------------------
     def drop_ghosts(self, sim):
