@@ -23,6 +23,12 @@ serial run (its two particles are exact at every step, and it was exact at the b
 build the history rows a rank keeps are those, with the rows that migrating particles bring
 from their old rank; the new pairs take theirs by id key (:meth:`DecomposedRun.
 history_sources`).
+
+Periodic axes: a ghost is sent once, at its own position, to every rank that one of its
+periodic images is near (the contact kernels take the minimum image). Checkpoints: rank 0
+gathers the serial run's state (:meth:`DecomposedRun.gathered_state`); a state that ran before
+(loaded from a checkpoint of any number of ranks) is shared out as parts of its neighbour list
+(:meth:`DecomposedRun._share_loaded_list`), so that it goes on bit for bit.
 """
 from __future__ import annotations
 
