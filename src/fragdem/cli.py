@@ -299,6 +299,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         row = simulation.thermo()
         end_count, wall = row["particles"], row["wall_time"] - start_wall
     translational, rotational = simulation.kinetic_energy()
+    balance = simulation._decomposition.balance() if ranks > 1 else None
     if simulation.comm.Get_rank() != 0:
         return
     mean_count = 0.5 * (start_count + end_count)
@@ -307,6 +308,9 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     lost = f", {lost_count} left the domain" if lost_count else ""
     click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
                f"{rate:.3g} particle-steps/s; {end_count} particles{lost}")
+    if balance is not None:
+        click.echo(f"ranks: {ranks}, {balance[0]} to {balance[1]} particles each (imbalance "
+                   f"{balance[2]:.3f}: the most over the mean)")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
     stage = simulation._fragmentation_stage

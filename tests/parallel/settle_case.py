@@ -79,7 +79,8 @@ def main(argv=None):
             sim.save_checkpoint(args.checkpoint)
         sim.run(args.steps - sim.step, progress=False)
     thermo = sim.thermo()
-    statistics = np.zeros(4, np.int64)   # builds, migrated, history rows brought, ghosts
+    # builds, migrated, history rows brought, ghosts, re-balances
+    statistics = np.zeros(5, np.int64)
     if sim.comm.Get_size() > 1:
         mine = np.array(list(sim._decomposition.statistics.values()), np.int64)
         statistics = sim.comm.allreduce(mine)

@@ -85,10 +85,10 @@ def test_two_ranks_give_the_serial_bits(case, tmp_path):
     serial = np.load(tmp_path / "serial.npz")
     parallel = np.load(tmp_path / "ranks.npz")
     assert int(parallel["ranks"]) == 2
-    builds, migrated, history_rows, ghosts = parallel["statistics"]
+    builds, migrated, history_rows, ghosts, rebalances = parallel["statistics"]
     # the run exercises what it checks: builds, particles that change rank with contact
-    # history, ghosts on both sides of the cut
-    assert builds > 20 and migrated > 0 and history_rows > 0 and ghosts > 0
+    # history, ghosts on both sides of the cut, re-balanced boxes (at the sorts)
+    assert builds > 20 and migrated > 0 and history_rows > 0 and ghosts > 0 and rebalances > 0
     assert np.array_equal(serial["ids"], parallel["ids"])
     for name in ("positions", "velocities", "angular_velocities"):
         assert np.array_equal(serial[name], parallel[name]), name

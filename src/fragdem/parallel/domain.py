@@ -16,7 +16,8 @@ ghosts' positions, velocities, angular velocities and displacements since the bu
 (:meth:`DecomposedRun.after_drift`). At a build (all ranks together, when any particle moved
 more than skin / 2) the ghosts are dropped, the particles that left the box move to the
 rank whose box holds them with all their fields and the history rows of their contacts, and
-the ghosts are sent again (:meth:`DecomposedRun.redistribute`).
+the ghosts are sent again (:meth:`DecomposedRun.redistribute`). At each spatial sort (every
+``sort_every`` steps) the boxes are cut anew by particle count (re-balance).
 
 History of a contact: the row of a pair that has an owned particle on a rank is that of the
 serial run (its two particles are exact at every step, and it was exact at the build). At a
@@ -129,7 +130,8 @@ class DecomposedRun:
         self._received_history: list[dict] = []
         # counts of this rank: builds, particles that migrated here, history rows they
         # brought, ghosts received at the last build
-        self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0}
+        self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0,
+                           "rebalances": 0}
         if loaded:
             self._share_loaded_list(sim, owners)
         else:
@@ -264,6 +266,11 @@ class DecomposedRun:
         sorted_now = bool(sort_due) and self.owned_count() >= SORT_MIN_PARTICLES
         if sorted_now:
             self._sort_keys(sim)
+            # re-balance with the sort: the boxes cut anew by particle count (the results do
+            # not depend on the boxes)
+            self.boxes = bisection_boxes(
+                np.concatenate(self.comm.allgather(particles.positions)), self.size)
+            self.statistics["rebalances"] += 1
         self._migrate(sim)
         self._send_ghosts(sim)
         order = np.argsort(self.order_key, kind="stable")
@@ -498,6 +505,12 @@ class DecomposedRun:
                 "max_overlap_ratio": float(largest[0]),
                 "deep_contacts": int(self.total(sim._stability.deep_contact_count(sim))),
                 **removed, "wall_time": float(largest[1])}
+
+    def balance(self) -> tuple[int, int, float]:
+        """(fewest, most owned particles of a rank, imbalance: most / mean) over the ranks."""
+        counts = self.comm.allgather(int(np.count_nonzero(self.owned)))
+        mean = sum(counts) / len(counts)
+        return min(counts), max(counts), (max(counts) / mean if mean else 1.0)
 
     def gather_rows(self, arrays: dict, root: int = 0):
         """Per-row ``arrays`` of the owned rows of all ranks on ``root``, in the serial order
