@@ -1,0 +1,209 @@
+"""A run on 2 MPI ranks gives the serial run's positions and velocities bit for bit: a small
+settling bed (144 or 288 spheres, 1000 steps, spatial sort every 100 steps, particles
+crossing the cut between the ranks with their contacts' history; in a box, and periodic
+along x and y with a floor), launched with mpirun -n 2 in a subprocess; skipped, saying why,
+only where MPI cannot start here."""
+import functools
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent
+CASE = HERE / "settle_case.py"
+HELLO = "from mpi4py import MPI; print(f'size={MPI.COMM_WORLD.Get_size()};')"
+
+
+@functools.lru_cache(maxsize=1)
+def _launcher() -> tuple[tuple[str, ...], str]:
+    """(launcher command, "") or ((), why MPI cannot start), found once."""
+    try:
+        return tuple(_find_launcher()), ""
+    except pytest.skip.Exception as reason:
+        return (), str(reason)
+
+
+def launcher() -> list[str]:
+    command, reason = _launcher()
+    if not command:
+        pytest.skip(reason)
+    return list(command)
+
+
+def _find_launcher() -> list[str]:
+    """The MPI launcher of this Python (the mpich wheel puts mpiexec beside it), else one on
+    PATH, with the options Open MPI needs as root and on few cores; skips the test where none
+    starts 2 ranks of this Python with mpi4py."""
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        pytest.skip("mpi4py is not installed (pip install \"fragdem[mpi]\")")
+    beside = Path(sys.executable).parent / "mpiexec"
+    found = str(beside) if beside.exists() else (shutil.which("mpiexec")
+                                                 or shutil.which("mpirun"))
+    if found is None:
+        pytest.skip("no MPI launcher (mpiexec, mpirun) found")
+    command = [found, "-n", "2"]
+    version = subprocess.run([found, "--version"], capture_output=True, text=True, timeout=30)
+    if "Open MPI" in version.stdout + version.stderr:
+        command += ["--oversubscribe"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
+    try:
+        probe = subprocess.run(command + [sys.executable, "-c", HELLO], capture_output=True,
+                               text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.skip(f"MPI cannot start here: {' '.join(command)} did not answer in 120 s")
+    # (the two ranks' lines may interleave)
+    if probe.returncode != 0 or probe.stdout.count("size=2;") != 2:
+        pytest.skip(f"MPI cannot start 2 ranks here ({' '.join(command)}): "
+                    f"{(probe.stdout + probe.stderr).strip()[-300:]}")
+    return command
+
+
+def environment():
+    source = str(Path(__file__).parents[2] / "src")
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [source] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+
+
+@pytest.mark.parametrize("case", [
+    [],                                                      # box walls, cut along z
+    ["--periodic", "--nx", "12", "--ny", "3", "--nz", "4"],  # periodic x (the cut) and y
+])
+def test_two_ranks_give_the_serial_bits(case, tmp_path):
+    command = launcher()
+    options = ["--steps", "1000", "--sort-every", "100", *case]
+    subprocess.run([sys.executable, str(CASE), str(tmp_path / "serial.npz"), *options],
+                   check=True, env=environment(), timeout=300)
+    ranks = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / "ranks.npz"),
+                                      *options, "--threads", "1"],
+                           capture_output=True, text=True, env=environment(), timeout=300)
+    assert ranks.returncode == 0, ranks.stdout + ranks.stderr
+    serial = np.load(tmp_path / "serial.npz")
+    parallel = np.load(tmp_path / "ranks.npz")
+    assert int(parallel["ranks"]) == 2
+    builds, migrated, history_rows, ghosts, rebalances = parallel["statistics"]
+    # the run exercises what it checks: builds, particles that change rank with contact
+    # history, ghosts on both sides of the cut, re-balanced boxes (at the sorts)
+    assert builds > 20 and migrated > 0 and history_rows > 0 and ghosts > 0 and rebalances > 0
+    assert np.array_equal(serial["ids"], parallel["ids"])
+    for name in ("positions", "velocities", "angular_velocities"):
+        assert np.array_equal(serial[name], parallel[name]), name
+    assert int(serial["contacts"]) == int(parallel["contacts"]) > 0
+    # thermo reduced over the ranks: the same energies up to the order of the sum
+    assert parallel["kinetic"] == pytest.approx(serial["kinetic"], rel=1e-12)
+
+
+def test_checkpoints_resume_on_any_rank_count(tmp_path):
+    """A checkpoint written on 2 ranks (gathered by rank 0) resumes serially, and a serial one
+    on 2 ranks, each giving the bits of the serial run without a stop."""
+    command = launcher()
+    options = ["--steps", "600", "--sort-every", "100"]
+
+    def serial(out, *extra):
+        subprocess.run([sys.executable, str(CASE), str(tmp_path / out), *options, *extra],
+                       check=True, env=environment(), timeout=300)
+
+    def ranks(out, *extra):
+        done = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / out),
+                                         *options, "--threads", "1", *extra],
+                              capture_output=True, text=True, env=environment(), timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+
+    serial("whole.npz")
+    ranks("ranks_saved.npz", "--save-at", "300", "--checkpoint", str(tmp_path / "ranks.h5"))
+    serial("serial_saved.npz", "--save-at", "300", "--checkpoint", str(tmp_path / "serial.h5"))
+    serial("from_ranks.npz", "--resume", str(tmp_path / "ranks.h5"))
+    ranks("from_serial.npz", "--resume", str(tmp_path / "serial.h5"))
+    # the gathered checkpoint is the serial run's: particles in its row order, its neighbour
+    # list (pairs, owners, order in each block) and the history of every pair
+    import fragdem
+    gathered = fragdem.Simulation.from_checkpoint(tmp_path / "ranks.h5").state_dict()
+    alone = fragdem.Simulation.from_checkpoint(tmp_path / "serial.h5").state_dict()
+    for part, names in (("particles", None), ("neighbors", ("pair_i", "pair_j", "keys",
+                         "owned_start", "partner_offsets", "partner_pairs",
+                         "reference_positions", "reference_radii")), ("pair_history", None)):
+        for name in names or alone[part]:
+            assert np.array_equal(np.asarray(gathered[part][name]),
+                                  np.asarray(alone[part][name])), (part, name)
+    assert gathered["neighbors"]["valid"] and gathered["neighbors"]["pair_i"].size
+    whole = np.load(tmp_path / "whole.npz")
+    for out in ("ranks_saved.npz", "serial_saved.npz", "from_ranks.npz", "from_serial.npz"):
+        other = np.load(tmp_path / out)
+        for name in ("ids", "positions", "velocities", "angular_velocities"):
+            assert np.array_equal(whole[name], other[name]), (out, name)
+
+
+def test_command_line_on_two_ranks(tmp_path):
+    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
+    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
+    serial order), and --resume on 2 ranks goes on from its checkpoint."""
+    command = launcher()
+    rng = np.random.default_rng(7)
+    grid = np.stack(np.meshgrid(np.arange(6), np.arange(4), np.arange(5), indexing="ij"),
+                    axis=-1).reshape(-1, 3)
+    positions = (grid + 0.5) * 2.3e-3 + rng.uniform(-4e-5, 4e-5, grid.shape)
+    rows = ", ".join(f"[{x!r}, {y!r}, {z!r}]" for x, y, z in positions.tolist())
+    case = f"""
+[simulation]
+timestep = 1e-5
+gravity = [0.0, 0.0, -9.81]
+skin = 2e-4
+steps = 600
+[[materials]]
+name = "glass"
+density = 2500.0
+youngs_modulus = 1e7
+poissons_ratio = 0.3
+[[interactions]]
+materials = ["glass", "glass"]
+restitution = 0.5
+friction = 0.5
+[[walls]]
+type = "box"
+lower = [0.0, 0.0, 0.0]
+upper = [0.0138, 0.0092, 0.03]
+material = "glass"
+open_top = true
+[[particles]]
+material = "glass"
+radius = 1e-3
+velocity = [0.3, 0.0, -0.2]
+positions = [{rows}]
+[output]
+vtk_every = 200
+thermo_every = 100
+checkpoint_every = 300
+"""
+    (tmp_path / "case.toml").write_text(case, encoding="utf-8")
+    fragdem_command = [sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"),
+                       "-q"]
+    subprocess.run(fragdem_command + ["-o", str(tmp_path / "serial")], check=True,
+                   env=environment(), timeout=300)
+    for arguments in (["-o", str(tmp_path / "ranks"), "--steps", "300"],
+                      ["--resume", str(tmp_path / "ranks"), "--steps", "300"]):
+        call = command + (fragdem_command if arguments[0] == "-o" else
+                          [sys.executable, "-m", "fragdem", "run", "-q"]) + arguments
+        done = subprocess.run(call, capture_output=True, text=True, env=environment(),
+                              timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+    tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
+              for folder in ("serial", "ranks")]
+    assert tables[0].shape == tables[1].shape == (7,)
+    for name in ("step", "particles", "contacts"):
+        assert np.array_equal(tables[0][name], tables[1][name]), name
+    assert tables[0]["contacts"][-1] > 0
+    for name in ("kinetic_energy_translational", "kinetic_energy_rotational"):
+        assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-300), name
+    import meshio
+    frames = [sorted((tmp_path / folder / "vtk").glob("particles_*.vtu"))
+              for folder in ("serial", "ranks")]
+    assert len(frames[0]) == len(frames[1]) == 4   # steps 0, 200, 400, 600
+    for serial_frame, ranks_frame in zip(*frames):
+        serial_mesh, ranks_mesh = meshio.read(serial_frame), meshio.read(ranks_frame)
+        assert np.array_equal(serial_mesh.points, ranks_mesh.points), ranks_frame.name
+        for name, values in serial_mesh.point_data.items():
+            assert np.array_equal(values, ranks_mesh.point_data[name]), (ranks_frame.name, name)
