@@ -360,3 +360,27 @@ def test_model_hooke_hysteresis_and_its_coefficients_convert_and_run(tmp_path):
     assert simulation.contact_model.normal == "hooke/hysteresis"
     simulation.run(steps, progress=False)
     assert simulation.step == 200
+
+
+def test_the_box_thermo_keywords_are_known_once_the_box_is_made(tmp_path):
+    """variable Lx equal xhi (the settled-bed deck): LIGGGHTS' box keywords xlo ... zhi, lx,
+    ly, lz and vol evaluate from create_box or read_data; before the box they are an error."""
+    text = (DECKS / "drop.deck").read_text().replace(
+        "create_box  1 box\n", "create_box  1 box\nvariable right equal xhi\n"
+        "variable size equal lx*ly*lz/vol\n"
+        "fix side all wall/gran model hertz tangential history primitive type 1 xplane "
+        "${right}\nvariable one equal ${size}\n")
+    deck = tmp_path / "in.box"
+    deck.write_text(text)
+    result = convert_deck(deck)
+    planes = [wall for wall in result.case["walls"] if wall["normal"][0] != 0.0]
+    assert planes == [{"type": "plane", "material": "type1", "point": [0.02, 0.0, 0.0],
+                       "normal": [-1.0, 0.0, 0.0], **{k: v for k, v in planes[0].items()
+                                                      if k not in ("type", "material",
+                                                                   "point", "normal")}}]
+    assert result.conversion.variables.number("one", "here") == 1.0
+    deck.write_text(text.replace("create_box  1 box\n", "").replace(
+        "region      box block", "variable early equal zhi\nfix x all wall/gran model hertz "
+        "tangential history primitive type 1 zplane ${early}\nregion      box block"))
+    with pytest.raises(DeckError, match="thermo keyword zhi is not known before the box"):
+        convert_deck(deck)

@@ -202,6 +202,9 @@ class Variables:
     def _lookup(self, token: str, where: str) -> float:
         if token.startswith("v_"):
             return self.number(token[2:], where)
+        if token not in self.thermo:   # (a keyword of the box before create_box/read_data)
+            raise DeckError(f"{where}: the thermo keyword {token} is not known before the box "
+                            "is made (create_box or read_data)")
         return float(self.thermo[token])
 
     def formula(self, text: str, where: str) -> float:

@@ -113,9 +113,24 @@ def create_box(conversion: Conversion, command: Command):
         raise DeckError(f"{command.where}: create_box region {words[2]!r} must be a block "
                         "region defined before it")
     conversion.domain = {"lower": list(found["lower"]), "upper": list(found["upper"])}
+    box_keywords(conversion)
     if len(words) > 3:
         conversion.note(command, f"create_box options {' '.join(words[3:])}: not needed",
                         "ignored")
+
+
+def box_keywords(conversion: Conversion):
+    """The thermo keywords of the box (LIGGGHTS thermo_style: xlo ... zhi, lx, ly, lz, vol),
+    for the formulas of equal-style variables; the box as it is made (a shrink-wrapped box
+    changes in LIGGGHTS later, which the conversion does not follow)."""
+    lower, upper = conversion.domain["lower"], conversion.domain["upper"]
+    keywords = conversion.variables.thermo
+    volume = 1.0
+    for axis, name in enumerate(AXES):
+        keywords[f"{name}lo"], keywords[f"{name}hi"] = float(lower[axis]), float(upper[axis])
+        keywords[f"l{name}"] = float(upper[axis] - lower[axis])
+        volume *= keywords[f"l{name}"]
+    keywords["vol"] = volume
 
 
 def timestep(conversion: Conversion, command: Command):

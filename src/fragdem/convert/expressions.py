@@ -1,7 +1,8 @@
 """The formulas of LIGGGHTS ``variable NAME equal FORMULA`` (and of ``$(...)``), evaluated.
 
 The grammar and the precedence are those the LAMMPS/LIGGGHTS ``variable`` documentation gives:
-numbers, ``PI``, the thermo keywords ``step``, ``dt``, ``time`` and ``elapsed``, references
+numbers, ``PI``, the thermo keywords ``step``, ``dt``, ``time``, ``elapsed`` and those of the box
+(``xlo`` ... ``zhi``, ``lx``, ``ly``, ``lz``, ``vol``, once the box is made), references
 ``v_name`` to other variables, the math functions ``sqrt exp ln log abs sin cos tan asin acos
 atan atan2 ceil floor round``, and the operators, from the highest precedence down: unary
 ``-`` and ``!``; ``^``; ``* / %``; ``+ -``; ``< <= > >=``; ``== !=``; ``&&``; ``|| |^``.
@@ -37,7 +38,8 @@ FUNCTIONS: dict[str, Callable[..., float]] = {
     # (LAMMPS round(): to the nearest integer, halves away from zero)
     "round": lambda x: math.copysign(math.floor(abs(x) + 0.5), x),
 }
-THERMO_KEYWORDS = ("step", "dt", "time", "elapsed")
+THERMO_KEYWORDS = ("step", "dt", "time", "elapsed", "xlo", "xhi", "ylo", "yhi", "zlo", "zhi",
+                   "lx", "ly", "lz", "vol")
 
 # binary operators by precedence level (lowest first)
 _LEVELS = (("||", "|^"), ("&&",), ("==", "!="), ("<", "<=", ">", ">="), ("+", "-"),

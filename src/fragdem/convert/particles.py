@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import domain
 from .deck import Command, DeckError
 from .state import Conversion, Fix, number
 
@@ -151,6 +152,7 @@ def read_data(conversion: Conversion, command: Command):
         raise DeckError(f"{command.where}: data file {str(path)!r} holds no Atoms")
     if conversion.domain is None and all(high > low for low, high in zip(lower, upper)):
         conversion.domain = {"lower": lower, "upper": upper}
+        domain.box_keywords(conversion)
     rows = []
     for atom_id in sorted(atoms):
         kind, diameter, density, x, y, z = atoms[atom_id]
