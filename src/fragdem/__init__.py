@@ -4,6 +4,7 @@ Hertz normal force and tangential history friction exactly as LIGGGHTS `model he
 fragmentation after Bruchmueller et al., Powder Technology 208 (2011) 731-739.
 """
 from . import _threads  # noqa: F401  (sets numba's threading layer before any kernel runs)
+from .clumps import ClumpTemplate, FragmentationOffWarning
 from .contact.model import ContactModel
 from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .materials import Material
@@ -17,7 +18,8 @@ from .stream import InsertionFace, StreamFeed
 
 __version__ = "0.1.0"
 
-__all__ = ["ConstantVelocity", "ContactModel", "CylinderWall", "Feed", "InsertionFace",
+__all__ = ["ClumpTemplate", "ConstantVelocity", "ContactModel", "CylinderWall", "Feed",
+           "FragmentationOffWarning", "InsertionFace",
            "Material", "MeshWall", "Operation", "PlaneWall", "Rotation", "Simulation",
            "SimulationError", "SimulationInterrupted", "StreamFeed", "TimestepWarning",
            "OverlapWarning", "ValidationError", "Vibration", "box_walls", "build_simulation",

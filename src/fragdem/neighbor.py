@@ -558,6 +558,40 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
 
 
 @njit(cache=True)
+def drop_pairs_within_groups(owned_start, pair_i, pair_j, build_gap, touching_end, groups):
+    """The pair list without the pairs of two particles of one group (``groups[a] >= 0``
+    equal): the rows kept in their order, so each owner's block keeps its touching pairs
+    first. Returns (owned_start, pair_i, pair_j, build_gap, touching_end) anew."""
+    count = owned_start.shape[0] - 1
+    keep = np.empty(pair_i.shape[0], np.bool_)
+    kept = 0
+    for k in range(pair_i.shape[0]):
+        group = groups[pair_i[k]]
+        keep[k] = group < 0 or group != groups[pair_j[k]]
+        kept += keep[k]
+    starts = np.zeros(count + 1, np.int64)
+    ends = np.empty(count, np.int64)
+    new_i = np.empty(kept, np.int64)
+    new_j = np.empty(kept, np.int64)
+    gaps = np.empty(kept)
+    row = 0
+    for a in range(count):
+        starts[a] = row
+        for k in range(owned_start[a], owned_start[a + 1]):
+            if k == touching_end[a]:
+                ends[a] = row
+            if keep[k]:
+                new_i[row] = pair_i[k]
+                new_j[row] = pair_j[k]
+                gaps[row] = build_gap[k]
+                row += 1
+        if touching_end[a] >= owned_start[a + 1]:
+            ends[a] = row
+    starts[count] = row
+    return starts, new_i, new_j, gaps, ends
+
+
+@njit(cache=True)
 def pair_keys(pair_i, pair_j, ids):
     keys = np.empty(pair_i.shape[0], np.int64)
     for k in range(pair_i.shape[0]):
@@ -768,9 +802,11 @@ class NeighborList:
         self._found_scratch = scratch
         return starts, pair_i, pair_j, build_gap, starts[:count] + touching_counts
 
-    def build(self, positions, radii, ids, domain_lower, domain_upper, periodic):
+    def build(self, positions, radii, ids, domain_lower, domain_upper, periodic, groups=None):
         """Rebuild from scratch; returns, for each new pair, its row in the previous list (-1:
-        new pair) and whether its orientation changed (:func:`transfer_rows`)."""
+        new pair) and whether its orientation changed (:func:`transfer_rows`). ``groups``
+        (one int per particle, -1: none): pairs of two particles of one group (the spheres of
+        one rigid clump, fragdem.clumps) are left out."""
         count = positions.shape[0]
         periodic = np.asarray(periodic, dtype=np.bool_)
         box_length = np.asarray(domain_upper, float) - np.asarray(domain_lower, float)
@@ -821,6 +857,9 @@ class NeighborList:
             build_gap = np.empty(total)
             touching_end = np.empty(count, np.int64)
             find(starts, pair_i, pair_j, build_gap, touching_end, True)
+        if groups is not None:
+            starts, pair_i, pair_j, build_gap, touching_end = drop_pairs_within_groups(
+                starts, pair_i, pair_j, build_gap, touching_end, groups)
         new_keys = pair_keys(pair_i, pair_j, ids)
         old_row = self._old_rows(ids)
         if old_row is not None:

@@ -32,6 +32,8 @@ import numpy as np
 
 from . import compile_ahead, diagnostics, multistep, validation
 from ._threads import configure_threads
+from .clumps import step as clump_step
+from .clumps.arrays import ClumpArrays
 from .contact.forces import ForceCompute
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
 from .contact.model import ContactModel
@@ -174,6 +176,7 @@ class Simulation:
         self.materials = MaterialTable()
         self.walls = WallSet()
         self.particles = ParticleArrays()
+        self.clumps = ClumpArrays()   # rigid clumps of spheres (fragdem.clumps)
         self.pair_history = PairHistory()
         self._contact_model = ContactModel()
         self.step = 0
@@ -431,6 +434,18 @@ class Simulation:
             self.neighbors.invalidate()
         return ids
 
+    def add_clumps(self, template, positions, orientations=None, material: str | None = None,
+                   velocities=None, angular_velocities=None) -> np.ndarray:
+        """Add rigid clumps of ``template`` (a :class:`fragdem.ClumpTemplate`) of one
+        material; returns their ids (``sim.clumps.ids``). ``positions`` (n, 3): centres of
+        mass [m]; ``orientations`` (n, 4): unit quaternions (w, x, y, z) that rotate the
+        template's principal frame into the world frame (default: none); ``velocities``
+        [m/s] and ``angular_velocities`` (world frame) [rad/s], (n, 3) or one 3-vector. The
+        spheres of a clump are particles of ``sim.particles`` whose ``clump`` is the clump's
+        row (see :mod:`fragdem.clumps`)."""
+        return clump_step.add_clumps(self, template, positions, orientations, material,
+                                     velocities, angular_velocities)
+
     def _on_particles_created(self, rows: slice):
         stage = self._stage()
         if stage is not None:
@@ -488,6 +503,7 @@ class Simulation:
         "_stability",       # the instability guard: its in-run warnings (once a run)
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
+        "clumps",           # checkpoints of simulations with clumps are refused (not yet)
     })
 
     def state_dict(self) -> dict:
@@ -496,6 +512,7 @@ class Simulation:
         from which the present time step counts; ``skin``, ``domain_lower``/``domain_upper``:
         None when not set) and the state dicts of the parts (``neighbors``,
         ``mesh_walls`` and ``fragmentation``: None when there is none)."""
+        clump_step.refuse_checkpoint(self)
         meshes = self.__dict__.get("mesh_walls")
         stage = self._fragmentation_stage
         return {
@@ -651,6 +668,8 @@ class Simulation:
     # -- derived quantities ----------------------------------------------------------------------
     def kinetic_energy(self) -> tuple[float, float]:
         """(translational, rotational) kinetic energy [J]."""
+        if self.clumps.count:
+            return clump_step.kinetic_energy(self)
         particles = self.particles
         translational = 0.5 * float(np.sum(particles.masses
                                            * np.einsum("ij,ij->i", particles.velocities,
@@ -667,6 +686,8 @@ class Simulation:
         particles = self.particles
         gravitational = -float(np.sum(particles.masses * np.einsum(
             "ij,j->i", particles.positions, self.gravity)))   # not BLAS: see fragdem._threads
+        if self.clumps.count:   # (a clump's spheres carry its mass each)
+            gravitational = clump_step.gravitational_energy(self)
         table = self.pair_table()
         elastic = 0.0
         history = self.pair_history
@@ -892,6 +913,7 @@ class Simulation:
                         f"diameter + skin) = {2 * reach:g} m")
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
+        clump_step.prepare(self)
         # the first run after install: the kernels compile in parallel processes
         compile_ahead.ensure_compiled(self)
         stage = self._stage()
@@ -1004,7 +1026,7 @@ class Simulation:
             self._sort_particles()
         neighbors = self.neighbors
         transfer = neighbors.build(particles.positions, particles.radii, particles.ids, lower,
-                                   upper, self.periodic)
+                                   upper, self.periodic, clump_step.groups(self))
         history = self.pair_history
         history.remap(*transfer)   # (source rows, orientation changed)
         # pairs apart at the build may be skipped from now on: their history must be clean
@@ -1079,6 +1101,10 @@ class Simulation:
         neighbors = self.neighbors
         pending = self._kick_pending
         self._kick_pending = False
+        if self.clumps.count:
+            # rigid clumps: the spheres, then the clumps, which place their spheres
+            self._finish_step(clump_step.initial_integrate_step(self, pending), last)
+            return
         if neighbors.valid and neighbors.reference_positions.shape[0] == particles.count:
             # (the pending kick,) the drift and the neighbour-list displacement test in one pass
             moved = initial_integrate_and_displacement(
@@ -1134,6 +1160,7 @@ class Simulation:
         guard check) or the ``remaining`` steps of the run; 0 where it cannot take them (a
         fragmentation or user stage, no valid neighbour list, no particles)."""
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
+                or self.clumps.count
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
                 or self._moved.shape[0] != self.particles.count
@@ -1197,6 +1224,9 @@ class Simulation:
         return done
 
     def _final_kick(self):
+        if self.clumps.count:
+            clump_step.final_integrate_step(self)
+            return
         particles = self.particles
         final_integrate(particles.count, particles.velocities, particles.angular_velocities,
                         particles.forces, particles.torques, particles.masses, particles.radii,

@@ -39,6 +39,9 @@ PARTICLE_FIELDS = {
     "radii": (np.float64, (), 0.0),
     "masses": (np.float64, (), 0.0),
     "material": (np.int32, (), 0),
+    # the row of the particle's rigid clump in Simulation.clumps (fragdem.clumps); -1: a free
+    # sphere. Pairs of two spheres of one clump are left out of the neighbour list.
+    "clump": (np.int32, (), -1),
     # the fields of the fragmentation model (damage, strength, target radius, PSD, ...), as it
     # declares them (fragdem.fragmentation.registry)
     **BRUCHMUELLER.particle_fields,
@@ -270,7 +273,7 @@ class ParticleArrays:
     STATE_ATTRIBUTES = frozenset({"_count", "_dims", "_buffers", "_loads", "_impacts"})
     NOT_IN_STATE = frozenset(PARTICLE_FIELDS)
     # fields a state may lack (states written before they existed): zeros
-    OPTIONAL_FIELDS = ("wall_contact_history", "wall_torque", "release_time")
+    OPTIONAL_FIELDS = ("wall_contact_history", "wall_torque", "release_time", "clump")
     # names of states written before the history was generic: the rolling spring's columns,
     # "R" and wall_rolling_history, are the whole contact history of those models ("H")
     LEGACY_NAMES = {"R": "H", "wall_rolling_history": "wall_contact_history"}

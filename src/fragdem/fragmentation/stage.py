@@ -25,8 +25,9 @@ from .criterion import (breakage_probability, damage_of_flagged_particles, grow_
                         scale_unloading)
 from .rng import strengths_for_ids
 
-# The engine has spheres only. Fragmentation (resolved or unresolved) is performed only when
-# every particle is a sphere; with other shapes only the damage would be tracked (seed document).
+# Fragmentation (resolved or unresolved) is performed only when every particle is a sphere;
+# with rigid clumps present only the damage is tracked (seed document; fragdem.clumps.damage,
+# which after_step calls instead while the simulation has clumps).
 ONLY_SPHERES = True
 
 
@@ -79,6 +80,11 @@ class FragmentationStage:
 
     # -- the stage ------------------------------------------------------------------------------
     def after_step(self, simulation):
+        if simulation.clumps.count:
+            # non-spherical particles: only the damage is tracked (seed document)
+            from ..clumps.damage import track_damage
+            track_damage(simulation, self)
+            return
         particles = simulation.particles
         arrays = self.material_arrays
         neighbors = simulation.neighbors
@@ -118,7 +124,8 @@ class FragmentationStage:
         """Whether :meth:`after_step` at the current step may replace or resize particles
         (fragment replacement at an interval step, fragment growth); damage and unresolved
         refinement do not touch positions, velocities, masses or radii."""
-        if not self.fragmentation_performed or self.model.unresolved_fragmentation:
+        if (not self.fragmentation_performed or self.model.unresolved_fragmentation
+                or simulation.clumps.count):
             return False
         return self.growing or simulation.step % self.model.fragmentation_interval == 0
 

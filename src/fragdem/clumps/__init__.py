@@ -1,0 +1,15 @@
+"""Rigid clumps of spheres (non-spherical particles, multisphere).
+
+  template.py   ClumpTemplate: centres and radii, mass properties of their union
+  rotation.py   unit quaternions, the rotations of the NO_SQUISH splitting
+  integrate.py  numba kernels: loads on clumps, velocity Verlet with NO_SQUISH rotation
+  arrays.py     ClumpArrays (sim.clumps): the clumps' state, their member spheres
+  step.py       what a Simulation with clumps does at each stage (insertion, integration,
+                neighbour exclusion groups, energies)
+  damage.py     damage per particle and clump while clumps exist (nothing fragments)
+"""
+from .arrays import ClumpArrays
+from .step import FragmentationOffWarning
+from .template import ClumpTemplate
+
+__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning"]

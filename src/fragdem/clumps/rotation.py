@@ -1,0 +1,88 @@
+"""Unit quaternions (w, x, y, z) as the clump kernels use them: products, the rotation matrix,
+and the rotations of the NO_SQUISH splitting (numba functions, inlined into the kernels).
+
+A clump's orientation q rotates its body (principal) frame into the world frame:
+x_world = R(q) x_body (Kuipers, "Quaternions and Rotation Sequences", 1999, ch. 5).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def rotation_matrix(q0, q1, q2, q3):
+    """R(q) of a unit quaternion (w, x, y, z): the body frame's axes are its columns."""
+    matrix = np.empty((3, 3))
+    matrix[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    matrix[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
+    matrix[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
+    matrix[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
+    matrix[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+    matrix[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
+    matrix[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
+    matrix[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
+    matrix[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    return matrix
+
+
+@njit(cache=True, inline="always")
+def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
+    """The Hamilton product a b (rotation b first, then a)."""
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
+
+
+@njit(cache=True, inline="always")
+def body_axis_rotation(axis, inertia, momentum, orientation, tau):
+    """The exact flow over ``tau`` of the part pi_k^2 / (2 I_k) of the free rigid body's
+    kinetic energy, k = ``axis`` (Miller, Eleftheriou, Pattnaik, Ndirango, Newns and
+    Martyna, J. Chem. Phys. 116 (2002) 8649, NO_SQUISH; in rotation form, Dullweber,
+    Leimkuhler and McLachlan, J. Chem. Phys. 107 (1997) 5840): the body turns about its axis
+    k by phi = tau pi_k / I_k, q <- q (cos phi/2, sin phi/2 e_k), and the body-frame angular
+    momentum turns the other way, pi <- R_k(phi)^T pi, so R(q) pi (the world-frame angular
+    momentum) is unchanged. ``momentum`` (3,) and ``orientation`` (4,) in place."""
+    angle = tau * momentum[axis] / inertia[axis]
+    cosine = math.cos(angle)
+    sine = math.sin(angle)
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    first = momentum[i]
+    second = momentum[j]
+    momentum[i] = cosine * first + sine * second
+    momentum[j] = cosine * second - sine * first
+    half_cosine = math.cos(0.5 * angle)
+    half_sine = math.sin(0.5 * angle)
+    turn = np.zeros(4)
+    turn[0] = half_cosine
+    turn[axis + 1] = half_sine
+    product = multiply(orientation[0], orientation[1], orientation[2], orientation[3],
+                       turn[0], turn[1], turn[2], turn[3])
+    for component in range(4):
+        orientation[component] = product[component]
+
+
+@njit(cache=True, inline="always")
+def normalise(orientation):
+    """q / |q| in place (the rounding of the products drifts |q| by ~1e-16 per step)."""
+    norm = math.sqrt(orientation[0] * orientation[0] + orientation[1] * orientation[1]
+                     + orientation[2] * orientation[2] + orientation[3] * orientation[3])
+    for component in range(4):
+        orientation[component] /= norm
+
+
+def rotation_matrices(orientations):
+    """R(q) for an (n, 4) array of unit quaternions, (n, 3, 3) (NumPy; outside the time
+    loop)."""
+    q0, q1, q2, q3 = (orientations[:, k] for k in range(4))
+    return np.stack([
+        np.stack([q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3),
+                  2.0 * (q1 * q3 + q0 * q2)], axis=-1),
+        np.stack([2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
+                  2.0 * (q2 * q3 - q0 * q1)], axis=-1),
+        np.stack([2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1),
+                  q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3], axis=-1)], axis=-2)

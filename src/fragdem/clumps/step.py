@@ -1,0 +1,220 @@
+"""What a :class:`fragdem.Simulation` with clumps does at each stage of a step: the insertion
+of clumps (``Simulation.add_clumps``), the integration of clumps and of their spheres, the
+exclusion groups of the neighbour build, the energies, and the refusal of what is not
+supported with clumps yet. The Simulation calls these from small hooks; without clumps none
+of it runs.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .. import validation
+from ..errors import ValidationError
+from ..integrate import final_integrate, initial_integrate
+from .integrate import (displacement_since_build, final_integrate_clumps,
+                        initial_integrate_clumps, sum_clump_loads)
+from .rotation import rotation_matrices
+from .template import ClumpTemplate
+
+#: |q| may differ from 1 by this much (rounding of a quaternion written with few digits);
+#: such a quaternion is divided by its norm
+QUATERNION_NORM_TOLERANCE = 1e-6
+
+
+class FragmentationOffWarning(UserWarning):
+    """Fragmentation is off because the simulation has non-spherical particles (clumps)."""
+
+
+def add_clumps(sim, template, positions, orientations=None, material=None, velocities=None,
+               angular_velocities=None) -> np.ndarray:
+    """Insert clumps of ``template`` (see :meth:`fragdem.Simulation.add_clumps`); returns
+    their ids."""
+    if not isinstance(template, ClumpTemplate):
+        raise ValidationError(f"template = {template!r} must be a fragdem.ClumpTemplate")
+    if material is None:
+        raise ValidationError("add_clumps needs material= (the name of a material)")
+    if sim._running:
+        raise ValidationError("add_clumps during a run (from a stage or an operation) is not "
+                              "supported yet: add clumps between runs")
+    if sim.periodic.any():
+        raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
+                              "domain are not supported yet")
+    positions = _rows("positions", positions, 3, None)
+    count = positions.shape[0]
+    orientations = (np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)) if orientations is None
+                    else _rows("orientations", orientations, 4, count))
+    norms = np.linalg.norm(orientations, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
+    if bad.size:
+        first = int(bad[0])
+        raise ValidationError(
+            f"orientations[{first}] = {validation.as_written(orientations[first])} has norm "
+            f"{norms[first]:.9g}: must be a unit quaternion (w, x, y, z), |q| within "
+            f"{QUATERNION_NORM_TOLERANCE:g} of 1")
+    orientations = orientations / norms[:, None]
+    velocities = np.zeros((count, 3)) if velocities is None else \
+        _rows("velocities", velocities, 3, count)
+    omega = np.zeros((count, 3)) if angular_velocities is None else \
+        _rows("angular_velocities", angular_velocities, 3, count)
+    material_index = sim.materials.index(material)
+    density = sim.materials.materials[material_index].density
+    mass = template.mass(density)
+    inertia = template.principal_inertia(density)
+    rotations = rotation_matrices(orientations)
+    # pi = I R^T omega (the body frame's angular momentum)
+    momenta = inertia * np.einsum("nba,nb->na", rotations, omega)
+    body = template.centres
+    spheres = body.shape[0]
+    # the spheres: x_k = X + R b_k, v_k = V + omega x R b_k (as the kernels place them)
+    levers = np.einsum("nab,kb->nka", rotations, body)
+    sphere_positions = positions[:, None, :] + levers
+    sphere_velocities = velocities[:, None, :] + np.cross(omega[:, None, :], levers)
+    clumps = sim.clumps
+    first_row = clumps.count
+    first_particle = sim.particles.count
+    ids = sim.add_particles(sphere_positions.reshape(-1, 3), np.tile(template.radii, count),
+                            material, velocities=sphere_velocities.reshape(-1, 3),
+                            angular_velocities=np.repeat(omega, spheres, axis=0))
+    particles = sim.particles
+    rows = slice(first_particle, particles.count)
+    # the effective mass of a clump's sphere in a contact is the clump's (see arrays.py)
+    particles.masses[rows] = mass
+    particles.clump[rows] = np.repeat(np.arange(first_row, first_row + count, dtype=np.int32),
+                                      spheres)
+    if template not in clumps.templates:
+        clumps.templates.append(template)
+    return clumps.append(
+        clumps.templates.index(template), ids.reshape(count, spheres), body,
+        material=np.full(count, material_index, np.int32), positions=positions,
+        velocities=velocities, orientations=orientations, angular_velocities=omega,
+        body_angular_momenta=momenta, masses=np.full(count, mass),
+        inertia=np.tile(inertia, (count, 1)),
+        size_diameters=np.full(count, template.equivalent_diameter))
+
+
+def _rows(name, values, width, count):
+    try:
+        values = np.array(values, dtype=np.float64, ndmin=2)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} = {validation.as_written(values)} must be numbers") \
+            from None
+    if count is not None and values.shape == (1, width) and count != 1:
+        values = np.repeat(values, count, axis=0)
+    expected = f"({'n' if count is None else count}, {width})"
+    if values.ndim != 2 or values.shape[1] != width or (count is not None
+                                                         and values.shape[0] != count):
+        raise ValidationError(f"{name} has shape {values.shape}: must be {expected}")
+    if not np.all(np.isfinite(values)):
+        raise ValidationError(f"{name} must be finite numbers")
+    return values
+
+
+def groups(sim):
+    """The neighbour build's exclusion groups: each particle's clump (None without clumps)."""
+    return sim.particles.clump if sim.clumps.count else None
+
+
+def prepare(sim):
+    """At the start of a run: clumps need a domain without periodic axes, and with a
+    fragmentation model the run says once that fragmentation is off."""
+    clumps = sim.clumps
+    if not clumps.count:
+        return
+    if sim.periodic.any():
+        raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
+                              "domain are not supported yet")
+    if sim.contact_model.fragmentation and not clumps.fragmentation_warned:
+        clumps.fragmentation_warned = True
+        warnings.warn(
+            f"fragmentation is off: the simulation has {clumps.count} non-spherical particles "
+            "(clumps); as the model prescribes, only the impact damage and the breakage "
+            "probability of each particle (per clump for a clump) are tracked, and nothing "
+            "breaks", FragmentationOffWarning, stacklevel=4)
+
+
+def _loads(sim, member_rows):
+    clumps = sim.clumps
+    particles = sim.particles
+    sum_clump_loads(clumps.count, clumps.member_start, member_rows, clumps.member_body,
+                    clumps.orientations, particles.masses, np.asarray(sim.gravity, np.float64),
+                    particles.forces, particles.torques, clumps.forces, clumps.torques)
+
+
+def _clump_arguments(sim, member_rows):
+    clumps = sim.clumps
+    particles = sim.particles
+    return (clumps.count, sim.timestep, clumps.positions, clumps.velocities,
+            clumps.orientations, clumps.angular_velocities, clumps.body_angular_momenta,
+            clumps.masses, clumps.inertia, clumps.forces, clumps.torques, clumps.member_start,
+            member_rows, clumps.member_body, particles.positions, particles.velocities,
+            particles.angular_velocities)
+
+
+def initial_integrate_step(sim, pending: bool):
+    """The first half of a step with clumps: the pending closing kick, the half kick and drift
+    of every sphere (fragdem.integrate; the clumps' spheres are then placed from their
+    clumps), of every clump, and the neighbour-list test. Returns what
+    Simulation._finish_step takes: True / False from the test, None without a valid list."""
+    if pending:
+        final_integrate_step(sim)
+    particles = sim.particles
+    initial_integrate(particles.count, particles.positions, particles.velocities,
+                      particles.angular_velocities, particles.forces, particles.torques,
+                      particles.masses, particles.radii, sim.timestep)
+    member_rows = sim.clumps.member_rows(sim)
+    _loads(sim, member_rows)
+    initial_integrate_clumps(*_clump_arguments(sim, member_rows))
+    neighbors = sim.neighbors
+    if not (neighbors.valid and neighbors.reference_positions.shape[0] == particles.count):
+        return None
+    moved = displacement_since_build(particles.count, particles.positions,
+                                     neighbors.reference_positions, particles.radii,
+                                     neighbors.reference_radii, sim._moved_since_build())
+    return moved > 0.5 * neighbors.skin
+
+
+def final_integrate_step(sim):
+    """The closing half kick of every sphere and clump (the spheres of clumps from them)."""
+    particles = sim.particles
+    final_integrate(particles.count, particles.velocities, particles.angular_velocities,
+                    particles.forces, particles.torques, particles.masses, particles.radii,
+                    sim.timestep)
+    member_rows = sim.clumps.member_rows(sim)
+    _loads(sim, member_rows)
+    final_integrate_clumps(*_clump_arguments(sim, member_rows))
+
+
+def kinetic_energy(sim) -> tuple[float, float]:
+    """(translational, rotational) kinetic energy of the free spheres and the clumps [J]."""
+    particles = sim.particles
+    free = particles.clump < 0
+    velocities = particles.velocities[free]
+    spins = particles.angular_velocities[free]
+    masses = particles.masses[free]
+    translational = 0.5 * float(np.sum(masses * np.einsum("ij,ij->i", velocities, velocities)))
+    inertia = 0.4 * masses * particles.radii[free] ** 2
+    rotational = 0.5 * float(np.sum(inertia * np.einsum("ij,ij->i", spins, spins)))
+    clump_translational, clump_rotational = sim.clumps.kinetic_energy()
+    return translational + clump_translational, rotational + clump_rotational
+
+
+def gravitational_energy(sim) -> float:
+    """-sum m g.x over the free spheres and the clumps (their centres of mass) [J]."""
+    particles = sim.particles
+    free = particles.clump < 0
+    gravity = np.asarray(sim.gravity, np.float64)
+    clumps = sim.clumps
+    # (einsum, not BLAS: see fragdem._threads)
+    return -(float(np.sum(particles.masses[free]
+                          * np.einsum("ij,j->i", particles.positions[free], gravity)))
+             + float(np.sum(clumps.masses * np.einsum("ij,j->i", clumps.positions, gravity))))
+
+
+def refuse_checkpoint(sim):
+    """Checkpoints of a simulation with clumps are not supported yet."""
+    if sim.clumps.count:
+        raise ValidationError(f"the simulation has {sim.clumps.count} clumps: checkpoints "
+                              "(state_dict, save_checkpoint) of simulations with clumps are "
+                              "not supported yet")
