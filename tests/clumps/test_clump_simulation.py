@@ -196,24 +196,30 @@ def test_checkpoints_of_simulations_with_clumps_are_refused_as_not_supported_yet
     assert not (tmp_path / "clumps.h5").exists()
 
 
-def test_the_energy_of_a_free_clump_counts_its_mass_once():
-    template = fragdem.ClumpTemplate(centres=[[-1.5e-3, 0, 0], [1.5e-3, 0, 0]],
-                                     radii=[RADIUS, RADIUS])
+def test_a_falling_clump_counts_its_weight_once_at_its_centre_of_mass():
+    # two unequal spheres: the centre of mass is not the mean of the centres, so a weight on
+    # each sphere (or a lever arm on the weight) would turn the clump
+    radii = (RADIUS, 0.6 * RADIUS)
+    template = fragdem.ClumpTemplate(centres=[[-1.5e-3, 0, 0], [1.5e-3, 0, 0]], radii=radii)
     sim = simulation(1e-6, gravity=(0.0, 0.0, -9.81), floor=False)
     sim.add_clumps(template=template, positions=[[0, 0, 0.01]], material="glass",
                    velocities=[[0.1, 0, 0]], angular_velocities=[[0, 0, 10.0]])
-    mass = 2.0 * sphere_mass(RADIUS)
-    inertia_z = 2.0 * (0.4 * sphere_mass(RADIUS) * RADIUS ** 2
-                       + sphere_mass(RADIUS) * 1.5e-3 ** 2)
+    masses = [sphere_mass(r) for r in radii]
+    mass = sum(masses)
+    centre = (masses[1] - masses[0]) * 1.5e-3 / mass
+    # about the z axis through the centre of mass (Steiner)
+    inertia_z = sum(0.4 * m * r * r + m * (x - centre) ** 2
+                    for m, r, x in zip(masses, radii, (-1.5e-3, 1.5e-3)))
     translational, rotational = sim.kinetic_energy()
     assert translational == pytest.approx(0.5 * mass * 0.01, rel=1e-12)
     assert rotational == pytest.approx(0.5 * inertia_z * 100.0, rel=1e-12)
     assert sim.potential_energy() == pytest.approx(mass * 9.81 * 0.01, rel=1e-12)
     total = translational + rotational + sim.potential_energy()
-    sim.run(2000)   # free fall: kinetic + potential energy stay
+    sim.run(1000)   # free fall: kinetic + potential energy stay, the spin stays
     assert sum(sim.kinetic_energy()) + sim.potential_energy() == pytest.approx(total,
                                                                                rel=1e-9)
-    assert sim.clumps.velocities[0, 2] == pytest.approx(-9.81 * 2000e-6, rel=1e-9)
+    assert sim.clumps.velocities[0, 2] == pytest.approx(-9.81 * 1000e-6, rel=1e-9)
+    assert np.allclose(sim.clumps.angular_velocities[0], [0, 0, 10.0], rtol=0, atol=1e-9)
 
 
 def test_a_fresh_clump_set_is_empty():

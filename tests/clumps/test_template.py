@@ -37,7 +37,10 @@ def test_spheres_apart_give_the_parallel_axis_sums_in_principal_axes():
         tensor += 0.4 * m * r * r * np.eye(3) + m * (d @ d * np.eye(3) - np.outer(d, d))
     expected = np.linalg.eigvalsh(tensor)
     assert template.mass(DENSITY) == pytest.approx(masses.sum(), rel=1e-15)
-    assert np.allclose(template.principal_inertia(DENSITY), expected, rtol=1e-12)
+    assert np.allclose(template.principal_inertia(DENSITY), expected, rtol=1e-12, atol=0)
+    assert np.allclose(DENSITY * template.principal_inertia_per_density, expected, rtol=1e-12, atol=0)
+    assert template.volume == pytest.approx(4.0 / 3.0 * math.pi * np.sum(radii ** 3),
+                                            rel=1e-15)
     assert np.allclose(template.input_centre_of_mass, centre, rtol=0, atol=1e-18)
     # the body frame is principal: the tensor of the stored centres is diagonal
     body = np.zeros((3, 3))
@@ -45,13 +48,13 @@ def test_spheres_apart_give_the_parallel_axis_sums_in_principal_axes():
         body += 0.4 * m * r * r * np.eye(3) + m * (b @ b * np.eye(3) - np.outer(b, b))
     assert np.abs(body - np.diag(np.diag(body))).max() < 1e-12 * expected.max()
     assert np.allclose(np.linalg.norm(template.centres, axis=1),
-                       np.linalg.norm(centres - centre, axis=1), rtol=1e-12)
+                       np.linalg.norm(centres - centre, axis=1), rtol=1e-12, atol=0)
     # a rotated copy has the same principal moments
     angle = rng.uniform(0, 2 * math.pi)
     turn = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle),
                                                                math.cos(angle), 0], [0, 0, 1]])
     turned = fragdem.ClumpTemplate(centres=centres @ turn.T, radii=radii)
-    assert np.allclose(turned.principal_inertia(DENSITY), expected, rtol=1e-12)
+    assert np.allclose(turned.principal_inertia(DENSITY), expected, rtol=1e-12, atol=0)
     assert np.linalg.det(template.input_rotation) == pytest.approx(1.0, abs=1e-12)
 
 
