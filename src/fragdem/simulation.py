@@ -483,7 +483,7 @@ class Simulation:
         "_initial_overlap_tolerance",
         # the state dicts of the parts
         "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
-        "_fragmentation_stage", "mesh_walls",
+        "_fragmentation_stage", "mesh_walls", "clumps",
     })
     NOT_IN_STATE = frozenset({
         "threads",          # a run may resume with another thread count (same results)
@@ -503,7 +503,6 @@ class Simulation:
         "_stability",       # the instability guard: its in-run warnings (once a run)
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
-        "clumps",           # checkpoints of simulations with clumps are refused (not yet)
     })
 
     def state_dict(self) -> dict:
@@ -512,7 +511,6 @@ class Simulation:
         from which the present time step counts; ``skin``, ``domain_lower``/``domain_upper``:
         None when not set) and the state dicts of the parts (``neighbors``,
         ``mesh_walls`` and ``fragmentation``: None when there is none)."""
-        clump_step.refuse_checkpoint(self)
         meshes = self.__dict__.get("mesh_walls")
         stage = self._fragmentation_stage
         return {
@@ -543,6 +541,7 @@ class Simulation:
             "pair_history": self.pair_history.state_dict(),
             "neighbors": None if self.neighbors is None else self.neighbors.state_dict(),
             "fragmentation": None if stage is None else stage.state_dict(),
+            "clumps": self.clumps.state_dict() if self.clumps.count else None,
         }
 
     @classmethod
@@ -625,6 +624,9 @@ class Simulation:
             state.group("pair_history"),
             pairs=0 if sim.neighbors is None else sim.neighbors.pair_count)
         sim.size_history_for_model()   # (states may hold impact history a model never reads)
+        clumps = state.group("clumps", optional=True)
+        if clumps is not None:
+            clump_step.load_clumps(sim, clumps)
 
         sim.step = state.value("step", "int")
         sim.time = state.value("time", "float")

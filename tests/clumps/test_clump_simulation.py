@@ -186,16 +186,6 @@ def test_clumps_that_overlap_at_insertion_are_refused_at_the_run():
         sim.run(1)
 
 
-def test_checkpoints_of_simulations_with_clumps_are_refused_as_not_supported_yet(tmp_path):
-    template = fragdem.ClumpTemplate(centres=[[0, 0, 0]], radii=[RADIUS])
-    sim = simulation(1e-6)
-    sim.add_clumps(template=template, positions=[[0, 0, 0.01]], material="glass")
-    with pytest.raises(fragdem.ValidationError, match="clumps is not supported yet|not "
-                                                      "supported yet"):
-        sim.save_checkpoint(tmp_path / "clumps.h5")
-    assert not (tmp_path / "clumps.h5").exists()
-
-
 def test_a_falling_clump_counts_its_weight_once_at_its_centre_of_mass():
     # two unequal spheres: the centre of mass is not the mean of the centres, so a weight on
     # each sphere (or a lever arm on the weight) would turn the clump

@@ -15,7 +15,7 @@ a free sphere); the spheres of clump c are ``member_ids[member_start[c]:member_s
 in the template's order, with their centres ``member_body`` in the body frame. A constituent's
 ``masses`` entry is its clump's mass: the contact laws' effective mass of a sphere of a rigid
 body is the body's (as LIGGGHTS' pair gran with fix multisphere); the clump counts the weight
-m g that the contact kernels give each sphere once (fragdem.clumps.integrate.sum_clump_loads).
+m g that the contact kernels give each sphere once (fragdem.clumps.integrate._clump_loads).
 """
 from __future__ import annotations
 
@@ -119,6 +119,59 @@ class ClumpArrays:
         self._member_rows = member_rows
         self._rows_key = key
         return member_rows
+
+    # -- state (checkpoints) ----------------------------------------------------------------
+    STATE_ATTRIBUTES = frozenset(CLUMP_FIELDS) | {"templates", "member_start", "member_ids",
+                                                  "member_body", "next_id",
+                                                  "fragmentation_warned"}
+    # the member rows are found again by id after a load (the same rows)
+    NOT_IN_STATE = frozenset({"_member_rows", "_rows_key"})
+
+    def state_dict(self) -> dict:
+        """``count``, ``next_id``, ``fragmentation_warned``, every per-clump array, the
+        members (``member_start``, ``member_ids``, ``member_body``) and the templates (group
+        ``templates`` of numbered groups, attribute ``count``)."""
+        state = {"count": self.count, "next_id": int(self.next_id),
+                 "fragmentation_warned": bool(self.fragmentation_warned)}
+        state.update((name, getattr(self, name)) for name in CLUMP_FIELDS)
+        state.update(member_start=self.member_start, member_ids=self.member_ids,
+                     member_body=self.member_body)
+        templates = {"count": len(self.templates)}
+        templates.update((str(index), template.state_dict())
+                         for index, template in enumerate(self.templates))
+        state["templates"] = templates
+        return state
+
+    @classmethod
+    def from_state_dict(cls, state) -> "ClumpArrays":
+        """The clumps of a :meth:`state_dict`, checked for consistency."""
+        from ..state_dict import StateError, StateReader
+        from .template import ClumpTemplate
+        state = StateReader.of(state)
+        clumps = cls()
+        count = state.value("count", "int")
+        for name, (dtype, trailing) in CLUMP_FIELDS.items():
+            setattr(clumps, name, state.array(name, dtype, (count,) + trailing))
+        clumps.next_id = state.value("next_id", "int")
+        clumps.fragmentation_warned = state.value("fragmentation_warned", "bool")
+        clumps.member_start = state.array("member_start", np.int64, (count + 1,))
+        members = int(clumps.member_start[-1]) if count + 1 else 0
+        clumps.member_ids = state.array("member_ids", np.int64, (members,))
+        clumps.member_body = state.array("member_body", np.float64, (members, 3))
+        if clumps.member_start[0] != 0 or np.any(np.diff(clumps.member_start) < 1):
+            raise StateError(f"{state.name('member_start', 'array')} is not a valid offset "
+                             f"array of {count} clumps of one sphere or more")
+        templates = state.group("templates")
+        clumps.templates = [ClumpTemplate.from_state_dict(templates.group(str(index)))
+                            for index in range(templates.value("count", "int"))]
+        if count and not (0 <= clumps.template.min()
+                          and clumps.template.max() < len(clumps.templates)):
+            raise StateError(f"{state.name('template', 'array')} has entries outside [0, "
+                             f"{len(clumps.templates)})")
+        if count and clumps.next_id <= int(clumps.ids.max()):
+            raise StateError(f"{state.name('next_id')} = {clumps.next_id} is not above the "
+                             f"largest clump id {int(clumps.ids.max())}")
+        return clumps
 
     def kinetic_energy(self) -> tuple[float, float]:
         """(translational 1/2 M V^2, rotational 1/2 sum pi_k^2 / I_k) of the clumps [J]."""

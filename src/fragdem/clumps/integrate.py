@@ -32,55 +32,53 @@ from ..neighbor import displacement_and_growth
 from .rotation import body_axis_rotation, multiply, normalise, rotation_matrix
 
 
-@njit(parallel=True, cache=True)
-def sum_clump_loads(count, member_start, member_rows, member_body, orientations,
-                    particle_masses, gravity, particle_forces, particle_torques, forces,
-                    torques):
-    """Force and torque (about the centre of mass) on each clump: F = sum_k F_k, T = sum_k
+@njit(cache=True, inline="always")
+def _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
+                 gravity, particle_forces, particle_torques, forces, torques):
+    """Force and torque (about the centre of mass) on clump c: F = sum_k F_k, T = sum_k
     (T_k + r_k x F_k), r_k = R b_k. The contact kernels gave every sphere its own m_k g (m_k:
     the clump's mass, see fragdem.clumps.arrays), so the weight is counted once: F = F_1 +
     sum_{k>1} (F_k - m_k g), and the lever arms act on F_k - m_k g (gravity acts at the
     centre of mass). A sphere at the centre (b_k = 0) adds no lever term."""
-    for c in prange(count):
-        rotation = rotation_matrix(orientations[c, 0], orientations[c, 1], orientations[c, 2],
-                                   orientations[c, 3])
-        start = member_start[c]
-        for slot in range(start, member_start[c + 1]):
-            row = member_rows[slot]
-            fx = particle_forces[row, 0]
-            fy = particle_forces[row, 1]
-            fz = particle_forces[row, 2]
-            # the contact forces alone: F_k - m_k g (for the lever arm, and for k > 1)
-            cx = fx - particle_masses[row] * gravity[0]
-            cy = fy - particle_masses[row] * gravity[1]
-            cz = fz - particle_masses[row] * gravity[2]
-            tx = particle_torques[row, 0]
-            ty = particle_torques[row, 1]
-            tz = particle_torques[row, 2]
-            bx = member_body[slot, 0]
-            by = member_body[slot, 1]
-            bz = member_body[slot, 2]
-            if bx != 0.0 or by != 0.0 or bz != 0.0:
-                rx = rotation[0, 0] * bx + rotation[0, 1] * by + rotation[0, 2] * bz
-                ry = rotation[1, 0] * bx + rotation[1, 1] * by + rotation[1, 2] * bz
-                rz = rotation[2, 0] * bx + rotation[2, 1] * by + rotation[2, 2] * bz
-                tx += ry * cz - rz * cy
-                ty += rz * cx - rx * cz
-                tz += rx * cy - ry * cx
-            if slot == start:
-                forces[c, 0] = fx
-                forces[c, 1] = fy
-                forces[c, 2] = fz
-                torques[c, 0] = tx
-                torques[c, 1] = ty
-                torques[c, 2] = tz
-            else:
-                forces[c, 0] += cx
-                forces[c, 1] += cy
-                forces[c, 2] += cz
-                torques[c, 0] += tx
-                torques[c, 1] += ty
-                torques[c, 2] += tz
+    rotation = rotation_matrix(orientations[c, 0], orientations[c, 1], orientations[c, 2],
+                               orientations[c, 3])
+    start = member_start[c]
+    for slot in range(start, member_start[c + 1]):
+        row = member_rows[slot]
+        fx = particle_forces[row, 0]
+        fy = particle_forces[row, 1]
+        fz = particle_forces[row, 2]
+        # the contact forces alone: F_k - m_k g (for the lever arm, and for k > 1)
+        cx = fx - particle_masses[row] * gravity[0]
+        cy = fy - particle_masses[row] * gravity[1]
+        cz = fz - particle_masses[row] * gravity[2]
+        tx = particle_torques[row, 0]
+        ty = particle_torques[row, 1]
+        tz = particle_torques[row, 2]
+        bx = member_body[slot, 0]
+        by = member_body[slot, 1]
+        bz = member_body[slot, 2]
+        if bx != 0.0 or by != 0.0 or bz != 0.0:
+            rx = rotation[0, 0] * bx + rotation[0, 1] * by + rotation[0, 2] * bz
+            ry = rotation[1, 0] * bx + rotation[1, 1] * by + rotation[1, 2] * bz
+            rz = rotation[2, 0] * bx + rotation[2, 1] * by + rotation[2, 2] * bz
+            tx += ry * cz - rz * cy
+            ty += rz * cx - rx * cz
+            tz += rx * cy - ry * cx
+        if slot == start:
+            forces[c, 0] = fx
+            forces[c, 1] = fy
+            forces[c, 2] = fz
+            torques[c, 0] = tx
+            torques[c, 1] = ty
+            torques[c, 2] = tz
+        else:
+            forces[c, 0] += cx
+            forces[c, 1] += cy
+            forces[c, 2] += cz
+            torques[c, 0] += tx
+            torques[c, 1] += ty
+            torques[c, 2] += tz
 
 
 @njit(cache=True, inline="always")
@@ -203,11 +201,15 @@ def advance_free_clumps(steps, timestep, positions, velocities, orientations,
 def initial_integrate_clumps(count, timestep, positions, velocities, orientations,
                              angular_velocities, momenta, masses, inertia, forces, torques,
                              member_start, member_rows, member_body, particle_positions,
-                             particle_velocities, particle_angular_velocities):
-    """V += dt/2 F/M, X += dt V; pi += dt/2 R^T T and the free rotation over dt; then the
-    clumps' spheres placed (see the module docstring)."""
+                             particle_velocities, particle_angular_velocities,
+                             particle_masses, gravity, particle_forces, particle_torques):
+    """The loads of each clump from its spheres' (:func:`_clump_loads`); V += dt/2 F/M,
+    X += dt V; pi += dt/2 R^T T and the free rotation over dt; then the clump's spheres placed
+    (see the module docstring)."""
     half = 0.5 * timestep
     for c in prange(count):
+        _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
+                     gravity, particle_forces, particle_torques, forces, torques)
         kick = half / masses[c]
         for axis in range(3):
             velocities[c, axis] += kick * forces[c, axis]
@@ -223,10 +225,14 @@ def initial_integrate_clumps(count, timestep, positions, velocities, orientation
 def final_integrate_clumps(count, timestep, positions, velocities, orientations,
                            angular_velocities, momenta, masses, inertia, forces, torques,
                            member_start, member_rows, member_body, particle_positions,
-                           particle_velocities, particle_angular_velocities):
-    """V += dt/2 F/M, pi += dt/2 R^T T; the spheres' velocities and spins from the clump."""
+                           particle_velocities, particle_angular_velocities,
+                           particle_masses, gravity, particle_forces, particle_torques):
+    """The loads of each clump from its spheres'; V += dt/2 F/M, pi += dt/2 R^T T; the
+    spheres' velocities and spins from the clump."""
     half = 0.5 * timestep
     for c in prange(count):
+        _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
+                     gravity, particle_forces, particle_torques, forces, torques)
         kick = half / masses[c]
         for axis in range(3):
             velocities[c, axis] += kick * forces[c, axis]

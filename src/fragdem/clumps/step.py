@@ -14,7 +14,7 @@ from .. import validation
 from ..errors import ValidationError
 from ..integrate import final_integrate, initial_integrate
 from .integrate import (displacement_since_build, final_integrate_clumps,
-                        initial_integrate_clumps, sum_clump_loads)
+                        initial_integrate_clumps)
 from .rotation import rotation_matrices
 from .template import ClumpTemplate
 
@@ -134,14 +134,6 @@ def prepare(sim):
             "breaks", FragmentationOffWarning, stacklevel=4)
 
 
-def _loads(sim, member_rows):
-    clumps = sim.clumps
-    particles = sim.particles
-    sum_clump_loads(clumps.count, clumps.member_start, member_rows, clumps.member_body,
-                    clumps.orientations, particles.masses, np.asarray(sim.gravity, np.float64),
-                    particles.forces, particles.torques, clumps.forces, clumps.torques)
-
-
 def _clump_arguments(sim, member_rows):
     clumps = sim.clumps
     particles = sim.particles
@@ -149,7 +141,8 @@ def _clump_arguments(sim, member_rows):
             clumps.orientations, clumps.angular_velocities, clumps.body_angular_momenta,
             clumps.masses, clumps.inertia, clumps.forces, clumps.torques, clumps.member_start,
             member_rows, clumps.member_body, particles.positions, particles.velocities,
-            particles.angular_velocities)
+            particles.angular_velocities, particles.masses,
+            np.asarray(sim.gravity, np.float64), particles.forces, particles.torques)
 
 
 def initial_integrate_step(sim, pending: bool):
@@ -164,7 +157,6 @@ def initial_integrate_step(sim, pending: bool):
                       particles.angular_velocities, particles.forces, particles.torques,
                       particles.masses, particles.radii, sim.timestep)
     member_rows = sim.clumps.member_rows(sim)
-    _loads(sim, member_rows)
     initial_integrate_clumps(*_clump_arguments(sim, member_rows))
     neighbors = sim.neighbors
     if not (neighbors.valid and neighbors.reference_positions.shape[0] == particles.count):
@@ -182,7 +174,6 @@ def final_integrate_step(sim):
                     particles.forces, particles.torques, particles.masses, particles.radii,
                     sim.timestep)
     member_rows = sim.clumps.member_rows(sim)
-    _loads(sim, member_rows)
     final_integrate_clumps(*_clump_arguments(sim, member_rows))
 
 
@@ -212,9 +203,18 @@ def gravitational_energy(sim) -> float:
              + float(np.sum(clumps.masses * np.einsum("ij,j->i", clumps.positions, gravity))))
 
 
-def refuse_checkpoint(sim):
-    """Checkpoints of a simulation with clumps are not supported yet."""
-    if sim.clumps.count:
-        raise ValidationError(f"the simulation has {sim.clumps.count} clumps: checkpoints "
-                              "(state_dict, save_checkpoint) of simulations with clumps are "
-                              "not supported yet")
+def load_clumps(sim, state):
+    """The clumps of a state dict, after the particles (their spheres must be there)."""
+    from ..state_dict import StateError
+    from .arrays import ClumpArrays
+    clumps = ClumpArrays.from_state_dict(state)
+    clump_of = sim.particles.clump
+    if clumps.count and sim.periodic.any():
+        raise StateError("clumps in a periodic domain are not supported yet")
+    members = np.flatnonzero(clump_of >= 0)
+    if (members.size != clumps.member_ids.shape[0]
+            or (members.size and clump_of.max() >= clumps.count)
+            or not np.array_equal(np.sort(sim.particles.ids[members]), clumps.member_ids)):
+        raise StateError(f"{state.name('member_ids', 'array')} are not the ids of the particles "
+                         "whose clump index is set (particles/clump)")
+    sim.clumps = clumps

@@ -84,6 +84,39 @@ class ClumpTemplate:
         # same volume
         self.equivalent_diameter = float((6.0 * self.volume / math.pi) ** (1.0 / 3.0))
 
+    # -- state (checkpoints): the computed properties as they are, so that a loaded template
+    # is the same to the bit (nothing is integrated again)
+    STATE_ARRAYS = ("centres", "radii", "principal_inertia_per_density",
+                    "input_centre_of_mass", "input_rotation")
+    STATE_VALUES = (("sphere_count", "int"), ("overlapping", "bool"), ("volume", "float"),
+                    ("volume_error", "float"), ("inertia_error", "float"),
+                    ("equivalent_diameter", "float"))
+
+    def state_dict(self) -> dict:
+        """The body-frame spheres and every computed property."""
+        state = {name: getattr(self, name) for name in self.STATE_ARRAYS}
+        state.update((name, getattr(self, name)) for name, _ in self.STATE_VALUES)
+        return state
+
+    @classmethod
+    def from_state_dict(cls, state) -> "ClumpTemplate":
+        """The template of a :meth:`state_dict` (checked: shapes, positive radii)."""
+        from ..state_dict import StateError, StateReader
+        state = StateReader.of(state)
+        template = cls.__new__(cls)
+        for name, kind in cls.STATE_VALUES:
+            setattr(template, name, state.value(name, kind))
+        spheres = template.sphere_count
+        shapes = {"centres": (spheres, 3), "radii": (spheres,),
+                  "principal_inertia_per_density": (3,), "input_centre_of_mass": (3,),
+                  "input_rotation": (3, 3)}
+        for name in cls.STATE_ARRAYS:
+            setattr(template, name, state.array(name, np.float64, shapes[name]))
+        if spheres < 1 or not np.all(template.radii > 0.0):
+            raise StateError(f"{state.name('radii', 'array')}: a clump template needs one "
+                             "sphere or more, of radii > 0")
+        return template
+
     def __repr__(self):
         return (f"ClumpTemplate({self.sphere_count} spheres, volume {self.volume:.6g} m^3"
                 f"{', overlapping' if self.overlapping else ''})")
