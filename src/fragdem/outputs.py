@@ -182,6 +182,9 @@ class VTKWriter(Operation):
         if model.fragmentation and model.unresolved_fragmentation:
             classes = model.psd_output_classes or model.fragment_size_classes
             data["psd"] = particles.psd[:, :classes].copy()
+        if simulation.clumps.count:
+            from .clumps.step import vtk_point_data
+            data.update(vtk_point_data(simulation))
         return data
 
     def __call__(self, simulation):
@@ -321,6 +324,11 @@ def population_mass_per_class(simulation, edges, materials=None) -> np.ndarray:
     """
     particles = simulation.particles
     selected = material_rows(simulation, materials)
+    clumps = simulation.clumps
+    if clumps.count:
+        # a clump counts once, at the diameter of the sphere of its volume, with its mass
+        # (its spheres carry the clump's mass each: fragdem.clumps.arrays)
+        selected &= particles.clump < 0
     diameters = [2.0 * particles.target_radii[selected]]
     masses = [particles.masses[selected]]
     model = simulation.contact_model
@@ -339,10 +347,23 @@ def population_mass_per_class(simulation, edges, materials=None) -> np.ndarray:
     if stage is not None and stage.fines_class_masses:
         diameters.append(np.asarray(stage.fines_class_diameters))
         masses.append(np.asarray(stage.fines_class_masses))
+    if clumps.count:
+        chosen = _clump_rows(simulation, materials)
+        diameters.append(clumps.size_diameters[chosen])
+        masses.append(clumps.masses[chosen])
     diameters = np.concatenate(diameters)
     masses = np.concatenate(masses)
     index = np.clip(np.searchsorted(edges, diameters, side="right") - 1, 0, len(edges) - 2)
     return np.bincount(index, weights=masses, minlength=len(edges) - 1)
+
+
+def _clump_rows(simulation, materials=None) -> np.ndarray:
+    """Boolean mask of the clumps whose material is in ``materials`` (None: all)."""
+    clumps = simulation.clumps
+    if materials is None:
+        return np.ones(clumps.count, dtype=bool)
+    names = [materials] if isinstance(materials, str) else list(materials)
+    return np.isin(clumps.material, [simulation.materials.index(name) for name in names])
 
 
 def default_psd_edges(simulation, classes: int = 40, materials=None) -> np.ndarray:
@@ -352,6 +373,9 @@ def default_psd_edges(simulation, classes: int = 40, materials=None) -> np.ndarr
     particles = simulation.particles
     selected = material_rows(simulation, materials)
     largest = 2.0 * float(particles.target_radii[selected].max()) if selected.any() else 1.0
+    if simulation.clumps.count and _clump_rows(simulation, materials).any():
+        largest = max(largest, float(simulation.clumps.size_diameters[
+            _clump_rows(simulation, materials)].max()))
     model = simulation.contact_model
     finest = largest / 2.0 ** (model.fragment_size_classes + 1) \
         if model.unresolved_fragmentation else largest / 1000.0

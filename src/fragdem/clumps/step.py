@@ -203,6 +203,20 @@ def gravitational_energy(sim) -> float:
              + float(np.sum(clumps.masses * np.einsum("ij,j->i", clumps.positions, gravity))))
 
 
+def vtk_point_data(sim) -> dict:
+    """The VTK frames' fields of the clumps, per particle: ``clump_id`` (the id of the
+    sphere's clump, -1 for a free sphere) and ``orientation`` (the clump's unit quaternion
+    (w, x, y, z); (1, 0, 0, 0) for a free sphere)."""
+    clumps = sim.clumps
+    clump_of = sim.particles.clump
+    inside = clump_of >= 0
+    ids = np.full(clump_of.shape[0], -1, np.int64)
+    ids[inside] = clumps.ids[clump_of[inside]]
+    orientation = np.tile([1.0, 0.0, 0.0, 0.0], (clump_of.shape[0], 1))
+    orientation[inside] = clumps.orientations[clump_of[inside]]
+    return {"clump_id": ids, "orientation": orientation}
+
+
 def load_clumps(sim, state):
     """The clumps of a state dict, after the particles (their spheres must be there)."""
     from ..state_dict import StateError

@@ -54,6 +54,12 @@ wall motions and mesh walls, load as before)::
                            column (layout "table", attribute columns: JSON list of [name,
                            kind]) or, when the events do not share one set of keys, one JSON
                            string per event (layout "rows")
+    /clumps                only with rigid clumps: attributes count, next_id,
+                           fragmentation_warned; one dataset per per-clump array
+                           (fragdem.clumps.arrays.CLUMP_FIELDS) and member_start, member_ids,
+                           member_body; group templates (attribute count) with one numbered
+                           group per ClumpTemplate (its body-frame spheres and computed mass
+                           properties, stored as they are)
 
 Not stored: the thread count (results do not depend on it; pass ``threads`` to
 :func:`load_checkpoint`), the operations (writers: re-attach them with ``resume=True``), the
