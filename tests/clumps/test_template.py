@@ -122,3 +122,22 @@ def test_bad_quadrature_settings_are_refused():
     with pytest.raises(fragdem.ValidationError, match="samples = 1000 .* power of 2"):
         fragdem.ClumpTemplate(centres=[[0, 0, 0], [1e-3, 0, 0]], radii=[1e-3, 1e-3],
                               samples=1000)
+
+
+def test_random_orientations_are_uniform_over_the_rotations():
+    from fragdem.clumps import random_orientations
+    quaternions = random_orientations(20000, seed=4)
+    assert quaternions.shape == (20000, 4)
+    assert np.allclose(np.linalg.norm(quaternions, axis=1), 1.0, rtol=0, atol=1e-15)
+    assert np.array_equal(quaternions, random_orientations(20000, seed=4))
+    # the rotation angle of a uniform rotation has the density (1 - cos t) / pi on [0, pi]
+    # (Miles, Biometrika 52 (1965) 636): mean pi/2 + 2/pi; a rotated axis is uniform on the
+    # sphere: mean 0, mean square 1/3 for each component
+    angles = 2.0 * np.arccos(np.minimum(np.abs(quaternions[:, 0]), 1.0))
+    assert angles.mean() == pytest.approx(math.pi / 2.0 + 2.0 / math.pi, abs=0.02)
+    w, x, y, z = quaternions.T
+    rotated_z = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), w * w - x * x - y * y + z * z])
+    assert np.abs(rotated_z.mean(axis=1)).max() < 0.02
+    assert np.allclose((rotated_z ** 2).mean(axis=1), 1.0 / 3.0, rtol=0, atol=0.01)
+    with pytest.raises(fragdem.ValidationError, match="count"):
+        random_orientations(-1, seed=1)

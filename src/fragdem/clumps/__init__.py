@@ -7,9 +7,11 @@
   step.py       what a Simulation with clumps does at each stage (insertion, integration,
                 neighbour exclusion groups, energies)
   damage.py     damage per particle and clump while clumps exist (nothing fragments)
+  orientations.py  random orientations (uniform over the rotations) for insertion
 """
 from .arrays import ClumpArrays
+from .orientations import random_orientations
 from .step import FragmentationOffWarning
 from .template import ClumpTemplate
 
-__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning"]
+__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning", "random_orientations"]
