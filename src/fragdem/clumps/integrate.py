@@ -24,11 +24,16 @@ bits for any thread count).
 """
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 from numba import njit, prange
 
+from .. import neighbor
+from ..contact import kernel_cache
 from ..neighbor import displacement_and_growth
+from . import rotation
 from .rotation import body_axis_rotation, multiply, normalise, rotation_matrix
 
 
@@ -255,3 +260,22 @@ def displacement_since_build(count, positions, reference_positions, radii, refer
         moved[a] = max(moved[a], displacement)
         largest = max(largest, displacement)
     return largest
+
+
+#: the files whose functions these kernels inline (numba's cache checks only this file)
+INLINED_SOURCES = (Path(rotation.__file__), Path(neighbor.__file__))
+
+
+def inlined_sources_digest() -> str:
+    """SHA-256 of :data:`INLINED_SOURCES`."""
+    digest = hashlib.sha256()
+    for path in INLINED_SOURCES:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+# the cached kernels of this file are dropped when a file they inline changed (as
+# fragdem.contact.kernel_cache does for the contact kernels)
+kernel_cache.drop_cache_unless(initial_integrate_clumps, "integrate",
+                               "integrate.inlined-sources.sha256", inlined_sources_digest())
