@@ -141,3 +141,8 @@ def test_random_orientations_are_uniform_over_the_rotations():
     assert np.allclose((rotated_z ** 2).mean(axis=1), 1.0 / 3.0, rtol=0, atol=0.01)
     with pytest.raises(fragdem.ValidationError, match="count"):
         random_orientations(-1, seed=1)
+
+
+def test_a_template_whose_mass_properties_overflow_is_refused():
+    with pytest.raises(fragdem.ValidationError, match="overflows"):
+        fragdem.ClumpTemplate(centres=[[0, 0, 0], [1e300, 0, 0]], radii=[1e300, 1.0])

@@ -58,18 +58,25 @@ class ClumpTemplate:
                                   "(Sobol points)")
         replicates = validation.integer_at_least("replicates", replicates, 2)
         self.sphere_count = radii.shape[0]
-        self.overlapping = _any_overlap(centres, radii)
-        if self.overlapping:
-            volume, first, second, volume_error, moment_errors = _union_moments(
-                centres, radii, samples, replicates, seed)
-        else:
-            volume, first, second = _exact_moments(centres, radii)
-            volume_error, moment_errors = 0.0, None
+        with np.errstate(over="ignore", invalid="ignore"):   # (overflow is refused below)
+            self.overlapping = _any_overlap(centres, radii)
+            if self.overlapping:
+                volume, first, second, volume_error, moment_errors = _union_moments(
+                    centres, radii, samples, replicates, seed)
+            else:
+                volume, first, second = _exact_moments(centres, radii)
+                volume_error, moment_errors = 0.0, None
         # centre of mass (weights v_k / V: exactly the centre for one sphere) and the inertia
         # tensor about it, per unit density: J = tr(S) 1 - S for the second moments S about
         # the centre of mass
         centre_of_mass = first
-        tensor = np.trace(second) * np.eye(3) - second
+        with np.errstate(over="ignore", invalid="ignore"):
+            tensor = np.trace(second) * np.eye(3) - second
+        if not (np.isfinite(volume) and volume > 0.0 and np.all(np.isfinite(tensor))
+                and np.all(np.isfinite(centre_of_mass))):
+            raise ValidationError(f"ClumpTemplate: centres and radii of magnitude up to "
+                                  f"{max(np.abs(centres).max(), radii.max()):.3g} m are out of "
+                                  "range: the volume or the inertia of the union overflows")
         rotation, moments = _principal_axes(tensor)
         self.input_centre_of_mass = centre_of_mass
         # columns: the principal axes in the frame the centres were given in

@@ -430,6 +430,31 @@ class ParticleGroupSection(_Section):
     velocity: Vector3 | None = None
 
 
+#: most clumps a case may create at the start, and most spheres a clump template may have
+MAX_CLUMPS = 1_000_000
+MAX_CLUMP_SPHERES = 1000
+Vector4 = Annotated[list[Float], annotated_types.Len(4, 4)]
+
+
+class ClumpGroupSection(_Section):
+    """One group of rigid clumps of one shape (fragdem.clumps): the template's sphere
+    ``centres`` and ``radii`` (any frame: moved to its centre of mass and principal axes),
+    the clumps' centres of mass ``positions``, and their ``orientations`` (unit quaternions
+    (w, x, y, z), one per position) or ``random_orientations`` (a seed)."""
+
+    material: Name
+    centres: Annotated[list[Vector3], annotated_types.MinLen(1),
+                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+    radii: Annotated[list[Positive], annotated_types.MinLen(1),
+                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+    positions: Annotated[list[Vector3], annotated_types.MinLen(1),
+                         annotated_types.MaxLen(MAX_CLUMPS)]
+    orientations: list[Vector4] | None = None
+    random_orientations: Annotated[Int, annotated_types.Ge(0)] | None = None
+    velocity: Vector3 | None = None
+    angular_velocity: Vector3 | None = None
+
+
 def _true_false_or_auto(value):
     """true, false or "auto" exactly (1, 0 or "yes" are refused, not converted)."""
     if isinstance(value, bool) or (isinstance(value, str) and value == "auto"):
@@ -480,6 +505,7 @@ class CaseModel(_Section):
     meshes: list[MeshSection] = []
     # (none, when [[feeds]] insert every particle: checked when the case is built)
     particles: list[ParticleGroupSection] = []
+    clumps: list[ClumpGroupSection] = []
     feeds: list[FeedSection] = []
     output: OutputSection = OutputSection()
     conversion: ConversionSection | None = None
@@ -974,6 +1000,21 @@ def _cross_check(case: Case):
 
     for index, group in enumerate(model.particles):
         used.extend(_check_group(f"particles[{index}]", group, names))
+    for index, group in enumerate(model.clumps):
+        path = f"clumps[{index}]"
+        _check_name(f"{path}.material", group.material, names)
+        if len(group.radii) != len(group.centres):
+            raise ValidationError(f"{path}.radii has {len(group.radii)} values: must have one "
+                                  f"per centre ({len(group.centres)})")
+        if group.orientations is not None and group.random_orientations is not None:
+            raise ValidationError(f"{path}: give at most one of orientations and "
+                                  "random_orientations (a seed); got both")
+        if group.orientations is not None and len(group.orientations) != len(group.positions):
+            raise ValidationError(f"{path}.orientations has {len(group.orientations)} entries: "
+                                  f"must have one per position ({len(group.positions)})")
+        if model.domain is not None and any(model.domain.periodic):
+            raise ValidationError(f"{path}: clumps in a periodic domain are not supported yet")
+        used.append(group.material)
     for index, feed in enumerate(model.feeds):
         path = f"feeds[{index}]"
         _check_name(f"{path}.material", feed.material, names)
@@ -1261,9 +1302,12 @@ def _build(case: Case, compile_early: bool = False):
                                          angular_velocities=spins)
                 placed_positions.append(positions)
                 placed_radii.append(radii)
+    for index, group in enumerate(model.clumps):
+        _add_clump_group(simulation, f"clumps[{index}]", model.domain, group)
     if simulation.particles.count == 0 and not model.feeds:
         raise ValidationError("particles: the case creates no particles and has no [[feeds]]: "
-                              "give a [[particles]] entry, or a feed that inserts them")
+                              "give a [[particles]] or [[clumps]] entry, or a feed that "
+                              "inserts them")
     for index, feed in enumerate(model.feeds):
         with _context(f"feeds[{index}]"):
             simulation.add_operation(_feed(case, feed, f"feeds[{index}]"))
@@ -1272,6 +1316,24 @@ def _build(case: Case, compile_early: bool = False):
         # length, overlaps, particles behind walls) and computes the initial forces; no step runs.
         simulation._prepare()
     return simulation
+
+
+def _add_clump_group(simulation, path: str, domain, group: ClumpGroupSection):
+    """The clumps of one [[clumps]] entry (after the [[particles]]: the first run refuses
+    overlaps between them)."""
+    from ..clumps import ClumpTemplate, random_orientations
+    positions = np.asarray(group.positions, dtype=np.float64)
+    orientations = group.orientations
+    if group.random_orientations is not None:
+        orientations = random_orientations(positions.shape[0], group.random_orientations)
+    with _context(path):
+        template = ClumpTemplate(centres=group.centres, radii=group.radii)
+        simulation.add_clumps(template=template, positions=positions,
+                              orientations=orientations, material=group.material,
+                              velocities=group.velocity,
+                              angular_velocities=group.angular_velocity)
+    _check_inside_domain(path, domain, simulation.particles.positions[
+        simulation.particles.clump >= 0])
 
 
 def _check_feed_mode(path: str, feed: FeedSection):
