@@ -1065,7 +1065,10 @@ class Simulation:
         forces of the last step, which keeps a run split in two bit-identical to one run, but
         would use the forces of the state before the edit (velocities enter the damping
         force) for the first half kick. (A run whose forces are not current rebuilds the
-        neighbour list in _prepare before it evaluates them.)"""
+        neighbour list in _prepare before it evaluates them.) The same after editing the
+        clumps' ``sim.clumps.positions``, ``.orientations``, ``.velocities`` or
+        ``.angular_velocities``: the next run places their spheres from them
+        (:mod:`fragdem.clumps.step`)."""
         self._forces_current = False
 
     def pair_force_arguments(self, update_history: bool) -> tuple:

@@ -216,3 +216,33 @@ def test_a_fresh_clump_set_is_empty():
     clumps = ClumpArrays()
     assert clumps.count == 0 and clumps.positions.shape == (0, 3)
     assert clumps.orientations.shape == (0, 4) and clumps.inertia.shape == (0, 3)
+
+
+def test_clumps_edited_between_runs_move_their_spheres_along():
+    template = fragdem.ClumpTemplate(centres=[[-1.5e-3, 0, 0], [1.5e-3, 0, 0]],
+                                     radii=[RADIUS, 0.6 * RADIUS])
+    sim = simulation(1e-6, gravity=(0.0, 0.0, 0.0), floor=False)
+    sim.add_clumps(template=template, positions=[[0, 0, 0]], material="glass")
+    sim.run(10)
+    clumps = sim.clumps
+    clumps.positions[0] = [0.01, 0.0, 0.0]
+    clumps.angular_velocities[0] = [0.0, 0.0, 5.0]
+    clumps.velocities[0] = [0.0, 1.0, 0.0]
+    sim.particles_edited()
+    sim.run(0)
+    levers = sim.particles.positions - clumps.positions[0]
+    assert np.allclose(np.linalg.norm(levers, axis=1),
+                       np.linalg.norm(template.centres, axis=1), rtol=1e-12, atol=0)
+    expected = np.array([0.0, 1.0, 0.0]) + np.cross([0.0, 0.0, 5.0], levers)
+    assert np.allclose(sim.particles.velocities, expected, rtol=1e-12, atol=0)
+    # the body-frame angular momentum follows the edited angular velocity
+    _, rotational = sim.kinetic_energy()
+    inertia_z = template.principal_inertia(DENSITY)[2]   # (the spheres lie on body x)
+    assert rotational == pytest.approx(0.5 * inertia_z * 25.0, rel=1e-12)
+    sim.run(1000)
+    assert clumps.positions[0, 1] == pytest.approx(1000e-6, rel=1e-9)
+    assert np.allclose(clumps.angular_velocities[0], [0, 0, 5.0], rtol=0, atol=1e-9)
+    clumps.orientations[0] = [2.0, 0.0, 0.0, 0.0]
+    sim.particles_edited()
+    with pytest.raises(fragdem.ValidationError, match=r"orientations\[0\].*norm 2"):
+        sim.run(1)

@@ -94,6 +94,37 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
         size_diameters=np.full(count, template.equivalent_diameter))
 
 
+def _take_edits(sim):
+    """The clumps' arrays as edited between runs (positions, orientations, velocities,
+    angular_velocities in the world frame): the orientations checked and divided by their
+    norms, pi = I R^T omega, and the spheres placed (as add_clumps does: the same bits for
+    arrays that were not edited)."""
+    clumps = sim.clumps
+    norms = np.linalg.norm(clumps.orientations, axis=1)
+    bad = np.flatnonzero(~(np.abs(norms - 1.0) <= QUATERNION_NORM_TOLERANCE))
+    if bad.size:
+        first = int(bad[0])
+        raise ValidationError(
+            f"sim.clumps.orientations[{first}] = "
+            f"{validation.as_written(clumps.orientations[first])} has norm {norms[first]:.9g}: "
+            f"must be a unit quaternion, |q| within {QUATERNION_NORM_TOLERANCE:g} of 1")
+    for name in ("positions", "velocities", "angular_velocities"):
+        if not np.all(np.isfinite(getattr(clumps, name))):
+            raise ValidationError(f"sim.clumps.{name} must be finite numbers")
+    clumps.orientations /= norms[:, None]
+    rotations = rotation_matrices(clumps.orientations)
+    clumps.body_angular_momenta[:] = clumps.inertia * np.einsum(
+        "nba,nb->na", rotations, clumps.angular_velocities)
+    members = clumps.member_rows(sim)
+    owner = np.repeat(np.arange(clumps.count), np.diff(clumps.member_start))
+    levers = np.einsum("nab,nb->na", rotations[owner], clumps.member_body)
+    particles = sim.particles
+    particles.positions[members] = clumps.positions[owner] + levers
+    particles.velocities[members] = clumps.velocities[owner] + np.cross(
+        clumps.angular_velocities[owner], levers)
+    particles.angular_velocities[members] = clumps.angular_velocities[owner]
+
+
 def _rows(name, values, width, count):
     try:
         values = np.array(values, dtype=np.float64, ndmin=2)
@@ -117,14 +148,18 @@ def groups(sim):
 
 
 def prepare(sim):
-    """At the start of a run: clumps need a domain without periodic axes, and with a
-    fragmentation model the run says once that fragmentation is off."""
+    """At the start of a run: clumps need a domain without periodic axes; after an edit
+    (``Simulation.particles_edited``, and before the first run) the clumps' spheres are
+    placed from the clumps' arrays; with a fragmentation model the run says once that
+    fragmentation is off."""
     clumps = sim.clumps
     if not clumps.count:
         return
     if sim.periodic.any():
         raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
                               "domain are not supported yet")
+    if not sim._forces_current:
+        _take_edits(sim)
     if sim.contact_model.fragmentation and not clumps.fragmentation_warned:
         clumps.fragmentation_warned = True
         warnings.warn(
