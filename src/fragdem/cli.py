@@ -274,7 +274,15 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
     stage = simulation._fragmentation_stage
-    if stage is not None:
+    clumps = simulation.clumps
+    if stage is not None and clumps.count:
+        # non-spherical particles: damage only (seed document), nothing broke
+        click.echo(f"fragmentation is off: {clumps.count} clumps (non-spherical particles); "
+                   f"damage tracked, largest breakage probability "
+                   f"{float(clumps.breakage_probability.max()):.4g} (clumps), "
+                   f"{float(simulation.particles.breakage_probability.max(initial=0.0)):.4g} "
+                   "(all particles)")
+    elif stage is not None:
         summary = stage.summary(simulation)
         if simulation.contact_model.unresolved_fragmentation:
             click.echo(f"fragmentation: {summary['fragmented_particles']} particles fragmented; "
