@@ -62,11 +62,32 @@ def _reporting(command):
             return command(*args, **kwargs)
         except ValidationError as error:
             click.echo(f"error: {error}", err=True)
+            _end_every_rank(EXIT_INVALID)
             sys.exit(EXIT_INVALID)
         except SimulationError as error:
             click.echo(f"error: {error}", err=True)
+            _end_every_rank(EXIT_SIMULATION)
             sys.exit(EXIT_SIMULATION)
     return wrapper
+
+
+def _world_size_and_rank() -> tuple[int, int]:
+    """(ranks, this rank) of the MPI world when started under mpirun with mpi4py imported
+    (a run on several ranks imports it), else (1, 0)."""
+    from .parallel.communicator import started_under_mpi
+    if not started_under_mpi() or "mpi4py.MPI" not in sys.modules:
+        return 1, 0
+    world = sys.modules["mpi4py.MPI"].COMM_WORLD
+    return world.Get_size(), world.Get_rank()
+
+
+def _end_every_rank(status: int):
+    """On several MPI ranks an error on one of them ends them all (MPI_Abort), so that none
+    waits for it forever."""
+    size, _ = _world_size_and_rank()
+    if size > 1:
+        sys.stderr.flush()
+        sys.modules["mpi4py.MPI"].COMM_WORLD.Abort(status)
 
 
 def _build(case, output_dir=None, with_outputs=True, compile_early=False, warned=None):
@@ -163,12 +184,18 @@ def _timestep_line(simulation) -> str:
 
 
 def _wall_count(simulation) -> str:
-    """"3 planes, 1 mesh": the plane and mesh walls of a simulation."""
+    """"3 planes, 1 cylinder, 1 mesh": the plane, cylinder and mesh walls of a simulation
+    (cylinders only where there are any)."""
     from .mesh import mesh_walls
+    from .walls import CylinderWall
     meshes = mesh_walls(simulation)
-    planes, count = len(simulation.walls), 0 if meshes is None else len(meshes.meshes)
-    return (f"{planes} plane{'' if planes == 1 else 's'}, {count} "
-            f"mesh{'' if count == 1 else 'es'}")
+    cylinders = sum(isinstance(wall, CylinderWall) for wall in simulation.walls.walls)
+    planes = len(simulation.walls) - cylinders
+    count = 0 if meshes is None else len(meshes.meshes)
+    text = f"{planes} plane{'' if planes == 1 else 's'}, "
+    if cylinders:
+        text += f"{cylinders} cylinder{'' if cylinders == 1 else 's'}, "
+    return text + f"{count} mesh{'' if count == 1 else 'es'}"
 
 
 def conversion_lines(case) -> list[str]:
@@ -243,17 +270,23 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
                        "replaces it (use --resume to continue that run instead)", err=True)
         simulation, steps = _build(loaded, output_dir, compile_early=True)
         out = output_directory(loaded, output_dir)
+    ranks = simulation.comm.Get_size()
+    # (on several ranks: all of them, a reduction)
+    start_count = simulation.thermo()["particles"] if ranks > 1 else simulation.particles.count
+    if simulation.comm.Get_rank() != 0:
+        quiet = True   # several MPI ranks: rank 0 reports
     if not quiet:
         click.echo(f"fragdem {__version__}: {_case_label(case)}")
         for line in conversion_lines(loaded):
             click.echo(line)
-        click.echo(f"particles: {simulation.particles.count} ({_count_by_material(simulation)}); "
+        click.echo(f"particles: {start_count}"
+                   + ("" if ranks > 1 else f" ({_count_by_material(simulation)})") + "; "
                    f"walls: {_wall_count(simulation)}; materials: "
-                   f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}")
+                   f"{', '.join(simulation.materials.names)}; threads: {simulation.threads}"
+                   + (f" on each of {ranks} MPI ranks" if ranks > 1 else ""))
         click.echo(_timestep_line(simulation))
         click.echo(f"running {steps} steps ({steps * simulation.timestep:.4g} s), output in {out}")
     progress = False if quiet else loaded.model.output.progress
-    start_count = simulation.particles.count
     start_wall = simulation.wall_time
     try:
         simulation.run(steps, progress=progress)
@@ -265,12 +298,25 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         sys.exit(EXIT_INTERRUPTED)
     _checkpoint_at_the_end(simulation)
     wall = simulation.wall_time - start_wall
-    mean_count = 0.5 * (start_count + simulation.particles.count)
-    rate = mean_count * steps / wall if wall > 0.0 else math.inf
+    end_count = simulation.particles.count
+    row = None
+    if ranks > 1:
+        # every rank's share (the reductions are collective: every rank takes part)
+        row = simulation.thermo()
+        end_count, wall = row["particles"], row["wall_time"] - start_wall
     translational, rotational = simulation.kinetic_energy()
-    lost = f", {simulation.lost_count} left the domain" if simulation.lost_count else ""
+    balance = simulation._decomposition.balance() if ranks > 1 else None
+    if simulation.comm.Get_rank() != 0:
+        return
+    mean_count = 0.5 * (start_count + end_count)
+    rate = mean_count * steps / wall if wall > 0.0 else math.inf
+    lost_count = row["removed_count"] if ranks > 1 else simulation.lost_count
+    lost = f", {lost_count} left the domain" if lost_count else ""
     click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
-               f"{rate:.3g} particle-steps/s; {simulation.particles.count} particles{lost}")
+               f"{rate:.3g} particle-steps/s; {end_count} particles{lost}")
+    if balance is not None:
+        click.echo(f"ranks: {ranks}, {balance[0]} to {balance[1]} particles each (imbalance "
+                   f"{balance[2]:.3f}: the most over the mean)")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
     stage = simulation._fragmentation_stage

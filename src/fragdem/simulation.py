@@ -35,7 +35,8 @@ from ._threads import configure_threads
 from .clumps import step as clump_step
 from .clumps.arrays import ClumpArrays
 from .contact.forces import ForceCompute
-from .contact.hertz import hertz_contact_time, hertz_max_overlap, rayleigh_time
+from .contact.hertz import hertz_contact_time, hertz_max_overlap, hooke_contact_time, \
+    hooke_max_overlap, hooke_spring, rayleigh_time
 from .contact.model import ContactModel
 from .errors import SimulationError, SimulationInterrupted, ValidationError
 from .integrate import final_integrate, initial_integrate, initial_integrate_and_displacement
@@ -56,6 +57,10 @@ SORT_MIN_PARTICLES = 5000
 #: SIGTERM) is answered after at most this many steps.
 QUIET_STEPS_MAX = 1000
 
+#: On several MPI ranks, the steps between two exchanges of "a signal was received" (each is a
+#: wait for every rank).
+SIGNAL_STEPS_ON_RANKS = 100
+
 
 class TimestepWarning(UserWarning):
     """The time step is large compared with the Rayleigh time."""
@@ -65,11 +70,14 @@ class TimestepWarning(UserWarning):
 class TimestepReport:
     timestep: float
     rayleigh_time: float
-    hertz_contact_time: float
+    contact_time: float
     impact_speed: float
     max_overlap_at_speed: float
     # how impact_speed was chosen, for the message ("" when the caller gave it)
     speed_basis: str = ""
+    # the normal law of contact_time and max_overlap_at_speed: "Hertz", or "linear spring" (of
+    # model hooke at its characteristic velocity)
+    contact_law: str = "Hertz"
 
     @property
     def fraction_of_rayleigh(self) -> float:
@@ -77,14 +85,14 @@ class TimestepReport:
 
     @property
     def steps_per_contact(self) -> float:
-        return self.hertz_contact_time / self.timestep
+        return self.contact_time / self.timestep
 
     def __str__(self):
         return (f"time step {self.timestep:.4g} s = {100 * self.fraction_of_rayleigh:.1f} % of the "
-                f"Rayleigh time {self.rayleigh_time:.4g} s; Hertz contact time of two of the "
-                f"smallest spheres meeting at {self.impact_speed:.3g} m/s"
+                f"Rayleigh time {self.rayleigh_time:.4g} s; {self.contact_law} contact time of "
+                f"two of the smallest spheres meeting at {self.impact_speed:.3g} m/s"
                 f"{f' ({self.speed_basis})' if self.speed_basis else ''}: "
-                f"{self.hertz_contact_time:.4g} s "
+                f"{self.contact_time:.4g} s "
                 f"({self.steps_per_contact:.0f} steps), max overlap "
                 f"{self.max_overlap_at_speed:.3g} m")
 
@@ -141,7 +149,10 @@ class Simulation:
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
                  threads: int | None = None, on_leave: str = "remove",
                  max_overlap_fraction: float = 0.5, check_every: int = 100,
-                 sort_every: int = 1000):
+                 sort_every: int = 1000, comm=None):
+        """``comm``: the MPI communicator whose ranks share the run (mpi4py's
+        ``MPI.COMM_WORLD``); None: the world communicator when the process was started
+        under MPI (``mpirun``), else one rank (:mod:`fragdem.parallel`)."""
         # t = t_0 + (step - step_0) dt: (step_0, t_0) moves to the present step and time when
         # the time step is changed, so that time goes on (moving walls, outputs) and does not
         # jump to step x new dt
@@ -150,7 +161,14 @@ class Simulation:
         self.gravity = gravity
         self.neighbors: NeighborList | None = None
         self.skin = skin
-        self.threads = configure_threads(threads)
+        from .parallel import world
+        from .parallel.communicator import threads_per_rank
+        self.comm = world() if comm is None else comm
+        self.threads = configure_threads(threads_per_rank(self.comm) if threads is None
+                                         else threads)
+        # on several ranks: which rows this rank owns, the ghosts (fragdem.parallel.domain);
+        # made at the first run
+        self._decomposition = None
         # the contact force computation: the kernels, their arguments and scratch
         self.force_compute = ForceCompute()
         # displacement + radius growth of each particle since the last neighbour build (the
@@ -378,6 +396,10 @@ class Simulation:
         ``release_times`` [s] (a number or one per particle; stream feeds, fragdem.stream):
         until then a particle moves at its velocity and no force (gravity included) and no
         contact acts on it or sees it."""
+        if self._decomposition is not None:
+            raise ValidationError(f"add_particles after the first run on {self.comm.Get_size()}"
+                                  " MPI ranks: not supported on several ranks yet (add every "
+                                  "particle before the first run)")
         positions = np.array(positions, dtype=np.float64, ndmin=2)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise ValidationError(f"positions has shape {positions.shape}: must be (n, 3)")
@@ -461,7 +483,9 @@ class Simulation:
 
     # -- checkpoints -------------------------------------------------------------------------------
     def save_checkpoint(self, path):
-        """Write everything the next step depends on to an HDF5 file (atomically)."""
+        """Write everything the next step depends on to an HDF5 file (atomically). On several
+        MPI ranks every rank calls it, and rank 0 writes the state of all of them, as a serial
+        run's: it resumes on any number of ranks."""
         from .io.checkpoint import save_checkpoint
         return save_checkpoint(self, path)
 
@@ -503,6 +527,9 @@ class Simulation:
         "_stability",       # the instability guard: its in-run warnings (once a run)
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
+        "comm",             # the MPI communicator of this process's run
+        "_decomposition",   # a rank's share of a run on several ranks (its checkpoints hold
+                            # the serial state gathered from all ranks)
     })
 
     def state_dict(self) -> dict:
@@ -513,7 +540,7 @@ class Simulation:
         ``mesh_walls`` and ``fragmentation``: None when there is none)."""
         meshes = self.__dict__.get("mesh_walls")
         stage = self._fragmentation_stage
-        return {
+        state = {
             "step": int(self.step), "time": float(self.time), "timestep": float(self.timestep),
             "time_origin_step": int(self._time_origin[0]),
             "time_origin": float(self._time_origin[1]),
@@ -543,6 +570,10 @@ class Simulation:
             "fragmentation": None if stage is None else stage.state_dict(),
             "clumps": self.clumps.state_dict() if self.clumps.count else None,
         }
+        if self._decomposition is not None:
+            # several MPI ranks: the serial run's state on rank 0, None on the others
+            state = self._decomposition.gathered_state(self, state)
+        return state
 
     @classmethod
     def from_state_dict(cls, state, threads: int | None = None) -> "Simulation":
@@ -669,7 +700,9 @@ class Simulation:
 
     # -- derived quantities ----------------------------------------------------------------------
     def kinetic_energy(self) -> tuple[float, float]:
-        """(translational, rotational) kinetic energy [J]."""
+        """(translational, rotational) kinetic energy [J] (of every rank's particles)."""
+        if self._decomposition is not None:
+            return self._decomposition.kinetic_energy(self)
         if self.clumps.count:
             return clump_step.kinetic_energy(self)
         particles = self.particles
@@ -721,6 +754,14 @@ class Simulation:
             columns += [index(mesh.material)] * mesh.max_contacts
         return columns
 
+    def gathered(self, arrays: dict) -> dict | None:
+        """Per-particle ``arrays`` (rows of ``self.particles``) of every rank's own particles,
+        in the serial run's order, on rank 0 (None on the others; every rank must call it);
+        on one rank the arrays themselves. Used by the VTK writer."""
+        if self._decomposition is None:
+            return dict(arrays)
+        return self._decomposition.gather_rows(arrays)
+
     def contact_count(self) -> int:
         pairs = int(np.count_nonzero(self.pair_history.overlap > 0.0))
         return pairs + int(np.count_nonzero(self.particles.wall_overlap > 0.0))
@@ -744,6 +785,8 @@ class Simulation:
                                                    settled_only))
 
     def thermo(self) -> dict:
+        if self._decomposition is not None:
+            return self._decomposition.thermo(self)   # (reduced over the ranks)
         translational, rotational = self.kinetic_energy()
         row = {"step": self.step, "time": self.time, "particles": self.particles.count,
                "contacts": self.contact_count(),
@@ -793,9 +836,10 @@ class Simulation:
         return self._pair_table
 
     def timestep_report(self, impact_speed: float | None = None) -> TimestepReport:
-        """Rayleigh time of the smallest sphere of each material and the Hertz contact time of
-        two of the smallest spheres at ``impact_speed`` (default: max particle speed, at least
-        1 m/s)."""
+        """Rayleigh time of the smallest sphere of each material and the contact time of two of
+        the smallest spheres at ``impact_speed`` (default: twice the largest particle speed, at
+        least 1 m/s): a Hertz impact, or for ``hooke`` and ``hooke/hysteresis`` half a period of
+        model hooke's linear spring at the characteristic velocity."""
         particles = self.particles
         smallest = list(self._smallest_radius_per_material(particles.radii)) \
             if particles.count else self._smallest_fed_radius_per_material()
@@ -816,17 +860,27 @@ class Simulation:
             if impact_speed == 1.0:
                 basis = "at least 1 m/s"
         table = self.pair_table()
+        # hooke and hooke/hysteresis load on the linear spring of model hooke
+        model = self.contact_model
+        linear = model.normal in ("hooke", "hooke/hysteresis")
         for index, material, radius in smallest:
             rayleigh = min(rayleigh, rayleigh_time(radius, material.density,
                                                    material.youngs_modulus,
                                                    material.poissons_ratio))
             mass = material.density * 4.0 / 3.0 * math.pi * radius ** 3
             youngs = table[index, index, 0]
-            contact = min(contact, hertz_contact_time(0.5 * mass, 0.5 * radius, youngs,
-                                                      impact_speed))
-            overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
-                                                     impact_speed))
-        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis)
+            if linear:
+                spring = hooke_spring(0.5 * mass, 0.5 * radius, youngs,
+                                      model.characteristic_velocity)
+                contact = min(contact, hooke_contact_time(0.5 * mass, spring))
+                overlap = max(overlap, hooke_max_overlap(0.5 * mass, spring, impact_speed))
+            else:
+                contact = min(contact, hertz_contact_time(0.5 * mass, 0.5 * radius, youngs,
+                                                          impact_speed))
+                overlap = max(overlap, hertz_max_overlap(0.5 * mass, 0.5 * radius, youngs,
+                                                         impact_speed))
+        return TimestepReport(self.timestep, rayleigh, contact, impact_speed, overlap, basis,
+                              "linear spring (model hooke)" if linear else "Hertz")
 
     def _feeds(self):
         """The operations that insert particles during the run (a size distribution, a
@@ -913,6 +967,19 @@ class Simulation:
                         f"domain length along axis {'xyz'[axis]} = {self._box_length()[axis]:g} m "
                         f"is out of range: a periodic axis must be longer than 2 x (largest "
                         f"diameter + skin) = {2 * reach:g} m")
+        if self.comm.Get_size() > 1:
+            # several MPI ranks: refuse what they do not support yet; at the first run each
+            # rank keeps the particles of its sub-domain (after the skin is chosen: from all
+            # particles)
+            from .parallel.domain import prepare
+            self._decomposition = prepare(self, self._decomposition)
+            if self._moved.shape[0] != self.particles.count:
+                # (a loaded state shared among the ranks) the ranks decide a build on the
+                # largest displacement each has recorded: from here on, which asks for a build
+                # at the step a serial run does (its test is on the present displacement since
+                # the last build, which no particle exceeded before); no pair is skipped before
+                # the next build anyway (the gaps at the last build are not stored)
+                self._moved = np.zeros(self.particles.count)
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
         clump_step.prepare(self)
@@ -989,8 +1056,10 @@ class Simulation:
                 f"{1.0 - tolerance:g} radius on the side the wall's normal points to")
 
     def _handle_leavers(self):
+        """Remove (or refuse) the particles outside a non-periodic domain; returns the mask
+        of the rows removed (None: none)."""
         if self.domain_lower is None or self.particles.count == 0:
-            return
+            return None
         positions = self.particles.positions
         outside = np.zeros(self.particles.count, dtype=bool)
         for axis in range(3):
@@ -1005,6 +1074,8 @@ class Simulation:
             self.lost_mass += float(self.particles.masses[outside].sum())
             self.lost_count += int(outside.sum())
             self.particles.remove(outside)
+            return outside
+        return None
 
     def _wrap_periodic(self):
         if not self.periodic.any():
@@ -1018,17 +1089,28 @@ class Simulation:
     def _rebuild_neighbors(self):
         if not np.all(np.isfinite(self.particles.positions)):
             self.check_stability()   # raises with the step, the particles and the cause
+        decomposed = self._decomposition   # (several MPI ranks: fragdem.parallel.domain)
+        if decomposed is not None:
+            decomposed.drop_ghosts(self)
         self._wrap_periodic()
-        self._handle_leavers()
+        removed = self._handle_leavers()
         particles = self.particles
         lower = self.domain_lower if self.domain_lower is not None else np.zeros(3)
         upper = self.domain_upper if self.domain_upper is not None else np.ones(3)
-        if (self.sort_every and particles.count >= SORT_MIN_PARTICLES
-                and self.step - self._last_sort_step >= self.sort_every):
+        sort_due = bool(self.sort_every) and self.step - self._last_sort_step >= self.sort_every
+        if decomposed is not None:
+            # the serial run's sort (in the serial order it keeps), migration and ghosts
+            if decomposed.redistribute(self, removed, sort_due):
+                self._last_sort_step = self.step
+        elif sort_due and particles.count >= SORT_MIN_PARTICLES:
             self._sort_particles()
         neighbors = self.neighbors
         transfer = neighbors.build(particles.positions, particles.radii, particles.ids, lower,
-                                   upper, self.periodic, clump_step.groups(self))
+                                   upper, self.periodic,
+                                   None if decomposed is None else decomposed.extent(),
+                                   clump_step.groups(self))
+        if decomposed is not None:
+            transfer = decomposed.history_sources(self)
         history = self.pair_history
         history.remap(*transfer)   # (source rows, orientation changed)
         # pairs apart at the build may be skipped from now on: their history must be clean
@@ -1119,6 +1201,9 @@ class Simulation:
                 neighbors.reference_positions, neighbors.reference_radii, pending,
                 self._moved_since_build())
             rebuild = moved > 0.5 * neighbors.skin
+            if self._decomposition is not None:
+                # several ranks: a build on all of them, or the ghosts' new state
+                rebuild = self._decomposition.after_drift(self)
         else:
             if pending:
                 self._final_kick()
@@ -1165,6 +1250,7 @@ class Simulation:
         guard check) or the ``remaining`` steps of the run; 0 where it cannot take them (a
         fragmentation or user stage, no valid neighbour list, no particles)."""
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
+                or self._decomposition is not None   # (ghosts are exchanged after each drift)
                 or self.clumps.count
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
@@ -1268,6 +1354,19 @@ class Simulation:
             f"{signal_name} received: stopped after step {self.step} (t = {self.time:.6g} s); "
             f"checkpoint written to {path}", checkpoint=str(path), signal_name=signal_name)
 
+    def _signal_received(self, received: list, at_end: bool = False) -> str | None:
+        """The name of the first signal received (None: none); on several MPI ranks, of any
+        rank, asked every SIGNAL_STEPS_ON_RANKS steps and at the end of the run (``at_end``):
+        the same answer on all, so that all of them stop after the same step and write the
+        checkpoint together (a signal is answered within that many steps, as the compiled
+        loop of a serial run answers within QUIET_STEPS_MAX)."""
+        name = received[0] if received else None
+        if self._decomposition is not None:
+            if not (at_end or self.step % SIGNAL_STEPS_ON_RANKS == 0):
+                return None
+            name = self._decomposition.first_signal(name)
+        return name
+
     def run(self, steps: int, progress: bool | None = None):
         """Advance ``steps`` time steps.
 
@@ -1296,8 +1395,9 @@ class Simulation:
                         operation(self)
             done = 0
             while done < steps:
-                if received:
-                    self._interrupt_checkpoint(received[0])
+                signal_name = self._signal_received(received)
+                if signal_name:
+                    self._interrupt_checkpoint(signal_name)
                 # several steps in the compiled loop while nothing is due between them, else
                 # one step from Python (the same kernels in the same order: the same bits)
                 quiet = self._quiet_step_count(steps - done) if self.use_compiled_steps else 0
@@ -1311,8 +1411,9 @@ class Simulation:
                     self.check_stability()
                 if done // 100 != before // 100 or done == steps:
                     bar.update(done, self.particles.count)
-            if received:
-                self._interrupt_checkpoint(received[0])
+            signal_name = self._signal_received(received, at_end=True)
+            if signal_name:
+                self._interrupt_checkpoint(signal_name)
         finally:
             self._complete_step()   # (after an exception inside a step)
             for number, handler in previous_handlers.items():

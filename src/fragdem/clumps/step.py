@@ -38,9 +38,7 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
     if sim._running:
         raise ValidationError("add_clumps during a run (from a stage or an operation) is not "
                               "supported yet: add clumps between runs")
-    if sim.periodic.any():
-        raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
-                              "domain are not supported yet")
+    _refuse_unsupported(sim)
     positions = _rows("positions", positions, 3, None)
     count = positions.shape[0]
     orientations = (np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)) if orientations is None
@@ -92,6 +90,16 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
         body_angular_momenta=momenta, masses=np.full(count, mass),
         inertia=np.tile(inertia, (count, 1)),
         size_diameters=np.full(count, template.equivalent_diameter))
+
+
+def _refuse_unsupported(sim):
+    """Clumps in a periodic domain or on several MPI ranks are not supported yet."""
+    if sim.periodic.any():
+        raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
+                              "domain are not supported yet")
+    if getattr(sim, "_decomposition", None) is not None:
+        raise ValidationError("clumps on several MPI ranks (a domain decomposition) are not "
+                              "supported yet: run a simulation with clumps on one rank")
 
 
 def _take_edits(sim):
@@ -155,9 +163,7 @@ def prepare(sim):
     clumps = sim.clumps
     if not clumps.count:
         return
-    if sim.periodic.any():
-        raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
-                              "domain are not supported yet")
+    _refuse_unsupported(sim)
     if not sim._forces_current:
         _take_edits(sim)
     if sim.contact_model.fragmentation and not clumps.fragmentation_warned:
