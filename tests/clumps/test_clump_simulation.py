@@ -246,3 +246,17 @@ def test_clumps_edited_between_runs_move_their_spheres_along():
     sim.particles_edited()
     with pytest.raises(fragdem.ValidationError, match=r"orientations\[0\].*norm 2"):
         sim.run(1)
+
+
+def test_clumps_on_several_mpi_ranks_are_refused_as_not_supported_yet():
+    from fragdem.parallel import SerialCommunicator
+
+    class TwoRanks(SerialCommunicator):
+        def Get_size(self):   # noqa: N802
+            return 2
+
+    template = fragdem.ClumpTemplate(centres=[[0, 0, 0]], radii=[RADIUS])
+    sim = fragdem.Simulation(timestep=1e-6, comm=TwoRanks())
+    sim.add_material("glass", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON)
+    with pytest.raises(fragdem.ValidationError, match="several MPI ranks.*not supported yet"):
+        sim.add_clumps(template=template, positions=[[0, 0, 0]], material="glass")

@@ -97,7 +97,7 @@ def _refuse_unsupported(sim):
     if sim.periodic.any():
         raise ValidationError(f"periodic = {sim.periodic.tolist()}: clumps in a periodic "
                               "domain are not supported yet")
-    if getattr(sim, "_decomposition", None) is not None:
+    if sim.comm.Get_size() > 1:
         raise ValidationError("clumps on several MPI ranks (a domain decomposition) are not "
                               "supported yet: run a simulation with clumps on one rank")
 

@@ -19,6 +19,8 @@ def unsupported(sim) -> list[str]:
         found.append("user stages (they would see one rank's particles)")
     if sim._holds_particles:
         found.append("particles held in a stream (release_times, stream feeds)")
+    if sim.clumps.count:
+        found.append("rigid clumps (fragdem.clumps)")
     from ..outputs import CheckpointWriter, ThermoWriter, VTKWriter
     for operation in sim.operations:
         if type(operation) not in (ThermoWriter, CheckpointWriter, VTKWriter):
