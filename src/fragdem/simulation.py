@@ -32,6 +32,8 @@ import numpy as np
 
 from . import compile_ahead, diagnostics, multistep, validation
 from ._threads import configure_threads
+from .clumps import step as clump_step
+from .clumps.arrays import ClumpArrays
 from .contact.forces import ForceCompute
 from .contact.hertz import hertz_contact_time, hertz_max_overlap, hooke_contact_time, \
     hooke_max_overlap, hooke_spring, rayleigh_time
@@ -192,6 +194,7 @@ class Simulation:
         self.materials = MaterialTable()
         self.walls = WallSet()
         self.particles = ParticleArrays()
+        self.clumps = ClumpArrays()   # rigid clumps of spheres (fragdem.clumps)
         self.pair_history = PairHistory()
         self._contact_model = ContactModel()
         self.step = 0
@@ -453,6 +456,18 @@ class Simulation:
             self.neighbors.invalidate()
         return ids
 
+    def add_clumps(self, template, positions, orientations=None, material: str | None = None,
+                   velocities=None, angular_velocities=None) -> np.ndarray:
+        """Add rigid clumps of ``template`` (a :class:`fragdem.ClumpTemplate`) of one
+        material; returns their ids (``sim.clumps.ids``). ``positions`` (n, 3): centres of
+        mass [m]; ``orientations`` (n, 4): unit quaternions (w, x, y, z) that rotate the
+        template's principal frame into the world frame (default: none); ``velocities``
+        [m/s] and ``angular_velocities`` (world frame) [rad/s], (n, 3) or one 3-vector. The
+        spheres of a clump are particles of ``sim.particles`` whose ``clump`` is the clump's
+        row (see :mod:`fragdem.clumps`)."""
+        return clump_step.add_clumps(self, template, positions, orientations, material,
+                                     velocities, angular_velocities)
+
     def _on_particles_created(self, rows: slice):
         stage = self._stage()
         if stage is not None:
@@ -492,7 +507,7 @@ class Simulation:
         "_initial_overlap_tolerance",
         # the state dicts of the parts
         "materials", "walls", "particles", "pair_history", "neighbors", "_contact_model",
-        "_fragmentation_stage", "mesh_walls",
+        "_fragmentation_stage", "mesh_walls", "clumps",
     })
     NOT_IN_STATE = frozenset({
         "threads",          # a run may resume with another thread count (same results)
@@ -553,6 +568,7 @@ class Simulation:
             "pair_history": self.pair_history.state_dict(),
             "neighbors": None if self.neighbors is None else self.neighbors.state_dict(),
             "fragmentation": None if stage is None else stage.state_dict(),
+            "clumps": self.clumps.state_dict() if self.clumps.count else None,
         }
         if self._decomposition is not None:
             # several MPI ranks: the serial run's state on rank 0, None on the others
@@ -639,6 +655,9 @@ class Simulation:
             state.group("pair_history"),
             pairs=0 if sim.neighbors is None else sim.neighbors.pair_count)
         sim.size_history_for_model()   # (states may hold impact history a model never reads)
+        clumps = state.group("clumps", optional=True)
+        if clumps is not None:
+            clump_step.load_clumps(sim, clumps)
 
         sim.step = state.value("step", "int")
         sim.time = state.value("time", "float")
@@ -684,6 +703,8 @@ class Simulation:
         """(translational, rotational) kinetic energy [J] (of every rank's particles)."""
         if self._decomposition is not None:
             return self._decomposition.kinetic_energy(self)
+        if self.clumps.count:
+            return clump_step.kinetic_energy(self)
         particles = self.particles
         translational = 0.5 * float(np.sum(particles.masses
                                            * np.einsum("ij,ij->i", particles.velocities,
@@ -700,6 +721,8 @@ class Simulation:
         particles = self.particles
         gravitational = -float(np.sum(particles.masses * np.einsum(
             "ij,j->i", particles.positions, self.gravity)))   # not BLAS: see fragdem._threads
+        if self.clumps.count:   # (a clump's spheres carry its mass each)
+            gravitational = clump_step.gravitational_energy(self)
         table = self.pair_table()
         elastic = 0.0
         history = self.pair_history
@@ -959,6 +982,7 @@ class Simulation:
                 self._moved = np.zeros(self.particles.count)
         if self.neighbors is None:
             self.neighbors = NeighborList(self.skin)
+        clump_step.prepare(self)
         # the first run after install: the kernels compile in parallel processes
         compile_ahead.ensure_compiled(self)
         stage = self._stage()
@@ -1083,7 +1107,8 @@ class Simulation:
         neighbors = self.neighbors
         transfer = neighbors.build(particles.positions, particles.radii, particles.ids, lower,
                                    upper, self.periodic,
-                                   None if decomposed is None else decomposed.extent())
+                                   None if decomposed is None else decomposed.extent(),
+                                   clump_step.groups(self))
         if decomposed is not None:
             transfer = decomposed.history_sources(self)
         history = self.pair_history
@@ -1122,7 +1147,10 @@ class Simulation:
         forces of the last step, which keeps a run split in two bit-identical to one run, but
         would use the forces of the state before the edit (velocities enter the damping
         force) for the first half kick. (A run whose forces are not current rebuilds the
-        neighbour list in _prepare before it evaluates them.)"""
+        neighbour list in _prepare before it evaluates them.) The same after editing the
+        clumps' ``sim.clumps.positions``, ``.orientations``, ``.velocities`` or
+        ``.angular_velocities``: the next run places their spheres from them
+        (:mod:`fragdem.clumps.step`)."""
         self._forces_current = False
 
     def pair_force_arguments(self, update_history: bool) -> tuple:
@@ -1160,6 +1188,10 @@ class Simulation:
         neighbors = self.neighbors
         pending = self._kick_pending
         self._kick_pending = False
+        if self.clumps.count:
+            # rigid clumps: the spheres, then the clumps, which place their spheres
+            self._finish_step(clump_step.initial_integrate_step(self, pending), last)
+            return
         if neighbors.valid and neighbors.reference_positions.shape[0] == particles.count:
             # (the pending kick,) the drift and the neighbour-list displacement test in one pass
             moved = initial_integrate_and_displacement(
@@ -1219,6 +1251,7 @@ class Simulation:
         fragmentation or user stage, no valid neighbour list, no particles)."""
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
                 or self._decomposition is not None   # (ghosts are exchanged after each drift)
+                or self.clumps.count
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
                 or self._moved.shape[0] != self.particles.count
@@ -1282,6 +1315,9 @@ class Simulation:
         return done
 
     def _final_kick(self):
+        if self.clumps.count:
+            clump_step.final_integrate_step(self)
+            return
         particles = self.particles
         final_integrate(particles.count, particles.velocities, particles.angular_velocities,
                         particles.forces, particles.torques, particles.masses, particles.radii,
