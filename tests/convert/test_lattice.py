@@ -46,7 +46,7 @@ def kuhn_cube(path):
         tetrahedra.append(chain)
     lines = ["# vtk DataFile Version 2.0", "unit cube", "ASCII", "DATASET UNSTRUCTURED_GRID",
              f"POINTS {len(points)} double", *(" ".join(map(str, p)) for p in points),
-             f"CELLS 6 30", *("4 " + " ".join(map(str, t)) for t in tetrahedra),
+             "CELLS 6 30", *("4 " + " ".join(map(str, t)) for t in tetrahedra),
              "CELL_TYPES 6", *["10"] * 6]
     path.write_text("\n".join(lines) + "\n")
 
