@@ -9,6 +9,7 @@ LIGGGHTS counts a point on a face as outside every tetrahedron of that face.
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,3 +192,16 @@ def test_untranslated_lattice_options_are_listed(tmp_path):
     assert not conversion.particle_tables
     assert [note.kind for note in conversion.notes if "lattice" in note.effect] == \
         ["untranslated", "untranslated"]
+
+
+def test_set_density_after_read_data_gives_the_material_that_density(tmp_path):
+    """The densities of a type are those of its atoms after the deck's set commands: a data
+    file's 2500 kg/m^3 replaced by set is not a second density of the type."""
+    deck = tmp_path / "in.deck"
+    source = (Path(__file__).resolve().parents[1] / "data" / "decks")
+    (tmp_path / "particles.data").write_bytes((source / "particles.data").read_bytes())
+    deck.write_text((source / "read_data.deck").read_text().replace(
+        "timestep", "set type 1 density 2800\ntimestep"))
+    result = convert_deck(deck)
+    assert [m["density"] for m in result.case["materials"]] == [2800.0, 3000.0]
+    assert not any("densit" in note.effect for note in result.notes)

@@ -160,7 +160,6 @@ def read_data(conversion: Conversion, command: Command):
         rows.append({"type": int(kind), "diameter": diameter, "density": density, "x": x,
                      "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz, "wx": wx, "wy": wy,
                      "wz": wz})
-        conversion.type_densities.setdefault(int(kind), set()).add(density)
     conversion.particle_tables.append({"name": Path(path).stem, "rows": rows,
                                        "line": command.line})
     overlap = _largest_overlap(rows)
