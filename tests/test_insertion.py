@@ -455,3 +455,66 @@ def test_pooled_attempts_place_as_many_as_liggghts_insert_pack():
     # each sphere on its own 50 tries falls short
     assert _placed(box, 0.08, pooled_attempts=False, seed=1, count=1500) < 0.9 * liggghts_box
     assert _placed(cylinder, 0.008, pooled_attempts=False, seed=1, volume_fraction=0.25) < low
+
+
+def test_top_up_tries_grow_as_liggghts_insert_pack_gives_them():
+    """LIGGGHTS 3.8's insert/pack (calc_maxtry): count x maxattempt / (1 - np_region /
+    particles_in_region), truncated; an empty region: count x maxattempt."""
+    from fragdem.insertion import top_up_tries
+    assert top_up_tries(1500, 50, 0, 1500) == 75000
+    assert top_up_tries(736, 50, 764, 1500) == int(36800 / (1.0 - 764 / 1500))
+    assert top_up_tries(0, 50, 1500, 1500) == 0
+    assert top_up_tries(10, 50, 1600, 1500) == 500    # (over-full: no more than the plain pool)
+
+
+def test_refills_of_an_unmoved_bed_place_as_many_as_liggghts_insert_pack():
+    """LIGGGHTS 3.8 tops movingMeshGran's box up to 1500 spheres of 0.08 m every 100 steps
+    without gravity, so each packet fills the gaps of the unmoved bed before it (eight seeds,
+    tests/data/liggghts_insertion.json ``refills``): after a first packet of about 760 the six
+    refills place 59-78 spheres in all (mean 67.3). fragdem's packets with the tries that
+    grow with the fill (top_up_tries), eight seeds, place 73.1 on average; a pool of
+    count x 50 alone places 54.6."""
+    from fragdem.insertion import InsertionError, top_up_tries
+    import json
+    from pathlib import Path
+    packets = json.loads((Path(__file__).parent / "data" / "liggghts_insertion.json")
+                         .read_text())["refills"]["packets"]
+    liggghts_refills = np.mean([sum(seed[1:]) for seed in packets])
+    box = BoxRegion((-0.9, -0.4, -0.5), (0.9, 0.4, 0.0))
+    target = 1500
+
+    def refilled(seed, grown):
+        positions, radii = np.empty((0, 3)), np.empty(0)
+        placed = []
+        for packet in range(len(packets[0])):
+            count = target - positions.shape[0]
+            tries = top_up_tries(count, 50, positions.shape[0], target) if grown else None
+            try:
+                new, new_radii = fill_region(box, Monodisperse(0.08), count=count,
+                                             seed=1000 * seed + packet,
+                                             existing_positions=positions,
+                                             existing_radii=radii,
+                                             max_attempts_per_particle=50, pooled_attempts=True,
+                                             pooled_attempts_total=tries)
+            except InsertionError as error:
+                new, new_radii = error.positions, error.radii
+            placed.append(new.shape[0])
+            positions = np.concatenate([positions, new])
+            radii = np.concatenate([radii, new_radii])
+        return sum(placed[1:])
+
+    grown = np.mean([refilled(seed, True) for seed in range(8)])
+    assert abs(grown - liggghts_refills) < 0.15 * liggghts_refills
+    plain = np.mean([refilled(seed, False) for seed in range(8)])
+    assert plain < 0.85 * liggghts_refills
+
+
+def test_pooled_attempts_total_is_checked():
+    from fragdem.errors import ValidationError
+    box = BoxRegion((0.0, 0.0, 0.0), (0.1, 0.1, 0.1))
+    with pytest.raises(ValidationError, match="pooled_attempts_total = 10 .*without pooled"):
+        fill_region(box, Monodisperse(0.01), count=5, pooled_attempts_total=10)
+    with pytest.raises(ValidationError, match=r"pooled_attempts_total = 10 is out of range: "
+                                              r"must be an integer >= 250"):
+        fill_region(box, Monodisperse(0.01), count=5, pooled_attempts=True,
+                    max_attempts_per_particle=50, pooled_attempts_total=10)

@@ -11,7 +11,11 @@ Runs ``liggghts`` (on the PATH) on small decks and records:
 - ``first_packet``: the particles one ``insert/pack`` packet places (all_in yes, maxattempt 50
   by default, three seeds) in the insertion regions of the tutorials movingMeshGran (a box
   asked for 1500 spheres of 0.08 m, far more than fit) and heatTransfer_1 (a cylinder at
-  volume fraction 0.25 of 0.008 m spheres).
+  volume fraction 0.25 of 0.008 m spheres);
+- ``refills``: the packets of an ``insert/pack insert_every 100 particles_in_region 1500`` in
+  movingMeshGran's box without gravity, so that each packet tops up the unmoved bed of the
+  packets before it (eight seeds): the first packet places about 760, the later ones a few
+  tens, as LIGGGHTS gives them more tries the fuller the region is (its calc_maxtry).
 """
 from __future__ import annotations
 
@@ -77,6 +81,14 @@ overlapcheck yes all_in yes volumefraction_region 0.25 region bc
 run 1
 """}
 SEEDS = (32452843, 49979687, 86028121)
+REFILLS = HEADER.format(box="-1 1 -0.5 0.5 -0.5 0.5", skin=0.05, radius=0.04) + """
+region bc block -0.9 0.9 -0.4 0.4 -0.5 -0.0 units box
+fix ins all insert/pack seed {seed} distributiontemplate pdd insert_every 100 \
+overlapcheck yes all_in yes particles_in_region 1500 region bc
+run 700
+"""
+REFILL_SEEDS = (32452843, 49979687, 67867967, 86028121, 104395301, 122949829, 141650963,
+                160481219)
 
 
 def insertions(deck: str) -> list[dict]:
@@ -102,7 +114,10 @@ def main():
             "first_packet": {name: {"deck": deck, "seeds": list(SEEDS),
                                     "counts": [insertions(deck.format(seed=seed))[0]["count"]
                                                for seed in SEEDS]}
-                             for name, deck in FIRST_PACKET.items()}}
+                             for name, deck in FIRST_PACKET.items()},
+            "refills": {"deck": REFILLS, "seeds": list(REFILL_SEEDS),
+                        "packets": [[row["count"] for row in insertions(REFILLS.format(seed=seed))]
+                                    for seed in REFILL_SEEDS]}}
     json.dump(data, sys.stdout, indent=1)
     print()
 

@@ -26,7 +26,7 @@ import numpy as np
 from . import validation
 from .errors import ValidationError
 from .insertion import InsertionError, Region, SizeDistribution, fill_region, \
-    size_distribution_from_dict, wall_obstacles
+    size_distribution_from_dict, top_up_tries, wall_obstacles
 from .operation import Operation
 
 
@@ -87,7 +87,8 @@ class Feed(PacketSchedule):
     ``max_count`` / ``max_mass`` [kg] cap the total (LIGGGHTS nparticles / mass): the feed
     ends at the first sphere that would exceed them. ``pooled_attempts``: the spheres of a
     packet share its count x ``max_attempts_per_particle`` tries (LIGGGHTS' maxattempt, see
-    :func:`fragdem.insertion.fill_region`)."""
+    :func:`fragdem.insertion.fill_region`); topping up, that many divided by the fraction of
+    ``top_up_count`` still missing (as LIGGGHTS' insert/pack: see :func:`fragdem.insertion.top_up_tries`)."""
 
     def __init__(self, region: Region, distribution, material: str, *, mass_rate=None,
                  particle_rate=None, top_up_count=None, velocity=(0.0, 0.0, 0.0),
@@ -177,6 +178,13 @@ class Feed(PacketSchedule):
             return 0
         return int(np.count_nonzero(self.region.contains(particles.positions[mine])))
 
+    def _pooled_tries(self, count: int, in_region: int | None) -> int | None:
+        """The tries a packet's spheres share (None: count x max_attempts, or not pooled):
+        topping up, :func:`fragdem.insertion.top_up_tries`."""
+        if not self.pooled_attempts or in_region is None:
+            return None
+        return top_up_tries(count, self.max_attempts, in_region, self.top_up_count)
+
     def __call__(self, simulation):
         if self._counters.get("ended", False):
             return
@@ -191,8 +199,10 @@ class Feed(PacketSchedule):
         last = horizon >= self.end_time - 0.5 * timestep
         if last:
             self._counters["ended"] = True
+        in_region = None
         if self.top_up_count is not None:
-            count = max(0, self.top_up_count - self._count_in_region(simulation))
+            in_region = self._count_in_region(simulation)
+            count = max(0, self.top_up_count - in_region)
         else:
             count = self.due_count(horizon)
         if self.max_count is not None:
@@ -208,7 +218,10 @@ class Feed(PacketSchedule):
                                            seed=seed, existing_positions=existing_positions,
                                            existing_radii=existing_radii,
                                            max_attempts_per_particle=self.max_attempts,
-                                           pooled_attempts=self.pooled_attempts, walls=walls)
+                                           pooled_attempts=self.pooled_attempts,
+                                           pooled_attempts_total=self._pooled_tries(
+                                               count, in_region),
+                                           walls=walls)
         except InsertionError as error:     # the spheres placed before the first that failed
             positions, radii = error.positions, error.radii
         placed = radii.shape[0]

@@ -960,10 +960,25 @@ def _check_existing_binning(positions, radii, grid_origin, cell_size, grid_dims)
                               "or are huge compared with the new spheres")
 
 
+def top_up_tries(count: int, max_attempts_per_particle: int, in_region: int,
+                 target: int) -> int:
+    """The pooled tries of a packet of ``count`` spheres that tops a region holding
+    ``in_region`` particles up to ``target``: count x max_attempts / (1 - in_region / target),
+    truncated, so the fuller the region already is, the more tries (LIGGGHTS 3.8 insert/pack,
+    FixInsertPack::calc_maxtry with the insertion ratio np_region / particles_in_region); a
+    region already full: count x max_attempts."""
+    tries = count * max_attempts_per_particle
+    fill_ratio = in_region / target
+    if fill_ratio >= 1.0:
+        return tries
+    return max(tries, int(tries / (1.0 - fill_ratio)))
+
+
 def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                 count: int | None = None, volume_fraction: float | None = None, seed: int = 0,
                 existing_positions=None, existing_radii=None,
                 max_attempts_per_particle: int = 200, pooled_attempts: bool = False,
+                pooled_attempts_total: int | None = None,
                 walls=None) -> tuple[np.ndarray, np.ndarray]:
     """Fill ``region`` with non-overlapping spheres drawn from ``distribution``.
 
@@ -985,7 +1000,10 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
     sphere may take the tries that the ones before it did not need (LIGGGHTS' ``maxattempt``:
     "the command will make up to a total of M tries to insert the new particles ..., where
     M = # of inserted particles * ma", fix insert/pack documentation); otherwise each sphere has
-    ``max_attempts_per_particle`` tries.
+    ``max_attempts_per_particle`` tries. ``pooled_attempts_total``: the pooled tries in all, in
+    place of n x ``max_attempts_per_particle`` (at least that; with ``pooled_attempts`` only):
+    a feed that tops a region up gives the more tries the fuller the region already is, as
+    LIGGGHTS' insert/pack does (see :class:`fragdem.feed.Feed`).
 
     Returns ``(positions (n, 3), radii (n,))`` [m], largest sphere first.  Raises
     :class:`InsertionError` if a sphere cannot be placed in its tries; the error holds the
@@ -1006,6 +1024,9 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
     max_attempts = validation.integer_at_least("max_attempts_per_particle",
                                                max_attempts_per_particle, 1)
     old_positions, old_radii = _existing_particles(existing_positions, existing_radii)
+    if pooled_attempts_total is not None and not pooled_attempts:
+        raise ValidationError(f"pooled_attempts_total = {pooled_attempts_total!r} is given "
+                              "without pooled_attempts = True: it is the size of the pool")
 
     rng = np.random.default_rng(seed)
     if count is not None:
@@ -1043,6 +1064,10 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
         raise ValidationError(f"walls = {walls!r} must be a fragdem.insertion.WallObstacles")
     _check_region_in_front_of_planes(region, walls, largest_radius, requested)
     pooled = requested * max_attempts if pooled_attempts else 0
+    if pooled_attempts_total is not None:
+        # (at least the spheres' count x max_attempts_per_particle)
+        pooled = validation.integer_at_least("pooled_attempts_total", pooled_attempts_total,
+                                             pooled)
     walls = walls.near(bounding_lower, bounding_upper, largest_radius)
     placed = _random_sequential_addition(region._kind, region._parameters,
                                          np.ascontiguousarray(new_radii), old_positions,
@@ -1053,8 +1078,8 @@ def fill_region(region: Region, distribution: SizeDistribution | Mapping, *,
                                          walls.vertices, walls.triangles)
     if placed < requested:
         achieved = float(_sphere_volume(2.0 * new_radii[:placed]).sum()) / region.volume()
-        tries = (f"the {pooled} tries of {requested} x max_attempts_per_particle = "
-                 f"{max_attempts} (pooled)" if pooled_attempts else
+        tries = (f"the {pooled} pooled tries ({requested} spheres, max_attempts_per_particle "
+                 f"= {max_attempts})" if pooled_attempts else
                  f"max_attempts_per_particle = {max_attempts} tries")
         raise InsertionError(f"fill_region placed {placed} of {requested} requested spheres "
                              f"(solid fraction {achieved:.3f}): sphere {placed + 1} (diameter "
