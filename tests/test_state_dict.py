@@ -333,8 +333,9 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     /pair_history track_impacts, the rolling torques on mesh walls /particles/wall_torque,
     each material's breakage_energy_basis, the release times of stream feeds
     /particles/release_time, the pair parameters of model hooke/hysteresis, the root's
-    initial_overlap_tolerance, the particles' clump index /particles/clump) and the rolling spring under the names of the generic contact
-    history, so nothing was lost or changed on the way."""
+    initial_overlap_tolerance, the particles' clump index /particles/clump, the load copy of
+    the wall contact history /particles/wall_load_history) and the rolling spring under the
+    names of the generic contact history, so nothing was lost or changed on the way."""
     original = DATA / "format2_breakage_mesh.h5"
     sim = load_checkpoint(original)
     assert sim.step == 303 and sim.mesh_walls.meshes[0].name == "lid"
@@ -346,6 +347,7 @@ def test_a_checkpoint_written_before_state_dicts_loads_and_saves_the_same_file(t
     after = _file_content(path)
     assert set(after) - set(before) == {"pair_history@track_impacts", "particles/wall_torque",
                                         "particles/release_time", "particles/clump",
+                                        "particles/wall_load_history",
                                         "materials/0@breakage_energy_basis",
                                         "materials/1@breakage_energy_basis",
                                         "/@initial_overlap_tolerance",

@@ -165,9 +165,9 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:],
-        {model_codes}, float64[:], float64[:,:,:], float64[:,:,:],
+        {model_codes}, float64[:], float64[:,:,:], float64[:,:,:], float64[:,:,:],
         float64[:,:], float64, bool, bool, bool, bool, float64[:,:], float64[:,:,:],
-        float64[:,:,:], float64[:,:,:], int64[:], int64[:], bool""", 2.0),
+        float64[:,:,:], float64[:,:,:], float64[:,:,:], int64[:], int64[:], bool""", 2.0),
     # fragmentation (model hertz/fragmentation/bruchmueller)
     _kernel("fragmentation.criterion.damage_of_flagged_particles", """
         bool[:], float64[:], int32[:], float64[:], bool[:], float64, bool[:], float64[:],

@@ -889,19 +889,33 @@ def track_wall_loads(sim):
     sim.particles.enable_wall_loads()
     if not getattr(walls, "track_loads", False):
         walls.track_loads = True
-        # the spring the plane kernel starts from at the next evaluation
-        np.copyto(sim.particles.wall_load_shear, sim.particles.wall_shear)
+        # the springs the plane kernel starts from at the next evaluation
+        copy_plane_springs(sim.particles)
 
 
-def _plane_loads(sim, update_history: bool, load_shear):
+def copy_plane_springs(particles):
+    """The tangential springs and the other contact history of the wall contacts into their
+    load copies (wall_load_shear, wall_load_history), the state plane_wall_loads starts from
+    (wall loads enabled)."""
+    np.copyto(particles.wall_load_shear, particles.wall_shear)
+    np.copyto(particles.wall_load_history, particles.wall_contact_history)
+
+
+def _plane_loads(sim, update_history: bool, stored_springs: bool = False):
     sim.particles.enable_wall_loads()
-    mesh_kernels.plane_wall_loads(*plane_load_arguments(sim, update_history, load_shear))
+    mesh_kernels.plane_wall_loads(*plane_load_arguments(sim, update_history, stored_springs))
 
 
-def plane_load_arguments(sim, update_history: bool, load_shear) -> tuple:
+def plane_load_arguments(sim, update_history: bool, stored_springs: bool = False) -> tuple:
     """The arguments of :func:`fragdem.contact.mesh_kernels.plane_wall_loads` (the wall-load
-    arrays enabled)."""
+    arrays enabled): the evaluation starts from the load copies of the springs
+    (wall_load_shear, wall_load_history), or with ``stored_springs`` from the stored springs
+    themselves (wall_shear, wall_contact_history: an evaluation between steps)."""
     particles = sim.particles
+    if stored_springs:
+        load_shear, load_history = particles.wall_shear, particles.wall_contact_history
+    else:
+        load_shear, load_history = particles.wall_load_shear, particles.wall_load_history
     points, normals, velocities, materials = sim.walls.arrays(sim.materials.index,
                                                              sim._force_time(update_history))
     model = sim.contact_model
@@ -909,11 +923,12 @@ def plane_load_arguments(sim, update_history: bool, load_shear) -> tuple:
             particles.angular_velocities, particles.radii, particles.masses, particles.material,
             points, normals, velocities, sim.walls.shapes(), materials, sim.pair_table(),
             *model.kernel_arguments,
-            load_shear, particles.wall_contact_history,
+            load_shear, load_history, particles.wall_contact_history,
             particles.wall_unloading_scale, sim.timestep, model.limit_force,
             model.tangential_damping, model.fragmentation, update_history,
             particles.wall_overlap, particles.wall_shear, particles.wall_force,
-            particles.wall_contact_point, *sim.force_compute.plane_load_rows(sim, update_history))
+            particles.wall_torque, particles.wall_contact_point,
+            *sim.force_compute.plane_load_rows(sim, update_history))
 
 
 def after_plane_walls(sim, update_history: bool):
@@ -927,8 +942,8 @@ def after_plane_walls(sim, update_history: bool):
         if not update_history:
             # at set-up the plane kernel used the stored springs unchanged (so loads tracked
             # from a set-up on are exact; track_wall_loads() makes the copy between steps)
-            np.copyto(particles.wall_load_shear, particles.wall_shear)
-        _plane_loads(sim, update_history, particles.wall_load_shear)
+            copy_plane_springs(particles)
+        _plane_loads(sim, update_history)
     walls.loads_tracked = tracked
     meshes = mesh_walls(sim)
     if meshes is None or not meshes.meshes:
@@ -987,7 +1002,7 @@ def wall_loads(sim) -> list[WallLoad]:
         # not tracked at the last force evaluation: evaluate the plane contacts now with the
         # stored springs and the current velocities (exact for contacts at rest), and track them
         # from the next step on
-        _plane_loads(sim, False, particles.wall_shear)
+        _plane_loads(sim, False, stored_springs=True)
         track_wall_loads(sim)
     plane_time = getattr(sim.walls, "arrays_time", sim.time)
     for w, wall in enumerate(sim.walls.walls):

@@ -61,15 +61,16 @@ PARTICLE_FIELDS = {
     # wall loads and mesh contact slots (fragdem.mesh): force the particle exerts on the wall and
     # the contact point (on the wall surface) at the last force evaluation; for mesh slots the
     # unit contact normal (zero: slot free), used to give a contact its slot's history; for plane
-    # columns the spring the plane kernel starts from (a copy of wall_shear), used to evaluate
-    # the force of each plane contact again for its load; for mesh slots with rolling friction
-    # the torque the particle exerts on the wall besides the moment of its force (the opposite
-    # of its rolling torque; 0 on plane columns: planes do not turn)
+    # columns the springs the plane kernel starts from (copies of wall_shear and
+    # wall_contact_history), used to evaluate each plane contact again for its load; with
+    # rolling friction the torque the particle exerts on the wall besides the moment of its
+    # force (the opposite of its rolling torque)
     "wall_force": (np.float64, ("L", 3), 0.0),
     "wall_torque": (np.float64, ("L", 3), 0.0),
     "wall_contact_point": (np.float64, ("L", 3), 0.0),
     "wall_contact_normal": (np.float64, ("L", 3), 0.0),
     "wall_load_shear": (np.float64, ("L", 3), 0.0),
+    "wall_load_history": (np.float64, ("L", "H"), 0.0),
 }
 
 
@@ -138,8 +139,9 @@ class ParticleArrays:
                                                        or self.__dict__.get("_loads", False))
 
     def enable_wall_loads(self):
-        """Give the wall-load fields (wall_force, wall_contact_point, wall_contact_normal,
-        wall_load_shear) a column per wall from now on (zeros: no contact recorded yet)."""
+        """Give the wall-load fields (wall_force, wall_torque, wall_contact_point,
+        wall_contact_normal, wall_load_shear, wall_load_history) a column per wall from now on
+        (zeros: no contact recorded yet)."""
         self._loads = True
         self.set_dimension("L", self._dims["W"])
 
@@ -273,7 +275,9 @@ class ParticleArrays:
     STATE_ATTRIBUTES = frozenset({"_count", "_dims", "_buffers", "_loads", "_impacts"})
     NOT_IN_STATE = frozenset(PARTICLE_FIELDS)
     # fields a state may lack (states written before they existed): zeros
-    OPTIONAL_FIELDS = ("wall_contact_history", "wall_torque", "release_time", "clump")
+    # (wall_load_history: the copy of wall_contact_history that it is between steps)
+    OPTIONAL_FIELDS = ("wall_contact_history", "wall_torque", "release_time", "clump",
+                       "wall_load_history")
     # names of states written before the history was generic: the rolling spring's columns,
     # "R" and wall_rolling_history, are the whole contact history of those models ("H")
     LEGACY_NAMES = {"R": "H", "wall_rolling_history": "wall_contact_history"}
@@ -316,6 +320,9 @@ class ParticleArrays:
         columns = {}
         for name, (dtype, trailing, fill) in PARTICLE_FIELDS.items():
             shape = (count,) + tuple(dims[d] if isinstance(d, str) else d for d in trailing)
+            if name == "wall_load_history" and name not in state and dims["L"]:
+                columns[name] = columns["wall_contact_history"].copy()
+                continue
             if name in self.OPTIONAL_FIELDS and name not in state:
                 columns[name] = np.full(shape, fill, dtype=dtype)
                 continue

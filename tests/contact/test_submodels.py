@@ -334,6 +334,43 @@ def test_a_mesh_wall_takes_the_opposite_of_the_rolling_torque():
     assert np.allclose(extra, expected, rtol=1e-9, atol=0.0)
 
 
+def _rolling_load(floor_kind, model, steps):
+    """(torque on the floor beyond the moment of the contact forces, the sphere's angular
+    velocity) after ``steps`` of a sphere spinning on a plane or a two-triangle mesh floor."""
+    sim = simulation(1e-6, gravity=(0, 0, -GRAVITY), rolling_friction=model,
+                     interaction={"rolling_friction": 0.2, "rolling_viscous_damping": 0.3})
+    if floor_kind == "plane":
+        sim.add_wall(fragdem.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="glass"))
+    else:
+        sim.add_mesh_wall((np.array([[-0.01, -0.01, 0.0], [0.01, -0.01, 0.0],
+                                     [0.01, 0.01, 0.0], [-0.01, 0.01, 0.0]]),
+                           np.array([[0, 1, 2], [0, 2, 3]])), material="glass")
+    sim.add_particles([[0.001, 0.002, RADIUS - 1e-7]], RADIUS, "glass",
+                      velocities=[[0.5 * RADIUS, 0, 0]], angular_velocities=[[0, 0.5, 3.0]])
+    sim.wall_loads()     # (the plane's loads tracked from the first step on)
+    sim.run(steps, progress=False)
+    (load,) = sim.wall_loads()
+    moment = np.cross(sim.particles.wall_contact_point[0], sim.particles.wall_force[0]).sum(0)
+    return load.torque - moment, sim.particles.angular_velocities[0].copy()
+
+
+@pytest.mark.parametrize("model", ["epsd2", "cdt"])
+def test_a_plane_wall_takes_the_opposite_of_the_rolling_torque_as_a_mesh_wall_does(model):
+    """A plane floor's reported torque includes the opposite of the sphere's rolling torque,
+    as a mesh floor's does: the same sphere spinning on either gives the same torque beyond
+    the moment of the forces, at every step, also while the rolling spring of epsd2 grows
+    (the load evaluation starts from the spring the force evaluation started from, so its
+    increment is not counted twice)."""
+    for steps in (1, 3, 40, 400):
+        on_plane, spin_plane = _rolling_load("plane", model, steps)
+        on_mesh, spin_mesh = _rolling_load("mesh", model, steps)
+        assert np.allclose(spin_plane, spin_mesh, rtol=1e-9, atol=0.0)
+        assert np.linalg.norm(on_mesh) > 0.0
+        assert np.allclose(on_plane, on_mesh, rtol=1e-9, atol=1e-25)
+    off, _ = _rolling_load("plane", "off", 3)
+    assert np.array_equal(off, np.zeros(3))
+
+
 # -- threads -----------------------------------------------------------------------------------
 def settling_with_sub_models(threads):
     from fragdem.insertion import BoxRegion, Monodisperse, fill_region

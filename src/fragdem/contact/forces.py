@@ -82,7 +82,7 @@ class ForceCompute:
         if plane_loads_tracked(sim):
             if not getattr(walls, "loads_tracked", False):
                 return None   # (first tracked at the next evaluation: done in Python)
-            loads = plane_load_arguments(sim, True, sim.particles.wall_load_shear)
+            loads = plane_load_arguments(sim, True)
         return loads, drift, half_skin, meshes_arguments, mesh_motion, plane_motion
 
     def reset_pairs_open_at_build(self, sim):

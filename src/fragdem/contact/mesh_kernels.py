@@ -650,17 +650,17 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def plane_wall_loads(count, positions, velocities, angular_velocities, radii, masses, material,
                      wall_points, wall_normals, wall_velocities, wall_shapes, wall_material,
-                     pair_table, model_codes, model_constants, load_shear, contact_history,
-                     unloading_scale,
+                     pair_table, model_codes, model_constants, load_shear, load_history,
+                     contact_history, unloading_scale,
                      timestep, limit_force, tangential_damping,
                      track_impacts, update_history, wall_overlap, shear, wall_force,
-                     contact_point, wall_rows, wall_masks, every_row):
-    """Force each particle exerts on each plane wall, evaluated again with exactly the inputs
-    that :func:`fragdem.contact.kernels.pair_forces` used for the planes (``load_shear`` is the
-    spring it started from); then ``load_shear`` takes the new spring for the next evaluation.
-    ``contact_history`` is the other history as pair_forces left it: the normal model's
-    (the largest overlap of hooke/hysteresis) gives the same force again at the same overlap,
-    to the rounding of the adhesive branch, where pair_forces lowered it.
+                     wall_torque, contact_point, wall_rows, wall_masks, every_row):
+    """Force (``wall_force``) and rolling torque (``wall_torque``, beside the moment of the
+    force) each particle exerts on each plane wall, evaluated again with exactly the inputs
+    that :func:`fragdem.contact.kernels.pair_forces` used for the planes: ``load_shear`` is the
+    tangential spring and ``load_history`` the other contact history (the rolling spring of
+    epsd/epsd2, the largest overlap of hooke/hysteresis) it started from; then they take the
+    new ones (``shear``, ``contact_history``, as pair_forces left them) for the next evaluation.
 
     The contact point is the point of the plane closest to the centre, x - n (R - delta); for
     a cylinder (``wall_shapes``) the normal and the surface velocity are those of
@@ -674,6 +674,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
     those of a clean contact and stay so: the same results (measured: this kernel 2-3x
     faster on a settled bed of 500 spheres in a box)."""
     model = kernel_model(model_codes, model_constants)
+    rolling = model[CODE_ROLLING] != ROLLING_OFF
     wall_count = wall_points.shape[0]
     spring_timestep = timestep if update_history else 0.0
     rows = count if every_row else wall_rows.shape[0]
@@ -689,6 +690,7 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                         or wall_force[a, w, 2] != 0.0:
                     for axis in range(3):
                         wall_force[a, w, axis] = 0.0
+                        wall_torque[a, w, axis] = 0.0
                         contact_point[a, w, axis] = 0.0
             else:
                 lever = radii[a] - 0.5 * overlap
@@ -709,8 +711,6 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                         wall_normals[w, 1], wall_normals[w, 2], wall_shapes[w, SHAPE_RADIUS],
                         wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
                         wall_shapes[w, SHAPE_AXIAL_SPEED])
-                # (the rolling torque does not enter the force: that the rolling spring is the
-                # new one does not matter)
                 result = contact_law(
                     model, pair_table, type_a, type_w, (normal_x, normal_y, normal_z), overlap,
                     radii[a] - overlap, radii[a], 0.0, masses[a], 0.0, True,
@@ -722,19 +722,27 @@ def plane_wall_loads(count, positions, velocities, angular_velocities, radii, ma
                     (angular_velocities[a, 0], angular_velocities[a, 1],
                      angular_velocities[a, 2]), radii[a], masses[a],
                     (load_shear[a, w, 0], load_shear[a, w, 1], load_shear[a, w, 2]),
-                    wall_history(contact_history, a, w, model), spring_timestep, timestep,
+                    wall_history(load_history, a, w, model), spring_timestep, timestep,
                     (limit_force, tangential_damping),
                     (scale * scale, scale))
                 distance = radii[a] - overlap
                 wall_force[a, w, 0] = -result[0]
                 wall_force[a, w, 1] = -result[1]
                 wall_force[a, w, 2] = -result[2]
+                if rolling:
+                    # the wall takes the opposite of the particle's rolling torque
+                    wall_torque[a, w, 0] = -result[6]
+                    wall_torque[a, w, 1] = -result[7]
+                    wall_torque[a, w, 2] = -result[8]
                 contact_point[a, w, 0] = positions[a, 0] - distance * normal_x
                 contact_point[a, w, 1] = positions[a, 1] - distance * normal_y
                 contact_point[a, w, 2] = positions[a, 2] - distance * normal_z
             for axis in range(3):
                 if load_shear[a, w, axis] != shear[a, w, axis]:
                     load_shear[a, w, axis] = shear[a, w, axis]
+            for column in range(load_history.shape[2]):
+                if load_history[a, w, column] != contact_history[a, w, column]:
+                    load_history[a, w, column] = contact_history[a, w, column]
 
 
 # the kernels above inline the composed law from other modules: see kernel_cache
