@@ -30,6 +30,7 @@ import numpy as np
 
 from . import __version__
 from .errors import SimulationError, SimulationInterrupted, ValidationError
+from .parallel.whole_system import whole_system
 
 DEFAULT_CASE = "default_case.toml"
 EXIT_INVALID = 2
@@ -306,6 +307,9 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
         end_count, wall = row["particles"], row["wall_time"] - start_wall
     translational, rotational = simulation.kinetic_energy()
     balance = simulation._decomposition.balance() if ranks > 1 else None
+    # (the fragmentation summary is of every rank's particles: gathered on rank 0)
+    stage = simulation._fragmentation_stage
+    system = whole_system(simulation) if stage is not None else simulation
     if simulation.comm.Get_rank() != 0:
         return
     mean_count = 0.5 * (start_count + end_count)
@@ -319,7 +323,6 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
                    f"{balance[2]:.3f}: the most over the mean)")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
-    stage = simulation._fragmentation_stage
     clumps = simulation.clumps
     if stage is not None and clumps.count:
         # non-spherical particles: damage only (seed document), nothing broke
@@ -329,7 +332,7 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
                    f"{float(simulation.particles.breakage_probability.max(initial=0.0)):.4g} "
                    "(all particles)")
     elif stage is not None:
-        summary = stage.summary(simulation)
+        summary = stage.summary(system)
         if simulation.contact_model.unresolved_fragmentation:
             click.echo(f"fragmentation: {summary['fragmented_particles']} particles fragmented; "
                        f"mass-weighted mean Sauter diameter {summary['mean_sauter_diameter']:.4g} "

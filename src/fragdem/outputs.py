@@ -21,6 +21,7 @@ from .io.thermo import DEFAULT_COLUMNS, ThermoTable
 from .io.vtk import VTKSeries, write_walls_vtu
 from .walls import CylinderWall
 from .operation import Operation
+from .parallel.whole_system import whole_system
 
 CORE_FIELDS = {
     "id": "ids",
@@ -280,8 +281,12 @@ class EventWriter(Operation):
         self.path = Path(path)
         self.every = 1
         self.resume = resume
+        self.writes = True
 
     def attach(self, simulation):
+        self.writes = simulation.comm.Get_rank() == 0   # (several MPI ranks: rank 0 writes)
+        if not self.writes:
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         rows = []
         if self.resume and self.path.exists():
@@ -299,8 +304,9 @@ class EventWriter(Operation):
         stage = simulation._fragmentation_stage
         if stage is None:
             return
+        # (several MPI ranks: every rank holds every event, fragdem.parallel.fragments)
         events = stage.take_unwritten_events()
-        if not events:
+        if not events or not self.writes:
             return
         with open(self.path, "a", newline="") as handle:
             writer = csv.writer(handle)
@@ -408,16 +414,25 @@ class PSDWriter(Operation):
         self.table = None
 
     def attach(self, simulation):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         material_rows(simulation, self.materials)   # unknown names are refused here
         if self.edges is None:
-            self.edges = default_psd_edges(simulation, materials=self.materials)
+            # (several MPI ranks: from every rank's particles, on rank 0, sent to all)
+            system = whole_system(simulation)
+            edges = None if system is None else default_psd_edges(system,
+                                                                   materials=self.materials)
+            self.edges = simulation.comm.bcast(edges, root=0)
+        if simulation.comm.Get_rank() != 0:
+            return   # several MPI ranks: every rank takes part in the gather, rank 0 writes
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.table = PSDTable(self.path, self.edges, resume=self.resume,
                               resume_step=simulation.step if self.resume else None)
 
     def __call__(self, simulation):
+        system = whole_system(simulation)   # (several MPI ranks: collective; rank 0's)
+        if system is None:
+            return
         self.table.append(simulation.step, simulation.time,
-                          population_mass_per_class(simulation, self.edges, self.materials))
+                          population_mass_per_class(system, self.edges, self.materials))
 
 
 class CheckpointWriter(Operation):

@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 
-def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False):
+def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, breaking=None):
     import fragdem
     diameter = 2e-3
     spacing = 1.15 * diameter
@@ -28,7 +28,17 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False):
     upper = np.array([nx * spacing, ny * spacing, (nz + 4) * spacing])
     sim = fragdem.Simulation(timestep=1e-5, gravity=(0, 0, -9.81), skin=2e-4, threads=threads,
                              sort_every=sort_every or 1000)
-    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3)
+    # breaking: every sphere breaks on its first impact (benchmarks/settle.py's breaking case)
+    breakage = {} if breaking is None else dict(
+        breakage_e0_times_d=1e-12, breakage_probability_param=1e9, breakage_size_param=40.0)
+    sim.add_material("glass", density=2500.0, youngs_modulus=1e7, poissons_ratio=0.3,
+                     **breakage)
+    if breaking is not None:
+        # fragments below 1.5 mm do not break again (benchmarks/settle.py)
+        sim.contact_model = fragdem.ContactModel(
+            normal="hertz/fragmentation/bruchmueller", max_fragments=8,
+            min_breakage_diameter=1.5e-3, fragmentation_interval=10,
+            unresolved_fragmentation=breaking == "unresolved")
     sim.set_interaction("glass", "glass", restitution=0.5, friction=0.5)
     if periodic:
         # periodic along x and y, a floor at z = 0
@@ -43,6 +53,10 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False):
         from fragdem.neighbor import NeighborList
         sim.neighbors = NeighborList(sim.skin, multilevel=multilevel)
     return sim
+
+
+FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
+          "strength", "parent_ids", "damage", "fragmented", "psd")
 
 
 def main(argv=None):
@@ -62,6 +76,9 @@ def main(argv=None):
                         help="write a checkpoint (--checkpoint) after this many steps")
     parser.add_argument("--checkpoint", default="checkpoint.h5")
     parser.add_argument("--resume", help="go on from this checkpoint to --steps")
+    parser.add_argument("--breaking", choices=("resolved", "unresolved"),
+                        help="every sphere breaks on its first impact (fragmentation mode)")
+    parser.add_argument("--outputs", help="write events.csv and psd.csv (every 50 steps) here")
     args = parser.parse_args(argv)
     import fragdem
     import fragdem.simulation
@@ -73,7 +90,14 @@ def main(argv=None):
         sim.run(args.steps - sim.step, progress=False)
     else:
         sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
-                    {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic)
+                    {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic,
+                    args.breaking)
+        if args.outputs:
+            from pathlib import Path
+
+            from fragdem.outputs import EventWriter, PSDWriter
+            sim.add_operation(EventWriter(Path(args.outputs, "events.csv")))
+            sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50))
         if args.save_at:
             sim.run(args.save_at, progress=False)
             sim.save_checkpoint(args.checkpoint)
@@ -84,12 +108,17 @@ def main(argv=None):
     if sim.comm.Get_size() > 1:
         mine = np.array(list(sim._decomposition.statistics.values()), np.int64)
         statistics = sim.comm.allreduce(mine)
-        state = sim._decomposition.gather(sim)
+        state = sim._decomposition.gather(sim, FIELDS)
     else:
         order = np.argsort(sim.particles.ids)
-        state = {name: sim.particles.field(name)[order]
-                 for name in ("ids", "positions", "velocities", "angular_velocities")}
+        state = {name: sim.particles.field(name)[order] for name in FIELDS}
+    stage = sim._fragmentation_stage
     if state is not None:
+        if stage is not None:
+            # every event, in the order of the log, and the fines ledger
+            state["events"] = np.array([repr(sorted(event.items())) for event in stage.events])
+            state["fines"] = np.array([stage.fines_mass, *stage.fines_momentum,
+                                       sim.next_id], np.float64)
         np.savez(args.out, ranks=sim.comm.Get_size(),
                  kinetic=np.array([thermo["kinetic_energy_translational"],
                                    thermo["kinetic_energy_rotational"]]),

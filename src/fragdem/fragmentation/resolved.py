@@ -28,6 +28,8 @@ from numba import njit
 from ..errors import ValidationError
 from ..validation import as_written
 from .placement import arrangement_table, parent_rotation, place_into
+from ..parallel.fragments import appended_order_keys, every_rank_parents, owned_only
+from .events import EVENT_FIELDS, event_columns
 from .rng import strengths_for_ids
 from .size_distribution import (DENSITY_TOLERANCE, FINES_CLASS_ROOM, fragment_sizes_into,
                                 resolution_class_edges)
@@ -95,19 +97,36 @@ def place_fragments_of_parents(parent_rows, parent_ids, seed, positions, velocit
     return insertion_radii
 
 
-def replace_marked(simulation, stage):
-    """Replace every marked particle by its fragments (module docstring); log one event each."""
+# the per-parent values the fragments are drawn from, besides those of its event
+PARENT_FIELDS = ("material", "masses", "velocities", "generation")
+
+
+def replace_marked(simulation, stage) -> tuple[int, int]:
+    """Replace every marked particle by its fragments (module docstring); log one event each.
+    Returns (parents, fragments) of all ranks.
+
+    On several MPI ranks (collective): each rank's marked owned particles, with the parents
+    of every other rank, in id order (:func:`fragdem.parallel.fragments.every_rank_parents`):
+    every rank draws the sizes, ids, fines and events of all of them as the serial run does,
+    and places the fragments of its own."""
     particles = simulation.particles
     model = stage.model
-    marked_rows = np.flatnonzero(particles.marked == 1)
-    if not marked_rows.size:
-        return
+    decomposed = simulation._decomposition
+    marked_rows = np.flatnonzero(owned_only(decomposed, particles.marked == 1))
+    if decomposed is None and not marked_rows.size:
+        return 0, 0
     rows = marked_rows[np.argsort(particles.ids[marked_rows], kind="stable")]
-    parent_ids = particles.ids[rows]
-    kind = particles.material[rows]
-    parent_masses = particles.masses[rows]
-    parent_diameters = 2.0 * particles.target_radii[rows]
-    probability = particles.breakage_probability[rows]
+    parents = event_columns(particles, rows, EVENT_FIELDS + PARENT_FIELDS)
+    local = np.arange(rows.size)
+    if decomposed is not None:
+        parents, local, largest_key = every_rank_parents(decomposed, parents)
+        if not parents["ids"].size:
+            return 0, 0
+    parent_ids = parents["ids"]
+    kind = parents["material"]
+    parent_masses = parents["masses"]
+    parent_diameters = 2.0 * parents["target_radii"]
+    probability = parents["breakage_probability"]
     # seed document: t10 = A p (A in percent here)
     t10 = stage.material_arrays["size_param"][kind] * probability / 100.0
     density = stage.material_arrays["density"][kind]
@@ -122,64 +141,77 @@ def replace_marked(simulation, stage):
             f"{as_written(density[first])}: they must agree to a relative {DENSITY_TOLERANCE} "
             "for the fragments to be smaller than the parent")
 
-    parents = rows.size
+    parent_count = parent_ids.size
     room = model.max_fragments
-    counts = np.empty(parents, np.int64)
-    masses = np.empty((parents, room))
-    diameters = np.empty((parents, room))
-    fines_masses = np.empty(parents)
-    fines_class_counts = np.empty(parents, np.int64)
-    fines_class_diameters = np.empty((parents, FINES_CLASS_ROOM))
-    fines_class_masses = np.empty((parents, FINES_CLASS_ROOM))
-    realised_t10 = np.empty(parents)
+    counts = np.empty(parent_count, np.int64)
+    masses = np.empty((parent_count, room))
+    diameters = np.empty((parent_count, room))
+    fines_masses = np.empty(parent_count)
+    fines_class_counts = np.empty(parent_count, np.int64)
+    fines_class_diameters = np.empty((parent_count, FINES_CLASS_ROOM))
+    fines_class_masses = np.empty((parent_count, FINES_CLASS_ROOM))
+    realised_t10 = np.empty(parent_count)
     fragment_sizes_of_parents(parent_masses, parent_diameters, t10, density, room,
                               model.fines == "ledger", resolution_class_edges(), counts, masses,
                               diameters, fines_masses, fines_class_counts, fines_class_diameters,
                               fines_class_masses, realised_t10)
 
-    first_fragment = np.zeros(parents + 1, np.int64)
+    first_fragment = np.zeros(parent_count + 1, np.int64)
     np.cumsum(counts, out=first_fragment[1:])
     total = int(first_fragment[-1])
-    arrangement_start, arrangement_points = arrangement_table(counts)
-    positions = np.empty((total, 3))
-    velocities = np.empty((total, 3))
-    angular_velocities = np.empty((total, 3))
-    insertion_radii = np.empty(total)
-    neighbors = simulation.neighbors
-    place_fragments_of_parents(
-        rows, parent_ids, model.seed, particles.positions, particles.velocities,
-        particles.angular_velocities, particles.radii, neighbors.owned_start,
-        neighbors.partner_offsets, neighbors.partner_pairs, simulation.pair_history.overlap,
-        particles.wall_overlap, counts, first_fragment, masses, arrangement_start,
-        arrangement_points, positions, velocities, angular_velocities, insertion_radii)
-
-    taken = np.arange(room) < counts[:, None]          # parent-major, coarse to fine
-    fragment_diameters = diameters[taken]
-    ids = np.arange(simulation.next_id, simulation.next_id + total, dtype=np.int64)
+    all_ids = np.arange(simulation.next_id, simulation.next_id + total, dtype=np.int64)
     simulation.next_id += total
-    columns = {
-        "ids": ids, "positions": positions, "velocities": velocities,
-        "angular_velocities": angular_velocities, "radii": insertion_radii,
-        "target_radii": 0.5 * fragment_diameters, "masses": masses[taken],
-        "material": np.repeat(kind, counts).astype(np.int32),
-        "generation": np.repeat(particles.generation[rows] + 1, counts).astype(np.int32),
-        "parent_ids": np.repeat(parent_ids, counts),
-        "strength": strengths_for_ids(model.seed, ids),
-        "d_sauter": fragment_diameters.copy(),
-    }
     broke_fines = fines_masses > 0.0
     if broke_fines.any():
         stage.fines_mass += float(fines_masses.sum())
         # the fines leave with the parent's centre-of-mass velocity
-        stage.fines_momentum += (fines_masses[:, None] * particles.velocities[rows]).sum(axis=0)
+        stage.fines_momentum += (fines_masses[:, None] * parents["velocities"]).sum(axis=0)
         classes = np.arange(FINES_CLASS_ROOM) < fines_class_counts[:, None]
         stage.fines_ledger(fines_class_diameters[classes], fines_class_masses[classes])
-    stage.log_events(simulation, rows, t10, realised_t10, counts, ids[first_fragment[:-1]])
+    stage.log_events(simulation, parents, t10, realised_t10, counts,
+                     all_ids[first_fragment[:-1]])
+
+    # the fragments of this rank's parents (serial: all)
+    mine = counts[local]
+    first_mine = np.zeros(local.size + 1, np.int64)
+    np.cumsum(mine, out=first_mine[1:])
+    placed = int(first_mine[-1])
+    arrangement_start, arrangement_points = arrangement_table(mine)
+    positions = np.empty((placed, 3))
+    velocities = np.empty((placed, 3))
+    angular_velocities = np.empty((placed, 3))
+    insertion_radii = np.empty(placed)
+    neighbors = simulation.neighbors
+    place_fragments_of_parents(
+        rows, parent_ids[local], model.seed, particles.positions, particles.velocities,
+        particles.angular_velocities, particles.radii, neighbors.owned_start,
+        neighbors.partner_offsets, neighbors.partner_pairs, simulation.pair_history.overlap,
+        particles.wall_overlap, mine, first_mine, masses[local], arrangement_start,
+        arrangement_points, positions, velocities, angular_velocities, insertion_radii)
+
+    taken = np.arange(room) < mine[:, None]          # parent-major, coarse to fine
+    fragment_diameters = diameters[local][taken]
+    ids = np.concatenate([all_ids[first_fragment[g]:first_fragment[g + 1]]
+                          for g in local.tolist()] + [np.zeros(0, np.int64)])
+    columns = {
+        "ids": ids, "positions": positions, "velocities": velocities,
+        "angular_velocities": angular_velocities, "radii": insertion_radii,
+        "target_radii": 0.5 * fragment_diameters, "masses": masses[local][taken],
+        "material": np.repeat(kind[local], mine).astype(np.int32),
+        "generation": np.repeat(parents["generation"][local] + 1, mine).astype(np.int32),
+        "parent_ids": np.repeat(parent_ids[local], mine),
+        "strength": strengths_for_ids(model.seed, ids),
+        "d_sauter": fragment_diameters.copy(),
+    }
 
     # each parent's first (largest) fragment takes the parent's row, the others are appended:
     # no other particle moves, so the contact history of the rest is found by row at the next
     # build (NeighborList.build)
-    order = np.concatenate([first_fragment[:-1], np.delete(np.arange(total),
-                                                           first_fragment[:-1])])
+    order = np.concatenate([first_mine[:-1], np.delete(np.arange(placed), first_mine[:-1])])
     particles.replace(rows, **{name: values[order] for name, values in columns.items()})
+    if decomposed is not None:
+        # the appended fragments' places in the serial order (every rank rebuilds its list)
+        decomposed.rows_appended(appended_order_keys(largest_key, first_fragment, local,
+                                                     counts))
     simulation.particle_set_changed()
+    return parent_count, total

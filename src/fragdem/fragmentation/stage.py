@@ -19,6 +19,8 @@ import copy
 import numpy as np
 
 from ..contact.model import ContactModel
+from ..parallel.fragments import merge_step_events, owned_only
+from ..parallel.whole_system import whole_system
 from ..state_dict import StateError, StateReader, plain_scalar
 from . import resolved, unresolved
 from .criterion import (breakage_probability, damage_of_flagged_particles, grow_fragments,
@@ -64,10 +66,15 @@ class FragmentationStage:
         particles = simulation.particles
         self.growing = bool(np.any(particles.radii != particles.target_radii))
         self._growing_rows = None   # (key, rows) of the particles still growing, see _grow
-        if self.feed_diameter is None and particles.count:
+        if self.feed_diameter is None:
             # mass-weighted mean diameter of the feed, the reference size of the population t10
-            self.feed_diameter = float(np.sum(particles.masses * 2.0 * particles.target_radii)
-                                       / particles.masses.sum())
+            # (several MPI ranks: of every rank's particles, on rank 0, sent to all)
+            system = whole_system(simulation)
+            if system is not None and system.particles.count:
+                feed = system.particles
+                self.feed_diameter = float(np.sum(feed.masses * 2.0 * feed.target_radii)
+                                           / feed.masses.sum())
+            self.feed_diameter = simulation.comm.bcast(self.feed_diameter, root=0)
 
     def initialise_particles(self, simulation, rows: slice):
         """New particles: strength b in (0, 1) from (seed, id), zero damage, generation 0."""
@@ -88,8 +95,11 @@ class FragmentationStage:
         particles = simulation.particles
         arrays = self.material_arrays
         neighbors = simulation.neighbors
-        # only particles with an impact that completed this step can take damage
-        flagged = particles.impact_completed
+        decomposed = simulation._decomposition   # (several MPI ranks: fragdem.parallel)
+        first_event = len(self.events)
+        # only particles with an impact that completed this step can take damage (on several
+        # ranks only the owned ones: fragdem.parallel.fragments)
+        flagged = owned_only(decomposed, particles.impact_completed)
         damaged = damage_of_flagged_particles(
             flagged, particles.target_radii, particles.material, arrays["e0_times_d"],
             arrays["takes_damage"], self.model.min_breakage_diameter, arrays["mass_specific"],
@@ -106,11 +116,20 @@ class FragmentationStage:
         if not self.fragmentation_performed:
             return
         if self.model.unresolved_fragmentation:
+            if decomposed is not None:
+                merge_step_events(simulation, self, first_event)   # (collective)
             return
-        if simulation.step % self.model.fragmentation_interval == 0 and particles.marked.any():
-            resolved.replace_marked(simulation, self)
-            self.growing = True
-        if self.growing:
+        count_changed = False
+        if simulation.step % self.model.fragmentation_interval == 0 and (
+                decomposed is not None or particles.marked.any()):
+            # (several ranks: every rank takes part, whichever holds the marked particles)
+            parents, fragments = resolved.replace_marked(simulation, self)
+            if parents:
+                self.growing = True
+            # the particle set changed on some rank: every rank's list is rebuilt first (the
+            # serial run's _grow sees the count change and waits likewise)
+            count_changed = decomposed is not None and fragments != parents
+        if self.growing and not count_changed:
             self._grow(simulation)
 
     def may_scale_unloading(self) -> bool:
@@ -163,7 +182,9 @@ class FragmentationStage:
             # changes its row and none starts to grow (fragments and fed particles come with a
             # build, and every run starts afresh in prepare()); 5 % of the rows in the
             # breakage-heavy state, where a pass over every row per step would cost more
-            self._growing_rows = (key, np.flatnonzero(particles.radii != particles.target_radii))
+            # (several ranks: the owned ones; their owners send the ghosts their radii)
+            self._growing_rows = (key, np.flatnonzero(owned_only(
+                simulation._decomposition, particles.radii != particles.target_radii)))
         remaining = grow_fragments(self._growing_rows[1], particles.radii, particles.target_radii,
                                    self.model.growth_rate, self.model.growth_overlap_limit,
                                    neighbors.owned_start, neighbors.partner_offsets,
@@ -204,12 +225,11 @@ class FragmentationStage:
             "particles": particles.count,
         }
 
-    def log_events(self, simulation, rows, requested_t10, realised_t10, fragment_counts,
+    def log_events(self, simulation, parents, requested_t10, realised_t10, fragment_counts,
                    first_fragment_ids):
-        """One event record per particle of ``rows`` that broke (resolved: its fragments got
-        the ids first .. first + count - 1) or became fragmented (unresolved: count 0), with
-        the particle's state before the event."""
-        particles = simulation.particles
+        """One event record per particle of ``parents`` (:func:`event_columns`) that broke
+        (resolved: its fragments got the ids first .. first + count - 1) or became fragmented
+        (unresolved: count 0), with the particle's state before the event."""
         step, time = simulation.step, simulation.time
         self.events.extend(
             {"step": step, "time": time, "parent_id": parent_id, "diameter": 2.0 * radius,
@@ -217,13 +237,12 @@ class FragmentationStage:
              "realised_t10": realised, "fragment_count": count,
              "fragment_ids": " ".join(map(str, range(first, first + count)))}
             for parent_id, radius, (x, y, z), p, damage, requested, realised, count, first
-            in zip(particles.ids[rows].tolist(), particles.target_radii[rows].tolist(),
-                   particles.positions[rows].tolist(),
-                   particles.breakage_probability[rows].tolist(),
-                   particles.damage[rows].tolist(), np.asarray(requested_t10).tolist(),
+            in zip(parents["ids"].tolist(), parents["target_radii"].tolist(),
+                   parents["positions"].tolist(), parents["breakage_probability"].tolist(),
+                   parents["damage"].tolist(), np.asarray(requested_t10).tolist(),
                    np.asarray(realised_t10).tolist(), np.asarray(fragment_counts).tolist(),
                    np.asarray(first_fragment_ids).tolist()))
-        self.unwritten_events += len(rows)
+        self.unwritten_events += len(parents["ids"])
 
     def take_unwritten_events(self) -> list[dict]:
         if not self.unwritten_events:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .events import event_columns
 from .size_distribution import halving_class_edges, halving_numbers_into
 
 
@@ -44,5 +45,6 @@ def refine(simulation, stage, rows, newly_fragmented):
     newly = newly[np.isin(newly, rows)]
     t10 = size_param[particles.material[newly]] * particles.breakage_probability[newly] / 100.0
     # an unresolved event has no fragment spheres; its realised t10 is the requested one
-    stage.log_events(simulation, newly, t10, t10, np.zeros(newly.size, np.int64),
+    stage.log_events(simulation, event_columns(particles, newly), t10, t10,
+                     np.zeros(newly.size, np.int64),
                      np.zeros(newly.size, np.int64))

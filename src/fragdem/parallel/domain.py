@@ -208,7 +208,8 @@ class DecomposedRun:
         since the build (then every rank rebuilds); else the ghosts take the new positions,
         velocities, angular velocities and displacements since the build of their owners.
         One exchange does both: each rank sends every other its largest displacement with
-        the ghosts' new state (which a build then drops)."""
+        the ghosts' new state (which a build then drops; their radii too, which the growth
+        of fragments changes)."""
         particles = sim.particles
         moved = sim._moved_since_build()
         largest = float(moved[self.owned].max(initial=0.0))
@@ -218,7 +219,8 @@ class DecomposedRun:
                 continue
             rows = self.send_rows.get(rank, np.zeros(0, np.int64))
             outgoing[rank] = (largest, particles.positions[rows], particles.velocities[rows],
-                              particles.angular_velocities[rows], moved[rows])
+                              particles.angular_velocities[rows], moved[rows],
+                              particles.radii[rows])
         incoming = exchange(self.comm, outgoing)
         for item in incoming:
             if item is not None:
@@ -233,6 +235,8 @@ class DecomposedRun:
             particles.velocities[rows] = item[2]
             particles.angular_velocities[rows] = item[3]
             moved[rows] = item[4]
+            # (growing fragments: their owners grow them, fragdem.fragmentation.stage)
+            particles.radii[rows] = item[5]
         return False
 
     # -- a neighbour build ------------------------------------------------------------------------
@@ -244,15 +248,25 @@ class DecomposedRun:
         history = sim.pair_history
         rows = np.zeros(0, np.int64)
         keys = np.zeros(0, np.int64)
+        # (rows appended since the build, fragments: the list's rows kept their places)
         if (neighbors is not None and neighbors.pair_count
                 and history.shear.shape[0] == neighbors.pair_count
-                and neighbors.owned_start.shape[0] - 1 == particles.count):
+                and neighbors.owned_start.shape[0] - 1 <= particles.count
+                and self.owned.shape[0] == particles.count):
             keys = neighbors.keys
             rows = np.flatnonzero(self.owned[neighbors.pair_i] | self.owned[neighbors.pair_j])
         self._old_history = pack_history(history, keys, rows)
         particles.remove(~self.owned)
         self.order_key = self.order_key[self.owned]
         self.owned = np.ones(particles.count, np.bool_)
+
+    def rows_appended(self, order_keys: np.ndarray):
+        """Owned particles were appended to the rows (fragments,
+        :mod:`fragdem.parallel.fragments`), with these places in the serial order; the next
+        step rebuilds the list on every rank."""
+        order_keys = np.asarray(order_keys, np.int64)
+        self.order_key = np.concatenate([self.order_key, order_keys])
+        self.owned = np.concatenate([self.owned, np.ones(order_keys.shape[0], np.bool_)])
 
     def redistribute(self, sim, removed, sort_due: bool) -> bool:
         """The rest of a build before the search: the particles removed on leaving the domain

@@ -8,8 +8,12 @@ from ..errors import ValidationError
 def unsupported(sim) -> list[str]:
     """What this simulation uses that a run on several ranks does not support yet."""
     found = []
-    if sim.contact_model.fragmentation:
-        found.append(f"fragmentation (contact model {sim.contact_model.normal!r})")
+    model = sim.contact_model
+    if (model.fragmentation and model.unresolved_fragmentation
+            and any(material.energy_dissipation_coeff not in (None, 1.0)
+                    for material in sim.materials.materials)):
+        # the unloading of a contact with a ghost would need the ghost's refinement
+        found.append("energy_dissipation_coeff != 1 with unresolved fragmentation")
     meshes = sim.__dict__.get("mesh_walls")
     if meshes is not None and meshes.meshes:
         found.append("mesh walls")
@@ -21,12 +25,13 @@ def unsupported(sim) -> list[str]:
         found.append("particles held in a stream (release_times, stream feeds)")
     if sim.clumps.count:
         found.append("rigid clumps (fragdem.clumps)")
-    from ..outputs import CheckpointWriter, ThermoWriter, VTKWriter
+    from ..outputs import CheckpointWriter, EventWriter, PSDWriter, ThermoWriter, VTKWriter
+    supported = (ThermoWriter, CheckpointWriter, VTKWriter, EventWriter, PSDWriter)
     for operation in sim.operations:
-        if type(operation) not in (ThermoWriter, CheckpointWriter, VTKWriter):
-            found.append(f"the operation {type(operation).__name__} (only ThermoWriter, "
-                         "VTKWriter and CheckpointWriter run on several ranks: events, PSD and "
-                         "feeds do not yet)")
+        if type(operation) not in supported:
+            found.append(f"the operation {type(operation).__name__} (only "
+                         + ", ".join(kind.__name__ for kind in supported)
+                         + " run on several ranks: feeds do not yet)")
         elif isinstance(operation, ThermoWriter) and operation.wall_loads:
             found.append("wall loads in thermo.csv")
     return found
