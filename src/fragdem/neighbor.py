@@ -993,6 +993,12 @@ class NeighborList:
             return kept
         return None
 
+    def rows_kept(self, ids) -> np.ndarray | None:
+        """Whether each row holds the particle it held at the last build, where every
+        particle of the last build that is still there kept its row (else None; see
+        :meth:`_kept_rows`): the next build then finds their history by row."""
+        return self._kept_rows(ids)
+
     def _old_rows(self, ids) -> np.ndarray | None:
         """For each row, the row that held the same particle at the last build (-1: a
         particle new since then); None when the last build's ids are unknown (a first build, a

@@ -107,9 +107,13 @@ class DecomposedRun:
         self.size = comm.Get_size()
         particles = sim.particles
         loaded = sim.neighbors is not None and sim.neighbors.builds > 0
-        if loaded and not (sim.neighbors.valid
-                           and sim.neighbors.owned_start.shape[0] - 1 == particles.count
-                           and sim.pair_history.shear.shape[0] == sim.neighbors.pair_count):
+        # a loaded list goes on: a valid one, or one invalidated by fragments (each parent's
+        # first fragment in its row, the others appended; the next step rebuilds it)
+        if loaded and not (
+                sim.pair_history.shear.shape[0] == sim.neighbors.pair_count
+                and (sim.neighbors.owned_start.shape[0] - 1 == particles.count
+                     if sim.neighbors.valid
+                     else sim.neighbors.rows_kept(particles.ids) is not None)):
             raise ValidationError(
                 "a simulation whose neighbour list was invalidated since it last ran (particles "
                 f"added or edited) cannot go on on {self.size} MPI ranks: not supported on "
@@ -158,7 +162,9 @@ class DecomposedRun:
                              sim._box_length())
         local = (owners == self.rank) | ghosts[:, self.rank]
         rows = np.flatnonzero(local)
-        part, kept = sim.neighbors.restricted_to(rows)
+        # (rows appended after the list's: not in it, after all of its rows here too)
+        listed = sim.neighbors.owned_start.shape[0] - 1
+        part, kept = sim.neighbors.restricted_to(rows[rows < listed])
         sim.pair_history.take_rows(kept)
         sim.neighbors = part
         particles.remove(~local)
@@ -426,8 +432,11 @@ class DecomposedRun:
         piece = {"row": serial_row[rows],
                  "particles": pack_particles(particles, rows), "pairs": None}
         if neighbors is not None:
-            if not (neighbors.valid and neighbors.owned_start.shape[0] - 1 == particles.count
-                    and history.shear.shape[0] == neighbors.pair_count):
+            # the list's rows: every row, or (fragments appended since the build, which
+            # invalidated the list) the rows before them, as in the serial run's state
+            listed = neighbors.owned_start.shape[0] - 1
+            if not (listed <= particles.count and history.shear.shape[0] == neighbors.pair_count
+                    and (neighbors.valid or neighbors.reference_ids is not None)):
                 raise ValidationError("a checkpoint of a run on several MPI ranks whose "
                                       "neighbour list is invalid (particles edited since the "
                                       "last step): not supported on several ranks yet")
@@ -437,8 +446,12 @@ class DecomposedRun:
                 "partner": serial_row[neighbors.pair_j[pairs]],
                 "place": pairs - neighbors.owned_start[neighbors.pair_i[pairs]],
                 "history": pack_history(history, neighbors.keys, pairs)}
-            piece["reference"] = (neighbors.reference_positions[rows],
-                                  neighbors.reference_radii[rows])
+            listed_rows = rows[rows < listed]
+            piece["reference"] = (neighbors.reference_positions[listed_rows],
+                                  neighbors.reference_radii[listed_rows],
+                                  particles.ids[listed_rows] if neighbors.reference_ids is None
+                                  else neighbors.reference_ids[listed_rows],
+                                  serial_row[listed_rows])
         sums = allreduce_array(self.comm, np.array([sim.lost_mass, sim.lost_count]), "sum")
         wall_time = self.maximum(sim.wall_time)
         pieces = self.comm.gather(piece, root=0)
@@ -459,18 +472,23 @@ class DecomposedRun:
             rows_history = concatenate_packed([item["pairs"]["history"] for item in pieces])
             pair_order = np.lexsort((place, owner))
             pair_i, pair_j = owner[pair_order], partner[pair_order]
-            ids = state["particles"]["ids"]
-            owned_start = np.zeros(count + 1, np.int64)
-            np.cumsum(np.bincount(pair_i, minlength=count), out=owned_start[1:])
-            partner_offsets, partner_pairs = _partner_lists(count, pair_j)
-            reference = [np.concatenate([item["reference"][k] for item in pieces])[order]
-                         for k in (0, 1)]
+            # the list's rows in the serial order (the first ones: appended fragments come
+            # after every particle there was at the build)
+            listed_order = np.argsort(np.concatenate([item["reference"][3] for item in pieces]),
+                                      kind="stable")
+            reference = [np.concatenate([item["reference"][k] for item in pieces])[listed_order]
+                         for k in (0, 1, 2)]
+            listed = listed_order.shape[0]
+            ids = reference[2]   # (the ids at the build)
+            owned_start = np.zeros(listed + 1, np.int64)
+            np.cumsum(np.bincount(pair_i, minlength=listed), out=owned_start[1:])
+            partner_offsets, partner_pairs = _partner_lists(listed, pair_j)
             state["neighbors"] = {
                 **state["neighbors"], "pair_i": pair_i, "pair_j": pair_j,
                 "keys": pair_keys(pair_i, pair_j, ids), "owned_start": owned_start,
                 "partner_offsets": partner_offsets, "partner_pairs": partner_pairs,
                 "reference_positions": reference[0], "reference_radii": reference[1],
-                "reference_ids": ids.copy()}
+                "reference_ids": ids}
             state["pair_history"] = {
                 **state["pair_history"],
                 **{name: values[pair_order] if values.shape[0] == pair_order.shape[0]
