@@ -105,9 +105,14 @@ def main(argv=None):
     thermo = sim.thermo()
     # builds, migrated, history rows brought, ghosts, re-balances
     statistics = np.zeros(5, np.int64)
+    events_per_rank = np.zeros(1, np.int64)
     if sim.comm.Get_size() > 1:
-        mine = np.array(list(sim._decomposition.statistics.values()), np.int64)
+        counts = sim._decomposition.statistics
+        mine = np.array([counts[name] for name in ("builds", "migrated_in", "history_rows_in",
+                                                   "ghosts", "rebalances")], np.int64)
         statistics = sim.comm.allreduce(mine)
+        # the breakage events of each rank's particles
+        events_per_rank = np.array(sim.comm.allgather(counts["breakage_events"]), np.int64)
         state = sim._decomposition.gather(sim, FIELDS)
     else:
         order = np.argsort(sim.particles.ids)
@@ -122,7 +127,8 @@ def main(argv=None):
         np.savez(args.out, ranks=sim.comm.Get_size(),
                  kinetic=np.array([thermo["kinetic_energy_translational"],
                                    thermo["kinetic_energy_rotational"]]),
-                 contacts=thermo["contacts"], statistics=statistics, **state)
+                 contacts=thermo["contacts"], statistics=statistics,
+                 events_per_rank=events_per_rank, **state)
 
 
 if __name__ == "__main__":

@@ -207,3 +207,85 @@ checkpoint_every = 300
         assert np.array_equal(serial_mesh.points, ranks_mesh.points), ranks_frame.name
         for name, values in serial_mesh.point_data.items():
             assert np.array_equal(values, ranks_mesh.point_data[name]), (ranks_frame.name, name)
+
+
+def _serial_and_two_ranks(tmp_path, options, outputs=True):
+    """The case script serially and on 2 ranks with ``options``: (serial, ranks) npz, the
+    events.csv and psd.csv of each in tmp_path/serial and tmp_path/ranks."""
+    command = launcher()
+    loaded = []
+    for name, prefix, extra in (("serial", [], []), ("ranks", command, ["--threads", "1"])):
+        folder = ["--outputs", str(tmp_path / name)] if outputs else []
+        done = subprocess.run(prefix + [sys.executable, str(CASE), str(tmp_path / f"{name}.npz"),
+                                        *options, *folder, *extra],
+                              capture_output=True, text=True, env=environment(), timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+        loaded.append(np.load(tmp_path / f"{name}.npz"))
+    return loaded
+
+
+BREAKING = ["--nx", "6", "--ny", "6", "--nz", "4", "--steps", "200", "--sort-every", "100"]
+# every field a fragment gets from the breakage: sizes, ids, strengths, parents, damage, PSD
+BROKEN_FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
+                 "strength", "parent_ids", "damage", "fragmented", "psd")
+
+
+@pytest.mark.parametrize("mode", ["resolved", "unresolved"])
+def test_breakage_on_two_ranks_gives_the_serial_run(mode, tmp_path):
+    """Every sphere breaks on its first impact (144 spheres, 200 steps): 2 ranks give the
+    serial run's particles bit for bit (fragments' ids, sizes, strengths, placements and
+    velocities included), the same events in the same order, the same fines ledger and
+    next id, and events.csv and psd.csv equal to the serial run's byte for byte."""
+    serial, parallel = _serial_and_two_ranks(tmp_path, BREAKING + ["--breaking", mode])
+    # both ranks' particles broke, and (resolved) fragments multiplied the particles
+    assert np.all(parallel["events_per_rank"] > 0), parallel["events_per_rank"]
+    assert int(parallel["events_per_rank"].sum()) == serial["events"].shape[0]
+    if mode == "resolved":
+        assert serial["ids"].shape[0] > 2 * 144
+        assert parallel["statistics"][1] > 0   # particles changed rank
+    for name in BROKEN_FIELDS:
+        assert np.array_equal(serial[name], parallel[name]), name
+    assert np.array_equal(serial["events"], parallel["events"])
+    assert np.array_equal(serial["fines"], parallel["fines"])
+    for table in ("events.csv", "psd.csv"):
+        written = [(tmp_path / folder / table).read_bytes() for folder in ("serial", "ranks")]
+        assert written[0] == written[1], table
+        assert written[0].count(b"\n") > 2, table
+
+
+def test_breakage_checkpoints_resume_on_any_rank_count(tmp_path):
+    """A checkpoint written at a step that appended fragments (the neighbour list is rebuilt
+    at the next step) on 2 ranks is the serial run's state, and it resumes serially, and a
+    serial one on 2 ranks, each giving the bits of the serial run without a stop."""
+    command = launcher()
+    options = BREAKING + ["--breaking", "resolved", "--steps", "120"]
+
+    def run(prefix, out, *extra):
+        threads = ["--threads", "1"] if prefix else []
+        done = subprocess.run(prefix + [sys.executable, str(CASE), str(tmp_path / out),
+                                        *options, *threads, *extra],
+                              capture_output=True, text=True, env=environment(), timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+        return np.load(tmp_path / out)
+
+    # step 60: a multiple of the fragmentation interval (10) at which particles broke
+    whole = run([], "whole.npz")
+    saved = {name: run(prefix, f"{name}_saved.npz", "--save-at", "60", "--checkpoint",
+                       str(tmp_path / f"{name}.h5"))
+             for name, prefix in (("ranks", command), ("serial", []))}
+    resumed = [run([], "from_ranks.npz", "--resume", str(tmp_path / "ranks.h5")),
+               run(command, "from_serial.npz", "--resume", str(tmp_path / "serial.h5"))]
+    import fragdem
+    gathered = fragdem.Simulation.from_checkpoint(tmp_path / "ranks.h5").state_dict()
+    alone = fragdem.Simulation.from_checkpoint(tmp_path / "serial.h5").state_dict()
+    # the case this test is about: fragments appended after the list's rows at the save
+    assert not alone["neighbors"]["valid"]
+    assert alone["neighbors"]["owned_start"].shape[0] - 1 < alone["particles"]["count"]
+    for part in ("particles", "neighbors", "pair_history"):
+        for name in alone[part]:
+            assert np.array_equal(np.asarray(gathered[part][name]),
+                                  np.asarray(alone[part][name])), (part, name)
+    assert gathered["fragmentation"]["events"] == alone["fragmentation"]["events"]
+    for other in (*saved.values(), *resumed):
+        for name in BROKEN_FIELDS + ("events", "fines"):
+            assert np.array_equal(whole[name], other[name]), name

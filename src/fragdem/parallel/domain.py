@@ -133,9 +133,10 @@ class DecomposedRun:
         self._old_history = None
         self._received_history: list[dict] = []
         # counts of this rank: builds, particles that migrated here, history rows they
-        # brought, ghosts received at the last build
+        # brought, ghosts received at the last build, re-balances, breakage events of its
+        # particles (fragdem.parallel.fragments)
         self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0,
-                           "rebalances": 0}
+                           "rebalances": 0, "breakage_events": 0}
         if loaded:
             self._share_loaded_list(sim, owners)
         else:

@@ -51,6 +51,7 @@ def every_rank_parents(decomposed, parents: dict) -> tuple[dict, np.ndarray, int
     order = np.argsort(joined["ids"], kind="stable")
     joined = {name: values[order] for name, values in joined.items()}
     local = np.flatnonzero(rank_of[order] == decomposed.rank)
+    decomposed.statistics["breakage_events"] += int(local.size)
     return joined, local, max(key for _, key in pieces)
 
 
@@ -71,6 +72,7 @@ def merge_step_events(simulation, stage, first: int):
     serial order (the serial row order of their particles), on every rank."""
     decomposed = simulation._decomposition
     mine = stage.events[first:]
+    decomposed.statistics["breakage_events"] += len(mine)
     keys = np.zeros(0, np.int64)
     if mine:
         particles = simulation.particles
