@@ -224,7 +224,7 @@ def _serial_and_two_ranks(tmp_path, options, outputs=True):
     return loaded
 
 
-BREAKING = ["--nx", "6", "--ny", "6", "--nz", "4", "--steps", "200", "--sort-every", "100"]
+BREAKING = ["--nx", "4", "--ny", "4", "--nz", "9", "--steps", "200", "--sort-every", "100"]
 # every field a fragment gets from the breakage: sizes, ids, strengths, parents, damage, PSD
 BROKEN_FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
                  "strength", "parent_ids", "damage", "fragmented", "psd")
