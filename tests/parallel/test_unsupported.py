@@ -25,9 +25,13 @@ def small_simulation(**options):
 
 
 @pytest.mark.parametrize("setup, named", [
-    (lambda sim: setattr(sim, "contact_model",
-                         fragdem.ContactModel(normal="hertz/fragmentation/bruchmueller")),
-     "fragmentation"),
+    (lambda sim: (setattr(sim, "contact_model", fragdem.ContactModel(
+        normal="hertz/fragmentation/bruchmueller", unresolved_fragmentation=True)),
+        sim.add_material("dissipating", density=2500.0, youngs_modulus=1e7,
+                         poissons_ratio=0.3, breakage_e0_times_d=1.0,
+                         breakage_probability_param=1.0, breakage_size_param=20.0,
+                         energy_dissipation_coeff=0.5)),
+     "energy_dissipation_coeff"),
     (lambda sim: sim.add_particles([[0.015, 0.015, 0.005]], 1e-3, "glass",
                                    release_times=1.0), "stream"),
     (lambda sim: sim.stages.append(lambda s: None), "user stages"),

@@ -10,6 +10,10 @@ One job per module:
   name) and of contact-history rows, and their exchange between ranks;
 * :mod:`.domain`: the per-rank state of a decomposed run (which rows are owned, each
   particle's place in the serial order, the ghosts) and the steps it adds to a time step;
+* :mod:`.fragments`: fragmentation on several ranks (owners decide breakage; fragment ids,
+  sizes, events and serial places as in the serial run);
+* :mod:`.whole_system`: every rank's particles on rank 0 in the serial order, for outputs
+  computed from all of them (PSD, the fragmentation summary);
 * :mod:`.support`: what a run on several ranks does not support yet (refused with an error).
 """
 from .communicator import SerialCommunicator, started_under_mpi, world
