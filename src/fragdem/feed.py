@@ -28,6 +28,7 @@ from .errors import ValidationError
 from .insertion import InsertionError, Region, SizeDistribution, fill_region, \
     size_distribution_from_dict, wall_obstacles
 from .operation import Operation
+from .parallel.feeds import count_in_region, particles_near
 
 
 class FeedRateWarning(UserWarning):
@@ -162,6 +163,10 @@ class Feed(PacketSchedule):
     def _nearby(self, simulation):
         particles = simulation.particles
         lower, upper = self.region.bounding_box()
+        if simulation._decomposition is not None:
+            # several MPI ranks: those of every rank, on every rank (fragdem.parallel.feeds)
+            return particles_near(simulation, lower, upper,
+                                  float(self.distribution.max_diameter()), 2.0)
         reach = float(self.distribution.max_diameter()) + (
             2.0 * float(particles.radii.max()) if particles.count else 0.0)
         near = np.all((particles.positions > np.asarray(lower) - reach)
@@ -172,6 +177,10 @@ class Feed(PacketSchedule):
         """Particles of the feed's material whose centre is inside the region (the count
         LIGGGHTS' insert/pack tops up)."""
         particles = simulation.particles
+        if simulation._decomposition is not None:
+            # several MPI ranks: summed over them (fragdem.parallel.feeds)
+            return count_in_region(simulation, simulation.materials.index(self.material),
+                                   self.region)
         mine = particles.material == simulation.materials.index(self.material)
         if not mine.any():
             return 0

@@ -396,7 +396,8 @@ class Simulation:
         ``release_times`` [s] (a number or one per particle; stream feeds, fragdem.stream):
         until then a particle moves at its velocity and no force (gravity included) and no
         contact acts on it or sees it."""
-        if self._decomposition is not None:
+        if self._decomposition is not None and not self._running:
+            # (inside a run, feeds: every rank adds the same particles, each keeps its own)
             raise ValidationError(f"add_particles after the first run on {self.comm.Get_size()}"
                                   " MPI ranks: not supported on several ranks yet (add every "
                                   "particle before the first run)")
@@ -454,6 +455,9 @@ class Simulation:
             self._forces_current = False
         if self.neighbors is not None:
             self.neighbors.invalidate()
+        if self._decomposition is not None:
+            # several MPI ranks (collective): each keeps those in its box
+            self._decomposition.particles_added(self, count)
         return ids
 
     def add_clumps(self, template, positions, orientations=None, material: str | None = None,
@@ -932,6 +936,9 @@ class Simulation:
         if self._release_horizon is None:
             release = self.particles.release_time
             self._release_horizon = float(release.max()) if release.shape[0] else -math.inf
+            if self._decomposition is not None:
+                # several MPI ranks (collective: at the start of a run): of all particles
+                self._release_horizon = self._decomposition.maximum(self._release_horizon)
         return self._release_horizon > time
 
     def _release_held_flag(self):

@@ -32,6 +32,7 @@ from numba import njit
 from . import validation
 from .errors import ValidationError
 from .feed import FeedRateWarning, PacketSchedule
+from .parallel.feeds import particles_near
 from .insertion import SizeDistribution, _bin_existing, _cell_of, _hash_grid, _overlaps_any, \
     _touches_walls, size_distribution_from_dict, wall_obstacles
 
@@ -408,11 +409,18 @@ class StreamFeed(PacketSchedule):
         lower, upper = self._volume_box()
         largest = float(radii[0])
         particles = simulation.particles
-        reach = largest + (float(particles.radii.max()) if particles.count else 0.0)
-        near = np.all((particles.positions > lower - reach)
-                      & (particles.positions < upper + reach), axis=1)
-        existing_positions = np.ascontiguousarray(particles.positions[near])
-        existing_radii = np.ascontiguousarray(particles.radii[near])
+        if simulation._decomposition is not None:
+            # several MPI ranks: those of every rank, on every rank (fragdem.parallel.feeds)
+            existing_positions, existing_radii = particles_near(simulation, lower, upper,
+                                                                largest, 1.0)
+        else:
+            reach = largest + (float(particles.radii.max()) if particles.count else 0.0)
+            near = np.all((particles.positions > lower - reach)
+                          & (particles.positions < upper + reach), axis=1)
+            existing_positions = particles.positions[near]
+            existing_radii = particles.radii[near]
+        existing_positions = np.ascontiguousarray(existing_positions)
+        existing_radii = np.ascontiguousarray(existing_radii)
         grid_origin, cell_size, grid_dims = _hash_grid(lower - largest, upper + largest,
                                                        2.0 * largest, count)
         walls = wall_obstacles(simulation).near(lower, upper, largest)

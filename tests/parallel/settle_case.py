@@ -79,6 +79,12 @@ def main(argv=None):
     parser.add_argument("--breaking", choices=("resolved", "unresolved"),
                         help="every sphere breaks on its first impact (fragmentation mode)")
     parser.add_argument("--outputs", help="write events.csv and psd.csv (every 50 steps) here")
+    parser.add_argument("--stream", action="store_true",
+                        help="a stream feed sends 1.8 mm to 2.2 mm spheres down through a face "
+                        "above the bed every 100 steps (10 a packet)")
+    parser.add_argument("--feed", action="store_true",
+                        help="a feed inserts 1.8 mm to 2.2 mm spheres above the bed every 100 "
+                        "steps (10 a packet)")
     args = parser.parse_args(argv)
     import fragdem
     import fragdem.simulation
@@ -92,6 +98,25 @@ def main(argv=None):
         sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
                     {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic,
                     args.breaking)
+        if args.feed:
+            spacing = 1.15 * 2e-3
+            top = (args.nz + 4) * spacing
+            sim.add_operation(fragdem.Feed(
+                fragdem.insertion.BoxRegion((0.0, 0.0, top - 2.5 * spacing),
+                                            (args.nx * spacing, args.ny * spacing,
+                                             top - 0.5 * spacing)),
+                fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass",
+                particle_rate=10000.0, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
+        if args.stream:
+            spacing = 1.15 * 2e-3
+            height = (args.nz + 1) * spacing
+            width, depth = args.nx * spacing, args.ny * spacing
+            from fragdem.stream import StreamFeed
+            sim.add_operation(StreamFeed(
+                ([[0.0, 0.0, height], [width, 0.0, height], [width, depth, height],
+                  [0.0, depth, height]], [[0, 1, 2], [0, 2, 3]]),
+                fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass", velocity=(0.0, 0.0, -1.0),
+                particle_rate=10000.0, every=100, seed=5))
         if args.outputs:
             from pathlib import Path
 
@@ -128,6 +153,7 @@ def main(argv=None):
                  kinetic=np.array([thermo["kinetic_energy_translational"],
                                    thermo["kinetic_energy_rotational"]]),
                  contacts=thermo["contacts"], statistics=statistics,
+                 inserted=thermo["inserted_count"],
                  events_per_rank=events_per_rank, **state)
 
 

@@ -289,3 +289,18 @@ def test_breakage_checkpoints_resume_on_any_rank_count(tmp_path):
     for other in (*saved.values(), *resumed):
         for name in BROKEN_FIELDS + ("events", "fines"):
             assert np.array_equal(whole[name], other[name]), name
+
+
+def test_feeds_into_breaking_bed_on_two_ranks_give_the_serial_run(tmp_path):
+    """A region feed and a stream feed (its spheres held until they cross the face) insert
+    spheres above a breaking bed every 100 steps (300 steps): on 2 ranks the same particles
+    are inserted (positions, sizes, ids) and break as in the serial run, bit for bit, the
+    fragments and fed particles taking their places in the serial order."""
+    serial, parallel = _serial_and_two_ranks(
+        tmp_path, BREAKING + ["--steps", "300", "--feed", "--stream", "--breaking", "resolved"],
+        outputs=False)
+    assert int(serial["inserted"]) == int(parallel["inserted"]) > 20
+    assert np.all(parallel["events_per_rank"] > 0)
+    for name in BROKEN_FIELDS:
+        assert np.array_equal(serial[name], parallel[name]), name
+    assert np.array_equal(serial["events"], parallel["events"])

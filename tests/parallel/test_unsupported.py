@@ -5,12 +5,20 @@ import pytest
 
 import fragdem
 from fragdem.errors import ValidationError
+from fragdem.operation import Operation
 from fragdem.parallel import SerialCommunicator
 
 
 class TwoRanks(SerialCommunicator):
     def Get_size(self):   # noqa: N802
         return 2
+
+
+class Probe(Operation):
+    """An operation of a user's (it would see one rank's particles)."""
+
+    def __call__(self, simulation):
+        pass
 
 
 def small_simulation(**options):
@@ -32,12 +40,8 @@ def small_simulation(**options):
                          breakage_probability_param=1.0, breakage_size_param=20.0,
                          energy_dissipation_coeff=0.5)),
      "energy_dissipation_coeff"),
-    (lambda sim: sim.add_particles([[0.015, 0.015, 0.005]], 1e-3, "glass",
-                                   release_times=1.0), "stream"),
     (lambda sim: sim.stages.append(lambda s: None), "user stages"),
-    (lambda sim: sim.add_operation(fragdem.Feed(
-        fragdem.insertion.BoxRegion((0.0, 0.0, 0.01), (0.02, 0.02, 0.02)),
-        fragdem.insertion.Monodisperse(1e-3), "glass", mass_rate=1e-3)), "Feed"),
+    (lambda sim: sim.add_operation(Probe()), "the operation Probe"),
 ])
 def test_refused_naming_what(setup, named, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -275,6 +275,19 @@ class DecomposedRun:
         self.order_key = np.concatenate([self.order_key, order_keys])
         self.owned = np.concatenate([self.owned, np.ones(order_keys.shape[0], np.bool_)])
 
+    def particles_added(self, sim, count: int):
+        """Inside a run every rank appended the same ``count`` particles (a feed,
+        :mod:`fragdem.parallel.feeds`; collective): each keeps those in its box, after every
+        particle of every rank in the serial order, in the order they were added."""
+        particles = sim.particles
+        largest = int(self.maximum(float(self.order_key.max(initial=-1))))
+        new = np.arange(particles.count - count, particles.count)
+        mine = owner_of(particles.positions[new], self.boxes) == self.rank
+        self.rows_appended(largest + 1 + np.flatnonzero(mine))
+        leaving = np.zeros(particles.count, np.bool_)
+        leaving[new[~mine]] = True
+        particles.remove(leaving)
+
     def redistribute(self, sim, removed, sort_due: bool) -> bool:
         """The rest of a build before the search: the particles removed on leaving the domain
         (``removed``, a mask of the rows, or None) leave the serial order too; the spatial sort

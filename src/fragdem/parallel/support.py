@@ -21,17 +21,18 @@ def unsupported(sim) -> list[str]:
         found.append("moving walls (their loads are not reduced over the ranks)")
     if sim.stages:
         found.append("user stages (they would see one rank's particles)")
-    if sim._holds_particles:
-        found.append("particles held in a stream (release_times, stream feeds)")
     if sim.clumps.count:
         found.append("rigid clumps (fragdem.clumps)")
+    from ..feed import Feed
     from ..outputs import CheckpointWriter, EventWriter, PSDWriter, ThermoWriter, VTKWriter
-    supported = (ThermoWriter, CheckpointWriter, VTKWriter, EventWriter, PSDWriter)
+    from ..stream import StreamFeed
+    supported = (ThermoWriter, CheckpointWriter, VTKWriter, EventWriter, PSDWriter, Feed,
+                 StreamFeed)
     for operation in sim.operations:
         if type(operation) not in supported:
             found.append(f"the operation {type(operation).__name__} (only "
                          + ", ".join(kind.__name__ for kind in supported)
-                         + " run on several ranks: feeds do not yet)")
+                         + " run on several ranks)")
         elif isinstance(operation, ThermoWriter) and operation.wall_loads:
             found.append("wall loads in thermo.csv")
     return found
