@@ -83,8 +83,8 @@ def main(argv=None):
                         help="a stream feed sends 1.8 mm to 2.2 mm spheres down through a face "
                         "above the bed every 100 steps (10 a packet)")
     parser.add_argument("--feed", action="store_true",
-                        help="a feed inserts 1.8 mm to 2.2 mm spheres above the bed every 100 "
-                        "steps (10 a packet)")
+                        help="a feed tops a region just above the bed up to 8 spheres of 1.8 mm "
+                        "to 2.2 mm every 100 steps")
     args = parser.parse_args(argv)
     import fragdem
     import fragdem.simulation
@@ -100,13 +100,14 @@ def main(argv=None):
                     args.breaking)
         if args.feed:
             spacing = 1.15 * 2e-3
-            top = (args.nz + 4) * spacing
+            # just above the bed's top layer: the fed spheres meet the bed within a packet
+            bed_top = args.nz * spacing
             sim.add_operation(fragdem.Feed(
-                fragdem.insertion.BoxRegion((0.0, 0.0, top - 2.5 * spacing),
+                fragdem.insertion.BoxRegion((0.0, 0.0, bed_top + 0.6 * spacing),
                                             (args.nx * spacing, args.ny * spacing,
-                                             top - 0.5 * spacing)),
+                                             bed_top + 2.6 * spacing)),
                 fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass",
-                particle_rate=10000.0, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
+                top_up_count=8, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
         if args.stream:
             spacing = 1.15 * 2e-3
             height = (args.nz + 1) * spacing
@@ -139,9 +140,14 @@ def main(argv=None):
         # the breakage events of each rank's particles
         events_per_rank = np.array(sim.comm.allgather(counts["breakage_events"]), np.int64)
         state = sim._decomposition.gather(sim, FIELDS)
+        # the ids in the order the rows have in the serial run
+        row_ids = sim._decomposition.gather_rows({"ids": sim.particles.ids})
+        if state is not None:
+            state["row_ids"] = row_ids["ids"]
     else:
         order = np.argsort(sim.particles.ids)
         state = {name: sim.particles.field(name)[order] for name in FIELDS}
+        state["row_ids"] = sim.particles.ids.copy()
     stage = sim._fragmentation_stage
     if state is not None:
         if stage is not None:

@@ -225,9 +225,10 @@ def _serial_and_two_ranks(tmp_path, options, outputs=True):
 
 
 BREAKING = ["--nx", "4", "--ny", "4", "--nz", "9", "--steps", "200", "--sort-every", "100"]
-# every field a fragment gets from the breakage: sizes, ids, strengths, parents, damage, PSD
+# every field a fragment gets from the breakage: sizes, ids, strengths, parents, damage, PSD;
+# and the ids in the row order of the serial run (fragments and fed particles in their places)
 BROKEN_FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
-                 "strength", "parent_ids", "damage", "fragmented", "psd")
+                 "strength", "parent_ids", "damage", "fragmented", "psd", "row_ids")
 
 
 @pytest.mark.parametrize("mode", ["resolved", "unresolved"])
