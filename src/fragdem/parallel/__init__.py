@@ -14,6 +14,8 @@ One job per module:
   sizes, events and serial places as in the serial run);
 * :mod:`.whole_system`: every rank's particles on rank 0 in the serial order, for outputs
   computed from all of them (PSD, the fragmentation summary);
+* :mod:`.feeds`: feeds on several ranks (the particles near a feed from every rank, so that
+  every rank draws the serial run's packet);
 * :mod:`.support`: what a run on several ranks does not support yet (refused with an error).
 """
 from .communicator import SerialCommunicator, started_under_mpi, world
