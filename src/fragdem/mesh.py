@@ -967,27 +967,47 @@ class WallLoad:
     angular_velocity: np.ndarray
 
 
-def _sum_loads(particles, columns, point):
-    force = particles.wall_force[:, columns]
-    touching = particles.wall_overlap[:, columns] > 0.0
-    arm = particles.wall_contact_point[:, columns] - point
+def _sum_loads(particles, columns, point, rows=slice(None)):
+    """(force, torque about ``point``, contacts) of the wall ``columns`` summed over the
+    particle ``rows`` (several MPI ranks: the owned ones)."""
+    force = particles.wall_force[rows, columns]
+    touching = particles.wall_overlap[rows, columns] > 0.0
+    arm = particles.wall_contact_point[rows, columns] - point
     # the moment of the contact forces, and the rolling torques on a mesh wall
-    torque = np.cross(arm, force) + particles.wall_torque[:, columns]
+    torque = np.cross(arm, force) + particles.wall_torque[rows, columns]
     total_force = force.reshape(-1, 3).sum(axis=0)
     total_torque = torque.reshape(-1, 3).sum(axis=0)
     return total_force, total_torque, int(np.count_nonzero(touching))
 
 
+def _summed_over_ranks(decomposed, force, torque, contacts):
+    """(force, torque, contacts) added over the MPI ranks (one rank: as given)."""
+    if decomposed is None:
+        return force, torque, contacts
+    from .parallel.communicator import allreduce_array
+    total = allreduce_array(decomposed.comm, np.concatenate([force, torque, [contacts]]),
+                            "sum")
+    return total[0:3], total[3:6], int(total[6])
+
+
 def wall_loads(sim) -> list[WallLoad]:
-    """Loads on every plane wall (in order) and then every mesh wall (in order)."""
+    """Loads on every plane wall (in order) and then every mesh wall (in order).
+
+    On several MPI ranks (collective): each rank sums its own particles' contacts, and the
+    sums are added over the ranks (in another order than a serial run: equal to about 1e-15
+    relative)."""
+    decomposed = sim.__dict__.get("_decomposition")
+    rows = slice(None) if decomposed is None else decomposed.owned
     particles = sim.particles
     particles.enable_wall_loads()
     loads = []
-    if len(sim.walls) and particles.count and not getattr(sim.walls, "loads_tracked", False):
+    if len(sim.walls) and (particles.count or decomposed is not None) \
+            and not getattr(sim.walls, "loads_tracked", False):
         # not tracked at the last force evaluation: evaluate the plane contacts now with the
         # stored springs and the current velocities (exact for contacts at rest), and track them
-        # from the next step on
-        _plane_loads(sim, False, particles.wall_shear)
+        # from the next step on (several ranks: every rank, with particles or not)
+        if particles.count:
+            _plane_loads(sim, False, particles.wall_shear)
         track_wall_loads(sim)
     plane_time = getattr(sim.walls, "arrays_time", sim.time)
     for w, wall in enumerate(sim.walls.walls):
@@ -998,9 +1018,10 @@ def wall_loads(sim) -> list[WallLoad]:
         omega = wall.angular_velocity_vector() if cylinder else np.zeros(3)
         velocity = np.asarray(wall.velocity_at(plane_time), dtype=np.float64)
         if particles.count and particles.wall_count > w:
-            force, torque, contacts = _sum_loads(particles, slice(w, w + 1), point)
+            force, torque, contacts = _sum_loads(particles, slice(w, w + 1), point, rows)
         else:
             force, torque, contacts = np.zeros(3), np.zeros(3), 0
+        force, torque, contacts = _summed_over_ranks(decomposed, force, torque, contacts)
         power = -float(np.dot(force, velocity) + np.dot(torque, omega))
         loads.append(WallLoad(wall.name or f"{w}", "cylinder" if cylinder else "plane", w,
                               force, torque, point, power, contacts, velocity, omega))
@@ -1014,9 +1035,10 @@ def wall_loads(sim) -> list[WallLoad]:
             columns = meshes.columns(m)
             if particles.count and meshes.plane_count is not None \
                     and particles.wall_count >= columns.stop:
-                force, torque, contacts = _sum_loads(particles, columns, point)
+                force, torque, contacts = _sum_loads(particles, columns, point, rows)
             else:
                 force, torque, contacts = np.zeros(3), np.zeros(3), 0
+            force, torque, contacts = _summed_over_ranks(decomposed, force, torque, contacts)
             power = -float(np.dot(force, velocity) + np.dot(torque, omega))
             loads.append(WallLoad(mesh.name or f"{m}", "mesh", m, force, torque, point, power,
                                   contacts, velocity, omega))

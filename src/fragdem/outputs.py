@@ -262,6 +262,9 @@ class ThermoWriter(Operation):
     def __call__(self, simulation):
         if self.table is None:   # (a rank other than 0: the reductions only)
             simulation.thermo()
+            if self.wall_loads:
+                from .mesh import wall_load_thermo
+                wall_load_thermo(simulation, always=True)
             return
         self.table.append(self.row(simulation))
 

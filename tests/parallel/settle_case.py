@@ -82,6 +82,10 @@ def main(argv=None):
     parser.add_argument("--stream", action="store_true",
                         help="a stream feed sends 1.8 mm to 2.2 mm spheres down through a face "
                         "above the bed every 100 steps (10 a packet)")
+    parser.add_argument("--walls", action="store_true",
+                        help="a static mesh floor (tilted), a mesh lid coming down over half "
+                        "the bed, a side plane moving in, and the wall loads in the thermo "
+                        "row (--outputs: thermo.csv)")
     parser.add_argument("--feed", action="store_true",
                         help="a feed tops a region just above the bed up to 8 spheres of 1.8 mm "
                         "to 2.2 mm every 100 steps")
@@ -108,6 +112,21 @@ def main(argv=None):
                                              bed_top + 2.6 * spacing)),
                 fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass",
                 top_up_count=8, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
+        if args.walls:
+            from fragdem.motion import ConstantVelocity
+            spacing = 1.15 * 2e-3
+            width, depth = args.nx * spacing, args.ny * spacing
+            lid = args.nz * spacing + 0.7 * spacing
+            sim.add_mesh_wall(([[0.0, 0.0, 1e-4], [width, 0.0, 1e-4 + 0.01 * width],
+                                [width, depth, 1e-4 + 0.01 * width], [0.0, depth, 1e-4]],
+                               [[0, 1, 2], [0, 2, 3]]), "glass", name="floor")
+            sim.add_mesh_wall(([[0.0, 0.0, lid], [0.5 * width, 0.0, lid],
+                                [0.5 * width, depth, lid], [0.0, depth, lid]],
+                               [[0, 2, 1], [0, 3, 2]]), "glass", name="lid",
+                              motion=ConstantVelocity((0.0, 0.0, -0.3)))
+            sim.add_wall(fragdem.PlaneWall(point=(0.0, depth, 0.0), normal=(0.0, -1.0, 0.0),
+                                           material="glass", name="piston",
+                                           motion=ConstantVelocity((0.0, -0.2, 0.0))))
         if args.stream:
             spacing = 1.15 * 2e-3
             height = (args.nz + 1) * spacing
@@ -121,9 +140,13 @@ def main(argv=None):
         if args.outputs:
             from pathlib import Path
 
-            from fragdem.outputs import EventWriter, PSDWriter
-            sim.add_operation(EventWriter(Path(args.outputs, "events.csv")))
-            sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50))
+            from fragdem.outputs import EventWriter, PSDWriter, ThermoWriter
+            if args.breaking:
+                sim.add_operation(EventWriter(Path(args.outputs, "events.csv")))
+                sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50))
+            if args.walls:
+                sim.add_operation(ThermoWriter(Path(args.outputs, "thermo.csv"), every=50,
+                                               wall_loads=True))
         if args.save_at:
             sim.run(args.save_at, progress=False)
             sim.save_checkpoint(args.checkpoint)

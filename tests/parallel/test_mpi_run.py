@@ -305,3 +305,27 @@ def test_feeds_into_breaking_bed_on_two_ranks_give_the_serial_run(tmp_path):
     for name in BROKEN_FIELDS:
         assert np.array_equal(serial[name], parallel[name]), name
     assert np.array_equal(serial["events"], parallel["events"])
+
+
+def test_meshes_and_moving_walls_on_two_ranks_give_the_serial_run(tmp_path):
+    """A static mesh floor, a mesh lid coming down and a side plane moving in (144 spheres,
+    300 steps, the cut across the floor): 2 ranks give the serial run's particles bit for bit,
+    and thermo.csv's wall loads (each rank sums its own particles' contacts, the sums added
+    over the ranks: in another order) to 1e-12."""
+    serial, parallel = _serial_and_two_ranks(
+        tmp_path, ["--nx", "9", "--ny", "4", "--nz", "4", "--steps", "300", "--sort-every",
+                   "100", "--walls"])
+    assert parallel["statistics"][1] > 0   # particles changed rank
+    for name in ("ids", "positions", "velocities", "angular_velocities", "row_ids"):
+        assert np.array_equal(serial[name], parallel[name]), name
+    tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
+              for folder in ("serial", "ranks")]
+    assert tables[0].dtype.names == tables[1].dtype.names
+    for name in ("step", "particles", "contacts"):
+        assert np.array_equal(tables[0][name], tables[1][name]), name
+    # every wall carries a load (the lid and the piston reach the bed)
+    for wall in ("mesh_floor_fz", "mesh_lid_fz", "wall_piston_fy"):
+        assert np.abs(tables[0][wall]).max() > 1e-3, wall
+    for name in tables[0].dtype.names:
+        if name.startswith(("wall_", "mesh_")) and name != "wall_time":
+            assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-18), name

@@ -14,11 +14,6 @@ def unsupported(sim) -> list[str]:
                     for material in sim.materials.materials)):
         # the unloading of a contact with a ghost would need the ghost's refinement
         found.append("energy_dissipation_coeff != 1 with unresolved fragmentation")
-    meshes = sim.__dict__.get("mesh_walls")
-    if meshes is not None and meshes.meshes:
-        found.append("mesh walls")
-    if len(sim.walls) and sim.walls.any_moving():
-        found.append("moving walls (their loads are not reduced over the ranks)")
     if sim.stages:
         found.append("user stages (they would see one rank's particles)")
     if sim.clumps.count:
@@ -33,8 +28,6 @@ def unsupported(sim) -> list[str]:
             found.append(f"the operation {type(operation).__name__} (only "
                          + ", ".join(kind.__name__ for kind in supported)
                          + " run on several ranks)")
-        elif isinstance(operation, ThermoWriter) and operation.wall_loads:
-            found.append("wall loads in thermo.csv")
     return found
 
 
