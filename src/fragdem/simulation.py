@@ -830,7 +830,8 @@ class Simulation:
         evaluation, and the power [W] each wall's drive delivers (:class:`fragdem.mesh.WallLoad`;
         plane walls in order, then mesh walls). Torques are about the rotation axis point of a
         rotating mesh, else about the origin; power = -(F . v + T . omega) (for a mill: -T . omega,
-        positive on average)."""
+        positive on average). On several MPI ranks every rank must call it (the sums over
+        each rank's own particles are added over the ranks)."""
         from .mesh import wall_loads
         return wall_loads(self)
 
