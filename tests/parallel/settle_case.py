@@ -4,6 +4,13 @@ steps and written as one .npz of every particle, in ascending id (rank 0 on seve
     [mpirun -n P] python settle_case.py OUT.npz [--steps N] [--nx 6 --ny 6 --nz 8]
         [--sort-every K] [--threads T] [--multilevel auto|on|off] [--periodic]
         [--save-at K --checkpoint FILE.h5] [--resume FILE.h5]
+        [--breaking resolved|unresolved] [--feed] [--stream] [--walls] [--outputs DIR]
+
+``--breaking``: every sphere breaks on its first impact; ``--feed``, ``--stream``: a region
+feed and a stream feed above the bed; ``--walls``: mesh walls (one static, one moving) and a
+moving plane; ``--outputs``: events.csv, psd.csv (breaking) and thermo.csv with the wall
+loads (walls) there. The .npz also holds the events, the fines ledger, the breakage events
+of each rank's particles and the ids in the serial row order.
 
 Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
 """
