@@ -1,11 +1,12 @@
 """Feeds on several MPI ranks: the same particles inserted for every number of ranks.
 
 A :class:`fragdem.Feed` (and a :class:`fragdem.stream.StreamFeed`) places a packet by random
-tries (seeded by the feed's seed and the step) among the particles already near its region. Here every rank receives those particles
-from all ranks, in the serial run's row order (:func:`particles_near`), and counts the
-particles in the region over all ranks (:func:`count_in_region`), so every rank draws the
-same packet as the serial run does, keeps the feed's counters as it does, and adds the same
-particles with the same ids; each rank then keeps those in its box
+tries (seeded by the feed's seed and the step) among the particles already near its region.
+Here every rank receives those particles from all ranks, in the serial run's row order
+(:func:`particles_near`), and counts the particles in the region over all ranks
+(:func:`count_in_region`), so every rank draws the same packet as the serial run does, keeps
+the feed's counters as it does, and adds the same particles with the same ids; each rank then
+keeps those in its box
 (:meth:`fragdem.parallel.domain.DecomposedRun.particles_added`), which come after every other
 particle in the serial order, as the serial run appends them.
 """
