@@ -62,6 +62,42 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, brea
     return sim
 
 
+def add_operations(sim, args, resume=False):
+    """The feeds and writers of the options (operations are not stored in checkpoints: a
+    resumed run adds them again)."""
+    import fragdem
+    if args.feed:
+        spacing = 1.15 * 2e-3
+        # just above the bed's top layer: the fed spheres meet the bed within a packet
+        bed_top = args.nz * spacing
+        sim.add_operation(fragdem.Feed(
+            fragdem.insertion.BoxRegion((0.0, 0.0, bed_top + 0.6 * spacing),
+                                        (args.nx * spacing, args.ny * spacing,
+                                         bed_top + 2.6 * spacing)),
+            fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass",
+            top_up_count=8, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
+    if args.stream:
+        spacing = 1.15 * 2e-3
+        height = (args.nz + 1) * spacing
+        width, depth = args.nx * spacing, args.ny * spacing
+        from fragdem.stream import StreamFeed
+        sim.add_operation(StreamFeed(
+            ([[0.0, 0.0, height], [width, 0.0, height], [width, depth, height],
+              [0.0, depth, height]], [[0, 1, 2], [0, 2, 3]]),
+            fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass", velocity=(0.0, 0.0, -1.0),
+            particle_rate=10000.0, every=100, seed=5))
+    if args.outputs:
+        from pathlib import Path
+
+        from fragdem.outputs import EventWriter, PSDWriter, ThermoWriter
+        if args.breaking:
+            sim.add_operation(EventWriter(Path(args.outputs, "events.csv"), resume=resume))
+            sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50, resume=resume))
+        if args.walls:
+            sim.add_operation(ThermoWriter(Path(args.outputs, "thermo.csv"), every=50,
+                                           wall_loads=True, resume=resume))
+
+
 FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
           "strength", "parent_ids", "damage", "fragmented", "psd")
 
@@ -104,21 +140,12 @@ def main(argv=None):
         fragdem.simulation.SORT_MIN_PARTICLES = 0
     if args.resume:
         sim = fragdem.Simulation.from_checkpoint(args.resume, threads=args.threads)
+        add_operations(sim, args, resume=True)
         sim.run(args.steps - sim.step, progress=False)
     else:
         sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
                     {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic,
                     args.breaking)
-        if args.feed:
-            spacing = 1.15 * 2e-3
-            # just above the bed's top layer: the fed spheres meet the bed within a packet
-            bed_top = args.nz * spacing
-            sim.add_operation(fragdem.Feed(
-                fragdem.insertion.BoxRegion((0.0, 0.0, bed_top + 0.6 * spacing),
-                                            (args.nx * spacing, args.ny * spacing,
-                                             bed_top + 2.6 * spacing)),
-                fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass",
-                top_up_count=8, every=100, velocity=(0.0, 0.0, -1.0), seed=3))
         if args.walls:
             from fragdem.motion import ConstantVelocity
             spacing = 1.15 * 2e-3
@@ -134,26 +161,7 @@ def main(argv=None):
             sim.add_wall(fragdem.PlaneWall(point=(0.0, depth, 0.0), normal=(0.0, -1.0, 0.0),
                                            material="glass", name="piston",
                                            motion=ConstantVelocity((0.0, -0.2, 0.0))))
-        if args.stream:
-            spacing = 1.15 * 2e-3
-            height = (args.nz + 1) * spacing
-            width, depth = args.nx * spacing, args.ny * spacing
-            from fragdem.stream import StreamFeed
-            sim.add_operation(StreamFeed(
-                ([[0.0, 0.0, height], [width, 0.0, height], [width, depth, height],
-                  [0.0, depth, height]], [[0, 1, 2], [0, 2, 3]]),
-                fragdem.insertion.Uniform(1.8e-3, 2.2e-3), "glass", velocity=(0.0, 0.0, -1.0),
-                particle_rate=10000.0, every=100, seed=5))
-        if args.outputs:
-            from pathlib import Path
-
-            from fragdem.outputs import EventWriter, PSDWriter, ThermoWriter
-            if args.breaking:
-                sim.add_operation(EventWriter(Path(args.outputs, "events.csv")))
-                sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50))
-            if args.walls:
-                sim.add_operation(ThermoWriter(Path(args.outputs, "thermo.csv"), every=50,
-                                               wall_loads=True))
+        add_operations(sim, args)
         if args.save_at:
             sim.run(args.save_at, progress=False)
             sim.save_checkpoint(args.checkpoint)
