@@ -257,9 +257,10 @@ def test_breakage_on_two_ranks_gives_the_serial_run(mode, tmp_path):
 def test_breakage_checkpoints_resume_on_any_rank_count(tmp_path):
     """A checkpoint written at a step that appended fragments (the neighbour list is rebuilt
     at the next step) on 2 ranks is the serial run's state, and it resumes serially, and a
-    serial one on 2 ranks, each giving the bits of the serial run without a stop."""
+    serial one on 2 ranks, each giving the bits of the serial run without a stop (a region
+    and a stream feed insert again after the save: their counters resume too)."""
     command = launcher()
-    options = BREAKING + ["--breaking", "resolved", "--steps", "120"]
+    options = BREAKING + ["--breaking", "resolved", "--steps", "120", "--feed", "--stream"]
 
     def run(prefix, out, *extra):
         threads = ["--threads", "1"] if prefix else []
@@ -288,6 +289,7 @@ def test_breakage_checkpoints_resume_on_any_rank_count(tmp_path):
                                   np.asarray(alone[part][name])), (part, name)
     assert gathered["fragmentation"]["events"] == alone["fragmentation"]["events"]
     for other in (*saved.values(), *resumed):
+        assert int(other["inserted"]) == int(whole["inserted"])
         for name in BROKEN_FIELDS + ("events", "fines"):
             assert np.array_equal(whole[name], other[name]), name
 
