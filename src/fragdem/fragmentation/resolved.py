@@ -28,7 +28,8 @@ from numba import njit
 from ..errors import ValidationError
 from ..validation import as_written
 from .placement import arrangement_table, parent_rotation, place_into
-from ..parallel.fragments import appended_order_keys, every_rank_parents, owned_only
+from ..parallel.fragments import (appended_order_keys, every_rank_parents, owned_only,
+                                  runs)
 from .events import EVENT_FIELDS, event_columns
 from .rng import strengths_for_ids
 from .size_distribution import (DENSITY_TOLERANCE, FINES_CLASS_ROOM, fragment_sizes_into,
@@ -191,8 +192,7 @@ def replace_marked(simulation, stage) -> tuple[int, int]:
 
     taken = np.arange(room) < mine[:, None]          # parent-major, coarse to fine
     fragment_diameters = diameters[local][taken]
-    ids = np.concatenate([all_ids[first_fragment[g]:first_fragment[g + 1]]
-                          for g in local.tolist()] + [np.zeros(0, np.int64)])
+    ids = all_ids[runs(first_fragment[local], mine)]
     columns = {
         "ids": ids, "positions": positions, "velocities": velocities,
         "angular_velocities": angular_velocities, "radii": insertion_radii,

@@ -61,9 +61,18 @@ def appended_order_keys(largest_key: int, first_fragment: np.ndarray, local: np.
     of each of its parents ``local``, parent after parent): the serial run appends the
     non-first fragments of all parents in parent order, parent g's from index
     first_fragment[g] - g of that list on; they follow every particle there is."""
-    pieces = [largest_key + 1 + first_fragment[g] - g + np.arange(counts[g] - 1, dtype=np.int64)
-              for g in local.tolist()]
-    return np.concatenate(pieces) if pieces else np.zeros(0, np.int64)
+    return largest_key + 1 + runs(first_fragment[local] - local, counts[local] - 1)
+
+
+def runs(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The integers starts[k], starts[k] + 1, ..., starts[k] + lengths[k] - 1, one run after
+    the other (int64)."""
+    starts = np.asarray(starts, np.int64)
+    lengths = np.asarray(lengths, np.int64)
+    offsets = np.zeros(lengths.shape[0] + 1, np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    within = np.arange(offsets[-1], dtype=np.int64) - np.repeat(offsets[:-1], lengths)
+    return np.repeat(starts, lengths) + within
 
 
 def merge_step_events(simulation, stage, first: int):
