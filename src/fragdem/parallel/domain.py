@@ -25,6 +25,11 @@ build the history rows a rank keeps are those, with the rows that migrating part
 from their old rank; the new pairs take theirs by id key (:meth:`DecomposedRun.
 history_sources`).
 
+Particles made inside a run (fragments, :mod:`.fragments`; fed particles, :mod:`.feeds`) are
+appended to the owned rows with places in the serial order after every particle of every
+rank, in the order the serial run appends them (:meth:`DecomposedRun.rows_appended`,
+:meth:`DecomposedRun.particles_added`); every rank then rebuilds its list at the next step.
+
 Periodic axes: a ghost is sent once, at its own position, to every rank that one of its
 periodic images is near (the contact kernels take the minimum image). Checkpoints: rank 0
 gathers the serial run's state (:meth:`DecomposedRun.gathered_state`); a state that ran before
