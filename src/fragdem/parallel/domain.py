@@ -25,6 +25,11 @@ build the history rows a rank keeps are those, with the rows that migrating part
 from their old rank; the new pairs take theirs by id key (:meth:`DecomposedRun.
 history_sources`).
 
+Particles made inside a run (fragments, :mod:`.fragments`; fed particles, :mod:`.feeds`) are
+appended to the owned rows with places in the serial order after every particle of every
+rank, in the order the serial run appends them (:meth:`DecomposedRun.rows_appended`,
+:meth:`DecomposedRun.particles_added`); every rank then rebuilds its list at the next step.
+
 Periodic axes: a ghost is sent once, at its own position, to every rank that one of its
 periodic images is near (the contact kernels take the minimum image). Checkpoints: rank 0
 gathers the serial run's state (:meth:`DecomposedRun.gathered_state`); a state that ran before
@@ -107,9 +112,13 @@ class DecomposedRun:
         self.size = comm.Get_size()
         particles = sim.particles
         loaded = sim.neighbors is not None and sim.neighbors.builds > 0
-        if loaded and not (sim.neighbors.valid
-                           and sim.neighbors.owned_start.shape[0] - 1 == particles.count
-                           and sim.pair_history.shear.shape[0] == sim.neighbors.pair_count):
+        # a loaded list goes on: a valid one, or one invalidated by fragments (each parent's
+        # first fragment in its row, the others appended; the next step rebuilds it)
+        if loaded and not (
+                sim.pair_history.shear.shape[0] == sim.neighbors.pair_count
+                and (sim.neighbors.owned_start.shape[0] - 1 == particles.count
+                     if sim.neighbors.valid
+                     else sim.neighbors.rows_kept(particles.ids) is not None)):
             raise ValidationError(
                 "a simulation whose neighbour list was invalidated since it last ran (particles "
                 f"added or edited) cannot go on on {self.size} MPI ranks: not supported on "
@@ -129,9 +138,10 @@ class DecomposedRun:
         self._old_history = None
         self._received_history: list[dict] = []
         # counts of this rank: builds, particles that migrated here, history rows they
-        # brought, ghosts received at the last build
+        # brought, ghosts received at the last build, re-balances, breakage events of its
+        # particles (fragdem.parallel.fragments)
         self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0,
-                           "rebalances": 0}
+                           "rebalances": 0, "breakage_events": 0}
         if loaded:
             self._share_loaded_list(sim, owners)
         else:
@@ -158,7 +168,9 @@ class DecomposedRun:
                              sim._box_length())
         local = (owners == self.rank) | ghosts[:, self.rank]
         rows = np.flatnonzero(local)
-        part, kept = sim.neighbors.restricted_to(rows)
+        # (rows appended after the list's: not in it, after all of its rows here too)
+        listed = sim.neighbors.owned_start.shape[0] - 1
+        part, kept = sim.neighbors.restricted_to(rows[rows < listed])
         sim.pair_history.take_rows(kept)
         sim.neighbors = part
         particles.remove(~local)
@@ -208,7 +220,8 @@ class DecomposedRun:
         since the build (then every rank rebuilds); else the ghosts take the new positions,
         velocities, angular velocities and displacements since the build of their owners.
         One exchange does both: each rank sends every other its largest displacement with
-        the ghosts' new state (which a build then drops)."""
+        the ghosts' new state (which a build then drops; their radii too, which the growth
+        of fragments changes)."""
         particles = sim.particles
         moved = sim._moved_since_build()
         largest = float(moved[self.owned].max(initial=0.0))
@@ -218,7 +231,8 @@ class DecomposedRun:
                 continue
             rows = self.send_rows.get(rank, np.zeros(0, np.int64))
             outgoing[rank] = (largest, particles.positions[rows], particles.velocities[rows],
-                              particles.angular_velocities[rows], moved[rows])
+                              particles.angular_velocities[rows], moved[rows],
+                              particles.radii[rows])
         incoming = exchange(self.comm, outgoing)
         for item in incoming:
             if item is not None:
@@ -233,6 +247,8 @@ class DecomposedRun:
             particles.velocities[rows] = item[2]
             particles.angular_velocities[rows] = item[3]
             moved[rows] = item[4]
+            # (growing fragments: their owners grow them, fragdem.fragmentation.stage)
+            particles.radii[rows] = item[5]
         return False
 
     # -- a neighbour build ------------------------------------------------------------------------
@@ -244,15 +260,38 @@ class DecomposedRun:
         history = sim.pair_history
         rows = np.zeros(0, np.int64)
         keys = np.zeros(0, np.int64)
+        # (rows appended since the build, fragments: the list's rows kept their places)
         if (neighbors is not None and neighbors.pair_count
                 and history.shear.shape[0] == neighbors.pair_count
-                and neighbors.owned_start.shape[0] - 1 == particles.count):
+                and neighbors.owned_start.shape[0] - 1 <= particles.count
+                and self.owned.shape[0] == particles.count):
             keys = neighbors.keys
             rows = np.flatnonzero(self.owned[neighbors.pair_i] | self.owned[neighbors.pair_j])
         self._old_history = pack_history(history, keys, rows)
         particles.remove(~self.owned)
         self.order_key = self.order_key[self.owned]
         self.owned = np.ones(particles.count, np.bool_)
+
+    def rows_appended(self, order_keys: np.ndarray):
+        """Owned particles were appended to the rows (fragments,
+        :mod:`fragdem.parallel.fragments`), with these places in the serial order; the next
+        step rebuilds the list on every rank."""
+        order_keys = np.asarray(order_keys, np.int64)
+        self.order_key = np.concatenate([self.order_key, order_keys])
+        self.owned = np.concatenate([self.owned, np.ones(order_keys.shape[0], np.bool_)])
+
+    def particles_added(self, sim, count: int):
+        """Inside a run every rank appended the same ``count`` particles (a feed,
+        :mod:`fragdem.parallel.feeds`; collective): each keeps those in its box, after every
+        particle of every rank in the serial order, in the order they were added."""
+        particles = sim.particles
+        largest = int(self.maximum(float(self.order_key.max(initial=-1))))
+        new = np.arange(particles.count - count, particles.count)
+        mine = owner_of(particles.positions[new], self.boxes) == self.rank
+        self.rows_appended(largest + 1 + np.flatnonzero(mine))
+        leaving = np.zeros(particles.count, np.bool_)
+        leaving[new[~mine]] = True
+        particles.remove(leaving)
 
     def redistribute(self, sim, removed, sort_due: bool) -> bool:
         """The rest of a build before the search: the particles removed on leaving the domain
@@ -412,8 +451,11 @@ class DecomposedRun:
         piece = {"row": serial_row[rows],
                  "particles": pack_particles(particles, rows), "pairs": None}
         if neighbors is not None:
-            if not (neighbors.valid and neighbors.owned_start.shape[0] - 1 == particles.count
-                    and history.shear.shape[0] == neighbors.pair_count):
+            # the list's rows: every row, or (fragments appended since the build, which
+            # invalidated the list) the rows before them, as in the serial run's state
+            listed = neighbors.owned_start.shape[0] - 1
+            if not (listed <= particles.count and history.shear.shape[0] == neighbors.pair_count
+                    and (neighbors.valid or neighbors.reference_ids is not None)):
                 raise ValidationError("a checkpoint of a run on several MPI ranks whose "
                                       "neighbour list is invalid (particles edited since the "
                                       "last step): not supported on several ranks yet")
@@ -423,8 +465,12 @@ class DecomposedRun:
                 "partner": serial_row[neighbors.pair_j[pairs]],
                 "place": pairs - neighbors.owned_start[neighbors.pair_i[pairs]],
                 "history": pack_history(history, neighbors.keys, pairs)}
-            piece["reference"] = (neighbors.reference_positions[rows],
-                                  neighbors.reference_radii[rows])
+            listed_rows = rows[rows < listed]
+            piece["reference"] = (neighbors.reference_positions[listed_rows],
+                                  neighbors.reference_radii[listed_rows],
+                                  particles.ids[listed_rows] if neighbors.reference_ids is None
+                                  else neighbors.reference_ids[listed_rows],
+                                  serial_row[listed_rows])
         sums = allreduce_array(self.comm, np.array([sim.lost_mass, sim.lost_count]), "sum")
         wall_time = self.maximum(sim.wall_time)
         pieces = self.comm.gather(piece, root=0)
@@ -445,18 +491,23 @@ class DecomposedRun:
             rows_history = concatenate_packed([item["pairs"]["history"] for item in pieces])
             pair_order = np.lexsort((place, owner))
             pair_i, pair_j = owner[pair_order], partner[pair_order]
-            ids = state["particles"]["ids"]
-            owned_start = np.zeros(count + 1, np.int64)
-            np.cumsum(np.bincount(pair_i, minlength=count), out=owned_start[1:])
-            partner_offsets, partner_pairs = _partner_lists(count, pair_j)
-            reference = [np.concatenate([item["reference"][k] for item in pieces])[order]
-                         for k in (0, 1)]
+            # the list's rows in the serial order (the first ones: appended fragments come
+            # after every particle there was at the build)
+            listed_order = np.argsort(np.concatenate([item["reference"][3] for item in pieces]),
+                                      kind="stable")
+            reference = [np.concatenate([item["reference"][k] for item in pieces])[listed_order]
+                         for k in (0, 1, 2)]
+            listed = listed_order.shape[0]
+            ids = reference[2]   # (the ids at the build)
+            owned_start = np.zeros(listed + 1, np.int64)
+            np.cumsum(np.bincount(pair_i, minlength=listed), out=owned_start[1:])
+            partner_offsets, partner_pairs = _partner_lists(listed, pair_j)
             state["neighbors"] = {
                 **state["neighbors"], "pair_i": pair_i, "pair_j": pair_j,
                 "keys": pair_keys(pair_i, pair_j, ids), "owned_start": owned_start,
                 "partner_offsets": partner_offsets, "partner_pairs": partner_pairs,
                 "reference_positions": reference[0], "reference_radii": reference[1],
-                "reference_ids": ids.copy()}
+                "reference_ids": ids}
             state["pair_history"] = {
                 **state["pair_history"],
                 **{name: values[pair_order] if values.shape[0] == pair_order.shape[0]
