@@ -537,3 +537,82 @@ def test_contacts_end_when_spheres_are_moved_off_the_walls_between_runs():
     for name in ("wall_overlap", "wall_shear", "wall_force", "wall_contact_point",
                  "wall_contact_normal", "wall_load_shear"):
         assert not np.any(particles.field(name)), name
+
+
+# -- a mesh that becomes a wall later (contacts_from) -----------------------------------------------
+def _drop_on_late_floor(contacts_from, steps, compiled=True, split=None, tmp_path=None):
+    """A sphere dropped from 1 mm above a two-triangle mesh floor (touching after 14.3 ms)
+    whose contacts start at ``contacts_from`` [s]; (z, v_z) at the start of the run and after
+    each step."""
+    from fragdem.io.checkpoint import load_checkpoint, save_checkpoint
+    sim = _mesh_floor_simulation(1e-5, GRAVITY)
+    sim.mesh_walls.meshes[0].contacts_from = contacts_from
+    sim.use_compiled_steps = compiled
+    sim.add_particles([[0.0, 0.0, RADIUS + 1e-3]], RADIUS, "glass")
+    rows = []
+
+    class Record(fragdem.Operation):
+        def __call__(self, s):
+            rows.append((s.particles.positions[0, 2], s.particles.velocities[0, 2]))
+
+    if split is None:
+        sim.add_operation(Record())
+        sim.run(steps, progress=False)
+        return np.array(rows)
+    sim.run(split, progress=False)
+    path = save_checkpoint(sim, tmp_path / "split.h5")
+    resumed = load_checkpoint(path)
+    resumed.add_operation(Record())
+    resumed.run(steps - split, progress=False)
+    return np.array(rows)
+
+
+def test_a_mesh_becomes_a_wall_at_contacts_from_as_if_it_had_been_one():
+    """A floor whose contacts start at 10 ms or 14.2 ms, before the sphere reaches it (14.28 ms), stops
+    the sphere exactly as a floor that is a wall from the start, bit for bit, also in the
+    compiled loop of quiet steps (which must stop there for the grid to be made anew); a
+    floor whose contacts start at 30 ms lets it fall through freely until then:
+    z = z0 - g t^2 / 2 (velocity Verlet is exact for a constant force)."""
+    always = _drop_on_late_floor(0.0, 2000)
+    assert always[:, 1].max() > 0.05       # (it bounced)
+    for contacts_from in (0.01, 0.0142):   # (the second 8 steps before the sphere touches)
+        late = _drop_on_late_floor(contacts_from, 2000)
+        python_steps = _drop_on_late_floor(contacts_from, 2000, compiled=False)
+        assert np.array_equal(late, always)
+        assert np.array_equal(python_steps, always)
+    through = _drop_on_late_floor(0.03, 2000)
+    times = 1e-5 * np.arange(2001)    # (the record before the first step, then after each)
+    assert np.allclose(through[:, 0], RADIUS + 1e-3 - 0.5 * 9.81 * times ** 2, rtol=0.0,
+                       atol=1e-12)
+    assert np.allclose(through[:, 1], -9.81 * times, rtol=1e-12, atol=0.0)
+
+
+def test_a_run_split_before_contacts_from_resumes_exactly(tmp_path):
+    """A checkpoint at 5 ms (the floor no wall yet, contacts_from 10 ms is stored with the
+    mesh) resumes to the uninterrupted run's bits, the floor becoming a wall at 10 ms."""
+    whole = _drop_on_late_floor(0.01, 2000)
+    resumed = _drop_on_late_floor(0.01, 2000, split=500, tmp_path=tmp_path)
+    assert np.array_equal(resumed, whole[501:])    # (the resumed run records after its steps)
+
+
+def test_inserted_particles_keep_off_a_mesh_only_once_it_is_a_wall():
+    """As LIGGGHTS' insertion, which sees only the wall/gran meshes: wall_obstacles holds a
+    mesh's triangles from contacts_from on."""
+    from fragdem.insertion import wall_obstacles
+    sim = _mesh_floor_simulation(1e-5, GRAVITY)
+    floor = sim.mesh_walls.meshes[0]
+    floor.contacts_from = 1e-4
+    assert wall_obstacles(sim).triangles.shape[0] == 0
+    sim.run(10, progress=False)
+    assert wall_obstacles(sim).triangles.shape[0] == 2
+
+
+def test_contacts_from_is_checked():
+    vertices = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    with pytest.raises(fragdem.ValidationError,
+                       match=r"mesh wall 'lid': contacts_from = -1 is out of range: must be >= 0"):
+        MeshWall(vertices, [[0, 1, 2]], "glass", name="lid", contacts_from=-1)
+    mesh = MeshWall(vertices, [[0, 1, 2]], "glass", contacts_from=math.inf)
+    with pytest.raises(fragdem.ValidationError, match="contacts_from = 'soon'"):
+        mesh.contacts_from = "soon"
+    assert not mesh.has_contacts(1e9, 1e-5)

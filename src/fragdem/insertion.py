@@ -857,12 +857,15 @@ def _check_region_in_front_of_planes(region, walls, radius, requested):
 
 
 def wall_obstacles(simulation) -> WallObstacles:
-    """The plane and mesh walls of ``simulation`` where they are at its current time."""
+    """The plane and mesh walls of ``simulation`` where they are at its current time (the
+    meshes that are walls then: MeshWall.contacts_from)."""
     points, normals, _, _ = simulation.walls.arrays(simulation.materials.index, simulation.time)
     vertices, triangles = [np.zeros((0, 3))], [np.zeros((0, 3), np.int64)]
     meshes = simulation.__dict__.get("mesh_walls")
     offset = 0
     for mesh in (meshes.meshes if meshes is not None else []):
+        if not mesh.has_contacts(simulation.time, simulation.timestep):
+            continue    # (no wall yet: LIGGGHTS' insertion does not see it either)
         vertices.append(mesh.vertices_at(simulation.time))
         triangles.append(mesh.triangles + offset)
         offset += vertices[-1].shape[0]

@@ -23,6 +23,7 @@ inputs for this); the sums over particles are taken in a fixed order.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -76,7 +77,14 @@ class MeshWall(HeldWall):
     velocity turns with the mesh. The velocity adds to the motion's velocity in the contacts;
     the ``_power`` column of the wall loads is that of the motion alone.
 
-    ``material``, ``motion`` and ``merge_cosine`` may be edited between runs or from a stage:
+    ``contacts_from`` [s]: the time from which the mesh is a wall (default 0). Before it the
+    mesh moves and is written to the output but touches nothing, and inserted particles do not
+    keep off it (LIGGGHTS: a ``fix mesh/surface`` that a ``fix wall/gran`` names only later in
+    the deck); ``math.inf``: never a wall. It holds at the force evaluations of positions at
+    times t >= contacts_from (to half a time step).
+
+    ``material``, ``motion``, ``merge_cosine`` and ``contacts_from`` may be edited between
+    runs or from a stage:
     the new value is checked as at construction, and every simulation that holds the mesh uses
     it from its next force evaluation on. ``max_contacts`` fixes the history slots and cannot
     be changed once the mesh is built (make a new MeshWall).
@@ -85,7 +93,7 @@ class MeshWall(HeldWall):
     def __init__(self, vertices, triangles, material: str, *, name: str = "",
                  motion: Motion | None = None, scale: float = 1.0, max_contacts: int = 4,
                  merge_cosine: float = DEFAULT_MERGE_COSINE, transforms=(),
-                 surface_velocity=(0.0, 0.0, 0.0)):
+                 surface_velocity=(0.0, 0.0, 0.0), contacts_from: float = 0.0):
         where = f"mesh wall {name!r}" if name else "mesh wall"
         material = _checked_edit(where, "material", material)
         if not isinstance(name, str):
@@ -148,6 +156,7 @@ class MeshWall(HeldWall):
         self.merge_cosine = _checked_edit(where, "merge_cosine", merge_cosine)
         self.transforms = _transforms_record(transforms)   # (already applied to the vertices)
         self.surface_velocity = _checked_edit(where, "surface_velocity", surface_velocity)
+        self.contacts_from = _checked_edit(where, "contacts_from", contacts_from)
         self._owners = []   # the mesh wall sets that hold this mesh (HeldWall)
         self._built = True
 
@@ -233,6 +242,11 @@ class MeshWall(HeldWall):
             return np.zeros(3), np.zeros(3), np.zeros(3)
         return tuple(np.asarray(v, dtype=np.float64) for v in self.motion.velocity_field(time))
 
+    def has_contacts(self, time: float, timestep: float) -> bool:
+        """Whether the mesh is a wall at a force evaluation of positions at ``time`` (from
+        ``contacts_from`` on, to half of ``timestep``)."""
+        return time >= self.contacts_from - 0.5 * timestep
+
     def torque_point(self, time: float) -> np.ndarray:
         """The point about which the torque on this wall is reported (axis point or origin)."""
         if self.motion is not None and self.motion.rotates:
@@ -266,7 +280,7 @@ class MeshWall(HeldWall):
     # -- state ----------------------------------------------------------------------------------
     STATE_ATTRIBUTES = frozenset({"_vertices", "_triangles", "_normals", "material", "name",
                                   "scale", "source", "motion", "max_contacts", "merge_cosine",
-                                  "removed_triangles", "surface_velocity"})
+                                  "removed_triangles", "surface_velocity", "contacts_from"})
     # (_owners: the mesh sets holding it, which hold it again when it is added; _built: set
     # at the end of the constructor; transforms: a record of how the stored vertices were
     # placed, already applied to them)
@@ -278,7 +292,7 @@ class MeshWall(HeldWall):
         them has them bit for bit; ``material``, ``name``, ``scale`` (already applied, for the
         record), ``max_contacts``, ``merge_cosine``, ``removed_triangles``, ``motion`` (its
         spec, None for none), ``source`` (the file it was read from, or None) and, for a belt,
-        ``surface_velocity``."""
+        ``surface_velocity``, and for a mesh that becomes a wall later ``contacts_from``."""
         return {"vertices": self._vertices, "triangles": self._triangles,
                 "normals": self._normals, "material": str(self.material),
                 "name": str(self.name), "scale": float(self.scale),
@@ -288,7 +302,8 @@ class MeshWall(HeldWall):
                 "source": None if self.source is None else str(self.source),
                 # (only for a belt, so that the state of a mesh without one is as before)
                 **({"surface_velocity": np.array(self.surface_velocity, dtype=np.float64)}
-                   if np.any(self.surface_velocity) else {})}
+                   if np.any(self.surface_velocity) else {}),
+                **({"contacts_from": float(self.contacts_from)} if self.contacts_from else {})}
 
     @classmethod
     def from_state_dict(cls, state) -> "MeshWall":
@@ -325,6 +340,10 @@ class MeshWall(HeldWall):
         belt = state.array("surface_velocity", np.float64, (3,), optional=True)
         if belt is not None:
             options["surface_velocity"] = belt
+        # (absent: a wall from the start, as every mesh before contacts_from existed)
+        contacts_from = state.value("contacts_from", "float", optional=True)
+        if contacts_from is not None:
+            options["contacts_from"] = contacts_from
         source = state.value("source", "str", optional=True)
         try:
             # the stored vertices are already scaled: scale 1 keeps them bit for bit
@@ -350,7 +369,7 @@ class MeshWall(HeldWall):
 
 
 _MESH_EDITABLE = frozenset({"material", "motion", "merge_cosine", "max_contacts",
-                            "surface_velocity"})
+                            "surface_velocity", "contacts_from"})
 
 
 TRANSFORM_KEYS = ("move", "rotate", "scale")
@@ -452,6 +471,11 @@ def _checked_edit(where: str, name: str, value):
         return check_motion(where, value)
     if name == "surface_velocity":
         return validation.vector3(f"{where}: surface_velocity", value)
+    if name == "contacts_from":
+        if isinstance(value, (int, float)) and not isinstance(value, bool) \
+                and value == math.inf:
+            return math.inf     # (never a wall)
+        return validation.non_negative(f"{where}: contacts_from", value)
     assert name == "merge_cosine", name
     return validation.in_range(f"{where}: merge_cosine", value, 0.0, 1.0, low_open=True,
                                high_open=True)
@@ -471,6 +495,7 @@ class MeshWallSet:
         self._candidates = None
         self._slot_start = None
         self._static_state = None
+        self._grid_contacts = None       # which meshes were walls when the grid was made
         self._warned_overflow = False
 
     def __len__(self):
@@ -482,7 +507,7 @@ class MeshWallSet:
     # caches derived from the meshes and the particles, rebuilt at the next force evaluation
     # (see fragdem.io.checkpoint for why the rebuilt candidate lists give identical results)
     NOT_IN_STATE = frozenset({"_arrays", "_grid", "_candidates", "_slot_start",
-                              "_static_state"})
+                              "_static_state", "_grid_contacts"})
 
     def state_dict(self) -> dict:
         """``meshes`` (a list of :meth:`MeshWall.state_dict`), ``plane_count`` (the plane
@@ -534,6 +559,7 @@ class MeshWallSet:
         self._grid = None
         self._candidates = None
         self._static_state = None
+        self._grid_contacts = None
 
     @property
     def slot_count(self) -> int:
@@ -661,8 +687,37 @@ class MeshWallSet:
                 arrays["body_belt"], arrays["vertex_start"], arrays["triangle_start"], world[0],
                 world[1], world[7], world[2], world[3], world[4], world[5], world[6])
 
+    # -- which meshes are walls ------------------------------------------------------------------
+    def contacts_at(self, time: float, timestep: float) -> tuple[bool, ...]:
+        """Whether each mesh is a wall at a force evaluation at ``time``
+        (:meth:`MeshWall.has_contacts`)."""
+        return tuple(mesh.has_contacts(time, timestep) for mesh in self.meshes)
+
+    def steps_until_contacts_change(self, sim) -> int:
+        """How many of the next steps the compiled loop may take before a mesh becomes a
+        wall (its force evaluation is done from Python, which makes the grid anew): n such
+        that the force evaluations of steps step + 1 ... step + n see the meshes of the
+        last one."""
+        allowed = 1 << 62
+        for mesh in self.meshes:
+            if math.isinf(mesh.contacts_from) or mesh.has_contacts(self.force_time,
+                                                                    sim.timestep):
+                continue
+            # the first step whose force evaluation sees the mesh as a wall
+            first = sim.step + 1
+            ahead = (mesh.contacts_from - 0.5 * sim.timestep - sim._time_at(first)) \
+                / sim.timestep
+            if ahead > 0.0:
+                first += math.ceil(ahead - 1e-9)
+            while not mesh.has_contacts(sim._time_at(first), sim.timestep):
+                first += 1
+            allowed = min(allowed, first - 1 - sim.step)
+        return max(allowed, 0)
+
     # -- neighbour search ---------------------------------------------------------------------
-    def _build_grid(self, arrays, largest_radius, skin):
+    def _build_grid(self, arrays, largest_radius, skin, contacts):
+        """The triangle grids of the meshes; the triangles of a mesh that is no wall yet
+        (``contacts``) are in no cell, so no particle finds them."""
         lowers, cells, dims, bases = [], [], [], [0]
         counts_total = 0
         target = 2.0 * largest_radius + skin
@@ -691,6 +746,8 @@ class MeshWallSet:
         triangle_start = arrays["triangle_start"]
         for m in range(len(self.meshes)):
             local = np.zeros(int(grid_base[m + 1] - grid_base[m]) + 1, np.int64)
+            if not contacts[m]:
+                continue
             mesh_kernels.bin_triangles(arrays["body_vertices"], arrays["triangles"],
                                        triangle_start[m], triangle_start[m + 1], grid_lower[m],
                                        grid_cell[m], grid_dims[m], True, local, dummy, dummy)
@@ -698,6 +755,8 @@ class MeshWallSet:
         cell_start = np.cumsum(cell_start)
         cell_triangles = np.zeros(int(cell_start[-1]), np.int64)
         for m in range(len(self.meshes)):
+            if not contacts[m]:
+                continue
             cursor = cell_start[grid_base[m]: grid_base[m + 1]].copy()
             mesh_kernels.bin_triangles(arrays["body_vertices"], arrays["triangles"],
                                        triangle_start[m], triangle_start[m + 1], grid_lower[m],
@@ -705,6 +764,7 @@ class MeshWallSet:
                                        cell_triangles)
         self._grid = dict(lower=grid_lower, cell=grid_cell, dims=grid_dims, base=grid_base,
                           cell_start=cell_start, cell_triangles=cell_triangles)
+        self._grid_contacts = contacts
 
     def _build_candidates(self, particles, arrays, rotation, translation, skin):
         count = particles.count
@@ -769,8 +829,13 @@ class MeshWallSet:
         moving = self._moving_arrays(arrays, time)
         rotation, translation = moving[2], moving[3]
         skin = float(sim.skin)
+        contacts = self.contacts_at(time, sim.timestep)
+        if self._grid is not None and contacts != self._grid_contacts:
+            # a mesh became a wall (or stopped being one): its triangles enter the grid
+            self._grid = None
+            self._candidates = None
         if self._grid is None:
-            self._build_grid(arrays, float(particles.radii.max()), skin)
+            self._build_grid(arrays, float(particles.radii.max()), skin, contacts)
         if not update_history or self._needs_rebuild(particles, rotation, translation, skin):
             self._build_candidates(particles, arrays, rotation, translation, skin)
         mesh_kernels.mesh_wall_forces(*self._force_arguments(sim, arrays, moving,

@@ -1269,6 +1269,9 @@ class Simulation:
         count = min(remaining, QUIET_STEPS_MAX, self.check_every - step % self.check_every)
         for operation in self.operations:
             count = min(count, operation.steps_until_due(self))
+        meshes = self.__dict__.get("mesh_walls")
+        if meshes is not None:
+            count = min(count, meshes.steps_until_contacts_change(self))
         return count
 
     def _advance_quiet(self, count: int, last: bool) -> int | None:

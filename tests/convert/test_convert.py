@@ -384,3 +384,22 @@ def test_the_box_thermo_keywords_are_known_once_the_box_is_made(tmp_path):
         "tangential history primitive type 1 zplane ${early}\nregion      box block"))
     with pytest.raises(DeckError, match="thermo keyword zhi is not known before the box"):
         convert_deck(deck)
+
+
+def test_a_mesh_that_becomes_a_wall_later_has_contacts_from(tmp_path):
+    """A mesh/surface that a wall/gran names only after ``run 200`` is a wall from the
+    set-up force evaluation of the next run in LIGGGHTS, at the positions of step 200: the
+    case's mesh has contacts_from = 200 dt, and nothing is listed about it."""
+    text = (DECKS / "drop.deck").read_text()
+    plate = (DECKS / "meshes" / "plate.stl").as_posix()
+    text = text.replace("run         200", f"fix plate all mesh/surface file {plate} type 1\n"
+                        "run 200\nfix plate_wall all wall/gran model hertz tangential history "
+                        "mesh n_meshes 1 meshes plate\nrun 100")
+    deck = tmp_path / "late.deck"
+    deck.write_text(text)
+    result = convert_deck(deck, tmp_path / "case")
+    data = tomllib.loads(result.case_path.read_text())
+    assert data["meshes"][0]["contacts_from"] == pytest.approx(200 * 1e-5, rel=1e-12)
+    assert not [note for note in result.notes if "plate" in note.command]
+    simulation, _ = fragdem.build_simulation(load_case(result.case_path), with_outputs=False)
+    assert simulation.mesh_walls.meshes[0].contacts_from == data["meshes"][0]["contacts_from"]

@@ -249,11 +249,12 @@ class Assembler:
                 if not fix.data.get("face"):
                     self.note(fix, "a mesh that no wall/gran uses: not in the case", "ignored")
                 continue
-            if fix.data.get("wall_step", 0) > 0:
-                self.note(fix, f"the mesh becomes a wall at step {fix.data['wall_step']}: in "
-                          "the case it is a wall from the start", "approximated")
             entry = {"file": self.copy(fix.data["file"], fix), "material":
                      self.use(fix.data["type"], fix), "name": fix.id}
+            if fix.data.get("wall_step", 0) > 0:
+                # LIGGGHTS' wall/gran given after a run up to step S acts from the set-up
+                # force evaluation of the next run, at the positions of step S
+                entry["contacts_from"] = fix.data["wall_step"] * self.dt
             transforms = fix.data["transforms"]
             if len(transforms) == 1 and "scale" in transforms[0]:
                 entry["scale"] = transforms[0]["scale"]

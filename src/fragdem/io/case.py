@@ -340,6 +340,9 @@ class MeshSection(_Section):
     transforms: list[dict[str, Any]] = []
     # a conveyor belt: the surface moves at this velocity [m/s], the geometry stays
     surface_velocity: Vector3 = [0.0, 0.0, 0.0]
+    # the time [s] from which the mesh is a wall (before it: it moves and is written, and
+    # touches nothing)
+    contacts_from: NonNegative = 0.0
 
 
 REGION_KEYS = {"box": ("type", "lower", "upper"),
@@ -1283,7 +1286,8 @@ def _build(case: Case, compile_early: bool = False):
                                       motion=motion, max_contacts=mesh.max_contacts,
                                       merge_cosine=mesh.merge_cosine,
                                       transforms=mesh.transforms,
-                                      surface_velocity=mesh.surface_velocity, **options)
+                                      surface_velocity=mesh.surface_velocity,
+                                      contacts_from=mesh.contacts_from, **options)
         with _context(path):
             simulation.add_mesh_wall(wall)
 
