@@ -86,7 +86,8 @@ KERNELS = {kernel.function: kernel for kernel in (
         int64, int64, float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
         float64[:], float64[:], float64, float64[:,:], float64[:], bool, float64[:], float64,
         ({pair_forces}), {plane_wall_loads}, {candidate_drift}, float64, {mesh_wall_forces},
-        int64, int64, float64, {mesh_motion_arrays}, {plane_motion_arrays}""",
+        int64, int64, float64, {mesh_motion_arrays}, {plane_motion_arrays},
+        {clump_arguments}""",
             2.0),
     # moving walls (fragdem.motion's compiled motions): meshes at every step from Python, and
     # meshes and planes inside the loop of quiet steps
@@ -261,7 +262,9 @@ def requests_for(simulation) -> list[tuple[str, str]]:
             names.extend(("refine_rows", "scale_unloading"))
         else:
             names.extend(_RESOLVED)
-    if quiet_steps_called(simulation):
+    # (the loop's version with rigid clumps, like the clump kernels, is compiled at its first
+    # call: neither is listed here yet)
+    if quiet_steps_called(simulation) and not simulation.clumps.count:
         names.append("advance_quiet_steps")
         if planes and simulation.walls.any_moving():
             names.append("plane_motion_arrays")   # (called by the loop alone)
@@ -292,7 +295,8 @@ def quiet_fill(fill: dict, plane_loads: bool, meshes: bool, mesh_motion: bool = 
             "candidate_drift": group("candidate_drift", meshes),
             "mesh_wall_forces": group("mesh_wall_forces", meshes),
             "mesh_motion_arrays": without_time("mesh_motion_arrays", mesh_motion),
-            "plane_motion_arrays": without_time("plane_motion_arrays", plane_motion)}
+            "plane_motion_arrays": without_time("plane_motion_arrays", plane_motion),
+            "clump_arguments": "none"}
 
 
 #: the kernels advance_quiet_steps calls from compiled code: the argument group of each (its

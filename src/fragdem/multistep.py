@@ -13,6 +13,13 @@ kernel (:func:`fragdem.contact.kernels.pair_forces`), the loads on the plane wal
 (:func:`fragdem.contact.mesh_kernels.plane_wall_loads`) and the mesh walls
 (:func:`fragdem.contact.mesh_kernels.mesh_wall_forces`); the closing half kick of each step is
 left pending to the next, as ``_advance`` does when nothing looks at the particles in between.
+With rigid clumps (``clump_arguments``) the first pass is that of
+:func:`fragdem.clumps.step.initial_integrate_step`: the pending closing kick of the spheres
+(:func:`fragdem.integrate.final_integrate`) and of the clumps
+(:func:`fragdem.clumps.integrate.final_integrate_clumps`), the half kick and drift of the
+spheres (:func:`fragdem.integrate.initial_integrate`) and of the clumps, which place their
+spheres (:func:`fragdem.clumps.integrate.initial_integrate_clumps`), then the displacement test
+(:func:`fragdem.clumps.integrate.displacement_since_build`).
 
 The simulation chooses ``steps`` so that nothing is due before the last of them (no output, no
 operation, no guard check, no end of the run) and calls this only where nothing changes
@@ -35,8 +42,12 @@ from numba import njit
 from . import integrate, motion, neighbor
 from .contact import kernel_cache
 from .contact.kernels import pair_forces
+from .clumps import integrate as clump_integrate
+from .clumps import rotation as clump_rotation
+from .clumps.integrate import (displacement_since_build, final_integrate_clumps,
+                               initial_integrate_clumps)
 from .contact.mesh_kernels import candidate_drift, mesh_wall_forces, plane_wall_loads
-from .integrate import initial_integrate_and_displacement
+from .integrate import final_integrate, initial_integrate, initial_integrate_and_displacement
 from .motion import mesh_motion_arrays, plane_motion_arrays
 
 #: all ``steps`` steps done; the last one's closing half kick is pending
@@ -57,7 +68,7 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
                         kick_pending, moved, neighbor_half_skin, pair_arguments,
                         plane_load_arguments, drift_arguments, mesh_half_skin,
                         mesh_arguments, first_step, origin_step, origin_time,
-                        mesh_motion_arguments, plane_motion_arguments):
+                        mesh_motion_arguments, plane_motion_arguments, clump_arguments):
     """Up to ``steps`` time steps (see the module docstring); returns (done, code): the steps
     completed and why it returned (``COMPLETED`` or a ``STOPPED_*`` code).
 
@@ -72,12 +83,28 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
     after the time, None where none moves) are placed at the time of each step's force
     evaluation, t(first_step + done + 1) = origin_time + (step - origin_step) dt as
     ``Simulation._time_at`` computes it, after the neighbour test, in the arrays the kernels'
-    tuples hold."""
+    tuples hold.
+
+    ``clump_arguments``: None without clumps, else the arguments of
+    :func:`fragdem.clumps.integrate.initial_integrate_clumps` (the same as those of
+    ``final_integrate_clumps``), whose particle arrays are the ones named here."""
     pending = kick_pending
     for done in range(steps):
-        largest = initial_integrate_and_displacement(
-            count, positions, velocities, angular_velocities, forces, torques, masses, radii,
-            timestep, reference_positions, reference_radii, pending, moved)
+        if clump_arguments is not None:
+            # (fragdem.clumps.step.initial_integrate_step, call for call)
+            if pending:
+                final_integrate(count, velocities, angular_velocities, forces, torques, masses,
+                                radii, timestep)
+                final_integrate_clumps(*clump_arguments)
+            initial_integrate(count, positions, velocities, angular_velocities, forces,
+                              torques, masses, radii, timestep)
+            initial_integrate_clumps(*clump_arguments)
+            largest = displacement_since_build(count, positions, reference_positions, radii,
+                                               reference_radii, moved)
+        else:
+            largest = initial_integrate_and_displacement(
+                count, positions, velocities, angular_velocities, forces, torques, masses,
+                radii, timestep, reference_positions, reference_radii, pending, moved)
         # from now on the kick of the step before is pending (a bool that is no constant, so
         # that the kernel is the version Python calls)
         pending = steps > 0
@@ -113,7 +140,8 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
 
 #: the files of the kernels the loop compiles in, beside the contact package (whose files
 #: fragdem.contact.kernel_cache covers)
-LOOP_SOURCES = (Path(integrate.__file__), Path(neighbor.__file__), Path(motion.__file__))
+LOOP_SOURCES = (Path(integrate.__file__), Path(neighbor.__file__), Path(motion.__file__),
+                Path(clump_integrate.__file__), Path(clump_rotation.__file__))
 
 
 def loop_sources_digest() -> str:

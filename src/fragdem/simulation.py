@@ -1251,7 +1251,6 @@ class Simulation:
         fragmentation or user stage, no valid neighbour list, no particles)."""
         if (self.stages or self._fragmentation_stage is not None or not self.particles.count
                 or self._decomposition is not None   # (ghosts are exchanged after each drift)
-                or self.clumps.count
                 or not self.neighbors.valid
                 or self.neighbors.reference_positions.shape[0] != self.particles.count
                 or self._moved.shape[0] != self.particles.count
@@ -1282,7 +1281,8 @@ class Simulation:
             neighbors.reference_radii, self._kick_pending, self._moved,
             0.5 * neighbors.skin, self.force_compute.pair_force_arguments(self, True),
             plane_loads, drift, mesh_half_skin, mesh_arguments, self.step, origin_step,
-            float(origin_time), mesh_motion, plane_motion)
+            float(origin_time), mesh_motion, plane_motion,
+            clump_step.quiet_step_arguments(self))
         done = int(done)
         self._kick_pending = False   # (the loop's own flag: set again below)
         meshes = self.__dict__.get("mesh_walls")

@@ -186,6 +186,16 @@ def _clump_arguments(sim, member_rows):
             np.asarray(sim.gravity, np.float64), particles.forces, particles.torques)
 
 
+def quiet_step_arguments(sim):
+    """The clumps' argument group of the compiled loop of quiet steps
+    (:func:`fragdem.multistep.advance_quiet_steps`): the arguments of the clump kernels, None
+    without clumps. The member rows stay valid in the loop: it returns before a neighbour
+    build, the only place where rows move."""
+    if not sim.clumps.count:
+        return None
+    return _clump_arguments(sim, sim.clumps.member_rows(sim))
+
+
 def initial_integrate_step(sim, pending: bool):
     """The first half of a step with clumps: the pending closing kick, the half kick and drift
     of every sphere (fragdem.integrate; the clumps' spheres are then placed from their
