@@ -8,10 +8,13 @@
                 neighbour exclusion groups, energies)
   damage.py     damage per particle and clump while clumps exist (nothing fragments)
   orientations.py  random orientations (uniform over the rotations) for insertion
+  insertion.py  filling a region with clumps that overlap nothing (random orientations)
 """
 from .arrays import ClumpArrays
+from .insertion import fill_region_with_clumps
 from .orientations import random_orientations
 from .step import FragmentationOffWarning
 from .template import ClumpTemplate
 
-__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning", "random_orientations"]
+__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning", "fill_region_with_clumps",
+           "random_orientations"]

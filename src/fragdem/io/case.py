@@ -443,11 +443,25 @@ MAX_CLUMP_SPHERES = 1000
 Vector4 = Annotated[list[Float], annotated_types.Len(4, 4)]
 
 
+class ClumpInsertSection(_Section):
+    """Clumps placed in a region by random sequential addition with random orientations
+    (fragdem.clumps.insertion.fill_region_with_clumps): exactly one of ``count`` and
+    ``volume_fraction``."""
+
+    region: RegionSection
+    count: Annotated[Int, annotated_types.Ge(0), annotated_types.Le(MAX_CLUMPS)] | None = None
+    volume_fraction: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(0.6)] | None = None
+    seed: Annotated[Int, annotated_types.Ge(0)] = 0
+    max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
+    on_shortfall: Literal["error", "warn"] = "error"
+
+
 class ClumpGroupSection(_Section):
     """One group of rigid clumps of one shape (fragdem.clumps): the template's sphere
     ``centres`` and ``radii`` (any frame: moved to its centre of mass and principal axes),
-    the clumps' centres of mass ``positions``, and their ``orientations`` (unit quaternions
-    (w, x, y, z), one per position) or ``random_orientations`` (a seed)."""
+    and either the clumps' centres of mass ``positions`` with their ``orientations`` (unit
+    quaternions (w, x, y, z), one per position) or ``random_orientations`` (a seed), or
+    ``insert`` (a region fill, random orientations)."""
 
     material: Name
     centres: Annotated[list[Vector3], annotated_types.MinLen(1),
@@ -455,7 +469,8 @@ class ClumpGroupSection(_Section):
     radii: Annotated[list[Positive], annotated_types.MinLen(1),
                      annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
     positions: Annotated[list[Vector3], annotated_types.MinLen(1),
-                         annotated_types.MaxLen(MAX_CLUMPS)]
+                         annotated_types.MaxLen(MAX_CLUMPS)] | None = None
+    insert: ClumpInsertSection | None = None
     orientations: list[Vector4] | None = None
     random_orientations: Annotated[Int, annotated_types.Ge(0)] | None = None
     velocity: Vector3 | None = None
@@ -1013,10 +1028,31 @@ def _cross_check(case: Case):
         if len(group.radii) != len(group.centres):
             raise ValidationError(f"{path}.radii has {len(group.radii)} values: must have one "
                                   f"per centre ({len(group.centres)})")
+        if (group.positions is None) == (group.insert is None):
+            raise ValidationError(f"{path}: give exactly one of positions and insert (a region "
+                                  f"fill); got {'both' if group.insert else 'neither'}")
+        if group.insert is not None:
+            for key in ("orientations", "random_orientations"):
+                if getattr(group, key) is not None:
+                    raise ValidationError(f"{path}.{key} is not allowed with insert: a fill "
+                                          "draws the orientations (random, from insert.seed)")
+            insert = group.insert
+            if (insert.count is None) == (insert.volume_fraction is None):
+                raise ValidationError(f"{path}.insert: give exactly one of count and "
+                                      "volume_fraction")
+            region = insert.region
+            _check_keys(f"{path}.insert.region", _given(region), REGION_KEYS[region.type],
+                        REGION_KEYS[region.type][1:], f"type = {region.type!r}")
+            if region.type == "box" and not all(high > low for low, high in
+                                                zip(region.lower, region.upper)):
+                raise ValidationError(f"{path}.insert.region.upper = {region.upper} is out of "
+                                      f"range: must exceed lower = {region.lower} along every "
+                                      "axis")
         if group.orientations is not None and group.random_orientations is not None:
             raise ValidationError(f"{path}: give at most one of orientations and "
                                   "random_orientations (a seed); got both")
-        if group.orientations is not None and len(group.orientations) != len(group.positions):
+        if group.orientations is not None and group.positions is not None \
+                and len(group.orientations) != len(group.positions):
             raise ValidationError(f"{path}.orientations has {len(group.orientations)} entries: "
                                   f"must have one per position ({len(group.positions)})")
         if model.domain is not None and any(model.domain.periodic):
@@ -1330,18 +1366,49 @@ def _add_clump_group(simulation, path: str, domain, group: ClumpGroupSection):
     """The clumps of one [[clumps]] entry (after the [[particles]]: the first run refuses
     overlaps between them)."""
     from ..clumps import ClumpTemplate, random_orientations
-    positions = np.asarray(group.positions, dtype=np.float64)
-    orientations = group.orientations
-    if group.random_orientations is not None:
-        orientations = random_orientations(positions.shape[0], group.random_orientations)
     with _context(path):
         template = ClumpTemplate(centres=group.centres, radii=group.radii)
+    if group.insert is not None:
+        positions, orientations = _fill_clumps(simulation, path, group.insert, template)
+        if positions.shape[0] == 0:
+            return
+    else:
+        positions = np.asarray(group.positions, dtype=np.float64)
+        orientations = group.orientations
+        if group.random_orientations is not None:
+            orientations = random_orientations(positions.shape[0], group.random_orientations)
+    with _context(path):
         simulation.add_clumps(template=template, positions=positions,
                               orientations=orientations, material=group.material,
                               velocities=group.velocity,
                               angular_velocities=group.angular_velocity)
     _check_inside_domain(path, domain, simulation.particles.positions[
         simulation.particles.clump >= 0])
+
+
+def _fill_clumps(simulation, path: str, insert: ClumpInsertSection, template):
+    """(positions, orientations) of the clumps of one ``insert``: off every particle placed
+    before them and off the walls."""
+    from ..clumps.insertion import fill_region_with_clumps
+    from ..insertion import BoxRegion, CylinderRegion, InsertionError, wall_obstacles
+    with _context(f"{path}.insert.region"):
+        region = _region(insert.region, BoxRegion, CylinderRegion)
+    particles = simulation.particles
+    with _context(f"{path}.insert"):
+        try:
+            return fill_region_with_clumps(
+                region, template, count=insert.count, volume_fraction=insert.volume_fraction,
+                seed=insert.seed, existing_positions=particles.positions,
+                existing_radii=particles.radii, max_attempts_per_clump=insert.max_attempts,
+                walls=wall_obstacles(simulation))
+        except InsertionError as error:
+            if insert.on_shortfall == "error" or error.placed_count == 0:
+                raise
+            warnings.warn(f"{path}.insert: {error.placed_count} of the "
+                          f"{error.requested_count} requested clumps fit in the region and are "
+                          f"inserted (on_shortfall = 'warn'): {error}",
+                          InsertionShortfallWarning, stacklevel=2)
+            return error.positions, error.orientations
 
 
 def _check_feed_mode(path: str, feed: FeedSection):
