@@ -3,7 +3,7 @@ times as many free spheres (the same sphere radius, the same box, the same steps
 
   python benchmarks/clumps.py                        # 20,000 clumps against 80,000 spheres
   python benchmarks/clumps.py --clumps 2000          # 2,000 against 8,000 (about a minute)
-  python benchmarks/clumps.py --threads 4 --settle 3000 --steps 2000 --json clumps.json
+  python benchmarks/clumps.py --threads 4 --settle 5000 --steps 2000 --json clumps.json
 
 The case is the settled bed of benchmarks/settled_bed (spheres of radius 1 mm, 2500 kg/m^3,
 Y = 1e7 Pa, nu = 0.3, e = 0.5, mu = 0.5, dt = 1e-5 s, skin 0.2 mm, model hertz + tangential
@@ -86,6 +86,7 @@ def timed(kind: str, clumps: int, threads: int, settle: int, steps: int) -> dict
     sim.run(1, progress=False)
     first_step = time.perf_counter() - started
     sim.run(settle - 1, progress=False)
+    builds = sim.neighbors.builds
     start = time.perf_counter()
     sim.run(steps, progress=False)
     elapsed = time.perf_counter() - start
@@ -96,6 +97,7 @@ def timed(kind: str, clumps: int, threads: int, settle: int, steps: int) -> dict
             "sphere_steps_per_s": spheres * steps / elapsed,
             "ns_per_sphere_step": 1e9 * elapsed / (spheres * steps),
             "contacts": sim.contact_count(), "neighbor_builds": sim.neighbors.builds,
+            "timed_neighbor_builds": sim.neighbors.builds - builds,
             "kinetic_energy": sum(sim.kinetic_energy()),
             "max_z": float(sim.particles.positions[:, 2].max())}
 
@@ -105,7 +107,7 @@ def main(argv=None):
     parser.add_argument("--clumps", type=int, default=20000,
                         help="clumps in the clump bed; the sphere bed has four times as many")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--settle", type=int, default=3000)
+    parser.add_argument("--settle", type=int, default=5000)
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--json", help="write the results to this file as well")
     args = parser.parse_args(argv)
@@ -120,7 +122,8 @@ def main(argv=None):
         print(f"{result['kind']:8s} {result['spheres']:7d} spheres ({result['clumps']} clumps)"
               f"  {result['ns_per_sphere_step']:8.1f} ns per sphere-step"
               f"  {result['sphere_steps_per_s'] / 1e6:7.3f} M sphere-steps/s"
-              f"  contacts {result['contacts']}, builds {result['neighbor_builds']}")
+              f"  contacts {result['contacts']}, builds {result['neighbor_builds']} "
+              f"({result['timed_neighbor_builds']} timed)")
     print(f"ratio clumps / spheres (time per sphere-step): {ratio:.3f}")
     if args.json:
         with open(args.json, "w") as handle:

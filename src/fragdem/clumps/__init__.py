@@ -9,6 +9,7 @@
   damage.py     damage per particle and clump while clumps exist (nothing fragments)
   orientations.py  random orientations (uniform over the rotations) for insertion
   insertion.py  filling a region with clumps that overlap nothing (random orientations)
+  feed.py       ClumpFeed: clumps fed during a run
 """
 from .arrays import ClumpArrays
 from .insertion import fill_region_with_clumps

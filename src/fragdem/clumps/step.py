@@ -35,9 +35,6 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
         raise ValidationError(f"template = {template!r} must be a fragdem.ClumpTemplate")
     if material is None:
         raise ValidationError("add_clumps needs material= (the name of a material)")
-    if sim._running:
-        raise ValidationError("add_clumps during a run (from a stage or an operation) is not "
-                              "supported yet: add clumps between runs")
     _refuse_unsupported(sim)
     positions = _rows("positions", positions, 3, None)
     count = positions.shape[0]
@@ -81,6 +78,13 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
     particles.masses[rows] = mass
     particles.clump[rows] = np.repeat(np.arange(first_row, first_row + count, dtype=np.int32),
                                       spheres)
+    if sim._running:
+        # inserted during a run (a feed): the next half kick takes the loads of a body that
+        # touches nothing, its weight M g (the clump sums F_1 + sum_{k>1} (F_k - m_k g) with
+        # lever arms on F_k - m_k g: every F_k = m_k g gives F = M g and no torque), where a
+        # sphere fed during a run starts from zero force
+        particles.forces[rows] = mass * np.asarray(sim.gravity, np.float64)
+        particles.torques[rows] = 0.0
     if template not in clumps.templates:
         clumps.templates.append(template)
     return clumps.append(

@@ -398,7 +398,9 @@ class FeedSection(_Section):
     material: Name
     region: RegionSection | None = None
     face: FaceSection | None = None
-    distribution: dict[str, Any]
+    # the spheres' sizes, or (region mode) the shape of rigid clumps to feed instead
+    distribution: dict[str, Any] | None = None
+    clump: "ClumpShapeSection | None" = None
     mass_rate: Positive | None = None
     particle_rate: Positive | None = None
     top_up_count: Annotated[Int, annotated_types.Ge(1),
@@ -441,6 +443,18 @@ class ParticleGroupSection(_Section):
 MAX_CLUMPS = 1_000_000
 MAX_CLUMP_SPHERES = 1000
 Vector4 = Annotated[list[Float], annotated_types.Len(4, 4)]
+
+
+class ClumpShapeSection(_Section):
+    """The shape of a rigid clump (fragdem.ClumpTemplate): sphere centres and radii."""
+
+    centres: Annotated[list[Vector3], annotated_types.MinLen(1),
+                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+    radii: Annotated[list[Positive], annotated_types.MinLen(1),
+                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+
+
+FeedSection.model_rebuild()   # (its clump shape is declared here, after it)
 
 
 class ClumpInsertSection(_Section):
@@ -1068,8 +1082,28 @@ def _cross_check(case: Case):
                                   f"mass_rate = {feed.mass_rate!r}, particle_rate = "
                                   f"{feed.particle_rate!r}, top_up_count = "
                                   f"{feed.top_up_count!r})")
+        if feed.clump is not None and feed.mode != "region":
+            raise ValidationError(f"{path}.clump: clumps in a stream feed (mode = "
+                                  f"{feed.mode!r}) are not supported yet: use mode = "
+                                  "\"region\"")
         _check_feed_mode(path, feed)
-        _distribution(f"{path}.distribution", feed.distribution)
+        if (feed.distribution is None) == (feed.clump is None):
+            raise ValidationError(f"{path}: give exactly one of distribution (spheres) and "
+                                  f"clump (a clump shape); got "
+                                  f"{'neither' if feed.clump is None else 'both'}")
+        if feed.clump is not None:
+            if feed.pooled_attempts:
+                raise ValidationError(f"{path}.pooled_attempts = true is not supported for "
+                                      "a clump feed (each clump has max_attempts tries)")
+            if len(feed.clump.radii) != len(feed.clump.centres):
+                raise ValidationError(f"{path}.clump.radii has {len(feed.clump.radii)} "
+                                      "values: must have one per centre "
+                                      f"({len(feed.clump.centres)})")
+            if model.domain is not None and any(model.domain.periodic):
+                raise ValidationError(f"{path}: clumps in a periodic domain are not "
+                                      "supported yet")
+        else:
+            _distribution(f"{path}.distribution", feed.distribution)
         used.append(feed.material)
 
     used = sorted(set(used), key=names.index)
@@ -1453,6 +1487,20 @@ def _check_feed_mode(path: str, feed: FeedSection):
 
 def _feed(case: Case, feed: FeedSection, name: str):
     """The feed operation of a [[feeds]] entry."""
+    if feed.clump is not None:
+        from ..clumps import ClumpTemplate
+        from ..clumps.feed import ClumpFeed
+        from ..insertion import BoxRegion, CylinderRegion
+        with _context(f"{name}.clump"):
+            template = ClumpTemplate(centres=feed.clump.centres, radii=feed.clump.radii)
+        return ClumpFeed(_region(feed.region, BoxRegion, CylinderRegion), template,
+                         feed.material, mass_rate=feed.mass_rate,
+                         particle_rate=feed.particle_rate, top_up_count=feed.top_up_count,
+                         velocity=feed.velocity, every=100 if feed.every is None else feed.every,
+                         seed=feed.seed, start_time=feed.start_time,
+                         end_time=math.inf if feed.end_time is None else feed.end_time,
+                         max_attempts_per_clump=feed.max_attempts, max_count=feed.max_count,
+                         max_mass=feed.max_mass, name=name)
     distribution = _distribution(f"{name}.distribution", feed.distribution)
     common = dict(mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
                   velocity=feed.velocity, seed=feed.seed, start_time=feed.start_time,
