@@ -15,10 +15,10 @@ kernel (:func:`fragdem.contact.kernels.pair_forces`), the loads on the plane wal
 left pending to the next, as ``_advance`` does when nothing looks at the particles in between.
 With rigid clumps (``clump_arguments``) the first pass is that of
 :func:`fragdem.clumps.step.initial_integrate_step`: the pending closing kick of the spheres
-(:func:`fragdem.integrate.final_integrate`) and of the clumps
-(:func:`fragdem.clumps.integrate.final_integrate_clumps`), the half kick and drift of the
-spheres (:func:`fragdem.integrate.initial_integrate`) and of the clumps, which place their
-spheres (:func:`fragdem.clumps.integrate.initial_integrate_clumps`), then the displacement test
+(:func:`fragdem.integrate.final_integrate`), the half kick and drift of the spheres
+(:func:`fragdem.integrate.initial_integrate`), the pending kick, half kick and drift of the
+clumps, which place their spheres (:func:`fragdem.clumps.integrate.initial_integrate_clumps`),
+then the displacement test
 (:func:`fragdem.clumps.integrate.displacement_since_build`).
 
 The simulation chooses ``steps`` so that nothing is due before the last of them (no output, no
@@ -44,8 +44,7 @@ from .contact import kernel_cache
 from .contact.kernels import pair_forces
 from .clumps import integrate as clump_integrate
 from .clumps import rotation as clump_rotation
-from .clumps.integrate import (displacement_since_build, final_integrate_clumps,
-                               initial_integrate_clumps)
+from .clumps.integrate import displacement_since_build, initial_integrate_clumps
 from .contact.mesh_kernels import candidate_drift, mesh_wall_forces, plane_wall_loads
 from .integrate import final_integrate, initial_integrate, initial_integrate_and_displacement
 from .motion import mesh_motion_arrays, plane_motion_arrays
@@ -86,8 +85,8 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
     tuples hold.
 
     ``clump_arguments``: None without clumps, else the arguments of
-    :func:`fragdem.clumps.integrate.initial_integrate_clumps` (the same as those of
-    ``final_integrate_clumps``), whose particle arrays are the ones named here."""
+    :func:`fragdem.clumps.integrate.initial_integrate_clumps` but the first (the pending
+    kick), whose particle arrays are the ones named here."""
     pending = kick_pending
     for done in range(steps):
         if clump_arguments is not None:
@@ -95,10 +94,9 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
             if pending:
                 final_integrate(count, velocities, angular_velocities, forces, torques, masses,
                                 radii, timestep)
-                final_integrate_clumps(*clump_arguments)
             initial_integrate(count, positions, velocities, angular_velocities, forces,
                               torques, masses, radii, timestep)
-            initial_integrate_clumps(*clump_arguments)
+            initial_integrate_clumps(pending, *clump_arguments)
             largest = displacement_since_build(count, positions, reference_positions, radii,
                                                reference_radii, moved)
         else:

@@ -77,9 +77,9 @@ def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
             free = True
             for k in range(spheres):
                 for axis in range(3):   # x_k = X + R b_k
-                    candidate[k, axis] = centre[axis] + (rotation[axis, 0] * body[k, 0]
-                                                         + rotation[axis, 1] * body[k, 1]
-                                                         + rotation[axis, 2] * body[k, 2])
+                    candidate[k, axis] = centre[axis] + (rotation[3 * axis] * body[k, 0]
+                                                         + rotation[3 * axis + 1] * body[k, 1]
+                                                         + rotation[3 * axis + 2] * body[k, 2])
                 if _overlaps_any(candidate[k], radii[k], sphere_positions, sphere_radii,
                                  cell_head, next_in_cell, existing_positions, existing_radii,
                                  existing_start, existing_members, grid_origin, cell_size,

@@ -64,9 +64,9 @@ def _clump_loads(c, member_start, member_rows, member_body, orientations, partic
         by = member_body[slot, 1]
         bz = member_body[slot, 2]
         if bx != 0.0 or by != 0.0 or bz != 0.0:
-            rx = rotation[0, 0] * bx + rotation[0, 1] * by + rotation[0, 2] * bz
-            ry = rotation[1, 0] * bx + rotation[1, 1] * by + rotation[1, 2] * bz
-            rz = rotation[2, 0] * bx + rotation[2, 1] * by + rotation[2, 2] * bz
+            rx = rotation[0] * bx + rotation[1] * by + rotation[2] * bz
+            ry = rotation[3] * bx + rotation[4] * by + rotation[5] * bz
+            rz = rotation[6] * bx + rotation[7] * by + rotation[8] * bz
             tx += ry * cz - rz * cy
             ty += rz * cx - rx * cz
             tz += rx * cy - ry * cx
@@ -99,14 +99,14 @@ def _rotational_kick(c, half, orientations, angular_velocities, momenta, inertia
             angular_velocities[c, axis] += spin * torques[c, axis]
         for axis in range(3):   # pi = I R^T omega (derived)
             momenta[c, axis] = inertia[c, axis] * (
-                rotation[0, axis] * angular_velocities[c, 0]
-                + rotation[1, axis] * angular_velocities[c, 1]
-                + rotation[2, axis] * angular_velocities[c, 2])
+                rotation[axis] * angular_velocities[c, 0]
+                + rotation[3 + axis] * angular_velocities[c, 1]
+                + rotation[6 + axis] * angular_velocities[c, 2])
     else:
         for axis in range(3):   # pi += dt/2 R^T T
-            momenta[c, axis] += half * (rotation[0, axis] * torques[c, 0]
-                                        + rotation[1, axis] * torques[c, 1]
-                                        + rotation[2, axis] * torques[c, 2])
+            momenta[c, axis] += half * (rotation[axis] * torques[c, 0]
+                                        + rotation[3 + axis] * torques[c, 1]
+                                        + rotation[6 + axis] * torques[c, 2])
         _angular_velocity(c, rotation, angular_velocities, momenta, inertia)
 
 
@@ -117,8 +117,8 @@ def _angular_velocity(c, rotation, angular_velocities, momenta, inertia):
     wy = momenta[c, 1] / inertia[c, 1]
     wz = momenta[c, 2] / inertia[c, 2]
     for axis in range(3):
-        angular_velocities[c, axis] = (rotation[axis, 0] * wx + rotation[axis, 1] * wy
-                                       + rotation[axis, 2] * wz)
+        angular_velocities[c, axis] = (rotation[3 * axis] * wx + rotation[3 * axis + 1] * wy
+                                       + rotation[3 * axis + 2] * wz)
 
 
 @njit(cache=True, inline="always")
@@ -137,9 +137,9 @@ def _place_members(c, positions, velocities, orientations, angular_velocities, m
         bx = member_body[slot, 0]
         by = member_body[slot, 1]
         bz = member_body[slot, 2]
-        rx = rotation[0, 0] * bx + rotation[0, 1] * by + rotation[0, 2] * bz
-        ry = rotation[1, 0] * bx + rotation[1, 1] * by + rotation[1, 2] * bz
-        rz = rotation[2, 0] * bx + rotation[2, 1] * by + rotation[2, 2] * bz
+        rx = rotation[0] * bx + rotation[1] * by + rotation[2] * bz
+        ry = rotation[3] * bx + rotation[4] * by + rotation[5] * bz
+        rz = rotation[6] * bx + rotation[7] * by + rotation[8] * bz
         if place:
             particle_positions[row, 0] = positions[c, 0] + rx
             particle_positions[row, 1] = positions[c, 1] + ry
@@ -203,19 +203,27 @@ def advance_free_clumps(steps, timestep, positions, velocities, orientations,
 
 
 @njit(parallel=True, cache=True)
-def initial_integrate_clumps(count, timestep, positions, velocities, orientations,
+def initial_integrate_clumps(pending, count, timestep, positions, velocities, orientations,
                              angular_velocities, momenta, masses, inertia, forces, torques,
                              member_start, member_rows, member_body, particle_positions,
                              particle_velocities, particle_angular_velocities,
                              particle_masses, gravity, particle_forces, particle_torques):
-    """The loads of each clump from its spheres' (:func:`_clump_loads`); V += dt/2 F/M,
-    X += dt V; pi += dt/2 R^T T and the free rotation over dt; then the clump's spheres placed
-    (see the module docstring)."""
+    """The loads of each clump from its spheres' (:func:`_clump_loads`); with ``pending``
+    first the closing half kick of the step before (the kicks of
+    :func:`final_integrate_clumps`: the loads are the same, so they are summed once and the
+    spheres placed once, with the bits of the two kernels called one after the other); then
+    V += dt/2 F/M, X += dt V; pi += dt/2 R^T T and the free rotation over dt; then the
+    clump's spheres placed (see the module docstring)."""
     half = 0.5 * timestep
     for c in prange(count):
         _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
                      gravity, particle_forces, particle_torques, forces, torques)
         kick = half / masses[c]
+        if pending:
+            for axis in range(3):
+                velocities[c, axis] += kick * forces[c, axis]
+            _rotational_kick(c, half, orientations, angular_velocities, momenta, inertia,
+                             torques)
         for axis in range(3):
             velocities[c, axis] += kick * forces[c, axis]
         _rotational_kick(c, half, orientations, angular_velocities, momenta, inertia, torques)

@@ -14,18 +14,16 @@ from numba import njit
 
 @njit(cache=True, inline="always")
 def rotation_matrix(q0, q1, q2, q3):
-    """R(q) of a unit quaternion (w, x, y, z): the body frame's axes are its columns."""
-    matrix = np.empty((3, 3))
-    matrix[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    matrix[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
-    matrix[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
-    matrix[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
-    matrix[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    matrix[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
-    matrix[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
-    matrix[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
-    matrix[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-    return matrix
+    """R(q) of a unit quaternion (w, x, y, z), row by row as nine numbers (r00, r01, r02,
+    r10, ..., r22): the body frame's axes are its columns. (A tuple, not an array: an array
+    made in a kernel is a heap allocation per clump and call, which cost more than the
+    arithmetic of the clump kernels.)"""
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3),
+            2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
+            2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1),
+            q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
 
 
 @njit(cache=True, inline="always")
@@ -47,21 +45,22 @@ def body_axis_rotation(axis, inertia, momentum, orientation, tau):
     momentum turns the other way, pi <- R_k(phi)^T pi, so R(q) pi (the world-frame angular
     momentum) is unchanged. ``momentum`` (3,) and ``orientation`` (4,) in place."""
     angle = tau * momentum[axis] / inertia[axis]
-    cosine = math.cos(angle)
-    sine = math.sin(angle)
+    half_cosine = math.cos(0.5 * angle)
+    half_sine = math.sin(0.5 * angle)
+    # cos phi and sin phi from the half angle (double-angle formulas): one sine and cosine
+    # per turn, not two (they were most of the clump kernels' time)
+    cosine = (half_cosine - half_sine) * (half_cosine + half_sine)
+    sine = 2.0 * half_sine * half_cosine
     i = (axis + 1) % 3
     j = (axis + 2) % 3
     first = momentum[i]
     second = momentum[j]
     momentum[i] = cosine * first + sine * second
     momentum[j] = cosine * second - sine * first
-    half_cosine = math.cos(0.5 * angle)
-    half_sine = math.sin(0.5 * angle)
-    turn = np.zeros(4)
-    turn[0] = half_cosine
-    turn[axis + 1] = half_sine
+    # the turn (cos phi/2, sin phi/2 e_k), as numbers (no array: see rotation_matrix)
     product = multiply(orientation[0], orientation[1], orientation[2], orientation[3],
-                       turn[0], turn[1], turn[2], turn[3])
+                       half_cosine, half_sine if axis == 0 else 0.0,
+                       half_sine if axis == 1 else 0.0, half_sine if axis == 2 else 0.0)
     for component in range(4):
         orientation[component] = product[component]
 

@@ -192,8 +192,9 @@ def _clump_arguments(sim, member_rows):
 
 def quiet_step_arguments(sim):
     """The clumps' argument group of the compiled loop of quiet steps
-    (:func:`fragdem.multistep.advance_quiet_steps`): the arguments of the clump kernels, None
-    without clumps. The member rows stay valid in the loop: it returns before a neighbour
+    (:func:`fragdem.multistep.advance_quiet_steps`): the arguments of the clump kernels but
+    the first of ``initial_integrate_clumps`` (the pending kick, the loop's), None without
+    clumps. The member rows stay valid in the loop: it returns before a neighbour
     build, the only place where rows move."""
     if not sim.clumps.count:
         return None
@@ -205,14 +206,17 @@ def initial_integrate_step(sim, pending: bool):
     of every sphere (fragdem.integrate; the clumps' spheres are then placed from their
     clumps), of every clump, and the neighbour-list test. Returns what
     Simulation._finish_step takes: True / False from the test, None without a valid list."""
-    if pending:
-        final_integrate_step(sim)
     particles = sim.particles
+    if pending:
+        # (the clumps' closing kick in initial_integrate_clumps: the same bits)
+        final_integrate(particles.count, particles.velocities, particles.angular_velocities,
+                        particles.forces, particles.torques, particles.masses, particles.radii,
+                        sim.timestep)
     initial_integrate(particles.count, particles.positions, particles.velocities,
                       particles.angular_velocities, particles.forces, particles.torques,
                       particles.masses, particles.radii, sim.timestep)
     member_rows = sim.clumps.member_rows(sim)
-    initial_integrate_clumps(*_clump_arguments(sim, member_rows))
+    initial_integrate_clumps(pending, *_clump_arguments(sim, member_rows))
     neighbors = sim.neighbors
     if not (neighbors.valid and neighbors.reference_positions.shape[0] == particles.count):
         return None
