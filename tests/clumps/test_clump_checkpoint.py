@@ -64,4 +64,4 @@ def test_every_attribute_of_the_clump_state_is_listed():
         assert set(vars(obj)) - (obj.STATE_ATTRIBUTES | obj.NOT_IN_STATE) == set()
     template = clumps.templates[0]
     assert set(vars(template)) == set(template.STATE_ARRAYS) | {
-        name for name, _ in template.STATE_VALUES}
+        name for name, _ in template.STATE_VALUES} | template.NOT_IN_STATE

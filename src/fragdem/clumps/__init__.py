@@ -1,6 +1,7 @@
 """Rigid clumps of spheres (non-spherical particles, multisphere).
 
   template.py   ClumpTemplate: centres and radii, mass properties of their union
+  from_mesh.py  templates from a closed triangle mesh (inscribed spheres, volume error)
   rotation.py   unit quaternions, the rotations of the NO_SQUISH splitting
   integrate.py  numba kernels: loads on clumps, velocity Verlet with NO_SQUISH rotation
   arrays.py     ClumpArrays (sim.clumps): the clumps' state, their member spheres
@@ -12,10 +13,11 @@
   feed.py       ClumpFeed: clumps fed during a run
 """
 from .arrays import ClumpArrays
+from .from_mesh import MeshFit, template_from_mesh
 from .insertion import fill_region_with_clumps
 from .orientations import random_orientations
 from .step import FragmentationOffWarning
 from .template import ClumpTemplate
 
-__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning", "fill_region_with_clumps",
-           "random_orientations"]
+__all__ = ["ClumpArrays", "ClumpTemplate", "FragmentationOffWarning", "MeshFit",
+           "fill_region_with_clumps", "random_orientations", "template_from_mesh"]

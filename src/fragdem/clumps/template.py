@@ -90,6 +90,9 @@ class ClumpTemplate:
         # the size of the clump in the breakage criterion: the diameter of the sphere of the
         # same volume
         self.equivalent_diameter = float((6.0 * self.volume / math.pi) ** (1.0 / 3.0))
+        # how the spheres fit a mesh (fragdem.clumps.from_mesh.MeshFit), for a template made
+        # from one; not in the state (a loaded template has None)
+        self.mesh_fit = None
 
     # -- state (checkpoints): the computed properties as they are, so that a loaded template
     # is the same to the bit (nothing is integrated again)
@@ -98,6 +101,9 @@ class ClumpTemplate:
     STATE_VALUES = (("sphere_count", "int"), ("overlapping", "bool"), ("volume", "float"),
                     ("volume_error", "float"), ("inertia_error", "float"),
                     ("equivalent_diameter", "float"))
+    # the report of a fill of a mesh (fragdem.clumps.from_mesh): what the template was made
+    # from, not what it is; a loaded template has None
+    NOT_IN_STATE = frozenset({"mesh_fit"})
 
     def state_dict(self) -> dict:
         """The body-frame spheres and every computed property."""
@@ -119,6 +125,7 @@ class ClumpTemplate:
                   "input_rotation": (3, 3)}
         for name in cls.STATE_ARRAYS:
             setattr(template, name, state.array(name, np.float64, shapes[name]))
+        template.mesh_fit = None
         if spheres < 1 or not np.all(template.radii > 0.0):
             raise StateError(f"{state.name('radii', 'array')}: a clump template needs one "
                              "sphere or more, of radii > 0")

@@ -446,12 +446,21 @@ Vector4 = Annotated[list[Float], annotated_types.Len(4, 4)]
 
 
 class ClumpShapeSection(_Section):
-    """The shape of a rigid clump (fragdem.ClumpTemplate): sphere centres and radii."""
+    """The shape of a rigid clump (fragdem.ClumpTemplate): sphere ``centres`` and ``radii``,
+    or a closed triangle ``mesh`` file (relative to the case file; ``mesh_scale``) filled with
+    inscribed spheres to ``volume_tolerance`` (fragdem.clumps.from_mesh.template_from_mesh,
+    with ``grid`` and ``max_spheres``)."""
 
     centres: Annotated[list[Vector3], annotated_types.MinLen(1),
-                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)] | None = None
     radii: Annotated[list[Positive], annotated_types.MinLen(1),
-                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
+                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)] | None = None
+    mesh: Name | None = None
+    mesh_scale: Positive = 1.0
+    volume_tolerance: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(0.5)] = 0.05
+    grid: Annotated[Int, annotated_types.Ge(4), annotated_types.Le(200)] = 40
+    max_spheres: Annotated[Int, annotated_types.Ge(1),
+                           annotated_types.Le(MAX_CLUMP_SPHERES)] = 400
 
 
 FeedSection.model_rebuild()   # (its clump shape is declared here, after it)
@@ -470,18 +479,14 @@ class ClumpInsertSection(_Section):
     on_shortfall: Literal["error", "warn"] = "error"
 
 
-class ClumpGroupSection(_Section):
-    """One group of rigid clumps of one shape (fragdem.clumps): the template's sphere
-    ``centres`` and ``radii`` (any frame: moved to its centre of mass and principal axes),
-    and either the clumps' centres of mass ``positions`` with their ``orientations`` (unit
-    quaternions (w, x, y, z), one per position) or ``random_orientations`` (a seed), or
-    ``insert`` (a region fill, random orientations)."""
+class ClumpGroupSection(ClumpShapeSection):
+    """One group of rigid clumps of one shape (fragdem.clumps): the template (its sphere
+    ``centres`` and ``radii`` in any frame, moved to its centre of mass and principal axes,
+    or a ``mesh``: ClumpShapeSection), and either the clumps' centres of mass ``positions``
+    with their ``orientations`` (unit quaternions (w, x, y, z), one per position) or
+    ``random_orientations`` (a seed), or ``insert`` (a region fill, random orientations)."""
 
     material: Name
-    centres: Annotated[list[Vector3], annotated_types.MinLen(1),
-                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
-    radii: Annotated[list[Positive], annotated_types.MinLen(1),
-                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
     positions: Annotated[list[Vector3], annotated_types.MinLen(1),
                          annotated_types.MaxLen(MAX_CLUMPS)] | None = None
     insert: ClumpInsertSection | None = None
@@ -938,6 +943,40 @@ def _check_keys(path: str, given: dict, allowed, required, what: str):
             raise ValidationError(f"{path}.{key} is required for {what}")
 
 
+def _check_clump_shape(path: str, shape: ClumpShapeSection):
+    """A clump shape is either centres and radii (one per centre) or a mesh file, and the
+    mesh's settings only go with a mesh."""
+    spheres = shape.centres is not None or shape.radii is not None
+    if spheres == (shape.mesh is not None):
+        raise ValidationError(f"{path}: give either centres and radii or mesh (a closed "
+                              f"triangle mesh file); got {'both' if spheres else 'neither'}")
+    if spheres:
+        if shape.centres is None or shape.radii is None:
+            missing = "centres" if shape.centres is None else "radii"
+            raise ValidationError(f"{path}.{missing} is required with "
+                                  f"{'radii' if missing == 'centres' else 'centres'}")
+        if len(shape.radii) != len(shape.centres):
+            raise ValidationError(f"{path}.radii has {len(shape.radii)} values: must have one "
+                                  f"per centre ({len(shape.centres)})")
+        for key in ("mesh_scale", "volume_tolerance", "grid", "max_spheres"):
+            if key in shape.model_fields_set and getattr(shape, key) != \
+                    ClumpShapeSection.model_fields[key].default:
+                raise ValidationError(f"{path}.{key} is only allowed with mesh")
+
+
+def _clump_template(case, path: str, shape: ClumpShapeSection):
+    """The fragdem.ClumpTemplate of a clump shape (its mesh file relative to the case)."""
+    from ..clumps import ClumpTemplate
+    if shape.mesh is None:
+        with _context(path):
+            return ClumpTemplate(centres=shape.centres, radii=shape.radii)
+    from ..clumps.from_mesh import template_from_mesh
+    with _context(f"{path}.mesh = {shape.mesh!r}"):
+        return template_from_mesh(case.resolve(shape.mesh), scale=shape.mesh_scale,
+                                  volume_tolerance=shape.volume_tolerance, grid=shape.grid,
+                                  max_spheres=shape.max_spheres)
+
+
 def _given(section: BaseModel) -> dict:
     """Keys of a section that were given (not None)."""
     return {key: value for key, value in section if value is not None
@@ -1039,9 +1078,7 @@ def _cross_check(case: Case):
     for index, group in enumerate(model.clumps):
         path = f"clumps[{index}]"
         _check_name(f"{path}.material", group.material, names)
-        if len(group.radii) != len(group.centres):
-            raise ValidationError(f"{path}.radii has {len(group.radii)} values: must have one "
-                                  f"per centre ({len(group.centres)})")
+        _check_clump_shape(path, group)
         if (group.positions is None) == (group.insert is None):
             raise ValidationError(f"{path}: give exactly one of positions and insert (a region "
                                   f"fill); got {'both' if group.insert else 'neither'}")
@@ -1095,10 +1132,7 @@ def _cross_check(case: Case):
             if feed.pooled_attempts:
                 raise ValidationError(f"{path}.pooled_attempts = true is not supported for "
                                       "a clump feed (each clump has max_attempts tries)")
-            if len(feed.clump.radii) != len(feed.clump.centres):
-                raise ValidationError(f"{path}.clump.radii has {len(feed.clump.radii)} "
-                                      "values: must have one per centre "
-                                      f"({len(feed.clump.centres)})")
+            _check_clump_shape(f"{path}.clump", feed.clump)
             if model.domain is not None and any(model.domain.periodic):
                 raise ValidationError(f"{path}: clumps in a periodic domain are not "
                                       "supported yet")
@@ -1381,7 +1415,7 @@ def _build(case: Case, compile_early: bool = False):
                 placed_positions.append(positions)
                 placed_radii.append(radii)
     for index, group in enumerate(model.clumps):
-        _add_clump_group(simulation, f"clumps[{index}]", model.domain, group)
+        _add_clump_group(case, simulation, f"clumps[{index}]", model.domain, group)
     if simulation.particles.count == 0 and not model.feeds:
         raise ValidationError("particles: the case creates no particles and has no [[feeds]]: "
                               "give a [[particles]] or [[clumps]] entry, or a feed that "
@@ -1396,12 +1430,11 @@ def _build(case: Case, compile_early: bool = False):
     return simulation
 
 
-def _add_clump_group(simulation, path: str, domain, group: ClumpGroupSection):
+def _add_clump_group(case, simulation, path: str, domain, group: ClumpGroupSection):
     """The clumps of one [[clumps]] entry (after the [[particles]]: the first run refuses
     overlaps between them)."""
-    from ..clumps import ClumpTemplate, random_orientations
-    with _context(path):
-        template = ClumpTemplate(centres=group.centres, radii=group.radii)
+    from ..clumps import random_orientations
+    template = _clump_template(case, path, group)
     if group.insert is not None:
         positions, orientations = _fill_clumps(simulation, path, group.insert, template)
         if positions.shape[0] == 0:
@@ -1488,11 +1521,9 @@ def _check_feed_mode(path: str, feed: FeedSection):
 def _feed(case: Case, feed: FeedSection, name: str):
     """The feed operation of a [[feeds]] entry."""
     if feed.clump is not None:
-        from ..clumps import ClumpTemplate
         from ..clumps.feed import ClumpFeed
         from ..insertion import BoxRegion, CylinderRegion
-        with _context(f"{name}.clump"):
-            template = ClumpTemplate(centres=feed.clump.centres, radii=feed.clump.radii)
+        template = _clump_template(case, f"{name}.clump", feed.clump)
         return ClumpFeed(_region(feed.region, BoxRegion, CylinderRegion), template,
                          feed.material, mass_rate=feed.mass_rate,
                          particle_rate=feed.particle_rate, top_up_count=feed.top_up_count,
