@@ -280,19 +280,41 @@ class EventWriter(Operation):
         self.path = Path(path)
         self.every = 1
         self.resume = resume
+        self.columns = EVENT_COLUMNS
 
     def attach(self, simulation):
+        from .clumps import tables
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        # with clumps: a last column, the row's kind (fragdem.clumps.tables)
+        self.columns = EVENT_COLUMNS + ((tables.KIND_COLUMN,)
+                                        if tables.clumps_expected(simulation) else ())
         rows = []
         if self.resume and self.path.exists():
             # keep the events up to the resumed step: later ones are written again
             with open(self.path, newline="") as handle:
                 table = list(csv.reader(handle))
-            rows = [row for row in table[1:] if len(row) == len(EVENT_COLUMNS)
-                    and row[0].isdigit() and int(row[0]) <= simulation.step]
+            rows = [row for row in table[1:] if len(row) == len(self.columns)
+                    and row[0].isdigit() and int(row[0]) <= simulation.step
+                    and row[-1] != tables.FRAGMENTATION_OFF]
         with atomic_write(self.path, newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(EVENT_COLUMNS)
+            writer.writerow(self.columns)
+            writer.writerows(rows)
+
+    def close(self, simulation):
+        """With clumps (and a fragmentation model): the row that says that fragmentation is
+        off, for the end of this run (it replaces the one of an earlier run)."""
+        from .clumps import tables
+        if (simulation._fragmentation_stage is None or not simulation.clumps.count
+                or self.columns[-1] != tables.KIND_COLUMN):
+            return
+        with open(self.path, newline="") as handle:
+            table = list(csv.reader(handle))
+        rows = [row for row in table[1:] if row and row[-1] != tables.FRAGMENTATION_OFF]
+        rows.append(tables.fragmentation_off_row(simulation, self.columns))
+        with atomic_write(self.path, newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.columns)
             writer.writerows(rows)
 
     def __call__(self, simulation):
@@ -305,8 +327,11 @@ class EventWriter(Operation):
         with open(self.path, "a", newline="") as handle:
             writer = csv.writer(handle)
             for event in events:
-                writer.writerow([event[name] if isinstance(event[name], str) else repr(event[name])
-                                 for name in EVENT_COLUMNS])
+                row = [event[name] if isinstance(event[name], str) else repr(event[name])
+                       for name in EVENT_COLUMNS]
+                if len(self.columns) > len(EVENT_COLUMNS):
+                    row.append("breakage")   # (the kind column of a run with clumps)
+                writer.writerow(row)
             handle.flush()
             os.fsync(handle.fileno())
 
@@ -412,12 +437,20 @@ class PSDWriter(Operation):
         material_rows(simulation, self.materials)   # unknown names are refused here
         if self.edges is None:
             self.edges = default_psd_edges(simulation, materials=self.materials)
+        from .clumps import tables
+        # with clumps: a last column that says whether fragmentation is off
+        # (fragdem.clumps.tables)
+        self.extra_columns = ((tables.PSD_COLUMN,) if tables.clumps_expected(simulation)
+                              else ())
         self.table = PSDTable(self.path, self.edges, resume=self.resume,
-                              resume_step=simulation.step if self.resume else None)
+                              resume_step=simulation.step if self.resume else None,
+                              extra_columns=self.extra_columns)
 
     def __call__(self, simulation):
+        from .clumps import tables
         self.table.append(simulation.step, simulation.time,
-                          population_mass_per_class(simulation, self.edges, self.materials))
+                          population_mass_per_class(simulation, self.edges, self.materials),
+                          extra=tables.psd_extra(simulation) if self.extra_columns else None)
 
 
 class CheckpointWriter(Operation):

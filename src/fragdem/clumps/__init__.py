@@ -8,6 +8,7 @@
   step.py       what a Simulation with clumps does at each stage (insertion, integration,
                 neighbour exclusion groups, energies)
   damage.py     damage per particle and clump while clumps exist (nothing fragments)
+  tables.py     what the PSD and event tables say while clumps exist
   orientations.py  random orientations (uniform over the rotations) for insertion
   insertion.py  filling a region with clumps that overlap nothing (random orientations)
   feed.py       ClumpFeed: clumps fed during a run

@@ -104,10 +104,12 @@ class PSDTable:
     """
 
     def __init__(self, path: str | os.PathLike, edges, *, resume: bool = False,
-                 resume_step: int | None = None) -> None:
+                 resume_step: int | None = None, extra_columns: Sequence[str] = ()) -> None:
         self._edges = _edges(edges)
         self._names = psd_column_names(self._edges)
-        self._table = ThermoTable(path, columns=self._names, resume=resume,
+        # numeric columns after the classes (e.g. fragmentation_off: fragdem.clumps.tables)
+        self._extra = tuple(extra_columns)
+        self._table = ThermoTable(path, columns=[*self._names, *self._extra], resume=resume,
                                   resume_step=resume_step)
 
     @property
@@ -118,13 +120,16 @@ class PSDTable:
     def edges(self) -> np.ndarray:
         return self._edges.copy()
 
-    def append(self, step: int, time: float, mass_per_class) -> None:
-        """Add the row of ``step`` at ``time``: ``mass_per_class`` (C,) is normalised to fractions."""
+    def append(self, step: int, time: float, mass_per_class, extra=None) -> None:
+        """Add the row of ``step`` at ``time``: ``mass_per_class`` (C,) is normalised to
+        fractions; ``extra``: the values of the extra columns (a mapping)."""
         row = _psd_row(step, time, mass_per_class, len(self._edges) - 1)
         values: dict[str, object] = {"step": row["step"], "time": row["time"],
                                      "total_mass": row["total_mass"]}
         for name, fraction in zip(self._names[len(_PSD_LEADING):], row["fractions"]):
             values[name] = float(fraction)
+        for name in self._extra:
+            values[name] = extra[name]
         self._table.append(values)
 
     def close(self) -> None:
@@ -380,9 +385,12 @@ def _read_event_column(path: Path, column: str | None) -> tuple[str, np.ndarray]
         raise ValidationError(f"column = {column!r} is not in {str(path)!r}: columns are "
                               f"{header}{validation.suggestion(column, header)}")
     j = header.index(column)
+    # a table of a run with clumps has a kind column: only the rows of kind breakage are
+    # events (fragdem.clumps.tables)
+    kind = header.index("kind") if "kind" in header else None
     values = []
     for number, row in enumerate(rows[1:], start=2):
-        if not row:
+        if not row or (kind is not None and len(row) > kind and row[kind] != "breakage"):
             continue
         try:
             values.append(float(row[j]))
