@@ -59,6 +59,7 @@ class ClumpArrays:
         # found for: (neighbour builds, particle count); rows move only at a build (spatial
         # sort, removal) and when particles are added
         self._member_rows = np.zeros(0, np.int64)
+        self._order = np.zeros(0, np.int64)
         self._rows_key = None
         self.fragmentation_warned = False
 
@@ -117,15 +118,23 @@ class ClumpArrays:
                 f"{missing[:5].tolist()}; they left the domain): removing clumps is not "
                 "supported yet; make the domain larger or remove it")
         self._member_rows = member_rows
+        # the clumps in the order of their first sphere's row (the kernels' order)
+        self._order = np.argsort(member_rows[self.member_start[:-1]], kind="stable")
         self._rows_key = key
         return member_rows
+
+    def kernel_order(self, sim) -> np.ndarray:
+        """The clumps in the order of their first sphere's particle row (the order the
+        clump kernels take them in: see fragdem.clumps.integrate)."""
+        self.member_rows(sim)
+        return self._order
 
     # -- state (checkpoints) ----------------------------------------------------------------
     STATE_ATTRIBUTES = frozenset(CLUMP_FIELDS) | {"templates", "member_start", "member_ids",
                                                   "member_body", "next_id",
                                                   "fragmentation_warned"}
     # the member rows are found again by id after a load (the same rows)
-    NOT_IN_STATE = frozenset({"_member_rows", "_rows_key"})
+    NOT_IN_STATE = frozenset({"_member_rows", "_order", "_rows_key"})
 
     def state_dict(self) -> dict:
         """``count``, ``next_id``, ``fragmentation_warned``, every per-clump array, the

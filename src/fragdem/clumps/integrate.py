@@ -20,7 +20,11 @@ that sphere, bit for bit.
 The constituent spheres follow their clump: x_k = X + R b_k, v_k = V + omega x (R b_k),
 omega_k = omega (b_k: the sphere's centre in the body frame). Each clump's loads are summed
 over its spheres in their template order (one thread per clump, no shared writes: the same
-bits for any thread count).
+bits for any thread count and any order of the clumps). The kernels take the clumps in
+``order``, that of their first sphere's particle row (fragdem.clumps.arrays.ClumpArrays.
+member_rows): after the spatial sort of the particles, clumps that follow each other then
+touch particle rows near each other (taken in the order of their ids, they touch rows all over
+the arrays: measured twice as slow at 20,000 clumps).
 """
 from __future__ import annotations
 
@@ -203,7 +207,7 @@ def advance_free_clumps(steps, timestep, positions, velocities, orientations,
 
 
 @njit(parallel=True, cache=True)
-def initial_integrate_clumps(pending, count, timestep, positions, velocities, orientations,
+def initial_integrate_clumps(pending, count, order, timestep, positions, velocities, orientations,
                              angular_velocities, momenta, masses, inertia, forces, torques,
                              member_start, member_rows, member_body, particle_positions,
                              particle_velocities, particle_angular_velocities,
@@ -215,7 +219,8 @@ def initial_integrate_clumps(pending, count, timestep, positions, velocities, or
     V += dt/2 F/M, X += dt V; pi += dt/2 R^T T and the free rotation over dt; then the
     clump's spheres placed (see the module docstring)."""
     half = 0.5 * timestep
-    for c in prange(count):
+    for index in prange(count):
+        c = order[index]
         _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
                      gravity, particle_forces, particle_torques, forces, torques)
         kick = half / masses[c]
@@ -235,7 +240,7 @@ def initial_integrate_clumps(pending, count, timestep, positions, velocities, or
 
 
 @njit(parallel=True, cache=True)
-def final_integrate_clumps(count, timestep, positions, velocities, orientations,
+def final_integrate_clumps(count, order, timestep, positions, velocities, orientations,
                            angular_velocities, momenta, masses, inertia, forces, torques,
                            member_start, member_rows, member_body, particle_positions,
                            particle_velocities, particle_angular_velocities,
@@ -243,7 +248,8 @@ def final_integrate_clumps(count, timestep, positions, velocities, orientations,
     """The loads of each clump from its spheres'; V += dt/2 F/M, pi += dt/2 R^T T; the
     spheres' velocities and spins from the clump."""
     half = 0.5 * timestep
-    for c in prange(count):
+    for index in prange(count):
+        c = order[index]
         _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
                      gravity, particle_forces, particle_torques, forces, torques)
         kick = half / masses[c]
