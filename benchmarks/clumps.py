@@ -3,7 +3,7 @@ times as many free spheres (the same sphere radius, the same box, the same steps
 
   python benchmarks/clumps.py                        # 20,000 clumps against 80,000 spheres
   python benchmarks/clumps.py --clumps 2000          # 2,000 against 8,000 (about a minute)
-  python benchmarks/clumps.py --threads 4 --settle 5000 --steps 2000 --json clumps.json
+  python benchmarks/clumps.py --threads 2 --settle 20000 --steps 2000 --json clumps.json
 
 The case is the settled bed of benchmarks/settled_bed (spheres of radius 1 mm, 2500 kg/m^3,
 Y = 1e7 Pa, nu = 0.3, e = 0.5, mu = 0.5, dt = 1e-5 s, skin 0.2 mm, model hertz + tangential
@@ -107,7 +107,7 @@ def main(argv=None):
     parser.add_argument("--clumps", type=int, default=20000,
                         help="clumps in the clump bed; the sphere bed has four times as many")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--settle", type=int, default=5000)
+    parser.add_argument("--settle", type=int, default=20000)
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--json", help="write the results to this file as well")
     args = parser.parse_args(argv)

@@ -93,8 +93,8 @@ def test_fill_orientations_are_spread_over_the_rotations_and_the_volume_fraction
     # every sphere inside the cylinder
     centres, radii = constituents(TETRAHEDRON, positions, orientations)
     assert np.all(np.hypot(centres[:, 0], centres[:, 1]) + radii <= 0.02 + 1e-15)
-    assert bounding_radius(TETRAHEDRON) == pytest.approx(1.6 * RADIUS, rel=1e-4)   # (the centre of mass of
-    # the overlapping spheres is estimated: its stated accuracy)
+    # (the centre of mass of the overlapping spheres is estimated: its stated accuracy)
+    assert bounding_radius(TETRAHEDRON) == pytest.approx(1.6 * RADIUS, rel=1e-4)
 
 
 def test_bad_fills_are_refused_naming_the_parameter():

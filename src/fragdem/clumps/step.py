@@ -183,11 +183,12 @@ def _clump_arguments(sim, member_rows):
     clumps = sim.clumps
     particles = sim.particles
     return (clumps.count, clumps.kernel_order(sim), sim.timestep, clumps.positions,
-            clumps.velocities, clumps.orientations, clumps.angular_velocities, clumps.body_angular_momenta,
-            clumps.masses, clumps.inertia, clumps.forces, clumps.torques, clumps.member_start,
-            member_rows, clumps.member_body, particles.positions, particles.velocities,
-            particles.angular_velocities, particles.masses,
-            np.asarray(sim.gravity, np.float64), particles.forces, particles.torques)
+            clumps.velocities, clumps.orientations, clumps.angular_velocities,
+            clumps.body_angular_momenta, clumps.masses, clumps.inertia, clumps.forces,
+            clumps.torques, clumps.member_start, member_rows, clumps.member_body,
+            particles.positions, particles.velocities, particles.angular_velocities,
+            particles.masses, np.asarray(sim.gravity, np.float64), particles.forces,
+            particles.torques)
 
 
 def quiet_step_arguments(sim):
