@@ -315,7 +315,7 @@ DELETE = object()
     (("meshes", 0, "scael"), 2.0,
      "meshes[0].scael is not a known key in meshes[0]: allowed keys are ['file', 'material', "
      "'name', 'scale', 'max_contacts', 'merge_cosine', 'motion', 'transforms', "
-     "'surface_velocity'] (did you mean 'scale'?)"),
+     "'surface_velocity', 'contacts_from'] (did you mean 'scale'?)"),
     (("meshes",), {"file": "drum.stl"}, "meshes = {'file': 'drum.stl'} must be a list of tables"),
     # [output] wall_loads
     (("output", "wall_loads"), "yes", "output.wall_loads = 'yes' must be true, false or \"auto\""),

@@ -35,9 +35,6 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
         raise ValidationError(f"template = {template!r} must be a fragdem.ClumpTemplate")
     if material is None:
         raise ValidationError("add_clumps needs material= (the name of a material)")
-    if sim._running:
-        raise ValidationError("add_clumps during a run (from a stage or an operation) is not "
-                              "supported yet: add clumps between runs")
     _refuse_unsupported(sim)
     positions = _rows("positions", positions, 3, None)
     count = positions.shape[0]
@@ -81,6 +78,13 @@ def add_clumps(sim, template, positions, orientations=None, material=None, veloc
     particles.masses[rows] = mass
     particles.clump[rows] = np.repeat(np.arange(first_row, first_row + count, dtype=np.int32),
                                       spheres)
+    if sim._running:
+        # inserted during a run (a feed): the next half kick takes the loads of a body that
+        # touches nothing, its weight M g (the clump sums F_1 + sum_{k>1} (F_k - m_k g) with
+        # lever arms on F_k - m_k g: every F_k = m_k g gives F = M g and no torque), where a
+        # sphere fed during a run starts from zero force
+        particles.forces[rows] = mass * np.asarray(sim.gravity, np.float64)
+        particles.torques[rows] = 0.0
     if template not in clumps.templates:
         clumps.templates.append(template)
     return clumps.append(
@@ -178,12 +182,24 @@ def prepare(sim):
 def _clump_arguments(sim, member_rows):
     clumps = sim.clumps
     particles = sim.particles
-    return (clumps.count, sim.timestep, clumps.positions, clumps.velocities,
-            clumps.orientations, clumps.angular_velocities, clumps.body_angular_momenta,
-            clumps.masses, clumps.inertia, clumps.forces, clumps.torques, clumps.member_start,
-            member_rows, clumps.member_body, particles.positions, particles.velocities,
-            particles.angular_velocities, particles.masses,
-            np.asarray(sim.gravity, np.float64), particles.forces, particles.torques)
+    return (clumps.count, clumps.kernel_order(sim), sim.timestep, clumps.positions,
+            clumps.velocities, clumps.orientations, clumps.angular_velocities,
+            clumps.body_angular_momenta, clumps.masses, clumps.inertia, clumps.forces,
+            clumps.torques, clumps.member_start, member_rows, clumps.member_body,
+            particles.positions, particles.velocities, particles.angular_velocities,
+            particles.masses, np.asarray(sim.gravity, np.float64), particles.forces,
+            particles.torques)
+
+
+def quiet_step_arguments(sim):
+    """The clumps' argument group of the compiled loop of quiet steps
+    (:func:`fragdem.multistep.advance_quiet_steps`): the arguments of the clump kernels but
+    the first of ``initial_integrate_clumps`` (the pending kick, the loop's), None without
+    clumps. The member rows stay valid in the loop: it returns before a neighbour
+    build, the only place where rows move."""
+    if not sim.clumps.count:
+        return None
+    return _clump_arguments(sim, sim.clumps.member_rows(sim))
 
 
 def initial_integrate_step(sim, pending: bool):
@@ -191,14 +207,17 @@ def initial_integrate_step(sim, pending: bool):
     of every sphere (fragdem.integrate; the clumps' spheres are then placed from their
     clumps), of every clump, and the neighbour-list test. Returns what
     Simulation._finish_step takes: True / False from the test, None without a valid list."""
-    if pending:
-        final_integrate_step(sim)
     particles = sim.particles
+    if pending:
+        # (the clumps' closing kick in initial_integrate_clumps: the same bits)
+        final_integrate(particles.count, particles.velocities, particles.angular_velocities,
+                        particles.forces, particles.torques, particles.masses, particles.radii,
+                        sim.timestep)
     initial_integrate(particles.count, particles.positions, particles.velocities,
                       particles.angular_velocities, particles.forces, particles.torques,
                       particles.masses, particles.radii, sim.timestep)
     member_rows = sim.clumps.member_rows(sim)
-    initial_integrate_clumps(*_clump_arguments(sim, member_rows))
+    initial_integrate_clumps(pending, *_clump_arguments(sim, member_rows))
     neighbors = sim.neighbors
     if not (neighbors.valid and neighbors.reference_positions.shape[0] == particles.count):
         return None

@@ -401,7 +401,9 @@ class FeedSection(_Section):
     material: Name
     region: RegionSection | None = None
     face: FaceSection | None = None
-    distribution: dict[str, Any]
+    # the spheres' sizes, or (region mode) the shape of rigid clumps to feed instead
+    distribution: dict[str, Any] | None = None
+    clump: "ClumpShapeSection | None" = None
     mass_rate: Positive | None = None
     particle_rate: Positive | None = None
     top_up_count: Annotated[Int, annotated_types.Ge(1),
@@ -446,19 +448,51 @@ MAX_CLUMP_SPHERES = 1000
 Vector4 = Annotated[list[Float], annotated_types.Len(4, 4)]
 
 
-class ClumpGroupSection(_Section):
-    """One group of rigid clumps of one shape (fragdem.clumps): the template's sphere
-    ``centres`` and ``radii`` (any frame: moved to its centre of mass and principal axes),
-    the clumps' centres of mass ``positions``, and their ``orientations`` (unit quaternions
-    (w, x, y, z), one per position) or ``random_orientations`` (a seed)."""
+class ClumpShapeSection(_Section):
+    """The shape of a rigid clump (fragdem.ClumpTemplate): sphere ``centres`` and ``radii``,
+    or a closed triangle ``mesh`` file (relative to the case file; ``mesh_scale``) filled with
+    inscribed spheres to ``volume_tolerance`` (fragdem.clumps.from_mesh.template_from_mesh,
+    with ``grid`` and ``max_spheres``)."""
+
+    centres: Annotated[list[Vector3], annotated_types.MinLen(1),
+                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)] | None = None
+    radii: Annotated[list[Positive], annotated_types.MinLen(1),
+                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)] | None = None
+    mesh: Name | None = None
+    mesh_scale: Positive = 1.0
+    volume_tolerance: Annotated[Float, annotated_types.Gt(0), annotated_types.Le(0.5)] = 0.05
+    grid: Annotated[Int, annotated_types.Ge(4), annotated_types.Le(200)] = 40
+    max_spheres: Annotated[Int, annotated_types.Ge(1),
+                           annotated_types.Le(MAX_CLUMP_SPHERES)] = 400
+
+
+FeedSection.model_rebuild()   # (its clump shape is declared here, after it)
+
+
+class ClumpInsertSection(_Section):
+    """Clumps placed in a region by random sequential addition with random orientations
+    (fragdem.clumps.insertion.fill_region_with_clumps): exactly one of ``count`` and
+    ``volume_fraction``."""
+
+    region: RegionSection
+    count: Annotated[Int, annotated_types.Ge(0), annotated_types.Le(MAX_CLUMPS)] | None = None
+    volume_fraction: Annotated[Float, annotated_types.Gt(0), annotated_types.Lt(0.6)] | None = None
+    seed: Annotated[Int, annotated_types.Ge(0)] = 0
+    max_attempts: Annotated[Int, annotated_types.Ge(1), annotated_types.Le(1_000_000)] = 200
+    on_shortfall: Literal["error", "warn"] = "error"
+
+
+class ClumpGroupSection(ClumpShapeSection):
+    """One group of rigid clumps of one shape (fragdem.clumps): the template (its sphere
+    ``centres`` and ``radii`` in any frame, moved to its centre of mass and principal axes,
+    or a ``mesh``: ClumpShapeSection), and either the clumps' centres of mass ``positions``
+    with their ``orientations`` (unit quaternions (w, x, y, z), one per position) or
+    ``random_orientations`` (a seed), or ``insert`` (a region fill, random orientations)."""
 
     material: Name
-    centres: Annotated[list[Vector3], annotated_types.MinLen(1),
-                       annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
-    radii: Annotated[list[Positive], annotated_types.MinLen(1),
-                     annotated_types.MaxLen(MAX_CLUMP_SPHERES)]
     positions: Annotated[list[Vector3], annotated_types.MinLen(1),
-                         annotated_types.MaxLen(MAX_CLUMPS)]
+                         annotated_types.MaxLen(MAX_CLUMPS)] | None = None
+    insert: ClumpInsertSection | None = None
     orientations: list[Vector4] | None = None
     random_orientations: Annotated[Int, annotated_types.Ge(0)] | None = None
     velocity: Vector3 | None = None
@@ -912,6 +946,40 @@ def _check_keys(path: str, given: dict, allowed, required, what: str):
             raise ValidationError(f"{path}.{key} is required for {what}")
 
 
+def _check_clump_shape(path: str, shape: ClumpShapeSection):
+    """A clump shape is either centres and radii (one per centre) or a mesh file, and the
+    mesh's settings only go with a mesh."""
+    spheres = shape.centres is not None or shape.radii is not None
+    if spheres == (shape.mesh is not None):
+        raise ValidationError(f"{path}: give either centres and radii or mesh (a closed "
+                              f"triangle mesh file); got {'both' if spheres else 'neither'}")
+    if spheres:
+        if shape.centres is None or shape.radii is None:
+            missing = "centres" if shape.centres is None else "radii"
+            raise ValidationError(f"{path}.{missing} is required with "
+                                  f"{'radii' if missing == 'centres' else 'centres'}")
+        if len(shape.radii) != len(shape.centres):
+            raise ValidationError(f"{path}.radii has {len(shape.radii)} values: must have one "
+                                  f"per centre ({len(shape.centres)})")
+        for key in ("mesh_scale", "volume_tolerance", "grid", "max_spheres"):
+            if key in shape.model_fields_set and getattr(shape, key) != \
+                    ClumpShapeSection.model_fields[key].default:
+                raise ValidationError(f"{path}.{key} is only allowed with mesh")
+
+
+def _clump_template(case, path: str, shape: ClumpShapeSection):
+    """The fragdem.ClumpTemplate of a clump shape (its mesh file relative to the case)."""
+    from ..clumps import ClumpTemplate
+    if shape.mesh is None:
+        with _context(path):
+            return ClumpTemplate(centres=shape.centres, radii=shape.radii)
+    from ..clumps.from_mesh import template_from_mesh
+    with _context(f"{path}.mesh = {shape.mesh!r}"):
+        return template_from_mesh(case.resolve(shape.mesh), scale=shape.mesh_scale,
+                                  volume_tolerance=shape.volume_tolerance, grid=shape.grid,
+                                  max_spheres=shape.max_spheres)
+
+
 def _given(section: BaseModel) -> dict:
     """Keys of a section that were given (not None)."""
     return {key: value for key, value in section if value is not None
@@ -1013,13 +1081,32 @@ def _cross_check(case: Case):
     for index, group in enumerate(model.clumps):
         path = f"clumps[{index}]"
         _check_name(f"{path}.material", group.material, names)
-        if len(group.radii) != len(group.centres):
-            raise ValidationError(f"{path}.radii has {len(group.radii)} values: must have one "
-                                  f"per centre ({len(group.centres)})")
+        _check_clump_shape(path, group)
+        if (group.positions is None) == (group.insert is None):
+            raise ValidationError(f"{path}: give exactly one of positions and insert (a region "
+                                  f"fill); got {'both' if group.insert else 'neither'}")
+        if group.insert is not None:
+            for key in ("orientations", "random_orientations"):
+                if getattr(group, key) is not None:
+                    raise ValidationError(f"{path}.{key} is not allowed with insert: a fill "
+                                          "draws the orientations (random, from insert.seed)")
+            insert = group.insert
+            if (insert.count is None) == (insert.volume_fraction is None):
+                raise ValidationError(f"{path}.insert: give exactly one of count and "
+                                      "volume_fraction")
+            region = insert.region
+            _check_keys(f"{path}.insert.region", _given(region), REGION_KEYS[region.type],
+                        REGION_KEYS[region.type][1:], f"type = {region.type!r}")
+            if region.type == "box" and not all(high > low for low, high in
+                                                zip(region.lower, region.upper)):
+                raise ValidationError(f"{path}.insert.region.upper = {region.upper} is out of "
+                                      f"range: must exceed lower = {region.lower} along every "
+                                      "axis")
         if group.orientations is not None and group.random_orientations is not None:
             raise ValidationError(f"{path}: give at most one of orientations and "
                                   "random_orientations (a seed); got both")
-        if group.orientations is not None and len(group.orientations) != len(group.positions):
+        if group.orientations is not None and group.positions is not None \
+                and len(group.orientations) != len(group.positions):
             raise ValidationError(f"{path}.orientations has {len(group.orientations)} entries: "
                                   f"must have one per position ({len(group.positions)})")
         if model.domain is not None and any(model.domain.periodic):
@@ -1035,8 +1122,25 @@ def _cross_check(case: Case):
                                   f"mass_rate = {feed.mass_rate!r}, particle_rate = "
                                   f"{feed.particle_rate!r}, top_up_count = "
                                   f"{feed.top_up_count!r})")
+        if feed.clump is not None and feed.mode != "region":
+            raise ValidationError(f"{path}.clump: clumps in a stream feed (mode = "
+                                  f"{feed.mode!r}) are not supported yet: use mode = "
+                                  "\"region\"")
         _check_feed_mode(path, feed)
-        _distribution(f"{path}.distribution", feed.distribution)
+        if (feed.distribution is None) == (feed.clump is None):
+            raise ValidationError(f"{path}: give exactly one of distribution (spheres) and "
+                                  f"clump (a clump shape); got "
+                                  f"{'neither' if feed.clump is None else 'both'}")
+        if feed.clump is not None:
+            if feed.pooled_attempts:
+                raise ValidationError(f"{path}.pooled_attempts = true is not supported for "
+                                      "a clump feed (each clump has max_attempts tries)")
+            _check_clump_shape(f"{path}.clump", feed.clump)
+            if model.domain is not None and any(model.domain.periodic):
+                raise ValidationError(f"{path}: clumps in a periodic domain are not "
+                                      "supported yet")
+        else:
+            _distribution(f"{path}.distribution", feed.distribution)
         used.append(feed.material)
 
     used = sorted(set(used), key=names.index)
@@ -1315,7 +1419,7 @@ def _build(case: Case, compile_early: bool = False):
                 placed_positions.append(positions)
                 placed_radii.append(radii)
     for index, group in enumerate(model.clumps):
-        _add_clump_group(simulation, f"clumps[{index}]", model.domain, group)
+        _add_clump_group(case, simulation, f"clumps[{index}]", model.domain, group)
     if simulation.particles.count == 0 and not model.feeds:
         raise ValidationError("particles: the case creates no particles and has no [[feeds]]: "
                               "give a [[particles]] or [[clumps]] entry, or a feed that "
@@ -1330,22 +1434,52 @@ def _build(case: Case, compile_early: bool = False):
     return simulation
 
 
-def _add_clump_group(simulation, path: str, domain, group: ClumpGroupSection):
+def _add_clump_group(case, simulation, path: str, domain, group: ClumpGroupSection):
     """The clumps of one [[clumps]] entry (after the [[particles]]: the first run refuses
     overlaps between them)."""
-    from ..clumps import ClumpTemplate, random_orientations
-    positions = np.asarray(group.positions, dtype=np.float64)
-    orientations = group.orientations
-    if group.random_orientations is not None:
-        orientations = random_orientations(positions.shape[0], group.random_orientations)
+    from ..clumps import random_orientations
+    template = _clump_template(case, path, group)
+    if group.insert is not None:
+        positions, orientations = _fill_clumps(simulation, path, group.insert, template)
+        if positions.shape[0] == 0:
+            return
+    else:
+        positions = np.asarray(group.positions, dtype=np.float64)
+        orientations = group.orientations
+        if group.random_orientations is not None:
+            orientations = random_orientations(positions.shape[0], group.random_orientations)
     with _context(path):
-        template = ClumpTemplate(centres=group.centres, radii=group.radii)
         simulation.add_clumps(template=template, positions=positions,
                               orientations=orientations, material=group.material,
                               velocities=group.velocity,
                               angular_velocities=group.angular_velocity)
     _check_inside_domain(path, domain, simulation.particles.positions[
         simulation.particles.clump >= 0])
+
+
+def _fill_clumps(simulation, path: str, insert: ClumpInsertSection, template):
+    """(positions, orientations) of the clumps of one ``insert``: off every particle placed
+    before them and off the walls."""
+    from ..clumps.insertion import fill_region_with_clumps
+    from ..insertion import BoxRegion, CylinderRegion, InsertionError, wall_obstacles
+    with _context(f"{path}.insert.region"):
+        region = _region(insert.region, BoxRegion, CylinderRegion)
+    particles = simulation.particles
+    with _context(f"{path}.insert"):
+        try:
+            return fill_region_with_clumps(
+                region, template, count=insert.count, volume_fraction=insert.volume_fraction,
+                seed=insert.seed, existing_positions=particles.positions,
+                existing_radii=particles.radii, max_attempts_per_clump=insert.max_attempts,
+                walls=wall_obstacles(simulation))
+        except InsertionError as error:
+            if insert.on_shortfall == "error" or error.placed_count == 0:
+                raise
+            warnings.warn(f"{path}.insert: {error.placed_count} of the "
+                          f"{error.requested_count} requested clumps fit in the region and are "
+                          f"inserted (on_shortfall = 'warn'): {error}",
+                          InsertionShortfallWarning, stacklevel=2)
+            return error.positions, error.orientations
 
 
 def _check_feed_mode(path: str, feed: FeedSection):
@@ -1390,6 +1524,18 @@ def _check_feed_mode(path: str, feed: FeedSection):
 
 def _feed(case: Case, feed: FeedSection, name: str):
     """The feed operation of a [[feeds]] entry."""
+    if feed.clump is not None:
+        from ..clumps.feed import ClumpFeed
+        from ..insertion import BoxRegion, CylinderRegion
+        template = _clump_template(case, f"{name}.clump", feed.clump)
+        return ClumpFeed(_region(feed.region, BoxRegion, CylinderRegion), template,
+                         feed.material, mass_rate=feed.mass_rate,
+                         particle_rate=feed.particle_rate, top_up_count=feed.top_up_count,
+                         velocity=feed.velocity, every=100 if feed.every is None else feed.every,
+                         seed=feed.seed, start_time=feed.start_time,
+                         end_time=math.inf if feed.end_time is None else feed.end_time,
+                         max_attempts_per_clump=feed.max_attempts, max_count=feed.max_count,
+                         max_mass=feed.max_mass, name=name)
     distribution = _distribution(f"{name}.distribution", feed.distribution)
     common = dict(mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
                   velocity=feed.velocity, seed=feed.seed, start_time=feed.start_time,
