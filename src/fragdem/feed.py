@@ -42,6 +42,64 @@ class PacketSchedule(Operation):
     ended) and the particles a rate makes due. A subclass sets ``_counters``, ``start_time``,
     ``end_time``, ``particle_rate`` or ``mass_rate`` and ``_mean_mass``."""
 
+    def _set_packets(self, region, *, mass_rate, particle_rate, top_up_count, velocity, every,
+                     seed, start_time, end_time, max_count, max_mass, name):
+        """Check and set what every region feed has: its region, the one of mass_rate,
+        particle_rate and top_up_count given, velocity, every, seed, start and end time, the
+        caps and the name; fresh counters."""
+        if not isinstance(region, Region):
+            raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
+                                  "CylinderRegion")
+        given = [value is not None for value in (mass_rate, particle_rate, top_up_count)]
+        if sum(given) != 1:
+            raise ValidationError(f"feed mass_rate = {mass_rate!r}, particle_rate = "
+                                  f"{particle_rate!r}, top_up_count = {top_up_count!r}: give "
+                                  "exactly one of them")
+        self.region = region
+        self.top_up_count = None if top_up_count is None else validation.integer_at_least(
+            "feed top_up_count", top_up_count, 1)
+        self.mass_rate = None if mass_rate is None else validation.positive("feed mass_rate",
+                                                                            mass_rate)
+        self.particle_rate = None if particle_rate is None else validation.positive(
+            "feed particle_rate", particle_rate)
+        self.velocity = validation.vector3("feed velocity", velocity)
+        self.every = validation.integer_at_least("feed every", every, 1)
+        self.seed = validation.integer_at_least("feed seed", seed, 0)
+        self.start_time = validation.non_negative("feed start_time", start_time)
+        self.end_time = float(end_time)
+        if not self.end_time > self.start_time:
+            raise ValidationError(f"feed end_time = {end_time!r} must be after start_time = "
+                                  f"{start_time!r}")
+        self.max_count = None if max_count is None else validation.integer_at_least(
+            "feed max_count", max_count, 1)
+        self.max_mass = None if max_mass is None else validation.positive("feed max_mass",
+                                                                          max_mass)
+        self.name = str(name)
+        # shortfall: particles due and not yet inserted (the backlog of the last insertion);
+        # ended: the packet that reaches end_time has been inserted; next_step: the step of
+        # the next packet (None: not scheduled yet)
+        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0,
+                          "ended": False, "next_step": None}
+        self._warned = False
+        self._mean_mass = None
+
+    def _attach_counters(self, simulation):
+        """The counters of a resumed run (from ``simulation.operation_state``, where
+        checkpoints carry them) or these, and the first packet's step: the first at or after
+        start_time (the present step when it has come)."""
+        key = f"feed:{self.name}"
+        if key in simulation.operation_state:      # resumed from a checkpoint
+            self._counters = simulation.operation_state[key]
+        else:
+            simulation.operation_state[key] = self._counters
+        if "next_step" not in self._counters:
+            # a checkpoint of a version that inserted at the multiples of every: go on so
+            self._counters["next_step"] = simulation.step + self.every - \
+                simulation.step % self.every
+        if self._counters["next_step"] is None:
+            ahead = (self.start_time - simulation.time) / simulation.timestep
+            self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
+
     @property
     def inserted_count(self) -> int:
         """Particles inserted so far (held ones included, as LIGGGHTS' f_ins[1])."""
@@ -97,69 +155,26 @@ class Feed(PacketSchedule):
                  end_time: float = math.inf, max_attempts_per_particle: int = 200,
                  pooled_attempts: bool = False, max_count=None, max_mass=None,
                  name: str = "feed"):
-        if not isinstance(region, Region):
-            raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
-                                  "CylinderRegion")
+        self._set_packets(region, mass_rate=mass_rate, particle_rate=particle_rate,
+                          top_up_count=top_up_count, velocity=velocity, every=every, seed=seed,
+                          start_time=start_time, end_time=end_time, max_count=max_count,
+                          max_mass=max_mass, name=name)
         if not isinstance(distribution, SizeDistribution):
             distribution = size_distribution_from_dict(distribution)
-        given = [value is not None for value in (mass_rate, particle_rate, top_up_count)]
-        if sum(given) != 1:
-            raise ValidationError(f"feed mass_rate = {mass_rate!r}, particle_rate = "
-                                  f"{particle_rate!r}, top_up_count = {top_up_count!r}: give "
-                                  "exactly one of them")
-        self.top_up_count = None if top_up_count is None else validation.integer_at_least(
-            "feed top_up_count", top_up_count, 1)
-        self.pooled_attempts = bool(pooled_attempts)
-        self.region = region
         self.distribution = distribution
         self.material = material
-        self.mass_rate = None if mass_rate is None else validation.positive("feed mass_rate",
-                                                                            mass_rate)
-        self.particle_rate = None if particle_rate is None else validation.positive(
-            "feed particle_rate", particle_rate)
-        self.velocity = validation.vector3("feed velocity", velocity)
-        self.every = validation.integer_at_least("feed every", every, 1)
-        self.seed = validation.integer_at_least("feed seed", seed, 0)
-        self.start_time = validation.non_negative("feed start_time", start_time)
-        self.end_time = float(end_time)
-        if not self.end_time > self.start_time:
-            raise ValidationError(f"feed end_time = {end_time!r} must be after start_time = "
-                                  f"{start_time!r}")
+        self.pooled_attempts = bool(pooled_attempts)
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_particle",
                                                         max_attempts_per_particle, 1)
-        self.max_count = None if max_count is None else validation.integer_at_least(
-            "feed max_count", max_count, 1)
-        self.max_mass = None if max_mass is None else validation.positive("feed max_mass",
-                                                                          max_mass)
-        self.name = str(name)
-        # shortfall: particles due and not yet inserted (the backlog of the last insertion);
-        # ended: the packet that reaches end_time has been inserted; next_step: the step of
-        # the next packet (None: not scheduled yet)
-        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0,
-                          "ended": False, "next_step": None}
-        self._warned = False
-        self._mean_mass = None
 
     # the counters live in simulation.operation_state, so checkpoints carry them
     def attach(self, simulation):
-        key = f"feed:{self.name}"
-        if key in simulation.operation_state:      # resumed from a checkpoint
-            self._counters = simulation.operation_state[key]
-        else:
-            simulation.operation_state[key] = self._counters
+        self._attach_counters(simulation)
         density = simulation.materials[self.material].density
         sample = self.distribution.sample(4096, np.random.default_rng([self.seed, 0]))
         # mean particle mass of the distribution (by number), to turn a mass rate into counts
         self._mean_mass = float(np.mean(density * math.pi / 6.0 * sample ** 3))
         self._density = density
-        if "next_step" not in self._counters:
-            # a checkpoint of a version that inserted at the multiples of every: go on so
-            self._counters["next_step"] = simulation.step + self.every - \
-                simulation.step % self.every
-        if self._counters["next_step"] is None:
-            # the first step at or after start_time (the present step when it has come)
-            ahead = (self.start_time - simulation.time) / simulation.timestep
-            self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
 
     def _nearby(self, simulation):
         particles = simulation.particles

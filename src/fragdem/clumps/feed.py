@@ -38,62 +38,26 @@ class ClumpFeed(PacketSchedule):
                  start_time: float = 0.0, end_time: float = math.inf,
                  max_attempts_per_clump: int = 200, max_count=None, max_mass=None,
                  name: str = "clump_feed"):
-        if not isinstance(region, Region):
-            raise ValidationError(f"feed region = {region!r} must be a BoxRegion or "
-                                  "CylinderRegion")
+        self._set_packets(region, mass_rate=mass_rate, particle_rate=particle_rate,
+                          top_up_count=top_up_count, velocity=velocity, every=every, seed=seed,
+                          start_time=start_time, end_time=end_time, max_count=max_count,
+                          max_mass=max_mass, name=name)
         if not isinstance(template, ClumpTemplate):
             raise ValidationError(f"feed template = {template!r} must be a "
                                   "fragdem.ClumpTemplate")
-        given = [value is not None for value in (mass_rate, particle_rate, top_up_count)]
-        if sum(given) != 1:
-            raise ValidationError(f"feed mass_rate = {mass_rate!r}, particle_rate = "
-                                  f"{particle_rate!r}, top_up_count = {top_up_count!r}: give "
-                                  "exactly one of them")
-        self.region = region
         self.template = template
         self.material = material
-        self.top_up_count = None if top_up_count is None else validation.integer_at_least(
-            "feed top_up_count", top_up_count, 1)
-        self.mass_rate = None if mass_rate is None else validation.positive("feed mass_rate",
-                                                                            mass_rate)
-        self.particle_rate = None if particle_rate is None else validation.positive(
-            "feed particle_rate", particle_rate)
-        self.velocity = validation.vector3("feed velocity", velocity)
-        self.every = validation.integer_at_least("feed every", every, 1)
-        self.seed = validation.integer_at_least("feed seed", seed, 0)
-        self.start_time = validation.non_negative("feed start_time", start_time)
-        self.end_time = float(end_time)
-        if not self.end_time > self.start_time:
-            raise ValidationError(f"feed end_time = {end_time!r} must be after start_time = "
-                                  f"{start_time!r}")
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_clump",
                                                         max_attempts_per_clump, 1)
-        self.max_count = None if max_count is None else validation.integer_at_least(
-            "feed max_count", max_count, 1)
-        self.max_mass = None if max_mass is None else validation.positive("feed max_mass",
-                                                                          max_mass)
         if bounding_radius(template) > region.max_margin():
             raise ValidationError(f"feed region {region!r} cannot hold a clump of bounding "
                                   f"radius {bounding_radius(template):.6g} m: use a larger "
                                   "region")
-        self.name = str(name)
-        # (as Feed's: in simulation.operation_state, so that checkpoints carry them)
-        self._counters = {"inserted_count": 0, "inserted_mass": 0.0, "shortfall": 0,
-                          "ended": False, "next_step": None}
-        self._warned = False
-        self._mean_mass = None
 
     def attach(self, simulation):
-        key = f"feed:{self.name}"
-        if key in simulation.operation_state:      # resumed from a checkpoint
-            self._counters = simulation.operation_state[key]
-        else:
-            simulation.operation_state[key] = self._counters
+        self._attach_counters(simulation)
         # every clump has the template's mass (a mass rate in clumps of that mass)
         self._mean_mass = self.template.mass(simulation.materials[self.material].density)
-        if self._counters["next_step"] is None:
-            ahead = (self.start_time - simulation.time) / simulation.timestep
-            self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
 
     def _count_in_region(self, simulation) -> int:
         clumps = simulation.clumps
