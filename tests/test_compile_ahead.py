@@ -295,3 +295,35 @@ def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch):
     finally:
         holder.kill()
         holder.wait()
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
+def test_workers_started_early_release_the_lock_when_they_end():
+    """A simulation built with its workers started early (build_simulation, fragdem run) and
+    never run must not hold the lock for as long as its process lives: another process would
+    wait LOCK_WAIT_SECONDS at its first run. The lock goes when the workers end; a lock
+    taken again meanwhile stays."""
+    assert compile_ahead._take_lock() is False
+    worker = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(0.5)"])
+    compile_ahead._release_when_done([(worker, None, None)])
+    assert compile_ahead._lock is not None        # (held while the worker runs)
+    worker.wait()
+    deadline = time.monotonic() + 10.0
+    while compile_ahead._lock is not None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert compile_ahead._lock is None
+    holder = _process_holding_the_lock(0.1)        # another process takes it at once
+    holder.wait()
+    # released and taken again before the workers end: the new lock is kept
+    assert compile_ahead._take_lock() is False
+    quick = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(0.3)"])
+    compile_ahead._release_when_done([(quick, None, None)])
+    handle = compile_ahead._lock
+    compile_ahead._release_lock()
+    assert compile_ahead._take_lock() is False
+    try:
+        quick.wait()
+        time.sleep(0.3)
+        assert compile_ahead._lock is not None and compile_ahead._lock is not handle
+    finally:
+        compile_ahead._release_lock()

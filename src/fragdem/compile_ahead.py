@@ -30,6 +30,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -513,11 +514,13 @@ def _take_lock() -> bool:
     return waited_since is not None
 
 
-def _release_lock() -> None:
+def _release_lock(handle=None) -> None:
+    """Release the lock (``handle``: only if it is still that one)."""
     global _lock
-    if _lock is not None:
-        _lock.close()   # (closing the file releases the lock)
+    held = _lock
+    if held is not None and (handle is None or held is handle):
         _lock = None
+        held.close()   # (closing the file releases the lock)
 
 
 def _missing_after_lock(requests: list[tuple[str, str]]) -> list[tuple[str, str]]:
@@ -542,6 +545,24 @@ def start_early(simulation, busy_seconds: float) -> None:
     global _early
     if _early is None and _usable():
         _early = _launch(requests_for(simulation), busy_seconds)
+        if _early is not None:
+            # a simulation built and never run would hold the lock as long as this process
+            # lives (other processes then wait LOCK_WAIT_SECONDS): it goes once the workers
+            # are done
+            _release_when_done(_early[1])
+
+
+def _release_when_done(started: list) -> None:
+    """Release the lock held now once the worker processes ``started`` have ended (in a
+    background thread), unless it was released and taken again meanwhile."""
+    handle = _lock
+
+    def wait():
+        for process, _, _ in started:
+            process.wait()
+        _release_lock(handle)
+
+    threading.Thread(target=wait, name="fragdem-compile-lock", daemon=True).start()
 
 
 def ensure_compiled(simulation) -> None:
