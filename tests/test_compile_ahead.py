@@ -258,8 +258,21 @@ def _process_holding_the_lock(seconds: float) -> subprocess.Popen:
     return holder
 
 
+@pytest.fixture
+def private_lock(monkeypatch, tmp_path):
+    """The compile lock of these tests in a folder of their own (TMPDIR, which the holder
+    processes inherit), so that a run of the tests in several processes, one of them
+    compiling ahead under the real lock, does not take part in them."""
+    import tempfile
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)     # (gettempdir reads TMPDIR again)
+    assert compile_ahead._lock is None
+    yield
+    compile_ahead._release_lock()
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
-def test_one_process_at_a_time_compiles_ahead_for_one_cache():
+def test_one_process_at_a_time_compiles_ahead_for_one_cache(private_lock):
     """A second process waits while the first holds the lock, and is told that it waited (its
     kernels are then loaded from the cache instead of compiled again)."""
     assert compile_ahead._take_lock() is False
@@ -284,7 +297,7 @@ def test_a_worker_that_cannot_start_is_left_out(monkeypatch):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
-def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch):
+def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch, private_lock):
     monkeypatch.setattr(compile_ahead, "LOCK_WAIT_SECONDS", 0.3)
     holder = _process_holding_the_lock(30)
     try:
@@ -298,7 +311,7 @@ def test_a_stuck_holder_of_the_lock_is_waited_for_only_so_long(monkeypatch):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
-def test_workers_started_early_release_the_lock_when_they_end():
+def test_workers_started_early_release_the_lock_when_they_end(private_lock):
     """A simulation built with its workers started early (build_simulation, fragdem run) and
     never run must not hold the lock for as long as its process lives: another process would
     wait LOCK_WAIT_SECONDS at its first run. The lock goes when the workers end; a lock
@@ -321,9 +334,19 @@ def test_workers_started_early_release_the_lock_when_they_end():
     handle = compile_ahead._lock
     compile_ahead._release_lock()
     assert compile_ahead._take_lock() is False
-    try:
-        quick.wait()
-        time.sleep(0.3)
-        assert compile_ahead._lock is not None and compile_ahead._lock is not handle
-    finally:
-        compile_ahead._release_lock()
+    quick.wait()
+    time.sleep(0.3)
+    assert compile_ahead._lock is not None and compile_ahead._lock is not handle
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no fcntl lock on Windows")
+def test_a_process_that_holds_the_lock_does_not_wait_for_itself(monkeypatch, private_lock):
+    """Taking the lock again while holding it (a second simulation compiling ahead before
+    the first one's workers ended) keeps it, at once: a second lock of the same file would
+    wait LOCK_WAIT_SECONDS for this very process."""
+    monkeypatch.setattr(compile_ahead, "LOCK_WAIT_SECONDS", 2.0)
+    assert compile_ahead._take_lock() is False
+    handle = compile_ahead._lock
+    started = time.perf_counter()
+    assert compile_ahead._take_lock() is False
+    assert compile_ahead._lock is handle and time.perf_counter() - started < 1.0

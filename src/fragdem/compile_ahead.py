@@ -487,8 +487,11 @@ def _take_lock() -> bool:
     cache (a parameter sweep) would otherwise each start workers for the same kernels. Waits
     while another process holds it (at most LOCK_WAIT_SECONDS, then goes on without it); True
     when it had to wait (the other process's kernels are then in the cache). Without fcntl
-    (Windows) or a writable temporary folder: no lock."""
+    (Windows) or a writable temporary folder: no lock. A process that holds it already keeps
+    it (False): a second lock of the same file would wait for this very process."""
     global _lock
+    if _lock is not None:
+        return False
     try:
         import fcntl
         import hashlib
