@@ -180,7 +180,8 @@ def test_a_feed_starting_between_multiples_of_every_split_resumed_and_compiled(t
 
 def test_a_resumed_run_through_the_compiled_loop_equals_the_uninterrupted_one(tmp_path, stops):
     """After a restart the mesh candidate lists are built at another step than the neighbour
-    list: the loop then stops for them alone."""
+    list (which the checkpoint holds): the steps go through Python until the next neighbour
+    build, which builds both, and then through the loop."""
     whole = falling_spheres("mesh", True, tmp_path, "whole", thermo=False)
     whole.run(1500, progress=False)
     first = falling_spheres("mesh", True, tmp_path, "first", thermo=False)
@@ -189,7 +190,7 @@ def test_a_resumed_run_through_the_compiled_loop_equals_the_uninterrupted_one(tm
     stops.clear()
     resumed = fragdem.Simulation.from_checkpoint(tmp_path / "at430.h5")
     resumed.run(1070, progress=False)
-    assert multistep.STOPPED_FOR_MESH_CANDIDATES in stops
+    assert multistep.COMPLETED in stops
     assert_same_bits(whole, resumed)
 
 

@@ -156,7 +156,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:], int64[:], float64[:]"""),
     _kernel("contact.mesh_kernels.mesh_wall_forces", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
-        int64[:], int64[:], float64[:,:], int64[:,:], float64[:,:], int64[:], int32[:], int64[:],
+        int64[:], int64[:], int64[:], float64[:,:], int64[:,:], float64[:,:], int64[:], int32[:], int64[:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:,:], {model_codes},
         float64[:], float64[:], float64, float64,
         float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
@@ -211,7 +211,7 @@ _EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and
               "_partner_split", "pair_keys", "transfer_rows_mapped", "_take_history_rows",
               "max_overlap_ratio", "first_non_finite")
 _MESH = ("bin_triangles", "count_candidates", "fill_candidates", "compact_candidates",
-         "candidate_drift", "mesh_wall_forces")
+         "mesh_wall_forces")
 _RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_parents",
              "_relax_arrangement")
 
@@ -224,7 +224,8 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     first step after the particle set changed (fragment replacement, a feed) integrates
     without the displacement test, and the loads on the plane walls are a second kernel where
     walls move, a mesh exists or loads are tracked. What is not foreseen here (e.g. particles
-    that leave the domain, loads first asked for during a run) is compiled at its first call."""
+    that leave the domain, loads first asked for during a run, the test of a static mesh's
+    candidate lists after a restart) is compiled at its first call."""
     from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
@@ -247,7 +248,8 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     if meshes is not None and len(meshes):
         names.extend(_MESH)
         if mesh_motion:
-            names.append("mesh_motion_arrays")
+            # (static meshes' lists are tested by the neighbour list's test: fragdem.mesh)
+            names.extend(("candidate_drift", "mesh_motion_arrays"))
     from .feed import Feed
     from .stream import StreamFeed
     model = simulation.contact_model
@@ -293,7 +295,8 @@ def quiet_fill(fill: dict, plane_loads: bool, meshes: bool, mesh_motion: bool = 
         return f"({first}, {rest})"
     return {"pair_forces": group("pair_forces")[1:-1],
             "plane_wall_loads": group("plane_wall_loads", plane_loads),
-            "candidate_drift": group("candidate_drift", meshes),
+            # (static meshes: the neighbour list's test is theirs, MeshWallSet.quiet_step_arguments)
+            "candidate_drift": group("candidate_drift", meshes and mesh_motion),
             "mesh_wall_forces": group("mesh_wall_forces", meshes),
             "mesh_motion_arrays": without_time("mesh_motion_arrays", mesh_motion),
             "plane_motion_arrays": without_time("plane_motion_arrays", plane_motion),

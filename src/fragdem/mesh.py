@@ -794,13 +794,15 @@ class MeshWallSet:
         candidates = np.zeros(total, np.int64)
         mesh_kernels.compact_candidates(count, raw_offsets, raw, offsets, candidates)
         self._candidates = dict(
-            offsets=offsets, candidates=candidates, reference_body=reference_body,
+            offsets=offsets, candidates=candidates, rows=np.flatnonzero(unique),
+            reference_body=reference_body,
             reference_radii=reference_radii, reference_ids=reference_ids,
             drift=np.zeros(count), overflow=np.zeros(count, np.int64),
             impact_completed=np.zeros(count, np.bool_),
             point=np.zeros((total, 3)), normal=np.zeros((total, 3)), distance=np.zeros(total),
             feature=np.zeros(total, np.int8), state=np.zeros(total, np.int8),
-            slot=np.zeros(total, np.int64), free_slots_pending=True)
+            slot=np.zeros(total, np.int64), free_slots_pending=True, neighbor_build=-1,
+            on_neighbor_references=False)
         self.candidate_builds += 1
 
     def _needs_rebuild(self, particles, rotation, translation, skin) -> bool:
@@ -836,8 +838,26 @@ class MeshWallSet:
             self._candidates = None
         if self._grid is None:
             self._build_grid(arrays, float(particles.radii.max()), skin, contacts)
-        if not update_history or self._needs_rebuild(particles, rotation, translation, skin):
+        neighbors = sim.neighbors
+        lists = self._candidates
+        # static meshes: the lists are built anew after every neighbour build, on its reference
+        # positions, so that the neighbour list's test (made before every evaluation) is
+        # theirs too: |x - x_build| + max(R - R_build, 0) > skin / 2, in the frame of a mesh
+        # that does not move (the loop relies on this too, quiet_step_arguments)
+        after_neighbor_build = (arrays["static"] and lists is not None
+                                and lists["neighbor_build"] != neighbors.builds)
+        on_neighbor_references = (lists is not None and lists["on_neighbor_references"]
+                                  and not after_neighbor_build)
+        if (not update_history or after_neighbor_build
+                or (not on_neighbor_references
+                    and self._needs_rebuild(particles, rotation, translation, skin))):
             self._build_candidates(particles, arrays, rotation, translation, skin)
+            self._candidates["neighbor_build"] = neighbors.builds
+            self._candidates["on_neighbor_references"] = bool(
+                arrays["static"] and skin == neighbors.skin
+                and neighbors.reference_positions.shape == particles.positions.shape
+                and np.array_equal(neighbors.reference_positions, particles.positions)
+                and np.array_equal(neighbors.reference_radii, particles.radii))
         mesh_kernels.mesh_wall_forces(*self._force_arguments(sim, arrays, moving,
                                                              update_history))
         self._candidates["free_slots_pending"] = False
@@ -853,7 +873,8 @@ class MeshWallSet:
         return (
             particles.count, particles.positions, particles.velocities,
             particles.angular_velocities, particles.radii, particles.masses, particles.material,
-            lists["offsets"], lists["candidates"], vertices, arrays["triangles"], normals,
+            lists["offsets"], lists["candidates"], lists["rows"], vertices, arrays["triangles"],
+            normals,
             arrays["triangle_mesh"], arrays["material"], self.slot_start(), linear, omega, point,
             belt, sim.pair_table(), *model.kernel_arguments, arrays["merge_cosine"],
             MATCH_COSINE, CONTAINMENT, lists["point"], lists["normal"], lists["distance"],
@@ -876,7 +897,7 @@ class MeshWallSet:
         """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments, mesh motion
         arguments) of a step of the compiled loop (fragdem.multistep), with the state of the
         last force evaluation; the motion arguments (:meth:`motion_arguments`) are None where
-        no mesh moves. None where the loop cannot take the meshes: a motion is not compiled,
+        no mesh moves, and so are the drift arguments (the neighbour list's test is theirs). None where the loop cannot take the meshes: a motion is not compiled,
         or the candidate lists or the column layout are not those of these particles and
         walls."""
         particles = sim.particles
@@ -895,9 +916,20 @@ class MeshWallSet:
                 or self.plane_count != len(sim.walls)
                 or particles.wall_count != len(sim.walls) + self.slot_count):
             return None
-        drift = (particles.count, particles.positions, particles.radii, particles.ids,
-                 moving[2], moving[3], lists["reference_body"], lists["reference_radii"],
-                 lists["reference_ids"], lists["drift"])
+        if arrays["static"]:
+            # built on the neighbour list's reference positions (add_forces), the lists' test
+            # (candidate_drift: |x - x_build| + max(R - R_build, 0) > skin / 2, in the frame of
+            # a mesh that does not move) is the neighbour list's, which the loop makes first:
+            # not made again. Otherwise (lists built between neighbour builds: after a restart,
+            # a mesh that became a wall) the steps go through Python until the next build.
+            if not (lists["on_neighbor_references"]
+                    and lists["neighbor_build"] == sim.neighbors.builds):
+                return None
+            drift = None
+        else:
+            drift = (particles.count, particles.positions, particles.radii, particles.ids,
+                     moving[2], moving[3], lists["reference_body"], lists["reference_radii"],
+                     lists["reference_ids"], lists["drift"])
         return (drift, 0.5 * float(sim.skin), self._force_arguments(sim, arrays, moving, True),
                 motion)
 

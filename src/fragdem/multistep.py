@@ -7,11 +7,13 @@ kernels' work. :func:`advance_quiet_steps` runs the same kernels, with the same 
 the same order, for up to ``steps`` steps, so a run of them is bit-identical to the steps done
 one by one from Python (tested): per step the pending closing half kick of the step before,
 the half kick and drift with the neighbour-list displacement test
-(:func:`fragdem.integrate.initial_integrate_and_displacement`), the test of the mesh walls'
-candidate lists (:func:`fragdem.contact.mesh_kernels.candidate_drift`), the pair and plane
-kernel (:func:`fragdem.contact.kernels.pair_forces`), the loads on the plane walls
-(:func:`fragdem.contact.mesh_kernels.plane_wall_loads`) and the mesh walls
-(:func:`fragdem.contact.mesh_kernels.mesh_wall_forces`); the closing half kick of each step is
+(:func:`fragdem.integrate.initial_integrate_and_displacement`), the test of the moving mesh
+walls' candidate lists (:func:`fragdem.contact.mesh_kernels.candidate_drift`), the pair and
+plane kernel (:func:`fragdem.contact.kernels.pair_forces`), the mesh walls
+(:func:`fragdem.contact.mesh_kernels.mesh_wall_forces`) and the loads on the plane walls
+(:func:`fragdem.contact.mesh_kernels.plane_wall_loads`; only read after the loop, so
+evaluated at its last step, and at the steps before only the copy of the springs that each
+evaluation starts from is kept, :func:`copy_plane_springs`); the closing half kick of each step is
 left pending to the next, as ``_advance`` does when nothing looks at the particles in between.
 With rigid clumps (``clump_arguments``) the first pass is that of
 :func:`fragdem.clumps.step.initial_integrate_step`: the pending closing kick of the spheres
@@ -41,7 +43,7 @@ from numba import njit
 
 from . import integrate, motion, neighbor
 from .contact import kernel_cache
-from .contact.kernels import pair_forces
+from .contact.kernels import ALL_WALLS, pair_forces
 from .clumps import integrate as clump_integrate
 from .clumps import rotation as clump_rotation
 from .clumps.integrate import displacement_since_build, initial_integrate_clumps
@@ -73,9 +75,11 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
 
     ``kick_pending``: the closing half kick of the step before is still to do. The arrays of
     the argument tuples are the ones named here (positions, forces, ...), so every kernel sees
-    what the one before it wrote. ``drift_arguments`` and ``mesh_arguments`` are both None or
-    both given (their drift array, the 10th argument, is the one tested against
-    ``mesh_half_skin``; the overflow counts are the 51st argument of ``mesh_arguments``).
+    what the one before it wrote. ``drift_arguments`` (its drift array, the 10th argument, is
+    tested against ``mesh_half_skin``) is None without ``mesh_arguments``, and where every mesh
+    is static with candidate lists built on the neighbour list's reference positions (the
+    neighbour test is then theirs, fragdem.mesh.MeshWallSet.quiet_step_arguments); the
+    overflow counts are the 52nd argument of ``mesh_arguments``.
 
     Moving walls (``mesh_motion_arguments``, ``plane_motion_arguments``: the arguments of
     :func:`fragdem.motion.mesh_motion_arrays` and :func:`fragdem.motion.plane_motion_arrays`
@@ -127,13 +131,45 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
             if count and drift_arguments[9].max() > mesh_half_skin:
                 return done, STOPPED_FOR_MESH_CANDIDATES
         pair_forces(*pair_arguments)
-        if plane_load_arguments is not None:
-            plane_wall_loads(*plane_load_arguments)
+        overflowed = False
         if mesh_arguments is not None:
             mesh_wall_forces(*mesh_arguments)
-            if mesh_arguments[50].sum() > 0:
-                return done + 1, STOPPED_FOR_MESH_OVERFLOW
+            overflowed = mesh_arguments[51].sum() > 0
+        if plane_load_arguments is not None:
+            # the loads on the planes are read only after the loop: evaluated at the last
+            # step it completes; the steps before only keep the copy of the springs each
+            # evaluation starts from (what plane_wall_loads leaves besides the loads)
+            if overflowed or done == steps - 1:
+                plane_wall_loads(*plane_load_arguments)
+            else:
+                copy_plane_springs(plane_load_arguments[7].shape[0], plane_load_arguments[29],
+                                   plane_load_arguments[30],
+                                   plane_load_arguments[15], plane_load_arguments[16],
+                                   plane_load_arguments[25], plane_load_arguments[17])
+        if overflowed:
+            return done + 1, STOPPED_FOR_MESH_OVERFLOW
     return steps, COMPLETED
+
+
+@njit(cache=True)
+def copy_plane_springs(wall_count, rows, masks, load_shear, load_history, shear,
+                       contact_history):
+    """What :func:`fragdem.contact.mesh_kernels.plane_wall_loads` leaves for the next
+    evaluation besides the loads: the copy of each plane contact's springs (``shear``,
+    ``contact_history``, as the pair kernel left them) that the next evaluation of the loads
+    starts from, for the plane candidates (``rows``, ``masks``: those the pair kernel
+    evaluates; the springs of the others do not change until the next neighbour build) and
+    the first ``wall_count`` wall columns (the planes')."""
+    for near in range(rows.shape[0]):
+        a = rows[near]
+        mask = masks[near]
+        for w in range(wall_count):
+            if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                continue
+            for axis in range(3):
+                load_shear[a, w, axis] = shear[a, w, axis]
+            for column in range(load_history.shape[2]):
+                load_history[a, w, column] = contact_history[a, w, column]
 
 
 #: the files of the kernels the loop compiles in, beside the contact package (whose files

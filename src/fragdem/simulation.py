@@ -1302,7 +1302,11 @@ class Simulation:
             # made anew at the next one in Python
             self.walls.changed_time()
         if code in (multistep.STOPPED_FOR_NEIGHBOR_BUILD, multistep.STOPPED_FOR_MESH_CANDIDATES):
-            # in step done + 1, after its drift (the pending kick done): Python goes on
+            # in step done + 1, after its drift (the pending kick done): Python goes on. The
+            # loop evaluates the plane loads at its last step only: a pass over every row
+            # that its arguments asked for (the first tracked evaluation of these plane
+            # candidates) is not made yet, and the next evaluation makes it
+            self.force_compute.loads_pass_pending()
             self.step += done
             self.time = self._time_at(self.step)
             self._kick_pending = False

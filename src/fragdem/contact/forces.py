@@ -171,6 +171,11 @@ class ForceCompute:
         rows, masks = self._wall_candidates
         return rows, masks, every_row
 
+    def loads_pass_pending(self):
+        """The next evaluation of the plane loads passes over every row (the compiled loop
+        stopped before it evaluated the loads of the candidates it was given)."""
+        self._loads_every_row_key = None
+
     def plane_wall_candidates(self, sim, points, normals, shapes):
         """(rows, plane bit masks) of the particles that may touch a plane before the next
         neighbour build (kernels.plane_wall_candidates), computed once per build."""

@@ -344,7 +344,7 @@ def _reset_slot(a, column, shear, contact_history, impact_energy, impact_state,
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
-                     candidate_offsets, candidates, vertices, triangles, face_normals,
+                     candidate_offsets, candidates, candidate_rows, vertices, triangles, face_normals,
                      triangle_mesh, mesh_material, mesh_slot_start, mesh_linear_velocity,
                      mesh_angular_velocity, mesh_point, triangle_surface_velocity, pair_table,
                      model_codes, model_constants, mesh_merge_cosine, match_cosine,
@@ -360,7 +360,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     """Add the forces of all mesh walls to ``forces``/``torques`` (see the module docstring).
 
     Candidates of particle a are candidates[candidate_offsets[a]:candidate_offsets[a + 1]],
-    ascending global triangle indices (so grouped by mesh); mesh m owns the wall columns
+    ascending global triangle indices (so grouped by mesh); ``candidate_rows`` are the
+    particles that have candidates, ascending; mesh m owns the wall columns
     mesh_slot_start[m]..mesh_slot_start[m + 1]-1. ``triangle_surface_velocity`` (one row per
     triangle) is the velocity of a belt surface, added to the mesh's rigid velocity at the
     contact (the geometry does not move). ``overflow[a]`` counts contacts beyond the
@@ -371,15 +372,18 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     ``reset_free_slots``: also free the slots of the (particle, mesh) pairs without
     candidates, as at the first evaluation after the candidate lists were built. Until the
     next build nothing writes those slots again (a sphere without candidate triangles touches
-    none), so the later evaluations skip them: the same results, without the 4 tests per slot
-    of every particle far from the meshes (most of a bed; 2/3 of this kernel's time on the
-    settled bed of 500 spheres on a mesh floor)."""
+    none), so the later evaluations pass over ``candidate_rows`` only: the same results,
+    without the 4 tests per slot and the force and torque sums of every particle far from the
+    meshes (most of a bed; 2/3 of this kernel's time on the settled bed of 500 spheres on a
+    mesh floor, then half of what was left)."""
     spring_timestep = timestep if update_history else 0.0
     mesh_count = mesh_slot_start.shape[0] - 1
     model = kernel_model(model_codes, model_constants)
     rolling = model[CODE_ROLLING] != ROLLING_OFF
     options = (limit_force, tangential_damping)
-    for a in prange(count):
+    rows = count if reset_free_slots else candidate_rows.shape[0]
+    for near in prange(rows):
+        a = np.int64(near) if reset_free_slots else np.int64(candidate_rows[near])
         if release_time is not None and release_time[a] > force_time:
             overflow[a] = 0
             continue
@@ -402,7 +406,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 entry += 1
             last = entry
             if first == last and not reset_free_slots:
-                continue   # no candidate: its slots were freed after the build
+                continue   # no candidate on this mesh: its slots were freed after the build
             slot_first = mesh_slot_start[m]
             slots = mesh_slot_start[m + 1] - slot_first
             # 1. closest points of the candidate triangles
