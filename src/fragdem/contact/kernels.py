@@ -407,35 +407,38 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             torques[i, 2] = torque_z
             if track_impacts:
                 impact_completed[i] = completed_any
-    for late in prange(late_partners.shape[0]):
-        # the partner shares: summed at once (partner_sums) or from j's shared rows, never
-        # both; partner_sums and partner_completed are left cleared for the next call
-        j = np.uint64(late_partners[late])
-        (force_x, force_y, force_z, torque_x, torque_y, torque_z,
-         completed_any) = _take_partner_sum(j, partner_sums, partner_completed)
-        if partner_pairs is not None:
-            for shared_slot in range(shared_start[j], shared_start[j + 1]):
-                slot = np.uint64(shared_slot)
-                force_x -= shared_rows[slot, 0]
-                force_y -= shared_rows[slot, 1]
-                force_z -= shared_rows[slot, 2]
-                lever = shared_rows[slot, 6]
-                torque_x -= lever * shared_rows[slot, 3]
-                torque_y -= lever * shared_rows[slot, 4]
-                torque_z -= lever * shared_rows[slot, 5]
-                if rolling:
-                    torque_x -= shared_rows[slot, 8]
-                    torque_y -= shared_rows[slot, 9]
-                    torque_z -= shared_rows[slot, 10]
-                completed_any |= shared_rows[slot, 7] > 0.0
-        forces[j, 0] += force_x
-        forces[j, 1] += force_y
-        forces[j, 2] += force_z
-        torques[j, 0] += torque_x
-        torques[j, 1] += torque_y
-        torques[j, 2] += torque_z
-        if track_impacts and completed_any:
-            impact_completed[j] = True
+    if late_partners.shape[0] > 0:
+        # (a parallel loop costs its launch, about 1 us, even without work: none with one
+        # thread, where every partner sum is taken in the owner loop)
+        for late in prange(late_partners.shape[0]):
+            # the partner shares: summed at once (partner_sums) or from j's shared rows, never
+            # both; partner_sums and partner_completed are left cleared for the next call
+            j = np.uint64(late_partners[late])
+            (force_x, force_y, force_z, torque_x, torque_y, torque_z,
+             completed_any) = _take_partner_sum(j, partner_sums, partner_completed)
+            if partner_pairs is not None:
+                for shared_slot in range(shared_start[j], shared_start[j + 1]):
+                    slot = np.uint64(shared_slot)
+                    force_x -= shared_rows[slot, 0]
+                    force_y -= shared_rows[slot, 1]
+                    force_z -= shared_rows[slot, 2]
+                    lever = shared_rows[slot, 6]
+                    torque_x -= lever * shared_rows[slot, 3]
+                    torque_y -= lever * shared_rows[slot, 4]
+                    torque_z -= lever * shared_rows[slot, 5]
+                    if rolling:
+                        torque_x -= shared_rows[slot, 8]
+                        torque_y -= shared_rows[slot, 9]
+                        torque_z -= shared_rows[slot, 10]
+                    completed_any |= shared_rows[slot, 7] > 0.0
+            forces[j, 0] += force_x
+            forces[j, 1] += force_y
+            forces[j, 2] += force_z
+            torques[j, 0] += torque_x
+            torques[j, 1] += torque_y
+            torques[j, 2] += torque_z
+            if track_impacts and completed_any:
+                impact_completed[j] = True
 
     if wall_rows is not None:
         # the plane walls (LIGGGHTS fix wall/gran: R* = R_i, m* = m_i), for the particles that
