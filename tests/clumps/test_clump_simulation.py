@@ -260,3 +260,42 @@ def test_clumps_on_several_mpi_ranks_are_refused_as_not_supported_yet():
     sim.add_material("glass", density=DENSITY, youngs_modulus=YOUNGS, poissons_ratio=POISSON)
     with pytest.raises(fragdem.ValidationError, match="several MPI ranks.*not supported yet"):
         sim.add_clumps(template=template, positions=[[0, 0, 0]], material="glass")
+
+
+def test_the_spatial_sort_keeps_each_clumps_spheres_in_consecutive_rows(monkeypatch):
+    """After a spatial sort every clump's spheres lie in consecutive rows in member order (the
+    clump kernels then touch neighbouring rows), the free spheres among them keep the cell
+    order, and the sort changes nothing but the rows (each clump moves as without sorts,
+    up to the rounding of the reordered force sums)."""
+    from fragdem import simulation as simulation_module
+    monkeypatch.setattr(simulation_module, "SORT_MIN_PARTICLES", 1)
+    template = fragdem.ClumpTemplate(centres=[[-9e-4, 0, 0], [9e-4, 0, 0], [0, 9e-4, 0]],
+                                     radii=[RADIUS] * 3)
+    runs = []
+    for sort_every in (0, 50):
+        sim = simulation(2e-6)
+        sim.sort_every = sort_every
+        rng = np.random.default_rng(3)
+        grid = np.stack(np.meshgrid(np.arange(5), np.arange(5), np.arange(2), indexing="ij"),
+                        -1).reshape(-1, 3)
+        positions = 2e-3 + 4.2e-3 * grid
+        orientations = rng.normal(size=(len(positions), 4))
+        orientations /= np.linalg.norm(orientations, axis=1)[:, None]
+        sim.add_clumps(template=template, positions=positions[rng.permutation(len(grid))],
+                       orientations=orientations, material="glass",
+                       velocities=rng.normal(scale=0.3, size=(len(grid), 3)))
+        free = 2e-3 + 4.2e-3 * grid[:12] + [2.1e-3, 2.1e-3, 9e-3]
+        sim.add_particles(free, RADIUS, "glass", velocities=rng.normal(scale=0.3, size=(12, 3)))
+        sim.run(1500, progress=False)
+        runs.append(sim)
+    plain, sorted_ = runs
+    assert sorted_._last_sort_step > 0
+    particles = sorted_.particles
+    assert not np.array_equal(particles.ids, plain.particles.ids)
+    for clump in range(sorted_.clumps.count):
+        rows = np.flatnonzero(particles.clump == clump)
+        assert np.array_equal(rows, np.arange(rows[0], rows[0] + 3)), (clump, rows)
+        assert np.all(np.diff(particles.ids[rows]) == 1)
+    for name in ("positions", "velocities", "orientations"):
+        np.testing.assert_allclose(getattr(sorted_.clumps, name), getattr(plain.clumps, name),
+                                   rtol=0, atol=1e-9 if name != "velocities" else 1e-6)
