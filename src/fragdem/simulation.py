@@ -1132,12 +1132,6 @@ class Simulation:
         particles = self.particles
         self._last_sort_step = self.step
         positions = particles.positions
-        clump_of = particles.clump if self.clumps.count else None
-        if clump_of is not None:
-            # the spheres of a clump take the cell of the clump's centre of mass
-            members = clump_of >= 0
-            positions = positions.copy()
-            positions[members] = self.clumps.positions[clump_of[members]]
         reach = 2.0 * float(particles.radii.max()) + self.neighbors.skin
         low = positions.min(axis=0)
         cells = np.floor((positions - low) / reach).astype(np.int64)
@@ -1145,13 +1139,7 @@ class Simulation:
         flat = np.zeros(particles.count, np.int64)
         for axis in np.argsort(-counts, kind="stable"):   # most cells first (slowest)
             flat = flat * counts[axis] + cells[:, axis]
-        if clump_of is None:
-            order = np.argsort(flat, kind="stable")
-        else:
-            # in a cell the free spheres first, then each clump's spheres in consecutive rows
-            # in member order (a clump's spheres have consecutive ids): the clump kernels then
-            # read and write a few neighbouring rows per clump, not rows all over the arrays
-            order = np.lexsort((particles.ids, clump_of, flat))
+        order = np.argsort(flat, kind="stable")
         particles.reorder(order)
 
     def particle_set_changed(self):
