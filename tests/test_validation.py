@@ -142,6 +142,10 @@ def test_leaving_the_domain_is_counted_or_an_error():
     ("check_every", 0, "check_every = 0"),
     ("check_every", 2.5, "check_every"),
     ("sort_every", -1, "sort_every = -1"),
+    ("rebalance_threshold", 0.99, r"rebalance_threshold = 0.99 is out of range: must be a "
+                                  r"number >= 1"),
+    ("rebalance_threshold", float("inf"), "rebalance_threshold = inf must be a finite number"),
+    ("rebalance_threshold", "1.2", "rebalance_threshold = '1.2' is not a number"),
     ("timestep", 0.0, "timestep = 0"),
     ("skin", -1e-4, "skin"),
     ("gravity", (0.0, -9.81), "gravity"),

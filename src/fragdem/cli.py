@@ -125,6 +125,8 @@ def _resume(resume_dir: Path, case, steps, threads, output_dir=None):
                               "first checkpoint?)")
     loaded = load_case(resume_dir / "case.toml").with_overrides(threads=threads)
     simulation = Simulation.from_checkpoint(checkpoint, threads=loaded.model.simulation.threads)
+    # (how the ranks share the run is not in checkpoints: the case's setting)
+    simulation.rebalance_threshold = loaded.model.simulation.rebalance_threshold
     remaining = steps if steps is not None else max(0, loaded.steps - simulation.step)
     if steps is None and remaining == 0:
         click.echo(f"the run in {resume_dir} is complete: its checkpoint is at step "
@@ -319,8 +321,12 @@ def run(case, output_dir, steps, threads, quiet, resume_dir):
     click.echo(f"done: {steps} steps (t = {simulation.time:.4g} s) in {wall:.2f} s wall time, "
                f"{rate:.3g} particle-steps/s; {end_count} particles{lost}")
     if balance is not None:
-        click.echo(f"ranks: {ranks}, {balance[0]} to {balance[1]} particles each (imbalance "
-                   f"{balance[2]:.3f}: the most over the mean)")
+        counts = simulation._decomposition.statistics
+        click.echo(f"ranks: {ranks}, {balance[0]} to {balance[1]} particles each (mean "
+                   f"{end_count / ranks:.1f}, imbalance {balance[2]:.3f}: the most over the "
+                   f"mean); sub-domains cut anew {counts['rebalances']} times "
+                   f"({counts['imbalance_rebalances']} above rebalance_threshold "
+                   f"{simulation.rebalance_threshold})")
     click.echo(f"final kinetic energy: {translational + rotational:.4g} J (translational "
                f"{translational:.4g} J, rotational {rotational:.4g} J)")
     clumps = simulation.clumps

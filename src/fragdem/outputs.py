@@ -205,6 +205,9 @@ class VTKWriter(Operation):
         self.write_moving_walls(simulation)
 
 
+#: thermo columns of a run on several MPI ranks (after every other): the largest number of
+#: particles a rank owns, the mean number, and their ratio, the imbalance
+RANK_COLUMNS = ("owned_largest", "owned_mean", "imbalance")
 #: thermo columns added in later versions (a resumed table from before keeps its header)
 LATER_COLUMNS = ("deep_contacts", "inserted_mass", "inserted_count", "removed_mass",
                  "removed_count")
@@ -215,7 +218,8 @@ class ThermoWriter(Operation):
 
     ``wall_loads=True`` appends the loads on every wall (``<wall>_fx/fy/fz/tx/ty/tz/power``,
     :meth:`Simulation.wall_loads`) after the ``extra_columns``; the walls must be added before
-    the writer is attached."""
+    the writer is attached. On several MPI ranks the :data:`RANK_COLUMNS` (the balance of the
+    ranks' particle counts) come last; a serial table does not have them."""
 
     def __init__(self, path, every: int = 1000, resume: bool = False,
                  extra_columns: tuple[str, ...] = (), wall_loads: bool = False):
@@ -237,13 +241,18 @@ class ThermoWriter(Operation):
         if simulation.comm.Get_rank() != 0:
             return   # several MPI ranks: every rank computes the reduced row, rank 0 writes it
         columns = DEFAULT_COLUMNS
+        # several ranks: the balance at the end (a serial table has the same columns without)
+        ranks = RANK_COLUMNS if simulation.comm.Get_size() > 1 else ()
         if self.resume and self.path.exists():
             # a table written before the deep_contacts or the inserted/removed columns existed
-            # goes on without them
+            # goes on without them; one written on another number of ranks with the balance
+            # columns it has (a serial run writes nan there)
             with open(self.path, encoding="utf-8") as existing:
                 header = existing.readline().rstrip("\n").split(",")
             columns = tuple(name for name in DEFAULT_COLUMNS
                             if name in header or name not in LATER_COLUMNS)
+            ranks = tuple(name for name in RANK_COLUMNS if name in header)
+        extra = extra + tuple(name for name in ranks if name not in extra)
         self.table = ThermoTable(self.path, columns, extra,
                                  resume=self.resume,
                                  resume_step=simulation.step if self.resume else None)

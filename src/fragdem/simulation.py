@@ -97,6 +97,23 @@ class TimestepReport:
                 f"{self.max_overlap_at_speed:.3g} m")
 
 
+# several MPI ranks: the imbalance (largest owned count / mean) above which a neighbour build
+# cuts the sub-domains anew (Simulation.rebalance_threshold)
+REBALANCE_THRESHOLD = 1.1
+
+
+def _rebalance_threshold(name: str, value) -> float | None:
+    """None, or a finite number >= 1 (an imbalance: the largest owned count over the mean)."""
+    if value is None:
+        return None
+    number = validation.finite(name, value)
+    if not number >= 1.0:
+        raise ValidationError(f"{name} = {validation.as_written(value)} is out of range: must "
+                              "be a number >= 1 (the largest particle count of a rank over "
+                              "the mean), or None (re-balance only at the spatial sorts)")
+    return number
+
+
 class _Setting:
     """A setting of the simulation that is checked whenever it is set, in the constructor and
     after it (an invalid value is refused, naming it, and the old one kept); stored as
@@ -146,13 +163,22 @@ class Simulation:
         "default): at the first neighbour rebuild at least sort_every steps after the last "
         "sort, for SORT_MIN_PARTICLES particles or more; 0 = never. Rows (not ids) change.")
 
+    rebalance_threshold = _Setting(
+        _rebalance_threshold,
+        "Several MPI ranks: at a neighbour build, when the largest number of particles a rank "
+        "owns over the mean number exceeds this (a number >= 1), the sub-domains are cut anew "
+        "by particle count (recursive coordinate bisection) and the particles migrate; None: "
+        "only at the spatial sorts. The results do not depend on it; a serial run ignores it.")
+
     def __init__(self, timestep: float, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
                  threads: int | None = None, on_leave: str = "remove",
                  max_overlap_fraction: float = 0.5, check_every: int = 100,
-                 sort_every: int = 1000, comm=None):
+                 sort_every: int = 1000, comm=None,
+                 rebalance_threshold: float | None = REBALANCE_THRESHOLD):
         """``comm``: the MPI communicator whose ranks share the run (mpi4py's
         ``MPI.COMM_WORLD``); None: the world communicator when the process was started
-        under MPI (``mpirun``), else one rank (:mod:`fragdem.parallel`)."""
+        under MPI (``mpirun``), else one rank (:mod:`fragdem.parallel`).
+        ``rebalance_threshold``: see the attribute."""
         # t = t_0 + (step - step_0) dt: (step_0, t_0) moves to the present step and time when
         # the time step is changed, so that time goes on (moving walls, outputs) and does not
         # jump to step x new dt
@@ -186,6 +212,7 @@ class Simulation:
         self.initial_overlap_tolerance = 0.01
         self.check_every = check_every
         self.sort_every = sort_every
+        self.rebalance_threshold = rebalance_threshold
         self._last_sort_step = 0
         self.last_checkpoint: str | None = None
         self.checkpoint_path: str | None = None   # where SIGINT/SIGTERM checkpoints go
@@ -532,6 +559,8 @@ class Simulation:
         "_holds_particles",  # set by stream feeds and at load from the particles' release times
         "_release_horizon",  # the latest release time, derived from the particles
         "comm",             # the MPI communicator of this process's run
+        "_rebalance_threshold",   # how a run is shared among ranks, not what it gives (the
+                                  # same bits): set again by the caller (the case file)
         "_decomposition",   # a rank's share of a run on several ranks (its checkpoints hold
                             # the serial state gathered from all ranks)
     })

@@ -661,6 +661,18 @@ def test_sort_every_reaches_the_simulation_and_is_validated():
         parse_case(data)
 
 
+def test_rebalance_threshold_reaches_the_simulation_and_is_validated():
+    data = tomllib.loads(VALID_TOML)
+    sim, _ = build_simulation(parse_case(data), with_outputs=False)
+    assert sim.rebalance_threshold == 1.1   # (the default)
+    data["simulation"]["rebalance_threshold"] = 1.25
+    sim, _ = build_simulation(parse_case(data), with_outputs=False)
+    assert sim.rebalance_threshold == 1.25
+    data["simulation"]["rebalance_threshold"] = 0.5
+    with pytest.raises(ValidationError, match="simulation.rebalance_threshold"):
+        parse_case(data)
+
+
 @pytest.mark.parametrize("contact, material, expected", [
     ({"normal": "hertz", "max_fragments": 8}, {}, ["contact_model.max_fragments"]),
     ({"normal": "hertz"}, {"breakage_e0_times_d": 1e-6, "breakage_probability_param": 1e5,

@@ -5,12 +5,14 @@ steps and written as one .npz of every particle, in ascending id (rank 0 on seve
         [--sort-every K] [--threads T] [--multilevel auto|on|off] [--periodic]
         [--save-at K --checkpoint FILE.h5] [--resume FILE.h5]
         [--breaking resolved|unresolved] [--feed] [--stream] [--walls] [--outputs DIR]
+        [--drift V] [--rebalance-threshold X|none]
 
 ``--breaking``: every sphere breaks on its first impact; ``--feed``, ``--stream``: a region
 feed and a stream feed above the bed; ``--walls``: mesh walls (one static, one moving) and a
-moving plane; ``--outputs``: events.csv, psd.csv (breaking) and thermo.csv with the wall
-loads (walls) there. The .npz also holds the events, the fines ledger, the breakage events
-of each rank's particles and the ids in the serial row order.
+moving plane; ``--drift``: the bed slides to one side of a longer box; ``--outputs``:
+events.csv, psd.csv (breaking) and thermo.csv with the wall loads (walls, drift) there.
+The .npz also holds the events, the fines ledger, the breakage events of each rank's
+particles, the ids in the serial row order and the balance of the ranks.
 
 Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
 """
@@ -21,7 +23,8 @@ import argparse
 import numpy as np
 
 
-def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, breaking=None):
+def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, breaking=None,
+          drift=0.0, rebalance_threshold=None):
     import fragdem
     diameter = 2e-3
     spacing = 1.15 * diameter
@@ -33,8 +36,13 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, brea
     radii = 0.5 * diameter * rng.uniform(0.9, 1.1, grid.shape[0])
     lower = np.zeros(3)
     upper = np.array([nx * spacing, ny * spacing, (nz + 4) * spacing])
+    if drift:
+        upper[0] *= 2.0   # room along x for the bed to slide into
     sim = fragdem.Simulation(timestep=1e-5, gravity=(0, 0, -9.81), skin=2e-4, threads=threads,
                              sort_every=sort_every or 1000)
+    if rebalance_threshold is not None:
+        sim.rebalance_threshold = None if rebalance_threshold == "none" \
+            else float(rebalance_threshold)
     # breaking: every sphere breaks on its first impact (benchmarks/settle.py's breaking case)
     breakage = {} if breaking is None else dict(
         breakage_e0_times_d=1e-12, breakage_probability_param=1e9, breakage_size_param=40.0)
@@ -54,8 +62,9 @@ def build(nx, ny, nz, sort_every, threads, multilevel=None, periodic=False, brea
                                        material="glass"))
     else:
         sim.add_box(lower, upper, "glass", open_top=True)
-    sim.add_particles(positions, radii, "glass",
-                      velocities=rng.uniform(-0.5, 0.5, positions.shape))
+    velocities = rng.uniform(-0.5, 0.5, positions.shape)
+    velocities[:, 0] += drift
+    sim.add_particles(positions, radii, "glass", velocities=velocities)
     if multilevel is not None:
         from fragdem.neighbor import NeighborList
         sim.neighbors = NeighborList(sim.skin, multilevel=multilevel)
@@ -93,9 +102,9 @@ def add_operations(sim, args, resume=False):
         if args.breaking:
             sim.add_operation(EventWriter(Path(args.outputs, "events.csv"), resume=resume))
             sim.add_operation(PSDWriter(Path(args.outputs, "psd.csv"), every=50, resume=resume))
-        if args.walls:
+        if args.walls or args.drift:
             sim.add_operation(ThermoWriter(Path(args.outputs, "thermo.csv"), every=50,
-                                           wall_loads=True, resume=resume))
+                                           wall_loads=args.walls, resume=resume))
 
 
 FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
@@ -132,12 +141,19 @@ def main(argv=None):
     parser.add_argument("--feed", action="store_true",
                         help="a feed tops a region just above the bed up to 8 spheres of 1.8 mm "
                         "to 2.2 mm every 100 steps")
+    parser.add_argument("--drift", type=float, default=0.0,
+                        help="every sphere starts with this velocity [m/s] along +x too, in a "
+                        "box twice as long along x: the bed slides to one side (--outputs: "
+                        "thermo.csv)")
+    parser.add_argument("--rebalance-threshold",
+                        help="Simulation.rebalance_threshold (a number, or none)")
     args = parser.parse_args(argv)
     import fragdem
     import fragdem.simulation
     if args.sort_every:
         # the spatial sort of a large bed, on a small one (the serial run and the ranks alike)
         fragdem.simulation.SORT_MIN_PARTICLES = 0
+    initial_positions = np.zeros((0, 3))   # (the built simulation's, in id order)
     if args.resume:
         sim = fragdem.Simulation.from_checkpoint(args.resume, threads=args.threads)
         add_operations(sim, args, resume=True)
@@ -145,7 +161,7 @@ def main(argv=None):
     else:
         sim = build(args.nx, args.ny, args.nz, args.sort_every, args.threads,
                     {"auto": None, "on": True, "off": False}[args.multilevel], args.periodic,
-                    args.breaking)
+                    args.breaking, args.drift, args.rebalance_threshold)
         if args.walls:
             from fragdem.motion import ConstantVelocity
             spacing = 1.15 * 2e-3
@@ -161,6 +177,7 @@ def main(argv=None):
             sim.add_wall(fragdem.PlaneWall(point=(0.0, depth, 0.0), normal=(0.0, -1.0, 0.0),
                                            material="glass", name="piston",
                                            motion=ConstantVelocity((0.0, -0.2, 0.0))))
+        initial_positions = sim.particles.positions.copy()
         add_operations(sim, args)
         if args.save_at:
             sim.run(args.save_at, progress=False)
@@ -169,12 +186,17 @@ def main(argv=None):
     thermo = sim.thermo()
     # builds, migrated, history rows brought, ghosts, re-balances
     statistics = np.zeros(5, np.int64)
+    # re-balances above the threshold, the largest and the mean owned count after the last
+    # build (several ranks)
+    balance = np.zeros(3)
     events_per_rank = np.zeros(1, np.int64)
     if sim.comm.Get_size() > 1:
         counts = sim._decomposition.statistics
         mine = np.array([counts[name] for name in ("builds", "migrated_in", "history_rows_in",
                                                    "ghosts", "rebalances")], np.int64)
         statistics = sim.comm.allreduce(mine)
+        balance = np.array([counts["imbalance_rebalances"], counts["owned_largest"],
+                            counts["owned_mean"]])
         # the breakage events of each rank's particles
         events_per_rank = np.array(sim.comm.allgather(counts["breakage_events"]), np.int64)
         state = sim._decomposition.gather(sim, FIELDS)
@@ -196,7 +218,8 @@ def main(argv=None):
         np.savez(args.out, ranks=sim.comm.Get_size(),
                  kinetic=np.array([thermo["kinetic_energy_translational"],
                                    thermo["kinetic_energy_rotational"]]),
-                 contacts=thermo["contacts"], statistics=statistics,
+                 contacts=thermo["contacts"], statistics=statistics, balance=balance,
+                 initial_positions=initial_positions,
                  inserted=thermo["inserted_count"],
                  events_per_rank=events_per_rank, **state)
 

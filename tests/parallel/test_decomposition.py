@@ -89,3 +89,11 @@ def test_ghosts_across_periodic_faces(points, ranks, cutoff, periodic):
     delta -= np.asarray(periodic) * length * np.rint(delta / length)
     a, b = np.nonzero(np.linalg.norm(delta, axis=2) < cutoff)
     assert np.all(present[b, owners[a]])
+
+
+def test_imbalance_is_the_largest_count_over_the_mean():
+    from fragdem.parallel.domain import imbalance
+    assert imbalance([280, 694]) == pytest.approx(694 / 487.0, rel=1e-15)
+    assert imbalance([5, 5, 5]) == 1.0
+    assert imbalance([0, 0]) == 1.0   # (no particles: balanced)
+    assert imbalance([0, 9, 0]) == 3.0

@@ -322,7 +322,9 @@ def test_meshes_and_moving_walls_on_two_ranks_give_the_serial_run(tmp_path):
         assert np.array_equal(serial[name], parallel[name]), name
     tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
               for folder in ("serial", "ranks")]
-    assert tables[0].dtype.names == tables[1].dtype.names
+    from fragdem.outputs import RANK_COLUMNS
+    # (2 ranks: the balance of the ranks' particle counts after the serial run's columns)
+    assert tables[0].dtype.names + RANK_COLUMNS == tables[1].dtype.names
     for name in ("step", "particles", "contacts"):
         assert np.array_equal(tables[0][name], tables[1][name]), name
     # every wall carries a load (the lid and the piston reach the bed)
@@ -331,3 +333,34 @@ def test_meshes_and_moving_walls_on_two_ranks_give_the_serial_run(tmp_path):
     for name in tables[0].dtype.names:
         if name.startswith(("wall_", "mesh_")) and name != "wall_time":
             assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-18), name
+
+
+def test_lopsided_bed_is_rebalanced_during_the_run(tmp_path):
+    """A bed of 144 spheres slides to one side of a box twice its length (1000 steps, no
+    spatial sort): the particles the first cut gave each rank become lopsided (checked on the
+    serial run's end: the initial boxes would hold them out of balance), the neighbour builds
+    cut the boxes anew whenever the imbalance exceeds rebalance_threshold (1.1), the run ends
+    below it, thermo.csv reports the balance on 2 ranks (a serial table has the same columns
+    without it), and the particles are the serial run's bit for bit."""
+    from fragdem.outputs import RANK_COLUMNS
+    from fragdem.parallel.decomposition import bisection_boxes, owner_of
+    from fragdem.parallel.domain import imbalance
+    threshold = 1.1
+    serial, parallel = _serial_and_two_ranks(
+        tmp_path, ["--nx", "12", "--ny", "3", "--nz", "4", "--steps", "1000", "--drift", "1.0",
+                   "--rebalance-threshold", str(threshold)])
+    first_boxes = bisection_boxes(serial["initial_positions"], 2)
+    kept = np.bincount(owner_of(serial["positions"], first_boxes), minlength=2)
+    assert imbalance(kept) > 1.3, kept   # the case this test is about
+    rebalances, largest, mean = parallel["balance"]
+    assert rebalances >= 1
+    assert mean == 72.0 and largest / mean <= threshold
+    for name in ("ids", "positions", "velocities", "angular_velocities", "row_ids"):
+        assert np.array_equal(serial[name], parallel[name]), name
+    tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
+              for folder in ("serial", "ranks")]
+    assert tables[1].dtype.names == tables[0].dtype.names + RANK_COLUMNS
+    assert np.array_equal(tables[1]["owned_largest"] / tables[1]["owned_mean"],
+                          tables[1]["imbalance"])
+    assert tables[1]["owned_largest"][-1] == largest
+    assert np.all(tables[1]["imbalance"] <= threshold)

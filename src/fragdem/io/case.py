@@ -151,6 +151,9 @@ class SimulationSection(_Section):
     on_leave: Literal["remove", "error"] = "remove"
     # spatial sort of the particle rows every N steps (0: never); see fragdem.Simulation
     sort_every: Annotated[Int, annotated_types.Ge(0)] = 1000
+    # several MPI ranks: the imbalance (largest owned count / mean) above which a neighbour
+    # build cuts the sub-domains anew; see fragdem.Simulation.rebalance_threshold
+    rebalance_threshold: Annotated[Float, annotated_types.Ge(1)] = 1.1
     # the largest initial overlap allowed, as a fraction of the smaller radius
     initial_overlap_tolerance: Annotated[Float, annotated_types.Gt(0),
                                          annotated_types.Lt(1)] = 0.01
@@ -1344,7 +1347,8 @@ def _build(case: Case, compile_early: bool = False):
     with _context("simulation"):
         simulation = Simulation(timestep=section.timestep, gravity=section.gravity,
                                 skin=section.skin, threads=section.threads,
-                                on_leave=section.on_leave, sort_every=section.sort_every)
+                                on_leave=section.on_leave, sort_every=section.sort_every,
+                                rebalance_threshold=section.rebalance_threshold)
         simulation.initial_overlap_tolerance = section.initial_overlap_tolerance
     if model.domain is not None:
         with _context("domain"):

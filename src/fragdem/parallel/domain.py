@@ -17,7 +17,11 @@ ghosts' positions, velocities, angular velocities and displacements since the bu
 more than skin / 2) the ghosts are dropped, the particles that left the box move to the
 rank whose box holds them with all their fields and the history rows of their contacts, and
 the ghosts are sent again (:meth:`DecomposedRun.redistribute`). At each spatial sort (every
-``sort_every`` steps) the boxes are cut anew by particle count (re-balance).
+``sort_every`` steps) the boxes are cut anew by particle count (re-balance), and at any other
+build where the particles the ranks would own are out of balance (the largest count over the
+mean above ``Simulation.rebalance_threshold``: a lopsided charge, fragments multiplying where
+breakage happens). The boxes decide only where a particle's rows are kept, never the order of
+its sums, so re-balancing changes no result.
 
 History of a contact: the row of a pair that has an owned particle on a rank is that of the
 serial run (its two particles are exact at every step, and it was exact at the build). At a
@@ -91,6 +95,14 @@ class GlobalExtent:
         return float(np.sum(occupancy * occupancy)) / total if total else 0.0
 
 
+def imbalance(counts) -> float:
+    """The largest particle count of a rank over the mean count (1: balanced; 1 without
+    particles)."""
+    counts = np.asarray(counts)
+    total = float(counts.sum())
+    return float(counts.max()) * counts.shape[0] / total if total else 1.0
+
+
 def prepare(sim, decomposed):
     """At the start of every run on several ranks: refuse what is not supported yet, and at
     the first one distribute the particles (every rank built the same simulation; each
@@ -139,9 +151,12 @@ class DecomposedRun:
         self._received_history: list[dict] = []
         # counts of this rank: builds, particles that migrated here, history rows they
         # brought, ghosts received at the last build, re-balances, breakage events of its
-        # particles (fragdem.parallel.fragments)
+        # particles (fragdem.parallel.fragments); re-balances above the threshold (of the
+        # rebalances: the others were at sorts); the largest and the mean owned count of a
+        # rank after the last build and their ratio, the imbalance (the same on every rank)
         self.statistics = {"builds": 0, "migrated_in": 0, "history_rows_in": 0, "ghosts": 0,
-                           "rebalances": 0, "breakage_events": 0}
+                           "rebalances": 0, "breakage_events": 0, "imbalance_rebalances": 0,
+                           "owned_largest": 0, "owned_mean": 0.0, "imbalance": 1.0}
         if loaded:
             self._share_loaded_list(sim, owners)
         else:
@@ -303,14 +318,26 @@ class DecomposedRun:
             self.order_key = self.order_key[~removed]
         from ..simulation import SORT_MIN_PARTICLES
         sorted_now = bool(sort_due) and self.owned_count() >= SORT_MIN_PARTICLES
+        owners = None
         if sorted_now:
             self._sort_keys(sim)
             # re-balance with the sort: the boxes cut anew by particle count (the results do
             # not depend on the boxes)
-            self.boxes = bisection_boxes(
-                np.concatenate(self.comm.allgather(particles.positions)), self.size)
-            self.statistics["rebalances"] += 1
-        self._migrate(sim)
+            self._cut_boxes(sim)
+        else:
+            # the counts the ranks would own after migration into the present boxes: cut
+            # anew when they are out of balance
+            owners = self._owners(particles.positions)
+            counts = allreduce_array(self.comm, np.bincount(owners, minlength=self.size)
+                                     .astype(np.int64), "sum")
+            threshold = sim.rebalance_threshold
+            if threshold is not None and imbalance(counts) > threshold:
+                self._cut_boxes(sim)
+                self.statistics["imbalance_rebalances"] += 1
+                owners = None
+            else:
+                self._record_balance(counts)
+        self._migrate(sim, owners)
         self._send_ghosts(sim)
         order = np.argsort(self.order_key, kind="stable")
         particles.reorder(order)
@@ -363,12 +390,38 @@ class DecomposedRun:
         everyone = np.sort(np.concatenate(self.comm.allgather(combined)))
         self.order_key = np.searchsorted(everyone, combined).astype(np.int64)
 
-    def _migrate(self, sim):
+    def _owners(self, positions) -> np.ndarray:
+        """The rank whose box holds each position; this rank for one that is not finite (the
+        stability guard stops the run)."""
+        owners = owner_of(positions, self.boxes)
+        owners[owners < 0] = self.rank
+        return owners
+
+    def _cut_boxes(self, sim):
+        """Re-balance: the boxes cut anew by particle count (recursive coordinate bisection
+        of the positions of all ranks' owned particles; collective)."""
+        everyone = np.concatenate(self.comm.allgather(sim.particles.positions))
+        self.boxes = bisection_boxes(everyone, self.size)
+        self.statistics["rebalances"] += 1
+        owners = owner_of(everyone, self.boxes)
+        owners[owners < 0] = 0   # (not finite: counted somewhere, the guard stops the run)
+        self._record_balance(np.bincount(owners, minlength=self.size))
+
+    def _record_balance(self, counts):
+        """The owned counts of the ranks after this build: the largest, the mean and their
+        ratio, in ``statistics``."""
+        counts = np.asarray(counts, np.int64)
+        self.statistics.update(owned_largest=int(counts.max()),
+                               owned_mean=float(counts.sum()) / counts.shape[0],
+                               imbalance=imbalance(counts))
+
+    def _migrate(self, sim, owners=None):
         """Owned particles whose position lies in another rank's box go there, with every
-        field, their place in the serial order and the history rows of their pairs."""
+        field, their place in the serial order and the history rows of their pairs
+        (``owners``: the rank of each owned row in the present boxes, if known)."""
         particles = sim.particles
-        owners = owner_of(particles.positions, self.boxes)
-        owners[owners < 0] = self.rank   # (not finite: the stability guard stops the run)
+        if owners is None:
+            owners = self._owners(particles.positions)
         leaving = owners != self.rank
         self._received_history = []
         outgoing = [None] * self.size
@@ -532,8 +585,9 @@ class DecomposedRun:
     def thermo(self, sim) -> dict:
         """The thermo row of all ranks: sums over the owned particles (kinetic energy,
         particles, contacts: a pair counted on the rank of its owner), the largest overlap
-        ratio and wall time, and the deep contacts each rank sees, summed (a deep contact at
-        a sub-domain face is seen, and counted, on both ranks)."""
+        ratio and wall time, the deep contacts each rank sees, summed (a deep contact at
+        a sub-domain face is seen, and counted, on both ranks), and the balance: the largest
+        and the mean owned count of a rank and their ratio."""
         translational, rotational = self.kinetic_energy(sim)
         particles = sim.particles
         history = sim.pair_history
@@ -545,8 +599,10 @@ class DecomposedRun:
         local = np.array([float(np.count_nonzero(self.owned)), float(contacts),
                           float(sim.lost_mass), float(sim.lost_count)])
         totals = allreduce_array(self.comm, local, "sum")
+        owned = float(local[0])
         largest = allreduce_array(self.comm, np.array([sim.max_overlap_ratio(),
-                                                       sim.wall_time]), "max")
+                                                       sim.wall_time, owned]), "max")
+        mean = float(totals[0]) / self.size
         removed = sim.inserted_and_removed()
         removed.update(removed_mass=float(totals[2]), removed_count=int(totals[3]))
         return {"step": sim.step, "time": sim.time, "particles": int(totals[0]),
@@ -555,7 +611,11 @@ class DecomposedRun:
                 "kinetic_energy_rotational": rotational,
                 "max_overlap_ratio": float(largest[0]),
                 "deep_contacts": int(self.total(sim._stability.deep_contact_count(sim))),
-                **removed, "wall_time": float(largest[1])}
+                **removed, "wall_time": float(largest[1]),
+                # the balance (the thermo table's RANK_COLUMNS): the largest owned count of a
+                # rank, the mean, and their ratio
+                "owned_largest": int(largest[2]), "owned_mean": mean,
+                "imbalance": float(largest[2]) / mean if mean else 1.0}
 
     def balance(self) -> tuple[int, int, float]:
         """(fewest, most owned particles of a rank, imbalance: most / mean) over the ranks."""
