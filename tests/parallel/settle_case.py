@@ -6,6 +6,7 @@ steps and written as one .npz of every particle, in ascending id (rank 0 on seve
         [--save-at K --checkpoint FILE.h5] [--resume FILE.h5]
         [--breaking resolved|unresolved] [--feed] [--stream] [--walls] [--outputs DIR]
         [--drift V] [--rebalance-threshold X|none]
+        [--fail-saving-at K --fail-rank R --fail-how kill|raise]
 
 ``--breaking``: every sphere breaks on its first impact; ``--feed``, ``--stream``: a region
 feed and a stream feed above the bed; ``--walls``: mesh walls (one static, one moving) and a
@@ -19,6 +20,7 @@ Used by test_mpi_run.py: the same script on one rank and under mpirun -n 2.
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
@@ -107,6 +109,33 @@ def add_operations(sim, args, resume=False):
                                            wall_loads=args.walls, resume=resume))
 
 
+def fail_next_save(sim, rank, how):
+    """The next checkpoint fails on ``rank``: "kill": the rank kills itself (SIGKILL) in the
+    middle of writing the file (rank 0, the writer) or as it sends its part (another rank);
+    "raise": rank 0 cannot write the file (an OSError in the middle of it)."""
+    import os
+    import signal
+
+    from fragdem.io import checkpoint
+    if sim.comm.Get_rank() != rank:
+        return
+    if rank != 0:
+        sim._decomposition.gathered_state = lambda *_: os.kill(os.getpid(), signal.SIGKILL)
+        return
+    write_group = checkpoint._write_group
+    calls = []
+
+    def failing(*arguments):
+        calls.append(None)
+        if len(calls) == 3:   # (the materials and their interactions are in the file)
+            if how == "kill":
+                os.kill(os.getpid(), signal.SIGKILL)
+            raise OSError(28, "No space left on device (the test's)")
+        return write_group(*arguments)
+
+    checkpoint._write_group = failing
+
+
 FIELDS = ("ids", "positions", "velocities", "angular_velocities", "radii", "masses",
           "strength", "parent_ids", "damage", "fragmented", "psd")
 
@@ -147,6 +176,11 @@ def main(argv=None):
                         "thermo.csv)")
     parser.add_argument("--rebalance-threshold",
                         help="Simulation.rebalance_threshold (a number, or none)")
+    parser.add_argument("--fail-saving-at", type=int, default=0,
+                        help="after --save-at, run to this step and write --checkpoint again, "
+                        "which fails on --fail-rank (--fail-how); exits 3 where it raises")
+    parser.add_argument("--fail-rank", type=int, default=0)
+    parser.add_argument("--fail-how", choices=("kill", "raise"), default="kill")
     args = parser.parse_args(argv)
     import fragdem
     import fragdem.simulation
@@ -182,6 +216,16 @@ def main(argv=None):
         if args.save_at:
             sim.run(args.save_at, progress=False)
             sim.save_checkpoint(args.checkpoint)
+        if args.fail_saving_at:
+            sim.run(args.fail_saving_at - sim.step, progress=False)
+            fail_next_save(sim, args.fail_rank, args.fail_how)
+            try:
+                sim.save_checkpoint(args.checkpoint)
+            except Exception as error:
+                print(f"rank {sim.comm.Get_rank()}: {type(error).__name__}: {error}",
+                      flush=True)
+                sys.exit(3)
+            raise AssertionError("the checkpoint was written")
         sim.run(args.steps - sim.step, progress=False)
     thermo = sim.thermo()
     # builds, migrated, history rows brought, ghosts, re-balances

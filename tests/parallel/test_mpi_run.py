@@ -364,3 +364,51 @@ def test_lopsided_bed_is_rebalanced_during_the_run(tmp_path):
                           tables[1]["imbalance"])
     assert tables[1]["owned_largest"][-1] == largest
     assert np.all(tables[1]["imbalance"] <= threshold)
+
+
+@functools.lru_cache(maxsize=1)
+def _serial_run_of_200_steps(folder: str):
+    """The settle case run serially for 200 steps (shared by the failing-save cases)."""
+    out = Path(folder) / "serial_200.npz"
+    subprocess.run([sys.executable, str(CASE), str(out), "--steps", "200"], check=True,
+                   env=environment(), timeout=300)
+    return dict(np.load(out))
+
+
+@pytest.mark.parametrize("how, rank", [("kill", 0), ("kill", 1), ("raise", 0)])
+def test_a_rank_failing_in_a_checkpoint_leaves_the_last_complete_one(how, rank, tmp_path,
+                                                                     tmp_path_factory):
+    """2 ranks write a checkpoint at step 60 and another at step 120, which fails: rank 0 (the
+    writer) killed (SIGKILL) in the middle of the file, rank 1 killed as it sends its part, or
+    rank 0 unable to write (an OSError in the middle of the file). The run ends (killed: the
+    launcher ends the other rank; the error: every rank raises it, where the others waited
+    for rank 0 forever before), the checkpoint file is still the complete one of step 60 (a
+    killed writer leaves only a temporary file beside it), and it resumes to the serial run's
+    bits at step 200."""
+    command = launcher()
+    checkpoint = tmp_path / "state.h5"
+    done = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / "ranks.npz"),
+                                     "--steps", "200", "--threads", "1", "--save-at", "60",
+                                     "--fail-saving-at", "120", "--fail-how", how,
+                                     "--fail-rank", str(rank), "--checkpoint", str(checkpoint)],
+                          capture_output=True, text=True, env=environment(), timeout=120)
+    printed = done.stdout + done.stderr
+    assert done.returncode != 0, printed
+    assert "the checkpoint was written" not in printed
+    if how == "raise":
+        assert done.returncode == 3, printed
+        assert "rank 0: OSError: [Errno 28] No space left on device" in printed
+        assert "rank 1: SimulationError: step 120: rank 0 could not write the checkpoint" \
+            in printed
+    left = sorted(path.name for path in tmp_path.iterdir() if path.name.startswith("."))
+    assert all(name.startswith(".state.h5.") for name in left), left
+    assert bool(left) == (how == "kill" and rank == 0), left   # (an error removes its own)
+    import fragdem
+    assert fragdem.Simulation.from_checkpoint(checkpoint).step == 60
+    resumed = tmp_path / "resumed.npz"
+    subprocess.run([sys.executable, str(CASE), str(resumed), "--steps", "200", "--resume",
+                    str(checkpoint)], check=True, env=environment(), timeout=300)
+    serial = _serial_run_of_200_steps(str(tmp_path_factory.getbasetemp()))
+    resumed = np.load(resumed)
+    for name in ("ids", "positions", "velocities", "angular_velocities"):
+        assert np.array_equal(serial[name], resumed[name]), name

@@ -99,7 +99,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..errors import ValidationError
+from ..errors import SimulationError, ValidationError
 from ..state_dict import StateError, StateReader
 from .atomic import atomic_path
 
@@ -159,15 +159,37 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
     """Write the complete state of ``sim`` to the HDF5 file ``path`` (replaced atomically).
 
     Returns the path.  ``sim.last_checkpoint`` is set to it once the file is in place.
+
+    On several MPI ranks (every rank calls it; rank 0 writes): every rank returns once the
+    file is in place, and where rank 0 could not write it every rank raises (the error on rank
+    0, a :class:`~fragdem.errors.SimulationError` naming it on the others), instead of the
+    others waiting for rank 0 forever. A rank that dies (killed, or an error outside this)
+    ends the run: the file is renamed into place only when complete
+    (:func:`fragdem.io.atomic.atomic_path`), so the checkpoint at ``path`` stays the last
+    complete one.
     """
     target = Path(path)
     state = sim.state_dict()   # (before the file: a motion that cannot be stored is refused)
+    failure = None
     if state is not None:   # (None: a rank other than 0 of several, which gathered its part)
-        with atomic_path(target) as temporary:
-            with h5py.File(temporary, "w", libver="v110") as file:
-                _write(file, state)
+        try:
+            with atomic_path(target) as temporary:
+                with h5py.File(temporary, "w", libver="v110") as file:
+                    _write(file, state)
+        except Exception as error:
+            if sim.comm.Get_size() == 1:
+                raise
+            failure = error
     if sim.comm.Get_size() > 1:
-        sim.comm.Barrier()   # (every rank returns once the file is in place)
+        # (rank 0 tells every rank whether the file is in place)
+        written = sim.comm.bcast(None if failure is None
+                                 else f"{type(failure).__name__}: {failure}", root=0)
+        if failure is not None:
+            raise failure
+        if written is not None:
+            raise SimulationError(f"step {sim.step}: rank 0 could not write the checkpoint "
+                                  f"{str(target)!r} ({written}); the last complete one is "
+                                  "unchanged")
     sim.last_checkpoint = str(target)
     return target
 
