@@ -6,8 +6,10 @@ only where MPI cannot start here."""
 import functools
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -137,11 +139,8 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
             assert np.array_equal(whole[name], other[name]), (out, name)
 
 
-def test_command_line_on_two_ranks(tmp_path):
-    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
-    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
-    serial order), and --resume on 2 ranks goes on from its checkpoint."""
-    command = launcher()
+def write_case(folder, steps=600, checkpoint_every=300):
+    """A case file of 120 spheres thrown into a box (folder/case.toml)."""
     rng = np.random.default_rng(7)
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(4), np.arange(5), indexing="ij"),
                     axis=-1).reshape(-1, 3)
@@ -152,7 +151,7 @@ def test_command_line_on_two_ranks(tmp_path):
 timestep = 1e-5
 gravity = [0.0, 0.0, -9.81]
 skin = 2e-4
-steps = 600
+steps = {steps}
 [[materials]]
 name = "glass"
 density = 2500.0
@@ -176,9 +175,17 @@ positions = [{rows}]
 [output]
 vtk_every = 200
 thermo_every = 100
-checkpoint_every = 300
+checkpoint_every = {checkpoint_every}
 """
-    (tmp_path / "case.toml").write_text(case, encoding="utf-8")
+    (folder / "case.toml").write_text(case, encoding="utf-8")
+
+
+def test_command_line_on_two_ranks(tmp_path):
+    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
+    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
+    serial order), and --resume on 2 ranks goes on from its checkpoint."""
+    command = launcher()
+    write_case(tmp_path)
     fragdem_command = [sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"),
                        "-q"]
     subprocess.run(fragdem_command + ["-o", str(tmp_path / "serial")], check=True,
@@ -412,3 +419,91 @@ def test_a_rank_failing_in_a_checkpoint_leaves_the_last_complete_one(how, rank, 
     resumed = np.load(resumed)
     for name in ("ids", "positions", "velocities", "angular_velocities"):
         assert np.array_equal(serial[name], resumed[name]), name
+
+
+def _rank_pid(launcher_pid: int, rank: int, timeout: float = 120.0) -> int:
+    """The process id of MPI rank ``rank`` among the processes the launcher started (its
+    descendants whose environment names that rank: MPICH's PMI_RANK, Open MPI's
+    OMPI_COMM_WORLD_RANK); skips where /proc cannot tell."""
+    if not Path("/proc/self/environ").exists():
+        pytest.skip("the MPI ranks' process ids are looked up in /proc (Linux)")
+    names = (f"PMI_RANK={rank}".encode(), f"OMPI_COMM_WORLD_RANK={rank}".encode())
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        parents = {}
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                try:
+                    status = (entry / "status").read_text()
+                except OSError:
+                    continue
+                parent = next((line.split()[1] for line in status.splitlines()
+                               if line.startswith("PPid:")), "0")
+                parents[int(entry.name)] = int(parent)
+        for pid in parents:
+            ancestor = parents.get(pid)
+            while ancestor and ancestor != launcher_pid:
+                ancestor = parents.get(ancestor)
+            if ancestor != launcher_pid:
+                continue
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+                command = Path(f"/proc/{pid}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"fragdem" in command and any(name in environ for name in names):
+                return pid
+        time.sleep(0.1)
+    raise AssertionError(f"no process of MPI rank {rank} under the launcher {launcher_pid}")
+
+
+def test_sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes(tmp_path):
+    """mpirun -n 2 fragdem run case.toml, SIGTERM sent to rank 1's process only (not to the
+    launcher, not to rank 0, which writes the checkpoints) during the run: both ranks stop
+    after the same step, the command exits 143 saying so, the checkpoint is that step's, and
+    --resume on 2 ranks ends with the serial run's particles bit for bit."""
+    command = launcher()
+    steps = 3000
+    write_case(tmp_path, steps=steps, checkpoint_every=200)
+    subprocess.run([sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"), "-q",
+                    "-o", str(tmp_path / "serial")], check=True, env=environment(), timeout=300)
+    out = tmp_path / "ranks"
+    process = subprocess.Popen(command + [sys.executable, "-m", "fragdem", "run",
+                                          str(tmp_path / "case.toml"), "-q", "-o", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=environment())
+    try:
+        target = _rank_pid(process.pid, 1)
+        # the run writes its initial state (step 0) first; the step-200 checkpoint replaces
+        # it atomically (a new inode): the signal then arrives mid-run
+        checkpoint = out / "checkpoint.h5"
+        deadline = time.monotonic() + 120
+        while not checkpoint.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        first = checkpoint.stat().st_ino
+        while checkpoint.stat().st_ino == first and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(target, signal.SIGTERM)
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    if process.returncode == 0:
+        pytest.skip("the run finished before SIGTERM arrived")
+    assert process.returncode == 143, stdout + stderr
+    # every rank stopped after the same step: rank 0 says which, rank 1 the same (quiet)
+    assert "SIGTERM received: stopped after step" in stderr, stderr
+    import fragdem
+    stopped = fragdem.Simulation.from_checkpoint(checkpoint)
+    assert 200 <= stopped.step < steps and stopped.step % 100 == 0
+    assert f"stopped after step {stopped.step} " in stderr
+    resumed = subprocess.run(command + [sys.executable, "-m", "fragdem", "run", "-q",
+                                        "--resume", str(out)],
+                             capture_output=True, text=True, env=environment(), timeout=300)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    done = fragdem.Simulation.from_checkpoint(checkpoint)
+    expected = fragdem.Simulation.from_checkpoint(tmp_path / "serial" / "checkpoint.h5")
+    assert done.step == expected.step == steps
+    for name in ("ids", "positions", "velocities", "angular_velocities"):
+        assert np.array_equal(expected.particles.field(name), done.particles.field(name)), name
