@@ -6,7 +6,10 @@
 
 Each fragdem case runs in a fresh process (benchmarks/settle.py) so peak memory is its own; with
 --liggghts the LIGGGHTS Debian package runs the same data file in the same invocation (serial for
-1 thread, mpirun -np 2 for 2), and the table shows the ratio of particle-steps per second. Tests
+1 thread, mpirun -np 2 for 2), and the table shows the ratio of particle-steps per second.
+Memory: "B/part" is the peak RSS above the code's own floor (the same kernels running 3 spheres:
+benchmarks/memory_floor.py; for LIGGGHTS in.liggghts on 3 spheres) per particle, for both codes
+(benchmarks/memory_tally.py says where fragdem's go). Tests
 never assert on time; this script only reports.
 
 On a shared host whose speed drifts (the development VM's ran at half speed for minutes at a
@@ -68,6 +71,40 @@ def data_file(work: Path, size: str) -> Path:
     return path
 
 
+def fragdem_floor_mb() -> float:
+    """fragdem's own floor of peak RSS [MiB]: the same kernels running 3 spheres
+    (benchmarks/memory_floor.py, in a fresh process; run twice, the second with numba's cache
+    filled, so that no compilation is counted)."""
+    for _ in range(2):
+        output = subprocess.run([sys.executable, str(HERE / "memory_floor.py")], check=True,
+                                capture_output=True, text=True).stdout
+    return float(re.search(r"3 spheres.*: (\d+(?:\.\d+)?) MB peak RSS", output).group(1))
+
+
+def liggghts_floor_mb(work: Path) -> float:
+    """LIGGGHTS' own floor of peak RSS [MiB]: in.liggghts on a lattice of 3 spheres (200
+    settling steps), serial, under GNU time."""
+    data = work / "work" / "n3.data"
+    if not data.exists():
+        data.parent.mkdir(parents=True, exist_ok=True)
+        subprocess.run([sys.executable, str(work / "gen_packing.py"), "3", "1", "1", str(data)],
+                       check=True, stdout=subprocess.DEVNULL)
+    timing = work / "results" / "time_lig_floor.txt"
+    timing.parent.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["/usr/bin/time", "-v", "-o", str(timing), "liggghts", "-in", "in.liggghts",
+                    "-var", "data", str(data.relative_to(work)), "-var", "nsettle", "200",
+                    "-var", "nrun", "0", "-log", "results/log_lig_floor.txt", "-screen",
+                    "none"], check=True, capture_output=True, cwd=work)
+    match = re.search(r"Maximum resident set size \(kbytes\): (\d+)", timing.read_text())
+    return int(match.group(1)) / 1024.0
+
+
+def bytes_per_particle(peak_mb: float, floor_mb: float, particles: float) -> float:
+    """Bytes per particle of a process above its floor: (peak RSS - floor) / particles, with
+    1 MiB = 2**20 bytes (both codes' RSS as the kernel reports it, in kB)."""
+    return (peak_mb - floor_mb) * 2.0 ** 20 / particles
+
+
 def run_fragdem(data: Path, threads: int, model: str, settle: int, steps: int) -> dict:
     env = dict(os.environ, NUMBA_NUM_THREADS=str(max(threads, 1)))
     output = subprocess.run([sys.executable, str(HERE / "settle.py"), str(data), "--threads",
@@ -117,7 +154,7 @@ def summary(runs: list[tuple[dict, dict | None]], size: str) -> dict:
         values = sorted(values)
         return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
 
-    keys = ("ms_per_step", "particle_steps_per_s", "peak_rss_mb")
+    keys = ("ms_per_step", "particle_steps_per_s", "peak_rss_mb", "bytes_per_particle")
 
     def medians(results):
         return dict(results[0], **{key: median([result[key] for result in results])
@@ -145,8 +182,16 @@ def print_row(row: dict, model: str, threads: int, repeat: int):
         spread = (f" {row['ratio_range'][0]:5.2f}-{row['ratio_range'][1]:<5.2f}" if reference
                   else f" {'-':>11s}")
     print(f"{model:13s} {row['N']:8d} {threads:3d} {row['ms_per_step']:9.3f} "
-          f"{row['particle_steps_per_s']:10.3g} {row['peak_rss_mb']:7.0f} {lig} {ratio}{spread}",
-          flush=True)
+          f"{row['particle_steps_per_s']:10.3g} {row['peak_rss_mb']:7.0f} "
+          f"{row['bytes_per_particle']:7.0f} {lig} {ratio}{spread}", flush=True)
+    if reference:
+        # memory: the peak RSS above each code's own floor (the same kernels on 3 spheres),
+        # per particle (on several LIGGGHTS ranks, per particle of a rank: its largest
+        # process over N / ranks)
+        print(f"{'':13s}   memory, fragdem / LIGGGHTS: peak RSS {row['peak_rss_mb']:.0f} / "
+              f"{reference['peak_rss_mb']:.0f} MiB, floor {row['floor_mb']:.0f} / "
+              f"{reference['floor_mb']:.0f} MiB, {row['bytes_per_particle']:.0f} / "
+              f"{reference['bytes_per_particle']:.0f} bytes per particle", flush=True)
     if reference and "max_z" in reference and model != "breaking":
         # the same physics? Both beds at the end of the timed phase (one repeat each): a settled
         # bed's kinetic energy fluctuates by tens of percent from one 1,000 steps to the next,
@@ -181,9 +226,11 @@ def main(argv=None):
         parser.error(f"--liggghts runs the sizes {', '.join(LIGGGHTS_SIZES)} of the reference "
                      f"case only, not {', '.join(sorted(set(args.sizes) - set(LIGGGHTS_SIZES)))}")
     header = (f"{'case':13s} {'N':>8s} {'thr':>3s} {'ms/step':>9s} {'p-steps/s':>10s} "
-              f"{'RSS MB':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}"
+              f"{'RSS MB':>7s} {'B/part':>7s} {'LIGGGHTS ms':>11s} {'ratio':>6s}"
               + (f" {'range':>11s}" if args.repeat > 1 else ""))
     print(header)
+    floor = fragdem_floor_mb()
+    liggghts_floor = liggghts_floor_mb(work) if args.liggghts else None
     for size in args.sizes:
         data = data_file(work, size)
         for threads in args.threads:
@@ -192,9 +239,14 @@ def main(argv=None):
                 reference = None
                 if args.liggghts:
                     reference = run_liggghts(work, size, threads, args.settle, args.steps)
+                    reference.update(floor_mb=liggghts_floor, bytes_per_particle=(
+                        bytes_per_particle(reference["peak_rss_mb"], liggghts_floor,
+                                           reference["N"] / threads)))
                 for model in args.models:
-                    runs[model].append((run_fragdem(data, threads, model, args.settle,
-                                                    args.steps), reference))
+                    result = run_fragdem(data, threads, model, args.settle, args.steps)
+                    result.update(floor_mb=floor, bytes_per_particle=bytes_per_particle(
+                        result["peak_rss_mb"], floor, result["N"]))
+                    runs[model].append((result, reference))
             for model in args.models:
                 rows.append(summary(runs[model], size))
                 print_row(rows[-1], model, threads, args.repeat)

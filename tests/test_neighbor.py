@@ -187,7 +187,10 @@ def test_orientation_changes_flip_the_spring_sign(same_particles):
     shifted = positions + rng.normal(scale=2e-5, size=positions.shape)
     shifted[np.argmin(shifted[:, 0]), 0] -= 1.1e-3
     if not same_particles:
-        neighbors.reference_ids = None   # force the sort-based transfer
+        # force the sort-based transfer: the ids at the build unknown, as in a state written
+        # without them (whose keys are stored)
+        neighbors.keys = neighbors.keys.copy()
+        neighbors.reference_ids = None
     rows, flipped = neighbors.build(shifted, radii, ids, np.zeros(3), np.ones(3),
                                     np.zeros(3, bool))
     assert flipped.any() and not flipped.all()
@@ -662,3 +665,23 @@ def test_a_skin_changed_between_runs_is_used():
     with pytest.raises(fragdem.ValidationError, match="skin"):
         sim.skin = -1.0
     assert sim.skin == 8e-4
+
+
+@settings(max_examples=60, deadline=None)
+@given(sizes=st.lists(st.tuples(st.integers(0, 30), st.integers(0, 8)), min_size=1,
+                      max_size=12))
+def test_search_rows_moved_together_equal_their_concatenation(sizes):
+    """The search's buffers (each chunk's rows in its stretch of room, unused room after
+    them) moved together in place and shrunk (neighbor._compacted) hold exactly the
+    concatenation of the stretches, as the copy into new arrays did."""
+    from fragdem.neighbor import _compacted
+    used = np.array([size for size, _ in sizes], np.int64)
+    room = used + np.array([extra for _, extra in sizes], np.int64)
+    capacity_start = np.zeros(used.shape[0] + 1, np.int64)
+    np.cumsum(room, out=capacity_start[1:])
+    buffer = np.random.default_rng(int(room.sum())).integers(0, 10**9, int(room.sum()))
+    expected = np.concatenate([buffer[start:start + size]
+                               for start, size in zip(capacity_start[:-1], used)])
+    compacted = _compacted(buffer, capacity_start, used)
+    assert compacted.shape == (int(used.sum()),)
+    assert np.array_equal(compacted, expected)

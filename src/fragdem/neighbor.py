@@ -666,6 +666,20 @@ def transfer_rows_mapped(old_owned_start, old_pair_j, new_pair_i, new_pair_j, ol
     return source, flip
 
 
+def _compacted(values: np.ndarray, capacity_start: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """The stretches [capacity_start[t], capacity_start[t] + used[t]) of ``values`` (a buffer
+    that nothing else refers to), moved together in their order to its start, and the buffer
+    shrunk to them in place (its memory after them freed): the concatenation of the stretches
+    without a second buffer."""
+    end = 0
+    for start, size in zip(capacity_start[:-1].tolist(), used.tolist()):
+        if start != end:
+            values[end:end + size] = values[start:start + size]   # (overlap: numpy copies)
+        end += size
+    values.resize(end, refcheck=False)
+    return values
+
+
 @njit(cache=True, inline="always")
 def displacement_and_growth(a, positions, reference_positions, radii, reference_radii):
     """|x - x_build| + max(R - R_build, 0) of particle a: the list stays valid while this is
@@ -687,7 +701,9 @@ class NeighborList:
         empty = np.zeros(0, np.int64)
         self.pair_i = empty.copy()
         self.pair_j = empty.copy()
-        self.keys = empty.copy()
+        # the pairs' keys where the ids at the build are not known (a state written without
+        # them), else None: derived (see keys)
+        self._keys = empty.copy()
         self.owned_start = np.zeros(1, np.int64)     # pairs owned by i: owned_start[i]..[i+1]
         self.partner_offsets = np.zeros(1, np.int64)  # CSR of the pairs where i is the partner
         self.partner_pairs = empty.copy()
@@ -712,6 +728,22 @@ class NeighborList:
     @property
     def pair_count(self) -> int:
         return self.pair_i.shape[0]
+
+    @property
+    def keys(self) -> np.ndarray:
+        """The key of each pair, id_owner << 32 | id_partner (:func:`pair_keys`) of the ids
+        at the build: made from the pairs and ``reference_ids`` when asked for (the transfer
+        of history by row at a build does not read them: an array per pair less), stored only
+        where those ids are not known (a state written without them)."""
+        if self._keys is not None:
+            return self._keys
+        if self.reference_ids is None or not self.pair_i.shape[0]:
+            return np.zeros(0, np.int64)
+        return pair_keys(self.pair_i, self.pair_j, self.reference_ids)
+
+    @keys.setter
+    def keys(self, values):
+        self._keys = values
 
     def partner_split(self, chunks: int) -> tuple[np.ndarray, ...]:
         """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
@@ -770,7 +802,9 @@ class NeighborList:
         branch_free = bool(search_hit_rate(radii, self.skin, grid) >= BRANCH_FREE_HIT_RATE)
         pieces = [None] * chunks   # per chunk: (pair_i, pair_j, build_gap) of its rows
         todo = np.arange(chunks, dtype=np.int64)
+        passes = 0
         while todo.size:
+            passes += 1
             capacity_start = np.zeros(todo.size + 1, np.int64)
             np.cumsum(room[todo], out=capacity_start[1:])
             rows = int(capacity_start[-1])
@@ -794,8 +828,17 @@ class NeighborList:
         starts = np.zeros(count + 1, np.int64)
         np.cumsum(counts, out=starts[1:])
         # the chunks' rows, in chunk order: the blocks of all owners in ascending order
-        pair_i, pair_j, build_gap = (np.concatenate([piece[column] for piece in pieces])
-                                     for column in range(3))
+        if passes == 1:
+            # every chunk fitted at once: its rows are in the buffers in chunk order, moved
+            # together in place and the room after them given back (the same rows as the
+            # concatenation, without a second copy of the list at the peak of the build)
+            pieces = None
+            pair_i, pair_j, build_gap = (_compacted(values, capacity_start, used)
+                                         for values in buffers)
+            del buffers
+        else:
+            pair_i, pair_j, build_gap = (np.concatenate([piece[column] for piece in pieces])
+                                         for column in range(3))
         self._pairs_per_particle = 1.25 * starts[-1] / max(count, 1) + 1.0
         chunk_pairs = starts[chunk_start[1:]] - starts[chunk_start[:-1]]
         self._chunk_room = ((count, chunks), np.ceil(1.25 * chunk_pairs).astype(np.int64))
@@ -821,6 +864,7 @@ class NeighborList:
         if count and ids.max() > MAX_ID:
             raise ValidationError(f"particle id = {int(ids.max())} is out of range: ids must be "
                                   f"<= {MAX_ID}")
+        self._release_old_derived()
         grid = self._grids(positions, radii, periodic, box_length, domain_lower,
                            MAX_LEVELS if self.multilevel else 1, extent)
         binned = _bin_particles(positions, *grid, periodic)
@@ -875,16 +919,17 @@ class NeighborList:
         if groups is not None:
             starts, pair_i, pair_j, build_gap, touching_end = drop_pairs_within_groups(
                 starts, pair_i, pair_j, build_gap, touching_end, groups)
-        new_keys = pair_keys(pair_i, pair_j, ids)
         old_row = self._old_rows(ids)
         if old_row is not None:
             # each particle's row at the last build is known: search the two owner blocks of
-            # each pair there
+            # each pair there (the old owners are not read: their memory is free for it)
+            self.pair_i = None
             source, flip = transfer_rows_mapped(self.owned_start, self.pair_j, pair_i, pair_j,
                                                 old_row)
         else:
-            source, flip = transfer_rows(self.keys, new_keys)
-        self.pair_i, self.pair_j, self.keys = pair_i, pair_j, new_keys
+            source, flip = transfer_rows(self.keys, pair_keys(pair_i, pair_j, ids))
+        # (the keys follow from the pairs and the ids at the build: see keys)
+        self.pair_i, self.pair_j, self._keys = pair_i, pair_j, None
         self.owned_start = starts
         self.touching_end, self.build_gap = touching_end, build_gap
         self.partner_offsets, self.partner_pairs = _partner_lists(count, pair_j)
@@ -894,6 +939,20 @@ class NeighborList:
         self.builds += 1
         self.valid = True
         return source, flip
+
+    def _release_old_derived(self):
+        """At the start of a build: drop what the new list makes again and the history
+        transfer does not read (the partner lists, the kernel's split, the gaps at the build,
+        the reference positions and radii), so that their memory is free for the search
+        instead of adding to the peak of the build (the transfer reads owned_start, pair_j,
+        keys and reference_ids)."""
+        self.valid = False
+        empty = np.zeros(0, np.int64)
+        self.partner_offsets, self.partner_pairs = empty, empty
+        self._split, self._split_of, self._split_chunks = None, None, 0
+        self.touching_end, self.build_gap = empty, np.zeros(0)
+        self.reference_positions = np.zeros((0, 3))
+        self.reference_radii = np.zeros(0)
 
     def _grids(self, positions, radii, periodic, box_length, domain_lower, max_levels,
                extent=None):
@@ -1040,7 +1099,7 @@ class NeighborList:
         part = NeighborList(self.skin, multilevel=self.multilevel)
         part.pair_i = new_row[self.pair_i[kept]]
         part.pair_j = new_row[self.pair_j[kept]]
-        part.keys = self.keys[kept]
+        part.keys = self.keys[kept] if self.reference_ids is None else None
         part.owned_start = np.zeros(rows.shape[0] + 1, np.int64)
         np.cumsum(np.bincount(part.pair_i, minlength=rows.shape[0]), out=part.owned_start[1:])
         part.partner_offsets, part.partner_pairs = _partner_lists(rows.shape[0], part.pair_j)
@@ -1057,8 +1116,10 @@ class NeighborList:
                     "partner_pairs", "reference_positions", "reference_radii")
     # multilevel (grids per size class) in a state: automatic, forced on, forced off
     MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
-    STATE_ATTRIBUTES = frozenset(STATE_ARRAYS) | {"skin", "builds", "valid", "multilevel",
-                                                  "reference_ids"}
+    # (keys: a property, stored as "keys"; the attribute _keys holds them only where the ids
+    # at the build are unknown)
+    STATE_ATTRIBUTES = (frozenset(STATE_ARRAYS) - {"keys"}) | {
+        "skin", "builds", "valid", "multilevel", "reference_ids", "_keys"}
     # reference_ids (the ids at the last build; None where no build was made, and in states
     # written before they were stored) only selects the faster history transfer at the next
     # rebuild (None: the sort-based transfer, same result); the pair kernel's split into
@@ -1132,6 +1193,8 @@ class NeighborList:
         for key, values in arrays.items():
             setattr(neighbors, key, values)
         neighbors.reference_ids = ids
+        if ids is not None:
+            neighbors.keys = None   # (the stored keys are those of these ids: derived)
         neighbors.builds = builds
         neighbors.valid = valid
         neighbors.forget_build_gaps()
