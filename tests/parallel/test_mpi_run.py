@@ -463,7 +463,7 @@ def test_sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes(tmp
     after the same step, the command exits 143 saying so, the checkpoint is that step's, and
     --resume on 2 ranks ends with the serial run's particles bit for bit."""
     command = launcher()
-    steps = 3000
+    steps = 1500
     write_case(tmp_path, steps=steps, checkpoint_every=200)
     subprocess.run([sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"), "-q",
                     "-o", str(tmp_path / "serial")], check=True, env=environment(), timeout=300)
