@@ -6,8 +6,10 @@ only where MPI cannot start here."""
 import functools
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -137,11 +139,8 @@ def test_checkpoints_resume_on_any_rank_count(tmp_path):
             assert np.array_equal(whole[name], other[name]), (out, name)
 
 
-def test_command_line_on_two_ranks(tmp_path):
-    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
-    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
-    serial order), and --resume on 2 ranks goes on from its checkpoint."""
-    command = launcher()
+def write_case(folder, steps=600, checkpoint_every=300):
+    """A case file of 120 spheres thrown into a box (folder/case.toml)."""
     rng = np.random.default_rng(7)
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(4), np.arange(5), indexing="ij"),
                     axis=-1).reshape(-1, 3)
@@ -152,7 +151,7 @@ def test_command_line_on_two_ranks(tmp_path):
 timestep = 1e-5
 gravity = [0.0, 0.0, -9.81]
 skin = 2e-4
-steps = 600
+steps = {steps}
 [[materials]]
 name = "glass"
 density = 2500.0
@@ -176,9 +175,17 @@ positions = [{rows}]
 [output]
 vtk_every = 200
 thermo_every = 100
-checkpoint_every = 300
+checkpoint_every = {checkpoint_every}
 """
-    (tmp_path / "case.toml").write_text(case, encoding="utf-8")
+    (folder / "case.toml").write_text(case, encoding="utf-8")
+
+
+def test_command_line_on_two_ranks(tmp_path):
+    """mpirun -n 2 fragdem run case.toml writes the serial run's thermo.csv (energies summed
+    over the ranks in another order: to 1e-12) and its VTK frames (gathered by rank 0, in the
+    serial order), and --resume on 2 ranks goes on from its checkpoint."""
+    command = launcher()
+    write_case(tmp_path)
     fragdem_command = [sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"),
                        "-q"]
     subprocess.run(fragdem_command + ["-o", str(tmp_path / "serial")], check=True,
@@ -322,7 +329,9 @@ def test_meshes_and_moving_walls_on_two_ranks_give_the_serial_run(tmp_path):
         assert np.array_equal(serial[name], parallel[name]), name
     tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
               for folder in ("serial", "ranks")]
-    assert tables[0].dtype.names == tables[1].dtype.names
+    from fragdem.outputs import RANK_COLUMNS
+    # (2 ranks: the balance of the ranks' particle counts after the serial run's columns)
+    assert tables[0].dtype.names + RANK_COLUMNS == tables[1].dtype.names
     for name in ("step", "particles", "contacts"):
         assert np.array_equal(tables[0][name], tables[1][name]), name
     # every wall carries a load (the lid and the piston reach the bed)
@@ -331,3 +340,170 @@ def test_meshes_and_moving_walls_on_two_ranks_give_the_serial_run(tmp_path):
     for name in tables[0].dtype.names:
         if name.startswith(("wall_", "mesh_")) and name != "wall_time":
             assert tables[1][name] == pytest.approx(tables[0][name], rel=1e-12, abs=1e-18), name
+
+
+def test_lopsided_bed_is_rebalanced_during_the_run(tmp_path):
+    """A bed of 144 spheres slides to one side of a box twice its length (1000 steps, no
+    spatial sort): the particles the first cut gave each rank become lopsided (checked on the
+    serial run's end: the initial boxes would hold them out of balance), the neighbour builds
+    cut the boxes anew whenever the imbalance exceeds rebalance_threshold (1.1), the run ends
+    below it, thermo.csv reports the balance on 2 ranks (a serial table has the same columns
+    without it), and the particles are the serial run's bit for bit."""
+    from fragdem.outputs import RANK_COLUMNS
+    from fragdem.parallel.decomposition import bisection_boxes, owner_of
+    from fragdem.parallel.domain import imbalance
+    threshold = 1.1
+    serial, parallel = _serial_and_two_ranks(
+        tmp_path, ["--nx", "12", "--ny", "3", "--nz", "4", "--steps", "1000", "--drift", "1.0",
+                   "--rebalance-threshold", str(threshold)])
+    first_boxes = bisection_boxes(serial["initial_positions"], 2)
+    kept = np.bincount(owner_of(serial["positions"], first_boxes), minlength=2)
+    assert imbalance(kept) > 1.3, kept   # the case this test is about
+    rebalances, largest, mean = parallel["balance"]
+    assert rebalances >= 1
+    assert mean == 72.0 and largest / mean <= threshold
+    for name in ("ids", "positions", "velocities", "angular_velocities", "row_ids"):
+        assert np.array_equal(serial[name], parallel[name]), name
+    tables = [np.genfromtxt(tmp_path / folder / "thermo.csv", delimiter=",", names=True)
+              for folder in ("serial", "ranks")]
+    assert tables[1].dtype.names == tables[0].dtype.names + RANK_COLUMNS
+    assert np.array_equal(tables[1]["owned_largest"] / tables[1]["owned_mean"],
+                          tables[1]["imbalance"])
+    assert tables[1]["owned_largest"][-1] == largest
+    assert np.all(tables[1]["imbalance"] <= threshold)
+
+
+@functools.lru_cache(maxsize=1)
+def _serial_run_of_200_steps(folder: str):
+    """The settle case run serially for 200 steps (shared by the failing-save cases)."""
+    out = Path(folder) / "serial_200.npz"
+    subprocess.run([sys.executable, str(CASE), str(out), "--steps", "200"], check=True,
+                   env=environment(), timeout=300)
+    return dict(np.load(out))
+
+
+@pytest.mark.parametrize("how, rank", [("kill", 0), ("kill", 1), ("raise", 0)])
+def test_a_rank_failing_in_a_checkpoint_leaves_the_last_complete_one(how, rank, tmp_path,
+                                                                     tmp_path_factory):
+    """2 ranks write a checkpoint at step 60 and another at step 120, which fails: rank 0 (the
+    writer) killed (SIGKILL) in the middle of the file, rank 1 killed as it sends its part, or
+    rank 0 unable to write (an OSError in the middle of the file). The run ends (killed: the
+    launcher ends the other rank; the error: every rank raises it, where the others waited
+    for rank 0 forever before), the checkpoint file is still the complete one of step 60 (a
+    killed writer leaves only a temporary file beside it), and it resumes to the serial run's
+    bits at step 200."""
+    command = launcher()
+    checkpoint = tmp_path / "state.h5"
+    done = subprocess.run(command + [sys.executable, str(CASE), str(tmp_path / "ranks.npz"),
+                                     "--steps", "200", "--threads", "1", "--save-at", "60",
+                                     "--fail-saving-at", "120", "--fail-how", how,
+                                     "--fail-rank", str(rank), "--checkpoint", str(checkpoint)],
+                          capture_output=True, text=True, env=environment(), timeout=120)
+    printed = done.stdout + done.stderr
+    assert done.returncode != 0, printed
+    assert "the checkpoint was written" not in printed
+    if how == "raise":
+        assert done.returncode == 3, printed
+        assert "rank 0: OSError: [Errno 28] No space left on device" in printed
+        assert "rank 1: SimulationError: step 120: rank 0 could not write the checkpoint" \
+            in printed
+    left = sorted(path.name for path in tmp_path.iterdir() if path.name.startswith("."))
+    assert all(name.startswith(".state.h5.") for name in left), left
+    assert bool(left) == (how == "kill" and rank == 0), left   # (an error removes its own)
+    import fragdem
+    assert fragdem.Simulation.from_checkpoint(checkpoint).step == 60
+    resumed = tmp_path / "resumed.npz"
+    subprocess.run([sys.executable, str(CASE), str(resumed), "--steps", "200", "--resume",
+                    str(checkpoint)], check=True, env=environment(), timeout=300)
+    serial = _serial_run_of_200_steps(str(tmp_path_factory.getbasetemp()))
+    resumed = np.load(resumed)
+    for name in ("ids", "positions", "velocities", "angular_velocities"):
+        assert np.array_equal(serial[name], resumed[name]), name
+
+
+def _rank_pid(launcher_pid: int, rank: int, timeout: float = 120.0) -> int:
+    """The process id of MPI rank ``rank`` among the processes the launcher started (its
+    descendants whose environment names that rank: MPICH's PMI_RANK, Open MPI's
+    OMPI_COMM_WORLD_RANK); skips where /proc cannot tell."""
+    if not Path("/proc/self/environ").exists():
+        pytest.skip("the MPI ranks' process ids are looked up in /proc (Linux)")
+    names = (f"PMI_RANK={rank}".encode(), f"OMPI_COMM_WORLD_RANK={rank}".encode())
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        parents = {}
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                try:
+                    status = (entry / "status").read_text()
+                except OSError:
+                    continue
+                parent = next((line.split()[1] for line in status.splitlines()
+                               if line.startswith("PPid:")), "0")
+                parents[int(entry.name)] = int(parent)
+        for pid in parents:
+            ancestor = parents.get(pid)
+            while ancestor and ancestor != launcher_pid:
+                ancestor = parents.get(ancestor)
+            if ancestor != launcher_pid:
+                continue
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+                command = Path(f"/proc/{pid}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"fragdem" in command and any(name in environ for name in names):
+                return pid
+        time.sleep(0.1)
+    raise AssertionError(f"no process of MPI rank {rank} under the launcher {launcher_pid}")
+
+
+def test_sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes(tmp_path):
+    """mpirun -n 2 fragdem run case.toml, SIGTERM sent to rank 1's process only (not to the
+    launcher, not to rank 0, which writes the checkpoints) during the run: both ranks stop
+    after the same step, the command exits 143 saying so, the checkpoint is that step's, and
+    --resume on 2 ranks ends with the serial run's particles bit for bit."""
+    command = launcher()
+    steps = 1500
+    write_case(tmp_path, steps=steps, checkpoint_every=200)
+    subprocess.run([sys.executable, "-m", "fragdem", "run", str(tmp_path / "case.toml"), "-q",
+                    "-o", str(tmp_path / "serial")], check=True, env=environment(), timeout=300)
+    out = tmp_path / "ranks"
+    process = subprocess.Popen(command + [sys.executable, "-m", "fragdem", "run",
+                                          str(tmp_path / "case.toml"), "-q", "-o", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=environment())
+    try:
+        target = _rank_pid(process.pid, 1)
+        # the run writes its initial state (step 0) first; the step-200 checkpoint replaces
+        # it atomically (a new inode): the signal then arrives mid-run
+        checkpoint = out / "checkpoint.h5"
+        deadline = time.monotonic() + 120
+        while not checkpoint.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        first = checkpoint.stat().st_ino
+        while checkpoint.stat().st_ino == first and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(target, signal.SIGTERM)
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    if process.returncode == 0:
+        pytest.skip("the run finished before SIGTERM arrived")
+    assert process.returncode == 143, stdout + stderr
+    # every rank stopped after the same step: rank 0 says which, rank 1 the same (quiet)
+    assert "SIGTERM received: stopped after step" in stderr, stderr
+    import fragdem
+    stopped = fragdem.Simulation.from_checkpoint(checkpoint)
+    assert 200 <= stopped.step < steps and stopped.step % 100 == 0
+    assert f"stopped after step {stopped.step} " in stderr
+    resumed = subprocess.run(command + [sys.executable, "-m", "fragdem", "run", "-q",
+                                        "--resume", str(out)],
+                             capture_output=True, text=True, env=environment(), timeout=300)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    done = fragdem.Simulation.from_checkpoint(checkpoint)
+    expected = fragdem.Simulation.from_checkpoint(tmp_path / "serial" / "checkpoint.h5")
+    assert done.step == expected.step == steps
+    for name in ("ids", "positions", "velocities", "angular_velocities"):
+        assert np.array_equal(expected.particles.field(name), done.particles.field(name)), name
