@@ -100,6 +100,38 @@ class PacketSchedule(Operation):
             ahead = (self.start_time - simulation.time) / simulation.timestep
             self._counters["next_step"] = simulation.step + max(0, math.ceil(ahead - 1e-9))
 
+    def _pooled_tries(self, count: int, in_region: int | None) -> int | None:
+        """The tries a packet's ``count`` particles (spheres or clumps) share (None: count x
+        max_attempts, or not pooled): topping up a region that holds ``in_region``,
+        :func:`fragdem.insertion.top_up_tries` (LIGGGHTS' insert/pack). A subclass sets
+        ``pooled_attempts``, ``max_attempts`` and ``top_up_count``."""
+        if not self.pooled_attempts or in_region is None:
+            return None
+        return top_up_tries(count, self.max_attempts, in_region, self.top_up_count)
+
+    def _report_shortfall(self, simulation, count: int, placed: int, last: bool, noun: str):
+        """Set the shortfall of a packet of ``count`` due ``noun`` ("particles", "clumps") of
+        which ``placed`` went in, and warn (FeedRateWarning) of what did not: at the feed's
+        ``last`` packet, else once, at the first packet that fell short. (``count`` already
+        holds the backlog of earlier packets: the shortfall is set, not added to.)"""
+        self._counters["shortfall"] = count - placed
+        if placed >= count:
+            return
+        what = (f"{noun} that top the region up to {self.top_up_count}"
+                if self.top_up_count is not None else f"{noun} due")
+        if last:
+            warnings.warn(f"feed {self.name!r} into {self.region!r}: it ended (end_time = "
+                          f"{self.end_time:g} s) at step {simulation.step} with {count - placed}"
+                          f" of the {count} {what} not inserted: the region had no room for "
+                          "them", FeedRateWarning, stacklevel=3)
+        elif not self._warned:
+            self._warned = True
+            carried = ("the next packet tops up again" if self.top_up_count is not None
+                       else f"the rest is carried over (see {type(self).__name__}.shortfall)")
+            warnings.warn(f"feed {self.name!r} into {self.region!r}: at step {simulation.step} "
+                          f"only {placed} of the {count} {what} fit; {carried}",
+                          FeedRateWarning, stacklevel=3)
+
     @property
     def inserted_count(self) -> int:
         """Particles inserted so far (held ones included, as LIGGGHTS' f_ins[1])."""
@@ -202,13 +234,6 @@ class Feed(PacketSchedule):
             return 0
         return int(np.count_nonzero(self.region.contains(particles.positions[mine])))
 
-    def _pooled_tries(self, count: int, in_region: int | None) -> int | None:
-        """The tries a packet's spheres share (None: count x max_attempts, or not pooled):
-        topping up, :func:`fragdem.insertion.top_up_tries`."""
-        if not self.pooled_attempts or in_region is None:
-            return None
-        return top_up_tries(count, self.max_attempts, in_region, self.top_up_count)
-
     def __call__(self, simulation):
         if self._counters.get("ended", False):
             return
@@ -249,24 +274,7 @@ class Feed(PacketSchedule):
         except InsertionError as error:     # the spheres placed before the first that failed
             positions, radii = error.positions, error.radii
         placed = radii.shape[0]
-        # (count already holds the backlog of earlier insertions: the shortfall is set, not
-        # added to)
-        self._counters["shortfall"] = count - placed
-        what = (f"particles that top the region up to {self.top_up_count}"
-                if self.top_up_count is not None else "particles due")
-        if placed < count and last:
-            warnings.warn(f"feed {self.name!r} into {self.region!r}: it ended (end_time = "
-                          f"{self.end_time:g} s) at step {simulation.step} with {count - placed}"
-                          f" of the {count} {what} not inserted: the region had no room for "
-                          "them",
-                          FeedRateWarning, stacklevel=2)
-        elif placed < count and not self._warned:
-            self._warned = True
-            carried = ("the next packet tops up again" if self.top_up_count is not None
-                       else "the rest is carried over (see Feed.shortfall)")
-            warnings.warn(f"feed {self.name!r} into {self.region!r}: at step {simulation.step} "
-                          f"only {placed} of the {count} {what} fit; {carried}",
-                          FeedRateWarning, stacklevel=2)
+        self._report_shortfall(simulation, count, placed, last, "particles")
         if self.max_mass is not None and placed:
             # the cap: the spheres (largest first) up to the first that would take the total
             # above max_mass; the feed ends there

@@ -99,3 +99,50 @@ def test_a_case_file_feeds_clumps():
             shape, "distribution = { kind = \"monodisperse\", diameter = 1e-3 }\n" + shape)))
     with pytest.raises(fragdem.ValidationError, match="stream feed .* not supported yet"):
         build_simulation(parse_case(CASE + feed.replace(region, "mode = \"stream\"\n")))
+
+
+def test_topping_up_with_pooled_tries_grows_them_as_liggghts_insert_pack(monkeypatch):
+    """A clump feed that tops its region up, with pooled tries: each packet's clumps share
+    count x max_attempts / (1 - in_region / top_up_count) tries (fragdem.insertion.top_up_tries,
+    LIGGGHTS 3.8 insert/pack), as the sphere feed's packets do."""
+    from fragdem.clumps import feed as clump_feed
+    from fragdem.feed import FeedRateWarning
+    from fragdem.insertion import top_up_tries
+    calls = []
+    fill = clump_feed.fill_region_with_clumps
+
+    def recording(region, template, **settings):
+        calls.append(settings)
+        return fill(region, template, **settings)
+
+    monkeypatch.setattr(clump_feed, "fill_region_with_clumps", recording)
+    # a region of 10 x 10 x 18 mm takes about 30 of these clumps in 30 tries each: the first
+    # packet falls short of 60, the next tops up a region already partly full
+    sim = fed_box(particle_rate=None, top_up_count=60, pooled_attempts=True,
+                  max_attempts_per_clump=30, velocity=(0.0, 0.0, 0.0))
+    feed = sim.operations[0]
+    with pytest.warns(FeedRateWarning, match="only 3[0-9] of the 60 clumps that top the region "
+                                             "up to 60 fit; the next packet tops up again"):
+        sim.run(1, progress=False)
+    first = sim.clumps.count
+    assert 0 < first < 60
+    sim.run(150, progress=False)
+    assert len(calls) == 2
+    in_region = [0, first]     # (the clumps barely moved in 150 steps of 2e-6 s)
+    for settings, held in zip(calls, in_region):
+        assert settings["pooled_attempts"] is True
+        assert settings["count"] == 60 - held
+        assert settings["pooled_attempts_total"] == top_up_tries(60 - held, 30, held, 60)
+    assert calls[1]["pooled_attempts_total"] > calls[1]["count"] * 30
+    assert feed.inserted_count == sim.clumps.count
+
+
+def test_shortfall_warnings_name_the_clumps():
+    # one packet method (PacketSchedule._report_shortfall) words the warnings of both feeds
+    from fragdem.feed import FeedRateWarning
+    sim = fed_box(particle_rate=1e7, max_attempts_per_clump=5)
+    with pytest.warns(FeedRateWarning, match=r"feed 'clump_feed' into BoxRegion\(.*\): at step "
+                      r"0 only \d+ of the 3000 clumps due fit; the rest is carried over "
+                      r"\(see ClumpFeed.shortfall\)"):
+        sim.run(1, progress=False)
+    assert sim.operations[0].shortfall == 3000 - sim.clumps.count > 0

@@ -136,3 +136,41 @@ def test_a_case_file_fills_clumps_into_a_region():
         sim, _ = build_simulation(parse_case(crowded.replace("seed = 4", "seed = 4, "
                                                           "on_shortfall = \"warn\"")))
     assert 25 < sim.clumps.count < 5000
+
+
+def test_pooled_tries_refill_a_full_bed_further():
+    """The refill of a nearly full bed of clumps (25 of them, 8 more asked for): with a pool of
+    tries grown as LIGGGHTS' insert/pack grows it (top_up_tries: 8 x 20 / (1 - 25/33)) the
+    refill follows the plain pool's tries draw for draw (the same seed) and goes on where that
+    pool runs out, so it places at least as many, and more where the plain pool ran out."""
+    from fragdem.insertion import top_up_tries
+    region = BoxRegion((0.0, 0.0, 0.0), (0.012, 0.012, 0.012))
+    bed, bed_orientations = fill_region_with_clumps(region, TETRAHEDRON, count=25, seed=2,
+                                                    max_attempts_per_clump=2000)
+    existing, existing_radii = constituents(TETRAHEDRON, bed, bed_orientations)
+    placed = {False: [], True: []}
+    for seed in range(6):
+        for grown in (False, True):
+            tries = top_up_tries(8, 20, 25, 33) if grown else None
+            try:
+                positions, _ = fill_region_with_clumps(
+                    region, TETRAHEDRON, count=8, seed=seed, existing_positions=existing,
+                    existing_radii=existing_radii, max_attempts_per_clump=20,
+                    pooled_attempts=True, pooled_attempts_total=tries)
+            except InsertionError as error:
+                positions = error.positions
+            placed[grown].append(positions.shape[0])
+    assert max(placed[False]) < 8                   # the plain pool of 8 x 20 tries runs out
+    assert all(more >= fewer for more, fewer in zip(placed[True], placed[False]))
+    assert sum(placed[True]) > sum(placed[False]) + 6   # four times the tries place more
+
+
+def test_pooled_tries_are_checked():
+    region = BoxRegion((0.0, 0.0, 0.0), (0.01, 0.01, 0.01))
+    with pytest.raises(fragdem.ValidationError, match="pooled_attempts_total = 10 .*without "
+                                                      "pooled"):
+        fill_region_with_clumps(region, TETRAHEDRON, count=3, pooled_attempts_total=10)
+    with pytest.raises(fragdem.ValidationError, match=r"pooled_attempts_total = 10 is out of "
+                                                      r"range"):
+        fill_region_with_clumps(region, TETRAHEDRON, count=3, pooled_attempts=True,
+                                max_attempts_per_clump=50, pooled_attempts_total=10)

@@ -12,13 +12,12 @@ force (fragdem.Simulation.add_particles).
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
 from .. import validation
 from ..errors import ValidationError
-from ..feed import FeedRateWarning, PacketSchedule
+from ..feed import PacketSchedule
 from ..insertion import InsertionError, Region, wall_obstacles
 from .insertion import bounding_radius, fill_region_with_clumps
 from .template import ClumpTemplate
@@ -30,14 +29,18 @@ class ClumpFeed(PacketSchedule):
     material in the region (centres of mass inside) at each packet, every ``every`` steps
     from ``start_time`` (the first packet at once) to ``end_time``, with ``velocity`` [m/s];
     ``max_count`` (clumps) / ``max_mass`` [kg] cap the total. Each clump has
-    ``max_attempts_per_clump`` tries (:func:`fragdem.clumps.fill_region_with_clumps`)."""
+    ``max_attempts_per_clump`` tries (:func:`fragdem.clumps.fill_region_with_clumps`), or,
+    with ``pooled_attempts``, a packet's clumps share count x ``max_attempts_per_clump``
+    tries; topping up, that many divided by the fraction of ``top_up_count`` still missing
+    (LIGGGHTS' insert/pack, :func:`fragdem.insertion.top_up_tries`), as
+    :class:`fragdem.feed.Feed` does for spheres."""
 
     def __init__(self, region: Region, template: ClumpTemplate, material: str, *,
                  mass_rate=None, particle_rate=None, top_up_count=None,
                  velocity=(0.0, 0.0, 0.0), every: int = 100, seed: int = 0,
                  start_time: float = 0.0, end_time: float = math.inf,
-                 max_attempts_per_clump: int = 200, max_count=None, max_mass=None,
-                 name: str = "clump_feed"):
+                 max_attempts_per_clump: int = 200, pooled_attempts: bool = False,
+                 max_count=None, max_mass=None, name: str = "clump_feed"):
         self._set_packets(region, mass_rate=mass_rate, particle_rate=particle_rate,
                           top_up_count=top_up_count, velocity=velocity, every=every, seed=seed,
                           start_time=start_time, end_time=end_time, max_count=max_count,
@@ -49,6 +52,7 @@ class ClumpFeed(PacketSchedule):
         self.material = material
         self.max_attempts = validation.integer_at_least("feed max_attempts_per_clump",
                                                         max_attempts_per_clump, 1)
+        self.pooled_attempts = bool(pooled_attempts)
         if bounding_radius(template) > region.max_margin():
             raise ValidationError(f"feed region {region!r} cannot hold a clump of bounding "
                                   f"radius {bounding_radius(template):.6g} m: use a larger "
@@ -87,8 +91,10 @@ class ClumpFeed(PacketSchedule):
         last = horizon >= self.end_time - 0.5 * timestep
         if last:
             self._counters["ended"] = True
+        in_region = None
         if self.top_up_count is not None:
-            count = max(0, self.top_up_count - self._count_in_region(simulation))
+            in_region = self._count_in_region(simulation)
+            count = max(0, self.top_up_count - in_region)
         else:
             count = self.due_count(horizon)
         if self.max_count is not None:
@@ -108,25 +114,13 @@ class ClumpFeed(PacketSchedule):
             positions, orientations = fill_region_with_clumps(
                 self.region, self.template, count=count, seed=seed,
                 existing_positions=existing_positions, existing_radii=existing_radii,
-                max_attempts_per_clump=self.max_attempts, walls=wall_obstacles(simulation))
+                max_attempts_per_clump=self.max_attempts, pooled_attempts=self.pooled_attempts,
+                pooled_attempts_total=self._pooled_tries(count, in_region),
+                walls=wall_obstacles(simulation))
         except InsertionError as error:     # the clumps placed before the first that failed
             positions, orientations = error.positions, error.orientations
         placed = positions.shape[0]
-        self._counters["shortfall"] = count - placed
-        what = (f"clumps that top the region up to {self.top_up_count}"
-                if self.top_up_count is not None else "clumps due")
-        if placed < count and last:
-            warnings.warn(f"feed {self.name!r} into {self.region!r}: it ended (end_time = "
-                          f"{self.end_time:g} s) at step {simulation.step} with {count - placed}"
-                          f" of the {count} {what} not inserted: the region had no room for "
-                          "them", FeedRateWarning, stacklevel=2)
-        elif placed < count and not self._warned:
-            self._warned = True
-            carried = ("the next packet tops up again" if self.top_up_count is not None
-                       else "the rest is carried over (see ClumpFeed.shortfall)")
-            warnings.warn(f"feed {self.name!r} into {self.region!r}: at step {simulation.step} "
-                          f"only {placed} of the {count} {what} fit; {carried}",
-                          FeedRateWarning, stacklevel=2)
+        self._report_shortfall(simulation, count, placed, last, "clumps")
         if self.max_count is not None and self.inserted_count + placed >= self.max_count:
             self._counters["ended"] = True
             self._counters["shortfall"] = 0

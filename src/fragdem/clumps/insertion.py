@@ -44,15 +44,18 @@ def bounding_radius(template: ClumpTemplate) -> float:
 @njit(cache=True)
 def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
                                existing_positions, existing_radii, grid_origin, cell_size,
-                               grid_dims, max_attempts, rng, positions, orientations,
-                               sphere_positions, sphere_radii, plane_points, plane_normals,
-                               plane_shapes, mesh_vertices, mesh_triangles):
+                               grid_dims, max_attempts, pooled_attempts, rng, positions,
+                               orientations, sphere_positions, sphere_radii, plane_points,
+                               plane_normals, plane_shapes, mesh_vertices, mesh_triangles):
     """Place ``count`` clumps of the body-frame spheres (``body``, ``radii``) in turn (see the
-    module docstring), each with ``max_attempts`` tries, writing their centres of mass to
-    ``positions``, their orientations to ``orientations`` and their spheres' centres to
-    ``sphere_positions`` (clump-major; ``sphere_radii`` their radii). Returns how many were
-    placed (it stops at the first clump that runs out of tries)."""
+    module docstring), each with ``max_attempts`` tries, or, where ``pooled_attempts`` > 0,
+    all of them sharing that many tries (a clump may use all that the ones before it left;
+    as the sphere fill's pool), writing their centres of mass to ``positions``, their
+    orientations to ``orientations`` and their spheres' centres to ``sphere_positions``
+    (clump-major; ``sphere_radii`` their radii). Returns how many were placed (it stops at
+    the first clump that runs out of tries)."""
     spheres = radii.shape[0]
+    remaining = pooled_attempts
     existing_start, existing_members = _bin_existing(existing_positions, existing_radii,
                                                      grid_origin, cell_size, grid_dims)
     cell_head = np.full(grid_dims[0] * grid_dims[1] * grid_dims[2], -1, dtype=np.int64)
@@ -62,7 +65,10 @@ def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
     quaternion = np.empty(4, dtype=np.float64)
     for clump in range(count):
         placed = False
-        for _attempt in range(max_attempts):
+        limit = remaining if pooled_attempts > 0 else max_attempts
+        used = 0
+        for _attempt in range(limit):
+            used += 1
             _sample_point(kind, parameters, margin, rng, centre)
             norm = 0.0
             while norm < 1e-12:   # (a draw at the origin is drawn again)
@@ -99,6 +105,7 @@ def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
                     cell_head[cell] = row
                 placed = True
                 break
+        remaining -= used
         if not placed:
             return clump
     return count
@@ -107,7 +114,8 @@ def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
 def fill_region_with_clumps(region: Region, template: ClumpTemplate, *,
                             count: int | None = None, volume_fraction: float | None = None,
                             seed: int = 0, existing_positions=None, existing_radii=None,
-                            max_attempts_per_clump: int = 200,
+                            max_attempts_per_clump: int = 200, pooled_attempts: bool = False,
+                            pooled_attempts_total: int | None = None,
                             walls: WallObstacles | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Fill ``region`` with clumps of ``template`` that overlap nothing (see the module
     docstring); returns ``(positions (n, 3), orientations (n, 4))``: the centres of mass [m]
@@ -118,7 +126,12 @@ def fill_region_with_clumps(region: Region, template: ClumpTemplate, *,
     that reach it). The clumps keep off the pre-existing spheres (``existing_positions``
     (m, 3), ``existing_radii`` (m,) [m], e.g. ``sim.particles.positions`` and ``.radii``) and
     ``walls`` (:func:`fragdem.insertion.wall_obstacles` of a simulation). The result is
-    deterministic for a given ``seed``. Raises :class:`fragdem.insertion.InsertionError`
+    deterministic for a given ``seed``. ``pooled_attempts``: the clumps share n x
+    ``max_attempts_per_clump`` tries in all (LIGGGHTS' ``maxattempt``, as
+    :func:`fragdem.insertion.fill_region` does for spheres); ``pooled_attempts_total``: the
+    size of that pool instead (at least n x ``max_attempts_per_clump``; with
+    ``pooled_attempts`` only), which a feed that tops a region up grows with the region's fill
+    (:func:`fragdem.insertion.top_up_tries`). Raises :class:`fragdem.insertion.InsertionError`
     where a clump finds no free place in ``max_attempts_per_clump`` tries; the error holds the
     clumps placed before it (``positions``; ``orientations``) and the fill reached.
     """
@@ -131,6 +144,9 @@ def fill_region_with_clumps(region: Region, template: ClumpTemplate, *,
                               "exactly one of count or volume_fraction")
     seed = validation.integer_at_least("seed", seed, 0)
     attempts = validation.integer_at_least("max_attempts_per_clump", max_attempts_per_clump, 1)
+    if pooled_attempts_total is not None and not pooled_attempts:
+        raise ValidationError(f"pooled_attempts_total = {pooled_attempts_total!r} is given "
+                              "without pooled_attempts = True: it is the size of the pool")
     if count is not None:
         count = validation.integer_at_least("count", count, 0)
     else:
@@ -165,6 +181,11 @@ def fill_region_with_clumps(region: Region, template: ClumpTemplate, *,
         raise ValidationError(f"walls = {walls!r} must be a fragdem.insertion.WallObstacles")
     _check_region_in_front_of_planes(region, walls, largest, count)
     walls = walls.near(lower, upper, largest)
+    pooled = count * attempts if pooled_attempts else 0
+    if pooled_attempts_total is not None:
+        # (at least the clumps' count x max_attempts_per_clump)
+        pooled = validation.integer_at_least("pooled_attempts_total", pooled_attempts_total,
+                                             pooled)
     positions = np.zeros((count, 3))
     orientations = np.zeros((count, 4))
     sphere_positions = np.zeros((count * spheres, 3))
@@ -172,15 +193,19 @@ def fill_region_with_clumps(region: Region, template: ClumpTemplate, *,
     placed = _clump_sequential_addition(
         region._kind, region._parameters, np.ascontiguousarray(template.centres),
         np.ascontiguousarray(template.radii), margin, count, old_positions, old_radii,
-        grid_origin, cell_size, grid_dims, attempts, np.random.default_rng(seed), positions,
+        grid_origin, cell_size, grid_dims, attempts, pooled, np.random.default_rng(seed),
+        positions,
         orientations, sphere_positions, sphere_radii, walls.plane_points, walls.plane_normals,
         walls.plane_shapes, walls.vertices, walls.triangles)
     if placed < count:
         achieved = placed * template.volume / region.volume()
+        tries = (f"the {pooled} pooled tries ({count} clumps, max_attempts_per_clump = "
+                 f"{attempts})" if pooled_attempts else
+                 f"max_attempts_per_clump = {attempts} tries")
         error = InsertionError(
             f"fill_region_with_clumps placed {placed} of {count} requested clumps (solid "
             f"fraction {achieved:.3f}): clump {placed + 1} found no free place in "
-            f"max_attempts_per_clump = {attempts} tries; use a larger region, a lower "
+            f"{tries}; use a larger region, a lower "
             "count or volume_fraction, or more attempts", placed_count=placed,
             requested_count=count, positions=positions[:placed].copy(),
             radii=sphere_radii[:placed * spheres].copy())

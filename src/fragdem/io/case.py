@@ -1135,9 +1135,6 @@ def _cross_check(case: Case):
                                   f"clump (a clump shape); got "
                                   f"{'neither' if feed.clump is None else 'both'}")
         if feed.clump is not None:
-            if feed.pooled_attempts:
-                raise ValidationError(f"{path}.pooled_attempts = true is not supported for "
-                                      "a clump feed (each clump has max_attempts tries)")
             _check_clump_shape(f"{path}.clump", feed.clump)
             if model.domain is not None and any(model.domain.periodic):
                 raise ValidationError(f"{path}: clumps in a periodic domain are not "
@@ -1538,7 +1535,8 @@ def _feed(case: Case, feed: FeedSection, name: str):
                          velocity=feed.velocity, every=100 if feed.every is None else feed.every,
                          seed=feed.seed, start_time=feed.start_time,
                          end_time=math.inf if feed.end_time is None else feed.end_time,
-                         max_attempts_per_clump=feed.max_attempts, max_count=feed.max_count,
+                         max_attempts_per_clump=feed.max_attempts,
+                         pooled_attempts=feed.pooled_attempts, max_count=feed.max_count,
                          max_mass=feed.max_mass, name=name)
     distribution = _distribution(f"{name}.distribution", feed.distribution)
     common = dict(mass_rate=feed.mass_rate, particle_rate=feed.particle_rate,
