@@ -10,10 +10,11 @@ The pour. Both heaps are poured onto a pedestal, a closed cylinder (a mesh wall)
 bottom layer, which spheres without rolling friction roll off a flat disc otherwise), standing
 on a floor (a plane wall) inside an open box, so the heap's footprint is the pedestal's top
 disc and what runs over the ring falls to the floor, out of the heap. The same feed serves
-both: a cylinder region of radius 4 mm and height 30 mm above the pedestal's centre (a narrow
-stream, so the heap grows from its apex), ``--count`` particles at ``--rate`` particles per second,
-a packet every 2 ms (what does not fit is carried over to the next), each particle
-leaving at 1 m/s downward. The particles:
+both: a cylinder region of radius 6 mm and height 15 mm, 5 mm above the height of a 45 degree
+cone on the pedestal (a narrow stream, so the heap grows from its apex), ``--count``
+particles at ``--rate`` particles per second, a packet every 2 ms (what does not fit is
+carried over to the next), each particle from rest: they fall 2 to 4 cm onto the heap's top
+(a pour from a height of 1 m/s and more splashed both heaps flat). The particles:
 
 * clumps: the regular tetrahedron of four spheres of radius 1 mm whose centres lie 0.6 R from
   the clump's centre (benchmarks/clumps.py's template), at random orientations;
@@ -52,9 +53,9 @@ import numpy as np
 RADIUS = 1e-3
 DENSITY = 2500.0
 CLUMP_OFFSET = 0.6 * RADIUS       # the clump's spheres' centres from its centre
-FEED_RADIUS = 4e-3
-FEED_HEIGHT = 30e-3
-FEED_SPEED = 1.0                  # m/s, downward
+FEED_RADIUS = 6e-3
+FEED_HEIGHT = 15e-3
+FEED_SPEED = 0.0                  # m/s, downward: the particles start from rest
 PACKET_EVERY = 200                # steps (2 ms)
 TIMESTEP = 1e-5
 LIP_HEIGHT = 2e-3                 # m, the ring on the pedestal's rim
@@ -220,7 +221,7 @@ def heap_speed(sim) -> float:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=800, help="clumps, and spheres, poured")
-    parser.add_argument("--rate", type=float, default=1000.0, help="particles per second")
+    parser.add_argument("--rate", type=float, default=300.0, help="particles per second")
     parser.add_argument("--base-radius", type=float, default=0.025, help="pedestal radius [m]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1])
     parser.add_argument("--threads", type=int, default=1)

@@ -94,6 +94,9 @@ def test_a_case_file_feeds_clumps():
     sim.run(steps, progress=False)
     assert sim.clumps.count == clumps_at_start + 4
     assert any(isinstance(operation, ClumpFeed) for operation in sim.operations)
+    pooled, _ = build_simulation(parse_case(CASE + feed + "pooled_attempts = true\n"))
+    assert [operation.pooled_attempts for operation in pooled.operations
+            if isinstance(operation, ClumpFeed)] == [True]
     with pytest.raises(fragdem.ValidationError, match="exactly one of distribution .* and clump"):
         build_simulation(parse_case(CASE + feed.replace(
             shape, "distribution = { kind = \"monodisperse\", diameter = 1e-3 }\n" + shape)))
