@@ -45,3 +45,31 @@ def test_the_population_psd_counts_a_clump_once_at_its_equivalent_diameter():
     assert masses.sum() == pytest.approx(2.0 * template.mass(DENSITY) + sphere, rel=1e-12)
     top = np.searchsorted(edges, template.equivalent_diameter, side="right") - 1
     assert masses[top] == pytest.approx(2.0 * template.mass(DENSITY), rel=1e-12)
+
+
+def test_psd_rows_say_fragmentation_is_off_from_the_first_clump_of_a_feed(tmp_path):
+    """psd.csv's last column fragmentation_off (fragdem.clumps.tables): there from the start
+    when a clump feed is attached, 0 in the rows written before its first clump came, 1 from
+    that clump on; a run without clumps or a clump feed has no such column."""
+    import csv
+
+    from fragdem.outputs import PSDWriter
+
+    from test_clump_feed import fed_box
+    edges = np.geomspace(1e-3, 1e-2, 6)
+    sim = fed_box(start_time=100 * 2e-6)   # (its first packet after step 100, before its row)
+    sim.add_particles([[0.005, 0.005, RADIUS]], RADIUS, "glass")
+    sim.add_operation(PSDWriter(tmp_path / "psd.csv", every=50, edges=edges))
+    sim.run(200, progress=False)
+    with open(tmp_path / "psd.csv", newline="") as handle:
+        lines = list(csv.reader(handle))
+    assert lines[0][-1] == "fragmentation_off"
+    rows = [dict(zip(lines[0], line)) for line in lines[1:]]
+    assert [(row["step"], row["fragmentation_off"]) for row in rows] == [
+        ("0", "0"), ("50", "0"), ("100", "1"), ("150", "1"), ("200", "1")]
+    plain = simulation(2e-6)
+    plain.add_particles([[0.0, 0.0, RADIUS]], RADIUS, "glass")
+    plain.add_operation(PSDWriter(tmp_path / "plain.csv", every=50, edges=edges))
+    plain.run(50, progress=False)
+    with open(tmp_path / "plain.csv", newline="") as handle:
+        assert "fragmentation_off" not in next(csv.reader(handle))
