@@ -149,3 +149,21 @@ def test_shortfall_warnings_name_the_clumps():
                       r"\(see ClumpFeed.shortfall\)"):
         sim.run(1, progress=False)
     assert sim.operations[0].shortfall == 3000 - sim.clumps.count > 0
+
+
+def test_clumps_in_a_periodic_domain_are_refused_at_the_start_of_the_run():
+    """Periodic domains with clumps are not supported yet: clumps made periodic after they
+    were added, and a clump feed whose first packet is still to come, are refused when the
+    run starts (not at the feed's first packet, mid-run), saying so."""
+    refusal = r"periodic = \[True, False, False\]: clumps in a periodic domain are not " \
+              r"supported yet"
+    fed = fed_box(start_time=1.0)
+    fed.set_domain((-0.01, -0.01, -0.01), (0.02, 0.02, 0.04), (True, False, False))
+    with pytest.raises(fragdem.ValidationError, match=refusal):
+        fed.run(1, progress=False)
+    assert fed.step == 0
+    added = simulation(1e-6, floor=False)
+    added.add_clumps(template=TETRAHEDRON, positions=[[0.0, 0.0, 0.0]], material="glass")
+    added.set_domain((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01), (True, False, False))
+    with pytest.raises(fragdem.ValidationError, match=refusal):
+        added.run(1, progress=False)

@@ -160,12 +160,17 @@ def groups(sim):
 
 
 def prepare(sim):
-    """At the start of a run: clumps need a domain without periodic axes; after an edit
+    """At the start of a run: clumps, and a feed of clumps, need a domain without periodic
+    axes and one MPI rank; after an edit
     (``Simulation.particles_edited``, and before the first run) the clumps' spheres are
     placed from the clumps' arrays; with a fragmentation model the run says once that
     fragmentation is off."""
     clumps = sim.clumps
     if not clumps.count:
+        from .tables import clumps_expected
+        if clumps_expected(sim):
+            # a clump feed: refused at the start of the run, not at its first packet
+            _refuse_unsupported(sim)
         return
     _refuse_unsupported(sim)
     if not sim._forces_current:
