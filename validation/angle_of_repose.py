@@ -4,6 +4,7 @@ heap of clumps poured in the same way as a heap of spheres stands steeper").
   python validation/angle_of_repose.py                  # 800 clumps, 800 spheres (minutes)
   python validation/angle_of_repose.py --count 200 --base-radius 0.012    # a quick look
   python validation/angle_of_repose.py --json repose.json --vtk heaps/    # keep the heaps
+  python validation/angle_of_repose.py --measure heaps/*.vtu              # measure them again
 
 The pour. Both heaps are poured onto a pedestal, a closed cylinder (a mesh wall) of radius
 ``--base-radius`` whose top face is the plane z = 0, with a ring 2 mm high on its rim (a mesh wall; it holds the
@@ -31,9 +32,10 @@ the pedestal's top falls below ``--settled`` m/s (at most ``--settle-time`` s).
 
 The measurement (:func:`angle_of_repose`). The heap is the spheres whose centres lie over the
 pedestal (radial distance of the centre below the base radius, the top above the base); for a clump, each of its
-spheres. Its surface: the pedestal's top is cut into ``sectors`` azimuthal sectors and radial
-bins of one particle diameter; in each cell the highest sphere top (z + r) with its radial
-distance is one surface point. H is the highest sphere top. The angle of repose is
+spheres. Its surface: the horizontal plane is cut into square cells of 4 mm (``--cell``: about
+1.5 diameters of the sphere of a clump's volume, 1.25 of a clump's bounding sphere; cells much
+smaller than a particle hold holes of the surface); in each cell over the pedestal the
+highest sphere top (z + r) with its distance from the axis is one surface point. H is the highest sphere top. The angle of repose is
 atan(-slope) of the least-squares line height = a + slope x radius through the surface points
 between 0.2 H and 0.8 H (the flank, free of the rounded apex and of the toe at the rim); the
 angle atan(H / R_base) of the cone of the heap's height over the whole base is reported too.
@@ -63,16 +65,17 @@ MIN_SETTLE_TIME = 0.1             # s
 
 
 def angle_of_repose(sphere_positions, sphere_radii, base_radius: float, *,
-                    centre=(0.0, 0.0), base_height: float = 0.0, bin_width: float | None = None,
-                    sectors: int = 8, flank=(0.2, 0.8)) -> dict:
+                    centre=(0.0, 0.0), base_height: float = 0.0, cell: float | None = None,
+                    flank=(0.2, 0.8)) -> dict:
     """The angle of repose [degrees] of the heap the spheres (``sphere_positions`` (n, 3),
     ``sphere_radii`` (n,) [m]) make on a disc of ``base_radius`` [m] about ``centre`` (x, y)
     at height ``base_height`` (see the module docstring): the least-squares slope of the
-    surface points (the highest sphere top per cell of ``sectors`` sectors x radial bins of
-    ``bin_width``, default the largest sphere diameter) between ``flank`` fractions of the
-    heap height. Returns ``angle_deg``, ``height`` [m] (highest top over the base),
-    ``cone_angle_deg`` (atan(H / base_radius)), ``flank_points`` (the points fitted) and
-    ``spheres`` (those over the base)."""
+    surface points (the highest sphere top in each square cell of side ``cell`` [m] of the
+    horizontal plane, default two largest sphere diameters) between the ``flank`` fractions
+    of the heap height, against their distance from the centre. Returns ``angle_deg``,
+    ``height`` [m] (the highest top over the base), ``cone_angle_deg`` (atan(H /
+    base_radius)), ``flank_points`` (the points fitted) and ``spheres`` (those over the
+    base)."""
     positions = np.asarray(sphere_positions, dtype=np.float64)
     radii = np.asarray(sphere_radii, dtype=np.float64)
     if positions.ndim != 2 or positions.shape[1] != 3 or radii.shape != positions.shape[:1]:
@@ -80,8 +83,6 @@ def angle_of_repose(sphere_positions, sphere_radii, base_radius: float, *,
                          f"{radii.shape}: must be (n, 3) and (n,)")
     if not base_radius > 0.0:
         raise ValueError(f"base_radius = {base_radius!r} must be > 0")
-    if int(sectors) < 1:
-        raise ValueError(f"sectors = {sectors!r} must be at least 1")
     low, high = flank
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"flank = {flank!r} must be two fractions 0 <= low < high <= 1")
@@ -92,18 +93,18 @@ def angle_of_repose(sphere_positions, sphere_radii, base_radius: float, *,
     over = (distance < base_radius) & (top > 0.0)
     if not over.any():
         raise ValueError("no sphere lies over the base: there is no heap to measure")
-    distance, top, azimuth = distance[over], top[over], np.arctan2(dy[over], dx[over])
-    width = float(2.0 * radii.max()) if bin_width is None else float(bin_width)
-    if not width > 0.0:
-        raise ValueError(f"bin_width = {bin_width!r} must be > 0")
-    radial_bin = np.minimum((distance / width).astype(np.int64),
-                            int(math.ceil(base_radius / width)) - 1)
-    sector = np.minimum(((azimuth + math.pi) / (2.0 * math.pi) * sectors).astype(np.int64),
-                        int(sectors) - 1)
-    cell = sector * (radial_bin.max() + 1) + radial_bin
+    distance, top, dx, dy = distance[over], top[over], dx[over], dy[over]
+    side = float(4.0 * radii.max()) if cell is None else float(cell)
+    if not side > 0.0:
+        raise ValueError(f"cell = {cell!r} must be > 0")
+    # the cell of each sphere centre: (column, row) of the square grid about the centre
+    span = int(math.ceil(base_radius / side)) + 1
+    column = np.floor(dx / side).astype(np.int64) + span
+    row = np.floor(dy / side).astype(np.int64) + span
+    key = column * (2 * span + 1) + row
     # the highest top of each cell: sort by (cell, top) and keep each cell's last
-    order = np.lexsort((top, cell))
-    last = np.r_[cell[order][1:] != cell[order][:-1], True]
+    order = np.lexsort((top, key))
+    last = np.r_[key[order][1:] != key[order][:-1], True]
     surface_r, surface_h = distance[order][last], top[order][last]
     height = float(top.max())
     fitted = (surface_h >= low * height) & (surface_h <= high * height)
@@ -147,7 +148,7 @@ def lip(base_radius: float, height: float, sections: int = 64):
 
 
 def pour(kind: str, count: int, rate: float, base_radius: float, seed: int, threads: int,
-         settle_time: float, settled: float, vtk: str | None) -> dict:
+         settle_time: float, settled: float, vtk: str | None, cell: float) -> dict:
     import fragdem
     from fragdem.clumps.feed import ClumpFeed
     from fragdem.feed import FeedRateWarning
@@ -193,7 +194,7 @@ def pour(kind: str, count: int, rate: float, base_radius: float, seed: int, thre
             break
     elapsed = time.perf_counter() - started
     particles = sim.particles
-    result = angle_of_repose(particles.positions, particles.radii, base_radius)
+    result = angle_of_repose(particles.positions, particles.radii, base_radius, cell=cell)
     bodies = sim.clumps.count if kind == "clumps" else particles.count
     result.update(kind=kind, particles=bodies, spheres_total=int(particles.count),
                   sphere_radius=float(particles.radii.max()), simulated_time=sim.time,
@@ -223,6 +224,8 @@ def main(argv=None):
     parser.add_argument("--count", type=int, default=800, help="clumps, and spheres, poured")
     parser.add_argument("--rate", type=float, default=300.0, help="particles per second")
     parser.add_argument("--base-radius", type=float, default=0.025, help="pedestal radius [m]")
+    parser.add_argument("--cell", type=float, default=4e-3,
+                        help="side of the square cells of the heap's surface [m]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--settle-time", type=float, default=0.6,
@@ -233,16 +236,28 @@ def main(argv=None):
     parser.add_argument("--kinds", nargs="+", default=["spheres", "clumps"],
                         choices=["spheres", "clumps"])
     parser.add_argument("--json", help="write the results to this file as well")
+    parser.add_argument("--measure", nargs="+", metavar="VTU",
+                        help="measure heaps written by --vtk instead of pouring")
     parser.add_argument("--vtk", help="write each settled heap as a VTK file into this folder")
     args = parser.parse_args(argv)
     if args.count < 1 or args.rate <= 0.0 or args.base_radius <= 0.0:
         parser.error(f"--count = {args.count}, --rate = {args.rate}, --base-radius = "
                      f"{args.base_radius}: each must be positive")
+    if args.measure:
+        import meshio
+        for path in args.measure:
+            frame = meshio.read(path)
+            result = angle_of_repose(frame.points, frame.point_data["radius"],
+                                     args.base_radius, cell=args.cell)
+            print(f"{path}: angle of repose {result['angle_deg']:5.1f} deg (flank fit, "
+                  f"{result['flank_points']} points), atan(H/R) {result['cone_angle_deg']:5.1f}"
+                  f" deg, H = {1e3 * result['height']:.1f} mm")
+        return 0
     results = []
     for seed in args.seeds:
         for kind in args.kinds:
             result = pour(kind, args.count, args.rate, args.base_radius, seed, args.threads,
-                          args.settle_time, args.settled, args.vtk)
+                          args.settle_time, args.settled, args.vtk, args.cell)
             results.append(result)
             print(f"{kind:8s} seed {seed}: angle of repose {result['angle_deg']:5.1f} deg "
                   f"(flank fit, {result['flank_points']} points), atan(H/R) "
