@@ -2,7 +2,8 @@
 heap of clumps poured in the same way as a heap of spheres stands steeper").
 
   python validation/angle_of_repose.py                  # 800 clumps, 800 spheres (minutes)
-  python validation/angle_of_repose.py --count 200 --base-radius 0.012    # a quick look
+  python validation/angle_of_repose.py --count 200 --base-radius 0.012    # half a minute: a
+      # look, too small to separate the two (flank fit 26.2 deg spheres, 24.6 deg clumps)
   python validation/angle_of_repose.py --json repose.json --vtk heaps/    # keep the heaps
   python validation/angle_of_repose.py --measure heaps/*.vtu              # measure them again
 
