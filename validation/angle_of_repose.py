@@ -8,15 +8,16 @@ heap of clumps poured in the same way as a heap of spheres stands steeper").
   python validation/angle_of_repose.py --measure heaps/*.vtu              # measure them again
 
 The pour. Both heaps are poured onto a pedestal, a closed cylinder (a mesh wall) of radius
-``--base-radius`` whose top face is the plane z = 0, with a ring 2 mm high on its rim (a mesh wall; it holds the
-bottom layer, which spheres without rolling friction roll off a flat disc otherwise), standing
-on a floor (a plane wall) inside an open box, so the heap's footprint is the pedestal's top
-disc and what runs over the ring falls to the floor, out of the heap. The same feed serves
-both: a cylinder region of radius 6 mm and height 15 mm, 5 mm above the height of a 45 degree
-cone on the pedestal (a narrow stream, so the heap grows from its apex), ``--count``
-particles at ``--rate`` particles per second, a packet every 2 ms (what does not fit is
-carried over to the next), each particle from rest: they fall 2 to 4 cm onto the heap's top
-(a pour from a height of 1 m/s and more splashed both heaps flat). The particles:
+``--base-radius`` whose top face is the plane z = 0, with a ring 2 mm high on its rim (a mesh
+wall; it holds the bottom layer, which spheres without rolling friction roll off a flat disc
+otherwise), standing on a floor (a plane wall) inside an open box, so the heap's footprint is
+the pedestal's top disc and what runs over the ring falls to the floor, out of the heap. The
+same feed serves both: a cylinder region of radius 6 mm and height 15 mm, 5 mm above the height
+of a 45 degree cone on the pedestal (a narrow stream, so the heap grows from its apex),
+``--count`` particles at ``--rate`` particles per second, a packet every 2 ms (what does not
+fit is carried over to the next), each particle from rest: they fall 1.5 to 3 cm onto the
+heap's top (particles leaving a region higher up at 1 m/s splashed both heaps flat). The
+particles:
 
 * clumps: the regular tetrahedron of four spheres of radius 1 mm whose centres lie 0.6 R from
   the clump's centre (benchmarks/clumps.py's template), at random orientations;
@@ -31,15 +32,16 @@ dt = 1e-5 s (about 0.11 of the Rayleigh time of a 1 mm sphere). After the last p
 heaps settle for at least 0.1 s and until the root-mean-square speed of the spheres above
 the pedestal's top falls below ``--settled`` m/s (at most ``--settle-time`` s).
 
-The measurement (:func:`angle_of_repose`). The heap is the spheres whose centres lie over the
-pedestal (radial distance of the centre below the base radius, the top above the base); for a clump, each of its
-spheres. Its surface: the horizontal plane is cut into square cells of 4 mm (``--cell``: about
-1.5 diameters of the sphere of a clump's volume, 1.25 of a clump's bounding sphere; cells much
-smaller than a particle hold holes of the surface); in each cell over the pedestal the
-highest sphere top (z + r) with its distance from the axis is one surface point. H is the highest sphere top. The angle of repose is
-atan(-slope) of the least-squares line height = a + slope x radius through the surface points
-between 0.2 H and 0.8 H (the flank, free of the rounded apex and of the toe at the rim); the
-angle atan(H / R_base) of the cone of the heap's height over the whole base is reported too.
+The measurement (:func:`angle_of_repose`). The heap is the spheres over the pedestal (the
+centre's distance from the axis below the base radius, the top above the base); for a clump,
+each of its spheres. Its surface: the horizontal plane is cut into square cells of 4 mm
+(``--cell``: about 1.5 diameters of the sphere of a clump's volume, 1.25 of a clump's bounding
+sphere; cells much smaller than a particle hold holes of the surface); in each cell over the
+pedestal the highest sphere top (z + r) with its distance from the axis is one surface point. H
+is the highest sphere top. The angle of repose is atan(-slope) of the least-squares line height
+= a + slope x radius through the surface points between 0.2 H and 0.8 H (the flank, free of the
+rounded apex and of the toe at the rim); the angle atan(H / R_base) of the cone of the heap's
+height over the whole base is reported too.
 """
 from __future__ import annotations
 
