@@ -26,7 +26,6 @@ import importlib
 import json
 import logging
 import os
-import re
 import subprocess
 import sys
 import tempfile
