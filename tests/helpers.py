@@ -1,8 +1,12 @@
 """Small builders shared by the tests."""
+import importlib.util
 import math
-
+import time
+from pathlib import Path
 
 import fragdem
+
+REPOSITORY = Path(__file__).resolve().parents[1]
 
 DENSITY = 2500.0
 YOUNGS = 1e7
@@ -34,3 +38,24 @@ def hertz_time_step(radius, speed, steps_per_contact=200, wall=False):
     contact = fragdem.contact.hertz.hertz_contact_time(effective_mass, effective_radius,
                                                        effective_youngs(), speed)
     return contact / steps_per_contact, contact
+
+
+def load_script(relative_path, name):
+    """A script of the repository that is not in the package (``validation/...``,
+    ``examples/...``) as a module."""
+    spec = importlib.util.spec_from_file_location(name, REPOSITORY / relative_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def wait_for_a_later_checkpoint(checkpoint, timeout=120.0):
+    """Wait until ``checkpoint`` exists and has then been replaced once (a run writes its
+    initial state first, and each later checkpoint replaces the file atomically, with a new
+    inode): a signal sent after this arrives in the middle of the run."""
+    deadline = time.monotonic() + timeout
+    while not checkpoint.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    first = checkpoint.stat().st_ino
+    while checkpoint.stat().st_ino == first and time.monotonic() < deadline:
+        time.sleep(0.02)

@@ -4,7 +4,6 @@ frames and ends bit-identical to an uninterrupted run."""
 import signal
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -13,6 +12,7 @@ import pytest
 
 import fragdem
 from fragdem.io.thermo import read_thermo
+from helpers import wait_for_a_later_checkpoint
 
 CASE = """
 [simulation]
@@ -101,15 +101,8 @@ def test_signal_checkpoint_and_resume_match_an_uninterrupted_run(tmp_path, unint
     out = tmp_path / "interrupted"
     process = subprocess.Popen(fragdem_command("run", str(case), "-o", str(out), "-q"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # the run checkpoints its initial state (step 0) first; wait for the step-1000 checkpoint,
-    # which replaces that file atomically (a new inode), so that SIGTERM arrives mid-run
-    checkpoint = out / "checkpoint.h5"
-    deadline = time.time() + 120
-    while not checkpoint.exists() and time.time() < deadline:
-        time.sleep(0.02)
-    initial_inode = checkpoint.stat().st_ino
-    while checkpoint.stat().st_ino == initial_inode and time.time() < deadline:
-        time.sleep(0.02)
+    # (after the step-1000 checkpoint, so that the signal arrives mid-run)
+    wait_for_a_later_checkpoint(out / "checkpoint.h5")
     process.send_signal(signal_number)
     _, stderr = process.communicate(timeout=120)
     if process.returncode == 0:

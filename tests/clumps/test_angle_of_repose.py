@@ -1,20 +1,16 @@
 """The angle-of-repose measurement of validation/angle_of_repose.py against synthetic heaps of
 known angle: spheres whose tops lie on a cone of half-opening 90 deg - theta (closed form:
 top = H - r tan theta), with spheres inside the heap, beside the base and below it."""
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import load_script
+
 
 def _module():
-    path = Path(__file__).resolve().parents[2] / "validation" / "angle_of_repose.py"
-    spec = importlib.util.spec_from_file_location("angle_of_repose", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("validation/angle_of_repose.py", "angle_of_repose")
 
 
 angle_of_repose = _module().angle_of_repose

@@ -32,12 +32,13 @@ The model hertz/fragmentation/bruchmueller with materials that cannot break must
 numbers: its force law is that of model hertz (seed document); so the hertz cases also run with
 it, the hooke cases with hooke only.
 """
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from helpers import load_script
 
 REFERENCE_FOLDER = Path(__file__).resolve().parent.parent / "data" / "liggghts"
 REFERENCES = sorted(REFERENCE_FOLDER.glob("*.json"))
@@ -45,11 +46,7 @@ REFERENCES = sorted(REFERENCE_FOLDER.glob("*.json"))
 
 def _load_generator():
     """validation/liggghts_reference.py: the cases, and how fragdem builds them."""
-    path = Path(__file__).resolve().parents[2] / "validation" / "liggghts_reference.py"
-    spec = importlib.util.spec_from_file_location("liggghts_reference", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("validation/liggghts_reference.py", "liggghts_reference")
 
 
 generator = _load_generator()

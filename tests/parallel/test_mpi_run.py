@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import wait_for_a_later_checkpoint
+
 HERE = Path(__file__).parent
 CASE = HERE / "settle_case.py"
 HELLO = "from mpi4py import MPI; print(f'size={MPI.COMM_WORLD.Get_size()};')"
@@ -474,15 +476,9 @@ def test_sigterm_to_one_rank_stops_every_rank_with_a_checkpoint_that_resumes(tmp
                                env=environment())
     try:
         target = _rank_pid(process.pid, 1)
-        # the run writes its initial state (step 0) first; the step-200 checkpoint replaces
-        # it atomically (a new inode): the signal then arrives mid-run
+        # (after the step-200 checkpoint: the signal then arrives mid-run)
         checkpoint = out / "checkpoint.h5"
-        deadline = time.monotonic() + 120
-        while not checkpoint.exists() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        first = checkpoint.stat().st_ino
-        while checkpoint.stat().st_ino == first and time.monotonic() < deadline:
-            time.sleep(0.02)
+        wait_for_a_later_checkpoint(checkpoint)
         os.kill(target, signal.SIGTERM)
         stdout, stderr = process.communicate(timeout=120)
     finally:
