@@ -847,7 +847,8 @@ class MeshWallSet:
         after_neighbor_build = (arrays["static"] and lists is not None
                                 and lists["neighbor_build"] != neighbors.builds)
         on_neighbor_references = (lists is not None and lists["on_neighbor_references"]
-                                  and not after_neighbor_build)
+                                  and not after_neighbor_build
+                                  and lists["reference_ids"].shape[0] == particles.count)
         if (not update_history or after_neighbor_build
                 or (not on_neighbor_references
                     and self._needs_rebuild(particles, rotation, translation, skin))):
@@ -897,9 +898,9 @@ class MeshWallSet:
         """(candidate_drift arguments, skin / 2, mesh_wall_forces arguments, mesh motion
         arguments) of a step of the compiled loop (fragdem.multistep), with the state of the
         last force evaluation; the motion arguments (:meth:`motion_arguments`) are None where
-        no mesh moves, and so are the drift arguments (the neighbour list's test is theirs). None where the loop cannot take the meshes: a motion is not compiled,
-        or the candidate lists or the column layout are not those of these particles and
-        walls."""
+        no mesh moves, and so are the drift arguments (the neighbour list's test is theirs).
+        None where the loop cannot take the meshes: a motion is not compiled, or the candidate
+        lists or the column layout are not those of these particles and walls."""
         particles = sim.particles
         lists = self._candidates
         arrays = self._arrays

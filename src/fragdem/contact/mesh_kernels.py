@@ -344,8 +344,8 @@ def _reset_slot(a, column, shear, contact_history, impact_energy, impact_state,
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=CONTACT_FASTMATH)
 def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, masses, material,
-                     candidate_offsets, candidates, candidate_rows, vertices, triangles, face_normals,
-                     triangle_mesh, mesh_material, mesh_slot_start, mesh_linear_velocity,
+                     candidate_offsets, candidates, candidate_rows, vertices, triangles,
+                     face_normals, triangle_mesh, mesh_material, mesh_slot_start, mesh_linear_velocity,
                      mesh_angular_velocity, mesh_point, triangle_surface_velocity, pair_table,
                      model_codes, model_constants, mesh_merge_cosine, match_cosine,
                      containment, scratch_point, scratch_normal, scratch_distance,
