@@ -141,7 +141,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
          angular_velocities[i, 1] - angular_velocities[j, 1],
          angular_velocities[i, 2] - angular_velocities[j, 2]),
         radii[i] * radii[j] / radius_sum, masses[i] * masses[j] / (masses[i] + masses[j]),
-        (shear[k, 0], shear[k, 1], shear[k, 2]), load_history(contact_history[k], model),
+        (shear[k, 0], shear[k, 1], shear[k, 2]), load_history(contact_history, (k,), model),
         spring_timestep, timestep, options, (scale * scale, scale))
     pair_overlap[k] = overlap
     completed = 0.0
@@ -149,7 +149,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
         shear[k, 0] = result[9]
         shear[k, 1] = result[10]
         shear[k, 2] = result[11]
-        store_history(contact_history[k], model, result)
+        store_history(contact_history, (k,), model, result)
         if track_impacts and impact_state[k] != IMPACT_DONE:
             # (a finished impact stays finished while the contact lasts, and its energy and
             # force are read no more: a settled bed's contacts skip these rows. The energy
@@ -170,7 +170,7 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
 def wall_history(contact_history, a, column, model):
     """The history beyond the tangential spring of particle a's wall contact ``column`` for
     :func:`fragdem.contact.law.contact_law` (zeros where the models keep none)."""
-    return load_history(contact_history[a, column], model)
+    return load_history(contact_history, (a, column), model)
 
 
 @njit(cache=True, inline="always")
@@ -181,7 +181,7 @@ def store_wall_springs(shear, contact_history, a, column, model, law):
     shear[a, column, 0] = law[9]
     shear[a, column, 1] = law[10]
     shear[a, column, 2] = law[11]
-    store_history(contact_history[a, column], model, law)
+    store_history(contact_history, (a, column), model, law)
 
 
 @njit(cache=True, inline="always")

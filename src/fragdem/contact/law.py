@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .fastmath import CONTACT_FASTMATH
@@ -79,34 +80,38 @@ def kernel_model(model_codes, model_constants):
 
 
 @njit(cache=True, inline="always")
-def load_history(row, model):
+def load_history(contact_history, at, model):
     """(the normal model's history, the rolling spring (3)) of one contact from its row of the
     contact history (zeros where the models keep none: the row then has no such columns).
-    ``model`` is the tuple of :func:`kernel_model`."""
+    ``at`` is the row's index tuple: (k,) for pair k, (a, column) for particle a's wall
+    contact ``column``. The array is indexed at once with the column appended, not through a
+    view of the row: a row view cost the settled bed's pair kernel with epsd2 about 20 %
+    (docs/performance.md). ``model`` is the tuple of :func:`kernel_model`."""
     normal_history = 0.0
     if model[CODE_NORMAL] == NORMAL_HOOKE_HYSTERESIS:
-        normal_history = row[0]   # the largest overlap
+        normal_history = contact_history[at + (0,)]   # the largest overlap
     rolling_x = 0.0
     rolling_y = 0.0
     rolling_z = 0.0
     if model[CODE_ROLLING] == ROLLING_EPSD or model[CODE_ROLLING] == ROLLING_EPSD2:
-        first = model[MODEL_ROLLING_HISTORY]
-        rolling_x = row[first]
-        rolling_y = row[first + 1]
-        rolling_z = row[first + 2]
+        first = np.uint64(model[MODEL_ROLLING_HISTORY])
+        rolling_x = contact_history[at + (first,)]
+        rolling_y = contact_history[at + (first + np.uint64(1),)]
+        rolling_z = contact_history[at + (first + np.uint64(2),)]
     return (normal_history, rolling_x, rolling_y, rolling_z)
 
 
 @njit(cache=True, inline="always")
-def store_history(row, model, law):
-    """Write the history that :func:`contact_law` returned (``law``) into the contact's row."""
+def store_history(contact_history, at, model, law):
+    """Write the history that :func:`contact_law` returned (``law``) into the contact's row
+    (``at`` as for :func:`load_history`)."""
     if model[CODE_NORMAL] == NORMAL_HOOKE_HYSTERESIS:
-        row[0] = law[17]
+        contact_history[at + (0,)] = law[17]
     if model[CODE_ROLLING] == ROLLING_EPSD or model[CODE_ROLLING] == ROLLING_EPSD2:
-        first = model[MODEL_ROLLING_HISTORY]
-        row[first] = law[12]
-        row[first + 1] = law[13]
-        row[first + 2] = law[14]
+        first = np.uint64(model[MODEL_ROLLING_HISTORY])
+        contact_history[at + (first,)] = law[12]
+        contact_history[at + (first + np.uint64(1),)] = law[13]
+        contact_history[at + (first + np.uint64(2),)] = law[14]
 
 
 @njit(cache=True, inline="always")
