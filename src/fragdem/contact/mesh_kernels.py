@@ -300,6 +300,39 @@ def candidate_drift(count, positions, radii, ids, body_rotation, body_translatio
 
 
 # -- contact forces -----------------------------------------------------------------------------
+@njit(cache=True, inline="always", error_model="numpy", fastmath=CONTACT_FASTMATH)
+def _triangle_contact(px, py, pz, vertices, triangles, face_normals, t):
+    """(closest point q (3), unit normal from q to the centre p (3), distance, feature) of
+    triangle t (step 1 of the module docstring)."""
+    i0 = triangles[t, 0]
+    i1 = triangles[t, 1]
+    i2 = triangles[t, 2]
+    qx, qy, qz, feature = closest_point_on_triangle(
+        px, py, pz, vertices[i0, 0], vertices[i0, 1], vertices[i0, 2],
+        vertices[i1, 0], vertices[i1, 1], vertices[i1, 2], vertices[i2, 0],
+        vertices[i2, 1], vertices[i2, 2])
+    fnx = face_normals[t, 0]
+    fny = face_normals[t, 1]
+    fnz = face_normals[t, 2]
+    if feature == FEATURE_FACE:
+        # like a plane wall: distance along the face normal, normal to the centre's side
+        signed = ((px - vertices[i0, 0]) * fnx + (py - vertices[i0, 1]) * fny
+                  + (pz - vertices[i0, 2]) * fnz)
+        distance = abs(signed)
+        if signed < 0.0:
+            fnx = -fnx
+            fny = -fny
+            fnz = -fnz
+        return qx, qy, qz, fnx, fny, fnz, distance, feature
+    dx = px - qx
+    dy = py - qy
+    dz = pz - qz
+    distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if distance > 0.0:
+        return qx, qy, qz, dx / distance, dy / distance, dz / distance, distance, feature
+    return qx, qy, qz, fnx, fny, fnz, distance, feature
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _preferred(k, j, feature, distance):
     """True when candidate j is kept before k among merged contacts (face before edge before
@@ -410,45 +443,44 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 continue   # no candidate on this mesh: its slots were freed after the build
             slot_first = mesh_slot_start[m]
             slots = mesh_slot_start[m + 1] - slot_first
+            # One candidate triangle (a sphere on a face of a mesh floor, most of a bed): steps
+            # 1 to 5 for one contact, in registers, without the scratch rows; the same slot as
+            # below (the best match above match_cosine, else the lowest free one, slot 0) and
+            # the same law (step 6). Two thirds of this kernel's time on the settled bed of
+            # 500 spheres on a mesh floor (docs/performance.md).
+            single = last - first == 1
+            single_q = (0.0, 0.0, 0.0)
+            single_n = (0.0, 0.0, 0.0)
+            single_distance = 0.0
+            matched = 0
+            if single:
+                qx, qy, qz, nx, ny, nz, single_distance, _ = _triangle_contact(
+                    px, py, pz, vertices, triangles, face_normals, candidates[first])
+                single_q = (qx, qy, qz)
+                single_n = (nx, ny, nz)
+                if single_distance < radius:
+                    best = match_cosine
+                    best_s = 0
+                    for s in range(slots):
+                        column = slot_first + s
+                        cosine = (nx * contact_normal[a, column, 0]
+                                  + ny * contact_normal[a, column, 1]
+                                  + nz * contact_normal[a, column, 2])
+                        if cosine > best:
+                            best = cosine
+                            best_s = s
+                    matched = 1 << best_s
+                for s in range(slots):
+                    if not (matched >> s) & 1:
+                        _reset_slot(a, slot_first + s, shear, contact_history, impact_energy,
+                                    impact_state, unloading_scale, wall_overlap,
+                                    completed_energy, contact_normal, wall_force, wall_torque,
+                                    contact_point, track_impacts)
             # 1. closest points of the candidate triangles
             touching = 0
-            for k in range(first, last):
-                t = candidates[k]
-                i0 = triangles[t, 0]
-                i1 = triangles[t, 1]
-                i2 = triangles[t, 2]
-                qx, qy, qz, feature = closest_point_on_triangle(
-                    px, py, pz, vertices[i0, 0], vertices[i0, 1], vertices[i0, 2],
-                    vertices[i1, 0], vertices[i1, 1], vertices[i1, 2], vertices[i2, 0],
-                    vertices[i2, 1], vertices[i2, 2])
-                fnx = face_normals[t, 0]
-                fny = face_normals[t, 1]
-                fnz = face_normals[t, 2]
-                if feature == FEATURE_FACE:
-                    # like a plane wall: distance along the face normal, normal to the centre's side
-                    signed = ((px - vertices[i0, 0]) * fnx + (py - vertices[i0, 1]) * fny
-                              + (pz - vertices[i0, 2]) * fnz)
-                    distance = abs(signed)
-                    if signed < 0.0:
-                        fnx = -fnx
-                        fny = -fny
-                        fnz = -fnz
-                    nx = fnx
-                    ny = fny
-                    nz = fnz
-                else:
-                    dx = px - qx
-                    dy = py - qy
-                    dz = pz - qz
-                    distance = math.sqrt(dx * dx + dy * dy + dz * dz)
-                    if distance > 0.0:
-                        nx = dx / distance
-                        ny = dy / distance
-                        nz = dz / distance
-                    else:
-                        nx = fnx
-                        ny = fny
-                        nz = fnz
+            for k in range(first, 0 if single else last):
+                qx, qy, qz, nx, ny, nz, distance, feature = _triangle_contact(
+                    px, py, pz, vertices, triangles, face_normals, candidates[k])
                 scratch_point[k, 0] = qx
                 scratch_point[k, 1] = qy
                 scratch_point[k, 2] = qz
@@ -513,7 +545,6 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                         if better >= slots:
                             scratch_state[k] = _OVERFLOW
             # 5. history slots: best-matching normals first
-            matched = 0
             if touching > 0:
                 while True:
                     best = match_cosine
@@ -538,7 +569,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                     scratch_slot[best_k] = best_s
                     matched |= 1 << best_s
             # slots without a contact are freed
-            for s in range(slots):
+            for s in range(0 if single else slots):
                 if not (matched >> s) & 1:
                     _reset_slot(a, slot_first + s, shear, contact_history, impact_energy,
                                 impact_state,
@@ -559,17 +590,22 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                 if not (matched >> s) & 1:
                     continue
                 k = first
-                while scratch_slot[k] != s or scratch_state[k] != _TOUCHING:
-                    k += 1
+                if single:
+                    distance = single_distance
+                    nx, ny, nz = single_n
+                    qx, qy, qz = single_q
+                else:
+                    while scratch_slot[k] != s or scratch_state[k] != _TOUCHING:
+                        k += 1
+                    distance = scratch_distance[k]
+                    nx = scratch_normal[k, 0]
+                    ny = scratch_normal[k, 1]
+                    nz = scratch_normal[k, 2]
+                    qx = scratch_point[k, 0]
+                    qy = scratch_point[k, 1]
+                    qz = scratch_point[k, 2]
                 column = slot_first + s
-                distance = scratch_distance[k]
                 overlap = radius - distance
-                nx = scratch_normal[k, 0]
-                ny = scratch_normal[k, 1]
-                nz = scratch_normal[k, 2]
-                qx = scratch_point[k, 0]
-                qy = scratch_point[k, 1]
-                qz = scratch_point[k, 2]
                 # wall velocity at the contact point: linear + omega x (q - point)
                 rx = qx - mesh_point[m, 0]
                 ry = qy - mesh_point[m, 1]
