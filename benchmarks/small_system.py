@@ -4,6 +4,7 @@ Python cost of a step.
   python benchmarks/small_system.py                  # both floors, LIGGGHTS if installed
   python benchmarks/small_system.py --repeat 3 --json small.json
   python benchmarks/small_system.py --overhead-only
+  python benchmarks/small_system.py --kernels        # + the kernels of the mesh floor per call
 
 The case is the settled bed of benchmarks/settled_bed at a 10 x 10 x 5 lattice (500 spheres of
 2 mm, model hertz + tangential history, one thread): 10,000 settling steps, then 20,000 timed.
@@ -18,6 +19,11 @@ kernels), 20,000 steps with nothing due (no output, no operation, no fragmentati
 configurations of plane walls, a mesh floor, a moving (rotating) mesh and an idle feed; the time
 per step is what the step costs beyond the kernels' work. Tests never assert on time; this
 script only reports.
+
+``--kernels`` also times the kernels of the settled mesh-floor bed one call at a time, inside a
+compiled loop (the fastest of 7 runs of 3,000 calls, in this process, after the settling):
+``pair_forces`` (the pairs and the four side planes), ``mesh_wall_forces``, and
+``mesh_wall_forces`` without candidate rows (its launch and set-up alone).
 """
 from __future__ import annotations
 
@@ -151,6 +157,44 @@ def python_cost(case: str, folder: Path, steps: int) -> float:
     return 1e6 * (time.perf_counter() - start) / steps
 
 
+def kernel_times(data: Path, folder: Path, settle: int) -> dict:
+    """us per call of the mesh-floor bed's kernels, each in a compiled loop (``--kernels``)."""
+    from numba import njit
+
+    from fragdem.contact.kernels import pair_forces
+    from fragdem.contact.mesh_kernels import mesh_wall_forces
+    sim = build_bed(data, "mesh", folder)
+    sim.run(settle, progress=False)
+    pair_arguments = sim.force_compute.pair_force_arguments(sim, True)
+    mesh_arguments = sim.force_compute.quiet_step_arguments(sim)[3]
+    launch_only = list(mesh_arguments)
+    launch_only[9] = mesh_arguments[9][:0].copy()   # candidate_rows: none
+
+    @njit
+    def call_pairs(calls, arguments):
+        for _ in range(calls):
+            pair_forces(*arguments)
+
+    @njit
+    def call_mesh(calls, arguments):
+        for _ in range(calls):
+            mesh_wall_forces(*arguments)
+
+    def fastest(loop, arguments):
+        loop(1, arguments)
+        best = math.inf
+        for _ in range(7):
+            start = time.perf_counter()
+            loop(3000, arguments)
+            best = min(best, (time.perf_counter() - start) / 3000)
+        return 1e6 * best
+
+    return {"pair_forces": fastest(call_pairs, pair_arguments),
+            "mesh_wall_forces": fastest(call_mesh, mesh_arguments),
+            "mesh_wall_forces without candidate rows": fastest(call_mesh, tuple(launch_only)),
+            "candidate rows": int(mesh_arguments[9].shape[0])}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--settle", type=int, default=10000)
@@ -159,6 +203,8 @@ def main(argv=None):
     parser.add_argument("--floors", nargs="+", default=list(FLOORS), choices=FLOORS)
     parser.add_argument("--overhead-only", action="store_true",
                         help="only the Python cost of a step (no beds, no LIGGGHTS)")
+    parser.add_argument("--kernels", action="store_true",
+                        help="also time the kernels of the settled mesh-floor bed per call")
     parser.add_argument("--json", help="also write the result to this JSON file")
     args = parser.parse_args(argv)
     for name in ("settle", "steps", "repeat"):
@@ -201,6 +247,12 @@ def main(argv=None):
                       f"{1e3 * row['liggghts_ms_per_step']:.1f} us/step: "
                       f"{row['ratio']:.2f}x LIGGGHTS' speed (median of {args.repeat}; range "
                       f"{row['ratio_range'][0]:.2f} to {row['ratio_range'][1]:.2f})")
+            if args.kernels:
+                result["kernels_us_per_call"] = kernel_times(data, folder, args.settle)
+                print("Mesh-floor bed after the settling, us per call (fastest of 7 x 3,000):")
+                for kernel, value in result["kernels_us_per_call"].items():
+                    print(f"  {kernel:40s} {value:8.2f}" if isinstance(value, float)
+                          else f"  {kernel:40s} {value:8d}")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
     return 0
