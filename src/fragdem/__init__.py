@@ -3,6 +3,9 @@
 Hertz normal force and tangential history friction exactly as LIGGGHTS `model hertz`, plus
 fragmentation after Bruchmueller et al., Powder Technology 208 (2011) 731-739.
 """
+# first: glibc's mmap threshold fixed, so that large arrays freed go back to the system at once
+# (the arrays of the imports below are made under the same setting)
+from . import allocator  # noqa: F401
 from . import _threads  # noqa: F401  (sets numba's threading layer before any kernel runs)
 from .clumps import ClumpTemplate, FragmentationOffWarning
 from .contact.model import ContactModel
