@@ -120,10 +120,11 @@ KERNELS = {kernel.function: kernel for kernel in (
     _kernel("neighbor.pair_keys", "int64[:], int64[:], int64[:]", 0.2),
     _kernel("neighbor.transfer_rows_mapped",
             "int64[:], int64[:], int64[:], int64[:], int64[:]", 1.25),
-    _kernel("state._take_history_rows", """
-        int64[:], bool[:], bool[:], bool, float64[:,:], float64[:,:], float64[:], int8[:], float64[:],
-        float64[:], float64[:], float64[:,:], float64[:,:], float64[:], int8[:], float64[:],
-        float64[:], float64[:], float64[:]""", 0.4),
+    _kernel("state._take_spring_rows",
+            "int64[:], bool[:], bool[:], float64[:,:], float64[:,:]", 0.3),
+    _kernel("state._take_impact_rows", """
+        int64[:], float64[:], int8[:], float64[:], float64[:], float64[:], int8[:], float64[:],
+        float64[:], float64[:]""", 0.3),
     _kernel("diagnostics.max_overlap_ratio",
             "int64[:], int64[:], float64[:], float64[:,:], float64[:], float64[:], bool", 0.4),
     _kernel("diagnostics.deep_contacts", """
@@ -207,7 +208,7 @@ KERNELS = {kernel.function: kernel for kernel in (
 
 _EVERY_RUN = ("pair_forces", "reset_pairs_open_at_build", "initial_integrate_and_displacement",
               "final_integrate", "_bin_particles", "_find_pairs_half", "_partner_lists",
-              "_partner_split", "pair_keys", "transfer_rows_mapped", "_take_history_rows",
+              "_partner_split", "pair_keys", "transfer_rows_mapped", "_take_spring_rows",
               "max_overlap_ratio", "first_non_finite")
 _MESH = ("bin_triangles", "count_candidates", "fill_candidates", "compact_candidates",
          "mesh_wall_forces")
@@ -259,7 +260,7 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     if any(isinstance(operation, StreamFeed) for operation in simulation.operations):
         names.append("_stream_sequential_addition")
     if model.fragmentation:
-        names.append("damage_of_flagged_particles")
+        names.extend(("damage_of_flagged_particles", "_take_impact_rows"))
         if model.unresolved_fragmentation:
             names.extend(("refine_rows", "scale_unloading"))
         else:

@@ -705,8 +705,10 @@ class NeighborList:
         # them), else None: derived (see keys)
         self._keys = empty.copy()
         self.owned_start = np.zeros(1, np.int64)     # pairs owned by i: owned_start[i]..[i+1]
-        self.partner_offsets = np.zeros(1, np.int64)  # CSR of the pairs where i is the partner
-        self.partner_pairs = empty.copy()
+        # CSR of the pairs where i is the partner (see partner_offsets): made from pair_j when
+        # first read after a build (None until then)
+        self._partner_offsets = np.zeros(1, np.int64)
+        self._partner_pairs = empty.copy()
         self.reference_positions = np.zeros((0, 3))
         self.reference_radii = np.zeros(0)
         self.reference_ids = None   # ids at the last build (None: no build yet, or unknown)
@@ -744,6 +746,36 @@ class NeighborList:
     @keys.setter
     def keys(self, values):
         self._keys = values
+
+    @property
+    def partner_offsets(self) -> np.ndarray:
+        """CSR of the pairs in which each particle is the partner j: its pairs are
+        partner_pairs[partner_offsets[j]:partner_offsets[j + 1]], in ascending pair order
+        (:func:`_partner_lists`). Made from ``pair_j`` when first read after a build, so that
+        the history transfer of the build (:meth:`fragdem.state.PairHistory.remap`) runs
+        before they take their memory (docs/performance.md, "Memory")."""
+        if self._partner_offsets is None:
+            self._make_partner_lists()
+        return self._partner_offsets
+
+    @partner_offsets.setter
+    def partner_offsets(self, values):
+        self._partner_offsets = values
+
+    @property
+    def partner_pairs(self) -> np.ndarray:
+        """The pairs of :attr:`partner_offsets`."""
+        if self._partner_pairs is None:
+            self._make_partner_lists()
+        return self._partner_pairs
+
+    @partner_pairs.setter
+    def partner_pairs(self, values):
+        self._partner_pairs = values
+
+    def _make_partner_lists(self):
+        self._partner_offsets, self._partner_pairs = _partner_lists(
+            self.owned_start.shape[0] - 1, self.pair_j)
 
     def partner_split(self, chunks: int) -> tuple[np.ndarray, ...]:
         """How the pair kernel (:func:`fragdem.contact.kernels.pair_forces`) splits its work
@@ -865,6 +897,16 @@ class NeighborList:
             raise ValidationError(f"particle id = {int(ids.max())} is out of range: ids must be "
                                   f"<= {MAX_ID}")
         self._release_old_derived()
+        # how the history finds its old rows (the ids at the last build against these): by
+        # each particle's old row, which reads the old owned_start and pair_j, or by the old
+        # keys. What the transfer does not read is let go before the search, whose buffers
+        # then take its memory instead of adding to the peak of the build
+        old_row = self._old_rows(ids)
+        old_keys = None
+        if old_row is None:
+            old_keys = self.keys
+            self.pair_j = None
+        self.pair_i = None
         grid = self._grids(positions, radii, periodic, box_length, domain_lower,
                            MAX_LEVELS if self.multilevel else 1, extent)
         binned = _bin_particles(positions, *grid, periodic)
@@ -919,20 +961,20 @@ class NeighborList:
         if groups is not None:
             starts, pair_i, pair_j, build_gap, touching_end = drop_pairs_within_groups(
                 starts, pair_i, pair_j, build_gap, touching_end, groups)
-        old_row = self._old_rows(ids)
         if old_row is not None:
             # each particle's row at the last build is known: search the two owner blocks of
-            # each pair there (the old owners are not read: their memory is free for it)
-            self.pair_i = None
+            # each pair there
             source, flip = transfer_rows_mapped(self.owned_start, self.pair_j, pair_i, pair_j,
                                                 old_row)
         else:
-            source, flip = transfer_rows(self.keys, pair_keys(pair_i, pair_j, ids))
+            source, flip = transfer_rows(old_keys, pair_keys(pair_i, pair_j, ids))
+            del old_keys
         # (the keys follow from the pairs and the ids at the build: see keys)
         self.pair_i, self.pair_j, self._keys = pair_i, pair_j, None
         self.owned_start = starts
         self.touching_end, self.build_gap = touching_end, build_gap
-        self.partner_offsets, self.partner_pairs = _partner_lists(count, pair_j)
+        # the partner lists when first read (after the history transfer: partner_offsets)
+        self._partner_offsets = self._partner_pairs = None
         self.reference_positions = positions.copy()
         self.reference_radii = radii.copy()
         self.reference_ids = ids.copy()
@@ -945,7 +987,8 @@ class NeighborList:
         transfer does not read (the partner lists, the kernel's split, the gaps at the build,
         the reference positions and radii), so that their memory is free for the search
         instead of adding to the peak of the build (the transfer reads owned_start, pair_j,
-        keys and reference_ids)."""
+        keys and reference_ids; the old owners, pair_i, go once the transfer's way is known:
+        :meth:`build`)."""
         self.valid = False
         empty = np.zeros(0, np.int64)
         self.partner_offsets, self.partner_pairs = empty, empty
@@ -1118,8 +1161,10 @@ class NeighborList:
     MULTILEVEL_NAMES = {None: "auto", True: "on", False: "off"}
     # (keys: a property, stored as "keys"; the attribute _keys holds them only where the ids
     # at the build are unknown)
-    STATE_ATTRIBUTES = (frozenset(STATE_ARRAYS) - {"keys"}) | {
-        "skin", "builds", "valid", "multilevel", "reference_ids", "_keys"}
+    STATE_ATTRIBUTES = (frozenset(STATE_ARRAYS) - {"keys", "partner_offsets",
+                                                   "partner_pairs"}) | {
+        "skin", "builds", "valid", "multilevel", "reference_ids", "_keys", "_partner_offsets",
+        "_partner_pairs"}
     # reference_ids (the ids at the last build; None where no build was made, and in states
     # written before they were stored) only selects the faster history transfer at the next
     # rebuild (None: the sort-based transfer, same result); the pair kernel's split into
@@ -1127,6 +1172,8 @@ class NeighborList:
     # let the pair kernel skip work (after a load it skips nothing until the next build: same
     # results); the search's room estimates only size its scratch (any room gives the same
     # list)
+    # (partner_offsets and partner_pairs: properties, stored as themselves; the attributes
+    # _partner_offsets and _partner_pairs hold them, None until first read after a build)
     NOT_IN_STATE = frozenset({"_split", "_split_of", "_split_chunks", "touching_end",
                               "build_gap", "_pairs_per_particle", "_chunk_room",
                               "_found_scratch"})

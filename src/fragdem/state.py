@@ -510,60 +510,86 @@ class PairHistory:
         """New rows take the history of ``source_rows`` of the old table (-1: fresh contact).
         Where ``flipped``, the pair's orientation (owner, partner) changed: the tangential
         spring, the displacement of the owner relative to the partner, changes sign, and so
-        do the contact history columns that say so (``contact_history_reverses``)."""
-        old = (self.shear, self.contact_history, self.impact_energy, self.impact_state,
-               self.unloading_scale, self.overlap, self.previous_force)
+        do the contact history columns that say so (``contact_history_reverses``).
+
+        One field after the other, each old array let go as soon as its new one is written,
+        so that the peak of a neighbour build holds the old history and one new field, not
+        two whole tables (docs/performance.md, "Memory")."""
         pairs = source_rows.shape[0]
-        # uninitialised: every row is written below, taken over or fresh (np.zeros would map
-        # fresh zero pages, one fault per 4 KiB written, and the rows taken over would be
-        # written twice)
-        self.resize(pairs, initialised=False)
         if flipped is None:
             flipped = np.zeros(pairs, np.bool_)
-        _take_history_rows(source_rows, flipped, self.contact_history_reverses,
-                           self.track_impacts, *old, self.shear,
-                           self.contact_history, self.impact_energy, self.impact_state,
-                           self.unloading_scale, self.overlap, self.previous_force,
-                           self.completed_energy)
+        springs = (("shear", _SHEAR_REVERSES), ("overlap", _OVERLAP_REVERSES),
+                   ("contact_history", self.contact_history_reverses))
+        for name, reverses in springs:
+            old = getattr(self, name)
+            setattr(self, name, None)   # (``old`` is then its only reference here)
+            # uninitialised: every row is written, taken over or fresh (np.zeros would map
+            # fresh zero pages, one fault per 4 KiB written, and the rows taken over would be
+            # written twice)
+            new = np.empty((pairs,) + old.shape[1:])
+            _take_spring_rows(source_rows, flipped, reverses, _as_rows(old), _as_rows(new))
+            setattr(self, name, new)
+            del old
+        old_impacts = tuple(getattr(self, name) for name in
+                            ("impact_energy", "impact_state", "unloading_scale",
+                             "previous_force"))
+        self._fresh_impact_fields(pairs if self.track_impacts else 0, initialised=False)
+        if self.track_impacts:   # (the impact fields have no rows otherwise)
+            _take_impact_rows(source_rows, *old_impacts, self.impact_energy,
+                              self.impact_state, self.unloading_scale, self.previous_force,
+                              self.completed_energy)
+        # scratch of the pair kernel with several threads, allocated when first needed
+        self.partner_rows = np.zeros((0, PARTNER_ROW_WIDTH))
+
+
+# which columns of a field change sign with a pair's orientation (PairHistory.remap): the
+# tangential spring's three, the overlap's one not
+_SHEAR_REVERSES = np.ones(3, np.bool_)
+_OVERLAP_REVERSES = np.zeros(1, np.bool_)
+
+
+def _as_rows(values: np.ndarray) -> np.ndarray:
+    """A field of the pair history as rows of columns: itself, or a 1-D field as an (n, 1)
+    view."""
+    return values if values.ndim == 2 else values.reshape(values.shape[0], 1)
 
 
 @njit(cache=True)
-def _take_history_rows(source_rows, flipped, history_reverses, track_impacts, old_shear,
-                       old_history, old_energy, old_state, old_scale, old_overlap, old_previous,
-                       shear, history, energy, state, scale, overlap, previous, completed):
-    """Row k of the new history: row source_rows[k] of the old one (the springs negated where
-    ``flipped``: the tangential displacement and the rolling torque are those of the owner
-    relative to the partner; so is every contact history column that ``history_reverses``),
-    or the fresh history of a new contact where it is -1 (the values of
-    :meth:`PairHistory.resize`). The completed impact energy is fresh in every row (it is
-    published and read within one step)."""
-    history_columns = history.shape[1]
+def _take_spring_rows(source_rows, flipped, reverses, old, new):
+    """Row k of ``new``: row source_rows[k] of ``old`` (negated in the columns that
+    ``reverses`` where ``flipped``: the tangential displacement and the rolling torque are those
+    of the owner relative to the partner), or the fresh history of a new contact, zeros, where
+    it is -1 (the values of :meth:`PairHistory.resize`). One field of the pair history, as rows
+    of columns (a field of one column as an (n, 1) view)."""
+    columns = new.shape[1]
     for k in range(source_rows.shape[0]):
         row = source_rows[k]
-        for column in range(history_columns):
-            history[k, column] = 0.0 if row < 0 else (
-                -old_history[row, column] if flipped[k] and history_reverses[column]
-                else old_history[row, column])
+        for column in range(columns):
+            if row < 0:
+                new[k, column] = 0.0
+            elif flipped[k] and reverses[column]:
+                new[k, column] = -old[row, column]
+            else:
+                new[k, column] = old[row, column]
+
+
+@njit(cache=True)
+def _take_impact_rows(source_rows, old_energy, old_state, old_scale, old_previous, energy,
+                      state, scale, previous, completed):
+    """The impact fields of row k: those of row source_rows[k] of the old history, or a fresh
+    contact's where it is -1 (the values of :meth:`PairHistory.resize`: no impact under way,
+    the unloading scale 1). The completed impact energy is fresh in every row (it is
+    published and read within one step)."""
+    for k in range(source_rows.shape[0]):
+        row = source_rows[k]
         if row < 0:
-            shear[k, 0] = 0.0
-            shear[k, 1] = 0.0
-            shear[k, 2] = 0.0
-            overlap[k] = 0.0
-            if track_impacts:
-                energy[k] = 0.0
-                state[k] = 0
-                scale[k] = 1.0
-                previous[k] = 0.0
+            energy[k] = 0.0
+            state[k] = 0
+            scale[k] = 1.0
+            previous[k] = 0.0
         else:
-            sign = -1.0 if flipped[k] else 1.0
-            shear[k, 0] = sign * old_shear[row, 0]
-            shear[k, 1] = sign * old_shear[row, 1]
-            shear[k, 2] = sign * old_shear[row, 2]
-            overlap[k] = old_overlap[row]
-            if track_impacts:   # (the impact fields have no rows otherwise)
-                energy[k] = old_energy[row]
-                state[k] = old_state[row]
-                scale[k] = old_scale[row]
-                previous[k] = old_previous[row]
-        if track_impacts:
-            completed[k] = 0.0
+            energy[k] = old_energy[row]
+            state[k] = old_state[row]
+            scale[k] = old_scale[row]
+            previous[k] = old_previous[row]
+        completed[k] = 0.0
