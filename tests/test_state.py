@@ -101,3 +101,66 @@ def test_a_rebuild_flips_the_contact_history_columns_that_reverse_with_the_pair(
     assert history.shear.tolist() == [[-7.0, -8.0, -9.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]
     assert history.contact_history.tolist() == [[3e-5, -0.7, -0.8, -0.9],
                                                 [1e-5, 0.1, 0.2, 0.3], [0.0, 0.0, 0.0, 0.0]]
+
+
+def test_reorder_moves_every_field_as_a_whole_gather_would():
+    """reorder copies a few columns at a time: every field of every shape (walls, wall loads,
+    impact and history columns, size classes, and fields of no columns) ends as the gather of
+    its rows."""
+    rng = np.random.default_rng(7)
+    particles = ParticleArrays(capacity=4, wall_count=5, size_classes=3)
+    particles.enable_wall_loads()
+    particles.set_contact_history(3)
+    particles.append(ids=np.arange(40))
+    particles.set_dimension("I", 0)   # (the impact fields: no columns)
+    for name in PARTICLE_FIELDS:
+        values = getattr(particles, name)
+        values[...] = rng.integers(0, 100, values.shape).astype(values.dtype)
+    before = particles.snapshot()
+    order = rng.permutation(40)
+    particles.reorder(order)
+    for name in PARTICLE_FIELDS:
+        assert np.array_equal(getattr(particles, name), before[name][order]), name
+        assert (not before[name].size
+                or np.shares_memory(getattr(particles, name), particles._buffers[name])), name
+
+
+def test_remap_lets_each_old_field_go_before_the_next_is_made(monkeypatch):
+    """The history transfer holds the old table and one new field at a time: when a field is
+    written, the old arrays of the fields before it are gone (the peak of a neighbour build);
+    the impact fields move with their rows, fresh where a contact is new."""
+    import gc
+    import weakref
+
+    from fragdem import state
+
+    history = PairHistory(track_impacts=True)
+    history.resize(3)
+    history.shear[:] = np.arange(9.0).reshape(3, 3)
+    history.overlap[:] = [1.0, 2.0, 3.0]
+    history.impact_energy[:] = [4.0, 5.0, 6.0]
+    history.impact_state[:] = [1, 2, 3]
+    history.unloading_scale[:] = [0.5, 0.6, 0.7]
+    history.previous_force[:] = [7.0, 8.0, 9.0]
+    history.completed_energy[:] = 1.0
+    old = {name: weakref.ref(getattr(history, name)) for name in ("shear", "overlap")}
+    alive = []
+    kernel = state._take_spring_rows
+
+    def recording(*arguments):
+        gc.collect()
+        alive.append(sorted(name for name, ref in old.items() if ref() is not None))
+        kernel(*arguments)
+
+    monkeypatch.setattr(state, "_take_spring_rows", recording)
+    history.remap(np.array([2, -1, 0, 1]))
+    # shear, overlap, contact_history: old shear gone before the overlap is written
+    assert alive == [["overlap", "shear"], ["overlap"], []]
+    assert history.shear.tolist() == [[6.0, 7.0, 8.0], [0.0] * 3, [0.0, 1.0, 2.0],
+                                      [3.0, 4.0, 5.0]]
+    assert history.overlap.tolist() == [3.0, 0.0, 1.0, 2.0]
+    assert history.impact_energy.tolist() == [6.0, 0.0, 4.0, 5.0]
+    assert history.impact_state.tolist() == [3, 0, 1, 2]
+    assert history.unloading_scale.tolist() == [0.7, 1.0, 0.5, 0.6]
+    assert history.previous_force.tolist() == [9.0, 0.0, 7.0, 8.0]
+    assert history.completed_energy.tolist() == [0.0] * 4

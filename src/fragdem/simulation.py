@@ -1163,12 +1163,18 @@ class Simulation:
         positions = particles.positions
         reach = 2.0 * float(particles.radii.max()) + self.neighbors.skin
         low = positions.min(axis=0)
-        cells = np.floor((positions - low) / reach).astype(np.int64)
-        counts = cells.max(axis=0) + 1
+        # the cells axis by axis (temporaries of one column, not of the (N, 3) positions: a
+        # sort comes before a neighbour build, with the old list and history alive)
+        cells = [np.floor((positions[:, axis] - low[axis]) / reach).astype(np.int64)
+                 for axis in range(3)]
+        counts = np.array([column.max() + 1 for column in cells])
         flat = np.zeros(particles.count, np.int64)
         for axis in np.argsort(-counts, kind="stable"):   # most cells first (slowest)
-            flat = flat * counts[axis] + cells[:, axis]
+            flat *= counts[axis]
+            flat += cells[axis]
+        del cells
         order = np.argsort(flat, kind="stable")
+        del flat
         particles.reorder(order)
 
     def particle_set_changed(self):

@@ -77,6 +77,9 @@ PARTICLE_FIELDS = {
 class ParticleArrays:
     """Growable struct-of-arrays of spheres. Attributes are views of the live rows."""
 
+    # bytes per row that :meth:`reorder` copies at a time (three float64 columns)
+    REORDER_BYTES = 24
+
     def __init__(self, capacity: int = 16, wall_count: int = 0, size_classes: int = 1):
         self._count = 0
         self._dims = {"W": int(wall_count), "K": int(size_classes), "L": 0, "I": 0, "H": 0}
@@ -256,13 +259,28 @@ class ParticleArrays:
         self._refresh_views()
 
     def reorder(self, order: np.ndarray):
-        """Put row ``order[k]`` at row k (a permutation of the live rows)."""
+        """Put row ``order[k]`` at row k (a permutation of the live rows).
+
+        A few columns of a field at a time (REORDER_BYTES per row), so that the copy the
+        gather makes is not a whole field: the plane-wall springs alone are 120 bytes per
+        particle with five planes, and a whole copy of them was the peak of a settled bed's
+        memory, at each spatial sort (docs/performance.md, "Memory")."""
         order = np.asarray(order, dtype=np.int64)
         if order.shape != (self._count,):
             raise ValueError(f"order has shape {order.shape}, expected ({self._count},)")
+        count = self._count
         for name in PARTICLE_FIELDS:
-            buffer = self._buffers[name]
-            buffer[: self._count] = buffer[: self._count][order]
+            live = self._buffers[name][:count]
+            columns = live.size // count if count else 0
+            if not columns:
+                continue
+            # the live rows as rows of columns (setting the shape of a view refuses to copy:
+            # the buffers are C-contiguous)
+            rows = live.view()
+            rows.shape = (count, columns)
+            step = max(1, self.REORDER_BYTES // rows.itemsize)
+            for first in range(0, rows.shape[1], step):
+                rows[:, first:first + step] = rows[:, first:first + step][order]
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of every field (used by checkpoints and tests)."""
