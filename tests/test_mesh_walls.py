@@ -222,6 +222,38 @@ def test_convex_edge_from_outside_gives_one_contact():
     np.testing.assert_allclose(velocity / np.linalg.norm(velocity), direction, atol=1e-9)
 
 
+def test_a_contact_keeps_its_slot_and_spring_when_it_is_its_triangles_last_candidate():
+    """A sphere starts against a wall triangle (its first contact, slot 0) and on a floor
+    triangle (slot 1), then slides away from the wall along the floor. Once the wall is no
+    candidate any more the floor is the sphere's only candidate triangle (the kernel's
+    one-candidate path): the floor contact must stay in slot 1 with its tangential spring,
+    which does not jump while the sphere slides on."""
+    sim = make_simulation(5e-6, gravity=GRAVITY, friction=0.5)
+    wall = [(0.0, -4 * RADIUS, 0.0), (0.0, 4 * RADIUS, 0.0), (0.0, 0.0, 4 * RADIUS)]
+    floor = [(-RADIUS, -20 * RADIUS, 0.0), (80 * RADIUS, 0.0, 0.0), (-RADIUS, 20 * RADIUS, 0.0)]
+    sim.add_mesh_wall((np.array(wall + floor), np.array([(0, 1, 2), (3, 4, 5)])), "glass")
+    sim.add_particles([(0.9905 * RADIUS, 0.0, 0.999 * RADIUS)], RADIUS, "glass",
+                      velocities=[(0.3, 0.0, 0.0)])
+    columns = sim.mesh_walls.columns(0)
+    springs, slots = [], []
+
+    def record(s):
+        overlaps = s.particles.wall_overlap[0, columns]
+        slots.append(tuple(np.flatnonzero(overlaps > 0)))
+        floor_column = columns.start + 1
+        springs.append(float(np.linalg.norm(s.particles.wall_shear[0, floor_column])))
+
+    sim.stages.append(record)
+    # 3,000 steps: still sliding (rolling sets in after 2 v / (7 mu g) = 17 ms), with the spring
+    # at the Coulomb limit mu |F_n| / k_t
+    sim.run(3000, progress=False)
+    assert slots[0] == (0, 1)                  # wall and floor at the start
+    assert all(slot == (1,) for slot in slots[50:])   # then the floor alone, in its slot
+    assert sim.particles.positions[0, 0] > 3 * RADIUS   # far from the wall's candidacy
+    springs = np.array(springs)
+    assert (springs[1:] / springs[:-1]).min() > 0.9
+
+
 # -- no leaks --------------------------------------------------------------------------------------
 def fast_spheres(count, seed, speed, half):
     rng = np.random.default_rng(seed)
