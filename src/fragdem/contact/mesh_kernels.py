@@ -446,8 +446,8 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
             # One candidate triangle (a sphere on a face of a mesh floor, most of a bed): steps
             # 1 to 5 for one contact, in registers, without the scratch rows; the same slot as
             # below (the best match above match_cosine, else the lowest free one, slot 0) and
-            # the same law (step 6). Two thirds of this kernel's time on the settled bed of
-            # 500 spheres on a mesh floor (docs/performance.md).
+            # the same law (step 6). 92 of the 102 spheres with candidates of the settled bed
+            # of 500 spheres on a mesh floor (docs/performance.md).
             single = last - first == 1
             single_q = (0.0, 0.0, 0.0)
             single_n = (0.0, 0.0, 0.0)
