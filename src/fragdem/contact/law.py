@@ -85,7 +85,7 @@ def load_history(contact_history, at, model):
     contact history (zeros where the models keep none: the row then has no such columns).
     ``at`` is the row's index tuple: (k,) for pair k, (a, column) for particle a's wall
     contact ``column``. The array is indexed at once with the column appended, not through a
-    view of the row: a row view cost the settled bed's pair kernel with epsd2 about 20 %
+    view of the row: a row view cost the settled bed's pair kernel with epsd2 about 8 %
     (docs/performance.md). ``model`` is the tuple of :func:`kernel_model`."""
     normal_history = 0.0
     if model[CODE_NORMAL] == NORMAL_HOOKE_HYSTERESIS:
