@@ -445,9 +445,10 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
             slots = mesh_slot_start[m + 1] - slot_first
             # One candidate triangle (a sphere on a face of a mesh floor, most of a bed): steps
             # 1 to 5 for one contact, in registers, without the scratch rows; the same slot as
-            # below (the best match above match_cosine, else the lowest free one, slot 0) and
-            # the same law (step 6). 92 of the 102 spheres with candidates of the settled bed
-            # of 500 spheres on a mesh floor (docs/performance.md).
+            # below (the best match above match_cosine, else the lowest free one, slot 0), the
+            # same freeing of the other slots and the same law (step 6). 92 of the 102 spheres
+            # with candidates of the settled bed of 500 spheres on a mesh floor
+            # (docs/performance.md).
             single = last - first == 1
             single_q = (0.0, 0.0, 0.0)
             single_n = (0.0, 0.0, 0.0)
@@ -470,12 +471,6 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                             best = cosine
                             best_s = s
                     matched = 1 << best_s
-                for s in range(slots):
-                    if not (matched >> s) & 1:
-                        _reset_slot(a, slot_first + s, shear, contact_history, impact_energy,
-                                    impact_state, unloading_scale, wall_overlap,
-                                    completed_energy, contact_normal, wall_force, wall_torque,
-                                    contact_point, track_impacts)
             # 1. closest points of the candidate triangles
             touching = 0
             for k in range(first, 0 if single else last):
@@ -569,7 +564,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
                     scratch_slot[best_k] = best_s
                     matched |= 1 << best_s
             # slots without a contact are freed
-            for s in range(0 if single else slots):
+            for s in range(slots):
                 if not (matched >> s) & 1:
                     _reset_slot(a, slot_first + s, shear, contact_history, impact_energy,
                                 impact_state,
