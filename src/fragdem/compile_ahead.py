@@ -71,7 +71,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:], float64[:],
         int8[:], float64[:], float64[:], float64,
         bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], {partner_pairs}, int64[:],
-        float64[:,:], bool[:], int64[:], float64[:,:], bool[:], {wall_rows}, {wall_masks},
+        float64[:,:], bool[:], int64[:], float64[:,:], bool[:], int64[:], int64[:],
         float64[:,:],
         float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:], float64[:,:],
         int8[:,:],
@@ -234,8 +234,6 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     fill = {"partner_pairs": "none" if numba.get_num_threads() == 1 else "int64[:]",
             "model_codes": ("none" if simulation.contact_model.kernel_arguments[0] is None
                             else "int64[:]"),
-            "wall_rows": "int64[:]" if planes else "none",
-            "wall_masks": "int64[:]" if planes else "none",
             # particles held in a stream (fragdem.stream): the release times
             "release_time": "float64[:]" if simulation._holds_particles else "none"}
     loads = planes and plane_loads_tracked(simulation)

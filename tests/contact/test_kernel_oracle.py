@@ -18,7 +18,7 @@ NO_STREAM = (None, 0.0)
 
 def no_planes(count):
     """The plane-wall arguments of the pair kernel for a case without planes."""
-    return (None, None, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)),
+    return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)),
             np.zeros(0, np.int32),
             np.zeros((count, 0, 3)), np.zeros((count, 0, 0)), np.zeros((count, 0)),
             np.zeros((count, 0), np.int8),
