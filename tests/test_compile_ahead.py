@@ -6,6 +6,7 @@ compiled (in this process they would add up over the tests)."""
 import inspect
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -138,10 +139,9 @@ def run_child(code, **environment):
 
 
 def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
-    fills = [{"partner_pairs": row, "wall_rows": walls, "wall_masks": walls,
-              "model_codes": codes, "release_time": held}
+    fills = [{"partner_pairs": row, "model_codes": codes, "release_time": held}
              for codes in ("none", "int64[:]") for row in ("none", "int64[:]")
-             for walls in ("none", "int64[:]") for held in ("none", "float64[:]")]
+             for held in ("none", "float64[:]")]
     # (the compiled loop of quiet steps takes the arguments of the kernels it calls)
     fills = [{**fill, **compile_ahead.quiet_fill(fill, loads, meshes, moving, moving)}
              for fill in fills for loads in (False, True) for meshes in (False, True)
@@ -198,22 +198,66 @@ print(json.dumps({{"hash": hashlib.sha256(state).hexdigest(), "count": particles
 """.replace("import hashlib", "import hashlib, json")
 
 
-@pytest.mark.parametrize("early", [False, True], ids=["at the run", "started early"])
-def test_a_run_on_an_empty_cache_compiles_ahead_in_a_worker_and_gives_the_same_bits(tmp_path,
-                                                                                      early):
-    """The breakage run of benchmarks/startup.py on an empty numba cache with one worker
-    process: after compile_ahead, nothing listed is compiled; the state at the end is the
-    same, bit for bit, as in a run that compiled nothing ahead (this process's warm cache)."""
+def breakage_code(early):
     _, setup, run = CASES["resolved breakage"]
-    def code(early):
-        return BREAKAGE_HASH.format(setup=textwrap.dedent(setup), run=textwrap.dedent(run),
-                                    early=early)
-    cold = run_child(code(early), NUMBA_CACHE_DIR=str(tmp_path), FRAGDEM_COMPILE_WORKERS="1")
+    return BREAKAGE_HASH.format(setup=textwrap.dedent(setup), run=textwrap.dedent(run),
+                                early=early)
+
+
+@pytest.fixture(scope="module")
+def plain_breakage():
+    """The breakage run of benchmarks/startup.py compiling nothing ahead (this process's
+    warm cache)."""
+    return run_child(breakage_code(False), FRAGDEM_COMPILE_WORKERS="0")
+
+
+@pytest.fixture(scope="module")
+def cold_breakage(tmp_path_factory):
+    """That run on an empty numba cache with one worker process, compiling ahead from before
+    the particle insertion (as ``fragdem run``): (its result, its cache folder)."""
+    cache = tmp_path_factory.mktemp("empty_numba_cache")
+    result = run_child(breakage_code(True), NUMBA_CACHE_DIR=str(cache),
+                       FRAGDEM_COMPILE_WORKERS="1")
+    return result, cache
+
+
+def test_a_run_on_an_empty_cache_compiles_ahead_in_a_worker_and_gives_the_same_bits(
+        cold_breakage, plain_breakage):
+    """After compile_ahead, nothing listed is compiled; the state at the end is the same, bit
+    for bit, as in a run that compiled nothing ahead."""
+    cold, cache = cold_breakage
     assert cold["compiled"] == []
-    assert any(tmp_path.rglob("*pair_forces*.nbc")), "nothing was written to the cache"
-    plain = run_child(code(False), FRAGDEM_COMPILE_WORKERS="0")
-    assert cold["count"] == plain["count"] > 2
-    assert cold["hash"] == plain["hash"]
+    assert any(cache.rglob("*pair_forces*.nbc")), "nothing was written to the cache"
+    assert cold["count"] == plain_breakage["count"] > 2
+    assert cold["hash"] == plain_breakage["hash"]
+
+
+#: kernels the run at the run compiles ahead (the others are in the cache it starts from)
+MISSING_AT_THE_RUN = ("fragment_sizes_of_parents", "place_fragments_of_parents",
+                      "damage_of_flagged_particles", "grow_fragments")
+
+
+def test_compiling_ahead_at_the_run_compiles_what_the_cache_lacks_and_gives_the_same_bits(
+        cold_breakage, plain_breakage, tmp_path):
+    """compile_ahead started at the run alone (the API's path), on a cache that lacks some
+    of the run's kernels (a copy of the cold run's without them: the empty cache's full
+    compilation is tested above): it compiles them ahead, nothing listed is compiled after,
+    and the bits are those of the run that compiled nothing ahead."""
+    _, cold_cache = cold_breakage
+    cache = tmp_path / "cache"
+    shutil.copytree(cold_cache, cache)
+    removed = [path for name in MISSING_AT_THE_RUN for path in cache.rglob(f"*.{name}-*")]
+    assert {name for name in MISSING_AT_THE_RUN if any(name in p.name for p in removed)} == \
+        set(MISSING_AT_THE_RUN)
+    for path in removed:
+        path.unlink()
+    result = run_child(breakage_code(False), NUMBA_CACHE_DIR=str(cache),
+                       FRAGDEM_COMPILE_WORKERS="1")
+    assert result["compiled"] == []
+    for name in MISSING_AT_THE_RUN:
+        assert any(cache.rglob(f"*.{name}-*.nbc")), f"{name} was not compiled ahead"
+    assert result["count"] == plain_breakage["count"] > 2
+    assert result["hash"] == plain_breakage["hash"]
 
 
 def test_plan_balances_and_needs_no_worker_for_short_work():
