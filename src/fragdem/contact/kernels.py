@@ -450,129 +450,131 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     # spheres in a bed, 12 % in a sparse packing.
     near_count = wall_rows.shape[0]
     last_plane = np.uint64(max(wall_count - 1, 0))
-    for near in prange(near_count):
-        a = np.uint64(wall_rows[near])
-        if release_time is not None and release_time[a] > force_time:
-            continue   # held in a stream: no wall sees it
-        mask = wall_masks[near]
-        if near + PLANE_PREFETCH_AHEAD < near_count:
-            # The rows of the particles near a plane are scattered, and the hardware
-            # prefetchers do not guess them: ask for the wall history and the sums of the
-            # particle PLANE_PREFETCH_AHEAD rows ahead (a row of the (N, W) history spans
-            # up to three lines; the first and the last plane's columns are asked for).
-            # No change to any result (docs/performance.md for the time it saves).
-            ahead = np.uint64(wall_rows[near + PLANE_PREFETCH_AHEAD])
-            first_plane = np.uint64(0)
-            prefetch(wall_shear, ahead, first_plane)
-            prefetch(wall_shear, ahead, last_plane)
-            prefetch(wall_overlap, ahead, first_plane)
-            prefetch(wall_overlap, ahead, last_plane)
-            prefetch(forces, ahead, first_plane)
-            prefetch(torques, ahead, first_plane)
-            if track_impacts:
-                if unloading_scaled:
-                    prefetch(wall_unloading_scale, ahead, last_plane)
-                prefetch(wall_completed_energy, ahead, last_plane)
-                prefetch(wall_impact_energy, ahead, last_plane)
-                prefetch(wall_previous_force, ahead, last_plane)
-                prefetch(wall_impact_state, ahead, last_plane)
-        force_x = forces[a, 0]
-        force_y = forces[a, 1]
-        force_z = forces[a, 2]
-        torque_x = torques[a, 0]
-        torque_y = torques[a, 1]
-        torque_z = torques[a, 2]
-        completed_any = False
-        for w in range(wall_count):
-            if mask != ALL_WALLS and (mask >> w) & 1 == 0:
-                continue
-            cylinder_radius = wall_shapes[w, SHAPE_RADIUS]
-            if cylinder_radius == 0.0:
-                # a plane: its normal and its velocity
-                signed_distance = (
-                    (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
-                    + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
-                    + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
-                contact_nx = wall_normals[w, 0]
-                contact_ny = wall_normals[w, 1]
-                contact_nz = wall_normals[w, 2]
-                surface_vx = wall_velocities[w, 0]
-                surface_vy = wall_velocities[w, 1]
-                surface_vz = wall_velocities[w, 2]
-            else:
-                # a cylinder (point: on its axis, normal: its axis): the radial normal
-                # and the velocity of its surface at the contact point
-                (signed_distance, contact_nx, contact_ny, contact_nz, surface_vx,
-                 surface_vy, surface_vz) = cylinder_contact(
-                    positions[a, 0], positions[a, 1], positions[a, 2], wall_points[w, 0],
-                    wall_points[w, 1], wall_points[w, 2], wall_normals[w, 0],
-                    wall_normals[w, 1], wall_normals[w, 2], cylinder_radius,
-                    wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
-                    wall_shapes[w, SHAPE_AXIAL_SPEED])
-            wall_gap_overlap = radii[a] - signed_distance
-            if wall_gap_overlap <= 0.0:
-                # not touching; as for pairs, only a contact that just opened is reset
-                if wall_overlap[a, w] != 0.0:
-                    _reset_wall_contact(a, w, wall_shear, wall_contact_history,
-                                        wall_impact_energy,
-                                        wall_impact_state, wall_previous_force,
-                                        wall_unloading_scale, wall_overlap,
-                                        wall_completed_energy, track_impacts)
-                continue
-            wall_lever = radii[a] - 0.5 * wall_gap_overlap
-            type_w = np.uint64(wall_material[w])
-            type_a = np.uint64(material[a])
-            wall_scale = (wall_unloading_scale[a, w] if track_impacts and unloading_scaled
-                          else 1.0)
-            wall_held = wall_history(wall_contact_history, a, w, model)
-            law = contact_law(
-                model, pair_table, type_a, type_w,
-                (contact_nx, contact_ny, contact_nz),
-                wall_gap_overlap, signed_distance, radii[a], 0.0, masses[a], 0.0, True,
-                (velocities[a, 0] - surface_vx,
-                 velocities[a, 1] - surface_vy,
-                 velocities[a, 2] - surface_vz),
-                (wall_lever * angular_velocities[a, 0],
-                 wall_lever * angular_velocities[a, 1],
-                 wall_lever * angular_velocities[a, 2]),
-                (angular_velocities[a, 0], angular_velocities[a, 1],
-                 angular_velocities[a, 2]), radii[a], masses[a],
-                (wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2]),
-                wall_held, spring_timestep, timestep, options,
-                (wall_scale * wall_scale, wall_scale))
-            force_x += law[0]
-            force_y += law[1]
-            force_z += law[2]
-            torque_x -= wall_lever * law[3]
-            torque_y -= wall_lever * law[4]
-            torque_z -= wall_lever * law[5]
-            if rolling:
-                torque_x += law[6]
-                torque_y += law[7]
-                torque_z += law[8]
-            wall_overlap[a, w] = wall_gap_overlap
-            if not update_history:
-                continue
-            store_wall_springs(wall_shear, wall_contact_history, a, w, model, law)
-            if track_impacts and wall_impact_state[a, w] != IMPACT_DONE:
-                # (as for pairs: state 3 -> 2 clears the energy published at the last step)
-                wall_state, wall_energy, wall_force, wall_completed = _impact_update(
-                    wall_impact_state[a, w], wall_impact_energy[a, w],
-                    wall_previous_force[a, w], law[15], law[16], timestep)
-                wall_impact_state[a, w] = wall_state
-                wall_impact_energy[a, w] = wall_energy
-                wall_previous_force[a, w] = wall_force
-                wall_completed_energy[a, w] = wall_completed
-                if wall_completed > 0.0:
-                    completed_any = True
-        forces[a, 0] = force_x
-        forces[a, 1] = force_y
-        forces[a, 2] = force_z
-        torques[a, 0] = torque_x
-        torques[a, 1] = torque_y
-        torques[a, 2] = torque_z
-        if track_impacts and completed_any:
-            impact_completed[a] = True
+    # (no launch of the parallel loop without candidates: it costs about 1 us)
+    if near_count > 0:
+        for near in prange(near_count):
+            a = np.uint64(wall_rows[near])
+            if release_time is not None and release_time[a] > force_time:
+                continue   # held in a stream: no wall sees it
+            mask = wall_masks[near]
+            if near + PLANE_PREFETCH_AHEAD < near_count:
+                # The rows of the particles near a plane are scattered, and the hardware
+                # prefetchers do not guess them: ask for the wall history and the sums of the
+                # particle PLANE_PREFETCH_AHEAD rows ahead (a row of the (N, W) history spans
+                # up to three lines; the first and the last plane's columns are asked for).
+                # No change to any result (docs/performance.md for the time it saves).
+                ahead = np.uint64(wall_rows[near + PLANE_PREFETCH_AHEAD])
+                first_plane = np.uint64(0)
+                prefetch(wall_shear, ahead, first_plane)
+                prefetch(wall_shear, ahead, last_plane)
+                prefetch(wall_overlap, ahead, first_plane)
+                prefetch(wall_overlap, ahead, last_plane)
+                prefetch(forces, ahead, first_plane)
+                prefetch(torques, ahead, first_plane)
+                if track_impacts:
+                    if unloading_scaled:
+                        prefetch(wall_unloading_scale, ahead, last_plane)
+                    prefetch(wall_completed_energy, ahead, last_plane)
+                    prefetch(wall_impact_energy, ahead, last_plane)
+                    prefetch(wall_previous_force, ahead, last_plane)
+                    prefetch(wall_impact_state, ahead, last_plane)
+            force_x = forces[a, 0]
+            force_y = forces[a, 1]
+            force_z = forces[a, 2]
+            torque_x = torques[a, 0]
+            torque_y = torques[a, 1]
+            torque_z = torques[a, 2]
+            completed_any = False
+            for w in range(wall_count):
+                if mask != ALL_WALLS and (mask >> w) & 1 == 0:
+                    continue
+                cylinder_radius = wall_shapes[w, SHAPE_RADIUS]
+                if cylinder_radius == 0.0:
+                    # a plane: its normal and its velocity
+                    signed_distance = (
+                        (positions[a, 0] - wall_points[w, 0]) * wall_normals[w, 0]
+                        + (positions[a, 1] - wall_points[w, 1]) * wall_normals[w, 1]
+                        + (positions[a, 2] - wall_points[w, 2]) * wall_normals[w, 2])
+                    contact_nx = wall_normals[w, 0]
+                    contact_ny = wall_normals[w, 1]
+                    contact_nz = wall_normals[w, 2]
+                    surface_vx = wall_velocities[w, 0]
+                    surface_vy = wall_velocities[w, 1]
+                    surface_vz = wall_velocities[w, 2]
+                else:
+                    # a cylinder (point: on its axis, normal: its axis): the radial normal
+                    # and the velocity of its surface at the contact point
+                    (signed_distance, contact_nx, contact_ny, contact_nz, surface_vx,
+                     surface_vy, surface_vz) = cylinder_contact(
+                        positions[a, 0], positions[a, 1], positions[a, 2], wall_points[w, 0],
+                        wall_points[w, 1], wall_points[w, 2], wall_normals[w, 0],
+                        wall_normals[w, 1], wall_normals[w, 2], cylinder_radius,
+                        wall_shapes[w, SHAPE_SIDE], wall_shapes[w, SHAPE_SURFACE_SPEED],
+                        wall_shapes[w, SHAPE_AXIAL_SPEED])
+                wall_gap_overlap = radii[a] - signed_distance
+                if wall_gap_overlap <= 0.0:
+                    # not touching; as for pairs, only a contact that just opened is reset
+                    if wall_overlap[a, w] != 0.0:
+                        _reset_wall_contact(a, w, wall_shear, wall_contact_history,
+                                            wall_impact_energy,
+                                            wall_impact_state, wall_previous_force,
+                                            wall_unloading_scale, wall_overlap,
+                                            wall_completed_energy, track_impacts)
+                    continue
+                wall_lever = radii[a] - 0.5 * wall_gap_overlap
+                type_w = np.uint64(wall_material[w])
+                type_a = np.uint64(material[a])
+                wall_scale = (wall_unloading_scale[a, w] if track_impacts and unloading_scaled
+                              else 1.0)
+                wall_held = wall_history(wall_contact_history, a, w, model)
+                law = contact_law(
+                    model, pair_table, type_a, type_w,
+                    (contact_nx, contact_ny, contact_nz),
+                    wall_gap_overlap, signed_distance, radii[a], 0.0, masses[a], 0.0, True,
+                    (velocities[a, 0] - surface_vx,
+                     velocities[a, 1] - surface_vy,
+                     velocities[a, 2] - surface_vz),
+                    (wall_lever * angular_velocities[a, 0],
+                     wall_lever * angular_velocities[a, 1],
+                     wall_lever * angular_velocities[a, 2]),
+                    (angular_velocities[a, 0], angular_velocities[a, 1],
+                     angular_velocities[a, 2]), radii[a], masses[a],
+                    (wall_shear[a, w, 0], wall_shear[a, w, 1], wall_shear[a, w, 2]),
+                    wall_held, spring_timestep, timestep, options,
+                    (wall_scale * wall_scale, wall_scale))
+                force_x += law[0]
+                force_y += law[1]
+                force_z += law[2]
+                torque_x -= wall_lever * law[3]
+                torque_y -= wall_lever * law[4]
+                torque_z -= wall_lever * law[5]
+                if rolling:
+                    torque_x += law[6]
+                    torque_y += law[7]
+                    torque_z += law[8]
+                wall_overlap[a, w] = wall_gap_overlap
+                if not update_history:
+                    continue
+                store_wall_springs(wall_shear, wall_contact_history, a, w, model, law)
+                if track_impacts and wall_impact_state[a, w] != IMPACT_DONE:
+                    # (as for pairs: state 3 -> 2 clears the energy published at the last step)
+                    wall_state, wall_energy, wall_force, wall_completed = _impact_update(
+                        wall_impact_state[a, w], wall_impact_energy[a, w],
+                        wall_previous_force[a, w], law[15], law[16], timestep)
+                    wall_impact_state[a, w] = wall_state
+                    wall_impact_energy[a, w] = wall_energy
+                    wall_previous_force[a, w] = wall_force
+                    wall_completed_energy[a, w] = wall_completed
+                    if wall_completed > 0.0:
+                        completed_any = True
+            forces[a, 0] = force_x
+            forces[a, 1] = force_y
+            forces[a, 2] = force_z
+            torques[a, 0] = torque_x
+            torques[a, 1] = torque_y
+            torques[a, 2] = torque_z
+            if track_impacts and completed_any:
+                impact_completed[a] = True
 
 
 @njit(parallel=True, cache=True)
