@@ -26,7 +26,16 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
             angular_velocities[a, axis] += spin * torques[a, axis]
 
 
-@njit(parallel=True, cache=True)
+#: below this many particles the loop of :func:`initial_integrate_and_displacement` runs
+#: serially: one launch of a parallel loop costs about 1.3 us (omp layer), more than the work
+#: of a few hundred particles (3 particles: 1.3 us against 0.03 us per call; 500: 4.0 against
+#: 3.8 us; 20,000 particles: the parallel loop is faster, also on one thread;
+#: benchmarks/small_system.py gives the Python cost of a step; numba's cache of this file
+#: sees a change of it, as it is defined here)
+SERIAL_BELOW = 512
+
+
+@njit(cache=True)
 def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
                                        torques, masses, radii, timestep, reference_positions,
                                        reference_radii, previous_final_kick, moved):
@@ -42,26 +51,68 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
     contact until the next build.
     With ``previous_final_kick``, first the half kick of :func:`final_integrate` that the
     previous step left pending (same forces, same operations in the same order: the result is
-    bit-identical to the two passes)."""
-    half = 0.5 * timestep
+    bit-identical to the two passes).
+    The loop is serial below :data:`SERIAL_BELOW` particles, else parallel: the same
+    arithmetic per particle, so the same bits (the largest value is exact in any order)."""
+    if count < SERIAL_BELOW:
+        return _integrate_and_displacement_serial(
+            count, positions, velocities, angular_velocities, forces, torques, masses, radii,
+            timestep, reference_positions, reference_radii, previous_final_kick, moved)
+    return _integrate_and_displacement_parallel(
+        count, positions, velocities, angular_velocities, forces, torques, masses, radii,
+        timestep, reference_positions, reference_radii, previous_final_kick, moved)
+
+
+@njit(parallel=True, cache=True)
+def _integrate_and_displacement_parallel(count, positions, velocities, angular_velocities,
+                                         forces, torques, masses, radii, timestep,
+                                         reference_positions, reference_radii,
+                                         previous_final_kick, moved):
     largest = 0.0
     for a in prange(count):
-        kick = half / masses[a]
-        spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
-        if previous_final_kick:
-            for axis in range(3):
-                velocities[a, axis] += kick * forces[a, axis]
-                angular_velocities[a, axis] += spin * torques[a, axis]
-        for axis in range(3):
-            velocities[a, axis] += kick * forces[a, axis]
-            positions[a, axis] += timestep * velocities[a, axis]
-            angular_velocities[a, axis] += spin * torques[a, axis]
-        displacement = displacement_and_growth(a, positions, reference_positions, radii,
-                                               reference_radii)
-        # the pair kernel's bound grows only (see above); the list's test is the present value
-        moved[a] = max(moved[a], displacement)
+        displacement = _integrate_and_displace(
+            a, positions, velocities, angular_velocities, forces, torques, masses, radii,
+            timestep, reference_positions, reference_radii, previous_final_kick, moved)
         largest = max(largest, displacement)
     return largest
+
+
+@njit(cache=True)
+def _integrate_and_displacement_serial(count, positions, velocities, angular_velocities,
+                                       forces, torques, masses, radii, timestep,
+                                       reference_positions, reference_radii,
+                                       previous_final_kick, moved):
+    largest = 0.0
+    for a in range(count):
+        displacement = _integrate_and_displace(
+            a, positions, velocities, angular_velocities, forces, torques, masses, radii,
+            timestep, reference_positions, reference_radii, previous_final_kick, moved)
+        largest = max(largest, displacement)
+    return largest
+
+
+@njit(inline="always")
+def _integrate_and_displace(a, positions, velocities, angular_velocities, forces, torques,
+                            masses, radii, timestep, reference_positions, reference_radii,
+                            previous_final_kick, moved):
+    """Particle a's step of :func:`initial_integrate_and_displacement`; returns its
+    displacement since the build."""
+    half = 0.5 * timestep
+    kick = half / masses[a]
+    spin = half / (INERTIA_FACTOR_SPHERE * masses[a] * radii[a] * radii[a])
+    if previous_final_kick:
+        for axis in range(3):
+            velocities[a, axis] += kick * forces[a, axis]
+            angular_velocities[a, axis] += spin * torques[a, axis]
+    for axis in range(3):
+        velocities[a, axis] += kick * forces[a, axis]
+        positions[a, axis] += timestep * velocities[a, axis]
+        angular_velocities[a, axis] += spin * torques[a, axis]
+    displacement = displacement_and_growth(a, positions, reference_positions, radii,
+                                           reference_radii)
+    # the pair kernel's bound grows only (see above); the list's test is the present value
+    moved[a] = max(moved[a], displacement)
+    return displacement
 
 
 @njit(parallel=True, cache=True)

@@ -280,23 +280,51 @@ def compact_candidates(count, raw_offsets, raw, offsets, candidates):
             candidates[start + k] = raw[raw_offsets[a] + k]
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
+#: below this many particles :func:`candidate_drift` runs serially: a parallel launch (about
+#: 1.3 us) costs more than the work of a few hundred particles (as
+#: fragdem.integrate.SERIAL_BELOW; here, in this file, so that numba's cache of this file
+#: sees a change of it)
+DRIFT_SERIAL_BELOW = 512
+
+
+@njit(cache=True, error_model="numpy")
 def candidate_drift(count, positions, radii, ids, body_rotation, body_translation,
                     reference_body, reference_radii, reference_ids, drift):
     """Per particle: largest body-frame displacement over the meshes plus radius growth since
-    the candidate lists were built (infinite when the particle in this row changed)."""
+    the candidate lists were built (infinite when the particle in this row changed). Serial
+    below :data:`DRIFT_SERIAL_BELOW` particles, else parallel: the same numbers."""
+    if count < DRIFT_SERIAL_BELOW:
+        for a in range(count):
+            _drift_of(a, positions, radii, ids, body_rotation, body_translation,
+                      reference_body, reference_radii, reference_ids, drift)
+    else:
+        _candidate_drift_parallel(count, positions, radii, ids, body_rotation,
+                                  body_translation, reference_body, reference_radii,
+                                  reference_ids, drift)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _candidate_drift_parallel(count, positions, radii, ids, body_rotation, body_translation,
+                              reference_body, reference_radii, reference_ids, drift):
     for a in prange(count):
-        if ids[a] != reference_ids[a]:
-            drift[a] = np.inf
-            continue
-        largest = 0.0
-        for m in range(body_rotation.shape[0]):
-            bx, by, bz = _body_position(a, m, positions, body_rotation, body_translation)
-            dx = bx - reference_body[a, m, 0]
-            dy = by - reference_body[a, m, 1]
-            dz = bz - reference_body[a, m, 2]
-            largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz))
-        drift[a] = largest + max(radii[a] - reference_radii[a], 0.0)
+        _drift_of(a, positions, radii, ids, body_rotation, body_translation, reference_body,
+                  reference_radii, reference_ids, drift)
+
+
+@njit(inline="always", error_model="numpy")
+def _drift_of(a, positions, radii, ids, body_rotation, body_translation, reference_body,
+              reference_radii, reference_ids, drift):
+    if ids[a] != reference_ids[a]:
+        drift[a] = np.inf
+        return
+    largest = 0.0
+    for m in range(body_rotation.shape[0]):
+        bx, by, bz = _body_position(a, m, positions, body_rotation, body_translation)
+        dx = bx - reference_body[a, m, 0]
+        dy = by - reference_body[a, m, 1]
+        dz = bz - reference_body[a, m, 2]
+        largest = max(largest, math.sqrt(dx * dx + dy * dy + dz * dz))
+    drift[a] = largest + max(radii[a] - reference_radii[a], 0.0)
 
 
 # -- contact forces -----------------------------------------------------------------------------
