@@ -15,9 +15,9 @@ fragdem run right after its LIGGGHTS run; the ratio is LIGGGHTS' time per step o
 (particle-steps per second of fragdem over LIGGGHTS'), the median of ``--repeat`` pairs.
 
 The Python cost of a step: three spheres resting apart on the floor (nothing to compute in the
-kernels), 20,000 steps with nothing due (no output, no operation, no fragmentation), in
-configurations of plane walls, a mesh floor, a moving (rotating) mesh and an idle feed; the time
-per step is what the step costs beyond the kernels' work. Tests never assert on time; this
+kernels), the fastest of five runs of 4,000 steps with nothing due (no output, no operation,
+no fragmentation), in configurations of plane walls, a mesh floor, a moving (rotating) mesh and
+an idle feed; the time per step is what the step costs beyond the kernels' work. Tests never assert on time; this
 script only reports.
 
 ``--kernels`` also times the kernels of the settled mesh-floor bed one call at a time, inside a
@@ -149,12 +149,17 @@ def overhead_simulation(case: str, folder: Path):
 
 
 def python_cost(case: str, folder: Path, steps: int) -> float:
-    """us per step of 20,000 steps of three spheres (after 2,000 that load the kernels)."""
+    """us per step of three spheres: the fastest of five runs of steps / 5 steps, after 2,000
+    that load the kernels (the fastest, as the host's other work only adds time)."""
     sim = overhead_simulation(case, folder)
     sim.run(2000, progress=False)
-    start = time.perf_counter()
-    sim.run(steps, progress=False)
-    return 1e6 * (time.perf_counter() - start) / steps
+    chunk = max(steps // 5, 1)
+    fastest = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        sim.run(chunk, progress=False)
+        fastest = min(fastest, (time.perf_counter() - start) / chunk)
+    return 1e6 * fastest
 
 
 def kernel_times(data: Path, folder: Path, settle: int) -> dict:
