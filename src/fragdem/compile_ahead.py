@@ -220,9 +220,9 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     """(kernel, argument types) of the kernels that ``simulation``'s runs call.
 
     The pair kernel's ``partner_pairs`` is None with one thread and an array with more
-    (Simulation.pair_force_arguments); its plane arguments are None without plane walls. The
-    first step after the particle set changed (fragment replacement, a feed) integrates
-    without the displacement test, and the loads on the plane walls are a second kernel where
+    (Simulation.pair_force_arguments); its plane candidates are arrays, empty without plane
+    walls. The first step after the particle set changed (fragment replacement, a feed)
+    integrates without the displacement test, and the loads on the plane walls are a second kernel where
     walls move, a mesh exists or loads are tracked. What is not foreseen here (e.g. particles
     that leave the domain, loads first asked for during a run, the test of a static mesh's
     candidate lists after a restart) is compiled at its first call."""
