@@ -17,8 +17,8 @@ fragdem run right after its LIGGGHTS run; the ratio is LIGGGHTS' time per step o
 The Python cost of a step: three spheres resting apart on the floor (nothing to compute in the
 kernels), the fastest of five runs of 4,000 steps with nothing due (no output, no operation,
 no fragmentation), in configurations of plane walls, a mesh floor, a moving (rotating) mesh and
-an idle feed; the time per step is what the step costs beyond the kernels' work. Tests never assert on time; this
-script only reports.
+an idle feed; the time per step is what the step costs beyond the kernels' work. Tests never
+assert on time; this script only reports.
 
 ``--kernels`` also times the kernels of the settled mesh-floor bed one call at a time, inside a
 compiled loop (the fastest of 7 runs of 3,000 calls, in this process, after the settling):

@@ -222,10 +222,10 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     The pair kernel's ``partner_pairs`` is None with one thread and an array with more
     (Simulation.pair_force_arguments); its plane candidates are arrays, empty without plane
     walls. The first step after the particle set changed (fragment replacement, a feed)
-    integrates without the displacement test, and the loads on the plane walls are a second kernel where
-    walls move, a mesh exists or loads are tracked. What is not foreseen here (e.g. particles
-    that leave the domain, loads first asked for during a run, the test of a static mesh's
-    candidate lists after a restart) is compiled at its first call."""
+    integrates without the displacement test, and the loads on the plane walls are a second
+    kernel where walls move, a mesh exists or loads are tracked. What is not foreseen here
+    (e.g. particles that leave the domain, loads first asked for during a run, the test of a
+    static mesh's candidate lists after a restart) is compiled at its first call."""
     from .mesh import mesh_walls, plane_loads_tracked
     names = list(_EVERY_RUN)
     planes = len(simulation.walls) > 0
