@@ -25,9 +25,9 @@ def integration_state(count, seed):
 @given(count=st.integers(0, 2 * integrate.SERIAL_BELOW), seed=st.integers(0, 2**32 - 1))
 def test_serial_and_parallel_integration_give_the_same_bits(count, seed):
     results = []
-    for kernel in (integrate._integrate_and_displacement_serial,
-                   integrate._integrate_and_displacement_parallel,
-                   integrate.initial_integrate_and_displacement):
+    # (the kernel's own loop is the serial one below SERIAL_BELOW)
+    for kernel in (integrate.initial_integrate_and_displacement,
+                   integrate._integrate_and_displacement_parallel):
         state = [np.copy(value) if isinstance(value, np.ndarray) else value
                  for value in integration_state(count, seed)]
         largest = kernel(count, *state)

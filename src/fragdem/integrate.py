@@ -54,13 +54,17 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
     bit-identical to the two passes).
     The loop is serial below :data:`SERIAL_BELOW` particles, else parallel: the same
     arithmetic per particle, so the same bits (the largest value is exact in any order)."""
-    if count < SERIAL_BELOW:
-        return _integrate_and_displacement_serial(
+    if count >= SERIAL_BELOW:
+        return _integrate_and_displacement_parallel(
             count, positions, velocities, angular_velocities, forces, torques, masses, radii,
             timestep, reference_positions, reference_radii, previous_final_kick, moved)
-    return _integrate_and_displacement_parallel(
-        count, positions, velocities, angular_velocities, forces, torques, masses, radii,
-        timestep, reference_positions, reference_radii, previous_final_kick, moved)
+    largest = 0.0
+    for a in range(count):
+        displacement = _integrate_and_displace(
+            a, positions, velocities, angular_velocities, forces, torques, masses, radii,
+            timestep, reference_positions, reference_radii, previous_final_kick, moved)
+        largest = max(largest, displacement)
+    return largest
 
 
 @njit(parallel=True, cache=True)
@@ -70,20 +74,6 @@ def _integrate_and_displacement_parallel(count, positions, velocities, angular_v
                                          previous_final_kick, moved):
     largest = 0.0
     for a in prange(count):
-        displacement = _integrate_and_displace(
-            a, positions, velocities, angular_velocities, forces, torques, masses, radii,
-            timestep, reference_positions, reference_radii, previous_final_kick, moved)
-        largest = max(largest, displacement)
-    return largest
-
-
-@njit(cache=True)
-def _integrate_and_displacement_serial(count, positions, velocities, angular_velocities,
-                                       forces, torques, masses, radii, timestep,
-                                       reference_positions, reference_radii,
-                                       previous_final_kick, moved):
-    largest = 0.0
-    for a in range(count):
         displacement = _integrate_and_displace(
             a, positions, velocities, angular_velocities, forces, torques, masses, radii,
             timestep, reference_positions, reference_radii, previous_final_kick, moved)
