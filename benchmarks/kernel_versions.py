@@ -64,6 +64,23 @@ def export(revision: str | None, folder: Path, package: str) -> None:
         path.write_text(pattern.sub(rf"\1 {package}", path.read_text()))
 
 
+# arguments that earlier pair kernels took as None where they are empty arrays now
+NONE_WHEN_EMPTY = ("partner_pairs", "release_time")
+
+
+def as_taken_by(kernel, arguments: list) -> list:
+    """``arguments`` as ``kernel`` takes them: None for an empty array of NONE_WHEN_EMPTY
+    where its source tests that argument against None (an earlier revision)."""
+    import inspect
+    source = inspect.getsource(kernel.py_func)
+    names = list(inspect.signature(kernel.py_func).parameters)
+    for name in NONE_WHEN_EMPTY:
+        index = names.index(name)
+        if f"{name} is not None" in source and arguments[index].shape[0] == 0:
+            arguments[index] = None
+    return arguments
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", required=True, help="git revision to compare with")
@@ -96,8 +113,9 @@ def main(argv=None):
         names = ["this checkout", args.baseline, "control"]
         versions = {name: importlib.import_module(f"{package}.contact.kernels").pair_forces
                     for name, package in zip(names, PACKAGES)}
-        copies = {name: [a.copy() if isinstance(a, np.ndarray) else a for a in arguments]
-                  for name in versions}
+        copies = {name: as_taken_by(kernel, [a.copy() if isinstance(a, np.ndarray) else a
+                                             for a in arguments])
+                  for name, kernel in versions.items()}
         for name, kernel in versions.items():   # compile
             kernel(*copies[name])
         times = {name: np.zeros(args.calls) for name in names}

@@ -139,9 +139,7 @@ def run_child(code, **environment):
 
 
 def test_every_listed_kernel_is_a_kernel_with_that_many_arguments():
-    fills = [{"partner_pairs": row, "model_codes": codes, "release_time": held}
-             for codes in ("none", "int64[:]") for row in ("none", "int64[:]")
-             for held in ("none", "float64[:]")]
+    fills = [{"model_codes": codes} for codes in ("none", "int64[:]")]
     # (the compiled loop of quiet steps takes the arguments of the kernels it calls)
     fills = [{**fill, **compile_ahead.quiet_fill(fill, loads, meshes, moving, moving)}
              for fill in fills for loads in (False, True) for meshes in (False, True)

@@ -70,13 +70,13 @@ KERNELS = {kernel.function: kernel for kernel in (
         {model_codes}, float64[:], float64[:], float64[:], bool[:], float64[:,:],
         float64[:,:], float64[:],
         int8[:], float64[:], float64[:], float64,
-        bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], {partner_pairs}, int64[:],
+        bool, bool, bool, bool, bool, float64[:], float64[:], int64[:], int64[:], int64[:],
         float64[:,:], bool[:], int64[:], float64[:,:], bool[:], int64[:], int64[:],
         float64[:,:],
         float64[:,:], float64[:,:], float64[:,:], int32[:], float64[:,:,:], float64[:,:,:], float64[:,:],
         int8[:,:],
         float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:], float64[:,:],
-        bool[:], {release_time}, float64""", 15.0),
+        bool[:], float64[:], float64""", 15.0),
     _kernel("contact.kernels.reset_pairs_open_at_build", """
         int64[:], int64[:], float64[:], float64[:,:], float64[:,:], float64[:], int8[:],
         float64[:], float64[:], float64[:], float64[:], bool""", 1.2),
@@ -162,7 +162,7 @@ KERNELS = {kernel.function: kernel for kernel in (
         float64[:,:], float64[:,:], float64[:], int8[:], int8[:], int64[:], float64[:,:,:],
         float64[:,:,:], float64[:,:], int8[:,:], float64[:,:], float64[:,:], float64, bool, bool, bool, bool,
         float64[:,:], float64[:,:], float64[:,:,:], float64[:,:,:], float64[:,:,:],
-        float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:], {release_time},
+        float64[:,:,:], float64[:,:], float64[:,:], int64[:], bool[:], float64[:],
         float64, bool""", 8.0),
     _kernel("contact.mesh_kernels.plane_wall_loads", """
         int64, float64[:,:], float64[:,:], float64[:,:], float64[:], float64[:], int32[:],
@@ -219,9 +219,8 @@ _RESOLVED = ("grow_fragments", "fragment_sizes_of_parents", "place_fragments_of_
 def requests_for(simulation) -> list[tuple[str, str]]:
     """(kernel, argument types) of the kernels that ``simulation``'s runs call.
 
-    The pair kernel's ``partner_pairs`` is None with one thread and an array with more
-    (Simulation.pair_force_arguments); its plane candidates are arrays, empty without plane
-    walls. The first step after the particle set changed (fragment replacement, a feed)
+    The pair kernel's shared-partner list, plane candidates and release times are arrays
+    (empty with nothing shared, without plane walls, with nobody held). The first step after the particle set changed (fragment replacement, a feed)
     integrates without the displacement test, and the loads on the plane walls are a second
     kernel where walls move, a mesh exists or loads are tracked. What is not foreseen here
     (e.g. particles that leave the domain, loads first asked for during a run, the test of a
@@ -231,11 +230,8 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     planes = len(simulation.walls) > 0
     # (model hertz + tangential history alone: the kernels' own version, with None for the
     # model codes; see fragdem.contact.law.kernel_model)
-    fill = {"partner_pairs": "none" if numba.get_num_threads() == 1 else "int64[:]",
-            "model_codes": ("none" if simulation.contact_model.kernel_arguments[0] is None
-                            else "int64[:]"),
-            # particles held in a stream (fragdem.stream): the release times
-            "release_time": "float64[:]" if simulation._holds_particles else "none"}
+    fill = {"model_codes": ("none" if simulation.contact_model.kernel_arguments[0] is None
+                            else "int64[:]")}
     loads = planes and plane_loads_tracked(simulation)
     if planes:
         names.append("plane_wall_candidates")

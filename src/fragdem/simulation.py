@@ -49,6 +49,7 @@ from .walls import CylinderWall, PlaneWall, WallSet, box_walls, wall_label
 
 
 _UNIT_BOX = np.ones(3)   # box lengths without a domain (never written)
+_NO_RELEASE = np.zeros(0)   # the release times where nobody is held (never read)
 
 #: Spatial sorting pays only when the particle data exceed the CPU caches.
 SORT_MIN_PARTICLES = 5000
@@ -1211,10 +1212,11 @@ class Simulation:
         return self._moved
 
     def _release_arguments(self, update_history: bool) -> tuple:
-        """(release times or None, time of the evaluation) for the contact kernels: the
-        particles' release times once a stream feed was attached or a particle was held."""
+        """(release times, time of the evaluation) for the contact kernels: the particles'
+        release times once a stream feed was attached or a particle was held, else an empty
+        array (not None: one compiled version of each contact kernel serves both)."""
         time = self._force_time(update_history)
-        return (self.particles.release_time if self._holds_particles else None), time
+        return (self.particles.release_time if self._holds_particles else _NO_RELEASE), time
 
     def _compute_forces(self, update_history: bool):
         self.force_compute.compute(self, update_history)

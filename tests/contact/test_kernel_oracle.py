@@ -13,7 +13,9 @@ from fragdem.materials import Material, MaterialTable
 # friction, no cohesion): fragdem.ContactModel().kernel_arguments
 HERTZ_MODEL = (None, np.full(1, np.nan))
 # the stream arguments of the pair kernel when no particle is held (release_time, force_time)
-NO_STREAM = (None, 0.0)
+NO_STREAM = (np.zeros(0), 0.0)
+# the partner list of a split without shared partners
+NO_PARTNERS = np.zeros(0, np.int64)
 
 
 def no_planes(count):
@@ -78,7 +80,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
             np.zeros(3, np.bool_), np.zeros((0, 3)), np.zeros((0, 0)), np.zeros(0),
             np.zeros(0, np.int8), np.zeros(0), np.ones(0),
             timestep, limit_force, damping, False, False, True, np.zeros(0), np.zeros(0),
-            np.zeros(2, np.int64), None, np.zeros(2, np.int64), np.zeros((0, 8)),
+            np.zeros(2, np.int64), NO_PARTNERS, np.zeros(2, np.int64), np.zeros((0, 8)),
             np.zeros(1, np.bool_), np.zeros(0, np.int64), np.zeros((1, 6)), np.zeros(1, np.bool_),
             np.array([0]),
             np.full(1, kernels.ALL_WALLS, np.int64), np.zeros((1, 3)), wall_normal.reshape(1, 3),
@@ -111,7 +113,7 @@ def test_kernel_matches_reference(seed, restitution, friction, limit_force, damp
                         np.zeros((1, 0)), np.zeros(1),
                         np.zeros(1, np.int8), np.zeros(1), np.ones(1), timestep, limit_force,
                         damping, False, False, True, pair_overlap, np.zeros(1),
-                        np.array([0, 0, 1]), None, np.zeros(3, np.int64), np.zeros((0, 8)),
+                        np.array([0, 0, 1]), NO_PARTNERS, np.zeros(3, np.int64), np.zeros((0, 8)),
                         np.array([False, True]), np.zeros(0, np.int64), np.zeros((2, 6)),
                         np.zeros(2, np.bool_), *no_planes(2), forces, torques,
                         np.zeros(2, np.bool_), *NO_STREAM)
@@ -209,7 +211,8 @@ def test_pair_kernel_results_do_not_depend_on_the_chunks(seed, track, update):
             np.ones(3), np.zeros(3, np.bool_), shear, np.zeros((pairs, 0)), energy, state,
             previous, np.ones(pairs), 1e-6,
             False, True, track, chunks % 2 == 1, update, overlap, completed,
-            neighbors.partner_offsets, neighbors.partner_pairs if shared else None, shared_start,
+            neighbors.partner_offsets, neighbors.partner_pairs if shared else NO_PARTNERS,
+            shared_start,
             np.full((shared, 8), np.nan), partner_early, late_partners,
             partner_sums, partner_completed,
             *no_planes(count), forces, torques, flags, *NO_STREAM)

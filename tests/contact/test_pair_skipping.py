@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from fragdem.contact import kernels
 from fragdem.neighbor import NeighborList
-from test_kernel_oracle import HERTZ_MODEL, NO_STREAM, no_planes, pair_table
+from test_kernel_oracle import HERTZ_MODEL, NO_PARTNERS, NO_STREAM, no_planes, pair_table
 from test_wall_candidates import pile
 
 
@@ -34,7 +34,8 @@ def run_pair_kernel(neighbors, positions, radii, velocities, omegas, moved):
         np.array([0.0, 0.0, -9.81]),
         np.ones(3), np.zeros(3, np.bool_), *history, 1e-6, False, True, True, False, True,
         overlap, completed, neighbors.partner_offsets,
-        neighbors.partner_pairs if shared else None, shared_start, np.full((shared, 8), np.nan),
+        neighbors.partner_pairs if shared else NO_PARTNERS, shared_start,
+        np.full((shared, 8), np.nan),
         partner_early, late_partners, np.zeros((count, 6)), np.zeros(count, np.bool_),
         *no_planes(count), forces, torques, flags, *NO_STREAM)
     return (forces, torques, overlap, completed, flags, *history)

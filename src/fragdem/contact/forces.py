@@ -15,6 +15,8 @@ from . import kernels
 
 #: the plane candidates of a run without plane walls (no rows)
 NO_PLANE_ROWS = np.zeros(0, np.int64)
+#: the partner list of a split without shared partners (never read)
+_NO_PARTNERS = np.zeros(0, np.int64)
 
 
 class ForceCompute:
@@ -111,12 +113,10 @@ class ForceCompute:
         chunk_start, shared_start, partner_early, late_partners = \
             neighbors.partner_split(threads)
         shared_rows = int(shared_start[-1])
-        # one thread (one chunk, nothing shared): partner_pairs None, and numba compiles the
-        # kernel without the shared-partner test (4 % of it). More threads: the list, also
-        # while nothing is shared (e.g. before contacts form), rather than None then and the
-        # list later, which would compile the pair kernel a second time during the run (15 s);
-        # the same results.
-        unshared = threads == 1 and shared_rows == 0
+        # nothing shared (one thread, or no contact across the chunks): an empty partner list,
+        # and the kernel reads no shared block; an empty array, not None, so that one compiled
+        # version serves every thread count (the same results either way)
+        unshared = shared_rows == 0
         if self._partner_sums.shape[0] < count:
             size = max(count, 2 * self._partner_sums.shape[0])
             self._partner_sums = np.zeros((size, 6))
@@ -131,7 +131,7 @@ class ForceCompute:
                 sim.timestep, model.limit_force, model.tangential_damping, model.fragmentation,
                 sim._unloading_scaled, update_history, history.overlap,
                 history.completed_energy, neighbors.partner_offsets,
-                None if unshared else neighbors.partner_pairs, shared_start,
+                _NO_PARTNERS if unshared else neighbors.partner_pairs, shared_start,
                 history.partner_rows_for(shared_rows), partner_early, late_partners,
                 self._partner_sums, self._partner_completed,
                 *self._plane_wall_arguments(sim, update_history), particles.forces,

@@ -217,8 +217,8 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     """Forces and torques of all candidate pairs, each contact evaluated once by its owner,
     and of the plane walls.
 
-    ``release_time`` (None: no particle is held; numba then compiles a version without the
-    tests) holds back the particles of a stream feed (fragdem.stream, LIGGGHTS fix
+    ``release_time`` (empty: no particle is held, and no release time is read) holds back
+    the particles of a stream feed (fragdem.stream, LIGGGHTS fix
     insert/stream): while ``release_time[i] > force_time`` (the time of the positions this
     evaluation sees) particle i gets no force at all, not even m g, and its pairs and walls are
     skipped as pairs that cannot touch (no force on either side, history untouched): it moves
@@ -230,10 +230,9 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     owned_start[i+1]). It writes the pair's history rows, sets forces/torques of i to m g plus
     the owned contacts, and hands the partner j its share (-F, -(R_j - delta/2) n x F_t):
     * when all pairs of which j is the partner lie in this chunk (j's block of shared rows,
-      ``shared_start[j]`` to ``shared_start[j+1]``, is empty; or ``partner_pairs`` is None
-      with one thread, where nothing is shared: numba then compiles a version without the
-      test, which costs 4 % of this kernel), the share is added to ``partner_sums[j]`` at
-      once (nobody else writes that row);
+      ``shared_start[j]`` to ``shared_start[j+1]``, is empty; or ``partner_pairs`` is empty,
+      as with one thread, where nothing is shared: then no block is read at all), the share
+      is added to ``partner_sums[j]`` at once (nobody else writes that row);
     * otherwise j is shared between chunks, and the share goes to a row of ``shared_rows``
       (force on i, n x F_t, R_j - delta/2, impact completed; zeros when not touching): j's
       block has a row per pair of which j is the partner, in their order in j's partner list
@@ -285,9 +284,14 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     rolling = model[CODE_ROLLING] != ROLLING_OFF
     options = (limit_force, tangential_damping)
     pair_end = owned_start[count]
+    # Empty arrays rather than None for "nothing shared" and "nobody held": one compiled
+    # version serves all runs (None gave each its own, 35-70 s of compiling each), and the
+    # tests on these two flags are loop-invariant branches.
+    sharing = partner_pairs.shape[0] > 0
+    holding = release_time.shape[0] > 0
     for chunk in prange(chunk_start.shape[0] - 1):
         for i in range(chunk_start[chunk], chunk_start[chunk + 1]):
-            held = release_time is not None and release_time[i] > force_time
+            held = holding and release_time[i] > force_time
             weight = 0.0 if held else masses[i]
             force_x = weight * gravity[0]
             force_y = weight * gravity[1]
@@ -317,7 +321,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                             prefetch(previous_force, ahead, 0)
                             prefetch(completed_energy, ahead, 0)
                 row = -1
-                if partner_pairs is not None:   # None (one chunk): compiled without this
+                if sharing:   # (nothing shared, e.g. one chunk: no block to read)
                     first_row = shared_start[j]
                     if shared_start[j + 1] > first_row:
                         # j is shared: k's row in j's block, by k's place in j's partner list
@@ -327,7 +331,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                             slot_of_k += 1
                         row = first_row + slot_of_k - first_slot
                 if (pair_row >= first_open and build_gap[k] > own_moved + moved[j]) or (
-                        release_time is not None and (held or release_time[j] > force_time)):
+                        holding and (held or release_time[j] > force_time)):
                     # cannot touch yet (or one of the two is held in a stream): no force,
                     # clean history, a zero row if shared
                     if row >= 0:
@@ -416,7 +420,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
             j = np.uint64(late_partners[late])
             (force_x, force_y, force_z, torque_x, torque_y, torque_z,
              completed_any) = _take_partner_sum(j, partner_sums, partner_completed)
-            if partner_pairs is not None:
+            if sharing:
                 for shared_slot in range(shared_start[j], shared_start[j + 1]):
                     slot = np.uint64(shared_slot)
                     force_x -= shared_rows[slot, 0]
@@ -454,7 +458,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
     if near_count > 0:
         for near in prange(near_count):
             a = np.uint64(wall_rows[near])
-            if release_time is not None and release_time[a] > force_time:
+            if holding and release_time[a] > force_time:
                 continue   # held in a stream: no wall sees it
             mask = wall_masks[near]
             if near + PLANE_PREFETCH_AHEAD < near_count:

@@ -429,7 +429,7 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     contact (the geometry does not move). ``overflow[a]`` counts contacts beyond the
     slots. ``impact_completed[a]`` is set when an impact of a with a mesh completed. A particle
     held in a stream (``release_time[a] > force_time``, see
-    :func:`fragdem.contact.kernels.pair_forces`; None: none is) touches no mesh.
+    :func:`fragdem.contact.kernels.pair_forces`; empty: none is) touches no mesh.
 
     ``reset_free_slots``: also free the slots of the (particle, mesh) pairs without
     candidates, as at the first evaluation after the candidate lists were built. Until the
@@ -444,9 +444,10 @@ def mesh_wall_forces(count, positions, velocities, angular_velocities, radii, ma
     rolling = model[CODE_ROLLING] != ROLLING_OFF
     options = (limit_force, tangential_damping)
     rows = count if reset_free_slots else candidate_rows.shape[0]
+    holding = release_time.shape[0] > 0   # (an empty array, not None: one compiled version)
     for near in prange(rows):
         a = np.int64(near) if reset_free_slots else np.int64(candidate_rows[near])
-        if release_time is not None and release_time[a] > force_time:
+        if holding and release_time[a] > force_time:
             overflow[a] = 0
             continue
         px = positions[a, 0]
