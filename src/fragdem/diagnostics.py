@@ -9,7 +9,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def first_non_finite(positions, velocities, angular_velocities, found):
     """Rows of the first particles (up to ``found.shape[0]``) with a non-finite position,
     velocity or angular velocity, written to ``found``; returns how many were found."""
@@ -27,7 +27,7 @@ def first_non_finite(positions, velocities, angular_velocities, found):
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _larger(best, ratio):
     # NaN wins, as in np.max
     if ratio > best or ratio != ratio:
@@ -35,7 +35,7 @@ def _larger(best, ratio):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def max_overlap_ratio(pair_i, pair_j, pair_overlap, wall_overlap, radii, target_radii,
                       settled_only):
     """Largest overlap / radius of the smaller sphere over all pair contacts, and overlap /
@@ -61,7 +61,7 @@ def max_overlap_ratio(pair_i, pair_j, pair_overlap, wall_overlap, radii, target_
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def deep_contacts(pair_i, pair_j, pair_overlap, wall_overlap, radii, target_radii, limit,
                   deepest):
     """The settled contacts (neither particle growing toward its target radius) whose overlap

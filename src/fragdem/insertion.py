@@ -413,7 +413,7 @@ _CYLINDER_KIND = 1
 _AXES = ("x", "y", "z")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sample_point(kind, parameters, margin, rng, out):
     """One point uniformly inside the region shrunk by ``margin`` (written to ``out``)."""
     if kind == _BOX_KIND:
@@ -436,7 +436,7 @@ def _sample_point(kind, parameters, margin, rng, out):
         out[axis] = parameters[axis] + margin + rng.random() * (height - 2.0 * margin)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sample_points_kernel(kind, parameters, margins, rng, out):
     for index in range(out.shape[0]):
         _sample_point(kind, parameters, margins[index], rng, out[index])
@@ -632,14 +632,14 @@ def _rebuild_insertion_error(message, placed_count, requested_count, positions=N
                           positions=positions, radii=radii)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clipped_index(coordinate, origin, cell_size, cell_count):
     """Grid index along one axis, clipped to [0, cell_count - 1]."""
     index = int(math.floor((coordinate - origin) / cell_size))
     return min(max(index, 0), cell_count - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell_of(point, grid_origin, cell_size, grid_dims):
     """Flat (row-major) index of the grid cell holding ``point``."""
     cell = 0
@@ -649,7 +649,7 @@ def _cell_of(point, grid_origin, cell_size, grid_dims):
     return cell
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _existing_cell_ranges(position, radius, grid_origin, cell_size, grid_dims, low, high):
     """Index ranges (inclusive, clipped) of the cells touched by a sphere's bounding box."""
     for axis in range(3):
@@ -659,7 +659,7 @@ def _existing_cell_ranges(position, radius, grid_origin, cell_size, grid_dims, l
                                     grid_dims[axis])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bin_existing(positions, radii, grid_origin, cell_size, grid_dims):
     """Compressed cell lists of pre-existing spheres: sphere j is listed in every cell its
     bounding box touches, so spheres of any size are found from the 27 cells around a point.
@@ -692,7 +692,7 @@ def _bin_existing(positions, radii, grid_origin, cell_size, grid_dims):
     return cell_start, members
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _touches(point, radius, other_position, other_radius):
     """Whether two spheres overlap: centre distance < r_i + r_j (touching is allowed)."""
     dx = point[0] - other_position[0]
@@ -702,7 +702,7 @@ def _touches(point, radius, other_position, other_radius):
     return dx * dx + dy * dy + dz * dz < contact * contact
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _overlaps_any(point, radius, positions, radii, cell_head, next_in_cell, existing_positions,
                   existing_radii, existing_start, existing_members, grid_origin, cell_size,
                   grid_dims):
@@ -730,7 +730,7 @@ def _overlaps_any(point, radius, positions, radii, cell_head, next_in_cell, exis
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _touches_walls(candidate, radius, plane_points, plane_normals, plane_shapes, vertices,
                    triangles):
     """Whether a sphere at ``candidate`` overlaps (or is behind) a one-sided plane wall, overlaps
@@ -757,7 +757,7 @@ def _touches_walls(candidate, radius, plane_points, plane_normals, plane_shapes,
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _random_sequential_addition(kind, parameters, radii, existing_positions, existing_radii,
                                 grid_origin, cell_size, grid_dims, max_attempts, pooled_attempts,
                                 rng, positions, plane_points, plane_normals, plane_shapes,

@@ -12,7 +12,7 @@ from .neighbor import displacement_and_growth
 INERTIA_FACTOR_SPHERE = 0.4  # I = 2/5 m R^2
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def initial_integrate(count, positions, velocities, angular_velocities, forces, torques, masses,
                       radii, timestep):
     """v += dt/2 F/m; x += dt v; omega += dt/2 T/I."""
@@ -35,7 +35,7 @@ def initial_integrate(count, positions, velocities, angular_velocities, forces, 
 SERIAL_BELOW = 512
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def initial_integrate_and_displacement(count, positions, velocities, angular_velocities, forces,
                                        torques, masses, radii, timestep, reference_positions,
                                        reference_radii, previous_final_kick, moved):
@@ -67,7 +67,7 @@ def initial_integrate_and_displacement(count, positions, velocities, angular_vel
     return largest
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def _integrate_and_displacement_parallel(count, positions, velocities, angular_velocities,
                                          forces, torques, masses, radii, timestep,
                                          reference_positions, reference_radii,
@@ -81,7 +81,7 @@ def _integrate_and_displacement_parallel(count, positions, velocities, angular_v
     return largest
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _integrate_and_displace(a, positions, velocities, angular_velocities, forces, torques,
                             masses, radii, timestep, reference_positions, reference_radii,
                             previous_final_kick, moved):
@@ -105,7 +105,7 @@ def _integrate_and_displace(a, positions, velocities, angular_velocities, forces
     return displacement
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def final_integrate(count, velocities, angular_velocities, forces, torques, masses, radii,
                     timestep):
     """v += dt/2 F/m; omega += dt/2 T/I."""

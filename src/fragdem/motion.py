@@ -438,7 +438,7 @@ def motion_row(motion) -> np.ndarray | None:
     return row
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def motion_transform(row, time, rotation, translation):
     """:meth:`Motion.transform` of the motion of ``row`` at ``time`` into ``rotation`` (3, 3)
     and ``translation`` (3,); returns whether the rotation may differ from the identity."""
@@ -491,7 +491,7 @@ def motion_transform(row, time, rotation, translation):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def motion_velocity(row, time, linear, omega, point):
     """:meth:`Motion.velocity_field` of the motion of ``row`` at ``time`` into ``linear``,
     ``omega`` and ``point`` (3,) each (zeros without a motion)."""
@@ -524,7 +524,7 @@ def motion_velocity(row, time, linear, omega, point):
             linear[i] = row[4 + i] * rate
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mesh_motion_arrays(rows, time, body_vertices, body_normals, body_belt, vertex_start,
                        triangle_start, vertices, normals, belt, rotation, translation, linear,
                        omega, point):
@@ -559,7 +559,7 @@ def mesh_motion_arrays(rows, time, body_vertices, body_normals, body_belt, verte
                                   + body_belt[t, 2] * rotation[m, k, 2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def plane_motion_arrays(rows, time, origins, constant_velocities, points, velocities):
     """The points and velocities of plane and cylinder walls at ``time`` (WallSet.arrays), in
     place: a wall with a motion (``rows[w]``) at origin + its translation (PlaneWall.position_at)

@@ -63,7 +63,7 @@ STOPPED_FOR_MESH_CANDIDATES = 2
 STOPPED_FOR_MESH_OVERFLOW = 3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance_quiet_steps(steps, count, positions, velocities, angular_velocities, forces,
                         torques, masses, radii, timestep, reference_positions, reference_radii,
                         kick_pending, moved, neighbor_half_skin, pair_arguments,
@@ -151,7 +151,7 @@ def advance_quiet_steps(steps, count, positions, velocities, angular_velocities,
     return steps, COMPLETED
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def copy_plane_springs(wall_count, rows, masks, load_shear, load_history, shear,
                        contact_history):
     """What :func:`fragdem.contact.mesh_kernels.plane_wall_loads` leaves for the next

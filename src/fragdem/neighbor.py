@@ -48,7 +48,7 @@ CROWDED = 24.0
 GAP_MARGIN = 1e-9
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _axis_range(coordinate, cells, periodic):
     """First and last neighbouring cell coordinate along one axis (unwrapped; wrap with %).
 
@@ -62,7 +62,7 @@ def _axis_range(coordinate, cells, periodic):
     return max(coordinate - 1, 0), min(coordinate + 1, cells - 1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def minimum_image_factors(box_length, periodic):
     """(1/L on periodic axes and 0 on the others, whether any axis is periodic): the minimum
     image of a difference d is then d - L rint(d / L) behind one flag, without a branch per
@@ -76,7 +76,7 @@ def minimum_image_factors(box_length, periodic):
     return image_inverse, any_periodic
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _wrap(coordinate, cells):
     """coordinate mod cells for coordinate in [-1, cells] (no integer division: the stencil
     loop runs 27 times per particle)."""
@@ -87,7 +87,7 @@ def _wrap(coordinate, cells):
     return coordinate
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _place_pair(a, b, distance_squared, contact_distance, start, touching_written, back,
                 pair_i, pair_j, build_gap):
     """Write the pair (a, b) into a's block (rows start..): the pairs touching at the build
@@ -110,7 +110,7 @@ def _place_pair(a, b, distance_squared, contact_distance, start, touching_writte
     return touching_written, back
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cell_coordinate(coordinate, lower, size, cells, periodic):
     """Cell of a coordinate along one axis of a grid (wrapped on a periodic axis, clamped to the
     grid on the others)."""
@@ -129,7 +129,7 @@ def _crowding(cell_start, count) -> float:
     return float(np.sum(occupancy * occupancy)) / count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _reach_offsets(coordinate, half_width, lower, size):
     """Lowest and highest cell offset (-1, 0 or 1) along one axis of a grid whose cells are at
     least ``half_width``, that the interval coordinate +- half_width overlaps."""
@@ -144,7 +144,7 @@ def _reach_offsets(coordinate, half_width, lower, size):
 # after install
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reach_box(x, y, z, half_width, level_lower, level_size, level):
     """(low_x, high_x, low_y, high_y, low_z, high_z): the cell offsets (-1, 0 or 1) along
     each axis of grid ``level`` that the interval position +- half_width overlaps."""
@@ -154,7 +154,7 @@ def _reach_box(x, y, z, half_width, level_lower, level_size, level):
     return low_x, high_x, low_y, high_y, low_z, high_z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _level_cell(x, y, z, level_lower, level_size, level_cells, level, periodic):
     """The cell (cx, cy, cz) of a position on grid ``level``."""
     return (_cell_coordinate(x, level_lower[level, 0], level_size[level, 0],
@@ -165,7 +165,7 @@ def _level_cell(x, y, z, level_lower, level_size, level_cells, level, periodic):
                              level_cells[level, 2], periodic[2]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bin_particles(positions, level_of, level_lower, level_size, level_cells, level_offset,
                    periodic):
     """Counting sort of the particles by (level, cell): particle a lies in cell ``cell_of[a]``
@@ -198,7 +198,7 @@ def _bin_particles(positions, level_of, level_lower, level_size, level_cells, le
     return cell_of, cell_start, sorted_particles, slot_of
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def _find_pairs(positions, radii, ids, skin, lower, cell_size, cells, periodic, box_length,
                 cell_of, cell_start, sorted_particles, sorted_positions, sorted_radii,
                 sorted_ids, counts, pair_i, pair_j, build_gap, touching_end, fill):
@@ -294,7 +294,7 @@ def search_hit_rate(radii, skin, grid) -> float:
     return HALF_STENCIL_HIT_RATE * float(np.einsum("i,i,i->", ratio, ratio, ratio)) / ratio.size
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, level_lower,
                      level_size, level_cells, level_offset, level_largest, cell_of, slot_of,
                      cell_start,
@@ -480,7 +480,7 @@ def _find_pairs_half(positions, radii, skin, periodic, box_length, level_of, lev
         used[task] = cursor - capacity_start[task] if status == 0 else status
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _partner_lists(count, pair_j):
     """CSR of the pairs in which each particle is the partner j, in ascending pair order."""
     pairs = pair_j.shape[0]
@@ -497,7 +497,7 @@ def _partner_lists(count, pair_j):
     return offsets, index
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_pairs):
     """Split of the owners into ``chunks`` runs of consecutive rows with about equal pair
     counts (chunk_start, chunks + 1 rows), and which partners are shared between chunks.
@@ -557,7 +557,7 @@ def _partner_split(count, chunks, owned_start, pair_i, partner_offsets, partner_
     return chunk_start, shared_start, partner_early, late_partners
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drop_pairs_within_groups(owned_start, pair_i, pair_j, build_gap, touching_end, groups):
     """The pair list without the pairs of two particles of one group (``groups[a] >= 0``
     equal): the rows kept in their order, so each owner's block keeps its touching pairs
@@ -591,7 +591,7 @@ def drop_pairs_within_groups(owned_start, pair_i, pair_j, build_gap, touching_en
     return starts, new_i, new_j, gaps, ends
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pair_keys(pair_i, pair_j, ids):
     keys = np.empty(pair_i.shape[0], np.int64)
     for k in range(pair_i.shape[0]):
@@ -638,7 +638,7 @@ def transfer_rows(old_keys, new_keys):
     return source, flip
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def transfer_rows_mapped(old_owned_start, old_pair_j, new_pair_i, new_pair_j, old_row):
     """:func:`transfer_rows` when the row of each particle at the last build is known
     (``old_row[row]``; -1 for a particle new since then): a pair (a, b) of old particles was
@@ -680,7 +680,7 @@ def _compacted(values: np.ndarray, capacity_start: np.ndarray, used: np.ndarray)
     return values
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def displacement_and_growth(a, positions, reference_positions, radii, reference_radii):
     """|x - x_build| + max(R - R_build, 0) of particle a: the list stays valid while this is
     below skin / 2 for every particle."""

@@ -572,7 +572,7 @@ def _as_rows(values: np.ndarray) -> np.ndarray:
     return values if values.ndim == 2 else values.reshape(values.shape[0], 1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _take_spring_rows(source_rows, flipped, reverses, old, new):
     """Row k of ``new``: row source_rows[k] of ``old`` (negated in the columns that
     ``reverses`` where ``flipped``: the tangential displacement and the rolling torque are those
@@ -591,7 +591,7 @@ def _take_spring_rows(source_rows, flipped, reverses, old, new):
                 new[k, column] = old[row, column]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _take_impact_rows(source_rows, old_energy, old_state, old_scale, old_previous, energy,
                       state, scale, previous, completed):
     """The impact fields of row k: those of row source_rows[k] of the old history, or a fresh

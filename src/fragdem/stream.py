@@ -114,7 +114,7 @@ class InsertionFace:
                 f"normal {tuple(round(float(c), 6) for c in self.normal)})")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _distance_to_segment(point, start, end):
     """Distance from ``point`` to the segment ``start``-``end``."""
     ex = end[0] - start[0]
@@ -130,7 +130,7 @@ def _distance_to_segment(point, start, end):
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stream_sequential_addition(corners, cumulative_areas, upstream, depth_offset,
                                 extrude_length, all_in, boundary, radii, existing_positions, existing_radii, grid_origin,
                                 cell_size, grid_dims, max_attempts, rng, positions, depths,

@@ -68,7 +68,7 @@ class MeshFit:
     source: str | None
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _winding_numbers(points, vertices, triangles):
     """The generalised winding number of the closed mesh at each point: sum over the
     triangles of their solid angle Omega seen from the point, over 4 pi, with
@@ -101,7 +101,7 @@ def _winding_numbers(points, vertices, triangles):
     return result
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _surface_distances(points, vertices, triangles):
     """The distance from each point to the nearest triangle of the mesh."""
     result = np.empty(points.shape[0])
@@ -114,7 +114,7 @@ def _surface_distances(points, vertices, triangles):
     return result
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gain(candidate, cells, radii, covered_grid, spacing, dims, cover):
     """How many samples not yet covered the sphere of ``candidate`` covers (a sample: the
     centre of an inside cell, ``covered_grid`` 0 uncovered, 1 covered, -1 outside); with

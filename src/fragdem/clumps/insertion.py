@@ -41,7 +41,7 @@ def bounding_radius(template: ClumpTemplate) -> float:
     return float(np.max(np.linalg.norm(template.centres, axis=1) + template.radii))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clump_sequential_addition(kind, parameters, body, radii, margin, count,
                                existing_positions, existing_radii, grid_origin, cell_size,
                                grid_dims, max_attempts, pooled_attempts, rng, positions,

@@ -41,7 +41,7 @@ from . import rotation
 from .rotation import body_axis_rotation, multiply, normalise, rotation_matrix
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _clump_loads(c, member_start, member_rows, member_body, orientations, particle_masses,
                  gravity, particle_forces, particle_torques, forces, torques):
     """Force and torque (about the centre of mass) on clump c: F = sum_k F_k, T = sum_k
@@ -90,7 +90,7 @@ def _clump_loads(c, member_start, member_rows, member_body, orientations, partic
             torques[c, 2] += tz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _rotational_kick(c, half, orientations, angular_velocities, momenta, inertia, torques):
     """The half kick of the rotation (see the module docstring); omega and pi both current
     after it."""
@@ -114,7 +114,7 @@ def _rotational_kick(c, half, orientations, angular_velocities, momenta, inertia
         _angular_velocity(c, rotation, angular_velocities, momenta, inertia)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _angular_velocity(c, rotation, angular_velocities, momenta, inertia):
     """omega = R (pi / I) in the world frame."""
     wx = momenta[c, 0] / inertia[c, 0]
@@ -125,7 +125,7 @@ def _angular_velocity(c, rotation, angular_velocities, momenta, inertia):
                                        + rotation[3 * axis + 2] * wz)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _place_members(c, positions, velocities, orientations, angular_velocities, member_start,
                    member_rows, member_body, particle_positions, particle_velocities,
                    particle_angular_velocities, place):
@@ -156,7 +156,7 @@ def _place_members(c, positions, velocities, orientations, angular_velocities, m
         particle_angular_velocities[row, 2] = wz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _drift_and_rotate(c, timestep, positions, velocities, orientations, angular_velocities,
                       momenta, inertia):
     """X += dt V; the free rotation over dt (NO_SQUISH; a spherical top turns about omega)."""
@@ -194,7 +194,7 @@ def _drift_and_rotate(c, timestep, positions, velocities, orientations, angular_
         _angular_velocity(c, rotation, angular_velocities, momenta, inertia)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance_free_clumps(steps, timestep, positions, velocities, orientations,
                         angular_velocities, momenta, inertia):
     """``steps`` steps of clumps on which no load acts (the kicks add nothing): the drift and
@@ -206,7 +206,7 @@ def advance_free_clumps(steps, timestep, positions, velocities, orientations,
                               angular_velocities, momenta, inertia)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def initial_integrate_clumps(pending, count, order, timestep, positions, velocities, orientations,
                              angular_velocities, momenta, masses, inertia, forces, torques,
                              member_start, member_rows, member_body, particle_positions,
@@ -239,7 +239,7 @@ def initial_integrate_clumps(pending, count, order, timestep, positions, velocit
                        particle_velocities, particle_angular_velocities, True)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def final_integrate_clumps(count, order, timestep, positions, velocities, orientations,
                            angular_velocities, momenta, masses, inertia, forces, torques,
                            member_start, member_rows, member_body, particle_positions,
@@ -261,7 +261,7 @@ def final_integrate_clumps(count, order, timestep, positions, velocities, orient
                        particle_velocities, particle_angular_velocities, False)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def displacement_since_build(count, positions, reference_positions, radii, reference_radii,
                              moved):
     """The neighbour-list test after the clumps placed their spheres: the largest

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rotation_matrix(q0, q1, q2, q3):
     """R(q) of a unit quaternion (w, x, y, z), row by row as nine numbers (r00, r01, r02,
     r10, ..., r22): the body frame's axes are its columns. (A tuple, not an array: an array
@@ -26,7 +26,7 @@ def rotation_matrix(q0, q1, q2, q3):
             q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
     """The Hamilton product a b (rotation b first, then a)."""
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
@@ -35,7 +35,7 @@ def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
             a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def body_axis_rotation(axis, inertia, momentum, orientation, tau):
     """The exact flow over ``tau`` of the part pi_k^2 / (2 I_k) of the free rigid body's
     kinetic energy, k = ``axis`` (Miller, Eleftheriou, Pattnaik, Ndirango, Newns and
@@ -65,7 +65,7 @@ def body_axis_rotation(axis, inertia, momentum, orientation, tau):
         orientation[component] = product[component]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def normalise(orientation):
     """q / |q| in place (the rounding of the products drifts |q| by ~1e-16 per step)."""
     norm = math.sqrt(orientation[0] * orientation[0] + orientation[1] * orientation[1]

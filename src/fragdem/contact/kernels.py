@@ -70,7 +70,7 @@ def _impact_update(state, energy, previous_force, normal_force, normal_speed, ti
     return state, energy, force, completed
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _reset_pair_contact(k, shear, contact_history, impact_energy, impact_state, previous_force,
                         unloading_scale, pair_overlap, completed_energy, track_impacts):
     """Clean history for pair row k, whose contact opened (the impact fields have rows only
@@ -166,14 +166,14 @@ def _pair_contact(k, i, j, positions, velocities, angular_velocities, radii, mas
             result[7], result[8], overlap, completed > 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wall_history(contact_history, a, column, model):
     """The history beyond the tangential spring of particle a's wall contact ``column`` for
     :func:`fragdem.contact.law.contact_law` (zeros where the models keep none)."""
     return load_history(contact_history, (a, column), model)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def store_wall_springs(shear, contact_history, a, column, model, law):
     """Write the new tangential spring and the other history that
     :func:`fragdem.contact.law.contact_law` returned (``law``) into particle a's wall contact
@@ -184,7 +184,7 @@ def store_wall_springs(shear, contact_history, a, column, model, law):
     store_history(contact_history, (a, column), model, law)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _take_partner_sum(j, partner_sums, partner_completed):
     """Particle j's partner sum (force, torque, impact completed), and its rows cleared (the
     pair kernel keeps them zero between calls). Written out, without a loop: numba does not
@@ -581,7 +581,7 @@ def pair_forces(count, chunk_start, owned_start, touching_end, build_gap, moved,
                 impact_completed[a] = True
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, contact_history,
                               impact_energy, impact_state, previous_force, unloading_scale,
                               pair_overlap, completed_energy, track_impacts):
@@ -597,7 +597,7 @@ def reset_pairs_open_at_build(owned_start, touching_end, build_gap, shear, conta
                                     completed_energy, track_impacts)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _reset_wall_contact(a, w, shear, contact_history, impact_energy, impact_state,
                         previous_force, unloading_scale, wall_overlap, completed_energy,
                         track_impacts):
@@ -627,7 +627,7 @@ WALL_MASK_BITS = 62
 ALL_WALLS = -1
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def plane_wall_candidates(reference_positions, reference_radii, wall_points, wall_normals,
                           wall_shapes, wall_moves, skin, shear, contact_history, impact_energy, impact_state,
                           previous_force, unloading_scale, wall_overlap, completed_energy,

@@ -62,7 +62,7 @@ CODE_ROLLING_HISTORY = 4
 MODEL_ROLLING_HISTORY = 5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def kernel_model(model_codes, model_constants):
     """The ``model`` tuple of :func:`contact_law` from the kernels' arguments: the codes of
     ContactModel.kernel_codes and the characteristic velocity of the global constants
@@ -79,7 +79,7 @@ def kernel_model(model_codes, model_constants):
             model_codes[CODE_ROLLING_HISTORY])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def load_history(contact_history, at, model):
     """(the normal model's history, the rolling spring (3)) of one contact from its row of the
     contact history (zeros where the models keep none: the row then has no such columns).
@@ -101,7 +101,7 @@ def load_history(contact_history, at, model):
     return (normal_history, rolling_x, rolling_y, rolling_z)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def store_history(contact_history, at, model, law):
     """Write the history that :func:`contact_law` returned (``law``) into the contact's row
     (``at`` as for :func:`load_history`)."""
@@ -114,7 +114,7 @@ def store_history(contact_history, at, model, law):
         contact_history[at + (first + np.uint64(2),)] = law[14]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def clear_history(row):
     """Zero a contact's row of the contact history where it is not zero yet (at most
     MAX_CONTACT_HISTORY columns, written out: numba does not inline a function with a loop

@@ -27,7 +27,7 @@ from numba import njit, prange
 FLAG_BLOCK = 16
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _surplus_of_particle(a, radii_for_size, material, e0_times_d, takes_damage, min_diameter,
                          mass_specific, masses, owned_start, partner_offsets, partner_pairs,
                          pair_completed_energy, wall_completed_energy):
@@ -56,7 +56,7 @@ def _surplus_of_particle(a, radii_for_size, material, e0_times_d, takes_damage, 
     return increment
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damage_of_flagged_particles(flagged, radii_for_size, material, e0_times_d, takes_damage,
                                 min_diameter, mass_specific, masses, owned_start,
                                 partner_offsets, partner_pairs, pair_completed_energy,
@@ -109,7 +109,7 @@ def breakage_probability(damage, diameter, beta):
     return float(probability) if probability.ndim == 0 else probability
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def scale_unloading(pair_i, pair_j, pair_completed_energy, particle_scale, pair_unloading_scale,
                     wall_completed_energy, wall_unloading_scale):
     """Energy dissipation of unresolved fragmentation: for the contacts whose impact completed
@@ -127,7 +127,7 @@ def scale_unloading(pair_i, pair_j, pair_completed_energy, particle_scale, pair_
                     wall_unloading_scale[a, w] *= particle_scale[a]
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def grow_fragments(rows, radii, target_radii, growth_rate, overlap_limit, owned_start,
                    partner_offsets, partner_pairs, pair_overlap, wall_overlap):
     """Move the radii of ``rows`` (every particle off its target among them) toward their

@@ -72,7 +72,7 @@ def _initial_arrangement(count: int) -> np.ndarray:
                      radius * height], axis=1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _relax_arrangement(points, steps):
     """Push overlapping spheres apart inside the unit ball, growing their common radius.
 
@@ -155,7 +155,7 @@ def arrangement_table(counts) -> tuple[np.ndarray, np.ndarray]:
     return start, points
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_from_quaternion(w, x, y, z, rotation):
     """Rotation matrix of the quaternion (w, x, y, z), normalised here, into ``rotation``."""
     norm = math.sqrt(w * w + x * x + y * y + z * z)
@@ -185,7 +185,7 @@ def _random_rotation(rng: np.random.Generator) -> np.ndarray:
 ROTATION_STREAMS = (1, 2, 3, 4)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def parent_rotation(seed, parent_id, rotation):
     """Uniformly distributed rotation of a broken parent's fragment arrangement, a function of
     (seed, parent id) only: a quaternion of four standard normal numbers (uniformly distributed
@@ -274,7 +274,7 @@ def place_fragments(parent_position, parent_radius, fragment_masses, free_radius
     return positions, insertion_radius
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def place_into(parent_position, parent_radius, masses, free_radius, rotation, points, positions):
     """The placement of :func:`place_fragments` (steps 2 to 6 of the module docstring) without
     checks, for kernels: ``points`` is the arrangement of ``masses.size`` points
@@ -362,7 +362,7 @@ def fragment_velocities(parent_velocity, parent_angular_velocity, positions, par
 # ---------------------------------------------------------------------------------------------
 # Growth of inserted fragments towards their target radius
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def growth_radius_step_into(current_radius, target_radius, growth_rate, new_radius):
     """Numba kernel of :func:`growth_radius_step`, writing into ``new_radius`` (may alias current).
 

@@ -36,7 +36,7 @@ from .size_distribution import (DENSITY_TOLERANCE, FINES_CLASS_ROOM, fragment_si
                                 resolution_class_edges)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fragment_sizes_of_parents(parent_masses, parent_diameters, t10s, densities, max_fragments,
                               ledger, edges, counts, masses, diameters, fines_masses,
                               fines_class_counts, fines_class_diameters, fines_class_masses,
@@ -52,7 +52,7 @@ def fragment_sizes_of_parents(parent_masses, parent_diameters, t10s, densities, 
     return counts
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def place_fragments_of_parents(parent_rows, parent_ids, seed, positions, velocities,
                                angular_velocities, radii, owned_start, partner_offsets,
                                partner_pairs, pair_overlap, wall_overlap, counts, first_fragment,

@@ -43,7 +43,7 @@ INT64_MIN = -(2 ** 63)
 INT64_MAX = 2 ** 63 - 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finalise(state):
     """SplitMix64 finaliser on a uint64 (bijective avalanche mix); all arithmetic wraps mod 2**64."""
     state = (state ^ (state >> _SHIFT_30)) * _MIX_MULTIPLIER_1
@@ -51,7 +51,7 @@ def _finalise(state):
     return state ^ (state >> _SHIFT_31)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def hash_uint64(seed, particle_id, stream):
     """64-bit hash of (seed, particle_id, stream) as a uint64 (int64 inputs reinterpreted mod 2**64)."""
     state = _finalise(np.uint64(seed) + _GOLDEN)
@@ -60,7 +60,7 @@ def hash_uint64(seed, particle_id, stream):
     return _finalise(state + _GOLDEN)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def open01_from_uint64(bits):
     """Map a uint64 to (0, 1): the top 52 bits u give (u + 0.5) * 2**-52 (derived here: u < 2**52,
     so u + 0.5 needs 53 significant bits and is exact; the result lies in [2**-53, 1 - 2**-53])."""
@@ -68,7 +68,7 @@ def open01_from_uint64(bits):
     return (np.float64(top_52_bits) + 0.5) * _TWO_TO_MINUS_52
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uniform_open01(seed, particle_id, stream):
     """Uniform float in the open interval (0, 1) for (seed, particle_id, stream), all int64.
 

@@ -84,7 +84,7 @@ def _checked_t10(t10) -> float:
     return validation.in_range("t10 (mass fraction finer than d/10)", t10, 0.0, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cumulative_at(size_ratio, t10):
     """P(x) at one size ratio x >= 0 (module docstring), no checks; for kernels."""
     if size_ratio >= 1.0:
@@ -102,7 +102,7 @@ def _cumulative_at(size_ratio, t10):
     return knot_p[piece] + fraction * (knot_p[piece + 1] - knot_p[piece])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cumulative_into(size_ratio, t10, out):
     for k in range(size_ratio.shape[0]):
         out[k] = _cumulative_at(size_ratio[k], t10)
@@ -156,7 +156,7 @@ def fragment_number_between(lower_ratio, upper_ratio, t10):
     return _number_unchecked(lower, upper, t10)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _number_at(lower, upper, t10):
     """N(lower, upper) of :func:`fragment_number_between` for 0 < lower <= upper <= 1, no
     checks; for kernels."""
@@ -179,7 +179,7 @@ def _number_at(lower, upper, t10):
     return number + tail_factor * (a ** (exponent - 3.0) - b ** (exponent - 3.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _number_into(lower, upper, t10, out):
     for k in range(lower.shape[0]):
         out[k] = _number_at(lower[k], upper[k], t10)
@@ -304,7 +304,7 @@ def resolved_fragment_masses(parent_mass, parent_diameter, t10, max_fragments=DE
                          realised_t10=realised_t10)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def descending_order(values):
     """Indices that sort ``values`` from the largest down, equal values in their order (a
     stable insertion sort: fragment counts are small, and numba's merge sort takes a second and
@@ -325,7 +325,7 @@ def descending_order(values):
 FINES_CLASS_ROOM = RESOLUTION_CLASS_COUNT + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fragment_sizes_into(parent_mass, parent_diameter, t10, max_fragments, ledger, density, edges,
                         masses, diameters, fines_class_diameters, fines_class_masses):
     """The scheme of :func:`resolved_fragment_masses` without checks, for kernels.
@@ -495,7 +495,7 @@ def halving_class_mass_fractions(t10, class_count) -> np.ndarray:
     return halving_fractions_into(t10, edges, np.empty(edges.size - 1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def halving_fractions_into(t10, edges, fractions):
     """:func:`halving_class_mass_fractions` into ``fractions`` for the class ``edges``, no
     checks; for kernels."""
@@ -508,7 +508,7 @@ def halving_fractions_into(t10, edges, fractions):
     return fractions
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def halving_numbers_into(parent_diameter, t10, edges, numbers):
     """Numbers n_k of :func:`halving_class_numbers` into ``numbers``; returns their Sauter
     diameter (:func:`sauter_diameter`). No checks; for kernels."""

@@ -18,7 +18,7 @@ from .events import event_columns
 from .size_distribution import halving_class_edges, halving_numbers_into
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def refine_rows(rows, target_radii, material, breakage_probability, size_param, edges, psd,
                 d_sauter, fragmented):
     """PSD (halving-class numbers) and Sauter diameter of each of ``rows`` from its p, with
