@@ -1,4 +1,5 @@
 """Small builders shared by the tests."""
+import ast
 import importlib.util
 import math
 import time
@@ -59,3 +60,19 @@ def wait_for_a_later_checkpoint(checkpoint, timeout=120.0):
     first = checkpoint.stat().st_ino
     while checkpoint.stat().st_ino == first and time.monotonic() < deadline:
         time.sleep(0.02)
+
+
+def jit_functions():
+    """{name: [(module path, decorator source, function node), ...]} of every numba-jitted
+    function of fragdem (read from the sources)."""
+    functions = {}
+    for path in sorted(Path(fragdem.__file__).parent.rglob("*.py")):
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            for decorator in node.decorator_list:
+                text = ast.unparse(decorator)
+                if text.split("(")[0].split(".")[-1] in ("njit", "jit"):
+                    functions.setdefault(node.name, []).append((path, text, node))
+    return functions

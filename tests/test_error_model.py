@@ -15,23 +15,9 @@ import ast
 import pathlib
 
 import fragdem
+from helpers import jit_functions
 
 SOURCE = pathlib.Path(fragdem.__file__).parent
-
-
-def _jit_decorators():
-    """[(module path, line, decorator source)] of every numba-jitted function of fragdem."""
-    found = []
-    for path in sorted(SOURCE.rglob("*.py")):
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            if not isinstance(node, ast.FunctionDef):
-                continue
-            for decorator in node.decorator_list:
-                text = ast.unparse(decorator)
-                if text.split("(")[0].split(".")[-1] in ("njit", "jit"):
-                    found.append((path, node.lineno, text))
-    return found
 
 
 def _error_model(decorator_source):
@@ -45,7 +31,8 @@ def _error_model(decorator_source):
 
 
 def test_every_jitted_function_uses_the_numpy_error_model():
-    decorators = _jit_decorators()
+    decorators = [(path, node.lineno, text) for entries in jit_functions().values()
+                  for path, text, node in entries]
     assert len(decorators) >= 100, "the scan no longer finds fragdem's kernels"
     offenders = [f"{path.relative_to(SOURCE)}:{line} @{text}"
                  for path, line, text in decorators if _error_model(text) != "numpy"]

@@ -10,27 +10,8 @@ depending on which was compiled first, i.e. on the order of calls and on the sta
 on-disk cache. Inlined helpers are always lowered with the flags of the function they are
 inlined into, so every caller knows the freedoms its code runs under."""
 import ast
-import pathlib
 
-import fragdem
-
-SOURCE = pathlib.Path(fragdem.__file__).parent
-
-
-def _jit_functions():
-    """{name: [(module path, decorator source, function node), ...]} of every numba-jitted
-    function."""
-    functions = {}
-    for path in sorted(SOURCE.rglob("*.py")):
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            if not isinstance(node, ast.FunctionDef):
-                continue
-            for decorator in node.decorator_list:
-                text = ast.unparse(decorator)
-                if text.split("(")[0].split(".")[-1] in ("njit", "jit"):
-                    functions.setdefault(node.name, []).append((path, text, node))
-    return functions
+from helpers import jit_functions
 
 
 def _called_names(node):
@@ -50,7 +31,7 @@ def _inlined(decorator):
 
 def test_fastmath_kernels_call_only_inlined_jit_functions():
     """Also through inlined helpers: their calls are compiled inside the kernel too."""
-    functions = _jit_functions()
+    functions = jit_functions()
     kernels = [(name, entry) for name, entries in functions.items() for entry in entries
                if "fastmath" in entry[1]]
     assert len(kernels) >= 5, "the scan no longer finds the contact kernels"
