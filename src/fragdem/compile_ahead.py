@@ -220,8 +220,9 @@ def requests_for(simulation) -> list[tuple[str, str]]:
     """(kernel, argument types) of the kernels that ``simulation``'s runs call.
 
     The pair kernel's shared-partner list, plane candidates and release times are arrays
-    (empty with nothing shared, without plane walls, with nobody held). The first step after the particle set changed (fragment replacement, a feed)
-    integrates without the displacement test, and the loads on the plane walls are a second
+    (empty with nothing shared, without plane walls, with nobody held). The first step after
+    the particle set changed (fragment replacement, a feed) integrates without the
+    displacement test, and the loads on the plane walls are a second
     kernel where walls move, a mesh exists or loads are tracked. What is not foreseen here
     (e.g. particles that leave the domain, loads first asked for during a run, the test of a
     static mesh's candidate lists after a restart) is compiled at its first call."""
