@@ -38,7 +38,7 @@ from .. import neighbor
 from ..contact import kernel_cache
 from ..neighbor import displacement_and_growth
 from . import rotation
-from .rotation import body_axis_rotation, multiply, normalise, rotation_matrix
+from .rotation import body_axis_rotation, multiply, normalised, rotation_matrix
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -162,10 +162,17 @@ def _drift_and_rotate(c, timestep, positions, velocities, orientations, angular_
     """X += dt V; the free rotation over dt (NO_SQUISH; a spherical top turns about omega)."""
     for axis in range(3):
         positions[c, axis] += timestep * velocities[c, axis]
-    orientation = orientations[c]
-    momentum = momenta[c]
-    principal = inertia[c]
-    if principal[0] == principal[1] and principal[1] == principal[2]:
+    # the clump's rows as numbers (a row view is reference-counted at every call:
+    # fragdem.clumps.rotation.body_axis_rotation)
+    q0 = orientations[c, 0]
+    q1 = orientations[c, 1]
+    q2 = orientations[c, 2]
+    q3 = orientations[c, 3]
+    inertia_x = inertia[c, 0]
+    inertia_y = inertia[c, 1]
+    inertia_z = inertia[c, 2]
+    spherical = inertia_x == inertia_y and inertia_y == inertia_z
+    if spherical:
         wx = angular_velocities[c, 0]
         wy = angular_velocities[c, 1]
         wz = angular_velocities[c, 2]
@@ -175,23 +182,27 @@ def _drift_and_rotate(c, timestep, positions, velocities, orientations, angular_
             # spherical top, whose omega is constant between kicks
             half_angle = 0.5 * rate * timestep
             scale = math.sin(half_angle) / rate
-            product = multiply(math.cos(half_angle), scale * wx, scale * wy, scale * wz,
-                               orientation[0], orientation[1], orientation[2],
-                               orientation[3])
-            for component in range(4):
-                orientation[component] = product[component]
+            q0, q1, q2, q3 = multiply(math.cos(half_angle), scale * wx, scale * wy,
+                                      scale * wz, q0, q1, q2, q3)
     else:
         half = 0.5 * timestep
-        body_axis_rotation(2, principal, momentum, orientation, half)
-        body_axis_rotation(1, principal, momentum, orientation, half)
-        body_axis_rotation(0, principal, momentum, orientation, timestep)
-        body_axis_rotation(1, principal, momentum, orientation, half)
-        body_axis_rotation(2, principal, momentum, orientation, half)
-    normalise(orientation)
-    if not (principal[0] == principal[1] and principal[1] == principal[2]):
-        rotation = rotation_matrix(orientation[0], orientation[1], orientation[2],
-                                   orientation[3])
-        _angular_velocity(c, rotation, angular_velocities, momenta, inertia)
+        px = momenta[c, 0]
+        py = momenta[c, 1]
+        pz = momenta[c, 2]
+        for axis, tau in ((2, half), (1, half), (0, timestep), (1, half), (2, half)):
+            px, py, pz, q0, q1, q2, q3 = body_axis_rotation(
+                axis, inertia_x, inertia_y, inertia_z, px, py, pz, q0, q1, q2, q3, tau)
+        momenta[c, 0] = px
+        momenta[c, 1] = py
+        momenta[c, 2] = pz
+    q0, q1, q2, q3 = normalised(q0, q1, q2, q3)
+    orientations[c, 0] = q0
+    orientations[c, 1] = q1
+    orientations[c, 2] = q2
+    orientations[c, 3] = q3
+    if not spherical:
+        _angular_velocity(c, rotation_matrix(q0, q1, q2, q3), angular_velocities, momenta,
+                          inertia)
 
 
 @njit(cache=True, error_model="numpy")

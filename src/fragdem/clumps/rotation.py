@@ -36,42 +36,50 @@ def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def body_axis_rotation(axis, inertia, momentum, orientation, tau):
+def body_axis_rotation(axis, inertia_x, inertia_y, inertia_z, momentum_x, momentum_y,
+                       momentum_z, q0, q1, q2, q3, tau):
     """The exact flow over ``tau`` of the part pi_k^2 / (2 I_k) of the free rigid body's
     kinetic energy, k = ``axis`` (Miller, Eleftheriou, Pattnaik, Ndirango, Newns and
     Martyna, J. Chem. Phys. 116 (2002) 8649, NO_SQUISH; in rotation form, Dullweber,
     Leimkuhler and McLachlan, J. Chem. Phys. 107 (1997) 5840): the body turns about its axis
     k by phi = tau pi_k / I_k, q <- q (cos phi/2, sin phi/2 e_k), and the body-frame angular
     momentum turns the other way, pi <- R_k(phi)^T pi, so R(q) pi (the world-frame angular
-    momentum) is unchanged. ``momentum`` (3,) and ``orientation`` (4,) in place."""
-    angle = tau * momentum[axis] / inertia[axis]
+    momentum) is unchanged. Returns the new (pi_x, pi_y, pi_z, q0, q1, q2, q3). Numbers,
+    not rows of the clumps' arrays: a row view is reference-counted, two atomic operations
+    per view and call (docs/performance.md, "Reference counting")."""
+    # pi_k, I_k and the two other components pi_i, pi_j, (i, j) = (k + 1, k + 2) mod 3
+    if axis == 0:
+        momentum, inertia, first, second = momentum_x, inertia_x, momentum_y, momentum_z
+    elif axis == 1:
+        momentum, inertia, first, second = momentum_y, inertia_y, momentum_z, momentum_x
+    else:
+        momentum, inertia, first, second = momentum_z, inertia_z, momentum_x, momentum_y
+    angle = tau * momentum / inertia
     half_cosine = math.cos(0.5 * angle)
     half_sine = math.sin(0.5 * angle)
     # cos phi and sin phi from the half angle (double-angle formulas): one sine and cosine
     # per turn, not two (they were most of the clump kernels' time)
     cosine = (half_cosine - half_sine) * (half_cosine + half_sine)
     sine = 2.0 * half_sine * half_cosine
-    i = (axis + 1) % 3
-    j = (axis + 2) % 3
-    first = momentum[i]
-    second = momentum[j]
-    momentum[i] = cosine * first + sine * second
-    momentum[j] = cosine * second - sine * first
+    turned_first = cosine * first + sine * second
+    turned_second = cosine * second - sine * first
+    if axis == 0:
+        momentum_y, momentum_z = turned_first, turned_second
+    elif axis == 1:
+        momentum_z, momentum_x = turned_first, turned_second
+    else:
+        momentum_x, momentum_y = turned_first, turned_second
     # the turn (cos phi/2, sin phi/2 e_k), as numbers (no array: see rotation_matrix)
-    product = multiply(orientation[0], orientation[1], orientation[2], orientation[3],
-                       half_cosine, half_sine if axis == 0 else 0.0,
-                       half_sine if axis == 1 else 0.0, half_sine if axis == 2 else 0.0)
-    for component in range(4):
-        orientation[component] = product[component]
+    r0, r1, r2, r3 = multiply(q0, q1, q2, q3, half_cosine, half_sine if axis == 0 else 0.0,
+                              half_sine if axis == 1 else 0.0, half_sine if axis == 2 else 0.0)
+    return momentum_x, momentum_y, momentum_z, r0, r1, r2, r3
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def normalise(orientation):
-    """q / |q| in place (the rounding of the products drifts |q| by ~1e-16 per step)."""
-    norm = math.sqrt(orientation[0] * orientation[0] + orientation[1] * orientation[1]
-                     + orientation[2] * orientation[2] + orientation[3] * orientation[3])
-    for component in range(4):
-        orientation[component] /= norm
+def normalised(q0, q1, q2, q3):
+    """q / |q| (the rounding of the products drifts |q| by ~1e-16 per step)."""
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    return q0 / norm, q1 / norm, q2 / norm, q3 / norm
 
 
 def rotation_matrices(orientations):
