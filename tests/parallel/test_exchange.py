@@ -62,3 +62,30 @@ def test_history_rows_travel_with_their_keys(tracked):
     assert np.array_equal(joined["contact_history"][:, 0], [-4.0, -1.0, 0.0])
     assert joined["impact_energy"].shape[0] == (3 if tracked else 0)
     assert set(joined) == {"keys", *PairHistory.HISTORY_FIELDS}
+
+
+def test_ghost_rows_pack_and_unpack_into_the_rows_they_name():
+    """The per-step ghost update (fragdem.parallel.ghosts): the state of the sent rows arrives
+    in the receiving rows, and nothing else is written."""
+    from fragdem.parallel.ghosts import COLUMNS, pack_ghost_rows, unpack_ghost_rows
+    rng = np.random.default_rng(3)
+    fields = [rng.uniform(-1, 1, (8, 3)) for _ in range(3)] + [rng.uniform(0, 1, 8)
+                                                               for _ in range(2)]
+    sent = np.array([6, 1, 3])
+    buffer = np.empty((3, COLUMNS))
+    pack_ghost_rows(sent, *fields, buffer)
+    targets = [np.zeros((5, 3)) for _ in range(3)] + [np.zeros(5) for _ in range(2)]
+    received = np.array([4, 0, 2])
+    unpack_ghost_rows(received, buffer, *targets)
+    for source, target in zip(fields, targets):
+        assert np.array_equal(target[received], source[sent])
+        assert not np.any(target[[1, 3]])
+
+
+def test_largest_displacement_is_taken_over_the_owned_rows_only():
+    """A ghost's displacement (drifted with forces that are not its own) never decides a
+    build: its owner's does."""
+    from fragdem.parallel.ghosts import largest_owned
+    moved = np.array([0.1, 5.0, 0.3, 0.2])
+    assert largest_owned(moved, np.array([True, False, True, True])) == 0.3
+    assert largest_owned(moved, np.zeros(4, np.bool_)) == 0.0

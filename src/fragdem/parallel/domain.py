@@ -53,6 +53,7 @@ from .communicator import allreduce_array
 from .decomposition import bisection_boxes, ghost_ranks, owner_of
 from .exchange import (append_packed, concatenate_packed, exchange, pack_history,
                        pack_particles, packed_count)
+from .ghosts import GhostUpdate
 from .support import refuse_unsupported
 
 
@@ -149,6 +150,7 @@ class DecomposedRun:
         self.receive_rows: dict[int, np.ndarray] = {}
         self._old_history = None
         self._received_history: list[dict] = []
+        self._ghost_update = None   # (GhostUpdate of the present send and receive rows)
         # counts of this rank: builds, particles that migrated here, history rows they
         # brought, ghosts received at the last build, re-balances, breakage events of its
         # particles (fragdem.parallel.fragments); re-balances above the threshold (of the
@@ -233,38 +235,15 @@ class DecomposedRun:
     def after_drift(self, sim) -> bool:
         """After the drift of a step: whether any rank's particle moved more than skin / 2
         since the build (then every rank rebuilds); else the ghosts take the new positions,
-        velocities, angular velocities and displacements since the build of their owners.
-        One exchange does both: each rank sends every other its largest displacement with
-        the ghosts' new state (which a build then drops; their radii too, which the growth
-        of fragments changes)."""
-        particles = sim.particles
-        moved = sim._moved_since_build()
-        largest = float(moved[self.owned].max(initial=0.0))
-        outgoing = [None] * self.size
-        for rank in range(self.size):
-            if rank == self.rank:
-                continue
-            rows = self.send_rows.get(rank, np.zeros(0, np.int64))
-            outgoing[rank] = (largest, particles.positions[rows], particles.velocities[rows],
-                              particles.angular_velocities[rows], moved[rows],
-                              particles.radii[rows])
-        incoming = exchange(self.comm, outgoing)
-        for item in incoming:
-            if item is not None:
-                largest = max(largest, item[0])
-        if largest > 0.5 * sim.neighbors.skin:
-            return True
-        for rank, item in enumerate(incoming):
-            rows = self.receive_rows.get(rank)
-            if item is None or rows is None:
-                continue
-            particles.positions[rows] = item[1]
-            particles.velocities[rows] = item[2]
-            particles.angular_velocities[rows] = item[3]
-            moved[rows] = item[4]
-            # (growing fragments: their owners grow them, fragdem.fragmentation.stage)
-            particles.radii[rows] = item[5]
-        return False
+        velocities, angular velocities, displacements since the build and radii (which the
+        growth of fragments changes) of their owners (:class:`.ghosts.GhostUpdate`, made
+        once per build for its rows)."""
+        update = self._ghost_update
+        if update is None or not update.serves(self.send_rows, self.receive_rows):
+            update = self._ghost_update = GhostUpdate(self.comm, self.send_rows,
+                                                      self.receive_rows)
+        return update(sim.particles, sim._moved_since_build(), self.owned,
+                      0.5 * sim.neighbors.skin)
 
     # -- a neighbour build ------------------------------------------------------------------------
     def drop_ghosts(self, sim):
