@@ -526,6 +526,32 @@ def test_transfer_rows_finds_each_pair_by_its_ids_in_either_orientation(
             assert flipped[k] == (found[1] != int(pair[0]))
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), count=st.integers(1, 200), repeats=st.integers(1, 4))
+def test_transfer_rows_takes_the_first_row_of_a_pair_listed_more_than_once(seed, count,
+                                                                              repeats):
+    """At a build on several MPI ranks the old rows are a rank's own and those that migrating
+    particles bring, so a pair may be there twice (the same numbers from both ranks): its
+    first row is taken, whatever order the sort left equal keys in."""
+    from fragdem.neighbor import transfer_rows
+    rng = np.random.default_rng(seed)
+    ids = rng.choice(np.arange(1, 30), size=(count, 2))
+    ids = ids[ids[:, 0] != ids[:, 1]]
+    old_pairs = np.concatenate([ids] * repeats)[rng.permutation(ids.shape[0] * repeats)]
+    old_keys = (old_pairs[:, 0].astype(np.int64) << 32) | old_pairs[:, 1]
+    new_pairs = rng.choice(np.arange(1, 30), size=(count, 2))
+    new_pairs = new_pairs[new_pairs[:, 0] != new_pairs[:, 1]]
+    new_keys = np.unique((new_pairs[:, 0].astype(np.int64) << 32) | new_pairs[:, 1])
+    rows, flipped = transfer_rows(old_keys, new_keys)
+    first = {}
+    for row, pair in enumerate(old_pairs):
+        first.setdefault(frozenset(map(int, pair)), (row, int(pair[0])))
+    for k, key in enumerate(new_keys.tolist()):
+        found = first.get(frozenset((key >> 32, key & 0xFFFFFFFF)))
+        assert rows[k] == (-1 if found is None else found[0])
+        assert flipped[k] == (found is not None and found[1] != key >> 32)
+
+
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10**6), ratio=st.floats(1.0, 6.0), periodic=st.booleans())
 def test_the_search_finds_the_same_list_with_and_without_the_branch(seed, ratio, periodic):

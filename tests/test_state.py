@@ -3,6 +3,8 @@ import copy
 import pickle
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fragdem.state import PARTICLE_FIELDS, PairHistory, ParticleArrays
 
@@ -123,6 +125,55 @@ def test_reorder_moves_every_field_as_a_whole_gather_would():
         assert np.array_equal(getattr(particles, name), before[name][order]), name
         assert (not before[name].size
                 or np.shares_memory(getattr(particles, name), particles._buffers[name])), name
+
+
+def _random_fields(seed, count=40):
+    rng = np.random.default_rng(seed)
+    particles = ParticleArrays(capacity=4, wall_count=5, size_classes=3)
+    particles.enable_wall_loads()
+    particles.set_contact_history(3)
+    particles.append(ids=np.arange(count))
+    particles.set_dimension("I", 0)   # (the impact fields: no columns)
+    for name in PARTICLE_FIELDS:
+        values = getattr(particles, name)
+        values[...] = rng.integers(0, 100, values.shape).astype(values.dtype)
+    return particles
+
+
+def _stretches(draw, count):
+    """A permutation of range(count) made of a few stretches of consecutive rows (as the
+    rows of a rank at a build: ghosts and migrants moved in blocks), or any permutation."""
+    from hypothesis import strategies as st
+    if draw(st.booleans()):
+        return np.random.default_rng(draw(st.integers(0, 2**32 - 1))).permutation(count)
+    cuts = sorted(set(draw(st.lists(st.integers(1, count - 1), max_size=5))))
+    pieces = np.split(np.arange(count), cuts)
+    order = draw(st.permutations(range(len(pieces))))
+    return np.concatenate([pieces[k] for k in order])
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), count=st.integers(2, 60))
+def test_reorder_and_remove_of_stretches_equal_the_gathers(data, count):
+    """reorder and remove move stretches of rows in place where there are few
+    (ParticleArrays.reorder, ParticleArrays.remove): every field ends as the gather of its
+    rows, for permutations of a few stretches and any other, and for masks of any kind."""
+    particles = _random_fields(data.draw(st.integers(0, 1000)), count)
+    before = particles.snapshot()
+    order = _stretches(data.draw, count)
+    particles.reorder(order)
+    for name in PARTICLE_FIELDS:
+        assert np.array_equal(getattr(particles, name), before[name][order]), name
+    removed = np.array(data.draw(st.lists(st.booleans(), min_size=count, max_size=count)))
+    if data.draw(st.booleans()):   # (a block: ghosts at the start or the end of the rows)
+        first = data.draw(st.integers(0, count))
+        removed = np.zeros(count, np.bool_)
+        removed[first:first + data.draw(st.integers(0, count))] = True
+    particles.remove(removed)
+    for name in PARTICLE_FIELDS:
+        assert np.array_equal(getattr(particles, name), before[name][order][~removed]), name
+        assert (np.shares_memory(particles._buffers[name], getattr(particles, name))
+                or not getattr(particles, name).size), name
 
 
 def test_remap_lets_each_old_field_go_before_the_next_is_made(monkeypatch):

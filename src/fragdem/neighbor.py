@@ -624,11 +624,20 @@ def transfer_rows(old_keys, new_keys):
     flip = np.zeros(new_plain.shape[0], np.bool_)
     if old_plain.shape[0] == 0:
         return source, flip
-    order = np.argsort(old_plain, kind="stable")
+    # NumPy's default sort (its vectorised quicksort on x86-64: 175,000 keys 3.8 ms against
+    # 19.9 ms stable, on the EPYC host); equal keys (a pair's row from two ranks at a build on
+    # several MPI ranks) then put back in their order of rows, as a stable sort leaves them:
+    # the first row of a pair is the one taken
+    order = np.argsort(old_plain)
     sorted_keys = old_plain[order]
+    equal = np.flatnonzero(sorted_keys[1:] == sorted_keys[:-1])
+    if equal.shape[0]:
+        tied = np.union1d(equal, equal + 1)
+        order[tied] = order[tied][np.lexsort((order[tied], sorted_keys[tied]))]
     # the new keys searched in ascending order: each search starts where the last one ended,
-    # in cache (3.4 million keys: 1.1 s with this sort against 2.2 s without)
-    new_order = np.argsort(new_plain, kind="stable")
+    # in cache (3.4 million keys: 1.1 s with this sort against 2.2 s without; a pair is once
+    # in the new list, and the order of equal keys would not change what is found)
+    new_order = np.argsort(new_plain)
     position = np.empty(new_plain.shape[0], np.int64)
     position[new_order] = np.minimum(np.searchsorted(sorted_keys, new_plain[new_order]),
                                      old_plain.shape[0] - 1)

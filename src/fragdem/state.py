@@ -8,6 +8,8 @@ particle-particle contacts, aligned with the neighbour list and keyed by id pair
 """
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 from numba import njit
 
@@ -72,6 +74,65 @@ PARTICLE_FIELDS = {
     "wall_load_shear": (np.float64, ("L", 3), 0.0),
     "wall_load_history": (np.float64, ("L", "H"), 0.0),
 }
+
+
+#: the most stretches of rows that ParticleArrays.remove and .reorder copy as blocks (more: a
+#: gather of every row)
+FEW_RUNS = 64
+
+
+def true_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends) of the stretches of consecutive true entries of a boolean array."""
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.diff(padded)
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def move_runs_down(buffer: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+    """Rows [starts[k], ends[k]) of a C-contiguous buffer, one stretch after the other, to its
+    first rows, in place (each lands at or before its place, so in order no stretch overwrites
+    one still to move)."""
+    row_bytes = buffer.strides[0] if buffer.size else 0
+    if not row_bytes:
+        return
+    target = 0
+    for start, end in zip(starts.tolist(), ends.tolist()):
+        if start != target:
+            _move_rows(buffer, start, target, end - start)
+        target += end - start
+
+
+def _move_rows(buffer: np.ndarray, source: int, target: int, rows: int):
+    """Rows [source, source + rows) of a C-contiguous buffer to [target, target + rows), the
+    two stretches possibly overlapping: C's memmove, which copies overlapping bytes in either
+    direction without a temporary copy (NumPy makes one where the target lies after the
+    source)."""
+    row_bytes = buffer.strides[0]
+    address = buffer.ctypes.data
+    ctypes.memmove(address + target * row_bytes, address + source * row_bytes, rows * row_bytes)
+
+
+def move_runs(buffer: np.ndarray, first: int, span: np.ndarray, run_starts: np.ndarray,
+              run_ends: np.ndarray):
+    """Rows first + k of a C-contiguous buffer take rows span[k] (a permutation of the rows
+    first .. first + len(span) - 1), given as stretches [run_starts[j], run_ends[j]) of k
+    whose sources are consecutive: every stretch but the longest is copied aside, the longest
+    moved in place (a memmove of the bytes of a one-dimensional view), then the others
+    written to their places."""
+    if not buffer.size:
+        return
+    longest = int(np.argmax(run_ends - run_starts))
+    aside = []
+    for index, (start, end) in enumerate(zip(run_starts.tolist(), run_ends.tolist())):
+        source = int(span[start])
+        if index != longest:
+            aside.append((first + start, buffer[source:source + end - start].copy()))
+    start, end = int(run_starts[longest]), int(run_ends[longest])
+    source, target = int(span[start]), first + start
+    if source != target:
+        _move_rows(buffer, source, target, end - start)
+    for target, rows in aside:
+        buffer[target:target + rows.shape[0]] = rows
 
 
 class ParticleArrays:
@@ -249,26 +310,58 @@ class ParticleArrays:
         return np.concatenate([rows, np.arange(appended.start, appended.stop)])
 
     def remove(self, remove_mask: np.ndarray):
-        """Remove the rows where ``remove_mask`` is true, keeping the survivors' order."""
+        """Remove the rows where ``remove_mask`` is true, keeping the survivors' order.
+
+        Where the survivors lie in few stretches (ghosts and leaving particles at a build on
+        several MPI ranks, particles leaving the domain), each stretch is moved down in place,
+        a memmove of its bytes (:data:`FEW_RUNS` at most); otherwise each field is gathered."""
         keep = ~np.asarray(remove_mask, dtype=bool)
         survivors = int(keep.sum())
-        for name in PARTICLE_FIELDS:
-            buffer = self._buffers[name]
-            buffer[:survivors] = buffer[: self._count][keep]
+        if survivors == self._count:
+            return
+        starts, ends = true_runs(keep)
+        if starts.shape[0] <= FEW_RUNS and all(buffer.flags.c_contiguous
+                                               for buffer in self._buffers.values()):
+            for name in PARTICLE_FIELDS:
+                move_runs_down(self._buffers[name], starts, ends)
+        else:
+            for name in PARTICLE_FIELDS:
+                buffer = self._buffers[name]
+                buffer[:survivors] = buffer[: self._count][keep]
         self._count = survivors
         self._refresh_views()
 
     def reorder(self, order: np.ndarray):
         """Put row ``order[k]`` at row k (a permutation of the live rows).
 
-        A few columns of a field at a time (REORDER_BYTES per row), so that the copy the
-        gather makes is not a whole field: the plane-wall springs alone are 120 bytes per
-        particle with five planes, and a whole copy of them was the peak of a settled bed's
-        memory, at each spatial sort (docs/performance.md, "Memory")."""
+        Only the rows that move are copied: the span from the first to the last k with
+        order[k] != k (the rows of a rank at a build on several MPI ranks mostly keep their
+        places). A few columns of a field at a time (REORDER_BYTES per row), so that the copy
+        is not a whole field: the plane-wall springs alone are 120 bytes per particle with
+        five planes, and a whole copy of them was the peak of a settled bed's memory, at each
+        spatial sort (docs/performance.md, "Memory"). Where the span is made of few stretches
+        of consecutive rows (:data:`FEW_RUNS` at most), they are copied as blocks, else
+        gathered row by row."""
         order = np.asarray(order, dtype=np.int64)
         if order.shape != (self._count,):
             raise ValueError(f"order has shape {order.shape}, expected ({self._count},)")
         count = self._count
+        moved = np.flatnonzero(order != np.arange(count))
+        if moved.shape[0] == 0:
+            return
+        first, last = int(moved[0]), int(moved[-1]) + 1
+        span = order[first:last]   # (a permutation of first..last - 1)
+        breaks = np.flatnonzero(np.diff(span) != 1) + 1
+        run_starts = np.concatenate([[0], breaks])
+        run_ends = np.concatenate([breaks, [span.shape[0]]])
+        lengths = run_ends - run_starts
+        if (run_starts.shape[0] <= FEW_RUNS and 4 * (span.shape[0] - lengths.max()) <= span.shape[0]
+                and all(buffer.flags.c_contiguous for buffer in self._buffers.values())):
+            # few stretches, the longest three quarters of the span or more: in place, with
+            # a copy of the other stretches only
+            for name in PARTICLE_FIELDS:
+                move_runs(self._buffers[name], first, span, run_starts, run_ends)
+            return
         for name in PARTICLE_FIELDS:
             live = self._buffers[name][:count]
             columns = live.size // count if count else 0
@@ -279,8 +372,9 @@ class ParticleArrays:
             rows = live.view()
             rows.shape = (count, columns)
             step = max(1, self.REORDER_BYTES // rows.itemsize)
-            for first in range(0, rows.shape[1], step):
-                rows[:, first:first + step] = rows[:, first:first + step][order]
+            for column in range(0, columns, step):
+                part = rows[:, column:column + step]
+                part[first:last] = part[span]
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of every field (used by checkpoints and tests)."""
