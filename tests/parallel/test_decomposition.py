@@ -36,6 +36,47 @@ def test_bisection_balances_the_counts():
     assert np.isfinite(boxes[0, 1, 0]) and np.all(np.isinf(boxes[:, :, 1:]))   # cut normal to x
 
 
+@given(points=point_sets, ranks=st.integers(1, 7), probes=point_sets,
+       size=st.floats(0.01, 0.5))
+@settings(max_examples=100, deadline=None)
+def test_boxes_cut_along_the_sort_cells_tile_space(points, ranks, probes, size):
+    """With the grid of the spatial sort, the boxes still tile space."""
+    boxes = bisection_boxes(points, ranks, (np.full(3, -1.0), size))
+    for sample in (points, probes):
+        inside = np.stack([np.all((sample >= box[0]) & (sample < box[1]), axis=1)
+                           for box in boxes], axis=1)
+        assert np.all(inside.sum(axis=1) == 1)
+
+
+def test_cuts_lie_on_the_faces_of_the_sort_cells_where_the_counts_allow():
+    """Each cut moves to the nearest face of the sort's cells (a rank's rows, in the sort's
+    order, are whole cells), normal to the axis of the most cells, while the counts stay
+    within 2 % of the points of the ratio; then a rank's ghosts are one stretch of rows."""
+    from fragdem.parallel.decomposition import SNAP_TOLERANCE
+    rng = np.random.default_rng(11)
+    points = rng.uniform(0.0, 1.0, (4000, 3)) * [1.0, 1.0, 0.2]
+    low, size = np.zeros(3), 0.025
+    # the sort's order: cells, the axis with the most cells slowest (x and y tie: x)
+    cells = np.floor((points - low) / size).astype(np.int64)
+    counts = cells.max(axis=0) + 1
+    assert counts[0] == counts[1]
+    flat = (cells[:, 0] * counts[1] + cells[:, 1]) * counts[2] + cells[:, 2]
+    points = points[np.argsort(flat, kind="stable")]
+    for ranks in (2, 3, 4):
+        boxes = bisection_boxes(points, ranks, (low, size))
+        share = np.bincount(owner_of(points, boxes), minlength=ranks) / points.shape[0]
+        assert np.all(np.abs(share - 1.0 / ranks) <= 2 * SNAP_TOLERANCE), share
+        faces = boxes[np.isfinite(boxes)] / size
+        assert faces.size and np.allclose(faces, np.rint(faces)), ranks
+    boxes = bisection_boxes(points, 2, (low, size))
+    assert np.isfinite(boxes[0, 1, 0]) and np.all(np.isinf(boxes[:, :, 1:]))   # normal to x
+    owners = owner_of(points, boxes)
+    ghosts = ghost_ranks(points, owners, boxes, size)
+    # the rows of rank 0 (its own and its ghosts) in the sort's order: one stretch
+    local = (owners == 0) | ghosts[:, 0]
+    assert np.count_nonzero(np.diff(local.astype(np.int8)) != 0) == 1
+
+
 def test_distance_to_box_is_the_euclidean_distance():
     box = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
     points = np.array([[0.5, 1.0, 1.0], [2.0, 1.0, 1.0], [2.0, 3.0, 4.0], [-1.0, -2.0, 1.0]])

@@ -12,24 +12,49 @@ from __future__ import annotations
 import numpy as np
 
 
-def bisection_boxes(positions: np.ndarray, ranks: int) -> np.ndarray:
+def bisection_boxes(positions: np.ndarray, ranks: int, grid=None) -> np.ndarray:
     """Recursive coordinate bisection (Berger & Bokhari, IEEE Trans. Comput. 36, 570-580,
     1987): the set of points is cut normal to its longest extent so that the two halves hold
     particles in the ratio of the ranks given to each (floor(P/2) : ceil(P/2)), and each half
     is cut again until one box per rank is left. Returns ``boxes`` (P, 2, 3), outer faces at
     +-inf. ``ranks`` >= 1; the cut of a set without points (or of one coordinate only) is at
-    its middle, so that every rank gets a box."""
+    its middle, so that every rank gets a box.
+
+    ``grid``: (lower corner, cell size) of the cells of the spatial sort, which orders the
+    rows (the axis with the most cells slowest). Each cut is then normal to the axis of the
+    set's longest extent in cells (ties: the first, as the sort takes them) and moved to the
+    nearest face of the cells, where that leaves the counts within :data:`SNAP_TOLERANCE` of
+    the set's points of the ratio: a rank's rows, in the sort's order, are then whole cells,
+    and its ghosts and the particles it sends a few stretches of rows, which the builds
+    copy as blocks (``ParticleArrays.remove`` and ``.reorder``). The boxes decide only where
+    a particle's rows are kept, never a result."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     ranks = int(ranks)
     if ranks < 1:
         raise ValueError(f"ranks = {ranks} is out of range: must be >= 1")
     boxes = np.empty((ranks, 2, 3))
     whole = np.array([np.full(3, -np.inf), np.full(3, np.inf)])
-    _bisect(positions, whole, 0, ranks, boxes)
+    _bisect(positions, whole, 0, ranks, boxes, grid)
     return boxes
 
 
-def _bisect(points, box, first, ranks, boxes):
+#: the largest change of a cut's counts, as a fraction of the points cut, that moving the cut to
+#: a face of the sort's cells may make (bisection_boxes)
+SNAP_TOLERANCE = 0.02
+
+
+def _snapped(coordinates, split, cut, low, size):
+    """The face of the cells (``low`` + k ``size``) nearest to ``cut``, if it leaves the count
+    below it within SNAP_TOLERANCE of ``split`` (and points on both sides), else ``cut``."""
+    face = low + np.rint((cut - low) / size) * size
+    below = int(np.searchsorted(coordinates, face, side="left"))
+    if 0 < below < coordinates.shape[0] and \
+            abs(below - split) <= SNAP_TOLERANCE * coordinates.shape[0]:
+        return face
+    return cut
+
+
+def _bisect(points, box, first, ranks, boxes, grid=None):
     """Cut ``box`` (with ``points`` inside) for the ``ranks`` ranks from ``first`` on."""
     if ranks == 1:
         boxes[first] = box
@@ -37,7 +62,10 @@ def _bisect(points, box, first, ranks, boxes):
     low_ranks = ranks // 2
     if points.shape[0]:
         extent = points.max(axis=0) - points.min(axis=0)
-        axis = int(np.argmax(extent))
+        if grid is None:
+            axis = int(np.argmax(extent))
+        else:
+            axis = int(np.argmax(np.floor(extent / grid[1])))
         coordinates = np.sort(points[:, axis], kind="stable")
         # the first particle of the upper part: low_ranks / ranks of the points lie below
         split = (points.shape[0] * low_ranks) // ranks
@@ -48,6 +76,8 @@ def _bisect(points, box, first, ranks, boxes):
             # go to the upper part, so the counts differ from the ratio only where points
             # share the coordinate of the cut)
             cut = 0.5 * (coordinates[split - 1] + coordinates[min(split, coordinates.size - 1)])
+            if grid is not None:
+                cut = _snapped(coordinates, split, cut, grid[0][axis], grid[1])
     else:
         # no points: a cut inside the box along x (its middle, or 1 from its one finite face)
         axis = 0
@@ -64,8 +94,8 @@ def _bisect(points, box, first, ranks, boxes):
     lower[1, axis] = cut
     upper[0, axis] = cut
     below = points[:, axis] < cut
-    _bisect(points[below], lower, first, low_ranks, boxes)
-    _bisect(points[~below], upper, first + low_ranks, ranks - low_ranks, boxes)
+    _bisect(points[below], lower, first, low_ranks, boxes, grid)
+    _bisect(points[~below], upper, first + low_ranks, ranks - low_ranks, boxes, grid)
 
 
 def owner_of(positions: np.ndarray, boxes: np.ndarray) -> np.ndarray:

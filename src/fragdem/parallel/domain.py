@@ -151,6 +151,9 @@ class DecomposedRun:
         self._old_history = None
         self._received_history: list[dict] = []
         self._ghost_update = None   # (GhostUpdate of the present send and receive rows)
+        # (lower corner, cell size) of the last spatial sort's cells (None before the first
+        # on these ranks): the boxes are cut along their faces (bisection_boxes)
+        self._sort_grid = None
         # counts of this rank: builds, particles that migrated here, history rows they
         # brought, ghosts received at the last build, re-balances, breakage events of its
         # particles (fragdem.parallel.fragments); re-balances above the threshold (of the
@@ -365,6 +368,8 @@ class DecomposedRun:
         if float(counts.prod()) * bound >= 2.0 ** 62:
             raise ValidationError(f"the spatial sort of {bound} particles in {counts.tolist()} "
                                   "cells on several ranks is out of range: set sort_every = 0")
+        # (the cells' lower corner and size: the cuts of the boxes go along their faces)
+        self._sort_grid = (low, reach)
         combined = flat * bound + self.order_key
         everyone = np.sort(np.concatenate(self.comm.allgather(combined)))
         self.order_key = np.searchsorted(everyone, combined).astype(np.int64)
@@ -380,7 +385,7 @@ class DecomposedRun:
         """Re-balance: the boxes cut anew by particle count (recursive coordinate bisection
         of the positions of all ranks' owned particles; collective)."""
         everyone = np.concatenate(self.comm.allgather(sim.particles.positions))
-        self.boxes = bisection_boxes(everyone, self.size)
+        self.boxes = bisection_boxes(everyone, self.size, self._sort_grid)
         self.statistics["rebalances"] += 1
         owners = owner_of(everyone, self.boxes)
         owners[owners < 0] = 0   # (not finite: counted somewhere, the guard stops the run)
