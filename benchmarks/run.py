@@ -3,14 +3,22 @@
   python benchmarks/run.py                       # 20k spheres, 1 thread, plain hertz
   python benchmarks/run.py --sizes 20k 100k --threads 1 2 --liggghts
   python benchmarks/run.py --models hertz bruchmueller breaking --sizes 20k
+  python benchmarks/run.py --sizes 100k --ranks 1 2 --liggghts   # MPI ranks, 1 thread each
 
 Each fragdem case runs in a fresh process (benchmarks/settle.py) so peak memory is its own; with
 --liggghts the LIGGGHTS Debian package runs the same data file in the same invocation (serial for
 1 thread, mpirun -np 2 for 2), and the table shows the ratio of particle-steps per second.
-Memory: "B/part" is the peak RSS above the code's own floor (the same kernels running 3 spheres:
-benchmarks/memory_floor.py; for LIGGGHTS in.liggghts on 3 spheres) per particle, for both codes
-(benchmarks/memory_tally.py says where fragdem's go). Tests
-never assert on time; this script only reports.
+With --ranks, fragdem runs under the MPI launcher of this Python (the mpich wheel's mpiexec
+beside it, else mpiexec or mpirun on PATH) with one thread per rank, LIGGGHTS on as many ranks,
+and the table's "thr" column is the ranks; with 1 among them, the speed-up of each rank count
+over one rank follows, for both codes.
+
+Memory: "B/part" is the peak RSS above the code's own floor (the same kernels running 3
+spheres: benchmarks/memory_floor.py; for LIGGGHTS in.liggghts on 3 spheres) per particle, for
+both codes (on several ranks: the largest process over the particles of a rank, against the
+serial floor, which leaves out what an MPI library adds to a process;
+benchmarks/memory_tally.py says where fragdem's go). Tests never assert on time; this script
+only reports.
 
 On a shared host whose speed drifts (the development VM's ran at half speed for minutes at a
 time), ``--repeat R`` runs each LIGGGHTS/fragdem pair R times, one right after the other: the
@@ -33,8 +41,8 @@ HERE = Path(__file__).resolve().parent
 # is a bed 10 spheres deep, so that the cost per particle compares like with like (a bed twice as
 # deep has twice the pressure at its floor and, after the 10,000 settling steps, twice the kinetic
 # energy: 100,000 spheres 20 deep made 308 neighbour builds while settling against 225 10 deep)
-DIMENSIONS = {"10k": (50, 20, 10), "20k": (50, 40, 10), "100k": (100, 100, 10),
-              "1m": (400, 250, 10)}
+DIMENSIONS = {"10k": (50, 20, 10), "20k": (50, 40, 10), "50k": (100, 50, 10),
+              "100k": (100, 100, 10), "1m": (400, 250, 10)}
 LIGGGHTS_SIZES = ("20k", "100k")   # the sizes that run_one.sh of the reference case knows
 
 
@@ -105,19 +113,43 @@ def bytes_per_particle(peak_mb: float, floor_mb: float, particles: float) -> flo
     return (peak_mb - floor_mb) * 2.0 ** 20 / particles
 
 
-def run_fragdem(data: Path, threads: int, model: str, settle: int, steps: int) -> dict:
+def mpi_launcher(ranks: int) -> list[str]:
+    """The command that starts ``ranks`` processes of this Python under MPI: the mpiexec beside
+    it (the mpich wheel of ``fragdem[mpi]``), else mpiexec or mpirun on PATH, with the options
+    Open MPI needs as root and for more ranks than cores."""
+    beside = Path(sys.executable).parent / "mpiexec"
+    found = str(beside) if beside.exists() else (shutil.which("mpiexec") or shutil.which("mpirun"))
+    if found is None:
+        raise SystemExit("--ranks: no MPI launcher found (pip install \"fragdem[mpi]\")")
+    command = [found, "-n", str(ranks)]
+    version = subprocess.run([found, "--version"], capture_output=True, text=True)
+    if "Open MPI" in version.stdout + version.stderr:
+        command += ["--oversubscribe"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
+    return command
+
+
+def run_fragdem(data: Path, threads: int, model: str, settle: int, steps: int,
+                ranks: int = 1) -> dict:
+    """settle.py in a fresh process (``ranks`` > 1: that many MPI processes of one thread)."""
     env = dict(os.environ, NUMBA_NUM_THREADS=str(max(threads, 1)))
-    output = subprocess.run([sys.executable, str(HERE / "settle.py"), str(data), "--threads",
-                             str(threads), "--model", model, "--settle", str(settle), "--steps",
-                             str(steps)], check=True, capture_output=True, text=True, env=env)
+    launcher = mpi_launcher(ranks) if ranks > 1 else []
+    output = subprocess.run(launcher + [sys.executable, str(HERE / "settle.py"), str(data),
+                                        "--threads", str(threads), "--model", model, "--settle",
+                                        str(settle), "--steps", str(steps)],
+                            check=True, capture_output=True, text=True, env=env)
     return json.loads(output.stdout.strip().splitlines()[-1])
 
 
 def run_liggghts(work: Path, size: str, ranks: int, settle: int, steps: int) -> dict:
     if shutil.which("liggghts") is None:
         raise SystemExit("liggghts not found: apt-get install -y liggghts time openmpi-bin")
+    # the system's mpirun (Open MPI, which the Debian package is built against), not the MPI
+    # launcher of a virtual environment this script may run in
+    bin_folder = str(Path(sys.executable).parent)
+    path = os.pathsep.join(folder for folder in os.environ.get("PATH", "").split(os.pathsep)
+                           if folder != bin_folder)
     subprocess.run(["bash", str(work / "run_one.sh"), "lig", size, str(ranks), str(settle),
-                    str(steps)], check=True, capture_output=True)
+                    str(steps)], check=True, capture_output=True, env=dict(os.environ, PATH=path))
     tag = f"lig_{size}_np{ranks}"
     log = (work / "results" / f"log_{tag}.txt").read_text()
     loops = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms",
@@ -203,6 +235,24 @@ def print_row(row: dict, model: str, threads: int, repeat: int):
               f" highest centre {ours['max_z']:.6f} / {theirs['max_z']:.6f} m", flush=True)
 
 
+def print_rank_speedups(rows: list[dict]):
+    """Each rank count's particle-steps per second over one rank's, for fragdem and (where it
+    ran) LIGGGHTS, per model."""
+    for row in rows:
+        ranks = row["layout"]["ranks"]
+        single = next((other for other in rows if other["layout"]["ranks"] == 1
+                       and other["case"] == row["case"]), None)
+        if ranks == 1 or single is None:
+            continue
+        line = (f"{row['case']:13s} {ranks} ranks / 1 rank: fragdem "
+                f"{row['particle_steps_per_s'] / single['particle_steps_per_s']:.2f}x")
+        if "liggghts" in row and "liggghts" in single:
+            speedup = (row["liggghts"]["particle_steps_per_s"]
+                       / single["liggghts"]["particle_steps_per_s"])
+            line += f", LIGGGHTS {speedup:.2f}x"
+        print(line, flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=["20k"], choices=sorted(DIMENSIONS))
@@ -214,12 +264,17 @@ def main(argv=None):
     parser.add_argument("--liggghts", action="store_true", help="run LIGGGHTS beside fragdem")
     parser.add_argument("--reference", help="folder of the settled-bed reference case "
                         "(default: benchmarks/settled_bed)")
+    parser.add_argument("--ranks", nargs="+", type=int,
+                        help="MPI ranks of one thread each instead of --threads (fragdem under "
+                        "its MPI launcher, LIGGGHTS on as many ranks)")
     parser.add_argument("--json", help="also write the rows to this JSON file")
     parser.add_argument("--repeat", type=int, default=1,
                         help="run each LIGGGHTS/fragdem pair this many times (medians)")
     args = parser.parse_args(argv)
     work = work_folder(reference_folder(args.reference))
     rows = []
+    if args.ranks is not None and (min(args.ranks) < 1):
+        parser.error(f"--ranks = {args.ranks}: each must be at least 1")
     if args.repeat < 1:
         parser.error(f"--repeat = {args.repeat} must be at least 1")
     if args.liggghts and set(args.sizes) - set(LIGGGHTS_SIZES):
@@ -233,23 +288,31 @@ def main(argv=None):
     liggghts_floor = liggghts_floor_mb(work) if args.liggghts else None
     for size in args.sizes:
         data = data_file(work, size)
-        for threads in args.threads:
+        # (threads, ranks) of each row: threads of one process, or ranks of one thread each
+        layouts = ([(1, ranks) for ranks in args.ranks] if args.ranks is not None
+                   else [(threads, 1) for threads in args.threads])
+        for threads, ranks in layouts:
             runs = {model: [] for model in args.models}   # (fragdem, LIGGGHTS or None)
             for _ in range(args.repeat):
                 reference = None
                 if args.liggghts:
-                    reference = run_liggghts(work, size, threads, args.settle, args.steps)
+                    processes = max(threads, ranks)
+                    reference = run_liggghts(work, size, processes, args.settle, args.steps)
                     reference.update(floor_mb=liggghts_floor, bytes_per_particle=(
                         bytes_per_particle(reference["peak_rss_mb"], liggghts_floor,
-                                           reference["N"] / threads)))
+                                           reference["N"] / processes)))
                 for model in args.models:
-                    result = run_fragdem(data, threads, model, args.settle, args.steps)
+                    result = run_fragdem(data, threads, model, args.settle, args.steps, ranks)
+                    # (on several ranks: the largest process over the particles of a rank)
                     result.update(floor_mb=floor, bytes_per_particle=bytes_per_particle(
-                        result["peak_rss_mb"], floor, result["N"]))
+                        result["peak_rss_mb"], floor, result["N"] / ranks))
                     runs[model].append((result, reference))
             for model in args.models:
                 rows.append(summary(runs[model], size))
-                print_row(rows[-1], model, threads, args.repeat)
+                rows[-1]["layout"] = {"threads": threads, "ranks": ranks}
+                print_row(rows[-1], model, max(threads, ranks), args.repeat)
+        if args.ranks is not None and 1 in args.ranks:
+            print_rank_speedups([row for row in rows if row["size"] == size])
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
 

@@ -4,6 +4,9 @@
          [--model hertz|bruchmueller|breaking|rolling_cohesion]
 
 Prints one JSON line: N, threads, ms/step and particle-steps/s of the timed phase, peak RSS.
+Under an MPI launcher (``mpiexec -n P python benchmarks/settle.py ...``, as ``run.py --ranks``
+starts it) the numbers are of the whole run: particles summed over the ranks, the largest
+peak RSS of a rank ("ranks" says how many), printed by rank 0.
 ``bruchmueller`` uses model hertz/fragmentation/bruchmueller with a breakable material whose
 threshold is never reached; ``breaking`` makes particles break (breakage-heavy case); ``rolling_cohesion`` adds rolling
 friction epsd2 (mu_r = 0.05) and cohesion sjkr (1e4 J/m^3, a fifth of the weight of a sphere
@@ -75,6 +78,21 @@ def build(path, threads, model):
     return sim
 
 
+def particle_count(sim) -> int:
+    """The particles of the whole run (on several MPI ranks: the owned ones summed)."""
+    decomposed = sim._decomposition
+    return sim.particles.count if decomposed is None else decomposed.owned_count()
+
+
+def maximum_op(sim):
+    """The reduction "max" of the run's communicator (mpi4py's MPI.MAX; the serial stand-in
+    ignores it)."""
+    if sim.comm.Get_size() == 1:
+        return None
+    from mpi4py import MPI
+    return MPI.MAX
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data")
@@ -89,25 +107,34 @@ def main(argv=None):
     sim.run(1, progress=False)
     first_step = time.perf_counter() - started
     sim.run(args.settle - 1, progress=False)
-    timed_count = sim.particles.count
+    timed_count = particle_count(sim)
+    sim.comm.Barrier()   # (on several ranks: all start the timed phase together)
     timed_start = time.perf_counter()
     sim.run(args.steps, progress=False)
     elapsed = time.perf_counter() - timed_start
     # particles breaking change the count: use the mean of the timed phase's start and end
-    mean_count = 0.5 * (timed_count + sim.particles.count)
-    peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    end_count = particle_count(sim)
+    mean_count = 0.5 * (timed_count + end_count)
+    peak_rss_mb = sim.comm.allreduce(
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=maximum_op(sim))
+    translational, rotational = sim.kinetic_energy()
+    highest = sim.comm.allreduce(float(sim.particles.positions[:, 2].max(initial=-1.0)),
+                                 op=maximum_op(sim))
     result = {"case": args.model, "N": count, "threads": sim.threads,
+              "ranks": sim.comm.Get_size(),
               "ms_per_step": 1e3 * elapsed / args.steps,
               "particle_steps_per_s": mean_count * args.steps / elapsed,
               "peak_rss_mb": peak_rss_mb, "first_step_s": first_step,
-              "particles_end": sim.particles.count,
-              "kinetic_energy": sum(sim.kinetic_energy()),
+              "particles_end": end_count,
+              "kinetic_energy": translational + rotational,
               # the state at the end, as LIGGGHTS' thermo output of in.liggghts prints it
               # (ke, c_rke, v_zmax): to see that both codes ran the same physics
-              "translational_energy": sim.kinetic_energy()[0],
-              "rotational_energy": sim.kinetic_energy()[1],
-              "max_z": float(sim.particles.positions[:, 2].max()),
+              "translational_energy": translational,
+              "rotational_energy": rotational,
+              "max_z": highest,
               "neighbor_builds": sim.neighbors.builds}
+    if sim.comm.Get_rank() != 0:
+        return 0
     print(json.dumps(result))
     return 0
 
