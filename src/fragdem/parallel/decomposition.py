@@ -1,6 +1,6 @@
 """Sub-domains of a decomposed run: recursive coordinate bisection by particle count, the owner
-of a position, and the ranks on which a particle is a ghost. NumPy functions of positions and
-boxes, testable without MPI.
+of a position, and the ranks on which a particle is a ghost. Functions of positions and boxes
+(NumPy, and a numba kernel for the table of ghosts), testable without MPI.
 
 A decomposition is an array ``boxes`` of shape (P, 2, 3): rank r owns the points x with
 ``boxes[r, 0] <= x < boxes[r, 1]`` on every axis. The boxes tile all of space (the outer faces
@@ -9,7 +9,10 @@ the region the cuts were made in.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 
 def bisection_boxes(positions: np.ndarray, ranks: int, grid=None) -> np.ndarray:
@@ -134,12 +137,33 @@ def ghost_ranks(positions: np.ndarray, owners: np.ndarray, boxes: np.ndarray,
     closer than ``cutoff`` to r's box. With ``cutoff`` the largest pair reach of the
     neighbour list (2 R_max + skin), every partner of a rank's own particles is there (a
     ghost is sent once, at its own position: the contact kernels take the minimum image)."""
-    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
     ghosts = np.zeros((positions.shape[0], boxes.shape[0]), np.bool_)
     shifts = periodic_shifts(periodic, box_length)
-    for rank in range(boxes.shape[0]):
-        near = np.zeros(positions.shape[0], np.bool_)
-        for shift in shifts:
-            near |= distance_to_box(positions + shift, boxes[rank]) < cutoff
-        ghosts[:, rank] = near & (owners != rank)
+    _mark_ghosts(positions, np.ascontiguousarray(owners, dtype=np.int64),
+                 np.ascontiguousarray(boxes, dtype=np.float64), float(cutoff), shifts, ghosts)
     return ghosts
+
+
+@njit(cache=True, error_model="numpy")
+def _mark_ghosts(positions, owners, boxes, cutoff, shifts, ghosts):
+    """ghosts[n, r] = True where rank r does not own particle n and an image of it (shifts)
+    lies closer than ``cutoff`` to box r (the Euclidean distance of distance_to_box; a
+    coordinate that is not finite is near no box). One pass over the particles, no
+    temporary arrays (at a build on every rank)."""
+    for n in range(positions.shape[0]):
+        for rank in range(boxes.shape[0]):
+            if owners[n] == rank:
+                continue
+            for image in range(shifts.shape[0]):
+                gap_squared = 0.0
+                for axis in range(3):
+                    x = positions[n, axis] + shifts[image, axis]
+                    if not math.isfinite(x):
+                        gap_squared = math.inf
+                        break
+                    gap = max(boxes[rank, 0, axis] - x, x - boxes[rank, 1, axis], 0.0)
+                    gap_squared += gap * gap
+                if math.sqrt(gap_squared) < cutoff:
+                    ghosts[n, rank] = True
+                    break
