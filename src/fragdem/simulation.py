@@ -1148,7 +1148,7 @@ class Simulation:
                                    None if decomposed is None else decomposed.extent(),
                                    clump_step.groups(self))
         if decomposed is not None:
-            transfer = decomposed.history_sources(self)
+            transfer = decomposed.history_sources(self, transfer)
         history = self.pair_history
         history.remap(*transfer)   # (source rows, orientation changed)
         # pairs apart at the build may be skipped from now on: their history must be clean

@@ -25,9 +25,9 @@ its sums, so re-balancing changes no result.
 
 History of a contact: the row of a pair that has an owned particle on a rank is that of the
 serial run (its two particles are exact at every step, and it was exact at the build). At a
-build the history rows a rank keeps are those, with the rows that migrating particles bring
-from their old rank; the new pairs take theirs by id key (:meth:`DecomposedRun.
-history_sources`).
+build the new pairs take those rows of the rank's last list (found by each particle's row
+there, as a serial build finds them), and the pairs not found there the rows that migrating
+particles brought from their old rank, by id key (:meth:`DecomposedRun.history_sources`).
 
 Particles made inside a run (fragments, :mod:`.fragments`; fed particles, :mod:`.feeds`) are
 appended to the owned rows with places in the serial order after every particle of every
@@ -149,6 +149,8 @@ class DecomposedRun:
         self.send_rows: dict[int, np.ndarray] = {}
         self.receive_rows: dict[int, np.ndarray] = {}
         self._old_history = None
+        # (which pairs of the last list had a particle owned here; None: no valid list)
+        self._old_pairs_owned = None
         self._received_history: list[dict] = []
         self._ghost_update = None   # (GhostUpdate of the present send and receive rows)
         # (lower corner, cell size) of the last spatial sort's cells (None before the first
@@ -250,21 +252,26 @@ class DecomposedRun:
 
     # -- a neighbour build ------------------------------------------------------------------------
     def drop_ghosts(self, sim):
-        """First part of a build: keep the history rows of the pairs that have an owned
-        particle (by key), then drop the ghost rows."""
+        """First part of a build: hold on to the history table of the list (its pairs with an
+        owned particle are exact, :meth:`history_sources`), then drop the ghost rows."""
         particles = sim.particles
         neighbors = sim.neighbors
         history = sim.pair_history
-        rows = np.zeros(0, np.int64)
-        keys = np.zeros(0, np.int64)
+        self._old_pairs_owned = None
         # (rows appended since the build, fragments: the list's rows kept their places)
         if (neighbors is not None and neighbors.pair_count
                 and history.shear.shape[0] == neighbors.pair_count
                 and neighbors.owned_start.shape[0] - 1 <= particles.count
                 and self.owned.shape[0] == particles.count):
-            keys = neighbors.keys
-            rows = np.flatnonzero(self.owned[neighbors.pair_i] | self.owned[neighbors.pair_j])
-        self._old_history = pack_history(history, keys, rows)
+            # the table itself, not a copy (the remap after the search lets it go)
+            self._old_history = {"keys": neighbors.keys,
+                                 **{name: getattr(history, name)
+                                    for name in PairHistory.HISTORY_FIELDS}}
+            self._old_pairs_owned = (self.owned[neighbors.pair_i]
+                                     | self.owned[neighbors.pair_j])
+        else:
+            empty = np.zeros(0, np.int64)
+            self._old_history = pack_history(history, empty, empty)
         particles.remove(~self.owned)
         self.order_key = self.order_key[self.owned]
         self.owned = np.ones(particles.count, np.bool_)
@@ -334,18 +341,44 @@ class DecomposedRun:
     def extent(self) -> GlobalExtent:
         return GlobalExtent(self.comm, self.owned)
 
-    def history_sources(self, sim):
-        """After the search: the history the new pairs take (the rows kept at
-        :meth:`drop_ghosts` and those the migrated particles brought), made the old table of
-        ``sim.pair_history``; returns (source rows, orientation changed) for its remap."""
+    def history_sources(self, sim, transfer):
+        """After the search: the history the new pairs take, made the old table of
+        ``sim.pair_history``; returns (source rows, orientation changed) for its remap.
+        ``transfer``: the build's own, the rows of the last list (by each particle's row
+        there, :func:`fragdem.neighbor.transfer_rows_mapped`). A row of the last list counts
+        only where the pair had a particle owned here (its history is exact; a pair of two
+        ghosts is another rank's); the pairs not found there take the rows that migrating
+        particles brought, by id key. Where the last list was not valid, every pair is
+        looked up by key among the migrants' rows."""
         history = sim.pair_history
-        pieces = [self._old_history] + self._received_history
-        old = concatenate_packed(pieces) if len(pieces) > 1 else pieces[0]
-        for name in PairHistory.HISTORY_FIELDS:
-            setattr(history, name, old[name])
-        self._old_history = None
+        old = self._old_history
+        owned_pairs = self._old_pairs_owned
+        received = (concatenate_packed(self._received_history)
+                    if self._received_history else None)
+        self._old_history = self._old_pairs_owned = None
         self._received_history = []
-        return transfer_rows(old["keys"], sim.neighbors.keys)
+        new_keys = sim.neighbors.keys
+        if owned_pairs is None:
+            table = concatenate_packed([old, received]) if received is not None else old
+            for name in PairHistory.HISTORY_FIELDS:
+                setattr(history, name, table[name])
+            return transfer_rows(table["keys"], new_keys)
+        source, flip = transfer
+        taken = np.flatnonzero(source >= 0)
+        stale = taken[~owned_pairs[source[taken]]]
+        source[stale] = -1
+        flip[stale] = False
+        table = old
+        if received is not None and received["keys"].shape[0]:
+            missing = np.flatnonzero(source < 0)
+            found, flipped = transfer_rows(received["keys"], new_keys[missing])
+            hit = found >= 0
+            source[missing[hit]] = old["keys"].shape[0] + found[hit]
+            flip[missing[hit]] = flipped[hit]
+            table = concatenate_packed([old, received])
+        for name in PairHistory.HISTORY_FIELDS:
+            setattr(history, name, table[name])
+        return source, flip
 
     def _sort_keys(self, sim):
         """The serial run's spatial sort (Simulation._sort_particles) of the particles of all
@@ -416,8 +449,10 @@ class DecomposedRun:
             for rank in np.unique(owners[leaving]):
                 rows = np.flatnonzero(owners == rank)
                 ids = particles.ids[rows]
-                pairs = np.flatnonzero(np.isin(history_owner, ids)
-                                       | np.isin(history_partner, ids))
+                pairs = np.isin(history_owner, ids) | np.isin(history_partner, ids)
+                if self._old_pairs_owned is not None:
+                    pairs &= self._old_pairs_owned   # (the exact rows: a pair owned here)
+                pairs = np.flatnonzero(pairs)
                 outgoing[int(rank)] = (
                     pack_particles(particles, rows, {"order_key": self.order_key}),
                     {name: values[pairs] if values.shape[0] == old["keys"].shape[0]
