@@ -77,9 +77,9 @@ def main(argv=None):
     parser.add_argument("--fixed", type=float, default=0.13e-3,
                         help="s per step of Python and launches on a rank (2,000 spheres on "
                         "2 ranks: 0.17-0.19 ms/step against 0.11 serial)")
-    parser.add_argument("--build-per-row", type=float, default=1.8e-6,
+    parser.add_argument("--build-per-row", type=float, default=0.9e-6,
                         help="s per row that a build on ranks costs beyond the serial build "
-                        "(116 ms for 51k rows against 45 ms for 100k serial)")
+                        "(68 ms for 51k rows against 45 ms for 100k serial)")
     parser.add_argument("--build-every", type=float, default=77.0,
                         help="steps between builds (settled bed: 13 in 1,000)")
     parser.add_argument("--sort-every", type=float, default=1000.0)
