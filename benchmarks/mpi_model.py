@@ -16,11 +16,12 @@ pair reach c around it: g = density ((L + 2c)^3 - L^3). Per step, a rank
 * pays a fixed cost (the Python between the kernels, the kernel launches);
 * at a neighbour build (every ``build_every`` steps) pays ``build_per_row`` per row on top of
   the serial build;
-* and, as fragdem is built today, does three things whose cost grows with N, not n: at each
+* at every build sends the particle counts of its occupied cells to the ranks that sum them
+  (the crowding test of the neighbour grid; an alltoall, one message to every rank);
+* and, as fragdem is built today, does one thing whose cost grows with N, not n: at each
   spatial sort (every ``sort_every`` steps) every rank gathers every particle's sort key and
-  sorts them (the serial order), and the re-balance that comes with it gathers every
-  position and bisects them; at every build the crowding test of the neighbour grid sums an
-  integer per cell of the whole grid over the ranks (an Allreduce of about N integers).
+  sorts them (the serial order). The re-balance at a sort gathers at most ``cut_sample``
+  positions and bisects them.
 
 The efficiency is t_p n / (time of a step), the share of a step spent on the rank's own
 particles' physics.
@@ -48,15 +49,19 @@ def step_costs(particles: float, ranks: int, args) -> dict:
                             if ranks > 1 else 0.0),
     }
     if ranks > 1:
-        # every key (8 bytes) and every position (24 bytes) gathered on every rank, one sort of
-        # the N keys and one of the N coordinates per level of the bisection
+        # every key (8 bytes) gathered on every rank and sorted; the re-cut gathers the
+        # positions (24 bytes), all of them or a sample of CUT_SAMPLE, and sorts them once per
+        # level of the bisection
         levels = math.ceil(math.log2(ranks))
-        parts["sort and re-cut, O(N)"] = (
-            particles * 32.0 / args.bandwidth + (1 + levels) * args.sort_per_key * particles
-        ) / args.sort_every
-        # one int64 per cell of the whole grid (cells of about one reach: N / density cells)
-        parts["crowding sum, O(N)"] = (particles / args.density * 8.0 / args.bandwidth
-                                       / args.build_every)
+        sample = min(particles, args.cut_sample)
+        parts["sort keys, O(N)"] = (particles * 8.0 / args.bandwidth
+                                    + args.sort_per_key * particles) / args.sort_every
+        parts["re-cut, O(sample)"] = (sample * 24.0 / args.bandwidth
+                                      + levels * args.sort_per_key * sample) / args.sort_every
+        # the crowding test: the counts of a rank's occupied cells (cell, count: 16 bytes,
+        # cells of about one reach) sent to the ranks that sum them, at every build
+        parts["crowding sum"] = (owned / args.density * 16.0 / args.bandwidth
+                                 + (ranks - 1) * args.latency) / args.build_every
     parts["ghosts"] = ghosts
     return parts
 
@@ -83,6 +88,8 @@ def main(argv=None):
     parser.add_argument("--build-every", type=float, default=77.0,
                         help="steps between builds (settled bed: 13 in 1,000)")
     parser.add_argument("--sort-every", type=float, default=1000.0)
+    parser.add_argument("--cut-sample", type=float, default=2 ** 20,
+                        help="positions a re-cut gathers at most (DecomposedRun.CUT_SAMPLE)")
     parser.add_argument("--sort-per-key", type=float, default=30e-9,
                         help="s per key of NumPy's sort at 10^7 keys (175k keys: 3.8 ms)")
     # assumed for a cluster
@@ -100,13 +107,13 @@ def main(argv=None):
         ghosts = parts.pop("ghosts")
         total = sum(parts.values())
         own = parts["own particles"]
-        global_parts = sum(value for name, value in parts.items() if "O(N)" in name)
+        global_parts = sum(value for name, value in parts.items() if "O(" in name)
         owned = args.particles / ranks
         print(f"N = {args.particles:.3g} on {ranks} ranks: {owned:,.0f} particles and "
               f"{ghosts:,.0f} ghosts per rank ({ghosts / owned:.1%})")
         for name, value in parts.items():
             print(f"  {name:24s} {1e3 * value:9.3f} ms/step  {value / own:7.1%} of the own")
-        print(f"  efficiency {own / total:.1%}; without the O(N) parts "
+        print(f"  efficiency {own / total:.1%}; without the O(N) and O(sample) parts "
               f"{own / (total - global_parts):.1%}")
 
 

@@ -174,6 +174,8 @@ def main(argv=None):
                         help="every sphere starts with this velocity [m/s] along +x too, in a "
                         "box twice as long along x: the bed slides to one side (--outputs: "
                         "thermo.csv)")
+    parser.add_argument("--cut-sample", type=int, default=0,
+                        help="DecomposedRun.CUT_SAMPLE (0: as it is): re-cut from a sample")
     parser.add_argument("--rebalance-threshold",
                         help="Simulation.rebalance_threshold (a number, or none)")
     parser.add_argument("--fail-saving-at", type=int, default=0,
@@ -187,6 +189,9 @@ def main(argv=None):
     if args.sort_every:
         # the spatial sort of a large bed, on a small one (the serial run and the ranks alike)
         fragdem.simulation.SORT_MIN_PARTICLES = 0
+    if args.cut_sample:
+        from fragdem.parallel.domain import DecomposedRun
+        DecomposedRun.CUT_SAMPLE = args.cut_sample
     initial_positions = np.zeros((0, 3))   # (the built simulation's, in id order)
     if args.resume:
         sim = fragdem.Simulation.from_checkpoint(args.resume, threads=args.threads)

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from fragdem.parallel.decomposition import (bisection_boxes, distance_to_box, ghost_ranks,
-                                            owner_of)
+                                            owner_of, regular_sample)
 
 coordinates = st.floats(-1.0, 1.0, allow_nan=False, width=64)
 point_sets = arrays(np.float64, st.tuples(st.integers(0, 60), st.just(3)), elements=coordinates)
@@ -138,3 +138,16 @@ def test_imbalance_is_the_largest_count_over_the_mean():
     assert imbalance([5, 5, 5]) == 1.0
     assert imbalance([0, 0]) == 1.0   # (no particles: balanced)
     assert imbalance([0, 9, 0]) == 3.0
+
+
+@given(count=st.integers(0, 500), wanted=st.integers(1, 600))
+def test_a_regular_sample_takes_every_kth_row_and_at_most_the_count(count, wanted):
+    """The re-cut's sample (DecomposedRun._cut_boxes beyond CUT_SAMPLE): every k-th row from
+    the first, at most ``wanted`` rows, all of them where there are fewer."""
+    points = np.arange(3.0 * count).reshape(count, 3)
+    sample = regular_sample(points, wanted)
+    assert sample.shape[0] == min(count, sample.shape[0]) <= wanted
+    assert sample.shape[0] == count if count <= wanted else sample.shape[0] >= wanted // 2
+    if sample.shape[0] > 1:
+        steps = np.diff(sample[:, 0]) / 3.0
+        assert np.all(steps == steps[0]) and np.array_equal(sample[0], points[0])

@@ -76,6 +76,7 @@ def environment():
 @pytest.mark.parametrize("case", [
     [],                                                      # box walls, cut along z
     ["--periodic", "--nx", "12", "--ny", "3", "--nz", "4"],  # periodic x (the cut) and y
+    ["--cut-sample", "40"],                                  # re-cut from a sample of 40
 ])
 def test_two_ranks_give_the_serial_bits(case, tmp_path):
     command = launcher()

@@ -101,6 +101,14 @@ def _bisect(points, box, first, ranks, boxes, grid=None):
     _bisect(points[~below], upper, first + low_ranks, ranks - low_ranks, boxes, grid)
 
 
+def regular_sample(points: np.ndarray, count: int) -> np.ndarray:
+    """Every k-th row of ``points`` from the first, k = ceil(len / count): at most ``count``
+    rows (all where there are fewer), spread as the rows are (in the spatial sort's order,
+    over the space the points fill)."""
+    every = max(1, -(-points.shape[0] // max(int(count), 1)))
+    return points[::every]
+
+
 def owner_of(positions: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """The rank whose box holds each position (int64; every position has one: the boxes tile
     space). A position that is not finite has no box: -1."""

@@ -42,6 +42,7 @@ gathers the serial run's state (:meth:`DecomposedRun.gathered_state`); a state t
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -50,7 +51,7 @@ from ..errors import ValidationError
 from ..neighbor import transfer_rows
 from ..state import PairHistory
 from .communicator import allreduce_array
-from .decomposition import bisection_boxes, ghost_ranks, owner_of
+from .decomposition import bisection_boxes, ghost_ranks, owner_of, regular_sample
 from .exchange import (append_packed, concatenate_packed, exchange, pack_history,
                        pack_particles, packed_count)
 from .ghosts import GhostUpdate
@@ -88,12 +89,26 @@ class GlobalExtent:
 
     def crowding(self, cell_of, cells) -> float:
         """sum n_c**2 / N over the cells of the grid, n_c counted over all ranks (as
-        fragdem.neighbor._crowding; the cell counts of every rank are summed, an array of one
-        integer per cell)."""
-        occupancy = allreduce_array(self.comm, np.bincount(cell_of[self.counted],
-                                                           minlength=int(cells)), "sum")
-        total = int(occupancy.sum())
-        return float(np.sum(occupancy * occupancy)) / total if total else 0.0
+        fragdem.neighbor._crowding). Each rank counts its own particles per occupied cell and
+        sends each count to the rank that sums that cell (the cell's index modulo the ranks),
+        which adds up its cells' squares: O(particles per rank) for every rank, where a sum
+        of an integer per cell of the whole grid would be O(N). The sums are of integers, so
+        the value is the same for any number of ranks."""
+        del cells   # (the cells that no particle occupies add nothing)
+        size = self.comm.Get_size()
+        occupied, counts = np.unique(cell_of[self.counted], return_counts=True)
+        summing_rank = occupied % size
+        outgoing = [(occupied[summing_rank == rank], counts[summing_rank == rank])
+                    for rank in range(size)]
+        incoming = self.comm.alltoall(outgoing)
+        cells_here = np.concatenate([item[0] for item in incoming])
+        counts_here = np.concatenate([item[1] for item in incoming]).astype(np.int64)
+        distinct, slot = np.unique(cells_here, return_inverse=True)
+        per_cell = np.zeros(distinct.shape[0], np.int64)
+        np.add.at(per_cell, slot.reshape(-1), counts_here)
+        local = np.array([int(np.sum(per_cell * per_cell)), int(counts_here.sum())], np.int64)
+        squares, total = (int(value) for value in allreduce_array(self.comm, local, "sum"))
+        return float(squares) / total if total else 0.0
 
 
 def imbalance(counts) -> float:
@@ -414,15 +429,28 @@ class DecomposedRun:
         owners[owners < 0] = self.rank
         return owners
 
+    #: the most positions a re-cut gathers: beyond it each rank gives a regular sample of its
+    #: own, in proportion to its count (a gather of every position is O(N) on every rank; the
+    #: cuts of a sample balance the counts to within about 1 / sqrt(sample per box), and the
+    #: boxes never change a result)
+    CUT_SAMPLE = 2 ** 20
+
     def _cut_boxes(self, sim):
         """Re-balance: the boxes cut anew by particle count (recursive coordinate bisection
-        of the positions of all ranks' owned particles; collective)."""
-        everyone = np.concatenate(self.comm.allgather(sim.particles.positions))
+        of the positions of all ranks' owned particles, or of a regular sample of them beyond
+        CUT_SAMPLE in all; collective)."""
+        positions = sim.particles.positions
+        total = int(self.total(int(positions.shape[0])))
+        if total > self.CUT_SAMPLE:
+            share = math.ceil(self.CUT_SAMPLE * positions.shape[0] / total)
+            positions = regular_sample(positions, share)
+        everyone = np.concatenate(self.comm.allgather(positions))
         self.boxes = bisection_boxes(everyone, self.size, self._sort_grid)
         self.statistics["rebalances"] += 1
-        owners = owner_of(everyone, self.boxes)
+        owners = owner_of(sim.particles.positions, self.boxes)
         owners[owners < 0] = 0   # (not finite: counted somewhere, the guard stops the run)
-        self._record_balance(np.bincount(owners, minlength=self.size))
+        self._record_balance(allreduce_array(
+            self.comm, np.bincount(owners, minlength=self.size).astype(np.int64), "sum"))
 
     def _record_balance(self, counts):
         """The owned counts of the ranks after this build: the largest, the mean and their
