@@ -18,13 +18,12 @@ pair reach c around it: g = density ((L + 2c)^3 - L^3). Per step, a rank
   the serial build;
 * at every build sends the particle counts of its occupied cells to the ranks that sum them
   (the crowding test of the neighbour grid; an alltoall, one message to every rank);
-* and, as fragdem is built today, does one thing whose cost grows with N, not n: at each
-  spatial sort (every ``sort_every`` steps) every rank gathers every particle's sort key and
-  sorts them (the serial order). The re-balance at a sort gathers at most ``cut_sample``
-  positions and bisects them.
+* at each spatial sort (every ``sort_every`` steps) places its particles in the serial order
+  by a sample sort of their keys, and the re-balance that comes with it gathers at most
+  ``cut_sample`` positions and bisects them.
 
 The efficiency is t_p n / (time of a step), the share of a step spent on the rank's own
-particles' physics.
+particles' physics. The re-cut's sample is the one part that does not shrink with n.
 """
 from __future__ import annotations
 
@@ -49,13 +48,15 @@ def step_costs(particles: float, ranks: int, args) -> dict:
                             if ranks > 1 else 0.0),
     }
     if ranks > 1:
-        # every key (8 bytes) gathered on every rank and sorted; the re-cut gathers the
-        # positions (24 bytes), all of them or a sample of CUT_SAMPLE, and sorts them once per
-        # level of the bisection
+        # the sample sort of the keys (fragdem.parallel.ordering): P samples from every rank
+        # gathered on every rank, a rank's keys (8 bytes) sent to their buckets and their
+        # numbers back, two sorts of a rank's keys; the re-cut gathers the positions (24
+        # bytes), all of them or a sample of CUT_SAMPLE, and sorts them once per level of the
+        # bisection
         levels = math.ceil(math.log2(ranks))
         sample = min(particles, args.cut_sample)
-        parts["sort keys, O(N)"] = (particles * 8.0 / args.bandwidth
-                                    + args.sort_per_key * particles) / args.sort_every
+        parts["sort keys"] = ((ranks * ranks * 8.0 + owned * 16.0) / args.bandwidth
+                              + 2.0 * args.sort_per_key * owned) / args.sort_every
         parts["re-cut, O(sample)"] = (sample * 24.0 / args.bandwidth
                                       + levels * args.sort_per_key * sample) / args.sort_every
         # the crowding test: the counts of a rank's occupied cells (cell, count: 16 bytes,
@@ -107,14 +108,13 @@ def main(argv=None):
         ghosts = parts.pop("ghosts")
         total = sum(parts.values())
         own = parts["own particles"]
-        global_parts = sum(value for name, value in parts.items() if "O(" in name)
+        recut = parts.get("re-cut, O(sample)", 0.0)
         owned = args.particles / ranks
         print(f"N = {args.particles:.3g} on {ranks} ranks: {owned:,.0f} particles and "
               f"{ghosts:,.0f} ghosts per rank ({ghosts / owned:.1%})")
         for name, value in parts.items():
             print(f"  {name:24s} {1e3 * value:9.3f} ms/step  {value / own:7.1%} of the own")
-        print(f"  efficiency {own / total:.1%}; without the O(N) and O(sample) parts "
-              f"{own / (total - global_parts):.1%}")
+        print(f"  efficiency {own / total:.1%}; without the re-cut {own / (total - recut):.1%}")
 
 
 if __name__ == "__main__":

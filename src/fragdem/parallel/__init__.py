@@ -6,6 +6,10 @@ One job per module:
   (``mpirun``), a serial stand-in otherwise, so that nothing needs mpi4py installed;
 * :mod:`.decomposition`: the sub-domains (recursive coordinate bisection by particle count),
   the owner of a position and the ranks a particle is a ghost on (NumPy functions);
+* :mod:`.ghosts`: the ghost update after each drift (buffers of numbers, numba pack and
+  unpack kernels, messages to the neighbouring ranks only);
+* :mod:`.ordering`: each key's place among all ranks' keys (a sample sort), for the serial
+  order at a spatial sort;
 * :mod:`.exchange`: packing of particles (every field of ``fragdem.state.PARTICLE_FIELDS``, by
   name) and of contact-history rows, and their exchange between ranks;
 * :mod:`.domain`: the per-rank state of a decomposed run (which rows are owned, each

@@ -55,6 +55,7 @@ from .decomposition import bisection_boxes, ghost_ranks, owner_of, regular_sampl
 from .exchange import (append_packed, concatenate_packed, exchange, pack_history,
                        pack_particles, packed_count)
 from .ghosts import GhostUpdate
+from .ordering import global_ranks
 from .support import refuse_unsupported
 
 
@@ -419,8 +420,8 @@ class DecomposedRun:
         # (the cells' lower corner and size: the cuts of the boxes go along their faces)
         self._sort_grid = (low, reach)
         combined = flat * bound + self.order_key
-        everyone = np.sort(np.concatenate(self.comm.allgather(combined)))
-        self.order_key = np.searchsorted(everyone, combined).astype(np.int64)
+        # each particle's place among all ranks' keys (a sample sort: no rank holds them all)
+        self.order_key = global_ranks(self.comm, combined)
 
     def _owners(self, positions) -> np.ndarray:
         """The rank whose box holds each position; this rank for one that is not finite (the
