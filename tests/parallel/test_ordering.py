@@ -80,3 +80,18 @@ def test_ranks_without_keys_and_lopsided_shares():
     everyone = np.sort(keys)
     for part, result in zip(parts, ranks_of(parts)):
         assert np.array_equal(result, np.searchsorted(everyone, part))
+
+
+@settings(max_examples=40, deadline=None)
+@given(cells=st.lists(st.integers(0, 500), max_size=400))
+def test_crowding_summed_by_cell_equals_the_sum_over_every_cell(cells):
+    """GlobalExtent.crowding sends each occupied cell's count to the rank that sums it: on
+    one rank it is fragdem.neighbor's sum over every cell of the grid, n_c**2 / N."""
+    from fragdem.neighbor import _crowding
+    from fragdem.parallel.communicator import SerialCommunicator
+    from fragdem.parallel.domain import GlobalExtent
+    cell_of = np.array(cells, np.int64)
+    extent = GlobalExtent(SerialCommunicator(), np.ones(cell_of.shape[0], np.bool_))
+    cell_start = np.concatenate([[0], np.cumsum(np.bincount(cell_of, minlength=501))])
+    expected = _crowding(cell_start, cell_of.shape[0]) if cell_of.shape[0] else 0.0
+    assert extent.crowding(cell_of, 501) == expected

@@ -104,9 +104,12 @@ class GlobalExtent:
         incoming = self.comm.alltoall(outgoing)
         cells_here = np.concatenate([item[0] for item in incoming])
         counts_here = np.concatenate([item[1] for item in incoming]).astype(np.int64)
-        distinct, slot = np.unique(cells_here, return_inverse=True)
-        per_cell = np.zeros(distinct.shape[0], np.int64)
-        np.add.at(per_cell, slot.reshape(-1), counts_here)
+        per_cell = np.zeros(0, np.int64)
+        if cells_here.shape[0]:
+            order = np.argsort(cells_here)
+            ordered = cells_here[order]
+            firsts = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+            per_cell = np.add.reduceat(counts_here[order], firsts)
         local = np.array([int(np.sum(per_cell * per_cell)), int(counts_here.sum())], np.int64)
         squares, total = (int(value) for value in allreduce_array(self.comm, local, "sum"))
         return float(squares) / total if total else 0.0
