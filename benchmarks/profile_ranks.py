@@ -3,12 +3,15 @@ ranks"): per rank, the work of a quiet step and the wait at the ghost update, an
 neighbour builds under cProfile.
 
   mpiexec -n 2 python benchmarks/profile_ranks.py CHECKPOINT [--steps 600] [--top 15]
+          [--kernel-calls 40]
 
 CHECKPOINT: a settled bed (``benchmarks/ranks.py`` makes them under benchmarks/work/ranks/).
 The quiet steps (no build at or after them) are timed around the ghost update
 (``perf_counter`` and ``os.times``, whose user and system seconds come in clock ticks: means
-over many steps); the builds are profiled on rank 0 and printed by their own time. Tests
-never assert on time.
+over many steps); the builds are profiled on rank 0 and printed by their own time. With
+``--kernel-calls``, first the pair kernel alone (the history not updated) that many times on
+every rank at once; run without mpiexec for the whole bed in one process. Tests never assert
+on time.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ def main(argv=None):
     parser.add_argument("checkpoint")
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--top", type=int, default=15)
+    parser.add_argument("--kernel-calls", type=int, default=0)
     args = parser.parse_args(argv)
     import fragdem
     from fragdem.parallel import ghosts
@@ -34,6 +38,22 @@ def main(argv=None):
     sim = fragdem.Simulation.from_checkpoint(args.checkpoint, threads=1)
     sim.run(20, progress=False)
     rank = sim.comm.Get_rank()
+    if args.kernel_calls:
+        from fragdem.contact.kernels import pair_forces
+        arguments = sim.force_compute.pair_force_arguments(sim, False)
+        pair_forces(*arguments)
+        sim.comm.Barrier()
+        started = time.perf_counter()
+        for _ in range(args.kernel_calls):
+            pair_forces(*arguments)
+        per_call = 1e3 * (time.perf_counter() - started) / args.kernel_calls
+        pairs = sim.neighbors.pair_count
+        lines = sim.comm.gather(f"rank {rank}: pair kernel {per_call:.3f} ms per call, "
+                                f"{pairs} pairs, {sim.particles.count} rows", root=0)
+        if rank == 0:
+            print("\n".join(lines))
+        if sim.comm.Get_size() == 1:
+            return 0
     record = []   # (work wall, wait wall, rebuilt, work user, work sys, wait user, wait sys)
     update = ghosts.GhostUpdate.__call__
     last = [time.perf_counter(), os.times()]
