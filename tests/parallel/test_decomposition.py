@@ -5,8 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fragdem.parallel.decomposition import (bisection_boxes, distance_to_box, ghost_ranks,
-                                            owner_of, regular_sample)
+from fragdem.parallel.decomposition import (bisection_boxes, ghost_ranks, owner_of,
+                                            regular_sample)
 
 coordinates = st.floats(-1.0, 1.0, allow_nan=False, width=64)
 point_sets = arrays(np.float64, st.tuples(st.integers(0, 60), st.just(3)), elements=coordinates)
@@ -77,11 +77,19 @@ def test_cuts_lie_on_the_faces_of_the_sort_cells_where_the_counts_allow():
     assert np.count_nonzero(np.diff(local.astype(np.int8)) != 0) == 1
 
 
-def test_distance_to_box_is_the_euclidean_distance():
+def test_a_ghost_is_nearer_than_the_cutoff_in_the_euclidean_distance_to_the_box():
+    """Points owned by rank 0 at Euclidean distances 0, 1, sqrt(3) and sqrt(5) from rank 1's
+    box (0 inside it): each is a ghost on rank 1 for a cutoff just above its distance, and
+    not for one just below."""
     box = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
+    boxes = np.stack([np.array([[-9.0, -9.0, -9.0], [-8.0, -8.0, -8.0]]), box])
     points = np.array([[0.5, 1.0, 1.0], [2.0, 1.0, 1.0], [2.0, 3.0, 4.0], [-1.0, -2.0, 1.0]])
-    assert distance_to_box(points, box) == pytest.approx([0.0, 1.0, np.sqrt(3.0),
-                                                          np.sqrt(5.0)])
+    owners = np.zeros(4, np.int64)
+    for point, distance in zip(points, [0.0, 1.0, np.sqrt(3.0), np.sqrt(5.0)]):
+        near = ghost_ranks(point[None, :], owners[:1], boxes, distance + 1e-9)
+        assert near[0, 1] and not near[0, 0]
+        if distance:
+            assert not ghost_ranks(point[None, :], owners[:1], boxes, distance - 1e-9)[0, 1]
 
 
 @given(points=arrays(np.float64, st.tuples(st.integers(2, 60), st.just(3)),

@@ -120,15 +120,6 @@ def owner_of(positions: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return owner
 
 
-def distance_to_box(positions: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Euclidean distance of each position to the box (0 inside)."""
-    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    below = np.maximum(box[0] - positions, 0.0)
-    above = np.maximum(positions - box[1], 0.0)
-    gap = np.maximum(below, above)   # (one of the two is zero on each axis)
-    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
-
-
 def periodic_shifts(periodic, box_length) -> np.ndarray:
     """The shifts (-L, 0 or +L along each periodic axis, 0 along the others) of the periodic
     images of a position next to the box, (0, 0, 0) first."""
@@ -156,7 +147,7 @@ def ghost_ranks(positions: np.ndarray, owners: np.ndarray, boxes: np.ndarray,
 @njit(cache=True, error_model="numpy")
 def _mark_ghosts(positions, owners, boxes, cutoff, shifts, ghosts):
     """ghosts[n, r] = True where rank r does not own particle n and an image of it (shifts)
-    lies closer than ``cutoff`` to box r (the Euclidean distance of distance_to_box; a
+    lies closer than ``cutoff`` to box r (the Euclidean distance to the box, 0 inside; a
     coordinate that is not finite is near no box). One pass over the particles, no
     temporary arrays (at a build on every rank)."""
     for n in range(positions.shape[0]):
