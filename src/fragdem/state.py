@@ -92,8 +92,7 @@ def move_runs_down(buffer: np.ndarray, starts: np.ndarray, ends: np.ndarray):
     """Rows [starts[k], ends[k]) of a C-contiguous buffer, one stretch after the other, to its
     first rows, in place (each lands at or before its place, so in order no stretch overwrites
     one still to move)."""
-    row_bytes = buffer.strides[0] if buffer.size else 0
-    if not row_bytes:
+    if not buffer.size:
         return
     target = 0
     for start, end in zip(starts.tolist(), ends.tolist()):
@@ -117,8 +116,7 @@ def move_runs(buffer: np.ndarray, first: int, span: np.ndarray, run_starts: np.n
     """Rows first + k of a C-contiguous buffer take rows span[k] (a permutation of the rows
     first .. first + len(span) - 1), given as stretches [run_starts[j], run_ends[j]) of k
     whose sources are consecutive: every stretch but the longest is copied aside, the longest
-    moved in place (a memmove of the bytes of a one-dimensional view), then the others
-    written to their places."""
+    moved in place (:func:`_move_rows`), then the others written to their places."""
     if not buffer.size:
         return
     longest = int(np.argmax(run_ends - run_starts))
@@ -309,6 +307,11 @@ class ParticleArrays:
         appended = self.append(**{name: values[replaced:] for name, values in columns.items()})
         return np.concatenate([rows, np.arange(appended.start, appended.stop)])
 
+    def _contiguous(self) -> bool:
+        """Whether every buffer is C-contiguous (those of a loaded state may not be), as the
+        moves of whole stretches of rows in place need."""
+        return all(buffer.flags.c_contiguous for buffer in self._buffers.values())
+
     def remove(self, remove_mask: np.ndarray):
         """Remove the rows where ``remove_mask`` is true, keeping the survivors' order.
 
@@ -320,8 +323,7 @@ class ParticleArrays:
         if survivors == self._count:
             return
         starts, ends = true_runs(keep)
-        if starts.shape[0] <= FEW_RUNS and all(buffer.flags.c_contiguous
-                                               for buffer in self._buffers.values()):
+        if starts.shape[0] <= FEW_RUNS and self._contiguous():
             for name in PARTICLE_FIELDS:
                 move_runs_down(self._buffers[name], starts, ends)
         else:
@@ -356,7 +358,7 @@ class ParticleArrays:
         run_ends = np.concatenate([breaks, [span.shape[0]]])
         lengths = run_ends - run_starts
         if (run_starts.shape[0] <= FEW_RUNS and 4 * (span.shape[0] - lengths.max()) <= span.shape[0]
-                and all(buffer.flags.c_contiguous for buffer in self._buffers.values())):
+                and self._contiguous()):
             # few stretches, the longest three quarters of the span or more: in place, with
             # a copy of the other stretches only
             for name in PARTICLE_FIELDS:
