@@ -336,8 +336,7 @@ class DecomposedRun:
             # the counts the ranks would own after migration into the present boxes: cut
             # anew when they are out of balance
             owners = self._owners(particles.positions)
-            counts = allreduce_array(self.comm, np.bincount(owners, minlength=self.size)
-                                     .astype(np.int64), "sum")
+            counts = self._counts_of(owners)
             threshold = sim.rebalance_threshold
             if threshold is not None and imbalance(counts) > threshold:
                 self._cut_boxes(sim)
@@ -378,15 +377,15 @@ class DecomposedRun:
         self._received_history = []
         new_keys = sim.neighbors.keys
         if owned_pairs is None:
-            table = concatenate_packed([old, received]) if received is not None else old
-            for name in PairHistory.HISTORY_FIELDS:
-                setattr(history, name, table[name])
-            return transfer_rows(table["keys"], new_keys)
-        source, flip = transfer
-        taken = np.flatnonzero(source >= 0)
-        stale = taken[~owned_pairs[source[taken]]]
-        source[stale] = -1
-        flip[stale] = False
+            # (no valid last list: its table is empty, every pair is looked up below)
+            source = np.full(new_keys.shape[0], -1, np.int64)
+            flip = np.zeros(new_keys.shape[0], np.bool_)
+        else:
+            source, flip = transfer
+            taken = np.flatnonzero(source >= 0)
+            stale = taken[~owned_pairs[source[taken]]]
+            source[stale] = -1
+            flip[stale] = False
         table = old
         if received is not None and received["keys"].shape[0]:
             missing = np.flatnonzero(source < 0)
@@ -443,7 +442,7 @@ class DecomposedRun:
         """Re-balance: the boxes cut anew by particle count (recursive coordinate bisection
         of the positions of all ranks' owned particles, or of a regular sample of them beyond
         CUT_SAMPLE in all; collective)."""
-        positions = sim.particles.positions
+        positions = sim.particles.positions   # (every row is owned here, leavers gone)
         total = int(self.total(int(positions.shape[0])))
         if total > self.CUT_SAMPLE:
             share = math.ceil(self.CUT_SAMPLE * positions.shape[0] / total)
@@ -453,8 +452,13 @@ class DecomposedRun:
         self.statistics["rebalances"] += 1
         owners = owner_of(sim.particles.positions, self.boxes)
         owners[owners < 0] = 0   # (not finite: counted somewhere, the guard stops the run)
-        self._record_balance(allreduce_array(
-            self.comm, np.bincount(owners, minlength=self.size).astype(np.int64), "sum"))
+        self._record_balance(self._counts_of(owners))
+
+    def _counts_of(self, owners) -> np.ndarray:
+        """The particles each rank would own, summed over the ranks (``owners``: the rank of
+        each of this rank's rows; collective)."""
+        return allreduce_array(self.comm, np.bincount(owners, minlength=self.size)
+                               .astype(np.int64), "sum")
 
     def _record_balance(self, counts):
         """The owned counts of the ranks after this build: the largest, the mean and their
