@@ -84,15 +84,6 @@ def particle_count(sim) -> int:
     return sim.particles.count if decomposed is None else decomposed.owned_count()
 
 
-def maximum_op(sim):
-    """The reduction "max" of the run's communicator (mpi4py's MPI.MAX; the serial stand-in
-    ignores it)."""
-    if sim.comm.Get_size() == 1:
-        return None
-    from mpi4py import MPI
-    return MPI.MAX
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data")
@@ -115,11 +106,12 @@ def main(argv=None):
     # particles breaking change the count: use the mean of the timed phase's start and end
     end_count = particle_count(sim)
     mean_count = 0.5 * (timed_count + end_count)
-    peak_rss_mb = sim.comm.allreduce(
-        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=maximum_op(sim))
+    from fragdem.parallel.communicator import allreduce_array
+    # (the largest over the ranks; on one rank the values themselves)
+    peak_rss_mb, highest = (float(value) for value in allreduce_array(sim.comm, np.array([
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        sim.particles.positions[:, 2].max(initial=-1.0)]), "max"))
     translational, rotational = sim.kinetic_energy()
-    highest = sim.comm.allreduce(float(sim.particles.positions[:, 2].max(initial=-1.0)),
-                                 op=maximum_op(sim))
     result = {"case": args.model, "N": count, "threads": sim.threads,
               "ranks": sim.comm.Get_size(),
               "ms_per_step": 1e3 * elapsed / args.steps,
